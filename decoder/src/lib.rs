@@ -1,0 +1,19 @@
+//! Decoder for `EXT_spectral_animation` streams (Spectral Animation Compression).
+//!
+//! Data flows one way: bytes → quantized coefficients → per-frame deformation gradients →
+//! vertex positions. The encoder in the `gltf-sac` crate runs this very reconstruction in its
+//! closed loop ([`reconstruct::Reconstructor`]), so encoder and decoder frames agree bit for bit.
+
+pub mod basis;
+pub mod bitstream;
+pub mod eigen;
+pub mod entropy;
+pub mod error;
+pub mod laplacian;
+pub mod mesh;
+pub mod poisson;
+pub mod reconstruct;
+pub mod rotation;
+pub mod stream;
+
+pub use error::DecodeError;

@@ -1,0 +1,1 @@
+//! The SAC encoder: closed loop through the decoder's reconstruction.
