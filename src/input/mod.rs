@@ -1,7 +1,27 @@
 //! Readers for point-cache inputs: OBJ reference mesh + PC2 / MDD cache, or a numbered OBJ
 //! sequence. OWNER: input helper.
+//!
+//! Every reader returns an [`InputError`] naming the file and the position (line, frame,
+//! vertex, byte count) of the problem; nothing here panics on bad input, and declared counts
+//! are checked against the file size before anything is allocated.
+//!
+//! - [`obj`]: `read_obj` / `write_obj` (positions + triangles, 1-based, negative relative
+//!   indices, `a/b/c` and `a//c` forms; non-triangle faces are an error).
+//! - [`pc2`]: `read_pc2` / [`write_pc2`] (little-endian `POINTCACHE2`).
+//! - [`mdd`]: `read_mdd` / [`write_mdd`] (big-endian, frame times in seconds).
+//! - [`objseq`]: `read_obj_sequence` (printf pattern such as `frames/mesh_%04d.obj`).
 
 use std::path::Path;
+
+pub mod mdd;
+pub mod obj;
+pub mod objseq;
+pub mod pc2;
+
+pub use mdd::{read_mdd, write_mdd};
+pub use obj::{read_obj, write_obj, ObjMesh};
+pub use objseq::read_obj_sequence;
+pub use pc2::{read_pc2, write_pc2};
 
 /// A deforming triangle mesh with fixed connectivity, positions in the source's units.
 #[derive(Debug, Clone)]
@@ -12,7 +32,9 @@ pub struct Sequence {
     pub triangles: Vec<[u32; 3]>,
     /// frames[f][v]: position of vertex v in frame f. Every frame has the same vertex count.
     pub frames: Vec<Vec<[f32; 3]>>,
-    /// Frames per second when the source states it (PC2 sample rate), else None.
+    /// Frames per second when the source states it, else None. MDD files state it (frame
+    /// times in seconds); PC2's `sampleRate` is the step in frames between samples, not a
+    /// rate in time, so PC2 input gives None.
     pub fps: Option<f32>,
 }
 
@@ -27,9 +49,159 @@ impl std::fmt::Display for InputError {
 }
 impl std::error::Error for InputError {}
 
+impl InputError {
+    /// `"<path>: <msg>"`.
+    pub(crate) fn at(path: &Path, msg: impl std::fmt::Display) -> Self {
+        InputError(format!("{}: {}", path.display(), msg))
+    }
+}
+
+/// A point cache: positions only (PC2 / MDD).
+#[derive(Debug, Clone)]
+pub struct PointCache {
+    pub frames: Vec<Vec<[f32; 3]>>,
+    pub fps: Option<f32>,
+}
+
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, InputError> {
+    std::fs::read(path).map_err(|e| InputError::at(path, format!("cannot read file: {e}")))
+}
+
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), InputError> {
+    std::fs::write(path, bytes).map_err(|e| InputError::at(path, format!("cannot write file: {e}")))
+}
+
+/// First non-finite coordinate, as (frame, vertex).
+pub(crate) fn check_finite(path: &Path, frames: &[Vec<[f32; 3]>]) -> Result<(), InputError> {
+    for (f, frame) in frames.iter().enumerate() {
+        for (v, p) in frame.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
+                return Err(InputError::at(
+                    path,
+                    format!(
+                        "non-finite coordinate (NaN or Inf) at frame {f}, vertex {v}: ({}, {}, {})",
+                        p[0], p[1], p[2]
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks the sequence a writer is given: at least one frame, equal vertex counts.
+pub(crate) fn check_writable(path: &Path, seq: &Sequence) -> Result<usize, InputError> {
+    let n = seq.frames.first().map_or(0, |f| f.len());
+    if seq.frames.is_empty() {
+        return Err(InputError::at(
+            path,
+            "cannot write a sequence with zero frames",
+        ));
+    }
+    if let Some((f, fr)) = seq.frames.iter().enumerate().find(|(_, fr)| fr.len() != n) {
+        return Err(InputError::at(
+            path,
+            format!("frame {f} has {} vertices but frame 0 has {n}", fr.len()),
+        ));
+    }
+    if n > i32::MAX as usize / 3 || seq.frames.len() > i32::MAX as usize {
+        return Err(InputError::at(
+            path,
+            "sequence too large for a 32-bit point cache",
+        ));
+    }
+    Ok(n)
+}
+
+/// Name of a clip from a file path: the stem up to the first dot (`cow.ref.obj` → `cow`).
+pub(crate) fn clip_name(path: &Path) -> String {
+    let file = path
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let stem = file.split('.').next().unwrap_or("").to_string();
+    if stem.is_empty() {
+        "animation".to_string()
+    } else {
+        stem
+    }
+}
+
+fn extension_lower(s: &str) -> String {
+    Path::new(s)
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
 /// Load a sequence: `input` is a .pc2 or .mdd file (then `mesh` is required) or an OBJ pattern
 /// with a printf-style `%04d` (then `mesh` is optional: the first frame gives connectivity).
+/// A single `.obj` without a pattern loads as a one-frame sequence.
 pub fn load(mesh: Option<&Path>, input: &str) -> Result<Sequence, InputError> {
-    let _ = (mesh, input);
-    unimplemented!("input helper")
+    let input_path = Path::new(input);
+    let ext = extension_lower(input);
+    if input.contains('%') {
+        return read_obj_sequence(input, mesh);
+    }
+    match ext.as_str() {
+        "pc2" | "mdd" => {
+            let mesh = mesh.ok_or_else(|| {
+                InputError::at(
+                    input_path,
+                    "a point cache needs a reference mesh (OBJ) for its connectivity",
+                )
+            })?;
+            let obj = read_obj(mesh)?;
+            let cache = if ext == "pc2" { read_pc2(input_path)? } else { read_mdd(input_path)? };
+            let n_cache = cache.frames[0].len();
+            if n_cache != obj.positions.len() {
+                return Err(InputError(format!(
+                    "vertex count mismatch: mesh {} has {} vertices but cache {} has {} points per frame",
+                    mesh.display(),
+                    obj.positions.len(),
+                    input_path.display(),
+                    n_cache
+                )));
+            }
+            if obj.triangles.is_empty() {
+                return Err(InputError::at(mesh, "mesh has no triangles (no `f` lines)"));
+            }
+            Ok(Sequence {
+                name: clip_name(input_path),
+                triangles: obj.triangles,
+                frames: cache.frames,
+                fps: cache.fps,
+            })
+        }
+        "obj" => {
+            let obj = read_obj(input_path)?;
+            let (triangles, name) = match mesh {
+                Some(m) => {
+                    let ref_mesh = read_obj(m)?;
+                    if ref_mesh.positions.len() != obj.positions.len() {
+                        return Err(InputError(format!(
+                            "vertex count mismatch: mesh {} has {} vertices but {} has {}",
+                            m.display(),
+                            ref_mesh.positions.len(),
+                            input_path.display(),
+                            obj.positions.len()
+                        )));
+                    }
+                    (ref_mesh.triangles, clip_name(input_path))
+                }
+                None => (obj.triangles, clip_name(input_path)),
+            };
+            if obj.positions.is_empty() {
+                return Err(InputError::at(input_path, "no vertices (zero frames of data)"));
+            }
+            if triangles.is_empty() {
+                return Err(InputError::at(input_path, "mesh has no triangles (no `f` lines)"));
+            }
+            Ok(Sequence { name, triangles, frames: vec![obj.positions], fps: None })
+        }
+        _ => Err(InputError::at(
+            input_path,
+            "unknown input kind: expected a .pc2 or .mdd point cache or an OBJ pattern such as frames/mesh_%04d.obj",
+        )),
+    }
 }
