@@ -1,5 +1,18 @@
 //! Distortion metrics between an original and a decoded sequence. OWNER: input helper.
 //! Definitions: ../shared/DESIGN.md §2 (KG error, STED as Váša & Skala's tool computes it).
+//!
+//! - [`distortion`]: every figure `verify` prints, in one call.
+//! - [`kg::kg_error`], [`kg::vertex_errors`], [`kg::bbox_diagonal`].
+//! - [`sted::sted`], [`sted::diameter`]; [`sted::StedTopology`] precomputes edges and 2-ring
+//!   neighbourhoods once for repeated comparisons on the same connectivity.
+//!
+//! All sums are in f64.
+
+pub mod kg;
+pub mod sted;
+
+pub use kg::{bbox_diagonal, kg_error, vertex_errors};
+pub use sted::{diameter, sted, Sted, StedTopology, STED_C, STED_DT, STED_WINDOW};
 
 /// All figures `verify` prints.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -15,8 +28,58 @@ pub struct Distortion {
     pub rms_error: f64,
 }
 
-/// Compare `decoded` with `original` (same frame and vertex counts).
-pub fn distortion(original: &[Vec<[f32; 3]>], decoded: &[Vec<[f32; 3]>], triangles: &[[u32; 3]]) -> Distortion {
-    let _ = (original, decoded, triangles);
-    unimplemented!("input helper")
+/// Compare `decoded` with `original` (same frame and vertex counts; panics with a clear
+/// message otherwise, which is a caller bug, not an input problem).
+pub fn distortion(
+    original: &[Vec<[f32; 3]>],
+    decoded: &[Vec<[f32; 3]>],
+    triangles: &[[u32; 3]],
+) -> Distortion {
+    let n = original.first().map_or(0, |f| f.len());
+    distortion_with(&StedTopology::new(n, triangles), original, decoded)
+}
+
+/// [`distortion`] with a precomputed topology (for repeated comparisons).
+pub fn distortion_with(
+    topo: &StedTopology,
+    original: &[Vec<[f32; 3]>],
+    decoded: &[Vec<[f32; 3]>],
+) -> Distortion {
+    assert_eq!(
+        original.len(),
+        decoded.len(),
+        "distortion: original has {} frames, decoded {}",
+        original.len(),
+        decoded.len()
+    );
+    for (f, (o, d)) in original.iter().zip(decoded).enumerate() {
+        assert!(
+            o.len() == topo.n && d.len() == topo.n,
+            "distortion: frame {f} has {} original and {} decoded vertices, expected {}",
+            o.len(),
+            d.len(),
+            topo.n
+        );
+    }
+    let kg = kg_error(original, decoded);
+    let s = topo.sted(original, decoded);
+    let diag = original.first().map_or(0.0, |f| bbox_diagonal(f));
+    let (max_abs, rms_abs) = vertex_errors(original, decoded);
+    let rel = |x: f64| {
+        if x == 0.0 {
+            0.0
+        } else if diag > 0.0 {
+            x / diag
+        } else {
+            f64::INFINITY
+        }
+    };
+    Distortion {
+        kg,
+        sted: s.sted,
+        sted_s: s.spatial,
+        sted_t: s.temporal,
+        max_error: rel(max_abs),
+        rms_error: rel(rms_abs),
+    }
 }
