@@ -7,6 +7,7 @@
 pub mod basis;
 pub mod bitstream;
 pub mod eigen;
+pub mod gltf;
 pub mod entropy;
 pub mod error;
 pub mod laplacian;
