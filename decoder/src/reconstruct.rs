@@ -1,1 +1,214 @@
-//! TODO
+//! Frame reconstruction, DESIGN.md §2 step 6: dequantized coefficients → per-vertex functions
+//! g̃ = H r̃ → per-triangle functions f̃ = C g̃ → gradients J̃ = R̂ · exp(ω̃) · (I + S̃) → positions by
+//! the Poisson solve, then each component moved to its transmitted centroid. The encoder's
+//! closed loop calls [`Reconstructor::step`], so its restored frames are the decoder's.
+
+use crate::basis::Basis;
+use crate::mesh::Topology;
+use crate::poisson::PoissonSolver;
+use crate::rotation::exp_map;
+use crate::DecodeError;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, Par};
+use nalgebra::{Matrix3, Vector3};
+
+/// Number of per-triangle functions: 3 rotation-vector components, 6 stretch entries.
+pub const FUNCTIONS: usize = 9;
+
+/// Dequantization constants of a stream (all finite, steps > 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quantization {
+    /// Step of each function's coefficients, in function units (radians for rotation, strain
+    /// for stretch) per unit-area-normalised coefficient: r = q · step · √(total area).
+    pub steps: [f32; FUNCTIONS],
+    /// Quantum of component centroids, model units.
+    pub translation_step: f32,
+    /// Quantum of the per-frame global rotation vector, radians.
+    pub rotation_step: f32,
+    /// Frames i with i % refresh_interval == 0 are coded against the base mesh M'_0 instead of
+    /// the previous restored frame (0: never).
+    pub refresh_interval: u32,
+}
+
+/// Everything one frame transmits, as integers.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameData {
+    /// Global rotation vector (reference → frame), in units of `rotation_step`.
+    pub rotation: [i32; 3],
+    /// Per component centroid, in units of `translation_step`.
+    pub centroids: Vec<[i32; 3]>,
+    /// Coefficients, function-major: `coeffs[t * l + k]` is r_{k,t}.
+    pub coeffs: Vec<i32>,
+}
+
+/// Stretch entries of P − I in the order the stream uses: xx, yy, zz, xy, xz, yz.
+pub fn stretch_matrix(s: &[f64]) -> Matrix3<f64> {
+    Matrix3::new(s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2])
+}
+
+/// The decoder state: base mesh, basis, factored Poisson system and the last restored frame.
+pub struct Reconstructor {
+    pub topology: Topology,
+    pub basis: Basis,
+    pub quant: Quantization,
+    poisson: PoissonSolver,
+    base: Vec<[f64; 3]>,
+    prev: Vec<[f64; 3]>,
+    scale: f64,
+    next_frame: usize,
+    // scratch
+    coeffs: Mat<f64>,
+    vertex_functions: Mat<f64>,
+    gradients: Vec<Matrix3<f64>>,
+    solved: Vec<[f64; 3]>,
+}
+
+impl Reconstructor {
+    /// `base` is M'_0 exactly as the file stores it (f32 widened to f64).
+    pub fn new(topology: Topology, base: Vec<[f64; 3]>, basis: Basis, quant: Quantization) -> Result<Reconstructor, DecodeError> {
+        if basis.vectors.nrows() != topology.referenced.len() {
+            return Err(DecodeError::BadCount {
+                what: "basis rows",
+                value: basis.vectors.nrows() as u64,
+                limit: topology.referenced.len() as u64,
+            });
+        }
+        let poisson = PoissonSolver::new(&topology, &base)?;
+        let area: f64 = basis.mass.iter().sum();
+        let scale = area.sqrt();
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(DecodeError::BadMesh("base mesh has no area".into()));
+        }
+        let l = basis.len();
+        let nref = topology.referenced.len();
+        let m = topology.triangles.len();
+        Ok(Reconstructor {
+            poisson,
+            prev: base.clone(),
+            base,
+            scale,
+            next_frame: 1,
+            coeffs: Mat::zeros(l, FUNCTIONS),
+            vertex_functions: Mat::zeros(nref, FUNCTIONS),
+            gradients: vec![Matrix3::identity(); m],
+            solved: Vec::new(),
+            topology,
+            basis,
+            quant,
+        })
+    }
+
+    /// Index of the frame the next [`step`](Self::step) restores.
+    pub fn next_frame(&self) -> usize {
+        self.next_frame
+    }
+
+    /// Whether frame `i` is coded against the base mesh.
+    pub fn is_refresh(&self, i: usize) -> bool {
+        let k = self.quant.refresh_interval as usize;
+        k > 0 && i % k == 0
+    }
+
+    /// The frame that frame `next_frame()` is coded against: M'_0 or M'_{i−1}.
+    pub fn reference(&self) -> &[[f64; 3]] {
+        if self.is_refresh(self.next_frame) {
+            &self.base
+        } else {
+            &self.prev
+        }
+    }
+
+    pub fn base(&self) -> &[[f64; 3]] {
+        &self.base
+    }
+
+    /// Last restored frame (M'_0 before the first step).
+    pub fn current(&self) -> &[[f64; 3]] {
+        &self.prev
+    }
+
+    /// Unit-area normalisation of coefficients: r = q · step · scale.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Back to frame 1 (restart, looping).
+    pub fn rewind(&mut self) {
+        self.prev.clone_from(&self.base);
+        self.next_frame = 1;
+    }
+
+    /// Jump to refresh frame `i` (its reference is M'_0): the next step restores frame i.
+    pub fn seek_refresh(&mut self, i: usize) -> Result<(), DecodeError> {
+        if !self.is_refresh(i) {
+            return Err(DecodeError::BadValue { what: "seek target", detail: format!("frame {i} is not a refresh frame") });
+        }
+        self.next_frame = i;
+        Ok(())
+    }
+
+    /// Per-triangle gradients of `frame` (synthesis only, no solve).
+    pub fn synthesize_gradients(&mut self, frame: &FrameData) -> Result<&[Matrix3<f64>], DecodeError> {
+        let l = self.basis.len();
+        if frame.coeffs.len() != l * FUNCTIONS {
+            return Err(DecodeError::BadCount { what: "coefficients in frame", value: frame.coeffs.len() as u64, limit: (l * FUNCTIONS) as u64 });
+        }
+        for t in 0..FUNCTIONS {
+            let s = self.quant.steps[t] as f64 * self.scale;
+            for k in 0..l {
+                self.coeffs[(k, t)] = frame.coeffs[t * l + k] as f64 * s;
+            }
+        }
+        matmul(
+            self.vertex_functions.as_mut(),
+            Accum::Replace,
+            self.basis.vectors.as_ref(),
+            self.coeffs.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        let rs = self.quant.rotation_step as f64;
+        let global = exp_map(Vector3::new(frame.rotation[0] as f64 * rs, frame.rotation[1] as f64 * rs, frame.rotation[2] as f64 * rs));
+        let g = &self.vertex_functions;
+        for (j, t) in self.topology.triangles.iter().enumerate() {
+            let c = t.map(|v| self.topology.compact[v as usize] as usize);
+            let mut f = [0.0; FUNCTIONS];
+            for (x, fx) in f.iter_mut().enumerate() {
+                *fx = (g[(c[0], x)] + g[(c[1], x)] + g[(c[2], x)]) / 3.0;
+            }
+            let u = exp_map(Vector3::new(f[0], f[1], f[2]));
+            let p = Matrix3::identity() + stretch_matrix(&f[3..]);
+            self.gradients[j] = global * u * p;
+        }
+        Ok(&self.gradients)
+    }
+
+    /// Restore the next frame from its transmitted data; returns its positions.
+    pub fn step(&mut self, frame: &FrameData) -> Result<&[[f64; 3]], DecodeError> {
+        if frame.centroids.len() != self.topology.component_count {
+            return Err(DecodeError::BadCount { what: "centroids in frame", value: frame.centroids.len() as u64, limit: self.topology.component_count as u64 });
+        }
+        self.synthesize_gradients(frame)?;
+        let reference: &[[f64; 3]] = if self.is_refresh(self.next_frame) { &self.base } else { &self.prev };
+        self.poisson.solve(&self.topology, reference, &self.gradients, &mut self.solved);
+        let have = self.topology.centroids(&self.solved);
+        let ts = self.quant.translation_step as f64;
+        let shift: Vec<[f64; 3]> = have
+            .iter()
+            .zip(&frame.centroids)
+            .map(|(h, q)| [q[0] as f64 * ts - h[0], q[1] as f64 * ts - h[1], q[2] as f64 * ts - h[2]])
+            .collect();
+        for (v, p) in self.solved.iter_mut().enumerate() {
+            let s = shift[self.topology.component[v] as usize];
+            for d in 0..3 {
+                p[d] += s[d];
+            }
+        }
+        if self.solved.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(DecodeError::Numerical(format!("frame {} reconstructed to a non-finite position", self.next_frame)));
+        }
+        std::mem::swap(&mut self.prev, &mut self.solved);
+        self.next_frame += 1;
+        Ok(&self.prev)
+    }
+}

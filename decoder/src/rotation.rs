@@ -1,1 +1,106 @@
-//! TODO
+//! Rotation vectors (axis · angle, radians) ↔ rotation matrices: the exponential and
+//! logarithm maps of SO(3). The log map returns |ω| ≤ π; at exactly π the sign of the axis
+//! is chosen deterministically (first non-zero component positive).
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Rodrigues' formula. Accurate near 0 (Taylor terms below 1e-6 rad).
+pub fn exp_map(w: Vector3<f64>) -> Matrix3<f64> {
+    let t2 = w.norm_squared();
+    let k = w.cross_matrix();
+    let (a, b) = if t2 < 1e-12 {
+        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0)
+    } else {
+        let t = t2.sqrt();
+        (t.sin() / t, (1.0 - t.cos()) / t2)
+    };
+    Matrix3::identity() + k * a + k * k * b
+}
+
+/// Inverse of [`exp_map`] for a proper rotation matrix (det +1, orthonormal).
+pub fn log_map(r: &Matrix3<f64>) -> Vector3<f64> {
+    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let c = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
+    let s = 0.5 * v.norm(); // sin θ
+    let theta = s.atan2(c);
+    if theta < 1e-6 {
+        // θ/sinθ ≈ 1 + θ²/6
+        return v * (0.5 * (1.0 + theta * theta / 6.0));
+    }
+    if theta < std::f64::consts::PI - 1e-4 {
+        return v * (theta / (2.0 * s));
+    }
+    // Near π the antisymmetric part vanishes: recover the axis from R + Rᵀ = 2cosθ I + 2(1−cosθ) a aᵀ.
+    let b = (r + r.transpose()) * 0.5 - Matrix3::identity() * c;
+    let mut col = 0;
+    for i in 1..3 {
+        if b[(i, i)] > b[(col, col)] {
+            col = i;
+        }
+    }
+    let mut a: Vector3<f64> = b.column(col).into_owned();
+    let n = a.norm();
+    if n == 0.0 {
+        return Vector3::zeros();
+    }
+    a /= n;
+    let d = a.dot(&v);
+    if d < 0.0 || (d == 0.0 && first_nonzero_negative(&a)) {
+        a = -a;
+    }
+    a * theta
+}
+
+fn first_nonzero_negative(a: &Vector3<f64>) -> bool {
+    a.iter().find(|x| **x != 0.0).is_some_and(|x| *x < 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn check_roundtrip(w: Vector3<f64>, tol: f64) {
+        let r = exp_map(w);
+        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+        let w2 = log_map(&r);
+        assert!((exp_map(w2) - r).norm() < tol, "w={w:?} w2={w2:?}");
+        if w.norm() < PI - 1e-3 {
+            assert!((w2 - w).norm() < tol, "w={w:?} w2={w2:?}");
+        }
+    }
+
+    #[test]
+    fn exp_log_round_trip_near_zero() {
+        for &s in &[0.0, 1e-12, 1e-9, 1e-7, 1e-5, 1e-3, 0.1, 1.0] {
+            check_roundtrip(Vector3::new(0.3, -0.5, 0.8).normalize() * s, 1e-12);
+        }
+    }
+
+    #[test]
+    fn exp_log_round_trip_near_pi() {
+        let axis = Vector3::new(-0.2, 0.7, 0.4).normalize();
+        for &d in &[1e-2, 1e-4, 1e-6, 1e-9, 0.0] {
+            let w = axis * (PI - d);
+            let r = exp_map(w);
+            let w2 = log_map(&r);
+            assert!((exp_map(w2) - r).norm() < 1e-9, "d={d}");
+            assert!(w2.norm() <= PI + 1e-12);
+            if d > 0.0 {
+                assert!((w2 - w).norm() < 1e-6, "d={d} w={w:?} w2={w2:?}");
+            }
+        }
+        // exact π about x: R = diag(1,-1,-1)
+        let r = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+        let w = log_map(&r);
+        assert!((w - Vector3::new(PI, 0.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn known_rotation() {
+        let r = exp_map(Vector3::new(0.0, 0.0, PI / 2.0));
+        let e = r * Vector3::x();
+        assert!((e - Vector3::y()).norm() < 1e-15);
+    }
+}

@@ -1,1 +1,370 @@
-//! TODO
+//! The `EXT_spectral_animation` stream: header, segments, and the frame decoder.
+//! Byte layout: schema/README.md, section "Bitstream" (this file is its reference reader).
+
+use crate::basis::{Basis, Fingerprint};
+use crate::bitstream::{Reader, Writer};
+use crate::entropy::{ContextModel, SymbolDecoder, MAX_ALPHABET};
+use crate::mesh::Topology;
+use crate::reconstruct::{FrameData, Quantization, Reconstructor, FUNCTIONS};
+use crate::DecodeError;
+
+pub const MAGIC: &[u8; 4] = b"SACS";
+pub const VERSION: u16 = 1;
+const FLAG_EMBEDDED: u16 = 1;
+/// Limits that keep a hostile header from asking for absurd work.
+pub const MAX_BASES: u32 = 4096;
+pub const MAX_FRAMES: u32 = 1 << 20;
+
+/// Which basis the decoder uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BasisMode {
+    /// Recomputed from the base mesh and checked against the stored fingerprint.
+    Derived,
+    /// Read from the stream.
+    Embedded,
+}
+
+/// Stream header: everything but the segments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamHeader {
+    pub vertex_count: u32,
+    pub triangle_count: u32,
+    /// All frames, frame 0 (the base mesh) included.
+    pub frame_count: u32,
+    pub basis_count: u16,
+    pub quant: Quantization,
+    /// First basis index of each band; bands × functions are the entropy contexts.
+    pub band_starts: Vec<u16>,
+    pub fingerprint: Vec<u8>,
+    pub embedded_basis: Option<Vec<u8>>,
+    /// Transmitted counts per context, context = t · bands + band.
+    pub tables: Vec<Vec<u32>>,
+}
+
+impl StreamHeader {
+    pub fn basis_mode(&self) -> BasisMode {
+        if self.embedded_basis.is_some() {
+            BasisMode::Embedded
+        } else {
+            BasisMode::Derived
+        }
+    }
+
+    /// Context id of every coefficient position t·l + k of a frame.
+    pub fn contexts(&self) -> Vec<u16> {
+        coefficient_contexts(self.basis_count as usize, &self.band_starts)
+    }
+
+    pub fn write(&self, w: &mut Writer) {
+        w.bytes(MAGIC);
+        w.u16(VERSION);
+        w.u16(if self.embedded_basis.is_some() { FLAG_EMBEDDED } else { 0 });
+        w.u32(self.vertex_count);
+        w.u32(self.triangle_count);
+        w.u32(self.frame_count);
+        w.u16(self.basis_count);
+        w.u8(self.band_starts.len() as u8);
+        w.u8(FUNCTIONS as u8);
+        w.u16(self.quant.refresh_interval as u16);
+        w.u16(0);
+        for s in self.quant.steps {
+            w.f32(s);
+        }
+        w.f32(self.quant.translation_step);
+        w.f32(self.quant.rotation_step);
+        for &b in &self.band_starts {
+            w.u16(b);
+        }
+        w.u16(self.fingerprint.len() as u16);
+        w.bytes(&self.fingerprint);
+        if let Some(e) = &self.embedded_basis {
+            w.u32(e.len() as u32);
+            w.bytes(e);
+        }
+        for t in &self.tables {
+            w.varint(t.len() as u32);
+            for &c in t {
+                w.varint(c);
+            }
+        }
+    }
+
+    pub fn read(r: &mut Reader) -> Result<StreamHeader, DecodeError> {
+        if r.take(4, "magic")? != MAGIC {
+            return Err(DecodeError::BadMagic);
+        }
+        let version = r.u16("version")?;
+        if version != VERSION {
+            return Err(DecodeError::UnsupportedVersion(version));
+        }
+        let flags = r.u16("flags")?;
+        if flags & !FLAG_EMBEDDED != 0 {
+            return Err(DecodeError::BadValue { what: "flags", detail: format!("unknown bits {flags:#x}") });
+        }
+        let vertex_count = r.u32("vertex count")?;
+        let triangle_count = r.u32("triangle count")?;
+        let frame_count = r.u32("frame count")?;
+        if frame_count == 0 || frame_count > MAX_FRAMES {
+            return Err(DecodeError::BadCount { what: "frame count", value: frame_count as u64, limit: MAX_FRAMES as u64 });
+        }
+        let basis_count = r.u16("basis count")?;
+        if basis_count == 0 || basis_count as u32 > MAX_BASES || basis_count as u32 > vertex_count {
+            return Err(DecodeError::BadCount { what: "basis count", value: basis_count as u64, limit: (MAX_BASES.min(vertex_count)) as u64 });
+        }
+        let bands = r.u8("band count")? as usize;
+        if bands == 0 || bands > basis_count as usize {
+            return Err(DecodeError::BadCount { what: "band count", value: bands as u64, limit: basis_count as u64 });
+        }
+        let functions = r.u8("function count")?;
+        if functions as usize != FUNCTIONS {
+            return Err(DecodeError::BadValue { what: "function count", detail: format!("{functions}, expected {FUNCTIONS}") });
+        }
+        let refresh_interval = r.u16("refresh interval")? as u32;
+        let _reserved = r.u16("reserved")?;
+        let mut steps = [0f32; FUNCTIONS];
+        for s in steps.iter_mut() {
+            *s = positive(r.f32("quantization step")?, "quantization step")?;
+        }
+        let translation_step = positive(r.f32("translation step")?, "translation step")?;
+        let rotation_step = positive(r.f32("rotation step")?, "rotation step")?;
+        let mut band_starts = Vec::with_capacity(bands);
+        for i in 0..bands {
+            let b = r.u16("band start")?;
+            let ok = if i == 0 { b == 0 } else { b > band_starts[i - 1] && b < basis_count };
+            if !ok {
+                return Err(DecodeError::BadValue { what: "band start", detail: format!("band {i} starts at {b}") });
+            }
+            band_starts.push(b);
+        }
+        let fl = r.u16("fingerprint length")? as usize;
+        let fingerprint = r.take(fl, "fingerprint")?.to_vec();
+        let embedded_basis = if flags & FLAG_EMBEDDED != 0 {
+            let n = r.u32("embedded basis length")? as usize;
+            Some(r.take(n, "embedded basis")?.to_vec())
+        } else {
+            None
+        };
+        let mut tables = Vec::with_capacity(FUNCTIONS * bands);
+        for _ in 0..FUNCTIONS * bands {
+            let a = r.varint("table alphabet size")? as usize;
+            if a == 0 || a > MAX_ALPHABET {
+                return Err(DecodeError::BadCount { what: "table alphabet size", value: a as u64, limit: MAX_ALPHABET as u64 });
+            }
+            let mut t = Vec::with_capacity(a);
+            for _ in 0..a {
+                t.push(r.varint("table count")?);
+            }
+            tables.push(t);
+        }
+        Ok(StreamHeader {
+            vertex_count,
+            triangle_count,
+            frame_count,
+            basis_count,
+            quant: Quantization { steps, translation_step, rotation_step, refresh_interval },
+            band_starts,
+            fingerprint,
+            embedded_basis,
+            tables,
+        })
+    }
+}
+
+fn positive(x: f32, what: &'static str) -> Result<f32, DecodeError> {
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(DecodeError::BadValue { what, detail: format!("{x} is not positive") })
+    }
+}
+
+/// Context of coefficient position t·l + k: t · bands + (band containing k).
+pub fn coefficient_contexts(l: usize, band_starts: &[u16]) -> Vec<u16> {
+    let bands = band_starts.len();
+    let mut out = Vec::with_capacity(l * FUNCTIONS);
+    for t in 0..FUNCTIONS {
+        let mut b = 0;
+        for k in 0..l {
+            while b + 1 < bands && k >= band_starts[b + 1] as usize {
+                b += 1;
+            }
+            out.push((t * bands + b) as u16);
+        }
+    }
+    out
+}
+
+/// Band starts used by the encoder: 0, 4, 16, 32, 64, … below l.
+pub fn default_band_starts(l: usize) -> Vec<u16> {
+    let mut v = vec![0u16];
+    let mut b = 4usize;
+    while b < l {
+        v.push(b as u16);
+        b = if b == 4 { 16 } else { b * 2 };
+    }
+    v
+}
+
+/// First frame of every segment: frame 1 and every refresh frame.
+pub fn segment_starts(frame_count: usize, refresh_interval: u32) -> Vec<usize> {
+    let k = refresh_interval as usize;
+    (1..frame_count).filter(|&i| i == 1 || (k > 0 && i % k == 0)).collect()
+}
+
+/// Writes the side information of one frame (delta to the previous frame of its segment).
+pub fn write_side(w: &mut Writer, frame: &FrameData, prev: Option<&FrameData>) {
+    for d in 0..3 {
+        w.svarint(frame.rotation[d].wrapping_sub(prev.map_or(0, |p| p.rotation[d])));
+    }
+    for (c, x) in frame.centroids.iter().enumerate() {
+        for d in 0..3 {
+            w.svarint(x[d].wrapping_sub(prev.map_or(0, |p| p.centroids[c][d])));
+        }
+    }
+}
+
+/// Frame-by-frame decoder of one stream.
+pub struct Decoder<'a> {
+    pub header: StreamHeader,
+    recon: Reconstructor,
+    segments: Vec<&'a [u8]>,
+    starts: Vec<usize>,
+    contexts: Vec<u16>,
+    models: Vec<ContextModel>,
+    // current segment
+    side: Reader<'a>,
+    coded: Option<SymbolDecoder>,
+    last: Option<FrameData>,
+    /// Frame 0 has been returned.
+    started: bool,
+}
+
+impl<'a> Decoder<'a> {
+    /// Open a stream given the base mesh the glTF primitive stores (frame 0).
+    pub fn from_parts(stream: &'a [u8], base: &[[f32; 3]], triangles: &[[u32; 3]]) -> Result<Decoder<'a>, DecodeError> {
+        let mut r = Reader::new(stream);
+        let header = StreamHeader::read(&mut r)?;
+        if header.vertex_count as usize != base.len() {
+            return Err(DecodeError::BadCount { what: "stream vertex count vs base mesh", value: header.vertex_count as u64, limit: base.len() as u64 });
+        }
+        if header.triangle_count as usize != triangles.len() {
+            return Err(DecodeError::BadCount { what: "stream triangle count vs base mesh", value: header.triangle_count as u64, limit: triangles.len() as u64 });
+        }
+        let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
+        let sc = r.u32("segment count")? as usize;
+        if sc != starts.len() {
+            return Err(DecodeError::BadCount { what: "segment count", value: sc as u64, limit: starts.len() as u64 });
+        }
+        let mut lens = Vec::with_capacity(sc);
+        for _ in 0..sc {
+            lens.push(r.u32("segment length")? as usize);
+        }
+        let mut segments = Vec::with_capacity(sc);
+        for &n in &lens {
+            segments.push(r.take(n, "segment")?);
+        }
+        let models = header.tables.iter().map(|t| ContextModel::from_counts(t)).collect::<Result<Vec<_>, _>>()?;
+        let positions: Vec<[f64; 3]> = base.iter().map(|p| p.map(|x| x as f64)).collect();
+        if positions.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(DecodeError::BadMesh("non-finite base position".into()));
+        }
+        let topology = Topology::new(base.len(), triangles)?;
+        let ref_pos: Vec<[f64; 3]> = topology.referenced.iter().map(|&v| positions[v as usize]).collect();
+        let ref_tris = topology.compact_triangles();
+        let l = header.basis_count as usize;
+        let basis = match &header.embedded_basis {
+            Some(bytes) => {
+                let mass = crate::laplacian::lumped_mass(&ref_pos, &ref_tris);
+                Basis::from_embedded_bytes(bytes, ref_pos.len(), mass)?
+            }
+            None => {
+                let b = Basis::derive(&ref_pos, &ref_tris, l)?;
+                b.check_fingerprint(&Fingerprint { bytes: header.fingerprint.clone() })?;
+                b
+            }
+        };
+        if basis.len() != l {
+            return Err(DecodeError::BasisMismatch { detail: format!("stream has {l} bases, the base mesh gives {}", basis.len()) });
+        }
+        let contexts = header.contexts();
+        let recon = Reconstructor::new(topology, positions, basis, header.quant.clone())?;
+        Ok(Decoder { header, recon, segments, starts, contexts, models, side: Reader::new(&[]), coded: None, last: None, started: false })
+    }
+
+    pub fn frame_count(&self) -> usize {
+        self.header.frame_count as usize
+    }
+
+    /// Index of the frame [`next_frame`](Self::next_frame) returns.
+    pub fn position(&self) -> usize {
+        if !self.started {
+            0
+        } else {
+            self.recon.next_frame()
+        }
+    }
+
+    /// The reconstruction state (basis, topology) of this stream.
+    pub fn reconstructor(&self) -> &Reconstructor {
+        &self.recon
+    }
+
+    fn read_frame(&mut self, i: usize) -> Result<FrameData, DecodeError> {
+        if let Some(s) = self.starts.iter().position(|&f| f == i) {
+            let seg = self.segments[s];
+            let mut r = Reader::new(seg);
+            let side_len = r.varint("segment side length")? as usize;
+            let side_start = r.position();
+            let side = r.take(side_len, "segment side data")?;
+            let coded = &seg[side_start + side_len..];
+            self.side = Reader::new(side);
+            self.coded = Some(SymbolDecoder::new(coded)?);
+            self.last = None;
+        }
+        let comps = self.recon.topology.component_count;
+        let mut fd = FrameData { rotation: [0; 3], centroids: vec![[0; 3]; comps], coeffs: Vec::with_capacity(self.contexts.len()) };
+        for d in 0..3 {
+            let v = self.side.svarint("frame rotation")?;
+            fd.rotation[d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.rotation[d]));
+        }
+        for c in 0..comps {
+            for d in 0..3 {
+                let v = self.side.svarint("frame centroid")?;
+                fd.centroids[c][d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.centroids[c][d]));
+            }
+        }
+        let dec = self.coded.as_mut().ok_or(DecodeError::BadValue { what: "segment", detail: "no segment open".into() })?;
+        for &ctx in &self.contexts {
+            fd.coeffs.push(dec.decode(&self.models[ctx as usize])?);
+        }
+        self.last = Some(fd.clone());
+        Ok(fd)
+    }
+
+    /// The next frame's positions (frame 0 first), or None after the last frame.
+    pub fn next_frame(&mut self) -> Option<Result<Vec<[f32; 3]>, DecodeError>> {
+        let pos = self.position();
+        if pos == 0 {
+            self.started = true;
+            return Some(Ok(to_f32(self.recon.base())));
+        }
+        if pos >= self.frame_count() {
+            return None;
+        }
+        let r = self.read_frame(pos).and_then(|fd| self.recon.step(&fd).map(to_f32));
+        Some(r)
+    }
+
+    /// Every frame, frame 0 first.
+    pub fn decode_all(&mut self) -> Result<Vec<Vec<[f32; 3]>>, DecodeError> {
+        let mut out = Vec::with_capacity(self.frame_count());
+        while let Some(f) = self.next_frame() {
+            out.push(f?);
+        }
+        Ok(out)
+    }
+}
+
+fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
+    p.iter().map(|x| x.map(|c| c as f32)).collect()
+}
