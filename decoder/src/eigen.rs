@@ -1,9 +1,210 @@
 //! Smallest eigenpairs of the generalized problem L h = λ M h (M diagonal, positive).
-//! OWNER: spectral helper.
+//!
+//! Everything works in the symmetric form y = M^{1/2} h, A = M^{-1/2} L M^{-1/2}, so the
+//! eigenvectors come out M-orthonormal (Hᵀ M H = YᵀY = I).
+//!
+//! - **Kernel.** L is singular: constants on each connected component (of the structural
+//!   pattern of L, see [`crate::laplacian::components`]) are exact eigenvectors with λ = 0. They
+//!   are written down exactly (`1_c / sqrt(mass of c)`, components ordered by their smallest
+//!   vertex index) and deflated: every other vector is kept M-orthogonal to them.
+//! - **Dense path** (n ≤ [`DENSE_LIMIT`], or when the Krylov space would not fit): a dense
+//!   symmetric eigensolve of A.
+//! - **Sparse path**: shift-invert. K = L − σM with a small negative σ is positive definite;
+//!   it is factored once by faer's sparse Cholesky (AMD fill-reducing ordering), and the
+//!   operator T = M^{1/2} K^{-1} M^{1/2} (eigenvalues θ = 1/(λ − σ), largest wanted) is fed to a
+//!   **block Krylov–Schur (thick-restart block Lanczos) with full reorthogonalization**
+//!   written here. Why not faer's `partial_self_adjoint_eigen`: its Lanczos reorthogonalizes
+//!   one vector at a time with level-1 dot products (memory bound for 200+ vectors), uses an
+//!   absolute tolerance only, and cannot deflate the known kernel; the block form does
+//!   every reorthogonalization as matrix–matrix products and solves with a block of
+//!   right-hand sides at once, which is what makes l = 200 on a 7k-vertex mesh take well
+//!   under a second on one core.
+//! - The start block and any replacement vector are deterministic (splitmix64 of the index),
+//!   and every faer call uses `Par::Seq`: the result does not depend on the thread count.
+//! - Finally a Rayleigh–Ritz step in the original space (HᵀLH, dense, count × count) gives
+//!   the eigenvalues from Rayleigh quotients, accurate also for the smallest ones.
 
+use crate::laplacian::components;
 use crate::DecodeError;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::matmul::matmul;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::SparseColMat;
-use faer::Mat;
+use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
+
+/// Meshes up to this many vertices use the dense solver.
+pub const DENSE_LIMIT: usize = 600;
+/// Block size of the block Krylov–Schur iteration.
+pub const BLOCK: usize = 16;
+/// Convergence: Ritz residual ‖T y − θ y‖ ≤ TOLERANCE · θ_wanted (the smallest wanted θ).
+pub const TOLERANCE: f64 = 1e-11;
+/// Restart limit before [`DecodeError::Numerical`].
+pub const MAX_RESTARTS: usize = 200;
+
+/// Counters of one solve (no clock: `Instant` does not exist on wasm32-unknown-unknown).
+#[derive(Debug, Clone, Default)]
+pub struct EigenStats {
+    pub dense: bool,
+    pub components: usize,
+    pub sigma: f64,
+    pub restarts: usize,
+    /// Number of vectors the shift-invert operator was applied to.
+    pub operator_columns: usize,
+    /// Nonzeros of the Cholesky factor.
+    pub factor_nnz: usize,
+}
+
+/// The factored shifted matrix K = L − σM and the operator y ↦ M^{1/2} K^{-1} M^{1/2} y.
+pub struct ShiftInvert {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    sqrt_mass: Vec<f64>,
+    buffer: MemBuffer,
+    block: usize,
+}
+
+impl ShiftInvert {
+    /// Factor L − σM (σ may be any value that makes it positive definite).
+    pub fn new(
+        stiffness: &SparseColMat<usize, f64>,
+        mass: &[f64],
+        sigma: f64,
+        block: usize,
+    ) -> Result<ShiftInvert, DecodeError> {
+        let n = stiffness.nrows();
+        // K = L − σM: L stores every diagonal entry, so the pattern is L's.
+        let sym = stiffness.symbolic();
+        let mut kval = stiffness.val().to_vec();
+        for c in 0..n {
+            for idx in sym.col_ptr()[c]..sym.col_ptr()[c + 1] {
+                if sym.row_idx()[idx] == c {
+                    kval[idx] -= sigma * mass[c];
+                }
+            }
+        }
+        let k = SparseColMat::new(
+            sym.to_owned()
+                .map_err(|e| DecodeError::Numerical(format!("{e:?}")))?,
+            kval,
+        );
+        let symbolic = factorize_symbolic_cholesky(
+            k.symbolic(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| DecodeError::Numerical(format!("symbolic Cholesky: {e:?}")))?;
+        let mut values = vec![0.0f64; symbolic.len_val()];
+        {
+            let req = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
+            let mut buf =
+                MemBuffer::try_new(req).map_err(|e| DecodeError::Numerical(format!("{e:?}")))?;
+            symbolic
+                .factorize_numeric_llt::<f64>(
+                    &mut values,
+                    k.as_ref(),
+                    Side::Lower,
+                    Default::default(),
+                    Par::Seq,
+                    MemStack::new(&mut buf),
+                    Default::default(),
+                )
+                .map_err(|e| DecodeError::Numerical(format!("Cholesky of L − σM failed: {e:?}")))?;
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(DecodeError::Numerical(
+                "Cholesky factor is not finite".into(),
+            ));
+        }
+        let buffer = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(block, Par::Seq))
+            .map_err(|e| DecodeError::Numerical(format!("{e:?}")))?;
+        Ok(ShiftInvert {
+            symbolic,
+            values,
+            sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(),
+            buffer,
+            block,
+        })
+    }
+
+    pub fn factor_nnz(&self) -> usize {
+        self.values.len()
+    }
+
+    /// out = M^{1/2} K^{-1} M^{1/2} rhs (at most `block` columns).
+    pub fn apply(&mut self, mut out: MatMut<'_, f64>, rhs: MatRef<'_, f64>) {
+        assert!(rhs.ncols() <= self.block);
+        let n = rhs.nrows();
+        for j in 0..rhs.ncols() {
+            for i in 0..n {
+                out[(i, j)] = rhs[(i, j)] * self.sqrt_mass[i];
+            }
+        }
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            out.rb_mut(),
+            Par::Seq,
+            MemStack::new(&mut self.buffer),
+        );
+        for j in 0..rhs.ncols() {
+            for i in 0..n {
+                out[(i, j)] *= self.sqrt_mass[i];
+            }
+        }
+    }
+}
+
+/// Deterministic pseudo-random number in [−1, 1) (splitmix64; exact on every platform).
+pub fn det_random(seed: u64, index: u64) -> f64 {
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(index)
+        .wrapping_add(0x6A09_E667_F3BC_C909);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    ((z >> 11) as f64) * (2.0 / (1u64 << 53) as f64) - 1.0
+}
+
+fn validate(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    count: usize,
+) -> Result<(), DecodeError> {
+    let n = stiffness.nrows();
+    if stiffness.ncols() != n || mass.len() != n {
+        return Err(DecodeError::BadMesh(format!(
+            "stiffness is {}×{}, mass has {} entries",
+            n,
+            stiffness.ncols(),
+            mass.len()
+        )));
+    }
+    if count > n {
+        return Err(DecodeError::BadCount {
+            what: "eigenpair count",
+            value: count as u64,
+            limit: n as u64,
+        });
+    }
+    if let Some(i) = mass.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
+        return Err(DecodeError::BadMesh(format!(
+            "vertex {i} has mass {} (must be finite and > 0)",
+            mass[i]
+        )));
+    }
+    if stiffness.val().iter().any(|v| !v.is_finite()) {
+        return Err(DecodeError::BadMesh(
+            "stiffness matrix has a non-finite entry".into(),
+        ));
+    }
+    Ok(())
+}
 
 /// The `count` smallest eigenpairs, ascending; vectors M-orthonormal (Hᵀ M H = I), n × count.
 pub fn smallest_eigenpairs(
@@ -11,6 +212,615 @@ pub fn smallest_eigenpairs(
     mass: &[f64],
     count: usize,
 ) -> Result<(Vec<f64>, Mat<f64>), DecodeError> {
-    let _ = (stiffness, mass, count);
-    unimplemented!("spectral helper")
+    smallest_eigenpairs_with_stats(stiffness, mass, count).map(|(l, h, _)| (l, h))
+}
+
+/// [`smallest_eigenpairs`] plus solver counters.
+pub fn smallest_eigenpairs_with_stats(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    count: usize,
+) -> Result<(Vec<f64>, Mat<f64>, EigenStats), DecodeError> {
+    validate(stiffness, mass, count)?;
+    let n = stiffness.nrows();
+    let mut stats = EigenStats::default();
+    let (ncomp, label) = components(stiffness);
+    stats.components = ncomp;
+    // Exact kernel in y-space: y_c = M^{1/2} 1_c / sqrt(mass(c)).
+    let mut comp_mass = vec![0.0f64; ncomp];
+    for v in 0..n {
+        comp_mass[label[v]] += mass[v];
+    }
+    let mut y0 = Mat::<f64>::zeros(n, ncomp);
+    for v in 0..n {
+        y0[(v, label[v])] = (mass[v] / comp_mass[label[v]]).sqrt();
+    }
+    let want = count.saturating_sub(ncomp);
+    let mut y = Mat::<f64>::zeros(n, count);
+    let nk = count.min(ncomp);
+    y.as_mut()
+        .subcols_mut(0, nk)
+        .copy_from(y0.as_ref().subcols(0, nk));
+    if want > 0 {
+        let m_max = krylov_dim(want);
+        if n <= DENSE_LIMIT || m_max + BLOCK + ncomp > n {
+            stats.dense = true;
+            let ydense = dense_path(stiffness, mass, y0.as_ref(), want)?;
+            y.as_mut().subcols_mut(ncomp, want).copy_from(&ydense);
+        } else {
+            let area: f64 = mass.iter().sum();
+            // Weyl: λ_k ≈ 4πk / area on a closed surface; shift a little below zero.
+            let sigma = -1e-2 * 4.0 * std::f64::consts::PI * (want as f64) / area;
+            stats.sigma = sigma;
+            let mut op = ShiftInvert::new(stiffness, mass, sigma, BLOCK)?;
+            stats.factor_nnz = op.factor_nnz();
+            let ykr = krylov_schur(&mut op, y0.as_ref(), want, m_max, &mut stats)?;
+            y.as_mut().subcols_mut(ncomp, want).copy_from(&ykr);
+        }
+    }
+    // H = M^{-1/2} Y.
+    let mut h = y;
+    for j in 0..count {
+        for i in 0..n {
+            h[(i, j)] /= mass[i].sqrt();
+        }
+    }
+    // Rayleigh–Ritz in the original space on the non-kernel part.
+    let mut lambda = vec![0.0f64; count];
+    if want > 0 {
+        let hw = h.as_ref().subcols(ncomp, want);
+        let mut lh = Mat::<f64>::zeros(n, want);
+        sparse_dense_matmul(
+            lh.as_mut(),
+            Accum::Replace,
+            stiffness.as_ref(),
+            hw,
+            1.0,
+            Par::Seq,
+        );
+        let mut g = Mat::<f64>::zeros(want, want);
+        matmul(
+            g.as_mut(),
+            Accum::Replace,
+            hw.transpose(),
+            lh.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        let (s, q) = sym_evd(&g)?;
+        let mut hq = Mat::<f64>::zeros(n, want);
+        matmul(hq.as_mut(), Accum::Replace, hw, q.as_ref(), 1.0, Par::Seq);
+        h.as_mut().subcols_mut(ncomp, want).copy_from(&hq);
+        lambda[ncomp..].copy_from_slice(&s);
+    }
+    if lambda.iter().any(|v| !v.is_finite())
+        || (0..count).any(|j| (0..n).any(|i| !h[(i, j)].is_finite()))
+    {
+        return Err(DecodeError::Numerical(
+            "eigen solve produced a non-finite value".into(),
+        ));
+    }
+    Ok((lambda, h, stats))
+}
+
+/// Krylov space size for `want` eigenpairs (a multiple of the block size).
+fn krylov_dim(want: usize) -> usize {
+    let m = (2 * want + BLOCK).max(want + 4 * BLOCK);
+    m.div_ceil(BLOCK) * BLOCK
+}
+
+/// Symmetric eigendecomposition (ascending) of a small dense matrix (lower triangle read).
+fn sym_evd(a: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>), DecodeError> {
+    let k = a.nrows();
+    let mut s = Mat::<f64>::zeros(k, 1);
+    let mut u = Mat::<f64>::zeros(k, k);
+    let req = faer::linalg::evd::self_adjoint_evd_scratch::<f64>(
+        k,
+        faer::linalg::evd::ComputeEigenvectors::Yes,
+        Par::Seq,
+        Default::default(),
+    );
+    let mut buf = MemBuffer::try_new(req).map_err(|e| DecodeError::Numerical(format!("{e:?}")))?;
+    faer::linalg::evd::self_adjoint_evd(
+        a.as_ref(),
+        s.as_mut().col_mut(0).as_diagonal_mut(),
+        Some(u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .map_err(|e| DecodeError::Numerical(format!("dense eigensolver: {e:?}")))?;
+    Ok(((0..k).map(|i| s[(i, 0)]).collect(), u))
+}
+
+/// Dense: eigenvectors (y-space) of A = M^{-1/2} L M^{-1/2} for the `want` smallest
+/// eigenvalues outside the kernel span y0.
+fn dense_path(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    y0: MatRef<'_, f64>,
+    want: usize,
+) -> Result<Mat<f64>, DecodeError> {
+    let n = stiffness.nrows();
+    let ncomp = y0.ncols();
+    let mut a = Mat::<f64>::zeros(n, n);
+    let sym = stiffness.symbolic();
+    let isq: Vec<f64> = mass.iter().map(|m| 1.0 / m.sqrt()).collect();
+    for c in 0..n {
+        for idx in sym.col_ptr()[c]..sym.col_ptr()[c + 1] {
+            let r = sym.row_idx()[idx];
+            a[(r, c)] += stiffness.val()[idx] * isq[r] * isq[c];
+        }
+    }
+    // Symmetrize exactly, then move the kernel above the spectrum: A + g·Y0 Y0ᵀ with g
+    // beyond a Gershgorin bound, so the `want` smallest eigenvectors are the wanted ones.
+    let mut gersh = 0.0f64;
+    for c in 0..n {
+        for r in c + 1..n {
+            let v = 0.5 * (a[(r, c)] + a[(c, r)]);
+            a[(r, c)] = v;
+            a[(c, r)] = v;
+        }
+    }
+    for r in 0..n {
+        gersh = gersh.max((0..n).map(|c| a[(r, c)].abs()).sum::<f64>());
+    }
+    if ncomp > 0 {
+        matmul(
+            a.as_mut(),
+            Accum::Add,
+            y0,
+            y0.transpose(),
+            2.0 * gersh + 1.0,
+            Par::Seq,
+        );
+    }
+    let (_s, u) = sym_evd(&a)?;
+    let mut y = u.as_ref().subcols(0, want).to_owned();
+    // Remove the kernel component (rounding level) and re-orthonormalize.
+    project_out(y.as_mut(), y0, 0);
+    let mut r = Mat::<f64>::zeros(want, want);
+    mgs_block(y.as_mut(), 0, want, &mut r, y0, 1)?;
+    Ok(y)
+}
+
+/// w ← w − Y0 (Y0ᵀ w), twice (columns `from..`).
+fn project_out(mut w: MatMut<'_, f64>, basis: MatRef<'_, f64>, from: usize) {
+    if basis.ncols() == 0 {
+        return;
+    }
+    let nc = w.ncols() - from;
+    let mut c = Mat::<f64>::zeros(basis.ncols(), nc);
+    for _ in 0..2 {
+        matmul(
+            c.as_mut(),
+            Accum::Replace,
+            basis.transpose(),
+            w.rb().subcols(from, nc),
+            1.0,
+            Par::Seq,
+        );
+        matmul(
+            w.rb_mut().subcols_mut(from, nc),
+            Accum::Add,
+            basis,
+            c.as_ref(),
+            -1.0,
+            Par::Seq,
+        );
+    }
+}
+
+/// Modified Gram–Schmidt (two passes) of columns `start..start+b` of `v`, which must already
+/// be orthogonal to columns `0..start` and to `kernel`. Writes the triangular factor into
+/// `r` (b × b). A column that (nearly) vanishes is replaced by a deterministic pseudo-random
+/// vector orthogonalized against everything before it (its R column stays zero).
+fn mgs_block(
+    mut v: MatMut<'_, f64>,
+    start: usize,
+    b: usize,
+    r: &mut Mat<f64>,
+    kernel: MatRef<'_, f64>,
+    seed: u64,
+) -> Result<(), DecodeError> {
+    let n = v.nrows();
+    r.fill(0.0);
+    for j in 0..b {
+        let col = start + j;
+        let norm0 = v.rb().col(col).norm_l2();
+        for _pass in 0..2 {
+            for i in 0..j {
+                let (qi, mut wj) = v.rb_mut().two_cols_mut(start + i, col);
+                let d = qi.rb().transpose() * wj.rb();
+                wj -= faer::Scale(d) * qi.rb();
+                r[(i, j)] += d;
+            }
+        }
+        let norm = v.rb().col(col).norm_l2();
+        if norm > 1e-8 * norm0 && norm > 0.0 && norm.is_finite() {
+            r[(j, j)] = norm;
+            let mut wj = v.rb_mut().col_mut(col);
+            wj *= faer::Scale(1.0 / norm);
+            continue;
+        }
+        // Replacement: random vector orthogonal to kernel and columns 0..col.
+        for i in 0..j {
+            r[(i, j)] = 0.0;
+        }
+        let mut ok = false;
+        for attempt in 0..4u64 {
+            for i in 0..n {
+                v[(i, col)] = det_random(
+                    seed.wrapping_mul(31)
+                        .wrapping_add(attempt * 1_000_003 + col as u64),
+                    i as u64,
+                );
+            }
+            project_out(v.rb_mut().subcols_mut(0, col + 1), kernel, col);
+            for _ in 0..2 {
+                if col > 0 {
+                    let mut c = Mat::<f64>::zeros(col, 1);
+                    let (prev, mut w) = v.rb_mut().split_at_col_mut(col);
+                    let w0 = w.rb_mut().subcols_mut(0, 1);
+                    matmul(
+                        c.as_mut(),
+                        Accum::Replace,
+                        prev.rb().transpose(),
+                        w0.rb(),
+                        1.0,
+                        Par::Seq,
+                    );
+                    matmul(
+                        w.rb_mut().subcols_mut(0, 1),
+                        Accum::Add,
+                        prev.rb(),
+                        c.as_ref(),
+                        -1.0,
+                        Par::Seq,
+                    );
+                }
+            }
+            let nn = v.rb().col(col).norm_l2();
+            if nn > 1e-3 && nn.is_finite() {
+                let mut wj = v.rb_mut().col_mut(col);
+                wj *= faer::Scale(1.0 / nn);
+                ok = true;
+                break;
+            }
+        }
+        if !ok {
+            return Err(DecodeError::Numerical(
+                "Krylov basis could not be extended".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Block Krylov–Schur for the `want` largest eigenvalues of the shift-invert operator in the
+/// complement of `kernel`. Returns the Ritz vectors (y-space), largest θ first.
+///
+/// Invariant: A V[:, 0..k] = V[:, 0..k+b] T[0..k+b, 0..k] with V orthonormal and ⟂ kernel.
+/// The Rayleigh quotient S = V[:, 0..k]ᵀ A V[:, 0..k] is taken from the upper triangle of T
+/// (the coefficients of the full reorthogonalization), mirrored.
+fn krylov_schur(
+    op: &mut ShiftInvert,
+    kernel: MatRef<'_, f64>,
+    want: usize,
+    m_max: usize,
+    stats: &mut EigenStats,
+) -> Result<Mat<f64>, DecodeError> {
+    let n = kernel.nrows();
+    let b = BLOCK;
+    let cap = m_max + b;
+    let mut v = Mat::<f64>::zeros(n, cap);
+    let mut t = Mat::<f64>::zeros(cap, cap);
+    let mut w = Mat::<f64>::zeros(n, b);
+    let mut c = Mat::<f64>::zeros(cap, b);
+    let mut c2 = Mat::<f64>::zeros(cap, b);
+    let mut rblk = Mat::<f64>::zeros(b, b);
+    let mut tmp = Mat::<f64>::zeros(n, m_max);
+    let mut seed = 1u64;
+
+    for j in 0..b {
+        for i in 0..n {
+            v[(i, j)] = det_random(0, (j * n + i) as u64);
+        }
+    }
+    project_out(v.as_mut().subcols_mut(0, b), kernel, 0);
+    mgs_block(v.as_mut(), 0, b, &mut rblk, kernel, seed)?;
+    let mut k = 0usize;
+    for restart in 0..=MAX_RESTARTS {
+        stats.restarts = restart;
+        while k + b <= m_max {
+            op.apply(w.as_mut(), v.as_ref().subcols(k, b));
+            stats.operator_columns += b;
+            project_out(w.as_mut(), kernel, 0);
+            let basis = v.as_ref().subcols(0, k + b);
+            let mut cc = c.as_mut().subrows_mut(0, k + b);
+            matmul(
+                cc.rb_mut(),
+                Accum::Replace,
+                basis.transpose(),
+                w.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            matmul(w.as_mut(), Accum::Add, basis, cc.rb(), -1.0, Par::Seq);
+            let mut cc2 = c2.as_mut().subrows_mut(0, k + b);
+            matmul(
+                cc2.rb_mut(),
+                Accum::Replace,
+                basis.transpose(),
+                w.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            matmul(w.as_mut(), Accum::Add, basis, cc2.rb(), -1.0, Par::Seq);
+            cc += cc2.rb();
+            t.as_mut().submatrix_mut(0, k, k + b, b).copy_from(cc.rb());
+            v.as_mut().subcols_mut(k + b, b).copy_from(&w);
+            seed += 1;
+            mgs_block(v.as_mut(), k + b, b, &mut rblk, kernel, seed)?;
+            t.as_mut().submatrix_mut(k + b, k, b, b).copy_from(&rblk);
+            k += b;
+        }
+        // Rayleigh–Ritz on S = sym(upper(T[0..k, 0..k])).
+        let mut s = Mat::<f64>::zeros(k, k);
+        for jj in 0..k {
+            for ii in 0..=jj {
+                s[(ii, jj)] = t[(ii, jj)];
+                s[(jj, ii)] = t[(ii, jj)];
+            }
+        }
+        let (theta_asc, u) = sym_evd(&s)?;
+        // Descending order.
+        let theta: Vec<f64> = theta_asc.iter().rev().copied().collect();
+        let mut z = Mat::<f64>::zeros(k, k);
+        for jj in 0..k {
+            z.as_mut().col_mut(jj).copy_from(u.as_ref().col(k - 1 - jj));
+        }
+        // Residuals ‖E z_j‖, E = T[k..k+b, 0..k].
+        let mut ez = Mat::<f64>::zeros(b, k);
+        matmul(
+            ez.as_mut(),
+            Accum::Replace,
+            t.as_ref().submatrix(k, 0, b, k),
+            z.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        let theta_want = theta[want - 1];
+        if !(theta_want > 0.0 && theta_want.is_finite()) {
+            return Err(DecodeError::Numerical(format!(
+                "shift-invert operator not positive (θ = {theta_want})"
+            )));
+        }
+        let tol = (TOLERANCE * theta_want).max(1e-14 * theta[0]);
+        let converged = (0..want).all(|jj| ez.as_ref().col(jj).norm_l2() <= tol);
+        if converged {
+            let mut y = Mat::<f64>::zeros(n, want);
+            matmul(
+                y.as_mut(),
+                Accum::Replace,
+                v.as_ref().subcols(0, k),
+                z.as_ref().subcols(0, want),
+                1.0,
+                Par::Seq,
+            );
+            return Ok(y);
+        }
+        if restart == MAX_RESTARTS {
+            break;
+        }
+        // Thick restart: keep p Ritz vectors plus the residual block.
+        let p = (want + (m_max - want) / 2).min(m_max - b).max(want);
+        let mut tp = tmp.as_mut().subcols_mut(0, p);
+        matmul(
+            tp.rb_mut(),
+            Accum::Replace,
+            v.as_ref().subcols(0, k),
+            z.as_ref().subcols(0, p),
+            1.0,
+            Par::Seq,
+        );
+        v.as_mut().subcols_mut(0, p).copy_from(tp.rb());
+        let resid = v.as_ref().subcols(k, b).to_owned();
+        v.as_mut().subcols_mut(p, b).copy_from(&resid);
+        t.fill(0.0);
+        for jj in 0..p {
+            t[(jj, jj)] = theta[jj];
+        }
+        t.as_mut()
+            .submatrix_mut(p, 0, b, p)
+            .copy_from(ez.as_ref().subcols(0, p));
+        k = p;
+    }
+    Err(DecodeError::Numerical(format!(
+        "eigen solver did not converge in {MAX_RESTARTS} restarts"
+    )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::laplacian::tests::{grid, icosphere};
+    use crate::laplacian::{cotangent_laplacian, lumped_mass};
+
+    fn check_pairs(
+        l: &SparseColMat<usize, f64>,
+        m: &[f64],
+        lam: &[f64],
+        h: &Mat<f64>,
+    ) -> (f64, f64) {
+        let n = m.len();
+        let k = lam.len();
+        let mut lh = Mat::<f64>::zeros(n, k);
+        sparse_dense_matmul(
+            lh.as_mut(),
+            Accum::Replace,
+            l.as_ref(),
+            h.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        let mut res: f64 = 0.0;
+        for j in 0..k {
+            let mut r2 = 0.0;
+            for i in 0..n {
+                let r = lh[(i, j)] - lam[j] * m[i] * h[(i, j)];
+                r2 += r * r / m[i];
+            }
+            res = res.max(r2.sqrt() / lam[j].abs().max(1.0));
+        }
+        let mut orth: f64 = 0.0;
+        for a in 0..k {
+            for bb in 0..k {
+                let d: f64 = (0..n).map(|i| h[(i, a)] * m[i] * h[(i, bb)]).sum();
+                orth = orth.max((d - if a == bb { 1.0 } else { 0.0 }).abs());
+            }
+        }
+        (res, orth)
+    }
+
+    #[test]
+    fn grid_neumann_eigenvalues() {
+        // Unit square, free boundary: λ = π²(i² + j²): 0, π², π², 2π², 4π², 4π², 5π², 5π² ...
+        let mut exact: Vec<f64> = Vec::new();
+        for i in 0..6 {
+            for j in 0..6 {
+                exact.push(std::f64::consts::PI.powi(2) * (i * i + j * j) as f64);
+            }
+        }
+        exact.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let mut prev_err = f64::INFINITY;
+        for &k in &[16usize, 32, 48] {
+            let (p, t) = grid(k);
+            let l = cotangent_laplacian(&p, &t);
+            let m = lumped_mass(&p, &t);
+            let (lam, h) = smallest_eigenpairs(&l, &m, 10).unwrap();
+            let (res, orth) = check_pairs(&l, &m, &lam, &h);
+            assert!(res < 1e-8 && orth < 1e-10, "k={k} res {res} orth {orth}");
+            assert!(lam[0].abs() < 1e-10);
+            let err = (1..10)
+                .map(|i| ((lam[i] - exact[i]) / exact[i]).abs())
+                .fold(0.0, f64::max);
+            assert!(err < prev_err, "no convergence: {err} after {prev_err}");
+            prev_err = err;
+            if k == 48 {
+                assert!(err < 0.02, "relative error {err}: {lam:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn sphere_eigenvalues_and_multiplicities() {
+        let (p, t) = icosphere(4); // 2562 vertices: sparse path
+        let l = cotangent_laplacian(&p, &t);
+        let m = lumped_mass(&p, &t);
+        let (lam, h, stats) = smallest_eigenpairs_with_stats(&l, &m, 16).unwrap();
+        assert!(!stats.dense);
+        let (res, orth) = check_pairs(&l, &m, &lam, &h);
+        assert!(res < 1e-8 && orth < 1e-10, "res {res} orth {orth}");
+        let mut idx = 0;
+        for deg in 0..4usize {
+            let exact = (deg * (deg + 1)) as f64;
+            for _ in 0..(2 * deg + 1) {
+                assert!(
+                    (lam[idx] - exact).abs() < 0.01 * exact.max(1.0),
+                    "λ_{idx} = {} vs {exact}",
+                    lam[idx]
+                );
+                idx += 1;
+            }
+        }
+    }
+
+    #[test]
+    fn sparse_matches_dense() {
+        let (p, t) = icosphere(3); // 642 vertices
+        let mut p = p;
+        for (i, q) in p.iter_mut().enumerate() {
+            // break the symmetry a little so the spectrum is simple
+            let s = 1.0 + 0.05 * det_random(7, i as u64);
+            *q = [q[0] * s * 1.3, q[1] * s, q[2] * s * 0.8];
+        }
+        let l = cotangent_laplacian(&p, &t);
+        let m = lumped_mass(&p, &t);
+        let count = 40;
+        let (ls, hs, st) = smallest_eigenpairs_with_stats(&l, &m, count).unwrap();
+        assert!(!st.dense);
+        let y0 = {
+            let n = m.len();
+            let a: f64 = m.iter().sum();
+            Mat::<f64>::from_fn(n, 1, |i, _| (m[i] / a).sqrt())
+        };
+        let yd = dense_path(&l, &m, y0.as_ref(), count - 1).unwrap();
+        let mut hd = Mat::<f64>::zeros(m.len(), count);
+        hd.as_mut().subcols_mut(0, 1).copy_from(&y0);
+        hd.as_mut().subcols_mut(1, count - 1).copy_from(&yd);
+        for j in 0..count {
+            for i in 0..m.len() {
+                hd[(i, j)] /= m[i].sqrt();
+            }
+        }
+        for j in 1..count {
+            let hj = hd.as_ref().col(j);
+            let mut lh = Mat::<f64>::zeros(m.len(), 1);
+            sparse_dense_matmul(
+                lh.as_mut(),
+                Accum::Replace,
+                l.as_ref(),
+                hj.as_mat(),
+                1.0,
+                Par::Seq,
+            );
+            let ld: f64 = (0..m.len()).map(|i| hj[i] * lh[(i, 0)]).sum();
+            assert!(
+                ((ls[j] - ld) / ld).abs() < 1e-8,
+                "λ_{j}: sparse {} dense {}",
+                ls[j],
+                ld
+            );
+        }
+        let (res, orth) = check_pairs(&l, &m, &ls, &hs);
+        assert!(res < 1e-8 && orth < 1e-10, "res {res} orth {orth}");
+    }
+
+    #[test]
+    fn two_components_two_zero_eigenvalues() {
+        let (mut p, mut t) = grid(20);
+        let off = p.len() as u32;
+        let (p2, t2) = grid(25);
+        p.extend(p2.iter().map(|q| [q[0] * 0.5 + 3.0, q[1] * 0.5, q[2]]));
+        t.extend(t2.iter().map(|x| [x[0] + off, x[1] + off, x[2] + off]));
+        let l = cotangent_laplacian(&p, &t);
+        let m = lumped_mass(&p, &t);
+        let (lam, h, st) = smallest_eigenpairs_with_stats(&l, &m, 12).unwrap();
+        assert_eq!(st.components, 2);
+        assert!(!st.dense);
+        assert_eq!(lam[0], 0.0);
+        assert_eq!(lam[1], 0.0);
+        assert!(lam[2] > 1.0);
+        let (res, orth) = check_pairs(&l, &m, &lam, &h);
+        assert!(res < 1e-8 && orth < 1e-10, "res {res} orth {orth}");
+        // the unit square's first nonzero is π², the half square's 4π²
+        assert!((lam[2] / std::f64::consts::PI.powi(2) - 1.0).abs() < 0.02);
+    }
+
+    #[test]
+    fn errors_not_panics() {
+        let (p, t) = grid(4);
+        let l = cotangent_laplacian(&p, &t);
+        let mut m = lumped_mass(&p, &t);
+        assert!(matches!(
+            smallest_eigenpairs(&l, &m, 26),
+            Err(DecodeError::BadCount { .. })
+        ));
+        m[3] = 0.0;
+        assert!(smallest_eigenpairs(&l, &m, 3).is_err());
+        m[3] = f64::NAN;
+        assert!(smallest_eigenpairs(&l, &m, 3).is_err());
+        assert!(smallest_eigenpairs(&l, &m[..5], 3).is_err());
+    }
 }
