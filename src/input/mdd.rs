@@ -52,10 +52,10 @@ pub fn parse_mdd(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
         ));
     }
     let (n, frames) = (num_points as usize, num_frames as usize);
-    let frame_bytes = n as u64 * 12;
-    let header = 8 + 4 * frames as u64;
-    let expected = header + frames as u64 * frame_bytes;
-    let actual = bytes.len() as u64;
+    let frame_bytes = n as u128 * 12;
+    let header = 8 + 4 * frames as u128;
+    let expected = header + frames as u128 * frame_bytes;
+    let actual = bytes.len() as u128;
     if actual < expected {
         let msg = if actual < header {
             format!(

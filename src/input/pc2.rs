@@ -71,11 +71,11 @@ pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
         ));
     }
     let (n, frames) = (num_points as usize, num_samples as usize);
-    let frame_bytes = n as u64 * 12;
-    let expected = PC2_HEADER_BYTES as u64 + frames as u64 * frame_bytes;
-    let actual = bytes.len() as u64;
+    let frame_bytes = n as u128 * 12;
+    let expected = PC2_HEADER_BYTES as u128 + frames as u128 * frame_bytes;
+    let actual = bytes.len() as u128;
     if actual < expected {
-        let complete = (actual - PC2_HEADER_BYTES as u64) / frame_bytes;
+        let complete = (actual - PC2_HEADER_BYTES as u128) / frame_bytes;
         return Err(InputError::at(
             path,
             format!(
