@@ -8,3 +8,4 @@ pub mod container;
 pub mod encode;
 pub mod input;
 pub mod metrics;
+pub mod verify;

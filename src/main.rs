@@ -1,1 +1,252 @@
-fn main() {}
+//! `gltf-sac`: compress vertex animations into `EXT_spectral_animation`, decode them back to a
+//! standard glTF morph animation, and verify the round trip.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use gltf_sac::container::{self, StreamRecord};
+use gltf_sac::encode::{self, EncoderOptions, VertexConversion};
+use gltf_sac::input;
+use gltf_sac::verify;
+use sac_decoder::stream::BasisMode;
+
+#[derive(Parser)]
+#[command(
+    name = "gltf-sac",
+    version,
+    about = "Spectral Animation Compression for glTF: compress vertex animations into EXT_spectral_animation",
+    long_about = "Compress an animated mesh into a glTF/GLB whose EXT_spectral_animation extension holds \
+                  the Spectral Animation Compression stream; the base mesh (frame 0) is an ordinary \
+                  primitive, so viewers without the extension show it static.\n\n\
+                  Inputs: an OBJ mesh with a PC2 or MDD point cache (--mesh REF.obj IN.pc2), or a numbered \
+                  OBJ sequence ('frames/mesh_%04d.obj').",
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    encode: EncodeArgs,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Decode a compressed file into a standard glTF animation (one morph target per frame,
+    /// STEP weights) that any viewer plays.
+    Decode {
+        /// Compressed .glb/.gltf with EXT_spectral_animation.
+        input: PathBuf,
+        /// Output .glb (or .gltf).
+        output: PathBuf,
+        /// Which stream to decode (index into the extension's streams).
+        #[arg(long, default_value_t = 0)]
+        stream: usize,
+    },
+    /// Decode a compressed file and compare it with the original frames: KG error, STED,
+    /// max/RMS error, bits per vertex per frame, sizes and times.
+    Verify(VerifyArgs),
+}
+
+#[derive(Args)]
+struct VerifyArgs {
+    /// The original: a .pc2/.mdd point cache (with --mesh) or an OBJ sequence pattern.
+    original: String,
+    /// The compressed .glb/.gltf.
+    compressed: PathBuf,
+    /// Reference OBJ mesh giving connectivity for a point cache.
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+    /// Print one JSON object (one per line and clip) instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Exit with status 1 when the KG error (percent) is above this.
+    #[arg(long)]
+    max_kg: Option<f64>,
+    /// Exit with status 1 when STED is above this.
+    #[arg(long)]
+    max_sted: Option<f64>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BasisArg {
+    /// The decoder recomputes the basis from the base mesh (zero bits; costs decode time).
+    Derived,
+    /// The quantized basis is stored in the file (costs bits; fast to open).
+    Embedded,
+}
+
+#[derive(Args)]
+struct EncodeArgs {
+    /// Input: .pc2 / .mdd point cache (needs --mesh), or an OBJ sequence pattern like 'frames/mesh_%04d.obj'.
+    input: Option<String>,
+    /// Output .glb (or .gltf).
+    output: Option<PathBuf>,
+    /// Reference OBJ mesh (connectivity and vertex order of the point cache).
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+    /// Number of Manifold Harmonics bases l (cut to a spectral gap at or below it).
+    #[arg(long, default_value_t = 200)]
+    bases: usize,
+    /// Quantization step of both function groups (rotation in radians, stretch as strain,
+    /// per unit-area-normalised coefficient). Smaller: better quality, more bits.
+    #[arg(long)]
+    step: Option<f32>,
+    /// Step of the rotation group only (overrides --step).
+    #[arg(long)]
+    rotation_step: Option<f32>,
+    /// Step of the stretch group only (overrides --step).
+    #[arg(long)]
+    stretch_step: Option<f32>,
+    /// Face-to-vertex conversion: lsq (least-squares fit, stable; default), average
+    /// (area-weighted), seed (the paper's (CᵀC)⁻¹Cᵀ, unstable under truncation).
+    #[arg(long, value_enum, default_value_t = VertexConversion::Lsq)]
+    vertex_conversion: VertexConversion,
+    /// Where the decoder gets the basis.
+    #[arg(long, value_enum, default_value_t = BasisArg::Derived)]
+    basis: BasisArg,
+    /// Every N-th frame is coded against the base mesh instead of the previous frame: bounds
+    /// the closed loop's drift and gives seek points (0: never).
+    #[arg(long, default_value_t = 10)]
+    refresh: u32,
+    /// Do not remove the per-frame global rotation before the log map.
+    #[arg(long)]
+    keep_rotation: bool,
+    /// Frames per second stored in the file (default: the cache's rate, else 30).
+    #[arg(long)]
+    fps: Option<f32>,
+    /// Print timings and bit accounting.
+    #[arg(short, long)]
+    verbose: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Some(Command::Decode { input, output, stream }) => run_decode(&input, &output, stream),
+        Some(Command::Verify(a)) => run_verify(&a),
+        None => run_encode(&cli.encode),
+    };
+    match r {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("gltf-sac: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
+    let (Some(input), Some(output)) = (&a.input, &a.output) else {
+        return Err("usage: gltf-sac [OPTIONS] --mesh REF.obj IN.pc2 OUT.glb (see --help)".into());
+    };
+    let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
+    let d = EncoderOptions::default();
+    let opts = EncoderOptions {
+        bases: a.bases,
+        rotation_step: a.rotation_step.or(a.step).unwrap_or(d.rotation_step),
+        stretch_step: a.stretch_step.or(a.step).unwrap_or(d.stretch_step),
+        vertex_conversion: a.vertex_conversion,
+        basis: match a.basis {
+            BasisArg::Derived => BasisMode::Derived,
+            BasisArg::Embedded => BasisMode::Embedded,
+        },
+        refresh_interval: a.refresh,
+        remove_rotation: !a.keep_rotation,
+    };
+    let bar = if std::io::stderr().is_terminal() && seq.frames.len() > 20 {
+        let b = indicatif::ProgressBar::new(seq.frames.len() as u64 - 1);
+        b.set_style(indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {eta} left").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+        b.set_message(format!("encoding {}", seq.name));
+        Some(b)
+    } else {
+        None
+    };
+    let enc = encode::encode(&seq, &opts, |i, _| {
+        if let Some(b) = &bar {
+            b.set_position(i as u64);
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let fps = a.fps.or(seq.fps).filter(|f| f.is_finite() && *f > 0.0).unwrap_or(30.0);
+    let record = StreamRecord {
+        name: seq.name.clone(),
+        bytes: enc.bytes.clone(),
+        frame_count: seq.frames.len(),
+        frame_rate: fps,
+        vertex_count: seq.frames[0].len(),
+        basis: match opts.basis {
+            BasisMode::Derived => container::BasisMode::Derived,
+            BasisMode::Embedded => container::BasisMode::Embedded,
+        },
+    };
+    container::write_sac(output, &seq.frames[0], &seq.triangles, &[record]).map_err(|e| e.to_string())?;
+    let n = seq.frames[0].len() as f64;
+    let f = seq.frames.len() as f64 - 1.0;
+    let s = &enc.stats;
+    eprintln!(
+        "{}: {} frames, {} vertices, l = {}: {} stream bytes, {:.3} bpvf, {:.2} ms/frame encode",
+        seq.name,
+        seq.frames.len(),
+        n,
+        enc.bases,
+        enc.bytes.len(),
+        s.stream_bits as f64 / (n * f),
+        enc.timings.total * 1000.0 / f
+    );
+    if a.verbose {
+        let t = &enc.timings;
+        eprintln!(
+            "  bits: coefficients {} (entropy {:.0}, ratio {:.4}), tables {}, side {}, whole stream {}",
+            s.coefficient_bits,
+            s.entropy_bits,
+            s.coefficient_bits as f64 / s.entropy_bits.max(1.0),
+            s.table_bits,
+            s.side_bits,
+            s.stream_bits
+        );
+        eprintln!(
+            "  seconds: basis {:.3}, setup {:.3}, gradients {:.3}, projection {:.3}, reconstruction {:.3}, coding {:.3}, total {:.3}",
+            t.basis, t.setup, t.gradients, t.projection, t.reconstruction, t.coding, t.total
+        );
+        eprintln!("  triangle-frames replaced (degenerate or rotating past {} rad): {}", encode::MAX_ROTATION, enc.replaced_triangles);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_decode(input: &PathBuf, output: &PathBuf, stream: usize) -> Result<ExitCode, String> {
+    let file = verify::decode_file(input)?;
+    let clip = file.clips.get(stream).ok_or_else(|| format!("{}: has {} streams, no stream {stream}", input.display(), file.clips.len()))?;
+    container::write_morph_animation(output, &clip.frames[0], &clip.triangles, &clip.frames, clip.frame_rate, &clip.name).map_err(|e| e.to_string())?;
+    eprintln!("{}: {} frames of {} vertices written as morph targets", output.display(), clip.frames.len(), clip.frames[0].len());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
+    let original = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
+    let file = verify::decode_file(&a.compressed)?;
+    if file.clips.is_empty() {
+        return Err(format!("{}: no EXT_spectral_animation stream", a.compressed.display()));
+    }
+    let mut ok = true;
+    for clip in &file.clips {
+        let r = verify::report(&original.frames, clip, file.file_bytes)?;
+        if a.json {
+            println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+        } else {
+            println!(
+                "{}: {} frames x {} vertices\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  decode: open {:.3} s, {:.3} ms/frame",
+                r.clip, r.frames, r.vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
+                r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.open_seconds, r.decode_ms_per_frame
+            );
+        }
+        if a.max_kg.is_some_and(|m| r.kg > m) || a.max_sted.is_some_and(|m| r.sted > m) || !(r.kg.is_finite() && r.sted.is_finite()) {
+            eprintln!("gltf-sac verify: {}: above threshold (KG {:.4} %, STED {:.5})", r.clip, r.kg, r.sted);
+            ok = false;
+        }
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

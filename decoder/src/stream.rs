@@ -368,3 +368,25 @@ impl<'a> Decoder<'a> {
 fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
     p.iter().map(|x| x.map(|c| c as f32)).collect()
 }
+
+impl<'a> Decoder<'a> {
+    /// Open stream `index` of `extensions.EXT_spectral_animation.streams` of a glTF document;
+    /// `buffers` holds the bytes of each glTF buffer in order (the GLB BIN chunk for GLB).
+    pub fn open(json: &serde_json::Value, buffers: &[&'a [u8]], index: usize) -> Result<Decoder<'a>, DecodeError> {
+        let descs = crate::gltf::stream_descriptors(json)?;
+        let d = descs.get(index).ok_or(DecodeError::BadCount { what: "stream index", value: index as u64, limit: descs.len() as u64 })?;
+        let bytes = crate::gltf::buffer_view_bytes(json, buffers, d.buffer_view)?;
+        let (base, triangles) = crate::gltf::read_base_mesh(json, buffers, d.mesh, d.primitive)?;
+        let dec = Decoder::from_parts(bytes, &base, &triangles)?;
+        if dec.frame_count() != d.frame_count || dec.header.vertex_count as usize != d.vertex_count {
+            return Err(DecodeError::BadValue {
+                what: "stream descriptor",
+                detail: format!(
+                    "JSON says {} frames of {} vertices, the stream {} of {}",
+                    d.frame_count, d.vertex_count, dec.frame_count(), dec.header.vertex_count
+                ),
+            });
+        }
+        Ok(dec)
+    }
+}

@@ -1,1 +1,327 @@
-//! The SAC encoder: closed loop through the decoder's reconstruction.
+//! The SAC encoder (DESIGN.md §2): for each frame i ≥ 1, against the restored reference frame
+//! (M'_{i−1}, or M'_0 on refresh frames): deformation gradients ([`gradient`]) → a global rigid
+//! rotation removed → right polar decomposition ([`polar`]) → log-map rotation and P − I
+//! stretch → projection on the first l Manifold Harmonics ([`projection`]) → uniform
+//! quantization → the decoder's own reconstruction of the frame (closed loop), and finally
+//! entropy coding of the whole clip ([`code`]).
+
+pub mod code;
+pub mod gradient;
+pub mod polar;
+pub mod projection;
+
+use std::time::Instant;
+
+use faer::Mat;
+use nalgebra::{Matrix3, Vector3};
+use sac_decoder::basis::Basis;
+use sac_decoder::mesh::Topology;
+use sac_decoder::reconstruct::{FrameData, Quantization, Reconstructor};
+use sac_decoder::rotation::log_map;
+use sac_decoder::stream::{default_band_starts, BasisMode, StreamHeader};
+
+pub use code::CodeStats;
+pub use projection::VertexConversion;
+pub use sac_decoder::reconstruct::FUNCTIONS;
+
+use crate::input::Sequence;
+
+/// Encoder settings. Steps are in function units per unit-area-normalised coefficient
+/// (radians for the rotation group, strain for the stretch group).
+#[derive(Debug, Clone)]
+pub struct EncoderOptions {
+    /// Requested number of bases l (cut down to a spectral gap, or n).
+    pub bases: usize,
+    pub rotation_step: f32,
+    pub stretch_step: f32,
+    pub vertex_conversion: VertexConversion,
+    pub basis: BasisMode,
+    /// Every k-th frame is coded against the base mesh (0: never).
+    pub refresh_interval: u32,
+    /// Remove a per-frame global rigid rotation before the log map.
+    pub remove_rotation: bool,
+}
+
+impl Default for EncoderOptions {
+    fn default() -> Self {
+        EncoderOptions {
+            bases: 200,
+            rotation_step: 2e-3,
+            stretch_step: 2e-3,
+            vertex_conversion: VertexConversion::Lsq,
+            basis: BasisMode::Derived,
+            refresh_interval: 10,
+            remove_rotation: true,
+        }
+    }
+}
+
+/// Wall-clock seconds spent per stage.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Timings {
+    pub basis: f64,
+    pub setup: f64,
+    pub gradients: f64,
+    pub projection: f64,
+    pub reconstruction: f64,
+    pub coding: f64,
+    pub total: f64,
+}
+
+/// A coded clip with the encoder's own restored frames (identical to the decoder's).
+pub struct Encoded {
+    pub bytes: Vec<u8>,
+    /// Restored frames M'_i as the decoder outputs them (frame 0 = base mesh).
+    pub restored: Vec<Vec<[f32; 3]>>,
+    pub bases: usize,
+    pub stats: CodeStats,
+    pub timings: Timings,
+    /// Triangle-frames whose gradient was replaced by its neighbours' (degenerate or rotating
+    /// past the log map's safe range).
+    pub replaced_triangles: usize,
+}
+
+/// Largest rotation angle (radians) the log map is trusted with; beyond it the triangle's
+/// value is replaced by its neighbours', since near π the log map wraps.
+pub const MAX_ROTATION: f64 = 3.0;
+/// Stretch entries (P − I) are clamped to this magnitude.
+pub const MAX_STRETCH: f64 = 3.0;
+
+/// Compress one clip. `progress` is called with (frames done, frame count).
+pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(usize, usize)) -> Result<Encoded, String> {
+    let t0 = Instant::now();
+    let nframes = seq.frames.len();
+    if nframes < 2 {
+        return Err(format!("{}: needs at least 2 frames, has {nframes}", seq.name));
+    }
+    if opts.bases == 0 {
+        return Err("--bases must be at least 1".into());
+    }
+    for s in [opts.rotation_step, opts.stretch_step] {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(format!("quantization step {s} must be positive"));
+        }
+    }
+    let n = seq.frames[0].len();
+    let base: Vec<[f64; 3]> = seq.frames[0].iter().map(|p| p.map(|x| x as f64)).collect();
+    let topology = Topology::new(n, &seq.triangles).map_err(|e| e.to_string())?;
+    if topology.referenced.len() < 3 {
+        return Err(format!("{}: the mesh has fewer than 3 referenced vertices", seq.name));
+    }
+    let ref_pos: Vec<[f64; 3]> = topology.referenced.iter().map(|&v| base[v as usize]).collect();
+    let ref_tris = topology.compact_triangles();
+
+    let tb = Instant::now();
+    let derived = Basis::derive(&ref_pos, &ref_tris, opts.bases).map_err(|e| e.to_string())?;
+    let (basis, embedded) = match opts.basis {
+        BasisMode::Derived => (derived, None),
+        BasisMode::Embedded => {
+            let bytes = derived.to_embedded_bytes();
+            let b = Basis::from_embedded_bytes(&bytes, ref_pos.len(), derived.mass.clone()).map_err(|e| e.to_string())?;
+            (b, Some(bytes))
+        }
+    };
+    let basis_time = tb.elapsed().as_secs_f64();
+    let l = basis.len();
+
+    let ts = Instant::now();
+    let diag = bbox_diagonal(&base);
+    let quant = Quantization {
+        steps: [
+            opts.rotation_step, opts.rotation_step, opts.rotation_step,
+            opts.stretch_step, opts.stretch_step, opts.stretch_step,
+            opts.stretch_step, opts.stretch_step, opts.stretch_step,
+        ],
+        translation_step: (diag * (1.0 / 65536.0)).max(f32::MIN_POSITIVE as f64) as f32,
+        rotation_step: 1.0 / 16384.0,
+        refresh_interval: opts.refresh_interval,
+    };
+    let mut header = StreamHeader {
+        vertex_count: n as u32,
+        triangle_count: seq.triangles.len() as u32,
+        frame_count: nframes as u32,
+        basis_count: l as u16,
+        quant: quant.clone(),
+        band_starts: default_band_starts(l),
+        fingerprint: basis.fingerprint().bytes,
+        embedded_basis: embedded,
+        tables: Vec::new(),
+    };
+    let mut projector = projection::Projector::new(opts.vertex_conversion, &ref_pos, &ref_tris, basis.vectors.as_ref(), &basis.mass)?;
+    let neighbours = triangle_neighbours(&seq.triangles, n);
+    let mut recon = Reconstructor::new(topology, base, basis, quant.clone()).map_err(|e| e.to_string())?;
+    let setup_time = ts.elapsed().as_secs_f64();
+
+    let m = seq.triangles.len();
+    let mut f = Mat::<f64>::zeros(m, FUNCTIONS);
+    let mut r = Mat::<f64>::zeros(l, FUNCTIONS);
+    let mut bad = vec![false; m];
+    let mut frames = Vec::with_capacity(nframes - 1);
+    let mut restored = Vec::with_capacity(nframes);
+    restored.push(seq.frames[0].clone());
+    let mut timings = Timings { basis: basis_time, setup: setup_time, ..Default::default() };
+    let mut replaced = 0usize;
+    let scale = recon.scale();
+    for i in 1..nframes {
+        let tg = Instant::now();
+        let target: Vec<[f64; 3]> = seq.frames[i].iter().map(|p| p.map(|x| x as f64)).collect();
+        let reference = recon.reference();
+        let rot_q = if opts.remove_rotation { global_rotation(reference, &target, quant.rotation_step as f64) } else { [0; 3] };
+        let rs = quant.rotation_step as f64;
+        let global = sac_decoder::rotation::exp_map(Vector3::new(rot_q[0] as f64 * rs, rot_q[1] as f64 * rs, rot_q[2] as f64 * rs));
+        let gt = global.transpose();
+        for (j, t) in seq.triangles.iter().enumerate() {
+            let p = t.map(|v| Vector3::from(reference[v as usize]));
+            let q = t.map(|v| Vector3::from(target[v as usize]));
+            bad[j] = true;
+            if let Some(jm) = gradient::deformation_gradient(&p, &q) {
+                let (u, pm) = polar::polar_right(&(gt * jm));
+                let w = log_map(&u);
+                if w.norm() <= MAX_ROTATION && pm.determinant() > 0.0 {
+                    bad[j] = false;
+                    let s = pm - Matrix3::identity();
+                    let vals = [w[0], w[1], w[2], s[(0, 0)], s[(1, 1)], s[(2, 2)], s[(0, 1)], s[(0, 2)], s[(1, 2)]];
+                    for (x, v) in vals.iter().enumerate() {
+                        f[(j, x)] = if x < 3 { *v } else { v.clamp(-MAX_STRETCH, MAX_STRETCH) };
+                    }
+                }
+            }
+        }
+        replaced += fill_bad(&mut f, &bad, &neighbours);
+        let centroids = recon.topology.centroids(&target);
+        timings.gradients += tg.elapsed().as_secs_f64();
+
+        let tp = Instant::now();
+        projector.project(recon.basis.vectors.as_ref(), f.as_ref(), &mut r);
+        let mut coeffs = Vec::with_capacity(l * FUNCTIONS);
+        for t in 0..FUNCTIONS {
+            let s = quant.steps[t] as f64 * scale;
+            for k in 0..l {
+                coeffs.push(quantize(r[(k, t)] / s));
+            }
+        }
+        let ts = quant.translation_step as f64;
+        let fd = FrameData {
+            rotation: rot_q,
+            centroids: centroids.iter().map(|c| c.map(|x| quantize(x / ts))).collect(),
+            coeffs,
+        };
+        timings.projection += tp.elapsed().as_secs_f64();
+
+        let tr = Instant::now();
+        let out = recon.step(&fd).map_err(|e| format!("{}: frame {i}: {e}", seq.name))?;
+        restored.push(out.iter().map(|p| p.map(|x| x as f32)).collect());
+        frames.push(fd);
+        timings.reconstruction += tr.elapsed().as_secs_f64();
+        progress(i, nframes);
+    }
+    let tc = Instant::now();
+    let (bytes, stats) = code::write_stream(&mut header, &frames);
+    timings.coding = tc.elapsed().as_secs_f64();
+    timings.total = t0.elapsed().as_secs_f64();
+    Ok(Encoded { bytes, restored, bases: l, stats, timings, replaced_triangles: replaced })
+}
+
+/// Round to the nearest integer, saturating well inside i32 so deltas cannot overflow.
+fn quantize(x: f64) -> i32 {
+    if x.is_finite() {
+        x.round().clamp(-(1 << 30) as f64, (1 << 30) as f64) as i32
+    } else {
+        0
+    }
+}
+
+pub fn bbox_diagonal(p: &[[f64; 3]]) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for x in p {
+        for d in 0..3 {
+            lo[d] = lo[d].min(x[d]);
+            hi[d] = hi[d].max(x[d]);
+        }
+    }
+    ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt()
+}
+
+/// Best rigid rotation (Kabsch, vertices equally weighted about their centroids) from
+/// `reference` to `target`, as a quantized rotation vector.
+fn global_rotation(reference: &[[f64; 3]], target: &[[f64; 3]], step: f64) -> [i32; 3] {
+    let n = reference.len() as f64;
+    let mean = |p: &[[f64; 3]]| p.iter().fold(Vector3::zeros(), |a, x| a + Vector3::from(*x)) / n;
+    let (cp, cq) = (mean(reference), mean(target));
+    let mut h = Matrix3::zeros();
+    for (p, q) in reference.iter().zip(target) {
+        h += (Vector3::from(*q) - cq) * (Vector3::from(*p) - cp).transpose();
+    }
+    // R maximises tr(Rᵀ H): the orthogonal polar factor of H, made proper
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    let mut d = Matrix3::identity();
+    if (u * vt).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = u * d * vt;
+    let w = log_map(&r);
+    [quantize(w[0] / step), quantize(w[1] / step), quantize(w[2] / step)]
+}
+
+/// Edge-adjacent triangles of each triangle.
+fn triangle_neighbours(triangles: &[[u32; 3]], n: usize) -> Vec<Vec<u32>> {
+    let mut by_vertex = vec![Vec::new(); n];
+    for (j, t) in triangles.iter().enumerate() {
+        for &v in t {
+            by_vertex[v as usize].push(j as u32);
+        }
+    }
+    triangles
+        .iter()
+        .enumerate()
+        .map(|(j, t)| {
+            let mut out = Vec::new();
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                for &k in &by_vertex[a as usize] {
+                    if k as usize != j && triangles[k as usize].contains(&b) && !out.contains(&k) {
+                        out.push(k);
+                    }
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+/// Replace the functions of bad triangles by the mean of their good neighbours, growing
+/// inwards a few rings; what is still unreached gets the identity (all zeros). Returns the
+/// number of bad triangles.
+fn fill_bad(f: &mut Mat<f64>, bad: &[bool], neighbours: &[Vec<u32>]) -> usize {
+    let mut todo: Vec<usize> = (0..bad.len()).filter(|&j| bad[j]).collect();
+    let count = todo.len();
+    let mut known: Vec<bool> = bad.iter().map(|b| !b).collect();
+    for _ in 0..8 {
+        if todo.is_empty() {
+            break;
+        }
+        let mut filled = Vec::new();
+        todo.retain(|&j| {
+            let good: Vec<usize> = neighbours[j].iter().map(|&k| k as usize).filter(|&k| known[k]).collect();
+            if good.is_empty() {
+                return true;
+            }
+            for x in 0..FUNCTIONS {
+                f[(j, x)] = good.iter().map(|&k| f[(k, x)]).sum::<f64>() / good.len() as f64;
+            }
+            filled.push(j);
+            false
+        });
+        for j in filled {
+            known[j] = true;
+        }
+    }
+    for j in todo {
+        for x in 0..FUNCTIONS {
+            f[(j, x)] = 0.0;
+        }
+    }
+    count
+}

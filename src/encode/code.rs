@@ -1,0 +1,151 @@
+//! Entropy coding of a whole clip: per-context histograms → transmitted integer tables →
+//! range-coded segments (one per refresh group, so a decoder can start at any refresh frame).
+
+use sac_decoder::bitstream::Writer;
+use sac_decoder::entropy::{table_from_histogram, zigzag, ContextModel, SymbolEncoder, MAX_ALPHABET};
+use sac_decoder::reconstruct::FrameData;
+use sac_decoder::stream::{segment_starts, write_side, StreamHeader};
+
+/// Bit accounting of one coded clip.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CodeStats {
+    /// Range-coded coefficient payload, bits (all segments).
+    pub coefficient_bits: u64,
+    /// Empirical entropy of the coefficient symbols under the transmitted contexts, bits
+    /// (Σ −log₂ of each symbol's relative frequency in its context, escapes' extra bits included).
+    pub entropy_bits: f64,
+    /// Frequency tables in the header, bits.
+    pub table_bits: u64,
+    /// Rotation and centroid side information, bits.
+    pub side_bits: u64,
+    /// The whole stream, bits.
+    pub stream_bits: u64,
+}
+
+/// Pick each context's alphabet size A (escape = A − 1) to minimise estimated table + data bits.
+fn choose_alphabet(hist: &[u64]) -> usize {
+    let total: u64 = hist.iter().sum();
+    if total == 0 {
+        return 1;
+    }
+    let max_s = hist.iter().rposition(|&h| h > 0).unwrap_or(0);
+    let mut best = (f64::INFINITY, 1);
+    let upper = (max_s + 2).min(MAX_ALPHABET);
+    for a in 1..=upper {
+        let esc: u64 = hist[a - 1..].iter().sum();
+        let mut bits = 0.0;
+        for &h in &hist[..a - 1] {
+            if h > 0 {
+                bits += h as f64 * (total as f64 / h as f64).log2() + 10.0;
+            } else {
+                bits += 1.0 + 8.0;
+            }
+        }
+        if esc > 0 {
+            bits += esc as f64 * (total as f64 / esc as f64).log2() + 10.0;
+            for (s, &h) in hist.iter().enumerate().skip(a - 1) {
+                let x = (s - (a - 1)) as f64 + 1.0;
+                bits += h as f64 * (5.04 + x.log2().floor());
+            }
+        }
+        if bits < best.0 {
+            best = (bits, a);
+        }
+    }
+    best.1
+}
+
+/// Fill `header.tables` from the frames and write the complete stream.
+pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>, CodeStats) {
+    let contexts = header.contexts();
+    let nctx = header.band_starts.len() * sac_decoder::reconstruct::FUNCTIONS;
+    // histograms of zigzag symbols; the tail above the largest alphabet is lumped
+    let cap = 1 << 16;
+    let mut hist = vec![vec![0u64; 0]; nctx];
+    for fd in frames {
+        for (q, &c) in fd.coeffs.iter().zip(&contexts) {
+            let s = (zigzag(*q) as usize).min(cap - 1);
+            let h = &mut hist[c as usize];
+            if h.len() <= s {
+                h.resize(s + 1, 0);
+            }
+            h[s] += 1;
+        }
+    }
+    let mut entropy_bits = 0.0;
+    let mut models = Vec::with_capacity(nctx);
+    header.tables.clear();
+    for h in &hist {
+        let a = choose_alphabet(h).max(1);
+        let mut folded = vec![0u64; a];
+        for (s, &x) in h.iter().enumerate() {
+            folded[s.min(a - 1)] += x;
+        }
+        let total: u64 = folded.iter().sum();
+        for (s, &x) in folded.iter().enumerate() {
+            if x > 0 {
+                entropy_bits += x as f64 * (total as f64 / x as f64).log2();
+            }
+            if s == a - 1 {
+                for (t, &y) in h.iter().enumerate().skip(a - 1) {
+                    let v = (t - (a - 1)) as f64 + 1.0;
+                    entropy_bits += y as f64 * v.log2().floor();
+                }
+            }
+        }
+        let table = table_from_histogram(&folded);
+        models.push(ContextModel::from_counts(&table).expect("encoder tables are valid"));
+        header.tables.push(table);
+    }
+
+    let mut hw = Writer::default();
+    header.write(&mut hw);
+    let mut tw = Writer::default();
+    for t in &header.tables {
+        tw.varint(t.len() as u32);
+        for &c in t {
+            tw.varint(c);
+        }
+    }
+    let table_bits = tw.bytes.len() as u64 * 8;
+
+    let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
+    let mut segments = Vec::with_capacity(starts.len());
+    let (mut coefficient_bits, mut side_bits) = (0u64, 0u64);
+    for (s, &first) in starts.iter().enumerate() {
+        let end = starts.get(s + 1).copied().unwrap_or(header.frame_count as usize);
+        let mut side = Writer::default();
+        let mut enc = SymbolEncoder::new();
+        let mut prev: Option<&FrameData> = None;
+        for fd in &frames[first - 1..end - 1] {
+            write_side(&mut side, fd, prev);
+            for (q, &c) in fd.coeffs.iter().zip(&contexts) {
+                enc.encode(*q, &models[c as usize]);
+            }
+            prev = Some(fd);
+        }
+        let coded = enc.finish();
+        coefficient_bits += coded.len() as u64 * 8;
+        let mut seg = Writer::default();
+        seg.varint(side.bytes.len() as u32);
+        seg.bytes(&side.bytes);
+        side_bits += (seg.bytes.len() * 8) as u64;
+        seg.bytes(&coded);
+        segments.push(seg.bytes);
+    }
+    hw.u32(segments.len() as u32);
+    for s in &segments {
+        hw.u32(s.len() as u32);
+    }
+    for s in &segments {
+        hw.bytes(s);
+    }
+    let stats = CodeStats {
+        coefficient_bits,
+        entropy_bits,
+        table_bits,
+        side_bits,
+        stream_bits: hw.bytes.len() as u64 * 8,
+    };
+    (hw.bytes, stats)
+}

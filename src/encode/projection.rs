@@ -1,0 +1,185 @@
+//! Per-triangle functions → spectral coefficients (DESIGN.md §2 steps 3–4), three ways:
+//!
+//! - `Seed`: the slides' g = (CᵀC)⁻¹Cᵀ f, then r = Hᵀ M g. Kept for comparison: CᵀC is nearly
+//!   singular for oscillating vertex patterns, so g gets a high-frequency tail the truncated
+//!   basis leaks (DESIGN.md §3).
+//! - `Average`: area-weighted face→vertex averaging, then r = Hᵀ M g.
+//! - `Lsq`: the direct weighted least-squares fit r = argmin ‖C H r − f‖²_W, W = area × quality of
+//!   the base mesh, a fixed l × l system G = (CH)ᵀ W (CH) factored once: a true projection onto
+//!   what the decoder can synthesise.
+
+use faer::linalg::matmul::matmul;
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt as SparseLlt, SymbolicLlt};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Accum, Mat, Par, Side};
+use nalgebra::Vector3;
+
+use super::gradient::quality;
+
+/// How per-triangle functions become per-vertex coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum VertexConversion {
+    Seed,
+    Average,
+    Lsq,
+}
+
+enum Method {
+    Seed(SparseLlt<usize, f64>),
+    Average,
+    Lsq(faer::linalg::solvers::Llt<f64>),
+}
+
+/// Precomputed projector for one base mesh and basis.
+pub struct Projector {
+    method: Method,
+    /// Triangles in compact (basis row) indices.
+    triangles: Vec<[u32; 3]>,
+    /// Per triangle weight (lsq: area × quality; average: area).
+    weights: Vec<f64>,
+    mass: Vec<f64>,
+    scratch_v: Mat<f64>,
+}
+
+impl Projector {
+    /// `positions` and `triangles` are the compact (referenced-vertex) base mesh; `h` its basis.
+    pub fn new(
+        conversion: VertexConversion,
+        positions: &[[f64; 3]],
+        triangles: &[[u32; 3]],
+        h: faer::MatRef<'_, f64>,
+        mass: &[f64],
+    ) -> Result<Projector, String> {
+        let n = positions.len();
+        let pts = |t: &[u32; 3]| t.map(|v| Vector3::from(positions[v as usize]));
+        let areas: Vec<f64> = triangles
+            .iter()
+            .map(|t| {
+                let p = pts(t);
+                0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm()
+            })
+            .collect();
+        let mean_area = areas.iter().sum::<f64>() / areas.len().max(1) as f64;
+        let method = match conversion {
+            VertexConversion::Average => Method::Average,
+            VertexConversion::Seed => {
+                let mut trip = Vec::new();
+                for t in triangles {
+                    for &a in t {
+                        for &b in t {
+                            if a >= b {
+                                trip.push(Triplet::new(a as usize, b as usize, 1.0 / 9.0));
+                            }
+                        }
+                    }
+                }
+                // a tiny ridge keeps CᵀC factorable where it is singular (more vertices than
+                // triangles locally); it does not remove the near-singular modes the seed has
+                for v in 0..n {
+                    trip.push(Triplet::new(v, v, 1e-12));
+                }
+                let mat = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip).map_err(|e| format!("CᵀC: {e:?}"))?;
+                let sym = SymbolicLlt::try_new(mat.symbolic(), Side::Lower).map_err(|e| format!("CᵀC: {e:?}"))?;
+                Method::Seed(SparseLlt::try_new_with_symbolic(sym, mat.as_ref(), Side::Lower).map_err(|e| format!("CᵀC: {e:?}"))?)
+            }
+            VertexConversion::Lsq => {
+                let w: Vec<f64> = triangles
+                    .iter()
+                    .zip(&areas)
+                    .map(|(t, a)| (a * quality(&pts(t))).max(1e-6 * mean_area))
+                    .collect();
+                let l = h.ncols();
+                // B = C H (m × l); G = Bᵀ W B
+                let m = triangles.len();
+                let mut bw = Mat::<f64>::zeros(m, l);
+                let mut b = Mat::<f64>::zeros(m, l);
+                for (j, t) in triangles.iter().enumerate() {
+                    for k in 0..l {
+                        let x = (h[(t[0] as usize, k)] + h[(t[1] as usize, k)] + h[(t[2] as usize, k)]) / 3.0;
+                        b[(j, k)] = x;
+                        bw[(j, k)] = x * w[j];
+                    }
+                }
+                let mut g = Mat::<f64>::zeros(l, l);
+                matmul(g.as_mut(), Accum::Replace, b.transpose(), bw.as_ref(), 1.0, Par::Seq);
+                let tr: f64 = (0..l).map(|k| g[(k, k)]).sum::<f64>() / l.max(1) as f64;
+                for k in 0..l {
+                    g[(k, k)] += 1e-12 * tr;
+                }
+                let llt = g.llt(Side::Lower).map_err(|e| format!("least-squares normal matrix: {e:?}"))?;
+                return Ok(Projector {
+                    method: Method::Lsq(llt),
+                    triangles: triangles.to_vec(),
+                    weights: w,
+                    mass: mass.to_vec(),
+                    scratch_v: Mat::zeros(n, super::FUNCTIONS),
+                });
+            }
+        };
+        Ok(Projector { method, triangles: triangles.to_vec(), weights: areas, mass: mass.to_vec(), scratch_v: Mat::zeros(n, super::FUNCTIONS) })
+    }
+
+    /// Coefficients (l × 9) of the per-triangle functions `f` (m × 9).
+    pub fn project(&mut self, h: faer::MatRef<'_, f64>, f: faer::MatRef<'_, f64>, out: &mut Mat<f64>) {
+        let nf = f.ncols();
+        let v = &mut self.scratch_v;
+        for x in 0..nf {
+            for r in 0..v.nrows() {
+                v[(r, x)] = 0.0;
+            }
+        }
+        match &self.method {
+            Method::Lsq(llt) => {
+                // y = Cᵀ W f
+                for (j, t) in self.triangles.iter().enumerate() {
+                    let w = self.weights[j] / 3.0;
+                    for x in 0..nf {
+                        let y = w * f[(j, x)];
+                        for &c in t {
+                            v[(c as usize, x)] += y;
+                        }
+                    }
+                }
+                matmul(out.as_mut(), Accum::Replace, h.transpose(), v.as_ref(), 1.0, Par::Seq);
+                llt.solve_in_place(out.as_mut());
+            }
+            Method::Average => {
+                let mut wsum = vec![0.0; v.nrows()];
+                for (j, t) in self.triangles.iter().enumerate() {
+                    let w = self.weights[j];
+                    for &c in t {
+                        wsum[c as usize] += w;
+                        for x in 0..nf {
+                            v[(c as usize, x)] += w * f[(j, x)];
+                        }
+                    }
+                }
+                for (r, ws) in wsum.iter().enumerate() {
+                    let s = if *ws > 0.0 { self.mass[r] / ws } else { 0.0 };
+                    for x in 0..nf {
+                        v[(r, x)] *= s;
+                    }
+                }
+                matmul(out.as_mut(), Accum::Replace, h.transpose(), v.as_ref(), 1.0, Par::Seq);
+            }
+            Method::Seed(llt) => {
+                // Cᵀ f
+                for (j, t) in self.triangles.iter().enumerate() {
+                    for &c in t {
+                        for x in 0..nf {
+                            v[(c as usize, x)] += f[(j, x)] / 3.0;
+                        }
+                    }
+                }
+                llt.solve_in_place(v.as_mut());
+                for r in 0..v.nrows() {
+                    for x in 0..nf {
+                        v[(r, x)] *= self.mass[r];
+                    }
+                }
+                matmul(out.as_mut(), Accum::Replace, h.transpose(), v.as_ref(), 1.0, Par::Seq);
+            }
+        }
+    }
+}
