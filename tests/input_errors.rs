@@ -559,3 +559,96 @@ fn single_obj_is_one_frame() {
         (1, 4, 2)
     );
 }
+
+// ---- the project's generated samples ----
+
+fn components(n: usize, tris: &[[u32; 3]]) -> usize {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    for t in tris {
+        for k in 0..2 {
+            let (a, b) = (
+                find(&mut parent, t[k] as usize),
+                find(&mut parent, t[k + 1] as usize),
+            );
+            parent[a] = b;
+        }
+    }
+    (0..n).filter(|&v| find(&mut parent, v) == v).count()
+}
+
+fn check_sample(seq: &Sequence, frames: usize, closed: bool) {
+    assert_eq!(seq.frames.len(), frames);
+    let n = seq.frames[0].len();
+    let mut edges = std::collections::HashMap::new();
+    for t in &seq.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *edges.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    if closed {
+        assert!(edges.values().all(|&c| c == 2), "not closed and manifold");
+    }
+    let size = gltf_sac::metrics::bbox_diagonal(&seq.frames[0]);
+    for (f, fr) in seq.frames.iter().enumerate() {
+        for t in &seq.triangles {
+            let p = |i: u32| fr[i as usize].map(|c| c as f64);
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+            let cr = [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ];
+            let area2 = (cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]).sqrt();
+            assert!(
+                area2 > 1e-6 * size * size,
+                "degenerate triangle {t:?} in frame {f}"
+            );
+        }
+        // Smooth and looping: no vertex moves more than 15 % of the size per frame.
+        let next = &seq.frames[(f + 1) % frames];
+        for v in 0..n {
+            let d = (0..3)
+                .map(|k| (fr[v][k] - next[v][k]).powi(2) as f64)
+                .sum::<f64>()
+                .sqrt();
+            assert!(d < 0.15 * size, "vertex {v} jumps {d} after frame {f}");
+        }
+    }
+}
+
+#[test]
+fn samples_load_and_are_well_formed() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let twist = load(
+        Some(&dir.join("twist.obj")),
+        dir.join("twist.pc2").to_str().unwrap(),
+    )
+    .unwrap();
+    assert_eq!(twist.name, "twist");
+    check_sample(&twist, 48, true);
+    assert_eq!(components(twist.frames[0].len(), &twist.triangles), 2);
+    let wave = load(
+        Some(&dir.join("wave.obj")),
+        dir.join("wave.mdd").to_str().unwrap(),
+    )
+    .unwrap();
+    assert_eq!(wave.fps, Some(24.0));
+    check_sample(&wave, 48, false);
+    assert_eq!(components(wave.frames[0].len(), &wave.triangles), 1);
+    for f in ["twist.obj", "twist.pc2", "wave.obj", "wave.mdd"] {
+        assert!(
+            std::fs::metadata(dir.join(f)).unwrap().len() < 300_000,
+            "{f} too large"
+        );
+    }
+}
