@@ -23,6 +23,7 @@ fn load_err(mesh: Option<&Path>, input: &Path, file: &str, needles: &[&str]) -> 
         Ok(_) => panic!("loading {} should fail", input.display()),
         Err(e) => e.to_string(),
     };
+    println!("{e}");
     assert!(e.contains(file), "error does not name {file}: {e}");
     for n in needles {
         assert!(e.contains(n), "error lacks {n:?}: {e}");

@@ -79,7 +79,7 @@ pub(crate) fn check_finite(path: &Path, frames: &[Vec<[f32; 3]>]) -> Result<(), 
                 return Err(InputError::at(
                     path,
                     format!(
-                        "non-finite coordinate (NaN or Inf) at frame {f}, vertex {v}: ({}, {}, {})",
+                        "non-finite coordinate (NaN or Inf) at frame {f}, vertex {v} (0-based): ({}, {}, {})",
                         p[0], p[1], p[2]
                     ),
                 ));
