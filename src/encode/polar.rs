@@ -74,7 +74,7 @@ mod tests {
 
     #[test]
     fn rotation_times_stretch() {
-        let r = Rotation3::from_axis_angle(&Vector3::new(1.0, 2.0, -0.5).normalize().into(), 1.1).into_inner();
+        let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, -0.5)), 1.1).into_inner();
         let s = Matrix3::new(1.5, 0.2, 0.0, 0.2, 0.8, 0.1, 0.0, 0.1, 1.0);
         let (u, p) = check(r * s);
         assert!((u - r).norm() < 1e-10);

@@ -1,0 +1,152 @@
+//! Integration tests of the codec: encoder → stream bytes → decoder, on the project's own
+//! samples and on small synthetic meshes.
+
+use std::path::PathBuf;
+
+use gltf_sac::encode::{encode, EncoderOptions, VertexConversion};
+use gltf_sac::input::{self, Sequence};
+use gltf_sac::metrics;
+use sac_decoder::stream::{BasisMode, Decoder};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn twist() -> Sequence {
+    let r = root().join("samples");
+    input::load(Some(&r.join("twist.obj")), r.join("twist.pc2").to_str().unwrap()).expect("bundled sample loads")
+}
+
+fn decode(bytes: &[u8], seq: &Sequence) -> Vec<Vec<[f32; 3]>> {
+    Decoder::from_parts(bytes, &seq.frames[0], &seq.triangles).expect("stream opens").decode_all().expect("stream decodes")
+}
+
+fn max_rel_error(a: &[Vec<[f32; 3]>], b: &[Vec<[f32; 3]>]) -> f64 {
+    let (max, _) = metrics::vertex_errors(a, b);
+    max
+}
+
+#[test]
+fn encoder_restored_frames_equal_decoder_output_bit_for_bit() {
+    let seq = twist();
+    let enc = encode(&seq, &EncoderOptions { bases: 60, ..Default::default() }, |_, _| {}).unwrap();
+    let dec = decode(&enc.bytes, &seq);
+    assert_eq!(dec.len(), seq.frames.len());
+    for (i, (a, b)) in enc.restored.iter().zip(&dec).enumerate() {
+        for (p, q) in a.iter().zip(b) {
+            assert_eq!(p.map(f32::to_bits), q.map(f32::to_bits), "frame {i} differs");
+        }
+    }
+}
+
+#[test]
+fn many_bases_and_a_fine_step_round_trip_closely() {
+    let seq = twist();
+    let n = seq.frames[0].len();
+    let opts = EncoderOptions { bases: n, rotation_step: 1e-5, stretch_step: 1e-5, ..Default::default() };
+    let enc = encode(&seq, &opts, |_, _| {}).unwrap();
+    let dec = decode(&enc.bytes, &seq);
+    let e = max_rel_error(&seq.frames, &dec);
+    println!("twist, l = {} of {n}: max error {e:.2e} of the diagonal", enc.bases);
+    assert!(e <= 1e-4, "max error {e} of the diagonal");
+}
+
+#[test]
+fn same_input_gives_the_same_bytes() {
+    let seq = twist();
+    let o = EncoderOptions { bases: 40, ..Default::default() };
+    let a = encode(&seq, &o, |_, _| {}).unwrap().bytes;
+    let b = encode(&seq, &o, |_, _| {}).unwrap().bytes;
+    assert_eq!(a, b);
+}
+
+#[test]
+fn every_vertex_conversion_and_basis_mode_decodes() {
+    let seq = twist();
+    for vc in [VertexConversion::Seed, VertexConversion::Average, VertexConversion::Lsq] {
+        for basis in [BasisMode::Derived, BasisMode::Embedded] {
+            let o = EncoderOptions { bases: 30, vertex_conversion: vc, basis, ..Default::default() };
+            let enc = encode(&seq, &o, |_, _| {}).unwrap();
+            let dec = decode(&enc.bytes, &seq);
+            assert_eq!(dec.last().unwrap(), enc.restored.last().unwrap(), "{vc:?} {basis:?}");
+            let e = max_rel_error(&seq.frames, &dec);
+            assert!(e.is_finite() && e < 0.05, "{vc:?} {basis:?}: max error {e}");
+        }
+    }
+}
+
+/// A strip of quads bending over time, plus a second strip, plus one degenerate triangle.
+fn strips(with_degenerate: bool) -> Sequence {
+    let (nx, ny) = (12usize, 4usize);
+    let mut tris = Vec::new();
+    let mut base = Vec::new();
+    for s in 0..2 {
+        let off = base.len() as u32;
+        for y in 0..=ny {
+            for x in 0..=nx {
+                base.push([x as f32 / nx as f32, y as f32 / ny as f32 * 0.3, s as f32 * 2.0]);
+            }
+        }
+        let id = |x: usize, y: usize| off + (y * (nx + 1) + x) as u32;
+        for y in 0..ny {
+            for x in 0..nx {
+                tris.push([id(x, y), id(x + 1, y), id(x + 1, y + 1)]);
+                tris.push([id(x, y), id(x + 1, y + 1), id(x, y + 1)]);
+            }
+        }
+    }
+    if with_degenerate {
+        // a zero-area sliver on the border of the first strip: three collinear vertices
+        let a = base.len() as u32;
+        base.push([1.0 + 1.0 / nx as f32, 0.0, 0.0]);
+        tris.push([nx as u32, a, (ny * (nx + 1) + nx) as u32]);
+        base[a as usize] = [1.0, 0.15, 0.0];
+    }
+    let frames = (0..12)
+        .map(|f| {
+            let t = f as f32 / 11.0;
+            base.iter()
+                .map(|p| {
+                    let a = 0.8 * t * p[0];
+                    [p[0] * a.cos(), p[1], p[2] + p[0] * a.sin()]
+                })
+                .collect()
+        })
+        .collect();
+    Sequence { name: "strips".into(), triangles: tris, frames, fps: Some(24.0) }
+}
+
+#[test]
+fn several_components_reconstruct_each_in_place() {
+    let seq = strips(false);
+    let enc = encode(&seq, &EncoderOptions { bases: 40, ..Default::default() }, |_, _| {}).unwrap();
+    let dec = decode(&enc.bytes, &seq);
+    let e = max_rel_error(&seq.frames, &dec);
+    println!("two strips: max error {e:.2e}");
+    assert!(e < 0.01, "max error {e}");
+}
+
+#[test]
+fn a_degenerate_triangle_gives_finite_output() {
+    let seq = strips(true);
+    let enc = encode(&seq, &EncoderOptions { bases: 40, ..Default::default() }, |_, _| {}).unwrap();
+    let dec = decode(&enc.bytes, &seq);
+    assert!(dec.iter().flatten().all(|p| p.iter().all(|x| x.is_finite())));
+    let e = max_rel_error(&seq.frames, &dec);
+    assert!(e < 0.02, "max error {e}");
+}
+
+#[test]
+fn a_truncated_or_altered_stream_is_a_clean_error() {
+    let seq = twist();
+    let enc = encode(&seq, &EncoderOptions { bases: 30, ..Default::default() }, |_, _| {}).unwrap();
+    for cut in [0, 3, 10, 40, enc.bytes.len() / 2, enc.bytes.len() - 1] {
+        let r = Decoder::from_parts(&enc.bytes[..cut], &seq.frames[0], &seq.triangles).and_then(|mut d| d.decode_all());
+        assert!(r.is_err(), "cut at {cut} decoded");
+    }
+    // a different base mesh: the derived basis fingerprint no longer matches
+    let mut other = seq.frames[0].clone();
+    other.iter_mut().enumerate().for_each(|(i, p)| p[0] += 0.05 * (i as f32 * 0.37).sin());
+    let r = Decoder::from_parts(&enc.bytes, &other, &seq.triangles);
+    assert!(matches!(r, Err(sac_decoder::DecodeError::BasisMismatch { .. })), "{:?}", r.err());
+}
