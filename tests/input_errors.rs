@@ -653,3 +653,29 @@ fn samples_load_and_are_well_formed() {
         );
     }
 }
+
+#[test]
+fn sequence_validate() {
+    let mut s = quad_sequence(3);
+    assert!(s.validate().is_ok());
+    assert_eq!((s.vertex_count(), s.frame_count()), (4, 3));
+    s.triangles.push([0, 1, 4]);
+    let e = s.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("quad") && e.contains("triangle 2") && e.contains("out of range"),
+        "{e}"
+    );
+    s.triangles.pop();
+    s.frames[2][1][0] = f32::NAN;
+    let e = s.validate().unwrap_err().to_string();
+    assert!(e.contains("frame 2, vertex 1"), "{e}");
+    s.frames[2].pop();
+    let e = s.validate().unwrap_err().to_string();
+    assert!(e.contains("frame 2 has 3 vertices"), "{e}");
+    s.frames.clear();
+    assert!(s
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("zero frames"));
+}

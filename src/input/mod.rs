@@ -38,6 +38,39 @@ pub struct Sequence {
     pub fps: Option<f32>,
 }
 
+impl Sequence {
+    /// Vertices per frame (0 without frames).
+    pub fn vertex_count(&self) -> usize {
+        self.frames.first().map_or(0, |f| f.len())
+    }
+
+    /// Number of frames.
+    pub fn frame_count(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Checks what every reader guarantees, for sequences built elsewhere (baking): at least
+    /// one frame, equal vertex counts, finite coordinates, triangle indices in range.
+    pub fn validate(&self) -> Result<(), InputError> {
+        let name = Path::new(&self.name);
+        check_writable(name, self)?;
+        check_finite(name, &self.frames)?;
+        let n = self.vertex_count();
+        if let Some((j, t)) = self
+            .triangles
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&i| i as usize >= n))
+        {
+            return Err(InputError::at(
+                name,
+                format!("triangle {j} {t:?} has an index out of range (0-based, {n} vertices)"),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Any input problem, with the file and position it concerns.
 #[derive(Debug)]
 pub struct InputError(pub String);
