@@ -40,7 +40,7 @@ use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
 /// Meshes up to this many vertices use the dense solver.
 pub const DENSE_LIMIT: usize = 600;
 /// Block size of the block Krylov–Schur iteration.
-pub const BLOCK: usize = 16;
+pub const BLOCK: usize = 8;
 /// Convergence: Ritz residual ‖T y − θ y‖ ≤ TOLERANCE · θ_wanted (the smallest wanted θ).
 pub const TOLERANCE: f64 = 1e-11;
 /// Restart limit before [`DecodeError::Numerical`].
@@ -305,7 +305,8 @@ pub fn smallest_eigenpairs_with_stats(
 
 /// Krylov space size for `want` eigenpairs (a multiple of the block size).
 fn krylov_dim(want: usize) -> usize {
-    let m = (2 * want + BLOCK).max(want + 4 * BLOCK);
+    // 2.5 × want: measured on dance (l = 200) as the fastest of 1.5–4 × (one restart).
+    let m = (want * 5 / 2 + BLOCK).max(want + 4 * BLOCK);
     m.div_ceil(BLOCK) * BLOCK
 }
 

@@ -1,0 +1,138 @@
+//! Time the Manifold Harmonics Basis of an OBJ mesh on one thread.
+//!
+//! `cargo run --release -p sac-decoder --example basis_timing -- mesh.obj 200`
+//!
+//! Reads `v x y z` and `f a b c ...` lines (1-based; `a/b/c` forms and polygons fanned).
+
+use faer::sparse::linalg::matmul::sparse_dense_matmul;
+use faer::{Accum, Mat, Par};
+use sac_decoder::basis::Basis;
+use sac_decoder::eigen::{smallest_eigenpairs_with_stats, ShiftInvert};
+use sac_decoder::laplacian::{cotangent_laplacian, lumped_mass};
+use std::time::Instant;
+
+fn read_obj(path: &str) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let text = std::fs::read_to_string(path).expect("read OBJ");
+    let mut v = Vec::new();
+    let mut f = Vec::new();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let c: Vec<f64> = it.take(3).map(|s| s.parse().unwrap()).collect();
+                v.push([c[0], c[1], c[2]]);
+            }
+            Some("f") => {
+                let idx: Vec<u32> = it
+                    .map(|s| s.split('/').next().unwrap().parse::<u32>().unwrap() - 1)
+                    .collect();
+                for k in 1..idx.len() - 1 {
+                    f.push([idx[0], idx[k], idx[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    (v, f)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args.get(1).expect("usage: basis_timing MESH.obj [l]");
+    let l: usize = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(200);
+    let (p, t) = read_obj(path);
+    let n = p.len();
+    println!("n = {n}, m = {}, l = {l}", t.len());
+
+    let t0 = Instant::now();
+    let lap = cotangent_laplacian(&p, &t);
+    let mass = lumped_mass(&p, &t);
+    let t_lap = t0.elapsed().as_secs_f64();
+
+    let t0 = Instant::now();
+    let (lam, h, stats) = smallest_eigenpairs_with_stats(&lap, &mass, l + 1).expect("eigen");
+    let t_eig_total = t0.elapsed().as_secs_f64();
+
+    // Factorization alone (same σ), to split the eigen time.
+    let t0 = Instant::now();
+    let t_fact = if stats.dense {
+        0.0
+    } else {
+        let _f = ShiftInvert::new(&lap, &mass, stats.sigma, sac_decoder::eigen::BLOCK).unwrap();
+        t0.elapsed().as_secs_f64()
+    };
+
+    // Residuals of the raw eigenpairs.
+    let k = lam.len();
+    let mut lh = Mat::<f64>::zeros(n, k);
+    sparse_dense_matmul(
+        lh.as_mut(),
+        Accum::Replace,
+        lap.as_ref(),
+        h.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    let (mut res_abs, mut res_rel) = (0.0f64, 0.0f64);
+    for j in 0..k {
+        let mut r2 = 0.0;
+        let mut n2 = 0.0;
+        for i in 0..n {
+            let r = lh[(i, j)] - lam[j] * mass[i] * h[(i, j)];
+            r2 += r * r;
+            n2 += (lam[j] * mass[i] * h[(i, j)]).powi(2);
+        }
+        res_abs = res_abs.max(r2.sqrt());
+        if lam[j] > 0.0 {
+            res_rel = res_rel.max((r2 / n2).sqrt());
+        }
+    }
+    let mut mh = h.clone();
+    for j in 0..k {
+        for i in 0..n {
+            mh[(i, j)] *= mass[i];
+        }
+    }
+    let mut g = Mat::<f64>::zeros(k, k);
+    faer::linalg::matmul::matmul(
+        g.as_mut(),
+        Accum::Replace,
+        h.transpose(),
+        mh.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    let mut orth = 0.0f64;
+    for a in 0..k {
+        for b in 0..k {
+            orth = orth.max((g[(a, b)] - if a == b { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    println!("laplacian+mass      {t_lap:.3} s");
+    println!(
+        "factorization       {t_fact:.3} s (factor nnz {})",
+        stats.factor_nnz
+    );
+    println!("eigen (incl. fact.) {t_eig_total:.3} s  [{} pairs, dense={}, restarts={}, operator columns={}, σ={:.3e}]",
+        k, stats.dense, stats.restarts, stats.operator_columns, stats.sigma);
+    let t0 = Instant::now();
+    let basis = Basis::derive(&p, &t, l).expect("basis");
+    let t_basis = t0.elapsed().as_secs_f64();
+
+    println!(
+        "Basis::derive total {t_basis:.3} s (canonicalization ≈ {:.3} s)",
+        (t_basis - t_eig_total - t_lap).max(0.0)
+    );
+    println!("largest residual ‖Lh − λMh‖ = {res_abs:.3e} (relative {res_rel:.3e}); ‖HᵀMH − I‖_max = {orth:.3e}");
+    println!(
+        "basis l = {} (requested {l}); λ_1 = {:.6e}, λ_l = {:.6e}",
+        basis.len(),
+        lam[1.min(k - 1)],
+        basis.eigenvalues.last().unwrap()
+    );
+    println!(
+        "fingerprint {} bytes, embedded basis {} bytes",
+        basis.fingerprint().bytes.len(),
+        basis.to_embedded_bytes().len()
+    );
+}
