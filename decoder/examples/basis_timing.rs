@@ -135,4 +135,39 @@ fn main() {
         basis.fingerprint().bytes.len(),
         basis.to_embedded_bytes().len()
     );
+
+    // Rounding stability: derive again from positions perturbed by 1e-12 relative noise
+    // (a stand-in for another platform's rounding) and compare.
+    let eps: f64 = std::env::var("SAC_PERTURB")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1e-12);
+    let pp: Vec<[f64; 3]> = p
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let r = |c: u64| 1.0 + eps * sac_decoder::eigen::det_random(99 + c, i as u64);
+            [q[0] * r(0), q[1] * r(1), q[2] * r(2)]
+        })
+        .collect();
+    let b2 = Basis::derive(&pp, &t, l).expect("basis");
+    let mut maxd = 0.0f64;
+    let mut worst = 0;
+    if b2.len() == basis.len() {
+        for k in 0..basis.len() {
+            let d: f64 = (0..n)
+                .map(|v| basis.mass[v] * (basis.vectors[(v, k)] - b2.vectors[(v, k)]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if d > maxd {
+                maxd = d;
+                worst = k;
+            }
+        }
+    }
+    println!(
+        "perturbed by {eps:e}: l = {}, max ‖ΔH_k‖_M = {maxd:.3e} (k = {worst}), fingerprint check: {:?}",
+        b2.len(),
+        basis.check_fingerprint(&b2.fingerprint()).map_err(|e| e.to_string())
+    );
 }

@@ -531,35 +531,46 @@ fn krylov_schur(
     project_out(v.as_mut().subcols_mut(0, b), kernel, 0);
     mgs_block(v.as_mut(), 0, b, &mut rblk, kernel, seed)?;
     let mut k = 0usize;
+    let mut restart_k = 0usize;
     for restart in 0..=MAX_RESTARTS {
         stats.restarts = restart;
         while k + b <= m_max {
             op.apply(w.as_mut(), v.as_ref().subcols(k, b));
             stats.operator_columns += b;
             project_out(w.as_mut(), kernel, 0);
+            // Local pass against the columns the recurrence couples to (the previous and the
+            // current block; after a restart all kept Ritz vectors), then one full pass; a
+            // further full pass only if that one still removed more than half of the norm
+            // ("twice is enough"). Coefficients of all passes add up in `c`.
+            let lo = if k == restart_k { 0 } else { k - b };
             let basis = v.as_ref().subcols(0, k + b);
             let mut cc = c.as_mut().subrows_mut(0, k + b);
-            matmul(
-                cc.rb_mut(),
-                Accum::Replace,
-                basis.transpose(),
-                w.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            matmul(w.as_mut(), Accum::Add, basis, cc.rb(), -1.0, Par::Seq);
-            let mut cc2 = c2.as_mut().subrows_mut(0, k + b);
-            matmul(
-                cc2.rb_mut(),
-                Accum::Replace,
-                basis.transpose(),
-                w.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            matmul(w.as_mut(), Accum::Add, basis, cc2.rb(), -1.0, Par::Seq);
-            cc += cc2.rb();
-            t.as_mut().submatrix_mut(0, k, k + b, b).copy_from(cc.rb());
+            cc.fill(0.0);
+            let mut before = 0.0;
+            for pass in 0..3 {
+                if pass == 1 {
+                    before = w.as_ref().norm_l2();
+                }
+                if pass == 2 && w.as_ref().norm_l2() > 0.5 * before {
+                    break;
+                }
+                let from = if pass == 0 { lo } else { 0 };
+                let part = basis.subcols(from, k + b - from);
+                let mut cc2 = c2.as_mut().subrows_mut(0, k + b - from);
+                matmul(
+                    cc2.rb_mut(),
+                    Accum::Replace,
+                    part.transpose(),
+                    w.as_ref(),
+                    1.0,
+                    Par::Seq,
+                );
+                matmul(w.as_mut(), Accum::Add, part, cc2.rb(), -1.0, Par::Seq);
+                let mut dst = c.as_mut().subrows_mut(from, k + b - from);
+                dst += cc2.rb();
+            }
+            let cc = c.as_ref().subrows(0, k + b);
+            t.as_mut().submatrix_mut(0, k, k + b, b).copy_from(cc);
             v.as_mut().subcols_mut(k + b, b).copy_from(&w);
             seed += 1;
             mgs_block(v.as_mut(), k + b, b, &mut rblk, kernel, seed)?;
@@ -636,6 +647,7 @@ fn krylov_schur(
             .submatrix_mut(p, 0, b, p)
             .copy_from(ez.as_ref().subcols(0, p));
         k = p;
+        restart_k = p;
     }
     Err(DecodeError::Numerical(format!(
         "eigen solver did not converge in {MAX_RESTARTS} restarts"
