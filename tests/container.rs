@@ -432,3 +432,32 @@ fn writer_errors_are_clear() {
     let e = write_sac(Path::new("/nonexistent-dir/x.glb"), &base, &tris, &[]).unwrap_err();
     assert!(e.to_string().contains("/nonexistent-dir/x.glb"), "{e}");
 }
+
+#[test]
+fn mutated_files_never_panic() {
+    let (base, tris) = grid(5, 5);
+    let glb = to_glb_bytes(&base, &tris, &fake_streams(base.len())).unwrap();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for n in (0..glb.len()).step_by(7) {
+        assert!(container::SacFile::from_bytes(&glb[..n], None).is_err());
+    }
+    for _ in 0..3000 {
+        let mut b = glb.clone();
+        for _ in 0..1 + next() % 4 {
+            let i = (next() % b.len() as u64) as usize;
+            b[i] = next() as u8;
+        }
+        if let Ok(f) = container::SacFile::from_bytes(&b, None) {
+            for i in 0..f.streams.len() {
+                let _ = f.stream_bytes(i);
+            }
+            let _ = f.base_mesh(0, 0);
+        }
+    }
+}
