@@ -116,13 +116,16 @@ fn main() {
     println!("eigen (incl. fact.) {t_eig_total:.3} s  [{} pairs, dense={}, restarts={}, operator columns={}, σ={:.3e}]",
         k, stats.dense, stats.restarts, stats.operator_columns, stats.sigma);
     let t0 = Instant::now();
+    let (ncomp, _) = sac_decoder::laplacian::components(&lap);
+    let canon =
+        Basis::from_eigenpairs(&lam, h.clone(), mass.clone(), ncomp, l).expect("canonicalize");
+    let t_canon = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
     let basis = Basis::derive(&p, &t, l).expect("basis");
     let t_basis = t0.elapsed().as_secs_f64();
-
-    println!(
-        "Basis::derive total {t_basis:.3} s (canonicalization ≈ {:.3} s)",
-        (t_basis - t_eig_total - t_lap).max(0.0)
-    );
+    assert_eq!(canon.len(), basis.len());
+    println!("canonicalization    {t_canon:.3} s");
+    println!("Basis::derive total {t_basis:.3} s");
     println!("largest residual ‖Lh − λMh‖ = {res_abs:.3e} (relative {res_rel:.3e}); ‖HᵀMH − I‖_max = {orth:.3e}");
     println!(
         "basis l = {} (requested {l}); λ_1 = {:.6e}, λ_l = {:.6e}",
@@ -170,4 +173,25 @@ fn main() {
         b2.len(),
         basis.check_fingerprint(&b2.fingerprint()).map_err(|e| e.to_string())
     );
+
+    if std::env::var("SAC_DENSE_CHECK").is_ok() {
+        let t0 = Instant::now();
+        let (ld, hd, _) =
+            sac_decoder::eigen::smallest_eigenpairs_dense(&lap, &mass, l + 1).expect("dense");
+        let t_dense = t0.elapsed().as_secs_f64();
+        let bd = Basis::from_eigenpairs(&ld, hd, mass.clone(), ncomp, l).expect("canonicalize");
+        let mut maxd = 0.0f64;
+        for k in 0..basis.len().min(bd.len()) {
+            let d: f64 = (0..n)
+                .map(|v| mass[v] * (basis.vectors[(v, k)] - bd.vectors[(v, k)]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            maxd = maxd.max(d);
+        }
+        println!(
+            "dense solver ({t_dense:.1} s): l = {}, max ‖ΔH_k‖_M vs sparse = {maxd:.3e}, fingerprint check: {:?}",
+            bd.len(),
+            basis.check_fingerprint(&bd.fingerprint()).map_err(|e| e.to_string())
+        );
+    }
 }

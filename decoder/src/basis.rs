@@ -118,8 +118,27 @@ impl Basis {
         let count = (requested + 1).min(n);
         let (lambda, h) = smallest_eigenpairs(&lap, &mass, count)?;
         let (ncomp, _) = components(&lap);
-        let ncomp = ncomp.min(count);
+        Basis::from_eigenpairs(&lambda, h, mass, ncomp, requested)
+    }
 
+    /// The canonical basis from raw eigenpairs (ascending `lambda`, M-orthonormal columns of
+    /// `h`, the first `ncomp` being the exact kernel as [`crate::eigen`] returns it): cut at
+    /// the largest cluster boundary ≤ `requested` and canonicalize every cluster. The last
+    /// computed pair only serves to see whether `requested` is a boundary; if all n pairs are
+    /// given, n is a boundary.
+    pub fn from_eigenpairs(
+        lambda: &[f64],
+        h: Mat<f64>,
+        mass: Vec<f64>,
+        ncomp: usize,
+        requested: usize,
+    ) -> Result<Basis, DecodeError> {
+        let n = h.nrows();
+        let count = lambda.len();
+        if h.ncols() != count || mass.len() != n {
+            return Err(DecodeError::BadMesh("eigenpair shapes do not match".into()));
+        }
+        let ncomp = ncomp.min(count);
         // Cluster boundaries: b splits [0, b) from [b, count).
         let is_boundary = |b: usize| -> bool {
             if b <= ncomp {
@@ -463,6 +482,7 @@ impl Basis {
 mod tests {
     use super::*;
     use crate::laplacian::tests::{grid, icosphere};
+    use crate::laplacian::{components, cotangent_laplacian, lumped_mass};
 
     fn bumpy_sphere(levels: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
         let (mut p, t) = icosphere(levels);
@@ -529,6 +549,7 @@ mod tests {
         let b = Basis::derive(&perturbed(&p, 1e-12), &t, 25).unwrap();
         assert_eq!(a.len(), 25);
         let d = max_diff(&a, &b);
+        eprintln!("1e-12 perturbation: max ‖ΔH‖_M = {d:.2e}");
         assert!(d < 1e-8, "max difference {d}");
         a.check_fingerprint(&b.fingerprint()).unwrap();
     }
@@ -539,6 +560,7 @@ mod tests {
         let a = Basis::derive(&p, &t, 60).unwrap();
         let b = Basis::derive(&perturbed(&p, 1e-12), &t, 60).unwrap();
         let d = max_diff(&a, &b);
+        eprintln!("1e-12 perturbation: max ‖ΔH‖_M = {d:.2e}");
         assert!(d < 1e-8, "max difference {d}");
         // and the probe projection is positive for singletons
         assert!(a.len() >= 55);
@@ -669,5 +691,32 @@ mod tests {
             Basis::from_embedded_bytes(&bad_magic, n, m),
             Err(DecodeError::BadMagic)
         ));
+    }
+
+    #[test]
+    fn sparse_and_dense_solvers_give_the_same_canonical_basis() {
+        // Two unrelated algorithms (block Krylov–Schur vs dense tridiagonal QR) round
+        // differently: a stand-in for two platforms.
+        for (levels, bumpy) in [(3usize, true), (3, false)] {
+            let (p, t) = if bumpy {
+                bumpy_sphere(levels)
+            } else {
+                icosphere(levels)
+            };
+            let lap = cotangent_laplacian(&p, &t);
+            let mass = lumped_mass(&p, &t);
+            let (ncomp, _) = components(&lap);
+            let (ls, hs, st) =
+                crate::eigen::smallest_eigenpairs_with_stats(&lap, &mass, 41).unwrap();
+            assert!(!st.dense);
+            let (ld, hd, st) = crate::eigen::smallest_eigenpairs_dense(&lap, &mass, 41).unwrap();
+            assert!(st.dense);
+            let a = Basis::from_eigenpairs(&ls, hs, mass.clone(), ncomp, 40).unwrap();
+            let b = Basis::from_eigenpairs(&ld, hd, mass.clone(), ncomp, 40).unwrap();
+            let d = max_diff(&a, &b);
+            eprintln!("sparse vs dense (bumpy={bumpy}): max ‖ΔH‖_M = {d:.2e}");
+            assert!(d < 1e-8, "bumpy={bumpy}: max difference {d}");
+            a.check_fingerprint(&b.fingerprint()).unwrap();
+        }
     }
 }

@@ -221,6 +221,24 @@ pub fn smallest_eigenpairs_with_stats(
     mass: &[f64],
     count: usize,
 ) -> Result<(Vec<f64>, Mat<f64>, EigenStats), DecodeError> {
+    solve(stiffness, mass, count, false)
+}
+
+/// [`smallest_eigenpairs_with_stats`] forced onto the dense path (O(n³); for verification).
+pub fn smallest_eigenpairs_dense(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    count: usize,
+) -> Result<(Vec<f64>, Mat<f64>, EigenStats), DecodeError> {
+    solve(stiffness, mass, count, true)
+}
+
+fn solve(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    count: usize,
+    force_dense: bool,
+) -> Result<(Vec<f64>, Mat<f64>, EigenStats), DecodeError> {
     validate(stiffness, mass, count)?;
     let n = stiffness.nrows();
     let mut stats = EigenStats::default();
@@ -243,7 +261,7 @@ pub fn smallest_eigenpairs_with_stats(
         .copy_from(y0.as_ref().subcols(0, nk));
     if want > 0 {
         let m_max = krylov_dim(want);
-        if n <= DENSE_LIMIT || m_max + BLOCK + ncomp > n {
+        if force_dense || n <= DENSE_LIMIT || m_max + BLOCK + ncomp > n {
             stats.dense = true;
             let ydense = dense_path(stiffness, mass, y0.as_ref(), want)?;
             y.as_mut().subcols_mut(ncomp, want).copy_from(&ydense);
