@@ -89,7 +89,7 @@ impl GltfBuilder {
 
     /// Append `bytes` as a new bufferView, 4-byte aligned, with an optional `target`.
     pub fn push_view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -163,7 +163,7 @@ impl GltfBuilder {
 
     /// Close the document: pad the buffer to 4 bytes and add `buffers[0]` (if any bytes).
     pub fn finish(mut self) -> (Value, Vec<u8>) {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         if !self.bin.is_empty() {
@@ -200,7 +200,7 @@ const CHUNK_BIN: u32 = 0x004E_4942;
 /// BIN chunk.
 pub fn encode_glb(json: &Value, bin: &[u8]) -> Result<Vec<u8>, ContainerError> {
     let mut j = serde_json::to_vec(json).map_err(|e| ContainerError::Json(e.to_string()))?;
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let bin_padded = bin.len().div_ceil(4) * 4;

@@ -163,7 +163,7 @@ pub fn add_streams(
     let root = json.as_object_mut().expect("checked above");
     let mut descs = Vec::with_capacity(streams.len());
     for (s, t) in streams {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let offset = bin.len();
@@ -190,7 +190,7 @@ pub fn add_streams(
         }
         descs.push(d);
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     match root.get_mut("buffers").and_then(|b| b.get_mut(0)) {
