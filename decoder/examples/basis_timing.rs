@@ -74,6 +74,7 @@ fn main() {
         Par::Seq,
     );
     let (mut res_abs, mut res_rel) = (0.0f64, 0.0f64);
+    let mut worst_k = 0;
     for j in 0..k {
         let mut r2 = 0.0;
         let mut n2 = 0.0;
@@ -84,7 +85,10 @@ fn main() {
         }
         res_abs = res_abs.max(r2.sqrt());
         if lam[j] > 0.0 {
-            res_rel = res_rel.max((r2 / n2).sqrt());
+            if (r2 / n2).sqrt() > res_rel {
+                res_rel = (r2 / n2).sqrt();
+                worst_k = j;
+            }
         }
     }
     let mut mh = h.clone();
@@ -126,7 +130,7 @@ fn main() {
     assert_eq!(canon.len(), basis.len());
     println!("canonicalization    {t_canon:.3} s");
     println!("Basis::derive total {t_basis:.3} s");
-    println!("largest residual ‖Lh − λMh‖ = {res_abs:.3e} (relative {res_rel:.3e}); ‖HᵀMH − I‖_max = {orth:.3e}");
+    println!("largest residual ‖Lh − λMh‖ = {res_abs:.3e} (relative {res_rel:.3e} at k = {worst_k}, λ = {:.4e}); ‖HᵀMH − I‖_max = {orth:.3e}", lam[worst_k]);
     println!(
         "basis l = {} (requested {l}); λ_1 = {:.6e}, λ_l = {:.6e}",
         basis.len(),

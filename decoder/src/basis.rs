@@ -11,7 +11,7 @@
 //! cluster boundary ≤ `requested`, so a cluster is never split (its vectors are only defined
 //! together). The kernel (one exact constant per connected component, λ = 0) is exact and
 //! canonical by construction, so l may fall inside it. Outside clusters the eigen solver's
-//! relative residual (≤ 1e-11) moves an eigenvector by at most ≈ 1e-11 / 1e-3 = 1e-8 — well
+//! relative residual (≤ 1e-12) moves an eigenvector by at most ≈ 1e-12 / 1e-3 = 1e-9 — well
 //! below the 1e-6 cross-platform target; a pair within the threshold is treated as one
 //! cluster and canonicalized together.
 //!

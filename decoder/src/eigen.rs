@@ -17,8 +17,10 @@
 //!   one vector at a time with level-1 dot products (memory bound for 200+ vectors), uses an
 //!   absolute tolerance only, and cannot deflate the known kernel; the block form does
 //!   every reorthogonalization as matrix–matrix products and solves with a block of
-//!   right-hand sides at once, which is what makes l = 200 on a 7k-vertex mesh take well
-//!   under a second on one core.
+//!   right-hand sides at once: l = 200 on the 7061-vertex dance mesh takes ≈ 1.2 s on one
+//!   core (SciPy ARPACK: 13–17 s). Each new block is orthogonalized locally (previous block,
+//!   or all kept Ritz vectors after a restart), then once against the whole basis, and a
+//!   third time only if that pass removed more than half of its norm.
 //! - The start block and any replacement vector are deterministic (splitmix64 of the index),
 //!   and every faer call uses `Par::Seq`: the result does not depend on the thread count.
 //! - Finally a Rayleigh–Ritz step in the original space (HᵀLH, dense, count × count) gives
@@ -42,7 +44,7 @@ pub const DENSE_LIMIT: usize = 600;
 /// Block size of the block Krylov–Schur iteration.
 pub const BLOCK: usize = 8;
 /// Convergence: Ritz residual ‖T y − θ y‖ ≤ TOLERANCE · θ_wanted (the smallest wanted θ).
-pub const TOLERANCE: f64 = 1e-11;
+pub const TOLERANCE: f64 = 1e-12;
 /// Restart limit before [`DecodeError::Numerical`].
 pub const MAX_RESTARTS: usize = 200;
 
