@@ -115,7 +115,7 @@ impl Basis {
                 mass,
             });
         }
-        let count = (requested + 1).min(n);
+        let count = requested.saturating_add(1).min(n);
         let (lambda, h) = smallest_eigenpairs(&lap, &mass, count)?;
         let (ncomp, _) = components(&lap);
         Basis::from_eigenpairs(&lambda, h, mass, ncomp, requested)
@@ -718,5 +718,44 @@ mod tests {
             assert!(d < 1e-8, "bumpy={bumpy}: max difference {d}");
             a.check_fingerprint(&b.fingerprint()).unwrap();
         }
+    }
+
+    #[test]
+    fn deterministic_and_robust_inputs() {
+        let (p, t) = bumpy_sphere(2);
+        let a = Basis::derive(&p, &t, 30).unwrap();
+        let b = Basis::derive(&p, &t, 30).unwrap();
+        assert!(a
+            .eigenvalues
+            .iter()
+            .zip(&b.eigenvalues)
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert_eq!(a.to_embedded_bytes(), b.to_embedded_bytes());
+        // a zero-area triangle among good ones: finite basis
+        let (mut p, mut t) = grid(12);
+        p.push([0.5, 0.5, 0.0]); // duplicate of the centre vertex
+        let extra = (p.len() - 1) as u32;
+        t.push([0, 1, extra]);
+        t.push([extra, 1, 14]);
+        t.push([extra, extra, 14]); // repeated corner
+        p[extra as usize] = [0.5 / 12.0, 0.0, 0.0]; // on the edge 0–1: both triangles are flat
+        t.push([extra, 13, 14]);
+        let b = Basis::derive(&p, &t, 20).unwrap();
+        assert!(b.eigenvalues.iter().all(|x| x.is_finite()));
+        assert!((0..b.len()).all(|k| (0..p.len()).all(|v| b.vectors[(v, k)].is_finite())));
+        // hostile requests
+        assert!(Basis::derive(&p, &t, usize::MAX).is_ok());
+        assert!(Basis::derive(&p, &[[0, 1, 999]], 3).is_err());
+        assert!(Basis::derive(&[], &[], 3).is_err());
+        let mut bad = p.clone();
+        bad[0][0] = f64::NAN;
+        assert!(Basis::derive(&bad, &t, 3).is_err());
+        // a vertex touching only degenerate triangles has no mass: a clear error, no NaN
+        let (mut p, mut t) = grid(3);
+        p.push([2.0, 0.0, 0.0]);
+        let v = (p.len() - 1) as u32;
+        t.push([0, 1, v]); // collinear
+        let e = Basis::derive(&p, &t, 5).unwrap_err();
+        assert!(matches!(e, DecodeError::BadMesh(_)), "{e}");
     }
 }

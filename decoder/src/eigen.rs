@@ -45,6 +45,8 @@ pub const DENSE_LIMIT: usize = 600;
 pub const BLOCK: usize = 8;
 /// Convergence: Ritz residual ‖T y − θ y‖ ≤ TOLERANCE · θ_wanted (the smallest wanted θ).
 pub const TOLERANCE: f64 = 1e-12;
+/// Rows per chunk when the Ritz vectors are formed at a restart.
+const RESTART_CHUNK: usize = 2048;
 /// Restart limit before [`DecodeError::Numerical`].
 pub const MAX_RESTARTS: usize = 200;
 
@@ -540,7 +542,7 @@ fn krylov_schur(
     let mut c = Mat::<f64>::zeros(cap, b);
     let mut c2 = Mat::<f64>::zeros(cap, b);
     let mut rblk = Mat::<f64>::zeros(b, b);
-    let mut tmp = Mat::<f64>::zeros(n, m_max);
+    let mut tmp = Mat::<f64>::zeros(RESTART_CHUNK.min(n), m_max);
     let mut seed = 1u64;
 
     for j in 0..b {
@@ -647,16 +649,22 @@ fn krylov_schur(
         }
         // Thick restart: keep p Ritz vectors plus the residual block.
         let p = (want + (m_max - want) / 2).min(m_max - b).max(want);
-        let mut tp = tmp.as_mut().subcols_mut(0, p);
-        matmul(
-            tp.rb_mut(),
-            Accum::Replace,
-            v.as_ref().subcols(0, k),
-            z.as_ref().subcols(0, p),
-            1.0,
-            Par::Seq,
-        );
-        v.as_mut().subcols_mut(0, p).copy_from(tp.rb());
+        // V[:, 0..p] ← V[:, 0..k] Z[:, 0..p], in row chunks (bounded temporary memory).
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = RESTART_CHUNK.min(n - r0);
+            let mut tp = tmp.as_mut().submatrix_mut(0, 0, rows, p);
+            matmul(
+                tp.rb_mut(),
+                Accum::Replace,
+                v.as_ref().submatrix(r0, 0, rows, k),
+                z.as_ref().subcols(0, p),
+                1.0,
+                Par::Seq,
+            );
+            v.as_mut().submatrix_mut(r0, 0, rows, p).copy_from(tp.rb());
+            r0 += rows;
+        }
         let resid = v.as_ref().subcols(k, b).to_owned();
         v.as_mut().subcols_mut(p, b).copy_from(&resid);
         t.fill(0.0);
