@@ -143,6 +143,23 @@ fn main() {
         basis.to_embedded_bytes().len()
     );
 
+    let bytes = basis.to_embedded_bytes();
+    let t0 = Instant::now();
+    let eb = Basis::from_embedded_bytes(&bytes, n, mass.clone()).expect("embedded");
+    let t_emb = t0.elapsed().as_secs_f64();
+    let mut qerr = 0.0f64;
+    for k in 0..eb.len() {
+        let d: f64 = (0..n)
+            .map(|v| mass[v] * (basis.vectors[(v, k)] - eb.vectors[(v, k)]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        qerr = qerr.max(d);
+    }
+    println!(
+        "embedded: {} bytes ({:.1} bits per vertex per basis vector), parse {t_emb:.4} s, max ‖ΔH_k‖_M = {qerr:.2e}",
+        bytes.len(),
+        bytes.len() as f64 * 8.0 / (n * basis.len()) as f64
+    );
     // Rounding stability: derive again from positions perturbed by 1e-12 relative noise
     // (a stand-in for another platform's rounding) and compare.
     let eps: f64 = std::env::var("SAC_PERTURB")
