@@ -84,11 +84,9 @@ fn main() {
             n2 += (lam[j] * mass[i] * h[(i, j)]).powi(2);
         }
         res_abs = res_abs.max(r2.sqrt());
-        if lam[j] > 0.0 {
-            if (r2 / n2).sqrt() > res_rel {
-                res_rel = (r2 / n2).sqrt();
-                worst_k = j;
-            }
+        if lam[j] > 0.0 && (r2 / n2).sqrt() > res_rel {
+            res_rel = (r2 / n2).sqrt();
+            worst_k = j;
         }
     }
     let mut mh = h.clone();

@@ -249,7 +249,7 @@ impl Basis {
             ));
         }
         let my_area: f64 = self.mass.iter().sum();
-        if !((area - my_area).abs() <= 1e-5 * my_area.abs()) {
+        if (area - my_area).abs().is_nan() || (area - my_area).abs() > 1e-5 * my_area.abs() {
             return mismatch(format!("surface area: stored {area}, derived {my_area}"));
         }
         let abs_tol = 1e-9 * 4.0 * std::f64::consts::PI / my_area.max(f64::MIN_POSITIVE);
@@ -257,7 +257,7 @@ impl Basis {
         for k in 0..l {
             let a = read_f32(b, 16 + 4 * k).unwrap_or(f32::NAN) as f64;
             let d = self.eigenvalues[k];
-            if !((a - d).abs() <= 1e-5 * d.abs() + abs_tol) {
+            if (a - d).abs().is_nan() || (a - d).abs() > 1e-5 * d.abs() + abs_tol {
                 bad.push((k, a, d));
             }
         }
@@ -271,7 +271,7 @@ impl Basis {
         let mut bad = Vec::new();
         for (k, &d) in proj.iter().enumerate() {
             let a = read_f32(b, 16 + 4 * l + 4 * k).unwrap_or(f32::NAN) as f64;
-            if !((a - d).abs() <= 1e-2) {
+            if (a - d).abs().is_nan() || (a - d).abs() > 1e-2 {
                 bad.push((k, a, d));
             }
         }
@@ -479,6 +479,7 @@ impl Basis {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::laplacian::tests::{grid, icosphere};
@@ -599,7 +600,7 @@ mod tests {
         // n < requested
         let (p, t) = grid(2);
         let b = Basis::derive(&p, &t, 100).unwrap();
-        assert!(b.len() <= 9 && b.len() >= 1);
+        assert!(b.len() <= 9 && !b.is_empty());
         let (p, t) = (
             vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
             vec![[0u32, 1, 2]],

@@ -25,6 +25,7 @@
 //!   and every faer call uses `Par::Seq`: the result does not depend on the thread count.
 //! - Finally a Rayleigh–Ritz step in the original space (HᵀLH, dense, count × count) gives
 //!   the eigenvalues from Rayleigh quotients, accurate also for the smallest ones.
+#![allow(clippy::needless_range_loop)] // index loops are the clearest form for these kernels
 
 use crate::laplacian::components;
 use crate::DecodeError;

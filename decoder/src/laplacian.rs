@@ -18,6 +18,7 @@
 //!
 //! Assembly is deterministic: triangle order, fixed corner order, a stable sort of the
 //! entries by (column, row), and summation in that order.
+#![allow(clippy::needless_range_loop)] // index loops are the clearest form for these kernels
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
@@ -116,7 +117,7 @@ pub fn cotangent_laplacian(
             entries.push((i, j, w));
         }
     }
-    entries.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1))); // stable: keeps triangle order
+    entries.sort_by_key(|e| (e.0, e.1)); // stable: keeps triangle order
 
     // Off-diagonal sums per vertex (diagonal = −row sum), accumulated in sorted order.
     let mut diag = vec![0.0f64; n];
