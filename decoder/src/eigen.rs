@@ -42,6 +42,8 @@ use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
 
 /// Meshes up to this many vertices use the dense solver.
 pub const DENSE_LIMIT: usize = 600;
+/// Largest n for which a dense solve (n² memory, n³ time) is ever attempted.
+pub const DENSE_MAX: usize = 4096;
 /// Block size of the block Krylov–Schur iteration.
 pub const BLOCK: usize = 8;
 /// Convergence: Ritz residual ‖T y − θ y‖ ≤ TOLERANCE · θ_wanted (the smallest wanted θ).
@@ -265,8 +267,20 @@ fn solve(
         .subcols_mut(0, nk)
         .copy_from(y0.as_ref().subcols(0, nk));
     if want > 0 {
-        let m_max = krylov_dim(want);
-        if force_dense || n <= DENSE_LIMIT || m_max + BLOCK + ncomp > n {
+        let mut m_max = krylov_dim(want);
+        let dense = force_dense || n <= DENSE_LIMIT || m_max + BLOCK + ncomp > n;
+        if dense && n > DENSE_MAX {
+            // Too big for a dense solve: shrink the Krylov space to what fits, or refuse.
+            m_max = ((n - ncomp).saturating_sub(BLOCK) / BLOCK) * BLOCK;
+            if force_dense || m_max < want + 2 * BLOCK {
+                return Err(DecodeError::BadCount {
+                    what: "eigenpairs for this mesh size",
+                    value: count as u64,
+                    limit: (n - ncomp).saturating_sub(3 * BLOCK) as u64,
+                });
+            }
+        }
+        if dense && n <= DENSE_MAX {
             stats.dense = true;
             let ydense = dense_path(stiffness, mass, y0.as_ref(), want)?;
             y.as_mut().subcols_mut(ncomp, want).copy_from(&ydense);
