@@ -29,16 +29,13 @@
 
 use crate::laplacian::components;
 use crate::DecodeError;
-use faer::dyn_stack::{MemBuffer, MemStack};
+use crate::cholesky::SparseCholesky;
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
-};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::SparseColMat;
-use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// Meshes up to this many vertices use the dense solver.
 pub const DENSE_LIMIT: usize = 600;
@@ -68,10 +65,8 @@ pub struct EigenStats {
 
 /// The factored shifted matrix K = L − σM and the operator y ↦ M^{1/2} K^{-1} M^{1/2} y.
 pub struct ShiftInvert {
-    symbolic: SymbolicCholesky<usize>,
-    values: Vec<f64>,
+    chol: SparseCholesky,
     sqrt_mass: Vec<f64>,
-    buffer: MemBuffer,
     block: usize,
 }
 
@@ -99,48 +94,12 @@ impl ShiftInvert {
                 .map_err(|e| DecodeError::Numerical(format!("{e:?}")))?,
             kval,
         );
-        let symbolic = factorize_symbolic_cholesky(
-            k.symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .map_err(|e| DecodeError::Numerical(format!("symbolic Cholesky: {e:?}")))?;
-        let mut values = vec![0.0f64; symbolic.len_val()];
-        {
-            let req = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
-            let mut buf =
-                MemBuffer::try_new(req).map_err(|e| DecodeError::Numerical(format!("{e:?}")))?;
-            symbolic
-                .factorize_numeric_llt::<f64>(
-                    &mut values,
-                    k.as_ref(),
-                    Side::Lower,
-                    Default::default(),
-                    Par::Seq,
-                    MemStack::new(&mut buf),
-                    Default::default(),
-                )
-                .map_err(|e| DecodeError::Numerical(format!("Cholesky of L − σM failed: {e:?}")))?;
-        }
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(DecodeError::Numerical(
-                "Cholesky factor is not finite".into(),
-            ));
-        }
-        let buffer = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(block, Par::Seq))
-            .map_err(|e| DecodeError::Numerical(format!("{e:?}")))?;
-        Ok(ShiftInvert {
-            symbolic,
-            values,
-            sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(),
-            buffer,
-            block,
-        })
+        let chol = SparseCholesky::new(&k)?;
+        Ok(ShiftInvert { chol, sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(), block })
     }
 
     pub fn factor_nnz(&self) -> usize {
-        self.values.len()
+        self.chol.factor_nnz()
     }
 
     /// out = M^{1/2} K^{-1} M^{1/2} rhs (at most `block` columns).
@@ -152,12 +111,7 @@ impl ShiftInvert {
                 out[(i, j)] = rhs[(i, j)] * self.sqrt_mass[i];
             }
         }
-        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-            Conj::No,
-            out.rb_mut(),
-            Par::Seq,
-            MemStack::new(&mut self.buffer),
-        );
+        self.chol.solve_in_place(out.rb_mut());
         for j in 0..rhs.ncols() {
             for i in 0..n {
                 out[(i, j)] *= self.sqrt_mass[i];

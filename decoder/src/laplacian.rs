@@ -85,9 +85,13 @@ fn corners(positions: &[[f64; 3]], t: &[u32; 3]) -> Option<[[f64; 3]; 3]> {
     Some([positions[a], positions[b], positions[c]])
 }
 
+/// Edge weight given to the edges of a collapsed triangle (cotangent weights are O(1)).
+pub const DEGENERATE_WEIGHT: f64 = 1e-8;
+
 /// Cotangent stiffness matrix L (n × n, symmetric positive semi-definite):
 /// L_ij = −(cot α_ij + cot β_ij)/2 for an edge ij, L_ii = −Σ_j L_ij.
-/// Degenerate triangles contribute nothing (no NaN). Positions in model units.
+/// Degenerate triangles contribute only [`DEGENERATE_WEIGHT`] per edge (no NaN). Positions in
+/// model units.
 /// Triangles with an out-of-range index are ignored. The matrix stores both triangles and
 /// the full diagonal (every vertex has a diagonal entry, possibly zero); row indices are
 /// sorted within each column.
@@ -103,6 +107,16 @@ pub fn cotangent_laplacian(
             continue;
         };
         let Some(cot) = triangle_cotangents(p) else {
+            // A collapsed triangle has no cotangents; a tiny graph-Laplacian weight keeps its
+            // vertices connected, so a vertex that only collapsed triangles touch does not
+            // become a spurious component of its own.
+            for k in 0..3 {
+                let (i, j) = (t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
+                if i != j {
+                    entries.push((j, i, -DEGENERATE_WEIGHT));
+                    entries.push((i, j, -DEGENERATE_WEIGHT));
+                }
+            }
             continue;
         };
         for k in 0..3 {
@@ -171,6 +185,23 @@ pub fn lumped_mass(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<f64> {
         let a3 = triangle_area(p) / 3.0;
         for &v in t {
             mass[v as usize] += a3;
+        }
+    }
+    // A vertex that only collapsed triangles touch gets a tiny positive mass (1e-8 of the
+    // mean) so that M stays positive definite; vertices no triangle references keep 0.
+    let total: f64 = mass.iter().sum();
+    let floor = 1e-8 * total / positions.len().max(1) as f64;
+    let mut used = vec![false; positions.len()];
+    for t in triangles {
+        if corners(positions, t).is_some() {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+    }
+    for (m, u) in mass.iter_mut().zip(used) {
+        if u && *m < floor {
+            *m = floor;
         }
     }
     mass

@@ -6,6 +6,7 @@
 
 pub mod basis;
 pub mod bitstream;
+pub mod cholesky;
 pub mod eigen;
 pub mod gltf;
 pub mod entropy;

@@ -10,21 +10,20 @@
 
 use crate::mesh::Topology;
 use crate::DecodeError;
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
+use crate::cholesky::SparseCholesky;
+use faer::sparse::Triplet;
+use faer::Mat;
 use nalgebra::{Matrix3, Vector3};
 
 /// A factored Poisson system for one topology.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct PoissonSolver {
     /// Per triangle weight (dimensionless; see [`triangle_weights`]).
     weights: Vec<f64>,
     /// Unknown index of each vertex, or u32::MAX for anchors (and isolated vertices).
     unknown: Vec<u32>,
     free_count: usize,
-    llt: Option<Llt<usize, f64>>,
+    llt: Option<SparseCholesky>,
 }
 
 /// w_j = area_j / Σ_edges |e|² on the base mesh: each triangle's residual becomes a relative
@@ -91,14 +90,7 @@ impl PoissonSolver {
         let llt = if free_count == 0 {
             None
         } else {
-            let mat = SparseColMat::<usize, f64>::try_new_from_triplets(free_count, free_count, &trip)
-                .map_err(|e| DecodeError::Numerical(format!("Poisson matrix: {e:?}")))?;
-            let sym = SymbolicLlt::try_new(mat.symbolic(), Side::Lower)
-                .map_err(|e| DecodeError::Numerical(format!("Poisson symbolic factorization: {e:?}")))?;
-            Some(
-                Llt::try_new_with_symbolic(sym, mat.as_ref(), Side::Lower)
-                    .map_err(|e| DecodeError::Numerical(format!("Poisson factorization: {e:?}")))?,
-            )
+            Some(SparseCholesky::from_lower_triplets(free_count, &trip)?)
         };
         Ok(PoissonSolver { weights, unknown, free_count, llt })
     }

@@ -8,8 +8,7 @@ use crate::mesh::Topology;
 use crate::poisson::PoissonSolver;
 use crate::rotation::exp_map;
 use crate::DecodeError;
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, Par};
+use faer::Mat;
 use nalgebra::{Matrix3, Vector3};
 
 /// Number of per-triangle functions: 3 rotation-vector components, 6 stretch entries.
@@ -57,7 +56,6 @@ pub struct Reconstructor {
     scale: f64,
     next_frame: usize,
     // scratch
-    coeffs: Mat<f64>,
     vertex_functions: Mat<f64>,
     gradients: Vec<Matrix3<f64>>,
     solved: Vec<[f64; 3]>,
@@ -79,7 +77,6 @@ impl Reconstructor {
         if !(scale.is_finite() && scale > 0.0) {
             return Err(DecodeError::BadMesh("base mesh has no area".into()));
         }
-        let l = basis.len();
         let nref = topology.referenced.len();
         let m = topology.triangles.len();
         Ok(Reconstructor {
@@ -88,7 +85,6 @@ impl Reconstructor {
             base,
             scale,
             next_frame: 1,
-            coeffs: Mat::zeros(l, FUNCTIONS),
             vertex_functions: Mat::zeros(nref, FUNCTIONS),
             gradients: vec![Matrix3::identity(); m],
             solved: Vec::new(),
@@ -153,20 +149,26 @@ impl Reconstructor {
         if frame.coeffs.len() != l * FUNCTIONS {
             return Err(DecodeError::BadCount { what: "coefficients in frame", value: frame.coeffs.len() as u64, limit: (l * FUNCTIONS) as u64 });
         }
+        // g_t = Σ_k r_{k,t} H_k in a fixed order with plain multiply-adds (no FMA, no blocked
+        // GEMM whose kernel choice depends on alignment): bit-identical on every platform, and
+        // the zero coefficients that coarse quantization leaves are skipped.
+        let n = self.vertex_functions.nrows();
         for t in 0..FUNCTIONS {
             let s = self.quant.steps[t] as f64 * self.scale;
+            let g = self.vertex_functions.col_as_slice_mut(t);
+            g.fill(0.0);
             for k in 0..l {
-                self.coeffs[(k, t)] = frame.coeffs[t * l + k] as f64 * s;
+                let q = frame.coeffs[t * l + k];
+                if q == 0 {
+                    continue;
+                }
+                let c = q as f64 * s;
+                let h = &self.basis.vectors.col_as_slice(k)[..n];
+                for (gr, hr) in g.iter_mut().zip(h) {
+                    *gr += hr * c;
+                }
             }
         }
-        matmul(
-            self.vertex_functions.as_mut(),
-            Accum::Replace,
-            self.basis.vectors.as_ref(),
-            self.coeffs.as_ref(),
-            1.0,
-            Par::Seq,
-        );
         let rs = self.quant.rotation_step as f64;
         let global = exp_map(Vector3::new(frame.rotation[0] as f64 * rs, frame.rotation[1] as f64 * rs, frame.rotation[2] as f64 * rs));
         let g = &self.vertex_functions;

@@ -32,6 +32,9 @@ pub struct StreamHeader {
     /// All frames, frame 0 (the base mesh) included.
     pub frame_count: u32,
     pub basis_count: u16,
+    /// The basis count the encoder asked [`Basis::derive`] for (≥ `basis_count`, which is cut
+    /// at a spectral gap): the decoder repeats the same request so the solver runs identically.
+    pub basis_request: u16,
     pub quant: Quantization,
     /// First basis index of each band; bands × functions are the entropy contexts.
     pub band_starts: Vec<u16>,
@@ -66,7 +69,7 @@ impl StreamHeader {
         w.u8(self.band_starts.len() as u8);
         w.u8(FUNCTIONS as u8);
         w.u16(self.quant.refresh_interval as u16);
-        w.u16(0);
+        w.u16(self.basis_request);
         for s in self.quant.steps {
             w.f32(s);
         }
@@ -120,7 +123,10 @@ impl StreamHeader {
             return Err(DecodeError::BadValue { what: "function count", detail: format!("{functions}, expected {FUNCTIONS}") });
         }
         let refresh_interval = r.u16("refresh interval")? as u32;
-        let _reserved = r.u16("reserved")?;
+        let basis_request = r.u16("basis request")?;
+        if basis_request < basis_count || basis_request as u32 > MAX_BASES {
+            return Err(DecodeError::BadValue { what: "basis request", detail: format!("{basis_request} with {basis_count} bases") });
+        }
         let mut steps = [0f32; FUNCTIONS];
         for s in steps.iter_mut() {
             *s = positive(r.f32("quantization step")?, "quantization step")?;
@@ -161,6 +167,7 @@ impl StreamHeader {
             triangle_count,
             frame_count,
             basis_count,
+            basis_request,
             quant: Quantization { steps, translation_step, rotation_step, refresh_interval },
             band_starts,
             fingerprint,
@@ -278,7 +285,7 @@ impl<'a> Decoder<'a> {
                 Basis::from_embedded_bytes(bytes, ref_pos.len(), mass)?
             }
             None => {
-                let b = Basis::derive(&ref_pos, &ref_tris, l)?;
+                let b = Basis::derive(&ref_pos, &ref_tris, header.basis_request as usize)?;
                 b.check_fingerprint(&Fingerprint { bytes: header.fingerprint.clone() })?;
                 b
             }
@@ -309,7 +316,7 @@ impl<'a> Decoder<'a> {
         &self.recon
     }
 
-    fn read_frame(&mut self, i: usize) -> Result<FrameData, DecodeError> {
+    pub fn read_frame(&mut self, i: usize) -> Result<FrameData, DecodeError> {
         if let Some(s) = self.starts.iter().position(|&f| f == i) {
             let seg = self.segments[s];
             let mut r = Reader::new(seg);

@@ -79,6 +79,8 @@ pub struct Encoded {
     /// Triangle-frames whose gradient was replaced by its neighbours' (degenerate or rotating
     /// past the log map's safe range).
     pub replaced_triangles: usize,
+    /// What each frame 1.. transmits (for inspection and tests).
+    pub frames: Vec<FrameData>,
 }
 
 /// Largest rotation angle (radians) the log map is trusted with; beyond it the triangle's
@@ -94,8 +96,8 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     if nframes < 2 {
         return Err(format!("{}: needs at least 2 frames, has {nframes}", seq.name));
     }
-    if opts.bases == 0 {
-        return Err("--bases must be at least 1".into());
+    if opts.bases == 0 || opts.bases > sac_decoder::stream::MAX_BASES as usize {
+        return Err(format!("--bases must be between 1 and {}", sac_decoder::stream::MAX_BASES));
     }
     for s in [opts.rotation_step, opts.stretch_step] {
         if !(s.is_finite() && s > 0.0) {
@@ -141,6 +143,7 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         triangle_count: seq.triangles.len() as u32,
         frame_count: nframes as u32,
         basis_count: l as u16,
+        basis_request: opts.bases as u16,
         quant: quant.clone(),
         band_starts: default_band_starts(l),
         fingerprint: basis.fingerprint().bytes,
@@ -217,9 +220,10 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     }
     let tc = Instant::now();
     let (bytes, stats) = code::write_stream(&mut header, &frames);
+    let frames_out = frames;
     timings.coding = tc.elapsed().as_secs_f64();
     timings.total = t0.elapsed().as_secs_f64();
-    Ok(Encoded { bytes, restored, bases: l, stats, timings, replaced_triangles: replaced })
+    Ok(Encoded { bytes, restored, bases: l, stats, timings, replaced_triangles: replaced, frames: frames_out })
 }
 
 /// Round to the nearest integer, saturating well inside i32 so deltas cannot overflow.

@@ -10,8 +10,8 @@
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt as SparseLlt, SymbolicLlt};
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::Triplet;
+use sac_decoder::cholesky::SparseCholesky;
 use faer::{Accum, Mat, Par, Side};
 use nalgebra::Vector3;
 
@@ -26,7 +26,7 @@ pub enum VertexConversion {
 }
 
 enum Method {
-    Seed(SparseLlt<usize, f64>),
+    Seed(SparseCholesky),
     Average,
     Lsq(faer::linalg::solvers::Llt<f64>),
 }
@@ -79,9 +79,7 @@ impl Projector {
                 for v in 0..n {
                     trip.push(Triplet::new(v, v, 1e-12));
                 }
-                let mat = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip).map_err(|e| format!("CᵀC: {e:?}"))?;
-                let sym = SymbolicLlt::try_new(mat.symbolic(), Side::Lower).map_err(|e| format!("CᵀC: {e:?}"))?;
-                Method::Seed(SparseLlt::try_new_with_symbolic(sym, mat.as_ref(), Side::Lower).map_err(|e| format!("CᵀC: {e:?}"))?)
+                Method::Seed(SparseCholesky::from_lower_triplets(n, &trip).map_err(|e| format!("CᵀC: {e}"))?)
             }
             VertexConversion::Lsq => {
                 let w: Vec<f64> = triangles
