@@ -32,8 +32,8 @@ pub struct Quantization {
 /// Everything one frame transmits, as integers.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FrameData {
-    /// Global rotation vector (reference → frame), in units of `rotation_step`.
-    pub rotation: [i32; 3],
+    /// Per component rigid rotation vector (reference → frame), in units of `rotation_step`.
+    pub rotations: Vec<[i32; 3]>,
     /// Per component centroid, in units of `translation_step`.
     pub centroids: Vec<[i32; 3]>,
     /// Coefficients, function-major: `coeffs[t * l + k]` is r_{k,t}.
@@ -170,7 +170,11 @@ impl Reconstructor {
             }
         }
         let rs = self.quant.rotation_step as f64;
-        let global = exp_map(Vector3::new(frame.rotation[0] as f64 * rs, frame.rotation[1] as f64 * rs, frame.rotation[2] as f64 * rs));
+        let rigid: Vec<Matrix3<f64>> = frame
+            .rotations
+            .iter()
+            .map(|r| exp_map(Vector3::new(r[0] as f64 * rs, r[1] as f64 * rs, r[2] as f64 * rs)))
+            .collect();
         let g = &self.vertex_functions;
         for (j, t) in self.topology.triangles.iter().enumerate() {
             let c = t.map(|v| self.topology.compact[v as usize] as usize);
@@ -180,15 +184,15 @@ impl Reconstructor {
             }
             let u = exp_map(Vector3::new(f[0], f[1], f[2]));
             let p = Matrix3::identity() + stretch_matrix(&f[3..]);
-            self.gradients[j] = global * u * p;
+            self.gradients[j] = rigid[self.topology.component[t[0] as usize] as usize] * u * p;
         }
         Ok(&self.gradients)
     }
 
     /// Restore the next frame from its transmitted data; returns its positions.
     pub fn step(&mut self, frame: &FrameData) -> Result<&[[f64; 3]], DecodeError> {
-        if frame.centroids.len() != self.topology.component_count {
-            return Err(DecodeError::BadCount { what: "centroids in frame", value: frame.centroids.len() as u64, limit: self.topology.component_count as u64 });
+        if frame.centroids.len() != self.topology.component_count || frame.rotations.len() != self.topology.component_count {
+            return Err(DecodeError::BadCount { what: "centroids or rotations in frame", value: frame.centroids.len().min(frame.rotations.len()) as u64, limit: self.topology.component_count as u64 });
         }
         self.synthesize_gradients(frame)?;
         let reference: &[[f64; 3]] = if self.is_refresh(self.next_frame) { &self.base } else { &self.prev };

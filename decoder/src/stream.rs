@@ -220,8 +220,10 @@ pub fn segment_starts(frame_count: usize, refresh_interval: u32) -> Vec<usize> {
 
 /// Writes the side information of one frame (delta to the previous frame of its segment).
 pub fn write_side(w: &mut Writer, frame: &FrameData, prev: Option<&FrameData>) {
-    for d in 0..3 {
-        w.svarint(frame.rotation[d].wrapping_sub(prev.map_or(0, |p| p.rotation[d])));
+    for (c, x) in frame.rotations.iter().enumerate() {
+        for d in 0..3 {
+            w.svarint(x[d].wrapping_sub(prev.map_or(0, |p| p.rotations[c][d])));
+        }
     }
     for (c, x) in frame.centroids.iter().enumerate() {
         for d in 0..3 {
@@ -329,10 +331,12 @@ impl<'a> Decoder<'a> {
             self.last = None;
         }
         let comps = self.recon.topology.component_count;
-        let mut fd = FrameData { rotation: [0; 3], centroids: vec![[0; 3]; comps], coeffs: Vec::with_capacity(self.contexts.len()) };
-        for d in 0..3 {
-            let v = self.side.svarint("frame rotation")?;
-            fd.rotation[d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.rotation[d]));
+        let mut fd = FrameData { rotations: vec![[0; 3]; comps], centroids: vec![[0; 3]; comps], coeffs: Vec::with_capacity(self.contexts.len()) };
+        for c in 0..comps {
+            for d in 0..3 {
+                let v = self.side.svarint("frame rotation")?;
+                fd.rotations[c][d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.rotations[c][d]));
+            }
         }
         for c in 0..comps {
             for d in 0..3 {

@@ -169,15 +169,18 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         let tg = Instant::now();
         let target: Vec<[f64; 3]> = seq.frames[i].iter().map(|p| p.map(|x| x as f64)).collect();
         let reference = recon.reference();
-        let rot_q = if opts.remove_rotation { global_rotation(reference, &target, quant.rotation_step as f64) } else { [0; 3] };
         let rs = quant.rotation_step as f64;
-        let global = sac_decoder::rotation::exp_map(Vector3::new(rot_q[0] as f64 * rs, rot_q[1] as f64 * rs, rot_q[2] as f64 * rs));
-        let gt = global.transpose();
+        let rot_q = if opts.remove_rotation { rigid_rotations(&recon.topology, reference, &target, rs) } else { vec![[0; 3]; recon.topology.component_count] };
+        let rigid_t: Vec<Matrix3<f64>> = rot_q
+            .iter()
+            .map(|r| sac_decoder::rotation::exp_map(Vector3::new(r[0] as f64 * rs, r[1] as f64 * rs, r[2] as f64 * rs)).transpose())
+            .collect();
         for (j, t) in seq.triangles.iter().enumerate() {
             let p = t.map(|v| Vector3::from(reference[v as usize]));
             let q = t.map(|v| Vector3::from(target[v as usize]));
             bad[j] = true;
             if let Some(jm) = gradient::deformation_gradient(&p, &q) {
+                let gt = &rigid_t[recon.topology.component[t[0] as usize] as usize];
                 let (u, pm) = polar::polar_right(&(gt * jm));
                 let w = log_map(&u);
                 if w.norm() <= MAX_ROTATION && pm.determinant() > 0.0 {
@@ -205,7 +208,7 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         }
         let ts = quant.translation_step as f64;
         let fd = FrameData {
-            rotation: rot_q,
+            rotations: rot_q,
             centroids: centroids.iter().map(|c| c.map(|x| quantize(x / ts))).collect(),
             coeffs,
         };
@@ -247,26 +250,35 @@ pub fn bbox_diagonal(p: &[[f64; 3]]) -> f64 {
     ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt()
 }
 
-/// Best rigid rotation (Kabsch, vertices equally weighted about their centroids) from
-/// `reference` to `target`, as a quantized rotation vector.
-fn global_rotation(reference: &[[f64; 3]], target: &[[f64; 3]], step: f64) -> [i32; 3] {
-    let n = reference.len() as f64;
-    let mean = |p: &[[f64; 3]]| p.iter().fold(Vector3::zeros(), |a, x| a + Vector3::from(*x)) / n;
-    let (cp, cq) = (mean(reference), mean(target));
-    let mut h = Matrix3::zeros();
-    for (p, q) in reference.iter().zip(target) {
-        h += (Vector3::from(*q) - cq) * (Vector3::from(*p) - cp).transpose();
+/// Per component, the best rigid rotation (Kabsch, vertices equally weighted about their
+/// centroids) from `reference` to `target`, as a quantized rotation vector; identity where the
+/// component is too small or flat-degenerate for the rotation to be determined.
+fn rigid_rotations(topo: &Topology, reference: &[[f64; 3]], target: &[[f64; 3]], step: f64) -> Vec<[i32; 3]> {
+    let cp = topo.centroids(reference);
+    let cq = topo.centroids(target);
+    let mut h = vec![Matrix3::<f64>::zeros(); topo.component_count];
+    for (v, (p, q)) in reference.iter().zip(target).enumerate() {
+        let c = topo.component[v] as usize;
+        h[c] += (Vector3::from(*q) - Vector3::from(cq[c])) * (Vector3::from(*p) - Vector3::from(cp[c])).transpose();
     }
-    // R maximises tr(Rᵀ H): the orthogonal polar factor of H, made proper
-    let svd = h.svd(true, true);
-    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
-    let mut d = Matrix3::identity();
-    if (u * vt).determinant() < 0.0 {
-        d[(2, 2)] = -1.0;
-    }
-    let r = u * d * vt;
-    let w = log_map(&r);
-    [quantize(w[0] / step), quantize(w[1] / step), quantize(w[2] / step)]
+    h.iter()
+        .map(|h| {
+            // R maximises tr(Rᵀ H): the orthogonal polar factor of H, made proper
+            let svd = h.svd(true, true);
+            let s = svd.singular_values;
+            if !(s[0] > 0.0) || s.min() < 1e-9 * s.max() && s.iter().filter(|&&x| x > 1e-9 * s.max()).count() < 2 {
+                return [0; 3];
+            }
+            let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+            let mut d = Matrix3::identity();
+            if (u * vt).determinant() < 0.0 {
+                let k = (0..3).min_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(2);
+                d[(k, k)] = -1.0;
+            }
+            let w = log_map(&(u * d * vt));
+            [quantize(w[0] / step), quantize(w[1] / step), quantize(w[2] / step)]
+        })
+        .collect()
 }
 
 /// Edge-adjacent triangles of each triangle.
