@@ -110,9 +110,13 @@ struct EncodeArgs {
     /// the closed loop's drift and gives seek points (0: never).
     #[arg(long, default_value_t = 10)]
     refresh: u32,
-    /// Do not remove the per-frame global rotation before the log map.
+    /// Do not remove each component's per-frame rigid rotation before the log map.
     #[arg(long)]
     keep_rotation: bool,
+    /// Residual layer: correct every vertex that strays farther than this fraction of the
+    /// bounding-box diagonal from its true position (0: off).
+    #[arg(long, default_value_t = 0.03)]
+    max_error: f64,
     /// Frames per second stored in the file (default: the cache's rate, else 30).
     #[arg(long)]
     fps: Option<f32>,
@@ -154,6 +158,7 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         },
         refresh_interval: a.refresh,
         remove_rotation: !a.keep_rotation,
+        max_error: if a.max_error > 0.0 { Some(a.max_error) } else { None },
     };
     let bar = if std::io::stderr().is_terminal() && seq.frames.len() > 20 {
         let b = indicatif::ProgressBar::new(seq.frames.len() as u64 - 1);
@@ -213,6 +218,7 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             t.basis, t.setup, t.gradients, t.projection, t.reconstruction, t.coding, t.total
         );
         eprintln!("  triangle-frames replaced (degenerate or rotating past {} rad): {}", encode::MAX_ROTATION, enc.replaced_triangles);
+        eprintln!("  vertex-frames corrected by the residual layer: {}", enc.corrected_vertices);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -24,6 +24,8 @@ pub struct Quantization {
     pub translation_step: f32,
     /// Quantum of the per-frame global rotation vector, radians.
     pub rotation_step: f32,
+    /// Quantum of the residual-layer vertex corrections, model units.
+    pub correction_step: f32,
     /// Frames i with i % refresh_interval == 0 are coded against the base mesh M'_0 instead of
     /// the previous restored frame (0: never).
     pub refresh_interval: u32,
@@ -38,6 +40,9 @@ pub struct FrameData {
     pub centroids: Vec<[i32; 3]>,
     /// Coefficients, function-major: `coeffs[t * l + k]` is r_{k,t}.
     pub coeffs: Vec<i32>,
+    /// Residual layer: (vertex, displacement in units of `correction_step`), vertices strictly
+    /// ascending; added to the solved positions so no vertex strays past the encoder's bound.
+    pub corrections: Vec<(u32, [i32; 3])>,
 }
 
 /// Stretch entries of P − I in the order the stream uses: xx, yy, zz, xy, xz, yz.
@@ -215,6 +220,24 @@ impl Reconstructor {
         }
         std::mem::swap(&mut self.prev, &mut self.solved);
         self.next_frame += 1;
+        self.apply_corrections(&frame.corrections)?;
         Ok(&self.prev)
+    }
+
+    /// Add residual-layer corrections to the last restored frame. [`step`](Self::step) calls
+    /// this with the frame's own corrections; the encoder calls it after choosing them.
+    pub fn apply_corrections(&mut self, corrections: &[(u32, [i32; 3])]) -> Result<(), DecodeError> {
+        let cs = self.quant.correction_step as f64;
+        let mut last: Option<u32> = None;
+        for &(v, d) in corrections {
+            if v as usize >= self.prev.len() || last.is_some_and(|l| v <= l) {
+                return Err(DecodeError::BadValue { what: "correction vertex", detail: format!("vertex {v} out of order or range in frame {}", self.next_frame - 1) });
+            }
+            last = Some(v);
+            for c in 0..3 {
+                self.prev[v as usize][c] += d[c] as f64 * cs;
+            }
+        }
+        Ok(())
     }
 }

@@ -75,6 +75,7 @@ impl StreamHeader {
         }
         w.f32(self.quant.translation_step);
         w.f32(self.quant.rotation_step);
+        w.f32(self.quant.correction_step);
         for &b in &self.band_starts {
             w.u16(b);
         }
@@ -133,6 +134,7 @@ impl StreamHeader {
         }
         let translation_step = positive(r.f32("translation step")?, "translation step")?;
         let rotation_step = positive(r.f32("rotation step")?, "rotation step")?;
+        let correction_step = positive(r.f32("correction step")?, "correction step")?;
         let mut band_starts = Vec::with_capacity(bands);
         for i in 0..bands {
             let b = r.u16("band start")?;
@@ -168,7 +170,7 @@ impl StreamHeader {
             frame_count,
             basis_count,
             basis_request,
-            quant: Quantization { steps, translation_step, rotation_step, refresh_interval },
+            quant: Quantization { steps, translation_step, rotation_step, correction_step, refresh_interval },
             band_starts,
             fingerprint,
             embedded_basis,
@@ -228,6 +230,15 @@ pub fn write_side(w: &mut Writer, frame: &FrameData, prev: Option<&FrameData>) {
     for (c, x) in frame.centroids.iter().enumerate() {
         for d in 0..3 {
             w.svarint(x[d].wrapping_sub(prev.map_or(0, |p| p.centroids[c][d])));
+        }
+    }
+    w.varint(frame.corrections.len() as u32);
+    let mut next = 0u32;
+    for &(v, d) in &frame.corrections {
+        w.varint(v - next);
+        next = v + 1;
+        for x in d {
+            w.svarint(x);
         }
     }
 }
@@ -331,7 +342,7 @@ impl<'a> Decoder<'a> {
             self.last = None;
         }
         let comps = self.recon.topology.component_count;
-        let mut fd = FrameData { rotations: vec![[0; 3]; comps], centroids: vec![[0; 3]; comps], coeffs: Vec::with_capacity(self.contexts.len()) };
+        let mut fd = FrameData { rotations: vec![[0; 3]; comps], centroids: vec![[0; 3]; comps], coeffs: Vec::with_capacity(self.contexts.len()), corrections: Vec::new() };
         for c in 0..comps {
             for d in 0..3 {
                 let v = self.side.svarint("frame rotation")?;
@@ -343,6 +354,17 @@ impl<'a> Decoder<'a> {
                 let v = self.side.svarint("frame centroid")?;
                 fd.centroids[c][d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.centroids[c][d]));
             }
+        }
+        let count = self.side.varint("correction count")? as usize;
+        if count > self.recon.topology.vertex_count {
+            return Err(DecodeError::BadCount { what: "corrections in frame", value: count as u64, limit: self.recon.topology.vertex_count as u64 });
+        }
+        let mut next = 0u32;
+        for _ in 0..count {
+            let v = next.checked_add(self.side.varint("correction vertex")?).ok_or(DecodeError::BadValue { what: "correction vertex", detail: "index overflows".into() })?;
+            let d = [self.side.svarint("correction")?, self.side.svarint("correction")?, self.side.svarint("correction")?];
+            fd.corrections.push((v, d));
+            next = v.saturating_add(1);
         }
         let dec = self.coded.as_mut().ok_or(DecodeError::BadValue { what: "segment", detail: "no segment open".into() })?;
         for &ctx in &self.contexts {

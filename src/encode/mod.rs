@@ -38,8 +38,11 @@ pub struct EncoderOptions {
     pub basis: BasisMode,
     /// Every k-th frame is coded against the base mesh (0: never).
     pub refresh_interval: u32,
-    /// Remove a per-frame global rigid rotation before the log map.
+    /// Remove a per-frame rigid rotation of each component before the log map.
     pub remove_rotation: bool,
+    /// Residual layer: vertices farther than this fraction of the bounding-box diagonal from
+    /// their true position get an explicit correction (None: no residual layer).
+    pub max_error: Option<f64>,
 }
 
 impl Default for EncoderOptions {
@@ -52,6 +55,7 @@ impl Default for EncoderOptions {
             basis: BasisMode::Derived,
             refresh_interval: 10,
             remove_rotation: true,
+            max_error: Some(0.03),
         }
     }
 }
@@ -79,6 +83,8 @@ pub struct Encoded {
     /// Triangle-frames whose gradient was replaced by its neighbours' (degenerate or rotating
     /// past the log map's safe range).
     pub replaced_triangles: usize,
+    /// Vertex-frames the residual layer corrected.
+    pub corrected_vertices: usize,
     /// What each frame 1.. transmits (for inspection and tests).
     pub frames: Vec<FrameData>,
 }
@@ -136,6 +142,7 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         ],
         translation_step: (diag * (1.0 / 65536.0)).max(f32::MIN_POSITIVE as f64) as f32,
         rotation_step: 1.0 / 16384.0,
+        correction_step: (diag * (1.0 / 4096.0)).max(f32::MIN_POSITIVE as f64) as f32,
         refresh_interval: opts.refresh_interval,
     };
     let mut header = StreamHeader {
@@ -164,6 +171,7 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     restored.push(seq.frames[0].clone());
     let mut timings = Timings { basis: basis_time, setup: setup_time, ..Default::default() };
     let mut replaced = 0usize;
+    let mut corrected = 0usize;
     let scale = recon.scale();
     for i in 1..nframes {
         let tg = Instant::now();
@@ -207,15 +215,22 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
             }
         }
         let ts = quant.translation_step as f64;
-        let fd = FrameData {
+        let mut fd = FrameData {
             rotations: rot_q,
             centroids: centroids.iter().map(|c| c.map(|x| quantize(x / ts))).collect(),
             coeffs,
+            corrections: Vec::new(),
         };
         timings.projection += tp.elapsed().as_secs_f64();
 
         let tr = Instant::now();
-        let out = recon.step(&fd).map_err(|e| format!("{}: frame {i}: {e}", seq.name))?;
+        recon.step(&fd).map_err(|e| format!("{}: frame {i}: {e}", seq.name))?;
+        if let Some(bound) = opts.max_error {
+            fd.corrections = corrections(recon.current(), &target, bound * diag, quant.correction_step as f64);
+            recon.apply_corrections(&fd.corrections).map_err(|e| e.to_string())?;
+            corrected += fd.corrections.len();
+        }
+        let out = recon.current();
         restored.push(out.iter().map(|p| p.map(|x| x as f32)).collect());
         frames.push(fd);
         timings.reconstruction += tr.elapsed().as_secs_f64();
@@ -226,7 +241,21 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     let frames_out = frames;
     timings.coding = tc.elapsed().as_secs_f64();
     timings.total = t0.elapsed().as_secs_f64();
-    Ok(Encoded { bytes, restored, bases: l, stats, timings, replaced_triangles: replaced, frames: frames_out })
+    Ok(Encoded { bytes, restored, bases: l, stats, timings, replaced_triangles: replaced, corrected_vertices: corrected, frames: frames_out })
+}
+
+/// Residual-layer corrections for the vertices of `restored` farther than `bound` from `target`.
+fn corrections(restored: &[[f64; 3]], target: &[[f64; 3]], bound: f64, step: f64) -> Vec<(u32, [i32; 3])> {
+    let b2 = bound * bound;
+    restored
+        .iter()
+        .zip(target)
+        .enumerate()
+        .filter_map(|(v, (p, q))| {
+            let d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > b2).then(|| (v as u32, d.map(|x| quantize(x / step))))
+        })
+        .collect()
 }
 
 /// Round to the nearest integer, saturating well inside i32 so deltas cannot overflow.
