@@ -23,7 +23,7 @@ fn decode(bytes: &[u8], seq: &Sequence) -> Vec<Vec<[f32; 3]>> {
 
 fn max_rel_error(a: &[Vec<[f32; 3]>], b: &[Vec<[f32; 3]>]) -> f64 {
     let (max, _) = metrics::vertex_errors(a, b);
-    max
+    max / metrics::bbox_diagonal(&a[0])
 }
 
 #[test]
@@ -43,11 +43,17 @@ fn encoder_restored_frames_equal_decoder_output_bit_for_bit() {
 fn many_bases_and_a_fine_step_round_trip_closely() {
     let seq = twist();
     let n = seq.frames[0].len();
-    let opts = EncoderOptions { bases: n, rotation_step: 1e-5, stretch_step: 1e-5, ..Default::default() };
+    // the spectral layer alone: per-triangle gradients are smoothed through vertex functions,
+    // so even the full basis leaves a small error on this coarse tube
+    let opts = EncoderOptions { bases: n, rotation_step: 1e-5, stretch_step: 1e-5, max_error: None, ..Default::default() };
     let enc = encode(&seq, &opts, |_, _| {}).unwrap();
-    let dec = decode(&enc.bytes, &seq);
-    let e = max_rel_error(&seq.frames, &dec);
-    println!("twist, l = {} of {n}: max error {e:.2e} of the diagonal", enc.bases);
+    let spectral = max_rel_error(&seq.frames, &decode(&enc.bytes, &seq));
+    // with the residual layer asked for 5e-5 of the diagonal
+    let opts = EncoderOptions { max_error: Some(5e-5), ..opts };
+    let enc = encode(&seq, &opts, |_, _| {}).unwrap();
+    let e = max_rel_error(&seq.frames, &decode(&enc.bytes, &seq));
+    println!("twist, l = {} of {n}: spectral layer {spectral:.2e}, with residual layer {e:.2e} of the diagonal ({} corrections)", enc.bases, enc.corrected_vertices);
+    assert!(spectral <= 1e-2, "spectral layer max error {spectral}");
     assert!(e <= 1e-4, "max error {e} of the diagonal");
 }
 

@@ -142,7 +142,8 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         ],
         translation_step: (diag * (1.0 / 65536.0)).max(f32::MIN_POSITIVE as f64) as f32,
         rotation_step: 1.0 / 16384.0,
-        correction_step: (diag * (1.0 / 4096.0)).max(f32::MIN_POSITIVE as f64) as f32,
+        // fine enough that a corrected vertex lands well inside the bound
+        correction_step: (diag * (1.0f64 / 4096.0).min(opts.max_error.unwrap_or(1.0) / 4.0)).max(f32::MIN_POSITIVE as f64) as f32,
         refresh_interval: opts.refresh_interval,
     };
     let mut header = StreamHeader {
