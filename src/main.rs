@@ -128,7 +128,11 @@ struct EncodeArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
-        Some(Command::Decode { input, output, stream }) => run_decode(&input, &output, stream),
+        Some(Command::Decode {
+            input,
+            output,
+            stream,
+        }) => run_decode(&input, &output, stream),
         Some(Command::Verify(a)) => run_verify(&a),
         None => run_encode(&cli.encode),
     };
@@ -158,11 +162,20 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         },
         refresh_interval: a.refresh,
         remove_rotation: !a.keep_rotation,
-        max_error: if a.max_error > 0.0 { Some(a.max_error) } else { None },
+        max_error: if a.max_error > 0.0 {
+            Some(a.max_error)
+        } else {
+            None
+        },
     };
     let bar = if std::io::stderr().is_terminal() && seq.frames.len() > 20 {
         let b = indicatif::ProgressBar::new(seq.frames.len() as u64 - 1);
-        b.set_style(indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {eta} left").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:40}] {pos}/{len} frames, {eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
         b.set_message(format!("encoding {}", seq.name));
         Some(b)
     } else {
@@ -176,7 +189,11 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let fps = a.fps.or(seq.fps).filter(|f| f.is_finite() && *f > 0.0).unwrap_or(30.0);
+    let fps = a
+        .fps
+        .or(seq.fps)
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .unwrap_or(30.0);
     let record = StreamRecord {
         name: seq.name.clone(),
         bytes: enc.bytes.clone(),
@@ -188,7 +205,8 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             BasisMode::Embedded => container::BasisMode::Embedded,
         },
     };
-    container::write_sac(output, &seq.frames[0], &seq.triangles, &[record]).map_err(|e| e.to_string())?;
+    container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])
+        .map_err(|e| e.to_string())?;
     let n = seq.frames[0].len() as f64;
     let f = seq.frames.len() as f64 - 1.0;
     let s = &enc.stats;
@@ -217,17 +235,43 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             "  seconds: basis {:.3}, setup {:.3}, gradients {:.3}, projection {:.3}, reconstruction {:.3}, coding {:.3}, total {:.3}",
             t.basis, t.setup, t.gradients, t.projection, t.reconstruction, t.coding, t.total
         );
-        eprintln!("  triangle-frames replaced (degenerate or rotating past {} rad): {}", encode::MAX_ROTATION, enc.replaced_triangles);
-        eprintln!("  vertex-frames corrected by the residual layer: {}", enc.corrected_vertices);
+        eprintln!(
+            "  triangle-frames replaced (degenerate or rotating past {} rad): {}",
+            encode::MAX_ROTATION,
+            enc.replaced_triangles
+        );
+        eprintln!(
+            "  vertex-frames corrected by the residual layer: {}",
+            enc.corrected_vertices
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn run_decode(input: &PathBuf, output: &PathBuf, stream: usize) -> Result<ExitCode, String> {
+fn run_decode(input: &std::path::Path, output: &std::path::Path, stream: usize) -> Result<ExitCode, String> {
     let file = verify::decode_file(input)?;
-    let clip = file.clips.get(stream).ok_or_else(|| format!("{}: has {} streams, no stream {stream}", input.display(), file.clips.len()))?;
-    container::write_morph_animation(output, &clip.frames[0], &clip.triangles, &clip.frames, clip.frame_rate, &clip.name).map_err(|e| e.to_string())?;
-    eprintln!("{}: {} frames of {} vertices written as morph targets", output.display(), clip.frames.len(), clip.frames[0].len());
+    let clip = file.clips.get(stream).ok_or_else(|| {
+        format!(
+            "{}: has {} streams, no stream {stream}",
+            input.display(),
+            file.clips.len()
+        )
+    })?;
+    container::write_morph_animation(
+        output,
+        &clip.frames[0],
+        &clip.triangles,
+        &clip.frames,
+        clip.frame_rate,
+        &clip.name,
+    )
+    .map_err(|e| e.to_string())?;
+    eprintln!(
+        "{}: {} frames of {} vertices written as morph targets",
+        output.display(),
+        clip.frames.len(),
+        clip.frames[0].len()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -235,7 +279,10 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
     let original = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
     let file = verify::decode_file(&a.compressed)?;
     if file.clips.is_empty() {
-        return Err(format!("{}: no EXT_spectral_animation stream", a.compressed.display()));
+        return Err(format!(
+            "{}: no EXT_spectral_animation stream",
+            a.compressed.display()
+        ));
     }
     let mut ok = true;
     for clip in &file.clips {
@@ -249,10 +296,20 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
                 r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.open_seconds, r.decode_ms_per_frame
             );
         }
-        if a.max_kg.is_some_and(|m| r.kg > m) || a.max_sted.is_some_and(|m| r.sted > m) || !(r.kg.is_finite() && r.sted.is_finite()) {
-            eprintln!("gltf-sac verify: {}: above threshold (KG {:.4} %, STED {:.5})", r.clip, r.kg, r.sted);
+        if a.max_kg.is_some_and(|m| r.kg > m)
+            || a.max_sted.is_some_and(|m| r.sted > m)
+            || !(r.kg.is_finite() && r.sted.is_finite())
+        {
+            eprintln!(
+                "gltf-sac verify: {}: above threshold (KG {:.4} %, STED {:.5})",
+                r.clip, r.kg, r.sted
+            );
             ok = false;
         }
     }
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

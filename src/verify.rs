@@ -31,21 +31,40 @@ pub struct DecodedClip {
 /// Decode every `EXT_spectral_animation` stream of `path`.
 pub fn decode_file(path: &Path) -> Result<DecodedFile, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let file = SacFile::from_bytes(&bytes, path.parent()).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file = SacFile::from_bytes(&bytes, path.parent())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
     let buffers: Vec<&[u8]> = file.buffers.iter().map(|b| b.as_slice()).collect();
     let mut clips = Vec::new();
     for (i, d) in file.streams.iter().enumerate() {
         let t0 = Instant::now();
-        let mut dec = Decoder::open(&file.json, &buffers, i).map_err(|e| format!("{}: stream {i} ({}): {e}", path.display(), d.name))?;
+        let mut dec = Decoder::open(&file.json, &buffers, i)
+            .map_err(|e| format!("{}: stream {i} ({}): {e}", path.display(), d.name))?;
         let open_seconds = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let frames = dec.decode_all().map_err(|e| format!("{}: stream {i} ({}): {e}", path.display(), d.name))?;
+        let frames = dec
+            .decode_all()
+            .map_err(|e| format!("{}: stream {i} ({}): {e}", path.display(), d.name))?;
         let decode_seconds = t1.elapsed().as_secs_f64();
-        let (_, triangles) = sac_decoder::gltf::read_base_mesh(&file.json, &buffers, d.mesh, d.primitive).map_err(|e| e.to_string())?;
-        let stream_bytes = sac_decoder::gltf::buffer_view_bytes(&file.json, &buffers, d.buffer_view).map_err(|e| e.to_string())?.len() as u64;
-        clips.push(DecodedClip { name: d.name.clone(), frame_rate: d.frame_rate, triangles, frames, stream_bytes, open_seconds, decode_seconds });
+        let (_, triangles) =
+            sac_decoder::gltf::read_base_mesh(&file.json, &buffers, d.mesh, d.primitive)
+                .map_err(|e| e.to_string())?;
+        let stream_bytes = sac_decoder::gltf::buffer_view_bytes(&file.json, &buffers, d.buffer_view)
+            .map_err(|e| e.to_string())?
+            .len() as u64;
+        clips.push(DecodedClip {
+            name: d.name.clone(),
+            frame_rate: d.frame_rate,
+            triangles,
+            frames,
+            stream_bytes,
+            open_seconds,
+            decode_seconds,
+        });
     }
-    Ok(DecodedFile { file_bytes: bytes.len() as u64, clips })
+    Ok(DecodedFile {
+        file_bytes: bytes.len() as u64,
+        clips,
+    })
 }
 
 /// Everything `verify` reports for one clip.
@@ -73,13 +92,24 @@ pub struct Report {
 }
 
 /// Compare a decoded clip with its source frames.
-pub fn report(original: &[Vec<[f32; 3]>], clip: &DecodedClip, file_bytes: u64) -> Result<Report, String> {
+pub fn report(
+    original: &[Vec<[f32; 3]>],
+    clip: &DecodedClip,
+    file_bytes: u64,
+) -> Result<Report, String> {
     if original.len() != clip.frames.len() {
-        return Err(format!("frame count differs: original {} vs decoded {}", original.len(), clip.frames.len()));
+        return Err(format!(
+            "frame count differs: original {} vs decoded {}",
+            original.len(),
+            clip.frames.len()
+        ));
     }
     let n = original[0].len();
     if clip.frames[0].len() != n {
-        return Err(format!("vertex count differs: original {n} vs decoded {}", clip.frames[0].len()));
+        return Err(format!(
+            "vertex count differs: original {n} vs decoded {}",
+            clip.frames[0].len()
+        ));
     }
     let d: Distortion = metrics::distortion(original, &clip.frames, &clip.triangles);
     let f = original.len();

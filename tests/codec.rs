@@ -14,11 +14,18 @@ fn root() -> PathBuf {
 
 fn twist() -> Sequence {
     let r = root().join("samples");
-    input::load(Some(&r.join("twist.obj")), r.join("twist.pc2").to_str().unwrap()).expect("bundled sample loads")
+    input::load(
+        Some(&r.join("twist.obj")),
+        r.join("twist.pc2").to_str().unwrap(),
+    )
+    .expect("bundled sample loads")
 }
 
 fn decode(bytes: &[u8], seq: &Sequence) -> Vec<Vec<[f32; 3]>> {
-    Decoder::from_parts(bytes, &seq.frames[0], &seq.triangles).expect("stream opens").decode_all().expect("stream decodes")
+    Decoder::from_parts(bytes, &seq.frames[0], &seq.triangles)
+        .expect("stream opens")
+        .decode_all()
+        .expect("stream decodes")
 }
 
 fn max_rel_error(a: &[Vec<[f32; 3]>], b: &[Vec<[f32; 3]>]) -> f64 {
@@ -29,12 +36,24 @@ fn max_rel_error(a: &[Vec<[f32; 3]>], b: &[Vec<[f32; 3]>]) -> f64 {
 #[test]
 fn encoder_restored_frames_equal_decoder_output_bit_for_bit() {
     let seq = twist();
-    let enc = encode(&seq, &EncoderOptions { bases: 60, ..Default::default() }, |_, _| {}).unwrap();
+    let enc = encode(
+        &seq,
+        &EncoderOptions {
+            bases: 60,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
     let dec = decode(&enc.bytes, &seq);
     assert_eq!(dec.len(), seq.frames.len());
     for (i, (a, b)) in enc.restored.iter().zip(&dec).enumerate() {
         for (p, q) in a.iter().zip(b) {
-            assert_eq!(p.map(f32::to_bits), q.map(f32::to_bits), "frame {i} differs");
+            assert_eq!(
+                p.map(f32::to_bits),
+                q.map(f32::to_bits),
+                "frame {i} differs"
+            );
         }
     }
 }
@@ -45,11 +64,20 @@ fn many_bases_and_a_fine_step_round_trip_closely() {
     let n = seq.frames[0].len();
     // the spectral layer alone: per-triangle gradients are smoothed through vertex functions,
     // so even the full basis leaves a small error on this coarse tube
-    let opts = EncoderOptions { bases: n, rotation_step: 1e-5, stretch_step: 1e-5, max_error: None, ..Default::default() };
+    let opts = EncoderOptions {
+        bases: n,
+        rotation_step: 1e-5,
+        stretch_step: 1e-5,
+        max_error: None,
+        ..Default::default()
+    };
     let enc = encode(&seq, &opts, |_, _| {}).unwrap();
     let spectral = max_rel_error(&seq.frames, &decode(&enc.bytes, &seq));
     // with the residual layer asked for 5e-5 of the diagonal
-    let opts = EncoderOptions { max_error: Some(5e-5), ..opts };
+    let opts = EncoderOptions {
+        max_error: Some(5e-5),
+        ..opts
+    };
     let enc = encode(&seq, &opts, |_, _| {}).unwrap();
     let e = max_rel_error(&seq.frames, &decode(&enc.bytes, &seq));
     println!("twist, l = {} of {n}: spectral layer {spectral:.2e}, with residual layer {e:.2e} of the diagonal ({} corrections)", enc.bases, enc.corrected_vertices);
@@ -60,7 +88,10 @@ fn many_bases_and_a_fine_step_round_trip_closely() {
 #[test]
 fn same_input_gives_the_same_bytes() {
     let seq = twist();
-    let o = EncoderOptions { bases: 40, ..Default::default() };
+    let o = EncoderOptions {
+        bases: 40,
+        ..Default::default()
+    };
     let a = encode(&seq, &o, |_, _| {}).unwrap().bytes;
     let b = encode(&seq, &o, |_, _| {}).unwrap().bytes;
     assert_eq!(a, b);
@@ -69,16 +100,36 @@ fn same_input_gives_the_same_bytes() {
 #[test]
 fn every_vertex_conversion_and_basis_mode_decodes() {
     let seq = twist();
-    for vc in [VertexConversion::Seed, VertexConversion::Average, VertexConversion::Lsq] {
+    for vc in [
+        VertexConversion::Seed,
+        VertexConversion::Average,
+        VertexConversion::Lsq,
+    ] {
         for basis in [BasisMode::Derived, BasisMode::Embedded] {
-            let o = EncoderOptions { bases: 30, vertex_conversion: vc, basis, ..Default::default() };
+            let o = EncoderOptions {
+                bases: 30,
+                vertex_conversion: vc,
+                basis,
+                ..Default::default()
+            };
             let enc = encode(&seq, &o, |_, _| {}).unwrap();
             let dec = decode(&enc.bytes, &seq);
-            assert_eq!(dec.last().unwrap(), enc.restored.last().unwrap(), "{vc:?} {basis:?}");
+            assert_eq!(
+                dec.last().unwrap(),
+                enc.restored.last().unwrap(),
+                "{vc:?} {basis:?}"
+            );
             let e = max_rel_error(&seq.frames, &dec);
             // the seed's conversion is the known-unstable one (DESIGN.md §3): bounded, not good
-            let bound = if vc == VertexConversion::Seed { 0.5 } else { 0.05 };
-            assert!(e.is_finite() && e < bound, "{vc:?} {basis:?}: max error {e}");
+            let bound = if vc == VertexConversion::Seed {
+                0.5
+            } else {
+                0.05
+            };
+            assert!(
+                e.is_finite() && e < bound,
+                "{vc:?} {basis:?}: max error {e}"
+            );
         }
     }
 }
@@ -92,7 +143,11 @@ fn strips(with_degenerate: bool) -> Sequence {
         let off = base.len() as u32;
         for y in 0..=ny {
             for x in 0..=nx {
-                base.push([x as f32 / nx as f32, y as f32 / ny as f32 * 0.3, s as f32 * 2.0]);
+                base.push([
+                    x as f32 / nx as f32,
+                    y as f32 / ny as f32 * 0.3,
+                    s as f32 * 2.0,
+                ]);
             }
         }
         let id = |x: usize, y: usize| off + (y * (nx + 1) + x) as u32;
@@ -121,13 +176,26 @@ fn strips(with_degenerate: bool) -> Sequence {
                 .collect()
         })
         .collect();
-    Sequence { name: "strips".into(), triangles: tris, frames, fps: Some(24.0) }
+    Sequence {
+        name: "strips".into(),
+        triangles: tris,
+        frames,
+        fps: Some(24.0),
+    }
 }
 
 #[test]
 fn several_components_reconstruct_each_in_place() {
     let seq = strips(false);
-    let enc = encode(&seq, &EncoderOptions { bases: 40, ..Default::default() }, |_, _| {}).unwrap();
+    let enc = encode(
+        &seq,
+        &EncoderOptions {
+            bases: 40,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
     let dec = decode(&enc.bytes, &seq);
     let e = max_rel_error(&seq.frames, &dec);
     println!("two strips: max error {e:.2e}");
@@ -137,9 +205,20 @@ fn several_components_reconstruct_each_in_place() {
 #[test]
 fn a_degenerate_triangle_gives_finite_output() {
     let seq = strips(true);
-    let enc = encode(&seq, &EncoderOptions { bases: 40, ..Default::default() }, |_, _| {}).unwrap();
+    let enc = encode(
+        &seq,
+        &EncoderOptions {
+            bases: 40,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
     let dec = decode(&enc.bytes, &seq);
-    assert!(dec.iter().flatten().all(|p| p.iter().all(|x| x.is_finite())));
+    assert!(dec
+        .iter()
+        .flatten()
+        .all(|p| p.iter().all(|x| x.is_finite())));
     let e = max_rel_error(&seq.frames, &dec);
     assert!(e < 0.02, "max error {e}");
 }
@@ -147,14 +226,30 @@ fn a_degenerate_triangle_gives_finite_output() {
 #[test]
 fn a_truncated_or_altered_stream_is_a_clean_error() {
     let seq = twist();
-    let enc = encode(&seq, &EncoderOptions { bases: 30, ..Default::default() }, |_, _| {}).unwrap();
+    let enc = encode(
+        &seq,
+        &EncoderOptions {
+            bases: 30,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
     for cut in [0, 3, 10, 40, enc.bytes.len() / 2, enc.bytes.len() - 1] {
-        let r = Decoder::from_parts(&enc.bytes[..cut], &seq.frames[0], &seq.triangles).and_then(|mut d| d.decode_all());
+        let r = Decoder::from_parts(&enc.bytes[..cut], &seq.frames[0], &seq.triangles)
+            .and_then(|mut d| d.decode_all());
         assert!(r.is_err(), "cut at {cut} decoded");
     }
     // a different base mesh: the derived basis fingerprint no longer matches
     let mut other = seq.frames[0].clone();
-    other.iter_mut().enumerate().for_each(|(i, p)| p[0] += 0.05 * (i as f32 * 0.37).sin());
+    other
+        .iter_mut()
+        .enumerate()
+        .for_each(|(i, p)| p[0] += 0.05 * (i as f32 * 0.37).sin());
     let r = Decoder::from_parts(&enc.bytes, &other, &seq.triangles);
-    assert!(matches!(r, Err(sac_decoder::DecodeError::BasisMismatch { .. })), "{:?}", r.err());
+    assert!(
+        matches!(r, Err(sac_decoder::DecodeError::BasisMismatch { .. })),
+        "{:?}",
+        r.err()
+    );
 }

@@ -259,7 +259,8 @@ fn extension_json_matches_schema() {
     assert_eq!(errors(&v, ext), Vec::<String>::new());
 
     // Negative cases: each must fail the schema.
-    let bad: Vec<(&str, Box<dyn Fn(&mut Value)>)> = vec![
+    type Mutation = Box<dyn Fn(&mut Value)>;
+    let bad: Vec<(&str, Mutation)> = vec![
         (
             "unknown basis",
             Box::new(|e| e["streams"][0]["basis"] = json!("precomputed")),

@@ -28,19 +28,32 @@ fn every_sequence_stays_bounded_at_default_settings() {
         let seq = input::load(Some(&obj), pc2.to_str().unwrap()).unwrap();
         let opts = EncoderOptions::default();
         let enc = encode(&seq, &opts, |_, _| {}).unwrap();
-        let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles).unwrap().decode_all().unwrap();
+        let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles)
+            .unwrap()
+            .decode_all()
+            .unwrap();
         let diag = metrics::bbox_diagonal(&seq.frames[0]);
         let worst = seq
             .frames
             .iter()
             .zip(&frames)
-            .map(|(a, b)| metrics::vertex_errors(std::slice::from_ref(a), std::slice::from_ref(b)).0 / diag)
+            .map(|(a, b)| {
+                metrics::vertex_errors(std::slice::from_ref(a), std::slice::from_ref(b)).0 / diag
+            })
             .fold(0.0, f64::max);
         let dist = metrics::distortion(&seq.frames, &frames, &seq.triangles);
-        let bpvf = enc.bytes.len() as f64 * 8.0 / (seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64);
+        let bpvf = enc.bytes.len() as f64 * 8.0
+            / (seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64);
         println!("{name}: {} frames, bpvf {bpvf:.3}, KG {:.3} %, STED {:.4}, worst frame max error {worst:.4} of the diagonal", seq.frames.len(), dist.kg, dist.sted);
-        assert!(worst <= 0.05, "{name}: a frame has max error {worst} of the diagonal");
-        assert!(dist.kg.is_finite() && dist.kg < 5.0, "{name}: KG {}", dist.kg);
+        assert!(
+            worst <= 0.05,
+            "{name}: a frame has max error {worst} of the diagonal"
+        );
+        assert!(
+            dist.kg.is_finite() && dist.kg < 5.0,
+            "{name}: KG {}",
+            dist.kg
+        );
     }
     if seen == 0 {
         println!("SKIPPED: no sequence found under {}", dir.display());

@@ -21,7 +21,10 @@ impl<'a> Reader<'a> {
     }
     pub fn take(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], DecodeError> {
         if n > self.remaining() {
-            return Err(DecodeError::Truncated { what, offset: self.pos });
+            return Err(DecodeError::Truncated {
+                what,
+                offset: self.pos,
+            });
         }
         let s = &self.bytes[self.pos..self.pos + n];
         self.pos += n;
@@ -42,7 +45,10 @@ impl<'a> Reader<'a> {
     pub fn f32(&mut self, what: &'static str) -> Result<f32, DecodeError> {
         let x = f32::from_bits(self.u32(what)?);
         if !x.is_finite() {
-            return Err(DecodeError::BadValue { what, detail: format!("{x} is not finite") });
+            return Err(DecodeError::BadValue {
+                what,
+                detail: format!("{x} is not finite"),
+            });
         }
         Ok(x)
     }
@@ -53,10 +59,16 @@ impl<'a> Reader<'a> {
             let b = self.u8(what)?;
             v |= ((b & 0x7f) as u64) << (7 * i);
             if b & 0x80 == 0 {
-                return u32::try_from(v).map_err(|_| DecodeError::BadValue { what, detail: "varint exceeds 32 bits".into() });
+                return u32::try_from(v).map_err(|_| DecodeError::BadValue {
+                    what,
+                    detail: "varint exceeds 32 bits".into(),
+                });
             }
         }
-        Err(DecodeError::BadValue { what, detail: "varint longer than 5 bytes".into() })
+        Err(DecodeError::BadValue {
+            what,
+            detail: "varint longer than 5 bytes".into(),
+        })
     }
     /// Zigzag-mapped signed LEB128.
     pub fn svarint(&mut self, what: &'static str) -> Result<i32, DecodeError> {
@@ -120,7 +132,10 @@ mod tests {
         }
         assert_eq!(r.svarint("s").unwrap(), -5);
         assert_eq!(r.f32("f").unwrap(), 1.5);
-        assert!(matches!(r.u8("end"), Err(DecodeError::Truncated { what: "end", .. })));
+        assert!(matches!(
+            r.u8("end"),
+            Err(DecodeError::Truncated { what: "end", .. })
+        ));
         let mut r = Reader::new(&[0xff, 0xff, 0xff, 0xff, 0xff, 0x01]);
         assert!(r.varint("long").is_err());
         let nan = f32::NAN.to_bits().to_le_bytes();

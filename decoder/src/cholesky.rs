@@ -10,7 +10,8 @@
 use crate::DecodeError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, Triplet};
@@ -26,8 +27,12 @@ pub struct SparseCholesky {
 
 impl SparseCholesky {
     /// Factor the matrix given by lower-triangle (row ≥ column) triplets; duplicates are summed.
-    pub fn from_lower_triplets(n: usize, triplets: &[Triplet<usize, usize, f64>]) -> Result<SparseCholesky, DecodeError> {
-        let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, triplets).map_err(|e| DecodeError::Numerical(format!("sparse matrix: {e:?}")))?;
+    pub fn from_lower_triplets(
+        n: usize,
+        triplets: &[Triplet<usize, usize, f64>],
+    ) -> Result<SparseCholesky, DecodeError> {
+        let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, triplets)
+            .map_err(|e| DecodeError::Numerical(format!("sparse matrix: {e:?}")))?;
         Self::new(&a)
     }
 
@@ -38,16 +43,37 @@ impl SparseCholesky {
             a.symbolic(),
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL, ..Default::default() },
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                ..Default::default()
+            },
         )
         .map_err(|e| DecodeError::Numerical(format!("symbolic Cholesky: {e:?}")))?;
         let mut values = vec![0.0; symbolic.len_val()];
-        let mut buf = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()))
-            .map_err(|_| DecodeError::Numerical("out of memory for Cholesky scratch".into()))?;
+        let mut buf = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        )
+        .map_err(|_| DecodeError::Numerical("out of memory for Cholesky scratch".into()))?;
         symbolic
-            .factorize_numeric_llt(&mut values, a.as_ref(), Side::Lower, Default::default(), Par::Seq, MemStack::new(&mut buf), Default::default())
-            .map_err(|e| DecodeError::Numerical(format!("Cholesky factorization (matrix not positive definite?): {e:?}")))?;
-        Ok(SparseCholesky { symbolic, values, n })
+            .factorize_numeric_llt(
+                &mut values,
+                a.as_ref(),
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(|e| {
+                DecodeError::Numerical(format!(
+                    "Cholesky factorization (matrix not positive definite?): {e:?}"
+                ))
+            })?;
+        Ok(SparseCholesky {
+            symbolic,
+            values,
+            n,
+        })
     }
 
     pub fn dim(&self) -> usize {
@@ -63,7 +89,12 @@ impl SparseCholesky {
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
         let k = rhs.ncols();
         let mut buf = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(k, Par::Seq));
-        LltRef::<'_, usize, f64>::new(&self.symbolic, &self.values).solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut buf));
+        LltRef::<'_, usize, f64>::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            Par::Seq,
+            MemStack::new(&mut buf),
+        );
     }
 }
 
@@ -102,7 +133,11 @@ mod tests {
 
     #[test]
     fn indefinite_matrix_is_an_error() {
-        let t = [Triplet::new(0, 0, 1.0), Triplet::new(1, 0, 2.0), Triplet::new(1, 1, 1.0)];
+        let t = [
+            Triplet::new(0, 0, 1.0),
+            Triplet::new(1, 0, 2.0),
+            Triplet::new(1, 1, 1.0),
+        ];
         assert!(SparseCholesky::from_lower_triplets(2, &t).is_err());
     }
 }

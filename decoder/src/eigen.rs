@@ -27,14 +27,14 @@
 //!   the eigenvalues from Rayleigh quotients, accurate also for the smallest ones.
 #![allow(clippy::needless_range_loop)] // index loops are the clearest form for these kernels
 
+use crate::cholesky::SparseCholesky;
 use crate::laplacian::components;
 use crate::DecodeError;
-use crate::cholesky::SparseCholesky;
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::SparseColMat;
-use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// Meshes up to this many vertices use the dense solver.
@@ -95,7 +95,11 @@ impl ShiftInvert {
             kval,
         );
         let chol = SparseCholesky::new(&k)?;
-        Ok(ShiftInvert { chol, sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(), block })
+        Ok(ShiftInvert {
+            chol,
+            sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(),
+            block,
+        })
     }
 
     pub fn factor_nnz(&self) -> usize {

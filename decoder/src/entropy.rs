@@ -36,14 +36,25 @@ pub fn unzigzag(s: u32) -> i32 {
 pub fn fixed_point_frequencies(counts: &[u32]) -> Result<Vec<u32>, DecodeError> {
     let a = counts.len();
     if a == 0 || a > MAX_ALPHABET {
-        return Err(DecodeError::BadCount { what: "alphabet size", value: a as u64, limit: MAX_ALPHABET as u64 });
+        return Err(DecodeError::BadCount {
+            what: "alphabet size",
+            value: a as u64,
+            limit: MAX_ALPHABET as u64,
+        });
     }
     let total: u64 = counts.iter().map(|&c| c as u64).sum();
     if total == 0 || total > TABLE_TOTAL as u64 {
-        return Err(DecodeError::BadCount { what: "frequency table total", value: total, limit: TABLE_TOTAL as u64 });
+        return Err(DecodeError::BadCount {
+            what: "frequency table total",
+            value: total,
+            limit: TABLE_TOTAL as u64,
+        });
     }
     let spare = (1u64 << PRECISION) - a as u64;
-    let mut f: Vec<u32> = counts.iter().map(|&c| 1 + (c as u64 * spare / total) as u32).collect();
+    let mut f: Vec<u32> = counts
+        .iter()
+        .map(|&c| 1 + (c as u64 * spare / total) as u32)
+        .collect();
     let sum: u64 = f.iter().map(|&x| x as u64).sum();
     let mut top = 0;
     for (i, &c) in counts.iter().enumerate() {
@@ -64,7 +75,13 @@ pub fn table_from_histogram(hist: &[u64]) -> Vec<u32> {
     let used = hist.iter().filter(|&&h| h > 0).count() as u64;
     let budget = TABLE_TOTAL as u64 - used;
     hist.iter()
-        .map(|&h| if h == 0 { 0 } else { 1 + (h * budget / total) as u32 })
+        .map(|&h| {
+            if h == 0 {
+                0
+            } else {
+                1 + (h * budget / total) as u32
+            }
+        })
         .collect()
 }
 
@@ -78,9 +95,16 @@ pub struct ContextModel {
 impl ContextModel {
     pub fn from_counts(counts: &[u32]) -> Result<ContextModel, DecodeError> {
         let f = fixed_point_frequencies(counts)?;
-        let model = Model::from_nonzero_fixed_point_probabilities(&f, false)
-            .map_err(|_| DecodeError::BadValue { what: "frequency table", detail: "not normalisable".into() })?;
-        Ok(ContextModel { model, alphabet: counts.len() as u32 })
+        let model = Model::from_nonzero_fixed_point_probabilities(&f, false).map_err(|_| {
+            DecodeError::BadValue {
+                what: "frequency table",
+                detail: "not normalisable".into(),
+            }
+        })?;
+        Ok(ContextModel {
+            model,
+            alphabet: counts.len() as u32,
+        })
     }
     pub fn alphabet(&self) -> u32 {
         self.alphabet
@@ -100,17 +124,23 @@ impl Default for SymbolEncoder {
 
 impl SymbolEncoder {
     pub fn new() -> SymbolEncoder {
-        SymbolEncoder { coder: DefaultRangeEncoder::new() }
+        SymbolEncoder {
+            coder: DefaultRangeEncoder::new(),
+        }
     }
     pub fn encode(&mut self, q: i32, ctx: &ContextModel) {
         let s = zigzag(q);
         let esc = ctx.alphabet - 1;
         let sym = s.min(esc) as usize;
-        self.coder.encode_symbol(sym, ctx.model.as_view()).expect("symbol inside alphabet");
+        self.coder
+            .encode_symbol(sym, ctx.model.as_view())
+            .expect("symbol inside alphabet");
         if s >= esc {
             let x = (s - esc) as u64 + 1;
             let k = 63 - x.leading_zeros();
-            self.coder.encode_symbol(k as usize, UniformModel::<u32, PRECISION>::new(33)).expect("k < 33");
+            self.coder
+                .encode_symbol(k as usize, UniformModel::<u32, PRECISION>::new(33))
+                .expect("k < 33");
             let mut bits = x & ((1u64 << k) - 1);
             let mut left = k;
             while left > 0 {
@@ -126,7 +156,10 @@ impl SymbolEncoder {
     }
     /// Finish; the words are written little-endian.
     pub fn finish(self) -> Vec<u8> {
-        let words = self.coder.into_compressed().expect("Vec backend cannot fail");
+        let words = self
+            .coder
+            .into_compressed()
+            .expect("Vec backend cannot fail");
         words.iter().flat_map(|w| w.to_le_bytes()).collect()
     }
 }
@@ -139,34 +172,55 @@ pub struct SymbolDecoder {
 impl SymbolDecoder {
     /// `bytes` must be a whole number of little-endian 32-bit words.
     pub fn new(bytes: &[u8]) -> Result<SymbolDecoder, DecodeError> {
-        if bytes.len() % 4 != 0 {
-            return Err(DecodeError::BadValue { what: "coded segment length", detail: format!("{} is not a multiple of 4", bytes.len()) });
+        if !bytes.len().is_multiple_of(4) {
+            return Err(DecodeError::BadValue {
+                what: "coded segment length",
+                detail: format!("{} is not a multiple of 4", bytes.len()),
+            });
         }
-        let words: Vec<u32> = bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        let coder = DefaultRangeDecoder::from_compressed(words)
-            .map_err(|_| DecodeError::BadValue { what: "coded segment", detail: "cannot start range decoder".into() })?;
+        let words: Vec<u32> = bytes
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let coder =
+            DefaultRangeDecoder::from_compressed(words).map_err(|_| DecodeError::BadValue {
+                what: "coded segment",
+                detail: "cannot start range decoder".into(),
+            })?;
         Ok(SymbolDecoder { coder })
     }
     pub fn decode(&mut self, ctx: &ContextModel) -> Result<i32, DecodeError> {
-        let bad = |_| DecodeError::BadValue { what: "coded coefficient data", detail: "range decoder found invalid data".into() };
+        let bad = |_| DecodeError::BadValue {
+            what: "coded coefficient data",
+            detail: "range decoder found invalid data".into(),
+        };
         let sym = self.coder.decode_symbol(ctx.model.as_view()).map_err(bad)? as u32;
         let esc = ctx.alphabet - 1;
         if sym < esc {
             return Ok(unzigzag(sym));
         }
-        let k = self.coder.decode_symbol(UniformModel::<u32, PRECISION>::new(33)).map_err(bad)? as u32;
+        let k = self
+            .coder
+            .decode_symbol(UniformModel::<u32, PRECISION>::new(33))
+            .map_err(bad)? as u32;
         let mut x: u64 = 0;
         let mut shift = 0;
         while shift < k {
             let c = (k - shift).min(16);
-            let chunk = self.coder.decode_symbol(UniformModel::<u32, PRECISION>::new(1usize << c)).map_err(bad)? as u64;
+            let chunk = self
+                .coder
+                .decode_symbol(UniformModel::<u32, PRECISION>::new(1usize << c))
+                .map_err(bad)? as u64;
             x |= chunk << shift;
             shift += c;
         }
         x |= 1u64 << k;
         let s = (x - 1) + esc as u64;
         if s > u32::MAX as u64 {
-            return Err(DecodeError::BadValue { what: "coded coefficient", detail: format!("escape value {s} out of range") });
+            return Err(DecodeError::BadValue {
+                what: "coded coefficient",
+                detail: format!("escape value {s} out of range"),
+            });
         }
         Ok(unzigzag(s as u32))
     }
@@ -197,7 +251,10 @@ mod tests {
 
     #[test]
     fn round_trip_with_escapes() {
-        let values: Vec<i32> = (0..5000).map(|i| ((i * 7919) % 23) - 11).chain([1000, -70000, i32::MAX, i32::MIN]).collect();
+        let values: Vec<i32> = (0..5000)
+            .map(|i| ((i * 7919) % 23) - 11)
+            .chain([1000, -70000, i32::MAX, i32::MIN])
+            .collect();
         let mut hist = vec![0u64; 16];
         for &v in &values {
             hist[(zigzag(v) as usize).min(15)] += 1;

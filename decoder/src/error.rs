@@ -12,7 +12,11 @@ pub enum DecodeError {
     /// A version this decoder does not implement.
     UnsupportedVersion(u16),
     /// A declared count or size is impossible for the bytes present or beyond a limit.
-    BadCount { what: &'static str, value: u64, limit: u64 },
+    BadCount {
+        what: &'static str,
+        value: u64,
+        limit: u64,
+    },
     /// A field holds a value outside its defined range (NaN, Inf, unknown enum, bad index).
     BadValue { what: &'static str, detail: String },
     /// The basis derived here does not match the fingerprint the encoder stored.

@@ -141,6 +141,9 @@ pub fn parse_glb(bytes: &[u8]) -> Result<(Value, Option<&[u8]>), DecodeError> {
     Ok((json, bin))
 }
 
+/// Base-mesh positions and triangles of a primitive.
+pub type BaseMesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
 /// One entry of `extensions.EXT_spectral_animation.streams`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StreamDesc {
@@ -546,7 +549,7 @@ pub fn read_base_mesh(
     buffers: &[&[u8]],
     mesh: usize,
     primitive: usize,
-) -> Result<(Vec<[f32; 3]>, Vec<[u32; 3]>), DecodeError> {
+) -> Result<BaseMesh, DecodeError> {
     let prim = json
         .get("meshes")
         .and_then(Value::as_array)
@@ -648,7 +651,7 @@ pub fn read_base_mesh(
             out
         }
     };
-    if indices.len() % 3 != 0 {
+    if !indices.len().is_multiple_of(3) {
         return Err(DecodeError::BadCount {
             what: "index count (not a multiple of 3)",
             value: indices.len() as u64,
@@ -797,11 +800,11 @@ mod tests {
 
     fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
         let mut j = serde_json::to_vec(json).unwrap();
-        while j.len() % 4 != 0 {
+        while !j.len().is_multiple_of(4) {
             j.push(b' ');
         }
         let mut b = bin.to_vec();
-        while b.len() % 4 != 0 {
+        while !b.len().is_multiple_of(4) {
             b.push(0);
         }
         let total = 12 + 8 + j.len() + if b.is_empty() { 0 } else { 8 + b.len() };

@@ -4,13 +4,16 @@
 //! vertex positions. The encoder in the `gltf-sac` crate runs this very reconstruction in its
 //! closed loop ([`reconstruct::Reconstructor`]), so encoder and decoder frames agree bit for bit.
 
+// xyz and small fixed-size loops read clearest with an index
+#![allow(clippy::needless_range_loop)]
+
 pub mod basis;
 pub mod bitstream;
 pub mod cholesky;
 pub mod eigen;
-pub mod gltf;
 pub mod entropy;
 pub mod error;
+pub mod gltf;
 pub mod laplacian;
 pub mod mesh;
 pub mod poisson;

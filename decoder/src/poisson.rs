@@ -8,9 +8,9 @@
 //! mesh alone: it is factored once (sparse Cholesky) and every frame is two triangular solves.
 //! The caller then translates each component to its transmitted centroid.
 
+use crate::cholesky::SparseCholesky;
 use crate::mesh::Topology;
 use crate::DecodeError;
-use crate::cholesky::SparseCholesky;
 use faer::sparse::Triplet;
 use faer::Mat;
 use nalgebra::{Matrix3, Vector3};
@@ -92,7 +92,12 @@ impl PoissonSolver {
         } else {
             Some(SparseCholesky::from_lower_triplets(free_count, &trip)?)
         };
-        Ok(PoissonSolver { weights, unknown, free_count, llt })
+        Ok(PoissonSolver {
+            weights,
+            unknown,
+            free_count,
+            llt,
+        })
     }
 
     /// Solve for positions given the reference frame `reference` (n positions) and one gradient
@@ -156,7 +161,11 @@ mod tests {
         let mut p = Vec::new();
         for y in 0..=k {
             for x in 0..=k {
-                p.push([x as f64 / k as f64, y as f64 / k as f64, 0.1 * (x as f64).sin()]);
+                p.push([
+                    x as f64 / k as f64,
+                    y as f64 / k as f64,
+                    0.1 * (x as f64).sin(),
+                ]);
             }
         }
         let mut t = Vec::new();
@@ -190,8 +199,13 @@ mod tests {
     fn two_components_and_isolated_vertex_do_not_make_it_singular() {
         let tris = [[0, 1, 2], [3, 4, 5]];
         let p = vec![
-            [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0],
-            [5.0, 0.0, 0.0], [6.0, 0.0, 0.0], [5.0, 1.0, 0.0], [9.0, 9.0, 9.0],
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [5.0, 0.0, 0.0],
+            [6.0, 0.0, 0.0],
+            [5.0, 1.0, 0.0],
+            [9.0, 9.0, 9.0],
         ];
         let topo = Topology::new(7, &tris).unwrap();
         let solver = PoissonSolver::new(&topo, &p).unwrap();
@@ -204,7 +218,13 @@ mod tests {
     #[test]
     fn degenerate_triangle_gives_finite_positions() {
         let tris = [[0, 1, 2], [1, 3, 2], [1, 4, 3]];
-        let p = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 0.0]];
+        let p = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [2.0, 2.0, 0.0],
+        ];
         let topo = Topology::new(5, &tris).unwrap();
         let solver = PoissonSolver::new(&topo, &p).unwrap();
         let mut out = Vec::new();

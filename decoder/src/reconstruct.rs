@@ -68,7 +68,12 @@ pub struct Reconstructor {
 
 impl Reconstructor {
     /// `base` is M'_0 exactly as the file stores it (f32 widened to f64).
-    pub fn new(topology: Topology, base: Vec<[f64; 3]>, basis: Basis, quant: Quantization) -> Result<Reconstructor, DecodeError> {
+    pub fn new(
+        topology: Topology,
+        base: Vec<[f64; 3]>,
+        basis: Basis,
+        quant: Quantization,
+    ) -> Result<Reconstructor, DecodeError> {
         if basis.vectors.nrows() != topology.referenced.len() {
             return Err(DecodeError::BadCount {
                 what: "basis rows",
@@ -107,7 +112,7 @@ impl Reconstructor {
     /// Whether frame `i` is coded against the base mesh.
     pub fn is_refresh(&self, i: usize) -> bool {
         let k = self.quant.refresh_interval as usize;
-        k > 0 && i % k == 0
+        k > 0 && i.is_multiple_of(k)
     }
 
     /// The frame that frame `next_frame()` is coded against: M'_0 or M'_{i−1}.
@@ -142,17 +147,27 @@ impl Reconstructor {
     /// Jump to refresh frame `i` (its reference is M'_0): the next step restores frame i.
     pub fn seek_refresh(&mut self, i: usize) -> Result<(), DecodeError> {
         if !self.is_refresh(i) {
-            return Err(DecodeError::BadValue { what: "seek target", detail: format!("frame {i} is not a refresh frame") });
+            return Err(DecodeError::BadValue {
+                what: "seek target",
+                detail: format!("frame {i} is not a refresh frame"),
+            });
         }
         self.next_frame = i;
         Ok(())
     }
 
     /// Per-triangle gradients of `frame` (synthesis only, no solve).
-    pub fn synthesize_gradients(&mut self, frame: &FrameData) -> Result<&[Matrix3<f64>], DecodeError> {
+    pub fn synthesize_gradients(
+        &mut self,
+        frame: &FrameData,
+    ) -> Result<&[Matrix3<f64>], DecodeError> {
         let l = self.basis.len();
         if frame.coeffs.len() != l * FUNCTIONS {
-            return Err(DecodeError::BadCount { what: "coefficients in frame", value: frame.coeffs.len() as u64, limit: (l * FUNCTIONS) as u64 });
+            return Err(DecodeError::BadCount {
+                what: "coefficients in frame",
+                value: frame.coeffs.len() as u64,
+                limit: (l * FUNCTIONS) as u64,
+            });
         }
         // g_t = Σ_k r_{k,t} H_k in a fixed order with plain multiply-adds (no FMA, no blocked
         // GEMM whose kernel choice depends on alignment): bit-identical on every platform, and
@@ -178,7 +193,13 @@ impl Reconstructor {
         let rigid: Vec<Matrix3<f64>> = frame
             .rotations
             .iter()
-            .map(|r| exp_map(Vector3::new(r[0] as f64 * rs, r[1] as f64 * rs, r[2] as f64 * rs)))
+            .map(|r| {
+                exp_map(Vector3::new(
+                    r[0] as f64 * rs,
+                    r[1] as f64 * rs,
+                    r[2] as f64 * rs,
+                ))
+            })
             .collect();
         let g = &self.vertex_functions;
         for (j, t) in self.topology.triangles.iter().enumerate() {
@@ -196,18 +217,35 @@ impl Reconstructor {
 
     /// Restore the next frame from its transmitted data; returns its positions.
     pub fn step(&mut self, frame: &FrameData) -> Result<&[[f64; 3]], DecodeError> {
-        if frame.centroids.len() != self.topology.component_count || frame.rotations.len() != self.topology.component_count {
-            return Err(DecodeError::BadCount { what: "centroids or rotations in frame", value: frame.centroids.len().min(frame.rotations.len()) as u64, limit: self.topology.component_count as u64 });
+        if frame.centroids.len() != self.topology.component_count
+            || frame.rotations.len() != self.topology.component_count
+        {
+            return Err(DecodeError::BadCount {
+                what: "centroids or rotations in frame",
+                value: frame.centroids.len().min(frame.rotations.len()) as u64,
+                limit: self.topology.component_count as u64,
+            });
         }
         self.synthesize_gradients(frame)?;
-        let reference: &[[f64; 3]] = if self.is_refresh(self.next_frame) { &self.base } else { &self.prev };
-        self.poisson.solve(&self.topology, reference, &self.gradients, &mut self.solved);
+        let reference: &[[f64; 3]] = if self.is_refresh(self.next_frame) {
+            &self.base
+        } else {
+            &self.prev
+        };
+        self.poisson
+            .solve(&self.topology, reference, &self.gradients, &mut self.solved);
         let have = self.topology.centroids(&self.solved);
         let ts = self.quant.translation_step as f64;
         let shift: Vec<[f64; 3]> = have
             .iter()
             .zip(&frame.centroids)
-            .map(|(h, q)| [q[0] as f64 * ts - h[0], q[1] as f64 * ts - h[1], q[2] as f64 * ts - h[2]])
+            .map(|(h, q)| {
+                [
+                    q[0] as f64 * ts - h[0],
+                    q[1] as f64 * ts - h[1],
+                    q[2] as f64 * ts - h[2],
+                ]
+            })
             .collect();
         for (v, p) in self.solved.iter_mut().enumerate() {
             let s = shift[self.topology.component[v] as usize];
@@ -216,7 +254,10 @@ impl Reconstructor {
             }
         }
         if self.solved.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
-            return Err(DecodeError::Numerical(format!("frame {} reconstructed to a non-finite position", self.next_frame)));
+            return Err(DecodeError::Numerical(format!(
+                "frame {} reconstructed to a non-finite position",
+                self.next_frame
+            )));
         }
         std::mem::swap(&mut self.prev, &mut self.solved);
         self.next_frame += 1;
@@ -226,12 +267,21 @@ impl Reconstructor {
 
     /// Add residual-layer corrections to the last restored frame. [`step`](Self::step) calls
     /// this with the frame's own corrections; the encoder calls it after choosing them.
-    pub fn apply_corrections(&mut self, corrections: &[(u32, [i32; 3])]) -> Result<(), DecodeError> {
+    pub fn apply_corrections(
+        &mut self,
+        corrections: &[(u32, [i32; 3])],
+    ) -> Result<(), DecodeError> {
         let cs = self.quant.correction_step as f64;
         let mut last: Option<u32> = None;
         for &(v, d) in corrections {
             if v as usize >= self.prev.len() || last.is_some_and(|l| v <= l) {
-                return Err(DecodeError::BadValue { what: "correction vertex", detail: format!("vertex {v} out of order or range in frame {}", self.next_frame - 1) });
+                return Err(DecodeError::BadValue {
+                    what: "correction vertex",
+                    detail: format!(
+                        "vertex {v} out of order or range in frame {}",
+                        self.next_frame - 1
+                    ),
+                });
             }
             last = Some(v);
             for c in 0..3 {

@@ -19,7 +19,11 @@ pub fn exp_map(w: Vector3<f64>) -> Matrix3<f64> {
 
 /// Inverse of [`exp_map`] for a proper rotation matrix (det +1, orthonormal).
 pub fn log_map(r: &Matrix3<f64>) -> Vector3<f64> {
-    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let v = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    );
     let c = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
     let s = 0.5 * v.norm(); // sin θ
     let theta = s.atan2(c);

@@ -61,7 +61,11 @@ impl StreamHeader {
     pub fn write(&self, w: &mut Writer) {
         w.bytes(MAGIC);
         w.u16(VERSION);
-        w.u16(if self.embedded_basis.is_some() { FLAG_EMBEDDED } else { 0 });
+        w.u16(if self.embedded_basis.is_some() {
+            FLAG_EMBEDDED
+        } else {
+            0
+        });
         w.u32(self.vertex_count);
         w.u32(self.triangle_count);
         w.u32(self.frame_count);
@@ -103,30 +107,51 @@ impl StreamHeader {
         }
         let flags = r.u16("flags")?;
         if flags & !FLAG_EMBEDDED != 0 {
-            return Err(DecodeError::BadValue { what: "flags", detail: format!("unknown bits {flags:#x}") });
+            return Err(DecodeError::BadValue {
+                what: "flags",
+                detail: format!("unknown bits {flags:#x}"),
+            });
         }
         let vertex_count = r.u32("vertex count")?;
         let triangle_count = r.u32("triangle count")?;
         let frame_count = r.u32("frame count")?;
         if frame_count == 0 || frame_count > MAX_FRAMES {
-            return Err(DecodeError::BadCount { what: "frame count", value: frame_count as u64, limit: MAX_FRAMES as u64 });
+            return Err(DecodeError::BadCount {
+                what: "frame count",
+                value: frame_count as u64,
+                limit: MAX_FRAMES as u64,
+            });
         }
         let basis_count = r.u16("basis count")?;
         if basis_count == 0 || basis_count as u32 > MAX_BASES || basis_count as u32 > vertex_count {
-            return Err(DecodeError::BadCount { what: "basis count", value: basis_count as u64, limit: (MAX_BASES.min(vertex_count)) as u64 });
+            return Err(DecodeError::BadCount {
+                what: "basis count",
+                value: basis_count as u64,
+                limit: (MAX_BASES.min(vertex_count)) as u64,
+            });
         }
         let bands = r.u8("band count")? as usize;
         if bands == 0 || bands > basis_count as usize {
-            return Err(DecodeError::BadCount { what: "band count", value: bands as u64, limit: basis_count as u64 });
+            return Err(DecodeError::BadCount {
+                what: "band count",
+                value: bands as u64,
+                limit: basis_count as u64,
+            });
         }
         let functions = r.u8("function count")?;
         if functions as usize != FUNCTIONS {
-            return Err(DecodeError::BadValue { what: "function count", detail: format!("{functions}, expected {FUNCTIONS}") });
+            return Err(DecodeError::BadValue {
+                what: "function count",
+                detail: format!("{functions}, expected {FUNCTIONS}"),
+            });
         }
         let refresh_interval = r.u16("refresh interval")? as u32;
         let basis_request = r.u16("basis request")?;
         if basis_request < basis_count || basis_request as u32 > MAX_BASES {
-            return Err(DecodeError::BadValue { what: "basis request", detail: format!("{basis_request} with {basis_count} bases") });
+            return Err(DecodeError::BadValue {
+                what: "basis request",
+                detail: format!("{basis_request} with {basis_count} bases"),
+            });
         }
         let mut steps = [0f32; FUNCTIONS];
         for s in steps.iter_mut() {
@@ -138,9 +163,16 @@ impl StreamHeader {
         let mut band_starts = Vec::with_capacity(bands);
         for i in 0..bands {
             let b = r.u16("band start")?;
-            let ok = if i == 0 { b == 0 } else { b > band_starts[i - 1] && b < basis_count };
+            let ok = if i == 0 {
+                b == 0
+            } else {
+                b > band_starts[i - 1] && b < basis_count
+            };
             if !ok {
-                return Err(DecodeError::BadValue { what: "band start", detail: format!("band {i} starts at {b}") });
+                return Err(DecodeError::BadValue {
+                    what: "band start",
+                    detail: format!("band {i} starts at {b}"),
+                });
             }
             band_starts.push(b);
         }
@@ -156,7 +188,11 @@ impl StreamHeader {
         for _ in 0..FUNCTIONS * bands {
             let a = r.varint("table alphabet size")? as usize;
             if a == 0 || a > MAX_ALPHABET {
-                return Err(DecodeError::BadCount { what: "table alphabet size", value: a as u64, limit: MAX_ALPHABET as u64 });
+                return Err(DecodeError::BadCount {
+                    what: "table alphabet size",
+                    value: a as u64,
+                    limit: MAX_ALPHABET as u64,
+                });
             }
             let mut t = Vec::with_capacity(a);
             for _ in 0..a {
@@ -170,7 +206,13 @@ impl StreamHeader {
             frame_count,
             basis_count,
             basis_request,
-            quant: Quantization { steps, translation_step, rotation_step, correction_step, refresh_interval },
+            quant: Quantization {
+                steps,
+                translation_step,
+                rotation_step,
+                correction_step,
+                refresh_interval,
+            },
             band_starts,
             fingerprint,
             embedded_basis,
@@ -183,7 +225,10 @@ fn positive(x: f32, what: &'static str) -> Result<f32, DecodeError> {
     if x > 0.0 {
         Ok(x)
     } else {
-        Err(DecodeError::BadValue { what, detail: format!("{x} is not positive") })
+        Err(DecodeError::BadValue {
+            what,
+            detail: format!("{x} is not positive"),
+        })
     }
 }
 
@@ -217,7 +262,9 @@ pub fn default_band_starts(l: usize) -> Vec<u16> {
 /// First frame of every segment: frame 1 and every refresh frame.
 pub fn segment_starts(frame_count: usize, refresh_interval: u32) -> Vec<usize> {
     let k = refresh_interval as usize;
-    (1..frame_count).filter(|&i| i == 1 || (k > 0 && i % k == 0)).collect()
+    (1..frame_count)
+        .filter(|&i| i == 1 || (k > 0 && i % k == 0))
+        .collect()
 }
 
 /// Writes the side information of one frame (delta to the previous frame of its segment).
@@ -261,19 +308,35 @@ pub struct Decoder<'a> {
 
 impl<'a> Decoder<'a> {
     /// Open a stream given the base mesh the glTF primitive stores (frame 0).
-    pub fn from_parts(stream: &'a [u8], base: &[[f32; 3]], triangles: &[[u32; 3]]) -> Result<Decoder<'a>, DecodeError> {
+    pub fn from_parts(
+        stream: &'a [u8],
+        base: &[[f32; 3]],
+        triangles: &[[u32; 3]],
+    ) -> Result<Decoder<'a>, DecodeError> {
         let mut r = Reader::new(stream);
         let header = StreamHeader::read(&mut r)?;
         if header.vertex_count as usize != base.len() {
-            return Err(DecodeError::BadCount { what: "stream vertex count vs base mesh", value: header.vertex_count as u64, limit: base.len() as u64 });
+            return Err(DecodeError::BadCount {
+                what: "stream vertex count vs base mesh",
+                value: header.vertex_count as u64,
+                limit: base.len() as u64,
+            });
         }
         if header.triangle_count as usize != triangles.len() {
-            return Err(DecodeError::BadCount { what: "stream triangle count vs base mesh", value: header.triangle_count as u64, limit: triangles.len() as u64 });
+            return Err(DecodeError::BadCount {
+                what: "stream triangle count vs base mesh",
+                value: header.triangle_count as u64,
+                limit: triangles.len() as u64,
+            });
         }
         let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
         let sc = r.u32("segment count")? as usize;
         if sc != starts.len() {
-            return Err(DecodeError::BadCount { what: "segment count", value: sc as u64, limit: starts.len() as u64 });
+            return Err(DecodeError::BadCount {
+                what: "segment count",
+                value: sc as u64,
+                limit: starts.len() as u64,
+            });
         }
         let mut lens = Vec::with_capacity(sc);
         for _ in 0..sc {
@@ -283,13 +346,21 @@ impl<'a> Decoder<'a> {
         for &n in &lens {
             segments.push(r.take(n, "segment")?);
         }
-        let models = header.tables.iter().map(|t| ContextModel::from_counts(t)).collect::<Result<Vec<_>, _>>()?;
+        let models = header
+            .tables
+            .iter()
+            .map(|t| ContextModel::from_counts(t))
+            .collect::<Result<Vec<_>, _>>()?;
         let positions: Vec<[f64; 3]> = base.iter().map(|p| p.map(|x| x as f64)).collect();
         if positions.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
             return Err(DecodeError::BadMesh("non-finite base position".into()));
         }
         let topology = Topology::new(base.len(), triangles)?;
-        let ref_pos: Vec<[f64; 3]> = topology.referenced.iter().map(|&v| positions[v as usize]).collect();
+        let ref_pos: Vec<[f64; 3]> = topology
+            .referenced
+            .iter()
+            .map(|&v| positions[v as usize])
+            .collect();
         let ref_tris = topology.compact_triangles();
         let l = header.basis_count as usize;
         let basis = match &header.embedded_basis {
@@ -299,16 +370,31 @@ impl<'a> Decoder<'a> {
             }
             None => {
                 let b = Basis::derive(&ref_pos, &ref_tris, header.basis_request as usize)?;
-                b.check_fingerprint(&Fingerprint { bytes: header.fingerprint.clone() })?;
+                b.check_fingerprint(&Fingerprint {
+                    bytes: header.fingerprint.clone(),
+                })?;
                 b
             }
         };
         if basis.len() != l {
-            return Err(DecodeError::BasisMismatch { detail: format!("stream has {l} bases, the base mesh gives {}", basis.len()) });
+            return Err(DecodeError::BasisMismatch {
+                detail: format!("stream has {l} bases, the base mesh gives {}", basis.len()),
+            });
         }
         let contexts = header.contexts();
         let recon = Reconstructor::new(topology, positions, basis, header.quant.clone())?;
-        Ok(Decoder { header, recon, segments, starts, contexts, models, side: Reader::new(&[]), coded: None, last: None, started: false })
+        Ok(Decoder {
+            header,
+            recon,
+            segments,
+            starts,
+            contexts,
+            models,
+            side: Reader::new(&[]),
+            coded: None,
+            last: None,
+            started: false,
+        })
     }
 
     pub fn frame_count(&self) -> usize {
@@ -342,31 +428,54 @@ impl<'a> Decoder<'a> {
             self.last = None;
         }
         let comps = self.recon.topology.component_count;
-        let mut fd = FrameData { rotations: vec![[0; 3]; comps], centroids: vec![[0; 3]; comps], coeffs: Vec::with_capacity(self.contexts.len()), corrections: Vec::new() };
+        let mut fd = FrameData {
+            rotations: vec![[0; 3]; comps],
+            centroids: vec![[0; 3]; comps],
+            coeffs: Vec::with_capacity(self.contexts.len()),
+            corrections: Vec::new(),
+        };
         for c in 0..comps {
             for d in 0..3 {
                 let v = self.side.svarint("frame rotation")?;
-                fd.rotations[c][d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.rotations[c][d]));
+                fd.rotations[c][d] =
+                    v.wrapping_add(self.last.as_ref().map_or(0, |p| p.rotations[c][d]));
             }
         }
         for c in 0..comps {
             for d in 0..3 {
                 let v = self.side.svarint("frame centroid")?;
-                fd.centroids[c][d] = v.wrapping_add(self.last.as_ref().map_or(0, |p| p.centroids[c][d]));
+                fd.centroids[c][d] =
+                    v.wrapping_add(self.last.as_ref().map_or(0, |p| p.centroids[c][d]));
             }
         }
         let count = self.side.varint("correction count")? as usize;
         if count > self.recon.topology.vertex_count {
-            return Err(DecodeError::BadCount { what: "corrections in frame", value: count as u64, limit: self.recon.topology.vertex_count as u64 });
+            return Err(DecodeError::BadCount {
+                what: "corrections in frame",
+                value: count as u64,
+                limit: self.recon.topology.vertex_count as u64,
+            });
         }
         let mut next = 0u32;
         for _ in 0..count {
-            let v = next.checked_add(self.side.varint("correction vertex")?).ok_or(DecodeError::BadValue { what: "correction vertex", detail: "index overflows".into() })?;
-            let d = [self.side.svarint("correction")?, self.side.svarint("correction")?, self.side.svarint("correction")?];
+            let v = next
+                .checked_add(self.side.varint("correction vertex")?)
+                .ok_or(DecodeError::BadValue {
+                    what: "correction vertex",
+                    detail: "index overflows".into(),
+                })?;
+            let d = [
+                self.side.svarint("correction")?,
+                self.side.svarint("correction")?,
+                self.side.svarint("correction")?,
+            ];
             fd.corrections.push((v, d));
             next = v.saturating_add(1);
         }
-        let dec = self.coded.as_mut().ok_or(DecodeError::BadValue { what: "segment", detail: "no segment open".into() })?;
+        let dec = self.coded.as_mut().ok_or(DecodeError::BadValue {
+            what: "segment",
+            detail: "no segment open".into(),
+        })?;
         for &ctx in &self.contexts {
             fd.coeffs.push(dec.decode(&self.models[ctx as usize])?);
         }
@@ -384,7 +493,9 @@ impl<'a> Decoder<'a> {
         if pos >= self.frame_count() {
             return None;
         }
-        let r = self.read_frame(pos).and_then(|fd| self.recon.step(&fd).map(to_f32));
+        let r = self
+            .read_frame(pos)
+            .and_then(|fd| self.recon.step(&fd).map(to_f32));
         Some(r)
     }
 
@@ -405,18 +516,30 @@ fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
 impl<'a> Decoder<'a> {
     /// Open stream `index` of `extensions.EXT_spectral_animation.streams` of a glTF document;
     /// `buffers` holds the bytes of each glTF buffer in order (the GLB BIN chunk for GLB).
-    pub fn open(json: &serde_json::Value, buffers: &[&'a [u8]], index: usize) -> Result<Decoder<'a>, DecodeError> {
+    pub fn open(
+        json: &serde_json::Value,
+        buffers: &[&'a [u8]],
+        index: usize,
+    ) -> Result<Decoder<'a>, DecodeError> {
         let descs = crate::gltf::stream_descriptors(json)?;
-        let d = descs.get(index).ok_or(DecodeError::BadCount { what: "stream index", value: index as u64, limit: descs.len() as u64 })?;
+        let d = descs.get(index).ok_or(DecodeError::BadCount {
+            what: "stream index",
+            value: index as u64,
+            limit: descs.len() as u64,
+        })?;
         let bytes = crate::gltf::buffer_view_bytes(json, buffers, d.buffer_view)?;
         let (base, triangles) = crate::gltf::read_base_mesh(json, buffers, d.mesh, d.primitive)?;
         let dec = Decoder::from_parts(bytes, &base, &triangles)?;
-        if dec.frame_count() != d.frame_count || dec.header.vertex_count as usize != d.vertex_count {
+        if dec.frame_count() != d.frame_count || dec.header.vertex_count as usize != d.vertex_count
+        {
             return Err(DecodeError::BadValue {
                 what: "stream descriptor",
                 detail: format!(
                     "JSON says {} frames of {} vertices, the stream {} of {}",
-                    d.frame_count, d.vertex_count, dec.frame_count(), dec.header.vertex_count
+                    d.frame_count,
+                    d.vertex_count,
+                    dec.frame_count(),
+                    dec.header.vertex_count
                 ),
             });
         }

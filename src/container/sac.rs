@@ -316,7 +316,7 @@ impl SacFile {
         &self,
         mesh: usize,
         primitive: usize,
-    ) -> Result<(Vec<[f32; 3]>, Vec<[u32; 3]>), ContainerError> {
+    ) -> Result<sac_decoder::gltf::BaseMesh, ContainerError> {
         Ok(dgltf::read_base_mesh(
             &self.json,
             &self.slices(),

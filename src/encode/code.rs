@@ -2,7 +2,9 @@
 //! range-coded segments (one per refresh group, so a decoder can start at any refresh frame).
 
 use sac_decoder::bitstream::Writer;
-use sac_decoder::entropy::{table_from_histogram, zigzag, ContextModel, SymbolEncoder, MAX_ALPHABET};
+use sac_decoder::entropy::{
+    table_from_histogram, zigzag, ContextModel, SymbolEncoder, MAX_ALPHABET,
+};
 use sac_decoder::reconstruct::FrameData;
 use sac_decoder::stream::{segment_starts, write_side, StreamHeader};
 
@@ -113,7 +115,10 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
     let mut segments = Vec::with_capacity(starts.len());
     let (mut coefficient_bits, mut side_bits) = (0u64, 0u64);
     for (s, &first) in starts.iter().enumerate() {
-        let end = starts.get(s + 1).copied().unwrap_or(header.frame_count as usize);
+        let end = starts
+            .get(s + 1)
+            .copied()
+            .unwrap_or(header.frame_count as usize);
         let mut side = Writer::default();
         let mut enc = SymbolEncoder::new();
         let mut prev: Option<&FrameData> = None;

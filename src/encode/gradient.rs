@@ -23,7 +23,7 @@ fn frame(p: &[Vector3<f64>; 3]) -> Option<Matrix3<f64>> {
     let b = p[2] - p[0];
     let n = a.cross(&b);
     let len = n.norm();
-    if !(len > 0.0) || !len.is_finite() {
+    if len.is_nan() || len <= 0.0 || !len.is_finite() {
         return None;
     }
     Some(Matrix3::from_columns(&[a, b, n / len]))
@@ -31,7 +31,10 @@ fn frame(p: &[Vector3<f64>; 3]) -> Option<Matrix3<f64>> {
 
 /// J = Ṽ V⁻¹ from `reference` to `target`, or None where either triangle is degenerate
 /// (quality below [`MIN_QUALITY`]) and V⁻¹ does not exist or is meaningless.
-pub fn deformation_gradient(reference: &[Vector3<f64>; 3], target: &[Vector3<f64>; 3]) -> Option<Matrix3<f64>> {
+pub fn deformation_gradient(
+    reference: &[Vector3<f64>; 3],
+    target: &[Vector3<f64>; 3],
+) -> Option<Matrix3<f64>> {
     if quality(reference) < MIN_QUALITY || quality(target) < MIN_QUALITY {
         return None;
     }
@@ -48,7 +51,11 @@ mod tests {
 
     #[test]
     fn gradient_of_a_rotation_and_scale() {
-        let p = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0)];
+        let p = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+        ];
         let r = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.3).into_inner();
         let a = r * Matrix3::from_diagonal(&Vector3::new(2.0, 2.0, 1.0));
         let q = p.map(|x| a * x + Vector3::new(5.0, 1.0, 0.0));
@@ -61,8 +68,16 @@ mod tests {
 
     #[test]
     fn degenerate_triangles_give_none() {
-        let p = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(2.0, 0.0, 0.0)];
-        let q = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0)];
+        let p = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(2.0, 0.0, 0.0),
+        ];
+        let q = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+        ];
         assert!(deformation_gradient(&p, &q).is_none());
         assert!(deformation_gradient(&q, &p).is_none());
         assert!((quality(&q) - 4.0 * 3f64.sqrt() * 0.5 / 4.0).abs() < 1e-12);

@@ -96,14 +96,24 @@ pub const MAX_ROTATION: f64 = 3.0;
 pub const MAX_STRETCH: f64 = 3.0;
 
 /// Compress one clip. `progress` is called with (frames done, frame count).
-pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(usize, usize)) -> Result<Encoded, String> {
+pub fn encode(
+    seq: &Sequence,
+    opts: &EncoderOptions,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Encoded, String> {
     let t0 = Instant::now();
     let nframes = seq.frames.len();
     if nframes < 2 {
-        return Err(format!("{}: needs at least 2 frames, has {nframes}", seq.name));
+        return Err(format!(
+            "{}: needs at least 2 frames, has {nframes}",
+            seq.name
+        ));
     }
     if opts.bases == 0 || opts.bases > sac_decoder::stream::MAX_BASES as usize {
-        return Err(format!("--bases must be between 1 and {}", sac_decoder::stream::MAX_BASES));
+        return Err(format!(
+            "--bases must be between 1 and {}",
+            sac_decoder::stream::MAX_BASES
+        ));
     }
     for s in [opts.rotation_step, opts.stretch_step] {
         if !(s.is_finite() && s > 0.0) {
@@ -114,9 +124,16 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     let base: Vec<[f64; 3]> = seq.frames[0].iter().map(|p| p.map(|x| x as f64)).collect();
     let topology = Topology::new(n, &seq.triangles).map_err(|e| e.to_string())?;
     if topology.referenced.len() < 3 {
-        return Err(format!("{}: the mesh has fewer than 3 referenced vertices", seq.name));
+        return Err(format!(
+            "{}: the mesh has fewer than 3 referenced vertices",
+            seq.name
+        ));
     }
-    let ref_pos: Vec<[f64; 3]> = topology.referenced.iter().map(|&v| base[v as usize]).collect();
+    let ref_pos: Vec<[f64; 3]> = topology
+        .referenced
+        .iter()
+        .map(|&v| base[v as usize])
+        .collect();
     let ref_tris = topology.compact_triangles();
 
     let tb = Instant::now();
@@ -125,7 +142,8 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         BasisMode::Derived => (derived, None),
         BasisMode::Embedded => {
             let bytes = derived.to_embedded_bytes();
-            let b = Basis::from_embedded_bytes(&bytes, ref_pos.len(), derived.mass.clone()).map_err(|e| e.to_string())?;
+            let b = Basis::from_embedded_bytes(&bytes, ref_pos.len(), derived.mass.clone())
+                .map_err(|e| e.to_string())?;
             (b, Some(bytes))
         }
     };
@@ -136,14 +154,21 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     let diag = bbox_diagonal(&base);
     let quant = Quantization {
         steps: [
-            opts.rotation_step, opts.rotation_step, opts.rotation_step,
-            opts.stretch_step, opts.stretch_step, opts.stretch_step,
-            opts.stretch_step, opts.stretch_step, opts.stretch_step,
+            opts.rotation_step,
+            opts.rotation_step,
+            opts.rotation_step,
+            opts.stretch_step,
+            opts.stretch_step,
+            opts.stretch_step,
+            opts.stretch_step,
+            opts.stretch_step,
+            opts.stretch_step,
         ],
         translation_step: (diag * (1.0 / 65536.0)).max(f32::MIN_POSITIVE as f64) as f32,
         rotation_step: 1.0 / 16384.0,
         // fine enough that a corrected vertex lands well inside the bound
-        correction_step: (diag * (1.0f64 / 4096.0).min(opts.max_error.unwrap_or(1.0) / 4.0)).max(f32::MIN_POSITIVE as f64) as f32,
+        correction_step: (diag * (1.0f64 / 4096.0).min(opts.max_error.unwrap_or(1.0) / 4.0))
+            .max(f32::MIN_POSITIVE as f64) as f32,
         refresh_interval: opts.refresh_interval,
     };
     let mut header = StreamHeader {
@@ -158,9 +183,16 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         embedded_basis: embedded,
         tables: Vec::new(),
     };
-    let mut projector = projection::Projector::new(opts.vertex_conversion, &ref_pos, &ref_tris, basis.vectors.as_ref(), &basis.mass)?;
+    let mut projector = projection::Projector::new(
+        opts.vertex_conversion,
+        &ref_pos,
+        &ref_tris,
+        basis.vectors.as_ref(),
+        &basis.mass,
+    )?;
     let neighbours = triangle_neighbours(&seq.triangles, n);
-    let mut recon = Reconstructor::new(topology, base, basis, quant.clone()).map_err(|e| e.to_string())?;
+    let mut recon =
+        Reconstructor::new(topology, base, basis, quant.clone()).map_err(|e| e.to_string())?;
     let setup_time = ts.elapsed().as_secs_f64();
 
     let m = seq.triangles.len();
@@ -170,7 +202,11 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     let mut frames = Vec::with_capacity(nframes - 1);
     let mut restored = Vec::with_capacity(nframes);
     restored.push(seq.frames[0].clone());
-    let mut timings = Timings { basis: basis_time, setup: setup_time, ..Default::default() };
+    let mut timings = Timings {
+        basis: basis_time,
+        setup: setup_time,
+        ..Default::default()
+    };
     let mut replaced = 0usize;
     let mut corrected = 0usize;
     let scale = recon.scale();
@@ -179,10 +215,21 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         let target: Vec<[f64; 3]> = seq.frames[i].iter().map(|p| p.map(|x| x as f64)).collect();
         let reference = recon.reference();
         let rs = quant.rotation_step as f64;
-        let rot_q = if opts.remove_rotation { rigid_rotations(&recon.topology, reference, &target, rs) } else { vec![[0; 3]; recon.topology.component_count] };
+        let rot_q = if opts.remove_rotation {
+            rigid_rotations(&recon.topology, reference, &target, rs)
+        } else {
+            vec![[0; 3]; recon.topology.component_count]
+        };
         let rigid_t: Vec<Matrix3<f64>> = rot_q
             .iter()
-            .map(|r| sac_decoder::rotation::exp_map(Vector3::new(r[0] as f64 * rs, r[1] as f64 * rs, r[2] as f64 * rs)).transpose())
+            .map(|r| {
+                sac_decoder::rotation::exp_map(Vector3::new(
+                    r[0] as f64 * rs,
+                    r[1] as f64 * rs,
+                    r[2] as f64 * rs,
+                ))
+                .transpose()
+            })
             .collect();
         for (j, t) in seq.triangles.iter().enumerate() {
             let p = t.map(|v| Vector3::from(reference[v as usize]));
@@ -195,9 +242,23 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
                 if w.norm() <= MAX_ROTATION && pm.determinant() > 0.0 {
                     bad[j] = false;
                     let s = pm - Matrix3::identity();
-                    let vals = [w[0], w[1], w[2], s[(0, 0)], s[(1, 1)], s[(2, 2)], s[(0, 1)], s[(0, 2)], s[(1, 2)]];
+                    let vals = [
+                        w[0],
+                        w[1],
+                        w[2],
+                        s[(0, 0)],
+                        s[(1, 1)],
+                        s[(2, 2)],
+                        s[(0, 1)],
+                        s[(0, 2)],
+                        s[(1, 2)],
+                    ];
                     for (x, v) in vals.iter().enumerate() {
-                        f[(j, x)] = if x < 3 { *v } else { v.clamp(-MAX_STRETCH, MAX_STRETCH) };
+                        f[(j, x)] = if x < 3 {
+                            *v
+                        } else {
+                            v.clamp(-MAX_STRETCH, MAX_STRETCH)
+                        };
                     }
                 }
             }
@@ -218,17 +279,29 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
         let ts = quant.translation_step as f64;
         let mut fd = FrameData {
             rotations: rot_q,
-            centroids: centroids.iter().map(|c| c.map(|x| quantize(x / ts))).collect(),
+            centroids: centroids
+                .iter()
+                .map(|c| c.map(|x| quantize(x / ts)))
+                .collect(),
             coeffs,
             corrections: Vec::new(),
         };
         timings.projection += tp.elapsed().as_secs_f64();
 
         let tr = Instant::now();
-        recon.step(&fd).map_err(|e| format!("{}: frame {i}: {e}", seq.name))?;
+        recon
+            .step(&fd)
+            .map_err(|e| format!("{}: frame {i}: {e}", seq.name))?;
         if let Some(bound) = opts.max_error {
-            fd.corrections = corrections(recon.current(), &target, bound * diag, quant.correction_step as f64);
-            recon.apply_corrections(&fd.corrections).map_err(|e| e.to_string())?;
+            fd.corrections = corrections(
+                recon.current(),
+                &target,
+                bound * diag,
+                quant.correction_step as f64,
+            );
+            recon
+                .apply_corrections(&fd.corrections)
+                .map_err(|e| e.to_string())?;
             corrected += fd.corrections.len();
         }
         let out = recon.current();
@@ -242,11 +315,25 @@ pub fn encode(seq: &Sequence, opts: &EncoderOptions, mut progress: impl FnMut(us
     let frames_out = frames;
     timings.coding = tc.elapsed().as_secs_f64();
     timings.total = t0.elapsed().as_secs_f64();
-    Ok(Encoded { bytes, restored, bases: l, stats, timings, replaced_triangles: replaced, corrected_vertices: corrected, frames: frames_out })
+    Ok(Encoded {
+        bytes,
+        restored,
+        bases: l,
+        stats,
+        timings,
+        replaced_triangles: replaced,
+        corrected_vertices: corrected,
+        frames: frames_out,
+    })
 }
 
 /// Residual-layer corrections for the vertices of `restored` farther than `bound` from `target`.
-fn corrections(restored: &[[f64; 3]], target: &[[f64; 3]], bound: f64, step: f64) -> Vec<(u32, [i32; 3])> {
+fn corrections(
+    restored: &[[f64; 3]],
+    target: &[[f64; 3]],
+    bound: f64,
+    step: f64,
+) -> Vec<(u32, [i32; 3])> {
     let b2 = bound * bound;
     restored
         .iter()
@@ -254,7 +341,8 @@ fn corrections(restored: &[[f64; 3]], target: &[[f64; 3]], bound: f64, step: f64
         .enumerate()
         .filter_map(|(v, (p, q))| {
             let d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
-            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > b2).then(|| (v as u32, d.map(|x| quantize(x / step))))
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > b2)
+                .then(|| (v as u32, d.map(|x| quantize(x / step))))
         })
         .collect()
 }
@@ -283,20 +371,28 @@ pub fn bbox_diagonal(p: &[[f64; 3]]) -> f64 {
 /// Per component, the best rigid rotation (Kabsch, vertices equally weighted about their
 /// centroids) from `reference` to `target`, as a quantized rotation vector; identity where the
 /// component is too small or flat-degenerate for the rotation to be determined.
-fn rigid_rotations(topo: &Topology, reference: &[[f64; 3]], target: &[[f64; 3]], step: f64) -> Vec<[i32; 3]> {
+fn rigid_rotations(
+    topo: &Topology,
+    reference: &[[f64; 3]],
+    target: &[[f64; 3]],
+    step: f64,
+) -> Vec<[i32; 3]> {
     let cp = topo.centroids(reference);
     let cq = topo.centroids(target);
     let mut h = vec![Matrix3::<f64>::zeros(); topo.component_count];
     for (v, (p, q)) in reference.iter().zip(target).enumerate() {
         let c = topo.component[v] as usize;
-        h[c] += (Vector3::from(*q) - Vector3::from(cq[c])) * (Vector3::from(*p) - Vector3::from(cp[c])).transpose();
+        h[c] += (Vector3::from(*q) - Vector3::from(cq[c]))
+            * (Vector3::from(*p) - Vector3::from(cp[c])).transpose();
     }
     h.iter()
         .map(|h| {
             // R maximises tr(Rᵀ H): the orthogonal polar factor of H, made proper
             let svd = h.svd(true, true);
             let s = svd.singular_values;
-            if !(s[0] > 0.0) || s.min() < 1e-9 * s.max() && s.iter().filter(|&&x| x > 1e-9 * s.max()).count() < 2 {
+            let big = s.max();
+            // fewer than two independent directions (or nothing moved): no defined rotation
+            if !big.is_finite() || big <= 0.0 || s.iter().filter(|&&x| x > 1e-9 * big).count() < 2 {
                 return [0; 3];
             }
             let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
@@ -306,7 +402,11 @@ fn rigid_rotations(topo: &Topology, reference: &[[f64; 3]], target: &[[f64; 3]],
                 d[(k, k)] = -1.0;
             }
             let w = log_map(&(u * d * vt));
-            [quantize(w[0] / step), quantize(w[1] / step), quantize(w[2] / step)]
+            [
+                quantize(w[0] / step),
+                quantize(w[1] / step),
+                quantize(w[2] / step),
+            ]
         })
         .collect()
 }
@@ -350,7 +450,11 @@ fn fill_bad(f: &mut Mat<f64>, bad: &[bool], neighbours: &[Vec<u32>]) -> usize {
         }
         let mut filled = Vec::new();
         todo.retain(|&j| {
-            let good: Vec<usize> = neighbours[j].iter().map(|&k| k as usize).filter(|&k| known[k]).collect();
+            let good: Vec<usize> = neighbours[j]
+                .iter()
+                .map(|&k| k as usize)
+                .filter(|&k| known[k])
+                .collect();
             if good.is_empty() {
                 return true;
             }

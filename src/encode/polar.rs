@@ -24,12 +24,18 @@ fn newton(j: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     for it in 0..30 {
         let inv_t = x.try_inverse()?.transpose();
         // Frobenius scaling for the first iterations; unscaled near convergence
-        let g = if it < 6 { (inv_t.norm() / x.norm()).sqrt() } else { 1.0 };
+        let g = if it < 6 {
+            (inv_t.norm() / x.norm()).sqrt()
+        } else {
+            1.0
+        };
         let next = (x * g + inv_t / g) * 0.5;
         let d = (next - x).norm();
         x = next;
-        if d < 1e-13 {
-            return Some(x);
+        // quadratic convergence: once a step is below 1e-7 the next error is ~1e-14
+        if d < 1e-7 {
+            let inv_t = x.try_inverse()?.transpose();
+            return Some((x + inv_t) * 0.5);
         }
     }
     Some(x)
@@ -65,7 +71,10 @@ mod tests {
 
     fn check(j: Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
         let (u, p) = polar_right(&j);
-        assert!((u * p - j).norm() < 1e-10 * (1.0 + j.norm()), "J = UP fails for {j}");
+        assert!(
+            (u * p - j).norm() < 1e-10 * (1.0 + j.norm()),
+            "J = UP fails for {j}"
+        );
         assert!((u.transpose() * u - Matrix3::identity()).norm() < 1e-10);
         assert!((u.determinant() - 1.0).abs() < 1e-10);
         assert!((p - p.transpose()).norm() < 1e-12);
@@ -74,7 +83,11 @@ mod tests {
 
     #[test]
     fn rotation_times_stretch() {
-        let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, -0.5)), 1.1).into_inner();
+        let r = Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, -0.5)),
+            1.1,
+        )
+        .into_inner();
         let s = Matrix3::new(1.5, 0.2, 0.0, 0.2, 0.8, 0.1, 0.0, 0.1, 1.0);
         let (u, p) = check(r * s);
         assert!((u - r).norm() < 1e-10);
@@ -84,7 +97,9 @@ mod tests {
     #[test]
     fn identity_and_pure_rotation() {
         let (u, p) = check(Matrix3::identity());
-        assert!((u - Matrix3::identity()).norm() < 1e-14 && (p - Matrix3::identity()).norm() < 1e-14);
+        assert!(
+            (u - Matrix3::identity()).norm() < 1e-14 && (p - Matrix3::identity()).norm() < 1e-14
+        );
         let r = Rotation3::from_axis_angle(&Vector3::z_axis(), 3.1).into_inner();
         let (u, _) = check(r);
         assert!((u - r).norm() < 1e-10);
@@ -95,7 +110,8 @@ mod tests {
         let j = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
         let (_, p) = check(j);
         assert!(p.symmetric_eigenvalues().iter().any(|&e| e < 0.0));
-        let j = Rotation3::from_axis_angle(&Vector3::x_axis(), 0.4).into_inner() * Matrix3::from_diagonal(&Vector3::new(-2.0, 1.0, 0.5));
+        let j = Rotation3::from_axis_angle(&Vector3::x_axis(), 0.4).into_inner()
+            * Matrix3::from_diagonal(&Vector3::new(-2.0, 1.0, 0.5));
         check(j);
     }
 

@@ -11,9 +11,9 @@
 use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::Solve;
 use faer::sparse::Triplet;
-use sac_decoder::cholesky::SparseCholesky;
 use faer::{Accum, Mat, Par, Side};
 use nalgebra::Vector3;
+use sac_decoder::cholesky::SparseCholesky;
 
 use super::gradient::quality;
 
@@ -26,7 +26,7 @@ pub enum VertexConversion {
 }
 
 enum Method {
-    Seed(SparseCholesky),
+    Seed(Box<SparseCholesky>),
     Average,
     Lsq(faer::linalg::solvers::Llt<f64>),
 }
@@ -79,7 +79,10 @@ impl Projector {
                 for v in 0..n {
                     trip.push(Triplet::new(v, v, 1e-12));
                 }
-                Method::Seed(SparseCholesky::from_lower_triplets(n, &trip).map_err(|e| format!("CᵀC: {e}"))?)
+                Method::Seed(Box::new(
+                    SparseCholesky::from_lower_triplets(n, &trip)
+                        .map_err(|e| format!("CᵀC: {e}"))?,
+                ))
             }
             VertexConversion::Lsq => {
                 let w: Vec<f64> = triangles
@@ -94,18 +97,29 @@ impl Projector {
                 let mut b = Mat::<f64>::zeros(m, l);
                 for (j, t) in triangles.iter().enumerate() {
                     for k in 0..l {
-                        let x = (h[(t[0] as usize, k)] + h[(t[1] as usize, k)] + h[(t[2] as usize, k)]) / 3.0;
+                        let x =
+                            (h[(t[0] as usize, k)] + h[(t[1] as usize, k)] + h[(t[2] as usize, k)])
+                                / 3.0;
                         b[(j, k)] = x;
                         bw[(j, k)] = x * w[j];
                     }
                 }
                 let mut g = Mat::<f64>::zeros(l, l);
-                matmul(g.as_mut(), Accum::Replace, b.transpose(), bw.as_ref(), 1.0, Par::Seq);
+                matmul(
+                    g.as_mut(),
+                    Accum::Replace,
+                    b.transpose(),
+                    bw.as_ref(),
+                    1.0,
+                    Par::Seq,
+                );
                 let tr: f64 = (0..l).map(|k| g[(k, k)]).sum::<f64>() / l.max(1) as f64;
                 for k in 0..l {
                     g[(k, k)] += 1e-12 * tr;
                 }
-                let llt = g.llt(Side::Lower).map_err(|e| format!("least-squares normal matrix: {e:?}"))?;
+                let llt = g
+                    .llt(Side::Lower)
+                    .map_err(|e| format!("least-squares normal matrix: {e:?}"))?;
                 return Ok(Projector {
                     method: Method::Lsq(llt),
                     triangles: triangles.to_vec(),
@@ -115,11 +129,22 @@ impl Projector {
                 });
             }
         };
-        Ok(Projector { method, triangles: triangles.to_vec(), weights: areas, mass: mass.to_vec(), scratch_v: Mat::zeros(n, super::FUNCTIONS) })
+        Ok(Projector {
+            method,
+            triangles: triangles.to_vec(),
+            weights: areas,
+            mass: mass.to_vec(),
+            scratch_v: Mat::zeros(n, super::FUNCTIONS),
+        })
     }
 
     /// Coefficients (l × 9) of the per-triangle functions `f` (m × 9).
-    pub fn project(&mut self, h: faer::MatRef<'_, f64>, f: faer::MatRef<'_, f64>, out: &mut Mat<f64>) {
+    pub fn project(
+        &mut self,
+        h: faer::MatRef<'_, f64>,
+        f: faer::MatRef<'_, f64>,
+        out: &mut Mat<f64>,
+    ) {
         let nf = f.ncols();
         let v = &mut self.scratch_v;
         for x in 0..nf {
@@ -139,7 +164,14 @@ impl Projector {
                         }
                     }
                 }
-                matmul(out.as_mut(), Accum::Replace, h.transpose(), v.as_ref(), 1.0, Par::Seq);
+                matmul(
+                    out.as_mut(),
+                    Accum::Replace,
+                    h.transpose(),
+                    v.as_ref(),
+                    1.0,
+                    Par::Seq,
+                );
                 llt.solve_in_place(out.as_mut());
             }
             Method::Average => {
@@ -159,7 +191,14 @@ impl Projector {
                         v[(r, x)] *= s;
                     }
                 }
-                matmul(out.as_mut(), Accum::Replace, h.transpose(), v.as_ref(), 1.0, Par::Seq);
+                matmul(
+                    out.as_mut(),
+                    Accum::Replace,
+                    h.transpose(),
+                    v.as_ref(),
+                    1.0,
+                    Par::Seq,
+                );
             }
             Method::Seed(llt) => {
                 // Cᵀ f
@@ -176,7 +215,14 @@ impl Projector {
                         v[(r, x)] *= self.mass[r];
                     }
                 }
-                matmul(out.as_mut(), Accum::Replace, h.transpose(), v.as_ref(), 1.0, Par::Seq);
+                matmul(
+                    out.as_mut(),
+                    Accum::Replace,
+                    h.transpose(),
+                    v.as_ref(),
+                    1.0,
+                    Par::Seq,
+                );
             }
         }
     }
