@@ -35,7 +35,11 @@ fn run(seq: &Sequence, topo: &StedTopology, label: &str, o: &EncoderOptions) -> 
     let t1 = Instant::now();
     let frames = dec.decode_all().expect("decode");
     let dec_s = t1.elapsed().as_secs_f64();
-    assert_eq!(frames.last(), enc.restored.last(), "decoder and encoder disagree");
+    assert_eq!(
+        frames.last(),
+        enc.restored.last(),
+        "decoder and encoder disagree"
+    );
     let d = metrics::distortion_with(topo, &seq.frames, &frames);
     let f = (seq.frames.len() - 1) as f64;
     let n = seq.frames[0].len() as f64;
@@ -44,7 +48,16 @@ fn run(seq: &Sequence, topo: &StedTopology, label: &str, o: &EncoderOptions) -> 
         .frames
         .iter()
         .zip(&frames)
-        .map(|(a, b)| a.iter().zip(b).map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)) as f64).fold(0.0, f64::max).sqrt() / diag)
+        .map(|(a, b)| {
+            a.iter()
+                .zip(b)
+                .map(|(p, q)| {
+                    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)) as f64
+                })
+                .fold(0.0, f64::max)
+                .sqrt()
+                / diag
+        })
         .fold(0.0, f64::max);
     let s = enc.stats;
     Row {
@@ -56,7 +69,8 @@ fn run(seq: &Sequence, topo: &StedTopology, label: &str, o: &EncoderOptions) -> 
         open_s,
         basis_s: enc.timings.basis,
         coded_over_entropy: s.coefficient_bits as f64 / s.entropy_bits.max(1.0),
-        coded_over_entropy_with_tables: (s.coefficient_bits + s.table_bits) as f64 / s.entropy_bits.max(1.0),
+        coded_over_entropy_with_tables: (s.coefficient_bits + s.table_bits) as f64
+            / s.entropy_bits.max(1.0),
         worst_frame_max,
     }
 }
@@ -76,7 +90,11 @@ fn print_row(r: &Row) {
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
@@ -98,33 +116,66 @@ fn main() {
         return;
     }
     let names = ["chicken-crossing", "dance", "cow", "horse-collapse"];
-    let steps: &[f32] = if quick { &[2e-3] } else { &[8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4] };
+    let steps: &[f32] = if quick {
+        &[2e-3]
+    } else {
+        &[8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4]
+    };
     for name in names {
         if only.as_deref().is_some_and(|o| o != name) {
             continue;
         }
         let dir = data.join(name);
-        let seq = input::load(Some(&dir.join(format!("{name}.ref.obj"))), dir.join(format!("{name}.pc2")).to_str().unwrap()).expect("load");
+        let seq = input::load(
+            Some(&dir.join(format!("{name}.ref.obj"))),
+            dir.join(format!("{name}.pc2")).to_str().unwrap(),
+        )
+        .expect("load");
         let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
-        println!("\n### {name}: {} frames, {} vertices, {} triangles\n", seq.frames.len(), seq.frames[0].len(), seq.triangles.len());
+        println!(
+            "\n### {name}: {} frames, {} vertices, {} triangles\n",
+            seq.frames.len(),
+            seq.frames[0].len(),
+            seq.triangles.len()
+        );
         print_header();
         let d = EncoderOptions::default();
         for &s in steps {
-            let o = EncoderOptions { rotation_step: s, stretch_step: s, ..d.clone() };
+            let o = EncoderOptions {
+                rotation_step: s,
+                stretch_step: s,
+                ..d.clone()
+            };
             print_row(&run(&seq, &topo, &format!("l={} step={s:e}", d.bases), &o));
         }
         if name == "dance" && !quick {
-            println!("\nVertex conversion on dance (step {:e}, refresh {}):\n", d.rotation_step, d.refresh_interval);
+            println!(
+                "\nVertex conversion on dance (step {:e}, refresh {}):\n",
+                d.rotation_step, d.refresh_interval
+            );
             print_header();
             for l in [100, 200, 500] {
-                for vc in [VertexConversion::Seed, VertexConversion::Average, VertexConversion::Lsq] {
-                    let o = EncoderOptions { bases: l, vertex_conversion: vc, ..d.clone() };
+                for vc in [
+                    VertexConversion::Seed,
+                    VertexConversion::Average,
+                    VertexConversion::Lsq,
+                ] {
+                    let o = EncoderOptions {
+                        bases: l,
+                        vertex_conversion: vc,
+                        ..d.clone()
+                    };
                     print_row(&run(&seq, &topo, &format!("l={l} {vc:?}"), &o));
                 }
             }
             println!("\nPaper configuration on dance (seed conversion, no rotation removal, no refresh):\n");
             print_header();
-            let o = EncoderOptions { vertex_conversion: VertexConversion::Seed, refresh_interval: 0, remove_rotation: false, ..d.clone() };
+            let o = EncoderOptions {
+                vertex_conversion: VertexConversion::Seed,
+                refresh_interval: 0,
+                remove_rotation: false,
+                ..d.clone()
+            };
             print_row(&run(&seq, &topo, "paper l=200", &o));
         }
     }

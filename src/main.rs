@@ -248,7 +248,11 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn run_decode(input: &std::path::Path, output: &std::path::Path, stream: usize) -> Result<ExitCode, String> {
+fn run_decode(
+    input: &std::path::Path,
+    output: &std::path::Path,
+    stream: usize,
+) -> Result<ExitCode, String> {
     let file = verify::decode_file(input)?;
     let clip = file.clips.get(stream).ok_or_else(|| {
         format!(
