@@ -73,6 +73,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         frame_rate: 30.0,
         vertex_count: base.len(),
         basis: BasisMode::Derived,
+        extras: None,
     }];
     write_sac(&out.join("sac.glb"), &base, &tris, &streams)?;
     write_sac(&out.join("sac.gltf"), &base, &tris, &streams)?;

@@ -204,6 +204,11 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             BasisMode::Derived => container::BasisMode::Derived,
             BasisMode::Embedded => container::BasisMode::Embedded,
         },
+        extras: Some(serde_json::json!({
+            "encoder": "gltf-sac",
+            "encodeSeconds": enc.timings.total,
+            "bases": enc.bases,
+        })),
     };
     container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])
         .map_err(|e| e.to_string())?;
@@ -295,9 +300,9 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
             println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
         } else {
             println!(
-                "{}: {} frames x {} vertices\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  decode: open {:.3} s, {:.3} ms/frame",
+                "{}: {} frames x {} vertices\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  encode {} s; decode: open {:.3} s, {:.3} ms/frame",
                 r.clip, r.frames, r.vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
-                r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.open_seconds, r.decode_ms_per_frame
+                r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.encode_seconds.map_or("unknown".to_string(), |s| format!("{s:.3}")), r.open_seconds, r.decode_ms_per_frame
             );
         }
         if a.max_kg.is_some_and(|m| r.kg > m)

@@ -26,6 +26,8 @@ pub struct DecodedClip {
     pub open_seconds: f64,
     /// Seconds to decode all frames after opening.
     pub decode_seconds: f64,
+    /// The encoder's wall-clock seconds, when it wrote them into the stream's extras.
+    pub encode_seconds: Option<f64>,
 }
 
 /// Decode every `EXT_spectral_animation` stream of `path`.
@@ -51,7 +53,11 @@ pub fn decode_file(path: &Path) -> Result<DecodedFile, String> {
         let stream_bytes = sac_decoder::gltf::buffer_view_bytes(&file.json, &buffers, d.buffer_view)
             .map_err(|e| e.to_string())?
             .len() as u64;
+        let encode_seconds = file.json["extensions"]["EXT_spectral_animation"]["streams"][i]
+            ["extras"]["encodeSeconds"]
+            .as_f64();
         clips.push(DecodedClip {
+            encode_seconds,
             name: d.name.clone(),
             frame_rate: d.frame_rate,
             triangles,
@@ -86,6 +92,8 @@ pub struct Report {
     /// POSITION, NORMAL and index data of the base mesh, as float32/uint data in the file.
     pub base_mesh_bytes: u64,
     pub file_bytes: u64,
+    /// From the file's extras (None when the writer did not record it).
+    pub encode_seconds: Option<f64>,
     pub open_seconds: f64,
     pub decode_seconds: f64,
     pub decode_ms_per_frame: f64,
@@ -128,6 +136,7 @@ pub fn report(
         stream_bytes: clip.stream_bytes,
         base_mesh_bytes: (n * 24 + clip.triangles.len() * 3 * index_bytes) as u64,
         file_bytes,
+        encode_seconds: clip.encode_seconds,
         open_seconds: clip.open_seconds,
         decode_seconds: clip.decode_seconds,
         decode_ms_per_frame: clip.decode_seconds * 1000.0 / (f as f64 - 1.0).max(1.0),

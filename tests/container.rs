@@ -41,6 +41,7 @@ fn fake_streams(n: usize) -> Vec<StreamRecord> {
             frame_rate: 30.0,
             vertex_count: n,
             basis: BasisMode::Derived,
+            extras: None,
         },
         StreamRecord {
             name: "twist ünïcode".into(),
@@ -49,6 +50,7 @@ fn fake_streams(n: usize) -> Vec<StreamRecord> {
             frame_rate: 23.976,
             vertex_count: n,
             basis: BasisMode::Embedded,
+            extras: None,
         },
     ]
 }

@@ -172,18 +172,23 @@ impl Reconstructor {
         // g_t = Σ_k r_{k,t} H_k in a fixed order with plain multiply-adds (no FMA, no blocked
         // GEMM whose kernel choice depends on alignment): bit-identical on every platform, and
         // the zero coefficients that coarse quantization leaves are skipped.
+        // k outer, t inner: each basis vector is read from memory once per frame while the
+        // nine function columns stay in cache; every g_t[r] still sums over k in ascending order.
         let n = self.vertex_functions.nrows();
         for t in 0..FUNCTIONS {
-            let s = self.quant.steps[t] as f64 * self.scale;
-            let g = self.vertex_functions.col_as_slice_mut(t);
-            g.fill(0.0);
-            for k in 0..l {
+            self.vertex_functions.col_as_slice_mut(t).fill(0.0);
+        }
+        let scale: [f64; FUNCTIONS] =
+            std::array::from_fn(|t| self.quant.steps[t] as f64 * self.scale);
+        for k in 0..l {
+            let h = &self.basis.vectors.col_as_slice(k)[..n];
+            for t in 0..FUNCTIONS {
                 let q = frame.coeffs[t * l + k];
                 if q == 0 {
                     continue;
                 }
-                let c = q as f64 * s;
-                let h = &self.basis.vectors.col_as_slice(k)[..n];
+                let c = q as f64 * scale[t];
+                let g = &mut self.vertex_functions.col_as_slice_mut(t)[..n];
                 for (gr, hr) in g.iter_mut().zip(h) {
                     *gr += hr * c;
                 }

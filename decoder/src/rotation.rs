@@ -4,12 +4,31 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-/// Rodrigues' formula. Accurate near 0 (Taylor terms below 1e-6 rad).
+/// Rodrigues' formula R = I + a·[ω]× + b·[ω]×², a = sin θ/θ, b = (1 − cos θ)/θ².
+/// Below θ = 0.5 rad (most per-frame rotations) a and b come from their Taylor series in θ²,
+/// truncated where the next term is below 1e-16: no square root or sincos, so faster and the
+/// same bits on every platform whatever its libm.
 pub fn exp_map(w: Vector3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
     let k = w.cross_matrix();
-    let (a, b) = if t2 < 1e-12 {
-        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0)
+    let (a, b) = if t2 < 0.25 {
+        let a = 1.0
+            - t2 / 6.0
+                * (1.0
+                    - t2 / 20.0
+                        * (1.0
+                            - t2 / 42.0
+                                * (1.0 - t2 / 72.0 * (1.0 - t2 / 110.0 * (1.0 - t2 / 156.0)))));
+        let b = 0.5
+            * (1.0
+                - t2 / 12.0
+                    * (1.0
+                        - t2 / 30.0
+                            * (1.0
+                                - t2 / 56.0
+                                    * (1.0
+                                        - t2 / 90.0 * (1.0 - t2 / 132.0 * (1.0 - t2 / 182.0))))));
+        (a, b)
     } else {
         let t = t2.sqrt();
         (t.sin() / t, (1.0 - t.cos()) / t2)
@@ -99,6 +118,18 @@ mod tests {
         let r = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
         let w = log_map(&r);
         assert!((w - Vector3::new(PI, 0.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn series_branch_matches_closed_form() {
+        for &t in &[1e-8, 1e-3, 0.1, 0.3, 0.4999] {
+            let w = Vector3::new(0.6, -0.64, 0.48) * t;
+            let th: f64 = w.norm();
+            let k = w.cross_matrix();
+            let closed =
+                Matrix3::identity() + k * (th.sin() / th) + k * k * ((1.0 - th.cos()) / (th * th));
+            assert!((exp_map(w) - closed).norm() < 2e-15, "θ = {t}");
+        }
     }
 
     #[test]

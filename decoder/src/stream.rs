@@ -402,7 +402,7 @@ impl<'a> Decoder<'a> {
     }
 
     /// Index of the frame [`next_frame`](Self::next_frame) returns.
-    pub fn position(&self) -> usize {
+    pub fn next_index(&self) -> usize {
         if !self.started {
             0
         } else {
@@ -485,7 +485,7 @@ impl<'a> Decoder<'a> {
 
     /// The next frame's positions (frame 0 first), or None after the last frame.
     pub fn next_frame(&mut self) -> Option<Result<Vec<[f32; 3]>, DecodeError>> {
-        let pos = self.position();
+        let pos = self.next_index();
         if pos == 0 {
             self.started = true;
             return Some(Ok(to_f32(self.recon.base())));
@@ -506,6 +506,14 @@ impl<'a> Decoder<'a> {
             out.push(f?);
         }
         Ok(out)
+    }
+}
+
+impl Iterator for Decoder<'_> {
+    type Item = Result<Vec<[f32; 3]>, DecodeError>;
+    /// Frames in order, frame 0 first; stop at the first error.
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_frame()
     }
 }
 

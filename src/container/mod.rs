@@ -80,6 +80,8 @@ pub struct StreamRecord {
     pub vertex_count: usize,
     /// How the decoder gets the basis.
     pub basis: BasisMode,
+    /// Written as the stream object's `extras` (e.g. the encoder's settings and timings).
+    pub extras: Option<serde_json::Value>,
 }
 
 /// Everything that can go wrong while writing or reading a container.

@@ -188,6 +188,9 @@ pub fn add_streams(
         if let Some(n) = t.node {
             d["node"] = json!(n);
         }
+        if let Some(x) = &s.extras {
+            d["extras"] = x.clone();
+        }
         descs.push(d);
     }
     while !bin.len().is_multiple_of(4) {
@@ -374,6 +377,7 @@ mod tests {
             frame_rate: 30.0,
             vertex_count: 4,
             basis: BasisMode::Derived,
+            extras: None,
         }
     }
 
