@@ -751,12 +751,13 @@ mod tests {
         let mut bad = p.clone();
         bad[0][0] = f64::NAN;
         assert!(Basis::derive(&bad, &t, 3).is_err());
-        // a vertex touching only degenerate triangles has no mass: a clear error, no NaN
+        // a vertex touching only degenerate triangles gets a tiny mass and stays connected
+        // through tiny edge weights (laplacian.rs): the basis is finite and M-orthonormal
         let (mut p, mut t) = grid(3);
         p.push([2.0, 0.0, 0.0]);
         let v = (p.len() - 1) as u32;
         t.push([0, 1, v]); // collinear
-        let e = Basis::derive(&p, &t, 5).unwrap_err();
-        assert!(matches!(e, DecodeError::BadMesh(_)), "{e}");
+        let b = Basis::derive(&p, &t, 5).unwrap();
+        assert!((0..b.len()).all(|k| (0..p.len()).all(|r| b.vectors[(r, k)].is_finite())));
     }
 }

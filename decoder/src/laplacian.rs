@@ -414,10 +414,12 @@ pub(crate) mod tests {
         assert!(l.val().iter().all(|v| v.is_finite()));
         let m = lumped_mass(&p, &t);
         assert!(m.iter().all(|v| v.is_finite()));
-        assert!((m.iter().sum::<f64>() - 0.5).abs() < 1e-15);
+        // vertex 3 only touches a collinear triangle: a tiny mass floor, tiny edge weights
+        assert!((m.iter().sum::<f64>() - 0.5).abs() < 1e-8);
+        assert!(m[3] > 0.0 && m[3] < 1e-8);
         let d = dense(&l);
-        assert!(d[3].iter().all(|&v| v == 0.0));
-        assert!((d[0][0] - 1.0).abs() < 1e-12);
+        assert!((d[3][3] - 2.0 * DEGENERATE_WEIGHT).abs() < 1e-20);
+        assert!((d[0][0] - 1.0).abs() < 1e-7);
     }
 
     #[test]
