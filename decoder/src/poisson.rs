@@ -109,35 +109,35 @@ impl PoissonSolver {
         gradients: &[Matrix3<f64>],
         out: &mut Vec<[f64; 3]>,
     ) {
-        let mut rhs = Mat::<f64>::zeros(self.free_count, 3);
+        let mut acc = vec![[0.0f64; 3]; self.free_count];
         for ((t, &w), j) in topology.triangles.iter().zip(&self.weights).zip(gradients) {
             for &(i, k) in &EDGES {
                 let (va, vb) = (t[i] as usize, t[k] as usize);
-                let d = Vector3::from(reference[vb]) - Vector3::from(reference[va]);
+                let (pa, pb) = (reference[va], reference[vb]);
+                let d = Vector3::new(pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]);
                 let e = j * d * w;
                 let (a, b) = (self.unknown[va], self.unknown[vb]);
                 if b != u32::MAX {
+                    let r = &mut acc[b as usize];
                     for c in 0..3 {
-                        rhs[(b as usize, c)] += e[c];
-                    }
-                    if a == u32::MAX {
-                        for c in 0..3 {
-                            rhs[(b as usize, c)] += w * reference[va][c];
+                        r[c] += e[c];
+                        if a == u32::MAX {
+                            r[c] += w * pa[c];
                         }
                     }
                 }
                 if a != u32::MAX {
+                    let r = &mut acc[a as usize];
                     for c in 0..3 {
-                        rhs[(a as usize, c)] -= e[c];
-                    }
-                    if b == u32::MAX {
-                        for c in 0..3 {
-                            rhs[(a as usize, c)] += w * reference[vb][c];
+                        r[c] -= e[c];
+                        if b == u32::MAX {
+                            r[c] += w * pb[c];
                         }
                     }
                 }
             }
         }
+        let mut rhs = Mat::<f64>::from_fn(self.free_count, 3, |r, c| acc[r][c]);
         if let Some(llt) = &self.llt {
             llt.solve_in_place(rhs.as_mut());
         }

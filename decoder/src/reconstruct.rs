@@ -50,6 +50,46 @@ pub fn stretch_matrix(s: &[f64]) -> Matrix3<f64> {
     Matrix3::new(s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2])
 }
 
+/// g_t = Σ_k r_{k,t} H_k. k outer, t inner: each basis vector is read from memory once per
+/// frame while the nine function columns stay in cache; every g_t[r] sums over k in ascending
+/// order with separate multiplies and adds (no FMA, no blocked GEMM whose kernel depends on
+/// alignment), so the result is the same bits on every machine, whichever SIMD width pulp
+/// dispatches to; the zero coefficients coarse quantization leaves are skipped.
+struct Synthesis<'a> {
+    g: &'a mut Mat<f64>,
+    /// The basis rounded to f32, column-major n × l: synthesis reads all of it every frame and
+    /// is memory-bound, and f32 halves the traffic; products and sums stay in f64.
+    h: &'a [f32],
+    coeffs: &'a [i32],
+    scale: [f64; FUNCTIONS],
+}
+
+impl pulp::WithSimd for Synthesis<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let n = self.g.nrows();
+        let l = if n == 0 { 0 } else { self.h.len() / n };
+        for t in 0..FUNCTIONS {
+            self.g.col_as_slice_mut(t).fill(0.0);
+        }
+        for k in 0..l {
+            let h = &self.h[k * n..(k + 1) * n];
+            for t in 0..FUNCTIONS {
+                let q = self.coeffs[t * l + k];
+                if q == 0 {
+                    continue;
+                }
+                let c = q as f64 * self.scale[t];
+                let g = &mut self.g.col_as_slice_mut(t)[..n];
+                for (gr, hr) in g.iter_mut().zip(h) {
+                    *gr += *hr as f64 * c;
+                }
+            }
+        }
+    }
+}
+
 /// The decoder state: base mesh, basis, factored Poisson system and the last restored frame.
 pub struct Reconstructor {
     pub topology: Topology,
@@ -62,6 +102,8 @@ pub struct Reconstructor {
     next_frame: usize,
     // scratch
     vertex_functions: Mat<f64>,
+    vertex_rows: Vec<[f64; FUNCTIONS]>,
+    basis_f32: Vec<f32>,
     gradients: Vec<Matrix3<f64>>,
     solved: Vec<[f64; 3]>,
 }
@@ -96,6 +138,14 @@ impl Reconstructor {
             scale,
             next_frame: 1,
             vertex_functions: Mat::zeros(nref, FUNCTIONS),
+            vertex_rows: Vec::new(),
+            basis_f32: (0..basis.len())
+                .flat_map(|k| {
+                    basis.vectors.col_as_slice(k)[..nref]
+                        .iter()
+                        .map(|&x| x as f32)
+                })
+                .collect(),
             gradients: vec![Matrix3::identity(); m],
             solved: Vec::new(),
             topology,
@@ -172,28 +222,14 @@ impl Reconstructor {
         // g_t = Σ_k r_{k,t} H_k in a fixed order with plain multiply-adds (no FMA, no blocked
         // GEMM whose kernel choice depends on alignment): bit-identical on every platform, and
         // the zero coefficients that coarse quantization leaves are skipped.
-        // k outer, t inner: each basis vector is read from memory once per frame while the
-        // nine function columns stay in cache; every g_t[r] still sums over k in ascending order.
-        let n = self.vertex_functions.nrows();
-        for t in 0..FUNCTIONS {
-            self.vertex_functions.col_as_slice_mut(t).fill(0.0);
-        }
         let scale: [f64; FUNCTIONS] =
             std::array::from_fn(|t| self.quant.steps[t] as f64 * self.scale);
-        for k in 0..l {
-            let h = &self.basis.vectors.col_as_slice(k)[..n];
-            for t in 0..FUNCTIONS {
-                let q = frame.coeffs[t * l + k];
-                if q == 0 {
-                    continue;
-                }
-                let c = q as f64 * scale[t];
-                let g = &mut self.vertex_functions.col_as_slice_mut(t)[..n];
-                for (gr, hr) in g.iter_mut().zip(h) {
-                    *gr += hr * c;
-                }
-            }
-        }
+        pulp::Arch::new().dispatch(Synthesis {
+            g: &mut self.vertex_functions,
+            h: &self.basis_f32,
+            coeffs: &frame.coeffs,
+            scale,
+        });
         let rs = self.quant.rotation_step as f64;
         let rigid: Vec<Matrix3<f64>> = frame
             .rotations
@@ -206,12 +242,25 @@ impl Reconstructor {
                 ))
             })
             .collect();
-        let g = &self.vertex_functions;
+        // row-major copy so each corner's nine values are one cache line apart at most
+        let n = self.vertex_functions.nrows();
+        self.vertex_rows.resize(n, [0.0; FUNCTIONS]);
+        for x in 0..FUNCTIONS {
+            for (row, v) in self
+                .vertex_rows
+                .iter_mut()
+                .zip(self.vertex_functions.col_as_slice(x))
+            {
+                row[x] = *v;
+            }
+        }
+        let g = &self.vertex_rows;
         for (j, t) in self.topology.triangles.iter().enumerate() {
             let c = t.map(|v| self.topology.compact[v as usize] as usize);
+            let (a, b, d) = (&g[c[0]], &g[c[1]], &g[c[2]]);
             let mut f = [0.0; FUNCTIONS];
             for (x, fx) in f.iter_mut().enumerate() {
-                *fx = (g[(c[0], x)] + g[(c[1], x)] + g[(c[2], x)]) / 3.0;
+                *fx = (a[x] + b[x] + d[x]) / 3.0;
             }
             let u = exp_map(Vector3::new(f[0], f[1], f[2]));
             let p = Matrix3::identity() + stretch_matrix(&f[3..]);
