@@ -69,7 +69,7 @@ impl pulp::WithSimd for Synthesis<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let n = self.g.nrows();
-        let l = if n == 0 { 0 } else { self.h.len() / n };
+        let l = self.h.len().checked_div(n).unwrap_or(0);
         for t in 0..FUNCTIONS {
             self.g.col_as_slice_mut(t).fill(0.0);
         }
