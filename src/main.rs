@@ -1,7 +1,7 @@
 //! `gltf-sac`: compress vertex animations into `EXT_spectral_animation`, decode them back to a
 //! standard glTF morph animation, and verify the round trip.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -125,6 +125,15 @@ struct EncodeArgs {
     verbose: bool,
 }
 
+/// Create the folder an output file goes into, so `out/x.glb` works in a fresh checkout.
+fn ensure_parent(path: &std::path::Path) -> Result<(), String> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir)
+            .map_err(|e| format!("{}: cannot create folder: {e}", dir.display())),
+        _ => Ok(()),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
@@ -210,6 +219,7 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             "bases": enc.bases,
         })),
     };
+    ensure_parent(output)?;
     container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])
         .map_err(|e| e.to_string())?;
     let n = seq.frames[0].len() as f64;
@@ -266,6 +276,7 @@ fn run_decode(
             file.clips.len()
         )
     })?;
+    ensure_parent(output)?;
     container::write_morph_animation(
         output,
         &clip.frames[0],
@@ -294,12 +305,19 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
         ));
     }
     let mut ok = true;
+    // a closed pipe (`| head`) is not an error worth a panic: stop printing, keep the verdict
+    let mut out = std::io::stdout().lock();
     for clip in &file.clips {
         let r = verify::report(&original.frames, clip, file.file_bytes)?;
         if a.json {
-            println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+            let _ = writeln!(
+                out,
+                "{}",
+                serde_json::to_string(&r).map_err(|e| e.to_string())?
+            );
         } else {
-            println!(
+            let _ = writeln!(
+                out,
                 "{}: {} frames x {} vertices\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  encode {} s; decode: open {:.3} s, {:.3} ms/frame",
                 r.clip, r.frames, r.vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
                 r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.encode_seconds.map_or("unknown".to_string(), |s| format!("{s:.3}")), r.open_seconds, r.decode_ms_per_frame
