@@ -253,3 +253,46 @@ fn a_truncated_or_altered_stream_is_a_clean_error() {
         r.err()
     );
 }
+
+#[test]
+fn mutated_streams_never_panic() {
+    let seq = twist();
+    let enc = encode(
+        &seq,
+        &EncoderOptions {
+            bases: 20,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
+    // a fixed xorshift sequence: byte flips at random places, deterministic across runs
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut opened, mut failed) = (0, 0);
+    for _ in 0..300 {
+        let mut b = enc.bytes.clone();
+        for _ in 0..1 + next() % 4 {
+            let i = (next() % b.len() as u64) as usize;
+            b[i] ^= 1 << (next() % 8);
+        }
+        match Decoder::from_parts(&b, &seq.frames[0], &seq.triangles) {
+            Ok(mut d) => {
+                opened += 1;
+                if let Ok(frames) = d.decode_all() {
+                    assert!(frames
+                        .iter()
+                        .flatten()
+                        .all(|p| p.iter().all(|x| x.is_finite())));
+                }
+            }
+            Err(_) => failed += 1,
+        }
+    }
+    println!("300 mutated streams: {opened} opened, {failed} rejected at open");
+}
