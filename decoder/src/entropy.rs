@@ -6,8 +6,8 @@
 //! Symbol mapping (spec: schema/README.md "Bitstream"): a value q ∈ ℤ becomes s = zigzag(q)
 //! (0, −1, 1, −2, … → 0, 1, 2, 3, …). A context with alphabet size A codes s < A − 1 directly
 //! and s ≥ A − 1 as the escape symbol A − 1 followed by x = s − (A − 1) + 1 as k = ⌊log₂ x⌋
-//! (uniform over 0..32) and then the k low bits of x (uniform, in chunks of at most 16 bits,
-//! least significant chunk first).
+//! (fixed model [`escape_length_frequencies`]) and then the k low bits of x (uniform, in chunks
+//! of at most 16 bits, least significant chunk first).
 
 use crate::DecodeError;
 use constriction::stream::model::{ContiguousCategoricalEntropyModel, UniformModel};
@@ -85,6 +85,23 @@ pub fn table_from_histogram(hist: &[u64]) -> Vec<u32> {
         .collect()
 }
 
+/// Fixed model of an escape's bit length k ∈ 0..=32: f_k = 2^(15−k) for k < 15, then 1 each,
+/// the remainder on k = 0 — about k + 1 bits, since escapes are mostly just past the alphabet.
+pub fn escape_length_frequencies() -> [u32; 33] {
+    let mut f = [1u32; 33];
+    for (k, x) in f.iter_mut().enumerate().take(15) {
+        *x = 1 << (15 - k);
+    }
+    let sum: u32 = f.iter().sum();
+    f[0] += (1 << PRECISION) - sum;
+    f
+}
+
+fn escape_length_model() -> Model {
+    Model::from_nonzero_fixed_point_probabilities(escape_length_frequencies(), false)
+        .expect("fixed table sums to 2^16")
+}
+
 /// One context's coder model.
 #[derive(Debug, Clone)]
 pub struct ContextModel {
@@ -114,6 +131,7 @@ impl ContextModel {
 /// Encoder side of the coefficient coder.
 pub struct SymbolEncoder {
     coder: DefaultRangeEncoder,
+    escape: Model,
 }
 
 impl Default for SymbolEncoder {
@@ -126,6 +144,7 @@ impl SymbolEncoder {
     pub fn new() -> SymbolEncoder {
         SymbolEncoder {
             coder: DefaultRangeEncoder::new(),
+            escape: escape_length_model(),
         }
     }
     pub fn encode(&mut self, q: i32, ctx: &ContextModel) {
@@ -139,7 +158,7 @@ impl SymbolEncoder {
             let x = (s - esc) as u64 + 1;
             let k = 63 - x.leading_zeros();
             self.coder
-                .encode_symbol(k as usize, UniformModel::<u32, PRECISION>::new(33))
+                .encode_symbol(k as usize, self.escape.as_view())
                 .expect("k < 33");
             let mut bits = x & ((1u64 << k) - 1);
             let mut left = k;
@@ -167,6 +186,7 @@ impl SymbolEncoder {
 /// Decoder side of the coefficient coder.
 pub struct SymbolDecoder {
     coder: DefaultRangeDecoder,
+    escape: Model,
 }
 
 impl SymbolDecoder {
@@ -187,7 +207,10 @@ impl SymbolDecoder {
                 what: "coded segment",
                 detail: "cannot start range decoder".into(),
             })?;
-        Ok(SymbolDecoder { coder })
+        Ok(SymbolDecoder {
+            coder,
+            escape: escape_length_model(),
+        })
     }
     pub fn decode(&mut self, ctx: &ContextModel) -> Result<i32, DecodeError> {
         let bad = |_| DecodeError::BadValue {
@@ -201,7 +224,7 @@ impl SymbolDecoder {
         }
         let k = self
             .coder
-            .decode_symbol(UniformModel::<u32, PRECISION>::new(33))
+            .decode_symbol(self.escape.as_view())
             .map_err(bad)? as u32;
         let mut x: u64 = 0;
         let mut shift = 0;

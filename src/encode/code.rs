@@ -14,7 +14,8 @@ pub struct CodeStats {
     /// Range-coded coefficient payload, bits (all segments).
     pub coefficient_bits: u64,
     /// Empirical entropy of the coefficient symbols under the transmitted contexts, bits
-    /// (Σ −log₂ of each symbol's relative frequency in its context, escapes' extra bits included).
+    /// (Σ −log₂ of each symbol's relative frequency in its context; escapes add their length
+    /// symbol's empirical entropy over all escapes and their raw bits).
     pub entropy_bits: f64,
     /// Frequency tables in the header, bits.
     pub table_bits: u64,
@@ -47,7 +48,7 @@ fn choose_alphabet(hist: &[u64]) -> usize {
             bits += esc as f64 * (total as f64 / esc as f64).log2() + 10.0;
             for (s, &h) in hist.iter().enumerate().skip(a - 1) {
                 let x = (s - (a - 1)) as f64 + 1.0;
-                bits += h as f64 * (5.04 + x.log2().floor());
+                bits += h as f64 * (2.0 * x.log2().floor() + 1.0);
             }
         }
         if bits < best.0 {
@@ -75,6 +76,9 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
         }
     }
     let mut entropy_bits = 0.0;
+    // escape lengths k are symbols the coder codes too (with one fixed model): their empirical
+    // entropy is part of the ideal cost, as are the k raw bits that follow each
+    let mut k_hist = [0u64; 33];
     let mut models = Vec::with_capacity(nctx);
     header.tables.clear();
     for h in &hist {
@@ -90,14 +94,23 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
             }
             if s == a - 1 {
                 for (t, &y) in h.iter().enumerate().skip(a - 1) {
-                    let v = (t - (a - 1)) as f64 + 1.0;
-                    entropy_bits += y as f64 * v.log2().floor();
+                    let v = (t - (a - 1)) as u64 + 1;
+                    let k = 63 - v.leading_zeros() as usize;
+                    entropy_bits += y as f64 * k as f64;
+                    k_hist[k] += y;
                 }
             }
         }
         let table = table_from_histogram(&folded);
         models.push(ContextModel::from_counts(&table).expect("encoder tables are valid"));
         header.tables.push(table);
+    }
+
+    let escapes: u64 = k_hist.iter().sum();
+    for &c in &k_hist {
+        if c > 0 {
+            entropy_bits += c as f64 * (escapes as f64 / c as f64).log2();
+        }
     }
 
     let mut hw = Writer::default();
