@@ -44,21 +44,10 @@ fn run(seq: &Sequence, topo: &StedTopology, label: &str, o: &EncoderOptions) -> 
     let f = (seq.frames.len() - 1) as f64;
     let n = seq.frames[0].len() as f64;
     let diag = metrics::bbox_diagonal(&seq.frames[0]);
-    let worst_frame_max = seq
-        .frames
-        .iter()
-        .zip(&frames)
-        .map(|(a, b)| {
-            a.iter()
-                .zip(b)
-                .map(|(p, q)| {
-                    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)) as f64
-                })
-                .fold(0.0, f64::max)
-                .sqrt()
-                / diag
-        })
-        .fold(0.0, f64::max);
+    let worst_frame_max = metrics::frame_max_errors(&seq.frames, &frames)
+        .into_iter()
+        .fold(0.0, f64::max)
+        / diag;
     let s = enc.stats;
     Row {
         label: label.to_string(),

@@ -209,10 +209,7 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         frame_count: seq.frames.len(),
         frame_rate: fps,
         vertex_count: seq.frames[0].len(),
-        basis: match opts.basis {
-            BasisMode::Derived => container::BasisMode::Derived,
-            BasisMode::Embedded => container::BasisMode::Embedded,
-        },
+        basis: opts.basis,
         extras: Some(serde_json::json!({
             "encoder": "gltf-sac",
             "encodeSeconds": enc.timings.total,

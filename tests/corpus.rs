@@ -33,14 +33,10 @@ fn every_sequence_stays_bounded_at_default_settings() {
             .decode_all()
             .unwrap();
         let diag = metrics::bbox_diagonal(&seq.frames[0]);
-        let worst = seq
-            .frames
-            .iter()
-            .zip(&frames)
-            .map(|(a, b)| {
-                metrics::vertex_errors(std::slice::from_ref(a), std::slice::from_ref(b)).0 / diag
-            })
-            .fold(0.0, f64::max);
+        let worst = metrics::frame_max_errors(&seq.frames, &frames)
+            .into_iter()
+            .fold(0.0, f64::max)
+            / diag;
         let dist = metrics::distortion(&seq.frames, &frames, &seq.triangles);
         let bpvf = enc.bytes.len() as f64 * 8.0
             / (seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64);

@@ -16,12 +16,37 @@ pub const MAX_BASES: u32 = 4096;
 pub const MAX_FRAMES: u32 = 1 << 20;
 
 /// Which basis the decoder uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BasisMode {
     /// Recomputed from the base mesh and checked against the stored fingerprint.
     Derived,
     /// Read from the stream.
     Embedded,
+}
+
+impl BasisMode {
+    /// The string the glTF JSON uses (`"derived"` / `"embedded"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BasisMode::Derived => "derived",
+            BasisMode::Embedded => "embedded",
+        }
+    }
+
+    /// Parse the JSON string; None for anything else.
+    pub fn parse(s: &str) -> Option<BasisMode> {
+        match s {
+            "derived" => Some(BasisMode::Derived),
+            "embedded" => Some(BasisMode::Embedded),
+            _ => None,
+        }
+    }
+}
+
+impl std::fmt::Display for BasisMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// Stream header: everything but the segments.

@@ -31,39 +31,8 @@ pub use sac::{add_streams, read_sac, to_glb_bytes, write_sac, SacFile, StreamTar
 /// Name of the glTF extension.
 pub const EXTENSION_NAME: &str = "EXT_spectral_animation";
 
-/// How the decoder obtains the spectral basis of a stream.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum BasisMode {
-    /// The decoder recomputes the Manifold Harmonics Basis from the base mesh.
-    Derived,
-    /// A quantized basis is stored inside the stream.
-    Embedded,
-}
-
-impl BasisMode {
-    /// The string used in the JSON (`"derived"` / `"embedded"`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            BasisMode::Derived => "derived",
-            BasisMode::Embedded => "embedded",
-        }
-    }
-
-    /// Parse the JSON string; `None` for anything else.
-    pub fn parse(s: &str) -> Option<BasisMode> {
-        match s {
-            "derived" => Some(BasisMode::Derived),
-            "embedded" => Some(BasisMode::Embedded),
-            _ => None,
-        }
-    }
-}
-
-impl fmt::Display for BasisMode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
+/// How the decoder obtains the spectral basis of a stream (the stream format's own enum).
+pub use sac_decoder::stream::BasisMode;
 
 /// One compressed clip: the opaque stream bytes plus the facts the JSON descriptor repeats.
 #[derive(Debug, Clone, PartialEq)]

@@ -151,7 +151,7 @@ pub fn encode(
     let l = basis.len();
 
     let ts = Instant::now();
-    let diag = bbox_diagonal(&base);
+    let diag = crate::metrics::bbox_diagonal(&seq.frames[0]);
     let quant = Quantization {
         steps: [
             opts.rotation_step,
@@ -354,18 +354,6 @@ fn quantize(x: f64) -> i32 {
     } else {
         0
     }
-}
-
-pub fn bbox_diagonal(p: &[[f64; 3]]) -> f64 {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for x in p {
-        for d in 0..3 {
-            lo[d] = lo[d].min(x[d]);
-            hi[d] = hi[d].max(x[d]);
-        }
-    }
-    ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt()
 }
 
 /// Per component, the best rigid rotation (Kabsch, vertices equally weighted about their

@@ -53,6 +53,25 @@ pub fn bbox_diagonal(points: &[[f32; 3]]) -> f64 {
     ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt()
 }
 
+/// Largest Euclidean vertex error of each frame, in source units.
+pub fn frame_max_errors(original: &[Vec<[f32; 3]>], decoded: &[Vec<[f32; 3]>]) -> Vec<f64> {
+    original
+        .iter()
+        .zip(decoded)
+        .map(|(fo, fd)| {
+            fo.iter()
+                .zip(fd)
+                .map(|(p, q)| {
+                    (0..3)
+                        .map(|k| (p[k] as f64 - q[k] as f64).powi(2))
+                        .sum::<f64>()
+                })
+                .fold(0.0, f64::max)
+                .sqrt()
+        })
+        .collect()
+}
+
 /// (largest, RMS) Euclidean vertex error over all vertices of all frames, in source units.
 pub fn vertex_errors(original: &[Vec<[f32; 3]>], decoded: &[Vec<[f32; 3]>]) -> (f64, f64) {
     let mut max2 = 0.0f64;

@@ -11,7 +11,7 @@
 pub mod kg;
 pub mod sted;
 
-pub use kg::{bbox_diagonal, kg_error, vertex_errors};
+pub use kg::{bbox_diagonal, frame_max_errors, kg_error, vertex_errors};
 pub use sted::{diameter, sted, Sted, StedTopology, STED_C, STED_DT, STED_WINDOW};
 
 /// All figures `verify` prints.
