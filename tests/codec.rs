@@ -296,3 +296,34 @@ fn mutated_streams_never_panic() {
     }
     println!("300 mutated streams: {opened} opened, {failed} rejected at open");
 }
+
+#[test]
+fn seeking_to_a_refresh_frame_gives_the_same_frames() {
+    let seq = twist();
+    let enc = encode(
+        &seq,
+        &EncoderOptions {
+            bases: 30,
+            refresh_interval: 10,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
+    let all = decode(&enc.bytes, &seq);
+    let mut d = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles).unwrap();
+    assert_eq!(d.seek_points(), vec![0, 1, 10, 20, 30, 40]);
+    for target in [30, 10, 0, 40, 1] {
+        d.seek(target).unwrap();
+        let f = d.next_frame().unwrap().unwrap();
+        assert_eq!(f, all[target], "frame {target}");
+        if target + 1 < all.len() {
+            assert_eq!(
+                d.next_frame().unwrap().unwrap(),
+                all[target + 1],
+                "frame after {target}"
+            );
+        }
+    }
+    assert!(d.seek(15).is_err());
+}

@@ -524,6 +524,41 @@ impl<'a> Decoder<'a> {
         Some(r)
     }
 
+    /// Frames the decoder can jump to: 0, 1 and every refresh frame (coded against M'_0).
+    pub fn seek_points(&self) -> Vec<usize> {
+        let mut v = vec![0];
+        v.extend(
+            self.starts
+                .iter()
+                .copied()
+                .filter(|&f| f == 1 || self.recon.is_refresh(f)),
+        );
+        v
+    }
+
+    /// Make `frame` the next one [`next_frame`](Self::next_frame) returns; `frame` must be one
+    /// of [`seek_points`](Self::seek_points).
+    pub fn seek(&mut self, frame: usize) -> Result<(), DecodeError> {
+        if frame == 0 || frame == 1 {
+            self.recon.rewind();
+            self.started = frame == 1;
+            self.coded = None;
+            self.last = None;
+            return Ok(());
+        }
+        if !self.starts.contains(&frame) || !self.recon.is_refresh(frame) {
+            return Err(DecodeError::BadValue {
+                what: "seek target",
+                detail: format!("frame {frame} is not a seek point"),
+            });
+        }
+        self.recon.seek_refresh(frame)?;
+        self.started = true;
+        self.coded = None;
+        self.last = None;
+        Ok(())
+    }
+
     /// Every frame, frame 0 first.
     pub fn decode_all(&mut self) -> Result<Vec<Vec<[f32; 3]>>, DecodeError> {
         let mut out = Vec::with_capacity(self.frame_count());
