@@ -102,6 +102,8 @@ pub fn encode(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Encoded, String> {
     let t0 = Instant::now();
+    // equal vertex counts, finite positions, indices in range: the loop below relies on them
+    seq.validate().map_err(|e| e.to_string())?;
     let nframes = seq.frames.len();
     if nframes < 2 {
         return Err(format!(
