@@ -464,3 +464,35 @@ fn mutated_files_never_panic() {
         }
     }
 }
+
+/// The CLI's real output (encoder stream, extras and all) matches the schemas too.
+#[test]
+fn encoder_output_matches_schema() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let seq = gltf_sac::input::load(
+        Some(&root.join("wave.obj")),
+        root.join("wave.mdd").to_str().unwrap(),
+    )
+    .unwrap();
+    let opts = gltf_sac::encode::EncoderOptions {
+        bases: 30,
+        ..Default::default()
+    };
+    let enc = gltf_sac::encode::encode(&seq, &opts, |_, _| {}).unwrap();
+    let rec = StreamRecord {
+        name: seq.name.clone(),
+        bytes: enc.bytes,
+        frame_count: seq.frames.len(),
+        frame_rate: 24.0,
+        vertex_count: seq.frames[0].len(),
+        basis: BasisMode::Derived,
+        extras: Some(json!({"encodeSeconds": enc.timings.total})),
+    };
+    let glb = to_glb_bytes(&seq.frames[0], &seq.triangles, &[rec]).unwrap();
+    let (json, _) = parse_glb(&glb).unwrap();
+    let v = extension_validator();
+    assert_eq!(
+        errors(&v, &json["extensions"][EXTENSION_NAME]),
+        Vec::<String>::new()
+    );
+}
