@@ -4,6 +4,7 @@
 //! Pipeline stages, one module each: [`input`] (read) → [`encode`] (gradient, polar, project,
 //! quantize, code) → [`container`] (write). [`metrics`] compares decoded frames with the source.
 
+pub mod bake;
 pub mod container;
 pub mod encode;
 pub mod input;

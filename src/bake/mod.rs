@@ -1,0 +1,357 @@
+//! Baking glTF animations (skins, morph targets, node hierarchy) into per-frame meshes.
+//!
+//! Stages, one file each: [`read`] (document, accessors, primitives, samplers) →
+//! [`animation`] (samplers, local and world transforms) → [`skin`] / [`morph`] (vertex
+//! deformation) → here: which primitive instances a clip deforms, and the frames.
+//!
+//! # Output spaces
+//! * Skinned primitives ([`StreamSpace::World`]): frames are world-space positions, computed as
+//!   the spec says (Σ w · world(joint) · inverseBind · p); the skinned mesh node's own transform
+//!   is ignored.
+//! * Morph-only primitives ([`StreamSpace::Node`]): frames are in the node's local mesh space
+//!   (base + Σ wₖ · targetₖ); [`BakedStream::node_world`] holds the node's world matrix at each
+//!   frame, so a viewer renders `node_world[f] · p` ([`BakedStream::world_frames`]). The node's
+//!   own (rigid) animation therefore stays separate from the deformation.
+//!
+//! # What is baked
+//! For each glTF animation (a clip), every (node, mesh, primitive) instance the clip deforms:
+//! a skinned node whose joints (or their ancestors) the clip animates, unless all the joints the
+//! primitive uses move together rigidly, or a node whose morph weights the clip animates (on a
+//! primitive with POSITION targets). A mesh that only moves rigidly is not baked. Primitives
+//! that are points or lines are not baked.
+//!
+//! # Frames
+//! The clip's key times (union over its channels) when they are uniformly spaced; otherwise
+//! `fps` (default 30) frames per second from the first to the last key, the last frame clamped
+//! to the last key so the whole duration is covered.
+
+pub mod animation;
+pub mod morph;
+pub mod read;
+pub mod skin;
+
+pub use read::{BakeError, Document};
+
+use animation::{Hierarchy, Pose};
+use nalgebra::Matrix4;
+use read::{err, Path};
+
+/// Options of [`bake_with`].
+#[derive(Debug, Clone, Copy)]
+pub struct BakeOptions {
+    /// Sampling rate for clips whose key times are not uniform.
+    pub fps: f64,
+}
+
+impl Default for BakeOptions {
+    fn default() -> Self {
+        BakeOptions { fps: 30.0 }
+    }
+}
+
+/// The space a stream's frames are in (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StreamSpace {
+    /// World space (skinned primitives; the node's transform is ignored).
+    World,
+    /// The node's local mesh space; `node_world[f]` places frame `f` in the world.
+    Node,
+}
+
+/// One deformed primitive instance over a clip.
+#[derive(Debug, Clone)]
+pub struct BakedStream {
+    pub node: usize,
+    pub mesh: usize,
+    pub primitive: usize,
+    pub space: StreamSpace,
+    /// `frames[f][v]`: position of glTF vertex `v` at frame `f`, in `space`.
+    pub frames: Vec<Vec<[f32; 3]>>,
+    /// The node's world matrix per frame (column-major); identity for `World` streams.
+    pub node_world: Vec<[f32; 16]>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl BakedStream {
+    /// Frames in world space, where a viewer renders them.
+    pub fn world_frames(&self) -> Vec<Vec<[f32; 3]>> {
+        if self.space == StreamSpace::World {
+            return self.frames.clone();
+        }
+        self.frames
+            .iter()
+            .zip(&self.node_world)
+            .map(|(f, m)| {
+                let m = Matrix4::<f64>::from_column_slice(&m.map(|x| x as f64));
+                f.iter()
+                    .map(|p| {
+                        let v =
+                            m * nalgebra::Vector4::new(p[0] as f64, p[1] as f64, p[2] as f64, 1.0);
+                        [v.x as f32, v.y as f32, v.z as f32]
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// One glTF animation baked.
+#[derive(Debug, Clone)]
+pub struct BakedClip {
+    /// The animation's name (`animation_<index>` when it has none).
+    pub name: String,
+    /// Index in `animations`.
+    pub animation: usize,
+    /// Frame rate: 1 / key interval for uniform keys, else the requested rate.
+    pub fps: f64,
+    /// Time of each frame in seconds (glTF time, not shifted to start at 0).
+    pub times: Vec<f64>,
+    pub streams: Vec<BakedStream>,
+}
+
+/// Bake every animation of `doc` at the default 30 fps for non-uniform clips.
+pub fn bake(doc: &Document) -> Result<Vec<BakedClip>, BakeError> {
+    bake_with(doc, &BakeOptions::default())
+}
+
+/// Frame times of a clip: its key times when uniform, else `fps` from first to last key.
+pub fn frame_times(anim: &read::Animation, fps: f64) -> (f64, Vec<f64>) {
+    let mut keys: Vec<f64> = anim
+        .channels
+        .iter()
+        .flat_map(|c| c.sampler.times.iter().copied())
+        .collect();
+    keys.sort_by(f64::total_cmp);
+    keys.dedup_by(|a, b| (*a - *b).abs() <= 1e-6);
+    if keys.len() <= 1 {
+        return (
+            fps,
+            keys.first().map(|&t| vec![t]).unwrap_or_else(|| vec![0.0]),
+        );
+    }
+    let (t0, t1) = (keys[0], *keys.last().unwrap());
+    let dt = (t1 - t0) / (keys.len() - 1) as f64;
+    let uniform = keys
+        .windows(2)
+        .all(|w| ((w[1] - w[0]) - dt).abs() <= (1e-3 * dt).max(2e-6));
+    if uniform {
+        return (1.0 / dt, keys);
+    }
+    let n = ((t1 - t0) * fps - 1e-9).ceil().max(0.0) as usize + 1;
+    let times = (0..n).map(|i| (t0 + i as f64 / fps).min(t1)).collect();
+    (fps, times)
+}
+
+/// A primitive instance and what deforms it.
+struct Candidate {
+    node: usize,
+    mesh: usize,
+    primitive: usize,
+    data: read::PrimitiveData,
+    skin: Option<skin::Skin>,
+    default_weights: Vec<f64>,
+}
+
+/// Bake every animation of `doc`.
+pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, BakeError> {
+    if !(opts.fps.is_finite() && opts.fps > 0.0) {
+        return err(format!("fps {} must be positive", opts.fps));
+    }
+    let h = Hierarchy::new(doc)?;
+    let anims: Vec<read::Animation> = (0..doc.count("animations"))
+        .map(|a| doc.animation(a))
+        .collect::<Result<_, _>>()?;
+    // Read every mesh primitive instance once (only if some clip could deform it).
+    let mut candidates = Vec::new();
+    let mut skins: Vec<Option<skin::Skin>> = vec![None; doc.count("skins")];
+    for node in 0..doc.count("nodes") {
+        let ndef = doc.get("nodes", node).unwrap();
+        let what = || format!("node {node}");
+        let Some(mesh) = read::get_ref(&doc.json, ndef, "mesh", "meshes", &what)? else {
+            continue;
+        };
+        let skin_index = read::get_ref(&doc.json, ndef, "skin", "skins", &what)?;
+        let mdef = doc.get("meshes", mesh).unwrap();
+        let nprims = mdef
+            .get("primitives")
+            .and_then(|p| p.as_array())
+            .map(|p| p.len())
+            .unwrap_or(0);
+        for primitive in 0..nprims {
+            let data = doc.primitive(mesh, primitive)?;
+            if data.triangles.is_empty() {
+                continue; // points / lines: not baked
+            }
+            let skin = match skin_index {
+                Some(s) if !data.skin_sets.is_empty() => {
+                    if skins[s].is_none() {
+                        skins[s] = Some(skin::Skin::read(doc, s)?);
+                    }
+                    let sk = skins[s].clone().unwrap();
+                    sk.check_primitive(&data, mesh, primitive)?;
+                    Some(sk)
+                }
+                _ => None,
+            };
+            let ntargets = data.targets.len();
+            let mut default_weights = vec![0.0; ntargets];
+            let mw = mdef.get("weights").and_then(|w| w.as_array());
+            let nw = h.node_weights[node].as_ref();
+            let src: Option<Vec<f64>> = match (nw, mw) {
+                (Some(w), _) => Some(w.clone()),
+                (None, Some(w)) => Some(w.iter().filter_map(|x| x.as_f64()).collect()),
+                _ => None,
+            };
+            if let Some(w) = src {
+                for (k, d) in default_weights.iter_mut().enumerate() {
+                    *d = w.get(k).copied().unwrap_or(0.0);
+                }
+            }
+            if skin.is_none() && ntargets == 0 {
+                continue; // can only move rigidly
+            }
+            candidates.push(Candidate {
+                node,
+                mesh,
+                primitive,
+                data,
+                skin,
+                default_weights,
+            });
+        }
+    }
+
+    let mut clips = Vec::with_capacity(anims.len());
+    for (ai, anim) in anims.iter().enumerate() {
+        let (fps, times) = frame_times(anim, opts.fps);
+        // Which candidates does this clip deform?
+        let mut chosen = Vec::new();
+        for (ci, c) in candidates.iter().enumerate() {
+            let morphs = !c.data.targets.is_empty()
+                && anim
+                    .channels
+                    .iter()
+                    .any(|ch| ch.node == c.node && ch.path == Path::Weights);
+            if let Some(w) = anim
+                .channels
+                .iter()
+                .find(|ch| ch.node == c.node && ch.path == Path::Weights)
+            {
+                if w.sampler.components != c.data.targets.len() && !c.data.targets.is_empty() {
+                    return err(format!(
+                        "animation {ai}: weights channel on node {} has {} weights, mesh {} primitive {} has {} morph targets",
+                        c.node,
+                        w.sampler.components,
+                        c.mesh,
+                        c.primitive,
+                        c.data.targets.len()
+                    ));
+                }
+            }
+            let skins_move = c.skin.as_ref().is_some_and(|s| {
+                anim.channels.iter().any(|ch| {
+                    ch.path != Path::Weights
+                        && s.joints.iter().any(|&j| h.is_ancestor_or_self(ch.node, j))
+                })
+            });
+            if morphs || skins_move {
+                chosen.push((ci, morphs));
+            }
+        }
+        let mut streams: Vec<BakedStream> = chosen
+            .iter()
+            .map(|&(ci, _)| {
+                let c = &candidates[ci];
+                BakedStream {
+                    node: c.node,
+                    mesh: c.mesh,
+                    primitive: c.primitive,
+                    space: if c.skin.is_some() {
+                        StreamSpace::World
+                    } else {
+                        StreamSpace::Node
+                    },
+                    frames: Vec::with_capacity(times.len()),
+                    node_world: Vec::with_capacity(times.len()),
+                    triangles: c.data.triangles.clone(),
+                }
+            })
+            .collect();
+        let mut joint_mats: Vec<Vec<Matrix4<f64>>> = vec![Vec::new(); chosen.len()];
+        let mut first_mats: Vec<Vec<Matrix4<f64>>> = vec![Vec::new(); chosen.len()];
+        let mut rigid: Vec<bool> = chosen.iter().map(|&(_, morphs)| !morphs).collect();
+        for &t in &times {
+            let pose = Pose::at(&h, anim, t);
+            let world = h.world(&pose);
+            for (si, &(ci, morphs)) in chosen.iter().enumerate() {
+                let c = &candidates[ci];
+                let weights = pose.weights[c.node]
+                    .as_deref()
+                    .unwrap_or(&c.default_weights);
+                let local = morph::apply(&c.data, weights);
+                let s = &mut streams[si];
+                let positions = match &c.skin {
+                    Some(sk) => {
+                        joint_mats[si] = sk.joint_matrices(&world);
+                        if first_mats[si].is_empty() {
+                            first_mats[si] = joint_mats[si].clone();
+                        } else if rigid[si] && !morphs {
+                            rigid[si] = skin::moves_rigidly(
+                                &first_mats[si],
+                                &joint_mats[si],
+                                &sk.used_joints(&c.data),
+                            );
+                        }
+                        s.node_world.push(identity16());
+                        skin::apply(&c.data, &local, &joint_mats[si])
+                    }
+                    None => {
+                        rigid[si] = false;
+                        let m = world[c.node];
+                        let mut a = [0f32; 16];
+                        for (k, x) in m.as_slice().iter().enumerate() {
+                            a[k] = *x as f32;
+                        }
+                        s.node_world.push(a);
+                        local
+                    }
+                };
+                s.frames.push(
+                    positions
+                        .iter()
+                        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+                        .collect(),
+                );
+            }
+        }
+        // A skinned primitive whose joints all moved as one rigid body is not deformed
+        // (a single-frame clip cannot show deformation either way: keep it).
+        let streams = streams
+            .drain(..)
+            .zip(rigid)
+            .filter(|(_, r)| !*r || times.len() == 1)
+            .map(|(s, _)| s)
+            .collect();
+        clips.push(BakedClip {
+            name: if anim.name.is_empty() {
+                format!("animation_{ai}")
+            } else {
+                anim.name.clone()
+            },
+            animation: ai,
+            fps,
+            times,
+            streams,
+        });
+    }
+    Ok(clips)
+}
+
+fn identity16() -> [f32; 16] {
+    let mut a = [0f32; 16];
+    a[0] = 1.0;
+    a[5] = 1.0;
+    a[10] = 1.0;
+    a[15] = 1.0;
+    a
+}

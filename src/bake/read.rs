@@ -1,0 +1,758 @@
+//! Reading a glTF 2.0 document for baking: the container (`.glb`, `.gltf` with `data:` URIs or
+//! external `.bin` files beside it), accessors of every component type (normalized or not, with
+//! `byteStride`, sparse with and without a base buffer view, KHR_mesh_quantization), mesh
+//! primitives and animation samplers.
+//!
+//! Built on `serde_json` and the decoder crate's hostile-input-safe helpers
+//! ([`sac_decoder::gltf::parse_glb`], [`sac_decoder::gltf::resolve_buffers`]); the `gltf` crate
+//! is not used because it rejects KHR_mesh_quantization data and unknown required extensions.
+//! Every index, offset and count is checked; a broken file gives a [`BakeError`] naming the
+//! object ("accessor 7: ..."), never a panic.
+
+use serde_json::Value;
+use std::fmt;
+
+/// Why a document could not be read or baked. The message names the glTF object at fault.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BakeError(pub String);
+
+impl fmt::Display for BakeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BakeError {}
+
+impl From<sac_decoder::DecodeError> for BakeError {
+    fn from(e: sac_decoder::DecodeError) -> Self {
+        BakeError(e.to_string())
+    }
+}
+
+pub(crate) fn err<T>(msg: impl Into<String>) -> Result<T, BakeError> {
+    Err(BakeError(msg.into()))
+}
+
+/// Compression extensions whose data this reader cannot decode.
+const COMPRESSION_EXTENSIONS: [&str; 2] = ["EXT_meshopt_compression", "KHR_draco_mesh_compression"];
+
+/// Upper bound on elements of one accessor, so a hostile count cannot exhaust memory before
+/// the byte-length checks (which bound it anyway for non-sparse accessors).
+const MAX_ELEMENTS: usize = 1 << 28;
+
+/// A glTF document: its JSON and the bytes of every entry of `buffers`.
+#[derive(Debug, Clone)]
+pub struct Document {
+    pub json: Value,
+    pub buffers: Vec<Vec<u8>>,
+}
+
+/// An accessor's elements as `f64` (integers exactly, normalized integers mapped to [0, 1] or
+/// [-1, 1] as the glTF spec says), `components` values per element.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AccessorData {
+    pub count: usize,
+    pub components: usize,
+    pub values: Vec<f64>,
+}
+
+impl AccessorData {
+    pub fn element(&self, i: usize) -> &[f64] {
+        &self.values[i * self.components..(i + 1) * self.components]
+    }
+}
+
+/// What the baker needs of one mesh primitive.
+#[derive(Debug, Clone, Default)]
+pub struct PrimitiveData {
+    pub positions: Vec<[f64; 3]>,
+    /// Triangles (mode 4, or strips / fans converted); empty for points and lines.
+    pub triangles: Vec<[u32; 3]>,
+    /// glTF `mode` (4 = triangles).
+    pub mode: u64,
+    /// One entry per JOINTS_n / WEIGHTS_n set: per-vertex joint indices and weights.
+    pub skin_sets: Vec<(Vec<[u32; 4]>, Vec<[f64; 4]>)>,
+    /// POSITION displacement of every morph target (empty vectors for targets without one).
+    pub targets: Vec<Vec<[f64; 3]>>,
+}
+
+/// Interpolation of an animation sampler.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interpolation {
+    Step,
+    Linear,
+    CubicSpline,
+}
+
+/// One animation sampler: key times and the output values (`components` per element; for
+/// CUBICSPLINE three elements per key: in-tangent, value, out-tangent).
+#[derive(Debug, Clone)]
+pub struct Sampler {
+    pub times: Vec<f64>,
+    pub values: Vec<f64>,
+    pub components: usize,
+    pub interpolation: Interpolation,
+}
+
+/// Which property an animation channel drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Path {
+    Translation,
+    Rotation,
+    Scale,
+    Weights,
+}
+
+#[derive(Debug, Clone)]
+pub struct Channel {
+    pub node: usize,
+    pub path: Path,
+    pub sampler: Sampler,
+}
+
+/// One glTF animation, read and validated.
+#[derive(Debug, Clone)]
+pub struct Animation {
+    pub name: String,
+    pub channels: Vec<Channel>,
+}
+
+fn array<'a>(v: &'a Value, key: &str) -> &'a [Value] {
+    v.get(key)
+        .and_then(Value::as_array)
+        .map(|a| a.as_slice())
+        .unwrap_or(&[])
+}
+
+/// A non-negative integer property; `Ok(None)` when absent.
+pub(crate) fn get_uint(
+    v: &Value,
+    key: &str,
+    what: &dyn Fn() -> String,
+) -> Result<Option<u64>, BakeError> {
+    match v.get(key) {
+        None => Ok(None),
+        Some(x) => match x.as_u64() {
+            Some(n) => Ok(Some(n)),
+            None => err(format!(
+                "{}: \"{key}\" is not a non-negative integer",
+                what()
+            )),
+        },
+    }
+}
+
+fn to_usize(n: u64, what: &dyn Fn() -> String) -> Result<usize, BakeError> {
+    usize::try_from(n).or_else(|_| err(format!("{}: value {n} too large", what())))
+}
+
+/// An index property that must refer to an entry of the top-level array `target`.
+pub(crate) fn get_ref(
+    json: &Value,
+    v: &Value,
+    key: &str,
+    target: &str,
+    what: &dyn Fn() -> String,
+) -> Result<Option<usize>, BakeError> {
+    let Some(n) = get_uint(v, key, what)? else {
+        return Ok(None);
+    };
+    let len = array(json, target).len();
+    if n >= len as u64 {
+        return err(format!(
+            "{}: {key} {n} out of range (the document has {len} {target})",
+            what()
+        ));
+    }
+    Ok(Some(n as usize))
+}
+
+fn component_size(ctype: u64) -> Option<usize> {
+    match ctype {
+        5120 | 5121 => Some(1),
+        5122 | 5123 => Some(2),
+        5125 | 5126 => Some(4),
+        _ => None,
+    }
+}
+
+fn type_components(ty: &str) -> Option<(usize, usize)> {
+    // (columns, rows)
+    match ty {
+        "SCALAR" => Some((1, 1)),
+        "VEC2" => Some((1, 2)),
+        "VEC3" => Some((1, 3)),
+        "VEC4" => Some((1, 4)),
+        "MAT2" => Some((2, 2)),
+        "MAT3" => Some((3, 3)),
+        "MAT4" => Some((4, 4)),
+        _ => None,
+    }
+}
+
+fn read_component(b: &[u8], ctype: u64, normalized: bool) -> f64 {
+    match ctype {
+        5120 => {
+            let c = b[0] as i8 as f64;
+            if normalized {
+                (c / 127.0).max(-1.0)
+            } else {
+                c
+            }
+        }
+        5121 => {
+            let c = b[0] as f64;
+            if normalized {
+                c / 255.0
+            } else {
+                c
+            }
+        }
+        5122 => {
+            let c = i16::from_le_bytes([b[0], b[1]]) as f64;
+            if normalized {
+                (c / 32767.0).max(-1.0)
+            } else {
+                c
+            }
+        }
+        5123 => {
+            let c = u16::from_le_bytes([b[0], b[1]]) as f64;
+            if normalized {
+                c / 65535.0
+            } else {
+                c
+            }
+        }
+        5125 => {
+            let c = u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64;
+            if normalized {
+                c / 4_294_967_295.0
+            } else {
+                c
+            }
+        }
+        _ => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+    }
+}
+
+/// Byte layout of one element: offsets of its components, and its total size.
+fn element_layout(cols: usize, rows: usize, csize: usize) -> (Vec<usize>, usize) {
+    // Matrix columns start on 4-byte boundaries (glTF 2.0 §3.6.2.4).
+    let col_stride = if cols > 1 {
+        (rows * csize).div_ceil(4) * 4
+    } else {
+        rows * csize
+    };
+    let mut offs = Vec::with_capacity(cols * rows);
+    for c in 0..cols {
+        for r in 0..rows {
+            offs.push(c * col_stride + r * csize);
+        }
+    }
+    (offs, cols * col_stride)
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            let hex = |c: u8| (c as char).to_digit(16);
+            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+impl Document {
+    /// Read a `.glb` or `.gltf` file; external buffers are looked up beside it.
+    pub fn open(path: &std::path::Path) -> Result<Document, BakeError> {
+        let bytes =
+            std::fs::read(path).map_err(|e| BakeError(format!("{}: {e}", path.display())))?;
+        Document::from_bytes(&bytes, path.parent())
+            .map_err(|e| BakeError(format!("{}: {e}", path.display())))
+    }
+
+    /// Parse GLB or glTF JSON bytes. External buffer URIs are resolved against `base_dir`; with
+    /// `None` they are an error.
+    pub fn from_bytes(
+        bytes: &[u8],
+        base_dir: Option<&std::path::Path>,
+    ) -> Result<Document, BakeError> {
+        let (json, bin) = if bytes.starts_with(b"glTF") {
+            sac_decoder::gltf::parse_glb(bytes)?
+        } else {
+            let json: Value =
+                serde_json::from_slice(bytes).map_err(|e| BakeError(format!("glTF JSON: {e}")))?;
+            if !json.is_object() {
+                return err("glTF JSON is not an object");
+            }
+            (json, None)
+        };
+        check_extensions(&json)?;
+        let buffers = sac_decoder::gltf::resolve_buffers(&json, bin, |uri| {
+            let Some(dir) = base_dir else {
+                return Err(sac_decoder::DecodeError::BadValue {
+                    what: "buffer uri",
+                    detail: format!("external file {uri:?} but no folder to read it from"),
+                });
+            };
+            let p = dir.join(percent_decode(uri));
+            std::fs::read(&p).map_err(|e| sac_decoder::DecodeError::BadValue {
+                what: "buffer uri",
+                detail: format!("{}: {e}", p.display()),
+            })
+        })
+        .map_err(|e| BakeError(format!("buffers: {e}")))?;
+        let buffers = buffers.into_iter().map(|b| b.as_slice().to_vec()).collect();
+        Ok(Document { json, buffers })
+    }
+
+    pub fn count(&self, key: &str) -> usize {
+        array(&self.json, key).len()
+    }
+
+    pub fn get(&self, key: &str, index: usize) -> Option<&Value> {
+        array(&self.json, key).get(index)
+    }
+
+    fn view_bytes(
+        &self,
+        view: usize,
+        what: &dyn Fn() -> String,
+    ) -> Result<(&[u8], Option<usize>), BakeError> {
+        let refs: Vec<&[u8]> = self.buffers.iter().map(|b| b.as_slice()).collect();
+        let bytes = sac_decoder::gltf::buffer_view_bytes(&self.json, &refs, view)
+            .map_err(|e| BakeError(format!("{}: bufferView {view}: {e}", what())))?;
+        let vdef = &array(&self.json, "bufferViews")[view];
+        let stride =
+            get_uint(vdef, "byteStride", &|| format!("bufferView {view}"))?.map(|s| s as usize);
+        Ok((bytes, stride))
+    }
+
+    /// Read accessor `index` as `f64` values.
+    pub fn accessor(&self, index: usize) -> Result<AccessorData, BakeError> {
+        let what = || format!("accessor {index}");
+        let Some(acc) = self.get("accessors", index) else {
+            return err(format!(
+                "accessor {index} does not exist (the document has {} accessors)",
+                self.count("accessors")
+            ));
+        };
+        let ctype = get_uint(acc, "componentType", &what)?
+            .ok_or_else(|| BakeError(format!("{}: no componentType", what())))?;
+        let csize = component_size(ctype)
+            .ok_or_else(|| BakeError(format!("{}: invalid componentType {ctype}", what())))?;
+        let ty = acc.get("type").and_then(Value::as_str).unwrap_or("");
+        let (cols, rows) = type_components(ty)
+            .ok_or_else(|| BakeError(format!("{}: invalid type {ty:?}", what())))?;
+        let comps = cols * rows;
+        let normalized = acc
+            .get("normalized")
+            .and_then(Value::as_bool)
+            .unwrap_or(false);
+        if normalized && ctype == 5126 {
+            return err(format!("{}: a FLOAT accessor cannot be normalized", what()));
+        }
+        let count = to_usize(
+            get_uint(acc, "count", &what)?
+                .ok_or_else(|| BakeError(format!("{}: no count", what())))?,
+            &what,
+        )?;
+        if count > MAX_ELEMENTS {
+            return err(format!("{}: count {count} is too large", what()));
+        }
+        let (offs, elem_size) = element_layout(cols, rows, csize);
+        let mut values = vec![0.0f64; count * comps];
+        if let Some(view) = get_ref(&self.json, acc, "bufferView", "bufferViews", &what)? {
+            let (bytes, stride) = self.view_bytes(view, &what)?;
+            let stride = stride.unwrap_or(elem_size);
+            if stride < elem_size {
+                return err(format!(
+                    "{}: bufferView {view} byteStride {stride} is smaller than the element size {elem_size}",
+                    what()
+                ));
+            }
+            let offset = to_usize(get_uint(acc, "byteOffset", &what)?.unwrap_or(0), &what)?;
+            if count > 0 {
+                let need = (count - 1)
+                    .checked_mul(stride)
+                    .and_then(|x| x.checked_add(offset))
+                    .and_then(|x| x.checked_add(elem_size));
+                match need {
+                    Some(n) if n <= bytes.len() => {}
+                    _ => {
+                        return err(format!(
+                            "{}: {count} elements of {elem_size} bytes (stride {stride}, offset {offset}) run past the end of bufferView {view} ({} bytes)",
+                            what(),
+                            bytes.len()
+                        ))
+                    }
+                }
+            }
+            for i in 0..count {
+                let base = offset + i * stride;
+                for (k, &o) in offs.iter().enumerate() {
+                    values[i * comps + k] = read_component(&bytes[base + o..], ctype, normalized);
+                }
+            }
+        }
+        if let Some(sparse) = acc.get("sparse") {
+            let swhat = || format!("accessor {index} sparse");
+            let n = to_usize(
+                get_uint(sparse, "count", &swhat)?
+                    .ok_or_else(|| BakeError(format!("{}: no count", swhat())))?,
+                &swhat,
+            )?;
+            if n > count {
+                return err(format!(
+                    "{}: count {n} exceeds the accessor count {count}",
+                    swhat()
+                ));
+            }
+            let idx = sparse
+                .get("indices")
+                .ok_or_else(|| BakeError(format!("{}: no indices", swhat())))?;
+            let iwhat = || format!("accessor {index} sparse indices");
+            let ictype = get_uint(idx, "componentType", &iwhat)?.unwrap_or(0);
+            let isize = match ictype {
+                5121 => 1,
+                5123 => 2,
+                5125 => 4,
+                _ => return err(format!("{}: invalid componentType {ictype}", iwhat())),
+            };
+            let iview = get_ref(&self.json, idx, "bufferView", "bufferViews", &iwhat)?
+                .ok_or_else(|| BakeError(format!("{}: no bufferView", iwhat())))?;
+            let (ibytes, _) = self.view_bytes(iview, &iwhat)?;
+            let ioff = to_usize(get_uint(idx, "byteOffset", &iwhat)?.unwrap_or(0), &iwhat)?;
+            if ioff.checked_add(n * isize).is_none_or(|e| e > ibytes.len()) {
+                return err(format!(
+                    "{}: {n} indices run past the end of bufferView {iview}",
+                    iwhat()
+                ));
+            }
+            let vals = sparse
+                .get("values")
+                .ok_or_else(|| BakeError(format!("{}: no values", swhat())))?;
+            let vwhat = || format!("accessor {index} sparse values");
+            let vview = get_ref(&self.json, vals, "bufferView", "bufferViews", &vwhat)?
+                .ok_or_else(|| BakeError(format!("{}: no bufferView", vwhat())))?;
+            let (vbytes, _) = self.view_bytes(vview, &vwhat)?;
+            let voff = to_usize(get_uint(vals, "byteOffset", &vwhat)?.unwrap_or(0), &vwhat)?;
+            if voff
+                .checked_add(n * elem_size)
+                .is_none_or(|e| e > vbytes.len())
+            {
+                return err(format!(
+                    "{}: {n} values run past the end of bufferView {vview}",
+                    vwhat()
+                ));
+            }
+            for s in 0..n {
+                let target = read_component(&ibytes[ioff + s * isize..], ictype, false) as usize;
+                if target >= count {
+                    return err(format!(
+                        "{}: index {target} (entry {s}) out of range (count {count})",
+                        iwhat()
+                    ));
+                }
+                for (k, &o) in offs.iter().enumerate() {
+                    values[target * comps + k] =
+                        read_component(&vbytes[voff + s * elem_size + o..], ctype, normalized);
+                }
+            }
+        }
+        if ctype == 5126 && values.iter().any(|v| !v.is_finite()) {
+            return err(format!("{}: contains NaN or infinite values", what()));
+        }
+        Ok(AccessorData {
+            count,
+            components: comps,
+            values,
+        })
+    }
+
+    /// Read an accessor and check its element width (`components`) and, if given, its count.
+    pub fn accessor_checked(
+        &self,
+        index: usize,
+        components: usize,
+        count: Option<usize>,
+        role: &str,
+    ) -> Result<AccessorData, BakeError> {
+        let a = self.accessor(index)?;
+        if a.components != components {
+            return err(format!(
+                "accessor {index} ({role}): {} components per element, expected {components}",
+                a.components
+            ));
+        }
+        if let Some(c) = count {
+            if a.count != c {
+                return err(format!(
+                    "accessor {index} ({role}): count {} does not match the expected {c}",
+                    a.count
+                ));
+            }
+        }
+        Ok(a)
+    }
+
+    /// Read primitive `prim` of mesh `mesh`: positions, triangles, skin sets, morph targets.
+    pub fn primitive(&self, mesh: usize, prim: usize) -> Result<PrimitiveData, BakeError> {
+        let what = || format!("mesh {mesh} primitive {prim}");
+        let mdef = self
+            .get("meshes", mesh)
+            .ok_or_else(|| BakeError(format!("mesh {mesh} does not exist")))?;
+        let pdef = array(mdef, "primitives")
+            .get(prim)
+            .ok_or_else(|| BakeError(format!("{}: does not exist", what())))?;
+        let attrs = pdef
+            .get("attributes")
+            .ok_or_else(|| BakeError(format!("{}: no attributes", what())))?;
+        let pos_acc = get_ref(&self.json, attrs, "POSITION", "accessors", &what)?
+            .ok_or_else(|| BakeError(format!("{}: no POSITION attribute", what())))?;
+        let pos = self.accessor_checked(pos_acc, 3, None, "POSITION")?;
+        let n = pos.count;
+        let positions: Vec<[f64; 3]> = pos
+            .values
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        let mode = get_uint(pdef, "mode", &what)?.unwrap_or(4);
+        let indices: Vec<u32> = match get_ref(&self.json, pdef, "indices", "accessors", &what)? {
+            Some(ia) => {
+                let a = self.accessor_checked(ia, 1, None, "indices")?;
+                let mut out = Vec::with_capacity(a.count);
+                for (k, &v) in a.values.iter().enumerate() {
+                    if v < 0.0 || v >= n as f64 || v.fract() != 0.0 {
+                        return err(format!(
+                            "accessor {ia} (indices of {}): index {v} at {k} out of range ({n} vertices)",
+                            what()
+                        ));
+                    }
+                    out.push(v as u32);
+                }
+                out
+            }
+            None => (0..n as u32).collect(),
+        };
+        let triangles = match mode {
+            4 => {
+                if indices.len() % 3 != 0 {
+                    return err(format!(
+                        "{}: {} indices is not a multiple of 3",
+                        what(),
+                        indices.len()
+                    ));
+                }
+                indices
+                    .chunks_exact(3)
+                    .map(|t| [t[0], t[1], t[2]])
+                    .collect()
+            }
+            5 => (2..indices.len())
+                .map(|i| {
+                    if i % 2 == 0 {
+                        [indices[i - 2], indices[i - 1], indices[i]]
+                    } else {
+                        [indices[i - 1], indices[i - 2], indices[i]]
+                    }
+                })
+                .collect(),
+            6 => (2..indices.len())
+                .map(|i| [indices[0], indices[i - 1], indices[i]])
+                .collect(),
+            0..=3 => Vec::new(),
+            m => return err(format!("{}: invalid mode {m}", what())),
+        };
+        let mut skin_sets = Vec::new();
+        for set in 0.. {
+            let jk = format!("JOINTS_{set}");
+            let wk = format!("WEIGHTS_{set}");
+            let j = get_ref(&self.json, attrs, &jk, "accessors", &what)?;
+            let w = get_ref(&self.json, attrs, &wk, "accessors", &what)?;
+            match (j, w) {
+                (None, None) => break,
+                (Some(j), Some(w)) => {
+                    let ja = self.accessor_checked(j, 4, Some(n), &jk)?;
+                    let wa = self.accessor_checked(w, 4, Some(n), &wk)?;
+                    let joints = ja
+                        .values
+                        .chunks_exact(4)
+                        .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32, c[3] as u32])
+                        .collect();
+                    let weights = wa
+                        .values
+                        .chunks_exact(4)
+                        .map(|c| [c[0], c[1], c[2], c[3]])
+                        .collect();
+                    skin_sets.push((joints, weights));
+                }
+                _ => return err(format!("{}: {jk} and {wk} must come together", what())),
+            }
+        }
+        let mut targets = Vec::new();
+        for (t, tdef) in array(pdef, "targets").iter().enumerate() {
+            let twhat = || format!("mesh {mesh} primitive {prim} target {t}");
+            match get_ref(&self.json, tdef, "POSITION", "accessors", &twhat)? {
+                Some(a) => {
+                    let d =
+                        self.accessor_checked(a, 3, Some(n), &format!("{} POSITION", twhat()))?;
+                    targets.push(
+                        d.values
+                            .chunks_exact(3)
+                            .map(|c| [c[0], c[1], c[2]])
+                            .collect(),
+                    );
+                }
+                None => targets.push(Vec::new()),
+            }
+        }
+        Ok(PrimitiveData {
+            positions,
+            triangles,
+            mode,
+            skin_sets,
+            targets,
+        })
+    }
+
+    /// Read and validate animation `index`.
+    pub fn animation(&self, index: usize) -> Result<Animation, BakeError> {
+        let what = || format!("animation {index}");
+        let adef = self
+            .get("animations", index)
+            .ok_or_else(|| BakeError(format!("{} does not exist", what())))?;
+        let name = adef
+            .get("name")
+            .and_then(Value::as_str)
+            .unwrap_or("")
+            .to_string();
+        let samplers = array(adef, "samplers");
+        let mut channels = Vec::new();
+        for (c, cdef) in array(adef, "channels").iter().enumerate() {
+            let cwhat = || format!("animation {index} channel {c}");
+            let target = cdef
+                .get("target")
+                .ok_or_else(|| BakeError(format!("{}: no target", cwhat())))?;
+            let Some(node) = get_ref(&self.json, target, "node", "nodes", &cwhat)? else {
+                continue; // no node: driven by an extension (e.g. KHR_animation_pointer)
+            };
+            let path = match target.get("path").and_then(Value::as_str) {
+                Some("translation") => Path::Translation,
+                Some("rotation") => Path::Rotation,
+                Some("scale") => Path::Scale,
+                Some("weights") => Path::Weights,
+                Some(_) => continue, // pointer / extension paths do not move geometry here
+                None => return err(format!("{}: target has no path", cwhat())),
+            };
+            let s = get_uint(cdef, "sampler", &cwhat)?
+                .ok_or_else(|| BakeError(format!("{}: no sampler", cwhat())))?;
+            let sdef = samplers.get(s as usize).ok_or_else(|| {
+                BakeError(format!(
+                    "{}: sampler {s} out of range ({} samplers)",
+                    cwhat(),
+                    samplers.len()
+                ))
+            })?;
+            let swhat = || format!("animation {index} sampler {s}");
+            let interpolation = match sdef.get("interpolation").and_then(Value::as_str) {
+                None | Some("LINEAR") => Interpolation::Linear,
+                Some("STEP") => Interpolation::Step,
+                Some("CUBICSPLINE") => Interpolation::CubicSpline,
+                Some(o) => return err(format!("{}: unknown interpolation {o:?}", swhat())),
+            };
+            let input = get_ref(&self.json, sdef, "input", "accessors", &swhat)?
+                .ok_or_else(|| BakeError(format!("{}: no input", swhat())))?;
+            let output = get_ref(&self.json, sdef, "output", "accessors", &swhat)?
+                .ok_or_else(|| BakeError(format!("{}: no output", swhat())))?;
+            let times = self
+                .accessor_checked(input, 1, None, "sampler input")?
+                .values;
+            if times.is_empty() {
+                return err(format!("{}: input accessor {input} has no keys", swhat()));
+            }
+            if times.windows(2).any(|w| w[1] < w[0]) {
+                return err(format!(
+                    "{}: input accessor {input} key times are not increasing",
+                    swhat()
+                ));
+            }
+            let out = self.accessor(output)?;
+            let per_key = if interpolation == Interpolation::CubicSpline {
+                3
+            } else {
+                1
+            };
+            let components = match path {
+                Path::Translation | Path::Scale => 3,
+                Path::Rotation => 4,
+                Path::Weights => {
+                    let total = out.count * out.components;
+                    let keys = times.len() * per_key;
+                    if out.components != 1 || total % keys != 0 {
+                        return err(format!(
+                            "{}: output accessor {output} has {} values, not a multiple of {keys} keys",
+                            swhat(),
+                            total
+                        ));
+                    }
+                    total / keys
+                }
+            };
+            if out.components != components && path != Path::Weights {
+                return err(format!(
+                    "{}: output accessor {output} has {} components, expected {components}",
+                    swhat(),
+                    out.components
+                ));
+            }
+            if out.values.len() != times.len() * per_key * components {
+                return err(format!(
+                    "{}: output accessor {output} has {} elements, expected {} for {} keys",
+                    swhat(),
+                    out.count,
+                    times.len() * per_key * components / out.components.max(1),
+                    times.len()
+                ));
+            }
+            channels.push(Channel {
+                node,
+                path,
+                sampler: Sampler {
+                    times,
+                    values: out.values,
+                    components,
+                    interpolation,
+                },
+            });
+        }
+        Ok(Animation { name, channels })
+    }
+}
+
+/// Reject the compression extensions this reader cannot decode, naming them and the way out.
+fn check_extensions(json: &Value) -> Result<(), BakeError> {
+    for ext in array(json, "extensionsRequired") {
+        if let Some(name) = ext.as_str() {
+            if COMPRESSION_EXTENSIONS.contains(&name) {
+                return err(format!(
+                    "the file requires {name}, which gltf-sac cannot decode: produce an uncompressed \
+                     file first (re-export without mesh compression, e.g. `gltfpack -i in.glb -o out.glb -noq` \
+                     without -c/-cc, or glTF-Transform without the meshopt/draco step)"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
