@@ -31,6 +31,15 @@ console.error = (...a) => {
   origError(...a);
 };
 console.warn = () => {};
+// Node has no ProgressEvent; FileLoader (data: URIs of .gltf buffers) creates them.
+if (typeof globalThis.ProgressEvent === "undefined") {
+  globalThis.ProgressEvent = class ProgressEvent extends Event {
+    constructor(type, init = {}) {
+      super(type);
+      Object.assign(this, init);
+    }
+  };
+}
 
 function parse(buf, dir) {
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);

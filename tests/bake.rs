@@ -1,0 +1,525 @@
+//! Baking glTF animations: reader edge cases on small generated documents, and agreement with
+//! three.js (GLTFLoader + AnimationMixer, CPU skinning/morphing, tools/three_eval.mjs) on the
+//! Khronos and three.js samples in ../shared/data.
+
+use gltf_sac::bake::{self, read::Document, BakedClip, StreamSpace};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+// ---------------------------------------------------------------------------------------------
+// Small generated documents.
+
+fn b64(bytes: &[u8]) -> String {
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::new();
+    for c in bytes.chunks(3) {
+        let n = (c[0] as u32) << 16
+            | (*c.get(1).unwrap_or(&0) as u32) << 8
+            | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            if k <= c.len() {
+                s.push(T[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+fn doc(mut json: Value, bin: &[u8]) -> Result<Document, bake::BakeError> {
+    json["asset"] = json!({"version": "2.0"});
+    json["buffers"] = json!([{"byteLength": bin.len(),
+        "uri": format!("data:application/octet-stream;base64,{}", b64(bin))}]);
+    Document::from_bytes(serde_json::to_string(&json).unwrap().as_bytes(), None)
+}
+
+fn f32s(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+#[test]
+fn accessors_all_component_types_normalized_strided() {
+    // bufferView 0: 2 elements of VEC2 i8 normalized with stride 4
+    let mut bin = vec![127u8, 0x81, 0, 0, 0x80, 64, 0, 0];
+    // bufferView 1: u16 normalized SCALAR x2; i16 x2; u32 x1; f32 x1
+    bin.extend(65535u16.to_le_bytes());
+    bin.extend(0u16.to_le_bytes());
+    bin.extend((-32768i16).to_le_bytes());
+    bin.extend(16384i16.to_le_bytes());
+    bin.extend(123456789u32.to_le_bytes());
+    bin.extend(f32s(&[1.5]));
+    let d = doc(
+        json!({
+            "bufferViews": [{"buffer": 0, "byteLength": 8, "byteStride": 4},
+                            {"buffer": 0, "byteOffset": 8, "byteLength": 16}],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5120, "normalized": true, "count": 2, "type": "VEC2"},
+                {"bufferView": 1, "componentType": 5123, "normalized": true, "count": 2, "type": "SCALAR"},
+                {"bufferView": 1, "byteOffset": 4, "componentType": 5122, "normalized": true, "count": 2, "type": "SCALAR"},
+                {"bufferView": 1, "byteOffset": 8, "componentType": 5125, "count": 1, "type": "SCALAR"},
+                {"bufferView": 1, "byteOffset": 12, "componentType": 5126, "count": 1, "type": "SCALAR"},
+                {"bufferView": 0, "componentType": 5121, "count": 2, "type": "VEC2"}
+            ]
+        }),
+        &bin,
+    )
+    .unwrap();
+    assert_eq!(
+        d.accessor(0).unwrap().values,
+        vec![1.0, -1.0, -1.0, 64.0 / 127.0]
+    );
+    assert_eq!(d.accessor(1).unwrap().values, vec![1.0, 0.0]);
+    assert_eq!(d.accessor(2).unwrap().values, vec![-1.0, 16384.0 / 32767.0]);
+    assert_eq!(d.accessor(3).unwrap().values, vec![123456789.0]);
+    assert_eq!(d.accessor(4).unwrap().values, vec![1.5]);
+    assert_eq!(
+        d.accessor(5).unwrap().values,
+        vec![127.0, 129.0, 128.0, 64.0]
+    );
+}
+
+#[test]
+fn sparse_accessors_with_and_without_base() {
+    let mut bin = f32s(&[1.0, 2.0, 3.0, 4.0]); // base, view 0
+    bin.extend([3u8, 1, 0, 0]); // indices u8, view 1 (2 used)
+    bin.extend(f32s(&[40.0, 20.0])); // values, view 2
+    let d = doc(
+        json!({
+            "bufferViews": [{"buffer": 0, "byteLength": 16}, {"buffer": 0, "byteOffset": 16, "byteLength": 4},
+                            {"buffer": 0, "byteOffset": 20, "byteLength": 8}],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5126, "count": 4, "type": "SCALAR",
+                 "sparse": {"count": 2, "indices": {"bufferView": 1, "componentType": 5121},
+                            "values": {"bufferView": 2}}},
+                {"componentType": 5126, "count": 4, "type": "SCALAR",
+                 "sparse": {"count": 2, "indices": {"bufferView": 1, "componentType": 5121},
+                            "values": {"bufferView": 2}}},
+                {"componentType": 5126, "count": 2, "type": "SCALAR",
+                 "sparse": {"count": 2, "indices": {"bufferView": 1, "componentType": 5121},
+                            "values": {"bufferView": 2}}}
+            ]
+        }),
+        &bin,
+    )
+    .unwrap();
+    assert_eq!(d.accessor(0).unwrap().values, vec![1.0, 20.0, 3.0, 40.0]);
+    assert_eq!(d.accessor(1).unwrap().values, vec![0.0, 20.0, 0.0, 40.0]);
+    let e = d.accessor(2).unwrap_err().to_string();
+    assert!(
+        e.contains("accessor 2 sparse indices") && e.contains("out of range"),
+        "{e}"
+    );
+}
+
+#[test]
+fn broken_files_name_the_object() {
+    let bin = f32s(&[0.0; 9]);
+    let base = json!({
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+                      {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3"},
+                      {"bufferView": 7, "componentType": 5126, "count": 1, "type": "VEC3"},
+                      {"bufferView": 0, "componentType": 5121, "count": 6, "type": "SCALAR"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 3}]}],
+        "nodes": [{"mesh": 0}]
+    });
+    let d = doc(base.clone(), &bin).unwrap();
+    let e = d.accessor(1).unwrap_err().to_string();
+    assert!(
+        e.starts_with("accessor 1:") && e.contains("past the end"),
+        "{e}"
+    );
+    let e = d.accessor(2).unwrap_err().to_string();
+    assert!(
+        e.contains("accessor 2") && e.contains("bufferView 7"),
+        "{e}"
+    );
+    let e = d.accessor(9).unwrap_err().to_string();
+    assert!(e.contains("accessor 9 does not exist"), "{e}");
+    // indices are bytes of zeros except we make one out of range
+    let mut bin2 = bin.clone();
+    bin2[2] = 5;
+    let d = doc(base.clone(), &bin2).unwrap();
+    let e = d.primitive(0, 0).unwrap_err().to_string();
+    assert!(
+        e.contains("accessor 3") && e.contains("out of range"),
+        "{e}"
+    );
+    // buffer shorter than declared, bufferView past its buffer
+    let mut j = base.clone();
+    j["bufferViews"][0]["byteLength"] = json!(40);
+    let d = doc(j, &bin).unwrap();
+    let e = d.accessor(0).unwrap_err().to_string();
+    assert!(
+        e.contains("accessor 0") && e.contains("bufferView 0"),
+        "{e}"
+    );
+    // compression extensions
+    for ext in ["EXT_meshopt_compression", "KHR_draco_mesh_compression"] {
+        let mut j = base.clone();
+        j["extensionsRequired"] = json!([ext]);
+        j["extensionsUsed"] = json!([ext]);
+        let e = doc(j, &bin).unwrap_err().to_string();
+        assert!(e.contains(ext) && e.contains("uncompressed"), "{e}");
+    }
+    // KHR_mesh_quantization and unknown required extensions are accepted
+    let mut j = base.clone();
+    j["extensionsRequired"] = json!(["KHR_mesh_quantization", "EXT_unknown_thing"]);
+    assert!(doc(j, &bin).is_ok());
+    // garbage never panics
+    for bytes in [&b"glTF\x02\0\0\0\x0c\0\0\0"[..], b"{", b"[]", b"glTF"] {
+        assert!(Document::from_bytes(bytes, None).is_err());
+    }
+}
+
+/// Two-bone skin (quantized i16 positions with KHR_mesh_quantization) and a morph target,
+/// animated with LINEAR rotation / STEP weights; checked against hand-computed positions.
+#[test]
+fn skin_and_morph_evaluation() {
+    // positions: i16 normalized VEC3 (padded to 8 bytes stride) : (0,0,0) (0,1,0)
+    let mut bin = Vec::new();
+    for p in [[0i16, 0, 0], [0, 32767, 0]] {
+        for c in p {
+            bin.extend(c.to_le_bytes());
+        }
+        bin.extend([0u8, 0]);
+    } // 16 bytes
+    bin.extend([0u8, 0, 0, 0, 1, 0, 0, 0]); // joints u8 VEC4 (16..24)
+    bin.extend(f32s(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])); // weights (24..56)
+    bin.extend(f32s(&[0.0, 1.0])); // times (56..64)
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    bin.extend(f32s(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, h, h])); // rotations (64..96)
+    bin.extend(f32s(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0])); // morph target (96..120)
+    bin.extend(f32s(&[0.0, 1.0])); // weights output (120..128)
+    bin.extend([0u8, 1, 0, 0]); // indices (128..132): triangle 0 1 1 (degenerate is fine)
+    let d = doc(
+        json!({
+            "extensionsRequired": ["KHR_mesh_quantization"],
+            "bufferViews": [
+                {"buffer": 0, "byteLength": 16, "byteStride": 8},
+                {"buffer": 0, "byteOffset": 16, "byteLength": 8},
+                {"buffer": 0, "byteOffset": 24, "byteLength": 32},
+                {"buffer": 0, "byteOffset": 56, "byteLength": 8},
+                {"buffer": 0, "byteOffset": 64, "byteLength": 32},
+                {"buffer": 0, "byteOffset": 96, "byteLength": 24},
+                {"buffer": 0, "byteOffset": 120, "byteLength": 8},
+                {"buffer": 0, "byteOffset": 128, "byteLength": 3}],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5122, "normalized": true, "count": 2, "type": "VEC3"},
+                {"bufferView": 1, "componentType": 5121, "count": 2, "type": "VEC4"},
+                {"bufferView": 2, "componentType": 5126, "count": 2, "type": "VEC4"},
+                {"bufferView": 3, "componentType": 5126, "count": 2, "type": "SCALAR"},
+                {"bufferView": 4, "componentType": 5126, "count": 2, "type": "VEC4"},
+                {"bufferView": 5, "componentType": 5126, "count": 2, "type": "VEC3"},
+                {"bufferView": 6, "componentType": 5126, "count": 2, "type": "SCALAR"},
+                {"bufferView": 7, "componentType": 5121, "count": 3, "type": "SCALAR"}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2},
+                                         "indices": 7, "targets": [{"POSITION": 5}]}]},
+                       {"primitives": [{"attributes": {"POSITION": 0}, "indices": 7,
+                                         "targets": [{"POSITION": 5}]}], "weights": [0.5]}],
+            "skins": [{"joints": [1, 2]}],
+            "nodes": [{"mesh": 0, "skin": 0, "translation": [100.0, 0.0, 0.0]},
+                      {"children": [2]},
+                      {"translation": [0.0, 1.0, 0.0]},
+                      {"mesh": 1, "translation": [0.0, 0.0, 5.0]},
+                      {"mesh": 1}],
+            "animations": [
+                {"name": "bend", "channels": [{"sampler": 0, "target": {"node": 2, "path": "rotation"}}],
+                 "samplers": [{"input": 3, "output": 4}]},
+                {"name": "rigid", "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}}],
+                 "samplers": [{"input": 3, "output": 4}]},
+                {"channels": [{"sampler": 0, "target": {"node": 3, "path": "weights"}}],
+                 "samplers": [{"input": 3, "output": 6, "interpolation": "STEP"}]}]
+        }),
+        &bin,
+    )
+    .unwrap();
+    let clips = bake::bake(&d).unwrap();
+    assert_eq!(clips.len(), 3);
+    let c = &clips[0];
+    assert_eq!(
+        (c.name.as_str(), c.times.as_slice(), c.fps),
+        ("bend", &[0.0, 1.0][..], 1.0)
+    );
+    assert_eq!(c.streams.len(), 1, "only the skinned mesh deforms");
+    let s = &c.streams[0];
+    assert_eq!(
+        (s.node, s.mesh, s.primitive, s.space),
+        (0, 0, 0, StreamSpace::World)
+    );
+    // Frame 0: joint 1 at identity (inverse bind identity): vertex 1 = (0,1,0) + (0,1,0) of
+    // node 2 ... with identity inverse binds joint matrices are the joints' world matrices.
+    let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-5);
+    assert!(close(s.frames[0][0], [0.0, 0.0, 0.0]), "{:?}", s.frames[0]);
+    assert!(close(s.frames[0][1], [0.0, 2.0, 0.0]), "{:?}", s.frames[0]);
+    // Frame 1: node 2 rotated 90° about z at (0,1,0); vertex 1 (weight on joint 2) ->
+    // (0,1,0) + R·(0,1,0).
+    assert!(close(s.frames[1][0], [0.0, 0.0, 0.0]), "{:?}", s.frames[1]);
+    assert!(close(s.frames[1][1], [-1.0, 1.0, 0.0]), "{:?}", s.frames[1]);
+    // Rotating node 1 moves both joints as one rigid body: nothing to bake.
+    assert_eq!(clips[1].name, "rigid");
+    assert!(clips[1].streams.is_empty());
+    // Clip 3 morphs node 3 only (node 4 shares the mesh but is not animated).
+    let c = &clips[2];
+    assert_eq!(c.name, "animation_2");
+    assert_eq!(c.streams.len(), 1);
+    let s = &c.streams[0];
+    assert_eq!((s.node, s.space), (3, StreamSpace::Node));
+    assert!(close(s.frames[0][1], [0.0, 1.0, 0.0]));
+    assert!(close(s.frames[1][1], [1.0, 1.0, 0.0]));
+    let w = s.world_frames();
+    assert!(close(w[1][1], [1.0, 1.0, 5.0]));
+}
+
+#[test]
+fn non_uniform_keys_sample_at_fps() {
+    let mut bin = f32s(&[0.0, 0.1, 1.0]);
+    bin.extend(f32s(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]));
+    let d = doc(
+        json!({
+            "bufferViews": [{"buffer": 0, "byteLength": 12}, {"buffer": 0, "byteOffset": 12, "byteLength": 24}],
+            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "SCALAR"},
+                          {"bufferView": 1, "componentType": 5126, "count": 3, "type": "SCALAR"}],
+            "animations": [{"channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+                            "samplers": [{"input": 0, "output": 1}]}],
+            "nodes": [{}]
+        }),
+        &bin,
+    )
+    .unwrap();
+    let a = d.animation(0).unwrap();
+    let (fps, times) = bake::frame_times(&a, 30.0);
+    assert_eq!(fps, 30.0);
+    assert_eq!(times.len(), 31);
+    assert!((times[30] - 1.0).abs() < 1e-9);
+    // weights channel with 2 values per key on a node without a mesh: no stream, no error
+    assert!(bake::bake(&d).unwrap()[0].streams.is_empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Agreement with three.js.
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn assets() -> Vec<PathBuf> {
+    let data = repo().join("../shared/data");
+    let mut out = Vec::new();
+    for set in ["khronos", "threejs"] {
+        let Ok(dirs) = std::fs::read_dir(data.join(set)) else {
+            continue;
+        };
+        let mut dirs: Vec<_> = dirs.filter_map(|e| e.ok()).map(|e| e.path()).collect();
+        dirs.sort();
+        for d in dirs {
+            let Ok(files) = std::fs::read_dir(&d) else {
+                continue;
+            };
+            let mut files: Vec<_> = files
+                .filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| {
+                    let e = p
+                        .extension()
+                        .and_then(|e| e.to_str())
+                        .unwrap_or("")
+                        .to_lowercase();
+                    e == "glb" || e == "gltf"
+                })
+                .collect();
+            files.sort();
+            out.extend(files);
+        }
+    }
+    out
+}
+
+/// Maximum number of frames per clip compared with three.js (evenly spread, first and last
+/// included), to keep the test within its time budget; all frames when the clip has fewer.
+const MAX_FRAMES: usize = 40;
+
+fn pick_frames(n: usize) -> Vec<usize> {
+    if n <= MAX_FRAMES {
+        return (0..n).collect();
+    }
+    let mut v: Vec<usize> = (0..MAX_FRAMES)
+        .map(|i| i * (n - 1) / (MAX_FRAMES - 1))
+        .collect();
+    v.dedup();
+    v
+}
+
+struct Figure {
+    asset: String,
+    clip: String,
+    streams: usize,
+    frames: usize,
+    rel: f64,
+    note: String,
+}
+
+fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, String> {
+    let picks: Vec<Vec<usize>> = clips.iter().map(|c| pick_frames(c.times.len())).collect();
+    let request = json!({"clips": clips.iter().zip(&picks).map(|(c, p)| json!({
+        "index": c.animation,
+        "times": p.iter().map(|&f| c.times[f]).collect::<Vec<_>>(),
+        "streams": c.streams.iter().map(|s| json!({"node": s.node, "mesh": s.mesh, "primitive": s.primitive})).collect::<Vec<_>>(),
+    })).collect::<Vec<_>>()});
+    let req = tmp.join("request.json");
+    std::fs::write(&req, serde_json::to_vec(&request).unwrap()).unwrap();
+    let out = Command::new("node")
+        .arg(repo().join("tools/three_eval.mjs"))
+        .arg(path)
+        .arg(&req)
+        .output()
+        .map_err(|e| format!("node: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "three_eval failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let three: Value =
+        serde_json::from_slice(&out.stdout).map_err(|e| format!("three_eval JSON: {e}"))?;
+    let asset = path.file_name().unwrap().to_string_lossy().into_owned();
+    let mut figures = Vec::new();
+    for ((clip, picks), tc) in clips
+        .iter()
+        .zip(&picks)
+        .zip(three["clips"].as_array().unwrap())
+    {
+        let mut rel: f64 = 0.0;
+        let mut notes = Vec::new();
+        for (s, ts) in clip.streams.iter().zip(tc["streams"].as_array().unwrap()) {
+            if !ts["found"].as_bool().unwrap_or(false) {
+                notes.push(format!(
+                    "node {} mesh {} prim {} not in three.js scene",
+                    s.node, s.mesh, s.primitive
+                ));
+                continue;
+            }
+            if ts["skinned"].as_bool() == Some(true)
+                && ts["nodeWorldIdentity"].as_bool() == Some(false)
+            {
+                notes.push(format!(
+                    "node {}: three.js also applies the skinned mesh node's world matrix (spec: ignored)",
+                    s.node
+                ));
+            }
+            let world = s.world_frames();
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            let mut err: f64 = 0.0;
+            for (&f, tf) in picks.iter().zip(ts["frames"].as_array().unwrap()) {
+                let tf: Vec<f64> = tf
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap_or(f64::NAN))
+                    .collect();
+                assert_eq!(
+                    tf.len(),
+                    3 * world[f].len(),
+                    "{asset}: vertex count differs"
+                );
+                for (v, p) in world[f].iter().enumerate() {
+                    for k in 0..3 {
+                        let t = tf[3 * v + k];
+                        lo[k] = lo[k].min(t);
+                        hi[k] = hi[k].max(t);
+                        let d = (p[k] as f64 - t).abs();
+                        err = if d.is_nan() {
+                            f64::INFINITY
+                        } else {
+                            err.max(d)
+                        };
+                    }
+                }
+            }
+            let diag =
+                ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2))
+                    .sqrt();
+            rel = rel.max(if diag > 0.0 { err / diag } else { err });
+        }
+        notes.dedup();
+        figures.push(Figure {
+            asset: asset.clone(),
+            clip: clip.name.clone(),
+            streams: clip.streams.len(),
+            frames: picks.len(),
+            rel,
+            note: notes.join("; "),
+        });
+    }
+    Ok(figures)
+}
+
+/// Assets and clips where gltf-sac and three.js are known to differ, with the reason.
+const KNOWN_MISMATCH: &[(&str, &str)] = &[];
+
+#[test]
+fn agrees_with_three_js() {
+    let assets = assets();
+    if assets.is_empty() {
+        println!("SKIPPED: ../shared/data/khronos and ../shared/data/threejs not found");
+        return;
+    }
+    if Command::new("node").arg("--version").output().is_err() {
+        println!("SKIPPED: node not found");
+        return;
+    }
+    if !repo().join("node_modules/three/package.json").exists() {
+        println!("SKIPPED: node_modules/three missing (run `npm ci`)");
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("gltf-sac-bake-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mut failures = Vec::new();
+    for path in assets {
+        let t0 = std::time::Instant::now();
+        let doc = Document::open(&path).unwrap_or_else(|e| panic!("{e}"));
+        let clips = bake::bake(&doc).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let bake_s = t0.elapsed().as_secs_f64();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let figures = match compare(&path, &clips, &tmp) {
+            Ok(f) => f,
+            Err(e) => {
+                failures.push(format!("{name}: {e}"));
+                continue;
+            }
+        };
+        for f in figures {
+            let known = KNOWN_MISMATCH
+                .iter()
+                .any(|(a, c)| *a == f.asset && (*c == f.clip || c.is_empty()));
+            let ok = f.rel <= 1e-5;
+            let status = match (ok, known) {
+                (true, _) => "OK",
+                (false, true) => "KNOWN MISMATCH",
+                (false, false) => "MISMATCH",
+            };
+            println!(
+                "{:<28} {:<28} streams {:>3} frames {:>3}  max err/diag {:.2e}  {status}{}  (bake {:.2}s)",
+                f.asset,
+                f.clip,
+                f.streams,
+                f.frames,
+                f.rel,
+                if f.note.is_empty() { String::new() } else { format!("  [{}]", f.note) },
+                bake_s
+            );
+            if !ok && !known {
+                failures.push(format!("{} / {}: {:.2e}", f.asset, f.clip, f.rel));
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    assert!(
+        failures.is_empty(),
+        "disagreement with three.js:\n{}",
+        failures.join("\n")
+    );
+}
