@@ -11,7 +11,7 @@ use crate::DecodeError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, Triplet};
@@ -85,6 +85,59 @@ impl SparseCholesky {
         self.values.len()
     }
 
+    /// rhs ← A⁻¹ rhs for three right-hand sides stored interleaved (one `[x, y, z]` per row):
+    /// the same simplicial forward and backward substitution, but each nonzero of L is
+    /// visited once for all three coordinates.
+    pub fn solve3_in_place(&self, rhs: &mut [[f64; 3]], work: &mut Vec<[f64; 3]>) {
+        let SymbolicCholeskyRaw::Simplicial(simp) = self.symbolic.raw() else {
+            unreachable!("factorization is forced simplicial");
+        };
+        let l = simp.factor();
+        let (col_ptr, row_idx) = (l.col_ptr(), l.row_idx());
+        let n = self.n;
+        work.clear();
+        match self.symbolic.perm() {
+            Some(p) => work.extend(p.arrays().0.iter().map(|&f| rhs[f])),
+            None => work.extend_from_slice(rhs),
+        }
+        let x = work.as_mut_slice();
+        let v = &self.values;
+        for j in 0..n {
+            let (a, b) = (col_ptr[j], col_ptr[j + 1]);
+            let d = v[a];
+            let xj = [x[j][0] / d, x[j][1] / d, x[j][2] / d];
+            x[j] = xj;
+            for p in a + 1..b {
+                let (i, lij) = (row_idx[p], v[p]);
+                let xi = &mut x[i];
+                xi[0] -= lij * xj[0];
+                xi[1] -= lij * xj[1];
+                xi[2] -= lij * xj[2];
+            }
+        }
+        for j in (0..n).rev() {
+            let (a, b) = (col_ptr[j], col_ptr[j + 1]);
+            let mut acc = x[j];
+            for p in a + 1..b {
+                let (i, lij) = (row_idx[p], v[p]);
+                let xi = x[i];
+                acc[0] -= lij * xi[0];
+                acc[1] -= lij * xi[1];
+                acc[2] -= lij * xi[2];
+            }
+            let d = v[a];
+            x[j] = [acc[0] / d, acc[1] / d, acc[2] / d];
+        }
+        match self.symbolic.perm() {
+            Some(p) => {
+                for (r, &i) in rhs.iter_mut().zip(p.arrays().1.iter()) {
+                    *r = x[i];
+                }
+            }
+            None => rhs.copy_from_slice(x),
+        }
+    }
+
     /// rhs ← A⁻¹ rhs (any number of columns).
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
         let k = rhs.ncols();
@@ -127,6 +180,37 @@ mod tests {
                     ax -= x[(i + 1, j)];
                 }
                 assert!((ax - b[(i, j)]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn interleaved_solve_matches_the_column_solve() {
+        // a 2-D grid Laplacian plus identity: AMD reorders it, so the permutation is exercised
+        let k = 7;
+        let id = |x: usize, y: usize| y * k + x;
+        let mut t = Vec::new();
+        for y in 0..k {
+            for x in 0..k {
+                t.push(Triplet::new(id(x, y), id(x, y), 4.5));
+                if x > 0 {
+                    t.push(Triplet::new(id(x, y), id(x - 1, y), -1.0));
+                }
+                if y > 0 {
+                    t.push(Triplet::new(id(x, y), id(x, y - 1), -1.0));
+                }
+            }
+        }
+        let n = k * k;
+        let c = SparseCholesky::from_lower_triplets(n, &t).unwrap();
+        let b = Mat::<f64>::from_fn(n, 3, |i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
+        let mut x = b.clone();
+        c.solve_in_place(x.as_mut());
+        let mut y: Vec<[f64; 3]> = (0..n).map(|i| [b[(i, 0)], b[(i, 1)], b[(i, 2)]]).collect();
+        c.solve3_in_place(&mut y, &mut Vec::new());
+        for i in 0..n {
+            for j in 0..3 {
+                assert!((x[(i, j)] - y[i][j]).abs() < 1e-13, "{i} {j}");
             }
         }
     }

@@ -12,7 +12,6 @@ use crate::cholesky::SparseCholesky;
 use crate::mesh::Topology;
 use crate::DecodeError;
 use faer::sparse::Triplet;
-use faer::Mat;
 use nalgebra::{Matrix3, Vector3};
 
 /// A factored Poisson system for one topology.
@@ -137,17 +136,15 @@ impl PoissonSolver {
                 }
             }
         }
-        let mut rhs = Mat::<f64>::from_fn(self.free_count, 3, |r, c| acc[r][c]);
         if let Some(llt) = &self.llt {
-            llt.solve_in_place(rhs.as_mut());
+            llt.solve3_in_place(&mut acc, &mut Vec::new());
         }
         out.clear();
         out.extend(self.unknown.iter().enumerate().map(|(v, &u)| {
             if u == u32::MAX {
                 reference[v]
             } else {
-                let u = u as usize;
-                [rhs[(u, 0)], rhs[(u, 1)], rhs[(u, 2)]]
+                acc[u as usize]
             }
         }));
     }
