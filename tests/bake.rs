@@ -401,14 +401,6 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
                 ));
                 continue;
             }
-            if ts["skinned"].as_bool() == Some(true)
-                && ts["nodeWorldIdentity"].as_bool() == Some(false)
-            {
-                notes.push(format!(
-                    "node {}: three.js also applies the skinned mesh node's world matrix (spec: ignored)",
-                    s.node
-                ));
-            }
             let world = s.world_frames();
             let mut lo = [f64::INFINITY; 3];
             let mut hi = [f64::NEG_INFINITY; 3];

@@ -10,11 +10,11 @@
 // stdout:       {"clips": [{"index", "name", "streams": [{"node", "mesh", "primitive",
 //                 "found", "skinned", "nodeWorldIdentity", "frames": [[x, y, z, x, y, z, ...], ...]}]}]}
 //
-// Positions are where three.js renders them: for skinned meshes SkinnedMesh.getVertexPosition
-// (morph, then bone transforms; GLTFLoader binds with an identity bind matrix), which is the
-// glTF spec's world space as long as the skinned mesh node's own world matrix is the identity
-// (three.js applies that matrix on top, the spec ignores it: "nodeWorldIdentity" says whether
-// they agree); for other meshes getVertexPosition (morphed) times the node's matrixWorld.
+// Positions are where three.js renders them: Mesh.getVertexPosition (morphed, then for a
+// SkinnedMesh bone-transformed into the mesh's local space: three's default AttachedBindMode
+// uses bindMatrixInverse = inverse(matrixWorld), so rendering cancels the skinned node's own
+// transform as the glTF spec says) times the object's matrixWorld. "nodeWorldIdentity" reports
+// whether that node's world matrix is the identity.
 // Each clip is played on a freshly parsed scene, so nodes it does not animate are at rest.
 // Image / texture failures (no DOM in Node) are ignored.
 
@@ -46,30 +46,47 @@ function parse(buf, dir) {
   return new Promise((resolve, reject) => new GLTFLoader().parse(ab, dir, resolve, reject));
 }
 
-async function loadFile(file) {
-  let buf = await readFile(file);
-  // .gltf with external buffers: inline them as data URIs (no fetch of file: URLs in Node).
-  if (!file.toLowerCase().endsWith(".glb")) {
-    const json = JSON.parse(buf.toString("utf8"));
-    for (const b of json.buffers || []) {
-      if (b.uri && !b.uri.startsWith("data:")) {
-        const bin = await readFile(path.join(path.dirname(file), decodeURIComponent(b.uri)));
-        b.uri = "data:application/octet-stream;base64," + bin.toString("base64");
-      }
-    }
-    // Images are not needed for geometry; drop them so nothing tries to fetch.
-    delete json.images;
-    delete json.textures;
-    for (const m of json.materials || []) {
-      for (const k of Object.keys(m)) if (k.endsWith("Texture")) delete m[k];
-      if (m.pbrMetallicRoughness) {
-        delete m.pbrMetallicRoughness.baseColorTexture;
-        delete m.pbrMetallicRoughness.metallicRoughnessTexture;
-      }
-    }
-    buf = Buffer.from(JSON.stringify(json));
+// Images are not needed for geometry and cannot be decoded without a DOM: drop textures and
+// images, and give every material no texture references (materials keep their indices).
+function stripImages(json) {
+  delete json.images;
+  delete json.textures;
+  delete json.samplers;
+  if (json.materials) json.materials = json.materials.map((m) => ({ name: m.name }));
+  if (json.extensionsRequired) {
+    json.extensionsRequired = json.extensionsRequired.filter((e) => !/texture/i.test(e));
   }
-  return buf;
+}
+
+async function loadFile(file) {
+  const buf = await readFile(file);
+  if (buf.readUInt32LE(0) === 0x46546c67) {
+    // GLB: rewrite the JSON chunk, keep the other chunks.
+    const jsonLen = buf.readUInt32LE(12);
+    const json = JSON.parse(buf.subarray(20, 20 + jsonLen).toString("utf8"));
+    stripImages(json);
+    let text = Buffer.from(JSON.stringify(json));
+    const pad = (4 - (text.length % 4)) % 4;
+    text = Buffer.concat([text, Buffer.alloc(pad, 0x20)]);
+    const rest = buf.subarray(20 + jsonLen);
+    const head = Buffer.alloc(20);
+    head.writeUInt32LE(0x46546c67, 0);
+    head.writeUInt32LE(2, 4);
+    head.writeUInt32LE(20 + text.length + rest.length, 8);
+    head.writeUInt32LE(text.length, 12);
+    head.writeUInt32LE(0x4e4f534a, 16);
+    return Buffer.concat([head, text, rest]);
+  }
+  // .gltf with external buffers: inline them as data URIs (no fetch of file: URLs in Node).
+  const json = JSON.parse(buf.toString("utf8"));
+  for (const b of json.buffers || []) {
+    if (b.uri && !b.uri.startsWith("data:")) {
+      const bin = await readFile(path.join(path.dirname(file), decodeURIComponent(b.uri)));
+      b.uri = "data:application/octet-stream;base64," + bin.toString("base64");
+    }
+  }
+  stripImages(json);
+  return Buffer.from(JSON.stringify(json));
 }
 
 function nodeOf(parser, o) {
@@ -123,7 +140,7 @@ async function main() {
         const f = new Array(3 * n);
         for (let i = 0; i < n; i++) {
           o.getVertexPosition(i, v);
-          if (!o.isSkinnedMesh) v.applyMatrix4(o.matrixWorld);
+          v.applyMatrix4(o.matrixWorld);
           f[3 * i] = v.x;
           f[3 * i + 1] = v.y;
           f[3 * i + 2] = v.z;

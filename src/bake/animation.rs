@@ -6,7 +6,7 @@
 //! Everything is evaluated in `f64`.
 
 use super::read::{err, Animation, BakeError, Document, Interpolation, Path, Sampler};
-use nalgebra::{Matrix3, Matrix4, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
 use serde_json::Value;
 
 /// A node's local transform as translation, rotation (x, y, z, w) and scale.
@@ -28,25 +28,35 @@ impl Default for Trs {
 }
 
 impl Trs {
-    /// T · R · S. The rotation is normalized first (quantized keys are not exactly unit).
+    /// T · R · S with the usual quaternion-to-matrix formula. The quaternion is used as given:
+    /// the spec requires unit quaternions, and files whose keys are slightly off unit (rounded
+    /// or quantized keys) then render as three.js renders them (it does not normalize either).
     pub fn matrix(&self) -> Matrix4<f64> {
         let [x, y, z, w] = self.rotation;
-        let q = Quaternion::new(w, x, y, z);
-        let r = if q.norm() > 0.0 {
-            UnitQuaternion::from_quaternion(q)
-        } else {
-            UnitQuaternion::identity()
-        };
-        let mut m = r.to_homogeneous();
-        for c in 0..3 {
-            for row in 0..3 {
-                m[(row, c)] *= self.scale[c];
-            }
-        }
-        for row in 0..3 {
-            m[(row, 3)] = self.translation[row];
-        }
-        m
+        let [sx, sy, sz] = self.scale;
+        let (x2, y2, z2) = (x + x, y + y, z + z);
+        let (xx, xy, xz) = (x * x2, x * y2, x * z2);
+        let (yy, yz, zz) = (y * y2, y * z2, z * z2);
+        let (wx, wy, wz) = (w * x2, w * y2, w * z2);
+        let [tx, ty, tz] = self.translation;
+        Matrix4::new(
+            (1.0 - (yy + zz)) * sx,
+            (xy - wz) * sy,
+            (xz + wy) * sz,
+            tx,
+            (xy + wz) * sx,
+            (1.0 - (xx + zz)) * sy,
+            (yz - wx) * sz,
+            ty,
+            (xz - wy) * sx,
+            (yz + wx) * sy,
+            (1.0 - (xx + yy)) * sz,
+            tz,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        )
     }
 
     /// Decompose an affine matrix (no shear) into TRS, as engines do for animated nodes that
@@ -139,23 +149,31 @@ fn normalize(q: &mut [f64]) {
     }
 }
 
-/// Shortest-path spherical linear interpolation of quaternions (x, y, z, w).
+/// Shortest-path spherical linear interpolation of quaternions (x, y, z, w). Keys are used as
+/// given (see [`Trs::matrix`]); for nearly equal keys a normalized linear interpolation is used
+/// (both as three.js's `Quaternion.slerpFlat` does).
 pub fn slerp(a: &[f64], b: &[f64], u: f64, out: &mut [f64]) {
-    let mut cos = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
-    let dir = if cos >= 0.0 { 1.0 } else { -1.0 };
-    cos *= dir;
-    let sqr_sin = 1.0 - cos * cos;
-    let (s0, s1) = if sqr_sin > f64::EPSILON {
-        let sin = sqr_sin.sqrt();
-        let angle = sin.atan2(cos);
-        (((1.0 - u) * angle).sin() / sin, (u * angle).sin() / sin)
-    } else {
-        (1.0 - u, u) // nearly parallel: lerp, normalized below
-    };
-    for i in 0..4 {
-        out[i] = a[i] * s0 + b[i] * s1 * dir;
+    if a == b {
+        out.copy_from_slice(a);
+        return;
     }
-    normalize(out);
+    let mut dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+    let dir = if dot < 0.0 { -1.0 } else { 1.0 };
+    dot *= dir;
+    if dot < 0.9995 {
+        let theta = dot.acos();
+        let sin = theta.sin();
+        let s0 = ((1.0 - u) * theta).sin() / sin;
+        let s1 = (u * theta).sin() / sin;
+        for i in 0..4 {
+            out[i] = a[i] * s0 + b[i] * s1 * dir;
+        }
+    } else {
+        for i in 0..4 {
+            out[i] = a[i] * (1.0 - u) + b[i] * u * dir;
+        }
+        normalize(out);
+    }
 }
 
 /// The node graph: parents, an order in which parents come before children, rest transforms.
