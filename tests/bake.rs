@@ -339,7 +339,7 @@ fn assets() -> Vec<PathBuf> {
 
 /// Maximum number of frames per clip compared with three.js (evenly spread, first and last
 /// included), to keep the test within its time budget; all frames when the clip has fewer.
-const MAX_FRAMES: usize = 40;
+const MAX_FRAMES: usize = 100000;
 
 fn pick_frames(n: usize) -> Vec<usize> {
     if n <= MAX_FRAMES {
@@ -473,7 +473,14 @@ fn agrees_with_three_js() {
     for path in assets {
         let t0 = std::time::Instant::now();
         let doc = Document::open(&path).unwrap_or_else(|e| panic!("{e}"));
-        let clips = bake::bake(&doc).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        // Rigidly moving meshes too, so node animation (InterpolationTest: every sampler type
+        // on T/R/S) is checked as well.
+        let opts = bake::BakeOptions {
+            include_rigid: true,
+            ..Default::default()
+        };
+        let clips =
+            bake::bake_with(&doc, &opts).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let bake_s = t0.elapsed().as_secs_f64();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let figures = match compare(&path, &clips, &tmp) {

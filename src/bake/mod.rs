@@ -41,13 +41,22 @@ use read::{err, Path};
 pub struct BakeOptions {
     /// Sampling rate for clips whose key times are not uniform.
     pub fps: f64,
+    /// Also bake primitives the clip only moves rigidly (a node animation above them, or all
+    /// their joints moving as one body). Off for conversion; used to check the evaluator.
+    pub include_rigid: bool,
 }
 
 impl Default for BakeOptions {
     fn default() -> Self {
-        BakeOptions { fps: 30.0 }
+        BakeOptions {
+            fps: 30.0,
+            include_rigid: false,
+        }
     }
 }
+
+/// Most frames one clip may have (a hostile or mistaken duration cannot exhaust memory).
+pub const MAX_FRAMES: usize = 1 << 20;
 
 /// The space a stream's frames are in (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -137,7 +146,7 @@ pub fn frame_times(anim: &read::Animation, fps: f64) -> (f64, Vec<f64>) {
     if uniform {
         return (1.0 / dt, keys);
     }
-    let n = ((t1 - t0) * fps - 1e-9).ceil().max(0.0) as usize + 1;
+    let n = (((t1 - t0) * fps - 1e-9).ceil().max(0.0) as usize).min(MAX_FRAMES - 1) + 1;
     let times = (0..n).map(|i| (t0 + i as f64 / fps).min(t1)).collect();
     (fps, times)
 }
@@ -207,7 +216,7 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
                     *d = w.get(k).copied().unwrap_or(0.0);
                 }
             }
-            if skin.is_none() && ntargets == 0 {
+            if skin.is_none() && ntargets == 0 && !opts.include_rigid {
                 continue; // can only move rigidly
             }
             candidates.push(Candidate {
@@ -224,6 +233,12 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
     let mut clips = Vec::with_capacity(anims.len());
     for (ai, anim) in anims.iter().enumerate() {
         let (fps, times) = frame_times(anim, opts.fps);
+        if times.len() >= MAX_FRAMES {
+            return err(format!(
+                "animation {ai}: {} frames or more (limit {MAX_FRAMES}); check its key times",
+                times.len()
+            ));
+        }
         // Which candidates does this clip deform?
         let mut chosen = Vec::new();
         for (ci, c) in candidates.iter().enumerate() {
@@ -254,7 +269,12 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
                         && s.joints.iter().any(|&j| h.is_ancestor_or_self(ch.node, j))
                 })
             });
-            if morphs || skins_move {
+            let moves = opts.include_rigid
+                && anim
+                    .channels
+                    .iter()
+                    .any(|ch| ch.path != Path::Weights && h.is_ancestor_or_self(ch.node, c.node));
+            if morphs || skins_move || moves {
                 chosen.push((ci, morphs));
             }
         }
@@ -329,7 +349,7 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
         let streams = streams
             .drain(..)
             .zip(rigid)
-            .filter(|(_, r)| !*r || times.len() == 1)
+            .filter(|(_, r)| !*r || times.len() == 1 || opts.include_rigid)
             .map(|(s, _)| s)
             .collect();
         clips.push(BakedClip {

@@ -40,6 +40,8 @@ const COMPRESSION_EXTENSIONS: [&str; 2] = ["EXT_meshopt_compression", "KHR_draco
 /// Upper bound on elements of one accessor, so a hostile count cannot exhaust memory before
 /// the byte-length checks (which bound it anyway for non-sparse accessors).
 const MAX_ELEMENTS: usize = 1 << 28;
+/// Upper bound on values (elements × components) of one accessor (512 MiB as `f64`).
+const MAX_VALUES: usize = 1 << 26;
 
 /// A glTF document: its JSON and the bytes of every entry of `buffers`.
 #[derive(Debug, Clone)]
@@ -368,7 +370,7 @@ impl Document {
                 .ok_or_else(|| BakeError(format!("{}: no count", what())))?,
             &what,
         )?;
-        if count > MAX_ELEMENTS {
+        if count > MAX_ELEMENTS || count * comps > MAX_VALUES {
             return err(format!("{}: count {count} is too large", what()));
         }
         let (offs, elem_size) = element_layout(cols, rows, csize);
