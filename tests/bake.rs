@@ -364,7 +364,7 @@ struct Figure {
 fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, String> {
     let picks: Vec<Vec<usize>> = clips.iter().map(|c| pick_frames(c.times.len())).collect();
     let request = json!({"clips": clips.iter().zip(&picks).map(|(c, p)| json!({
-        "index": c.animation,
+        "index": c.animation.map(|a| a as i64).unwrap_or(-1),
         "times": p.iter().map(|&f| c.times[f]).collect::<Vec<_>>(),
         "streams": c.streams.iter().map(|s| json!({"node": s.node, "mesh": s.mesh, "primitive": s.primitive})).collect::<Vec<_>>(),
     })).collect::<Vec<_>>()});
@@ -479,8 +479,19 @@ fn agrees_with_three_js() {
             include_rigid: true,
             ..Default::default()
         };
-        let clips =
+        let mut clips =
             bake::bake_with(&doc, &opts).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        // The rest pose too (default morph weights, node weights; assets without animations).
+        clips.push(
+            bake::bake_rest(&doc, &opts).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+        );
+        // What a conversion would bake: the deformed primitives only.
+        let mut deformed: Vec<usize> = bake::bake(&doc)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+            .iter()
+            .map(|c| c.streams.len())
+            .collect();
+        deformed.push(0);
         let bake_s = t0.elapsed().as_secs_f64();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let figures = match compare(&path, &clips, &tmp) {
@@ -490,7 +501,7 @@ fn agrees_with_three_js() {
                 continue;
             }
         };
-        for f in figures {
+        for (f, deformed) in figures.into_iter().zip(deformed) {
             let known = KNOWN_MISMATCH
                 .iter()
                 .any(|(a, c)| *a == f.asset && (*c == f.clip || c.is_empty()));
@@ -501,10 +512,11 @@ fn agrees_with_three_js() {
                 (false, false) => "MISMATCH",
             };
             println!(
-                "{:<28} {:<28} streams {:>3} frames {:>3}  max err/diag {:.2e}  {status}{}  (bake {:.2}s)",
+                "{:<24} {:<24} streams {:>3} (deformed {:>2}) frames {:>3}  max err/diag {:.2e}  {status}{}  (bake {:.2}s)",
                 f.asset,
                 f.clip,
                 f.streams,
+                deformed,
                 f.frames,
                 f.rel,
                 if f.note.is_empty() { String::new() } else { format!("  [{}]", f.note) },

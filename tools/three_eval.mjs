@@ -5,7 +5,7 @@
 //
 //   node tools/three_eval.mjs <file.glb|file.gltf> <request.json>
 //
-// request.json: {"clips": [{"index": <animation index>, "times": [t...],
+// request.json: {"clips": [{"index": <animation index, -1: rest pose>, "times": [t...],
 //                           "streams": [{"node": n, "mesh": m, "primitive": p}, ...]}, ...]}
 // stdout:       {"clips": [{"index", "name", "streams": [{"node", "mesh", "primitive",
 //                 "found", "skinned", "nodeWorldIdentity", "frames": [[x, y, z, x, y, z, ...], ...]}]}]}
@@ -114,7 +114,8 @@ async function main() {
   for (const req of request.clips) {
     const gltf = await parse(buf, path.dirname(file) + "/");
     const parser = gltf.parser;
-    const clip = gltf.animations[req.index];
+    // index -1: the rest pose (no clip played).
+    const clip = req.index >= 0 ? gltf.animations[req.index] : null;
     const meshes = [];
     gltf.scene.traverse((o) => o.isMesh && meshes.push(o));
     const streams = req.streams.map((s) => {
@@ -125,13 +126,17 @@ async function main() {
       return { ...s, obj: o, found: !!o, skinned: !!o?.isSkinnedMesh, frames: [] };
     });
     const mixer = new THREE.AnimationMixer(gltf.scene);
-    const action = mixer.clipAction(clip);
-    action.setLoop(THREE.LoopOnce, 1);
-    action.clampWhenFinished = true;
+    const action = clip && mixer.clipAction(clip);
+    if (action) {
+      action.setLoop(THREE.LoopOnce, 1);
+      action.clampWhenFinished = true;
+    }
     for (const t of req.times) {
-      action.reset();
-      action.play();
-      mixer.setTime(t);
+      if (action) {
+        action.reset();
+        action.play();
+        mixer.setTime(t);
+      }
       gltf.scene.updateMatrixWorld(true);
       for (const s of streams) {
         const o = s.obj;
@@ -151,7 +156,7 @@ async function main() {
     }
     out.clips.push({
       index: req.index,
-      name: clip.name,
+      name: clip ? clip.name : "rest",
       streams: streams.map(({ obj, ...rest }) => rest),
     });
   }

@@ -109,8 +109,8 @@ impl BakedStream {
 pub struct BakedClip {
     /// The animation's name (`animation_<index>` when it has none).
     pub name: String,
-    /// Index in `animations`.
-    pub animation: usize,
+    /// Index in `animations` (`None` for [`bake_rest`]).
+    pub animation: Option<usize>,
     /// Frame rate: 1 / key interval for uniform keys, else the requested rate.
     pub fps: f64,
     /// Time of each frame in seconds (glTF time, not shifted to start at 0).
@@ -163,13 +163,31 @@ struct Candidate {
 
 /// Bake every animation of `doc`.
 pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, BakeError> {
+    bake_impl(doc, opts, false)
+}
+
+/// The rest pose (no animation: node transforms and node / mesh default morph weights) of every
+/// skinned or morphed primitive instance (every instance with `include_rigid`), as a one-frame
+/// clip named "rest" with `animation: None`.
+pub fn bake_rest(doc: &Document, opts: &BakeOptions) -> Result<BakedClip, BakeError> {
+    Ok(bake_impl(doc, opts, true)?.remove(0))
+}
+
+fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<BakedClip>, BakeError> {
     if !(opts.fps.is_finite() && opts.fps > 0.0) {
         return err(format!("fps {} must be positive", opts.fps));
     }
     let h = Hierarchy::new(doc)?;
-    let anims: Vec<read::Animation> = (0..doc.count("animations"))
-        .map(|a| doc.animation(a))
-        .collect::<Result<_, _>>()?;
+    let anims: Vec<read::Animation> = if rest {
+        vec![read::Animation {
+            name: "rest".into(),
+            channels: Vec::new(),
+        }]
+    } else {
+        (0..doc.count("animations"))
+            .map(|a| doc.animation(a))
+            .collect::<Result<_, _>>()?
+    };
     // Read every mesh primitive instance once (only if some clip could deform it).
     let mut candidates = Vec::new();
     let mut skins: Vec<Option<skin::Skin>> = vec![None; doc.count("skins")];
@@ -274,7 +292,7 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
                     .channels
                     .iter()
                     .any(|ch| ch.path != Path::Weights && h.is_ancestor_or_self(ch.node, c.node));
-            if morphs || skins_move || moves {
+            if morphs || skins_move || moves || rest {
                 chosen.push((ci, morphs));
             }
         }
@@ -349,7 +367,7 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
         let streams = streams
             .drain(..)
             .zip(rigid)
-            .filter(|(_, r)| !*r || times.len() == 1 || opts.include_rigid)
+            .filter(|(_, r)| !*r || times.len() == 1 || opts.include_rigid || rest)
             .map(|(s, _)| s)
             .collect();
         clips.push(BakedClip {
@@ -358,7 +376,7 @@ pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, B
             } else {
                 anim.name.clone()
             },
-            animation: ai,
+            animation: if rest { None } else { Some(ai) },
             fps,
             times,
             streams,
