@@ -298,6 +298,150 @@ fn non_uniform_keys_sample_at_fps() {
     assert!(bake::bake(&d).unwrap()[0].streams.is_empty());
 }
 
+/// Every JOINTS_n / WEIGHTS_n set counts, weights are normalized over all sets, and a vertex
+/// with zero weights follows the first joint of its first set (as three.js does).
+#[test]
+fn two_skin_sets_normalized() {
+    let mut bin = f32s(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]); // 0..36
+    for j in [[0u16, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]] {
+        j.iter().for_each(|x| bin.extend(x.to_le_bytes()));
+    } // 36..60
+    bin.extend(f32s(&[
+        1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ])); // 60..108
+    bin.extend([1u8, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]); // 108..120
+    bin.extend([255u8, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]); // 120..132
+    bin.extend(f32s(&[0.0, 1.0])); // 132..140
+    bin.extend(f32s(&[0.0, 0.0, 0.0, 0.0, 2.0, 0.0])); // 140..164
+    let view = |o: usize, l: usize| json!({"buffer": 0, "byteOffset": o, "byteLength": l});
+    let d = doc(
+        json!({
+            "bufferViews": [view(0, 36), view(36, 24), view(60, 48), view(108, 12), view(120, 12),
+                            view(132, 8), view(140, 24)],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+                {"bufferView": 1, "componentType": 5123, "count": 3, "type": "VEC4"},
+                {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC4"},
+                {"bufferView": 3, "componentType": 5121, "count": 3, "type": "VEC4"},
+                {"bufferView": 4, "componentType": 5121, "normalized": true, "count": 3, "type": "VEC4"},
+                {"bufferView": 5, "componentType": 5126, "count": 2, "type": "SCALAR"},
+                {"bufferView": 6, "componentType": 5126, "count": 2, "type": "VEC3"}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2,
+                                                        "JOINTS_1": 3, "WEIGHTS_1": 4}}]}],
+            "skins": [{"joints": [1, 2]}],
+            "nodes": [{"mesh": 0, "skin": 0}, {}, {}],
+            "animations": [{"channels": [{"sampler": 0, "target": {"node": 2, "path": "translation"}}],
+                            "samplers": [{"input": 5, "output": 6}]}]
+        }),
+        &bin,
+    )
+    .unwrap();
+    let clips = bake::bake(&d).unwrap();
+    let f = &clips[0].streams[0].frames[1];
+    let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6);
+    assert!(close(f[0], [1.0, 1.0, 0.0]), "{f:?}");
+    assert!(close(f[1], [0.0, 2.0, 0.0]), "{f:?}");
+    assert!(close(f[2], [0.0, 0.0, 1.0]), "{f:?}");
+    assert_eq!(clips[0].streams[0].triangles, vec![[0, 1, 2]]);
+}
+
+#[test]
+fn glb_and_external_bin() {
+    let bin = f32s(&[1.0, 2.0, 3.0]);
+    let j = json!({"asset": {"version": "2.0"}, "buffers": [{"byteLength": 12}],
+        "bufferViews": [{"buffer": 0, "byteLength": 12}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC3"}]});
+    let mut text = serde_json::to_vec(&j).unwrap();
+    while text.len() % 4 != 0 {
+        text.push(b' ');
+    }
+    let mut glb = Vec::new();
+    glb.extend(b"glTF");
+    glb.extend(2u32.to_le_bytes());
+    glb.extend(((12 + 8 + text.len() + 8 + bin.len()) as u32).to_le_bytes());
+    glb.extend((text.len() as u32).to_le_bytes());
+    glb.extend(b"JSON");
+    glb.extend(&text);
+    glb.extend((bin.len() as u32).to_le_bytes());
+    glb.extend(b"BIN\0");
+    glb.extend(&bin);
+    let d = Document::from_bytes(&glb, None).unwrap();
+    assert_eq!(d.accessor(0).unwrap().values, vec![1.0, 2.0, 3.0]);
+    // Truncated GLB: an error, not a panic.
+    for cut in [glb.len() - 1, 30, 13] {
+        assert!(Document::from_bytes(&glb[..cut], None).is_err());
+    }
+    // .gltf with a .bin beside it (percent-encoded name).
+    let dir = std::env::temp_dir().join(format!("gltf-sac-bake-bin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("my data.bin"), &bin).unwrap();
+    let mut j2 = j.clone();
+    j2["buffers"][0]["uri"] = json!("my%20data.bin");
+    std::fs::write(dir.join("a.gltf"), serde_json::to_vec(&j2).unwrap()).unwrap();
+    let d = Document::open(&dir.join("a.gltf")).unwrap();
+    assert_eq!(d.accessor(0).unwrap().values, vec![1.0, 2.0, 3.0]);
+    j2["buffers"][0]["uri"] = json!("missing.bin");
+    std::fs::write(dir.join("b.gltf"), serde_json::to_vec(&j2).unwrap()).unwrap();
+    let e = Document::open(&dir.join("b.gltf")).unwrap_err().to_string();
+    assert!(e.contains("missing.bin"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn broken_animations_name_the_object() {
+    let bin = f32s(&[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
+    let base = json!({
+        "bufferViews": [{"buffer": 0, "byteLength": 8}, {"buffer": 0, "byteOffset": 8, "byteLength": 24}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 2, "type": "SCALAR"},
+                      {"bufferView": 1, "componentType": 5126, "count": 2, "type": "VEC3"},
+                      {"bufferView": 1, "componentType": 5126, "count": 1, "type": "VEC3"}],
+        "nodes": [{}],
+        "animations": [{"channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}],
+                        "samplers": [{"input": 0, "output": 1}]}]
+    });
+    assert!(bake::bake(&doc(base.clone(), &bin).unwrap()).is_ok());
+    let cases: Vec<(Value, &str)> = vec![
+        (json!({"input": 0, "output": 2}), "animation 0 sampler 0"),
+        (
+            json!({"input": 0, "output": 1, "interpolation": "CUBICSPLINE"}),
+            "animation 0 sampler 0",
+        ),
+        (
+            json!({"input": 0, "output": 1, "interpolation": "SMOOTH"}),
+            "unknown interpolation",
+        ),
+        (json!({"input": 9, "output": 1}), "input 9 out of range"),
+        (
+            json!({"input": 1, "output": 1}),
+            "accessor 1 (sampler input)",
+        ),
+    ];
+    for (sampler, expect) in cases {
+        let mut j = base.clone();
+        j["animations"][0]["samplers"][0] = sampler;
+        let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+        assert!(e.contains(expect), "{e} / {expect}");
+    }
+    let mut j = base.clone();
+    j["animations"][0]["channels"][0]["sampler"] = json!(3);
+    let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+    assert!(
+        e.contains("animation 0 channel 0") && e.contains("sampler 3"),
+        "{e}"
+    );
+    let mut j = base.clone();
+    j["animations"][0]["channels"][0]["target"]["node"] = json!(4);
+    let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+    assert!(
+        e.contains("animation 0 channel 0") && e.contains("node 4"),
+        "{e}"
+    );
+    let mut j = base.clone();
+    j["nodes"] = json!([{"children": [1]}, {"children": [0]}]);
+    let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+    assert!(e.contains("node"), "{e}");
+}
+
 // ---------------------------------------------------------------------------------------------
 // Agreement with three.js.
 
