@@ -298,10 +298,8 @@ fn non_uniform_keys_sample_at_fps() {
     assert!(bake::bake(&d).unwrap()[0].streams.is_empty());
 }
 
-/// Every JOINTS_n / WEIGHTS_n set counts, weights are normalized over all sets, and a vertex
-/// with zero weights follows the first joint of its first set (as three.js does).
-#[test]
-fn two_skin_sets_normalized() {
+/// A skinned triangle with two JOINTS/WEIGHTS sets and a translation clip.
+fn skin_fixture() -> (Value, Vec<u8>) {
     let mut bin = f32s(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]); // 0..36
     for j in [[0u16, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]] {
         j.iter().for_each(|x| bin.extend(x.to_le_bytes()));
@@ -314,28 +312,33 @@ fn two_skin_sets_normalized() {
     bin.extend(f32s(&[0.0, 1.0])); // 132..140
     bin.extend(f32s(&[0.0, 0.0, 0.0, 0.0, 2.0, 0.0])); // 140..164
     let view = |o: usize, l: usize| json!({"buffer": 0, "byteOffset": o, "byteLength": l});
-    let d = doc(
-        json!({
-            "bufferViews": [view(0, 36), view(36, 24), view(60, 48), view(108, 12), view(120, 12),
-                            view(132, 8), view(140, 24)],
-            "accessors": [
-                {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
-                {"bufferView": 1, "componentType": 5123, "count": 3, "type": "VEC4"},
-                {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC4"},
-                {"bufferView": 3, "componentType": 5121, "count": 3, "type": "VEC4"},
-                {"bufferView": 4, "componentType": 5121, "normalized": true, "count": 3, "type": "VEC4"},
-                {"bufferView": 5, "componentType": 5126, "count": 2, "type": "SCALAR"},
-                {"bufferView": 6, "componentType": 5126, "count": 2, "type": "VEC3"}],
-            "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2,
-                                                        "JOINTS_1": 3, "WEIGHTS_1": 4}}]}],
-            "skins": [{"joints": [1, 2]}],
-            "nodes": [{"mesh": 0, "skin": 0}, {}, {}],
-            "animations": [{"channels": [{"sampler": 0, "target": {"node": 2, "path": "translation"}}],
-                            "samplers": [{"input": 5, "output": 6}]}]
-        }),
-        &bin,
-    )
-    .unwrap();
+    let j = json!({
+        "bufferViews": [view(0, 36), view(36, 24), view(60, 48), view(108, 12), view(120, 12),
+                        view(132, 8), view(140, 24)],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "VEC4"},
+            {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC4"},
+            {"bufferView": 3, "componentType": 5121, "count": 3, "type": "VEC4"},
+            {"bufferView": 4, "componentType": 5121, "normalized": true, "count": 3, "type": "VEC4"},
+            {"bufferView": 5, "componentType": 5126, "count": 2, "type": "SCALAR"},
+            {"bufferView": 6, "componentType": 5126, "count": 2, "type": "VEC3"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2,
+                                                    "JOINTS_1": 3, "WEIGHTS_1": 4}}]}],
+        "skins": [{"joints": [1, 2]}],
+        "nodes": [{"mesh": 0, "skin": 0}, {}, {}],
+        "animations": [{"channels": [{"sampler": 0, "target": {"node": 2, "path": "translation"}}],
+                        "samplers": [{"input": 5, "output": 6}]}]
+    });
+    (j, bin)
+}
+
+/// Every JOINTS_n / WEIGHTS_n set counts, weights are normalized over all sets, and a vertex
+/// with zero weights follows the first joint of its first set (as three.js does).
+#[test]
+fn two_skin_sets_normalized() {
+    let (j, bin) = skin_fixture();
+    let d = doc(j, &bin).unwrap();
     let clips = bake::bake(&d).unwrap();
     let f = &clips[0].streams[0].frames[1];
     let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6);
@@ -440,6 +443,78 @@ fn broken_animations_name_the_object() {
     j["nodes"] = json!([{"children": [1]}, {"children": [0]}]);
     let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
     assert!(e.contains("node"), "{e}");
+}
+
+/// Random corruption of indices, counts and offsets in the JSON gives errors, never panics.
+#[test]
+fn mutated_documents_never_panic() {
+    fn numbers(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+        match v {
+            Value::Number(_) => out.push(path.clone()),
+            Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| {
+                path.push(i.to_string());
+                numbers(x, path, out);
+                path.pop();
+            }),
+            Value::Object(o) => o.iter().for_each(|(k, x)| {
+                path.push(k.clone());
+                numbers(x, path, out);
+                path.pop();
+            }),
+            _ => {}
+        }
+    }
+    let (j, bin) = skin_fixture();
+    let mut paths = Vec::new();
+    numbers(&j, &mut Vec::new(), &mut paths);
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let values = [
+        json!(0),
+        json!(1),
+        json!(3),
+        json!(7),
+        json!(255),
+        json!(65535),
+        json!(4294967295u64),
+        json!(-1),
+        json!(1e30),
+        json!(0.5),
+        json!(5126),
+        json!(5120),
+    ];
+    let (mut ok, mut errs) = (0, 0);
+    for _ in 0..1500 {
+        let mut m = j.clone();
+        for _ in 0..1 + next() % 3 {
+            let p = &paths[(next() % paths.len() as u64) as usize];
+            let mut x = &mut m;
+            for k in p {
+                x = if x.is_array() {
+                    &mut x[k.parse::<usize>().unwrap()]
+                } else {
+                    &mut x[k.as_str()]
+                };
+            }
+            *x = values[(next() % values.len() as u64) as usize].clone();
+        }
+        let r = std::panic::catch_unwind(|| doc(m.clone(), &bin).and_then(|d| bake::bake(&d)));
+        match r {
+            Ok(Ok(_)) => ok += 1,
+            Ok(Err(e)) => {
+                assert!(!e.to_string().is_empty());
+                errs += 1
+            }
+            Err(_) => panic!("panic on {}", serde_json::to_string(&m).unwrap()),
+        }
+    }
+    println!("mutated documents: {ok} baked, {errs} rejected with an error");
+    assert!(errs > 100);
 }
 
 // ---------------------------------------------------------------------------------------------
