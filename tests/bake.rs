@@ -355,7 +355,7 @@ fn glb_and_external_bin() {
         "bufferViews": [{"buffer": 0, "byteLength": 12}],
         "accessors": [{"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC3"}]});
     let mut text = serde_json::to_vec(&j).unwrap();
-    while text.len() % 4 != 0 {
+    while !text.len().is_multiple_of(4) {
         text.push(b' ');
     }
     let mut glb = Vec::new();

@@ -65,6 +65,9 @@ impl AccessorData {
     }
 }
 
+/// One JOINTS_n / WEIGHTS_n set: per-vertex joint indices and weights.
+pub type SkinSet = (Vec<[u32; 4]>, Vec<[f64; 4]>);
+
 /// What the baker needs of one mesh primitive.
 #[derive(Debug, Clone, Default)]
 pub struct PrimitiveData {
@@ -74,7 +77,7 @@ pub struct PrimitiveData {
     /// glTF `mode` (4 = triangles).
     pub mode: u64,
     /// One entry per JOINTS_n / WEIGHTS_n set: per-vertex joint indices and weights.
-    pub skin_sets: Vec<(Vec<[u32; 4]>, Vec<[f64; 4]>)>,
+    pub skin_sets: Vec<SkinSet>,
     /// POSITION displacement of every morph target (empty vectors for targets without one).
     pub targets: Vec<Vec<[f64; 3]>>,
 }
@@ -550,7 +553,7 @@ impl Document {
         };
         let triangles = match mode {
             4 => {
-                if indices.len() % 3 != 0 {
+                if !indices.len().is_multiple_of(3) {
                     return err(format!(
                         "{}: {} indices is not a multiple of 3",
                         what(),
