@@ -624,6 +624,7 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
             let mut lo = [f64::INFINITY; 3];
             let mut hi = [f64::NEG_INFINITY; 3];
             let mut err: f64 = 0.0;
+            let mut worst = (0, 0, [0f32; 3], [0f64; 3]);
             for (&f, tf) in picks.iter().zip(ts["frames"].as_array().unwrap()) {
                 let tf: Vec<f64> = tf
                     .as_array()
@@ -642,18 +643,26 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
                         lo[k] = lo[k].min(t);
                         hi[k] = hi[k].max(t);
                         let d = (p[k] as f64 - t).abs();
-                        err = if d.is_nan() {
-                            f64::INFINITY
-                        } else {
-                            err.max(d)
-                        };
+                        if d.is_nan() {
+                            err = f64::INFINITY;
+                        } else if d > err {
+                            err = d;
+                            worst = (f, v, *p, [tf[3 * v], tf[3 * v + 1], tf[3 * v + 2]]);
+                        }
                     }
                 }
             }
             let diag =
                 ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2))
                     .sqrt();
-            rel = rel.max(if diag > 0.0 { err / diag } else { err });
+            let r = if diag > 0.0 { err / diag } else { err };
+            if r > 1e-5 {
+                notes.push(format!(
+                    "node {} mesh {} prim {}: worst at t = {:.4} vertex {}: {:?} vs three.js {:?}",
+                    s.node, s.mesh, s.primitive, clip.times[worst.0], worst.1, worst.2, worst.3
+                ));
+            }
+            rel = rel.max(r);
         }
         notes.dedup();
         figures.push(Figure {
@@ -666,6 +675,21 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
         });
     }
     Ok(figures)
+}
+
+/// gltfpack: $GLTFPACK, node_modules/.bin/gltfpack, or on the PATH.
+fn gltfpack() -> Option<PathBuf> {
+    let candidates = [
+        std::env::var_os("GLTFPACK").map(PathBuf::from),
+        Some(repo().join("node_modules/.bin/gltfpack")),
+        Some(PathBuf::from("gltfpack")),
+    ];
+    candidates.into_iter().flatten().find(|p| {
+        Command::new(p)
+            .arg("-v")
+            .output()
+            .is_ok_and(|o| o.status.success() || !o.stdout.is_empty() || !o.stderr.is_empty())
+    })
 }
 
 /// Assets and clips where gltf-sac and three.js are known to differ, with the reason.
@@ -689,7 +713,45 @@ fn agrees_with_three_js() {
     let tmp = std::env::temp_dir().join(format!("gltf-sac-bake-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
     let mut failures = Vec::new();
-    for path in assets {
+    let mut inputs = assets.clone();
+    // The same assets through gltfpack (KHR_mesh_quantization: integer positions, normalized
+    // rotations and weights, resampled animation), when gltfpack can be found; its meshopt
+    // output (-c) must be rejected with a clear message.
+    match gltfpack() {
+        None => println!(
+            "SKIPPED: gltfpack variants (set GLTFPACK or install the npm package gltfpack)"
+        ),
+        Some(gp) => {
+            for a in &assets {
+                let stem = a.file_stem().unwrap().to_string_lossy().into_owned();
+                let q = tmp.join(format!("{stem}.gltfpack.glb"));
+                let c = tmp.join(format!("{stem}.gltfpack-c.glb"));
+                let run = |out: &Path, extra: &[&str]| {
+                    Command::new(&gp)
+                        .arg("-i")
+                        .arg(a)
+                        .arg("-o")
+                        .arg(out)
+                        .args(extra)
+                        .output()
+                        .is_ok_and(|o| o.status.success())
+                };
+                if run(&q, &[]) {
+                    inputs.push(q);
+                } else {
+                    failures.push(format!("gltfpack failed on {}", a.display()));
+                }
+                if run(&c, &["-c"]) {
+                    let e = Document::open(&c).map(|_| ()).unwrap_err().to_string();
+                    assert!(
+                        e.contains("EXT_meshopt_compression") && e.contains("uncompressed"),
+                        "{e}"
+                    );
+                }
+            }
+        }
+    }
+    for path in inputs {
         let t0 = std::time::Instant::now();
         let doc = Document::open(&path).unwrap_or_else(|e| panic!("{e}"));
         // Rigidly moving meshes too, so node animation (InterpolationTest: every sampler type

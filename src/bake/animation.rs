@@ -99,7 +99,9 @@ pub fn sample(s: &Sampler, t: f64, rotation: bool, out: &mut [f64]) {
         &s.values[base..base + c]
     };
     let value_of = |k: usize| elem(k, if cubic { 1 } else { 0 });
-    if t <= s.times[0] || n == 1 {
+    // Strictly before the first key: clamp. At the first key itself the interpolation path is
+    // taken (u = 0), which for nearly equal rotation keys normalizes them, as three.js does.
+    if t < s.times[0] || n == 1 {
         out.copy_from_slice(value_of(0));
         return;
     }
