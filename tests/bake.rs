@@ -164,6 +164,19 @@ fn broken_files_name_the_object() {
         let e = doc(j, &bin).unwrap_err().to_string();
         assert!(e.contains(ext) && e.contains("uncompressed"), "{e}");
     }
+    // meshopt only "used", with a fallback buffer that has no data
+    let mut j = base.clone();
+    j["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
+    j["buffers"] = json!([{"byteLength": 36}, {"byteLength": 36,
+        "extensions": {"EXT_meshopt_compression": {"fallback": true}}}]);
+    j["asset"] = json!({"version": "2.0"});
+    let e = Document::from_bytes(&serde_json::to_vec(&j).unwrap(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("buffer 1") && e.contains("EXT_meshopt_compression"),
+        "{e}"
+    );
     // KHR_mesh_quantization and unknown required extensions are accepted
     let mut j = base.clone();
     j["extensionsRequired"] = json!(["KHR_mesh_quantization", "EXT_unknown_thing"]);

@@ -20,6 +20,15 @@
 //! primitive with POSITION targets). A mesh that only moves rigidly is not baked. Primitives
 //! that are points or lines are not baked.
 //!
+//! # Agreement with engines
+//! `tests/bake.rs` compares every frame with three.js (tools/three_eval.mjs) on the Khronos and
+//! three.js samples in `../shared/data`, and on their gltfpack (KHR_mesh_quantization) variants
+//! when gltfpack is available. Where the spec leaves room, three.js's choice is followed:
+//! rotation keys and node rotations that are not exactly unit (rounded or quantized) are used as
+//! given (only nearly equal LINEAR keys are renormalized, CUBICSPLINE results always are), and
+//! a vertex whose skin weights sum to 0 follows the first joint of its first set. All nodes
+//! with a mesh are baked, whether or not a scene lists them.
+//!
 //! # Frames
 //! The clip's key times (union over its channels) when they are uniformly spaced; otherwise
 //! `fps` (default 30) frames per second from the first to the last key, the last frame clamped

@@ -759,5 +759,26 @@ fn check_extensions(json: &Value) -> Result<(), BakeError> {
             }
         }
     }
+    // Used but not required: readable only if the uncompressed fallback data is present.
+    let used = |name: &str| {
+        array(json, "extensionsUsed")
+            .iter()
+            .any(|e| e.as_str() == Some(name))
+    };
+    if used("EXT_meshopt_compression") {
+        for (i, b) in array(json, "buffers").iter().enumerate() {
+            let fallback = b
+                .pointer("/extensions/EXT_meshopt_compression/fallback")
+                .and_then(Value::as_bool)
+                .unwrap_or(false);
+            if fallback && b.get("uri").is_none() {
+                return err(format!(
+                    "buffer {i} is an EXT_meshopt_compression fallback without data: gltf-sac \
+                     cannot decode EXT_meshopt_compression; produce an uncompressed file first \
+                     (e.g. `gltfpack -i in.glb -o out.glb -noq` without -c/-cc)"
+                ));
+            }
+        }
+    }
     Ok(())
 }
