@@ -481,7 +481,7 @@ fn mutated_documents_never_panic() {
     let mut paths = Vec::new();
     numbers(&j, &mut Vec::new(), &mut paths);
     let mut seed = 0x2545_f491_4f6c_dd1du64;
-    let mut next = move || {
+    let mut next = || {
         seed ^= seed << 13;
         seed ^= seed >> 7;
         seed ^= seed << 17;
@@ -528,6 +528,48 @@ fn mutated_documents_never_panic() {
     }
     println!("mutated documents: {ok} baked, {errs} rejected with an error");
     assert!(errs > 100);
+
+    // The same on real assets (when present): numbers in the JSON and bytes of the buffers.
+    for rel in [
+        "khronos/rigged-simple/RiggedSimple.glb",
+        "khronos/animated-morph-cube/AnimatedMorphCube.glb",
+        "khronos/simple-skin/SimpleSkin.gltf",
+    ] {
+        let path = repo().join("../shared/data").join(rel);
+        let Ok(d0) = Document::open(&path) else {
+            println!("SKIPPED: {rel} not found");
+            continue;
+        };
+        let mut paths = Vec::new();
+        numbers(&d0.json, &mut Vec::new(), &mut paths);
+        let (mut ok, mut errs) = (0, 0);
+        for i in 0..400 {
+            let mut d = d0.clone();
+            if i % 2 == 0 {
+                let p = &paths[(next() % paths.len() as u64) as usize];
+                let mut x = &mut d.json;
+                for k in p {
+                    x = if x.is_array() {
+                        &mut x[k.parse::<usize>().unwrap()]
+                    } else {
+                        &mut x[k.as_str()]
+                    };
+                }
+                *x = values[(next() % values.len() as u64) as usize].clone();
+            } else if let Some(b) = d.buffers.first_mut().filter(|b| !b.is_empty()) {
+                for _ in 0..8 {
+                    let at = (next() % b.len() as u64) as usize;
+                    b[at] = next() as u8;
+                }
+            }
+            match std::panic::catch_unwind(|| bake::bake(&d)) {
+                Ok(Ok(_)) => ok += 1,
+                Ok(Err(_)) => errs += 1,
+                Err(_) => panic!("{rel}: panic on mutation {i}"),
+            }
+        }
+        println!("mutated {rel}: {ok} baked, {errs} rejected with an error");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
