@@ -303,6 +303,14 @@ fn non_uniform_keys_sample_at_fps() {
     )
     .unwrap();
     let a = d.animation(0).unwrap();
+    // Uniform but sparse keys: kept as they are, or resampled on request.
+    let mut sparse = a.clone();
+    sparse.channels[0].sampler.times = vec![0.0, 1.25];
+    sparse.channels[0].sampler.values = vec![0.0, 1.0];
+    let (fps, times) = bake::frame_times(&sparse, 30.0);
+    assert_eq!((fps, times), (0.8, vec![0.0, 1.25]));
+    let (fps, times) = bake::frame_times_with(&sparse, 30.0, true);
+    assert_eq!((fps, times.len(), *times.last().unwrap()), (30.0, 39, 1.25));
     let (fps, times) = bake::frame_times(&a, 30.0);
     assert_eq!(fps, 30.0);
     assert_eq!(times.len(), 31);
@@ -811,8 +819,10 @@ fn agrees_with_three_js() {
         let doc = Document::open(&path).unwrap_or_else(|e| panic!("{e}"));
         // Rigidly moving meshes too, so node animation (InterpolationTest: every sampler type
         // on T/R/S) is checked as well.
+        // Sparse uniform keys resampled at 30 fps, so in-between poses are checked too.
         let opts = bake::BakeOptions {
             include_rigid: true,
+            resample_sparse_keys: true,
             ..Default::default()
         };
         let mut clips =

@@ -53,6 +53,9 @@ pub struct BakeOptions {
     /// Also bake primitives the clip only moves rigidly (a node animation above them, or all
     /// their joints moving as one body). Off for conversion; used to check the evaluator.
     pub include_rigid: bool,
+    /// Resample clips whose uniform keys are sparser than `fps` (e.g. RiggedFigure: two keys
+    /// 1.25 s apart) at `fps`. Off: the key times are used as the issue specifies.
+    pub resample_sparse_keys: bool,
 }
 
 impl Default for BakeOptions {
@@ -60,6 +63,7 @@ impl Default for BakeOptions {
         BakeOptions {
             fps: 30.0,
             include_rigid: false,
+            resample_sparse_keys: false,
         }
     }
 }
@@ -134,6 +138,16 @@ pub fn bake(doc: &Document) -> Result<Vec<BakedClip>, BakeError> {
 
 /// Frame times of a clip: its key times when uniform, else `fps` from first to last key.
 pub fn frame_times(anim: &read::Animation, fps: f64) -> (f64, Vec<f64>) {
+    frame_times_with(anim, fps, false)
+}
+
+/// [`frame_times`]; with `resample_sparse`, uniform keys further apart than `1 / fps` are
+/// resampled at `fps` too (in-between poses of skins are not linear in vertex positions).
+pub fn frame_times_with(
+    anim: &read::Animation,
+    fps: f64,
+    resample_sparse: bool,
+) -> (f64, Vec<f64>) {
     let mut keys: Vec<f64> = anim
         .channels
         .iter()
@@ -152,7 +166,7 @@ pub fn frame_times(anim: &read::Animation, fps: f64) -> (f64, Vec<f64>) {
     let uniform = keys
         .windows(2)
         .all(|w| ((w[1] - w[0]) - dt).abs() <= (1e-3 * dt).max(2e-6));
-    if uniform {
+    if uniform && !(resample_sparse && dt > 1.0 / fps * (1.0 + 1e-6)) {
         return (1.0 / dt, keys);
     }
     let n = (((t1 - t0) * fps - 1e-9).ceil().max(0.0) as usize).min(MAX_FRAMES - 1) + 1;
@@ -259,7 +273,7 @@ fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<Baked
 
     let mut clips = Vec::with_capacity(anims.len());
     for (ai, anim) in anims.iter().enumerate() {
-        let (fps, times) = frame_times(anim, opts.fps);
+        let (fps, times) = frame_times_with(anim, opts.fps, opts.resample_sparse_keys);
         if times.len() >= MAX_FRAMES {
             return err(format!(
                 "animation {ai}: {} frames or more (limit {MAX_FRAMES}); check its key times",
