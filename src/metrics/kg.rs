@@ -37,11 +37,8 @@ pub fn kg_error(original: &[Vec<[f32; 3]>], decoded: &[Vec<[f32; 3]>]) -> f64 {
     }
 }
 
-/// Diagonal of the axis-aligned bounding box of `points` (0 for no points).
-pub fn bbox_diagonal(points: &[[f32; 3]]) -> f64 {
-    if points.is_empty() {
-        return 0.0;
-    }
+/// Axis-aligned bounding box (lowest corner, highest corner) of `points`, in f64.
+pub fn bounding_box(points: &[[f32; 3]]) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in points {
@@ -50,6 +47,15 @@ pub fn bbox_diagonal(points: &[[f32; 3]]) -> f64 {
             hi[k] = hi[k].max(p[k] as f64);
         }
     }
+    (lo, hi)
+}
+
+/// Diagonal of the axis-aligned bounding box of `points` (0 for no points).
+pub fn bbox_diagonal(points: &[[f32; 3]]) -> f64 {
+    if points.is_empty() {
+        return 0.0;
+    }
+    let (lo, hi) = bounding_box(points);
     ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt()
 }
 

@@ -32,14 +32,7 @@ pub fn diameter(points: &[[f32; 3]]) -> f64 {
     if points.len() < 2 {
         return 0.0;
     }
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in points {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k] as f64);
-            hi[k] = hi[k].max(p[k] as f64);
-        }
-    }
+    let (lo, hi) = super::kg::bounding_box(points);
     let c = [
         (lo[0] + hi[0]) * 0.5,
         (lo[1] + hi[1]) * 0.5,
