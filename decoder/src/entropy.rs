@@ -85,15 +85,16 @@ pub fn table_from_histogram(hist: &[u64]) -> Vec<u32> {
         .collect()
 }
 
-/// Fixed model of an escape's bit length k ∈ 0..=32: f_k = 2^(15−k) for k < 15, then 1 each,
-/// the remainder on k = 0 — about k + 1 bits, since escapes are mostly just past the alphabet.
+/// Fixed model of an escape's bit length k ∈ 0..=32: f_k = 2^(15−k) for 1 ≤ k < 15, 1 for
+/// k ≥ 15, and f_0 = 2^15 − 16 so the total is 2^16 — about k + 1 bits, since escapes are
+/// mostly just past the alphabet.
 pub fn escape_length_frequencies() -> [u32; 33] {
     let mut f = [1u32; 33];
     for (k, x) in f.iter_mut().enumerate().take(15) {
         *x = 1 << (15 - k);
     }
-    let sum: u32 = f.iter().sum();
-    f[0] += (1 << PRECISION) - sum;
+    f[0] -= 16;
+    debug_assert_eq!(f.iter().sum::<u32>(), 1 << PRECISION);
     f
 }
 
@@ -252,6 +253,15 @@ impl SymbolDecoder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn escape_length_model_sums_to_one() {
+        let f = escape_length_frequencies();
+        assert_eq!(f.iter().sum::<u32>(), 1 << PRECISION);
+        assert_eq!(f[0], 32752);
+        assert_eq!(f[1], 1 << 14);
+        assert_eq!(f[32], 1);
+    }
 
     #[test]
     fn zigzag_round_trip() {
