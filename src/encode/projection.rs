@@ -147,13 +147,9 @@ impl Projector {
     ) {
         let nf = f.ncols();
         let v = &mut self.scratch_v;
-        for x in 0..nf {
-            for r in 0..v.nrows() {
-                v[(r, x)] = 0.0;
-            }
-        }
+        v.fill(0.0);
         match &self.method {
-            Method::Lsq(llt) => {
+            Method::Lsq(_) => {
                 // y = Cᵀ W f
                 for (j, t) in self.triangles.iter().enumerate() {
                     let w = self.weights[j] / 3.0;
@@ -164,15 +160,6 @@ impl Projector {
                         }
                     }
                 }
-                matmul(
-                    out.as_mut(),
-                    Accum::Replace,
-                    h.transpose(),
-                    v.as_ref(),
-                    1.0,
-                    Par::Seq,
-                );
-                llt.solve_in_place(out.as_mut());
             }
             Method::Average => {
                 let mut wsum = vec![0.0; v.nrows()];
@@ -191,14 +178,6 @@ impl Projector {
                         v[(r, x)] *= s;
                     }
                 }
-                matmul(
-                    out.as_mut(),
-                    Accum::Replace,
-                    h.transpose(),
-                    v.as_ref(),
-                    1.0,
-                    Par::Seq,
-                );
             }
             Method::Seed(llt) => {
                 // Cᵀ f
@@ -215,15 +194,19 @@ impl Projector {
                         v[(r, x)] *= self.mass[r];
                     }
                 }
-                matmul(
-                    out.as_mut(),
-                    Accum::Replace,
-                    h.transpose(),
-                    v.as_ref(),
-                    1.0,
-                    Par::Seq,
-                );
             }
+        }
+        // every method ends in r = Hᵀ v; least squares then applies G⁻¹
+        matmul(
+            out.as_mut(),
+            Accum::Replace,
+            h.transpose(),
+            v.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        if let Method::Lsq(llt) = &self.method {
+            llt.solve_in_place(out.as_mut());
         }
     }
 }
