@@ -16,6 +16,7 @@ pub mod error;
 pub mod gltf;
 pub mod laplacian;
 pub mod mesh;
+pub mod normals;
 pub mod poisson;
 pub mod reconstruct;
 pub mod rotation;

@@ -9,13 +9,12 @@
 //!   root `extensions.EXT_spectral_animation.streams[]`; the extension is in `extensionsUsed`
 //!   only, so viewers without it show the static base mesh.
 //!
-//! Modules: [`document`] (buffer/accessor builder, GLB and .gltf encoding), [`normals`],
+//! Modules: [`document`] (buffer/accessor builder, GLB and .gltf encoding),
 //! [`sac`] (the SAC file: [`write_sac`], [`to_glb_bytes`], [`add_streams`], [`read_sac`]),
 //! [`morph`] (decoded frames as a standard morph-target animation).
 
 pub mod document;
 pub mod morph;
-pub mod normals;
 pub mod sac;
 
 use std::fmt;
@@ -25,8 +24,8 @@ pub use document::{encode_glb, write_document, GltfBuilder, OutputFormat};
 pub use morph::{
     morph_animation_glb_bytes, write_morph_animation, write_morph_animation_with, MorphOptions,
 };
-pub use normals::vertex_normals;
 pub use sac::{add_streams, read_sac, to_glb_bytes, write_sac, SacFile, StreamTarget};
+pub use sac_decoder::normals::vertex_normals;
 
 /// Name of the glTF extension.
 pub const EXTENSION_NAME: &str = "EXT_spectral_animation";

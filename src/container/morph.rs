@@ -9,9 +9,9 @@
 //! `mesh.extras.targetNames`, which three.js and Blender read.
 
 use super::document::{write_document, OutputFormat, ARRAY_BUFFER};
-use super::normals::vertex_normals;
 use super::sac::base_mesh_builder;
 use super::{invalid, ContainerError};
+use sac_decoder::normals::vertex_normals;
 use serde_json::{json, Value};
 use std::path::Path;
 

@@ -4,9 +4,9 @@
 use super::document::{
     mark_extension_used, write_document, GltfBuilder, OutputFormat, ARRAY_BUFFER,
 };
-use super::normals::vertex_normals;
 use super::{invalid, validate_mesh, ContainerError, StreamRecord, EXTENSION_NAME};
 use sac_decoder::gltf::{self as dgltf, StreamDesc};
+use sac_decoder::normals::vertex_normals;
 use serde_json::{json, Value};
 use std::path::Path;
 

@@ -1,4 +1,6 @@
-//! Area-weighted vertex normals for the NORMAL attribute.
+//! Area-weighted vertex normals: the NORMAL attribute of written meshes and the per-frame
+//! normals engines ask the decoder for (computed on the glTF triangles, so split vertices keep
+//! hard edges).
 
 /// Unit vertex normals: the sum of the incident triangles' cross products (each proportional to
 /// twice the triangle's area times its unit normal), normalized. Accumulated in f64. Vertices
