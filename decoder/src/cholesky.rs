@@ -23,6 +23,13 @@ pub struct SparseCholesky {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     n: usize,
+    /// The factor's column pointers and row indices as u32, and the fill-reducing permutation
+    /// (forward, inverse), for [`solve3_in_place`](Self::solve3_in_place): the solve streams
+    /// the whole factor twice per frame and is bound by those bytes, which u32 indices cut by a
+    /// quarter against faer's usize.
+    col_ptr: Vec<u32>,
+    row_idx: Vec<u32>,
+    perm: Option<(Vec<u32>, Vec<u32>)>,
 }
 
 impl SparseCholesky {
@@ -69,10 +76,32 @@ impl SparseCholesky {
                     "Cholesky factorization (matrix not positive definite?): {e:?}"
                 ))
             })?;
+        let SymbolicCholeskyRaw::Simplicial(simp) = symbolic.raw() else {
+            unreachable!("factorization is forced simplicial");
+        };
+        let l = simp.factor();
+        if values.len() > u32::MAX as usize {
+            return Err(DecodeError::Numerical(format!(
+                "Cholesky factor has {} nonzeros (limit 2^32)",
+                values.len()
+            )));
+        }
+        let col_ptr = l.col_ptr().iter().map(|&p| p as u32).collect();
+        let row_idx = l.row_idx().iter().map(|&i| i as u32).collect();
+        let perm = symbolic.perm().map(|p| {
+            let (fwd, inv) = p.arrays();
+            (
+                fwd.iter().map(|&i| i as u32).collect(),
+                inv.iter().map(|&i| i as u32).collect(),
+            )
+        });
         Ok(SparseCholesky {
             symbolic,
             values,
             n,
+            col_ptr,
+            row_idx,
+            perm,
         })
     }
 
@@ -89,38 +118,32 @@ impl SparseCholesky {
     /// the same simplicial forward and backward substitution, but each nonzero of L is
     /// visited once for all three coordinates.
     pub fn solve3_in_place(&self, rhs: &mut [[f64; 3]], work: &mut Vec<[f64; 3]>) {
-        let SymbolicCholeskyRaw::Simplicial(simp) = self.symbolic.raw() else {
-            unreachable!("factorization is forced simplicial");
-        };
-        let l = simp.factor();
-        let (col_ptr, row_idx) = (l.col_ptr(), l.row_idx());
+        let (col_ptr, row_idx) = (&self.col_ptr, &self.row_idx);
         let n = self.n;
         work.clear();
-        match self.symbolic.perm() {
-            Some(p) => work.extend(p.arrays().0.iter().map(|&f| rhs[f])),
+        match &self.perm {
+            Some((fwd, _)) => work.extend(fwd.iter().map(|&f| rhs[f as usize])),
             None => work.extend_from_slice(rhs),
         }
         let x = work.as_mut_slice();
         let v = &self.values;
         for j in 0..n {
-            let (a, b) = (col_ptr[j], col_ptr[j + 1]);
+            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
             let d = v[a];
             let xj = [x[j][0] / d, x[j][1] / d, x[j][2] / d];
             x[j] = xj;
-            for p in a + 1..b {
-                let (i, lij) = (row_idx[p], v[p]);
-                let xi = &mut x[i];
+            for (&i, &lij) in row_idx[a + 1..b].iter().zip(&v[a + 1..b]) {
+                let xi = &mut x[i as usize];
                 xi[0] -= lij * xj[0];
                 xi[1] -= lij * xj[1];
                 xi[2] -= lij * xj[2];
             }
         }
         for j in (0..n).rev() {
-            let (a, b) = (col_ptr[j], col_ptr[j + 1]);
+            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
             let mut acc = x[j];
-            for p in a + 1..b {
-                let (i, lij) = (row_idx[p], v[p]);
-                let xi = x[i];
+            for (&i, &lij) in row_idx[a + 1..b].iter().zip(&v[a + 1..b]) {
+                let xi = x[i as usize];
                 acc[0] -= lij * xi[0];
                 acc[1] -= lij * xi[1];
                 acc[2] -= lij * xi[2];
@@ -128,10 +151,10 @@ impl SparseCholesky {
             let d = v[a];
             x[j] = [acc[0] / d, acc[1] / d, acc[2] / d];
         }
-        match self.symbolic.perm() {
-            Some(p) => {
-                for (r, &i) in rhs.iter_mut().zip(p.arrays().1.iter()) {
-                    *r = x[i];
+        match &self.perm {
+            Some((_, inv)) => {
+                for (r, &i) in rhs.iter_mut().zip(inv.iter()) {
+                    *r = x[i as usize];
                 }
             }
             None => rhs.copy_from_slice(x),

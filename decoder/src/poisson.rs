@@ -99,6 +99,11 @@ impl PoissonSolver {
         })
     }
 
+    /// Nonzeros of the Cholesky factor (0 when every vertex is an anchor).
+    pub fn factor_nnz(&self) -> usize {
+        self.llt.as_ref().map_or(0, SparseCholesky::factor_nnz)
+    }
+
     /// Solve for positions given the reference frame `reference` (n positions) and one gradient
     /// per triangle. Anchors keep their reference positions; the caller re-centres components.
     pub fn solve(

@@ -8,7 +8,6 @@ use crate::mesh::Topology;
 use crate::poisson::PoissonSolver;
 use crate::rotation::exp_map;
 use crate::DecodeError;
-use faer::Mat;
 use nalgebra::{Matrix3, Vector3};
 
 /// Number of per-triangle functions: 3 rotation-vector components, 6 stretch entries.
@@ -50,42 +49,61 @@ pub fn stretch_matrix(s: &[f64]) -> Matrix3<f64> {
     Matrix3::new(s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2])
 }
 
-/// g_t = Σ_k r_{k,t} H_k. k outer, t inner: each basis vector is read from memory once per
-/// frame while the nine function columns stay in cache; every g_t[r] sums over k in ascending
-/// order with separate multiplies and adds (no FMA, no blocked GEMM whose kernel depends on
-/// alignment), so the result is the same bits on every machine, whichever SIMD width pulp
-/// dispatches to; the zero coefficients coarse quantization leaves are skipped.
+/// g_t = Σ_k r_{k,t} H_k in f32, in row blocks. Per block (its slice of the basis, ≤ l × 1 KiB,
+/// stays in L2 while the nine functions use it) each output element is loaded once per group
+/// of eight terms and kept in a register while they are added, so loads and stores do not
+/// bound the loop. Every g_t[r] sums its terms in ascending k with separate f32 multiplies
+/// and adds (no FMA, no reassociation): each SIMD lane runs the same scalar sequence, so the
+/// result is the same bits whatever width pulp dispatches to (AVX2, SSE, wasm SIMD128 or
+/// scalar). f32 is ample: a rotation-vector error of 1e-6 rad is far below the quantization
+/// step, and the encoder's closed loop sees these very values.
 struct Synthesis<'a> {
-    g: &'a mut Mat<f64>,
-    /// The basis rounded to f32, column-major n × l: synthesis reads all of it every frame and
-    /// is memory-bound, and f32 halves the traffic; products and sums stay in f64.
+    /// Output, column-major n × 9.
+    g: &'a mut [f32],
+    n: usize,
+    /// The basis rounded to f32, column-major n × l.
     h: &'a [f32],
-    coeffs: &'a [i32],
-    scale: [f64; FUNCTIONS],
+    /// Non-zero terms (k, r_{k,t}) of each function t, k ascending.
+    terms: &'a [Vec<(u32, f32)>; FUNCTIONS],
 }
+
+/// Rows per synthesis block.
+const SYNTHESIS_BLOCK: usize = 256;
+/// Terms added per pass over a block.
+const SYNTHESIS_GROUP: usize = 8;
 
 impl pulp::WithSimd for Synthesis<'_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let n = self.g.nrows();
-        let l = self.h.len().checked_div(n).unwrap_or(0);
-        for t in 0..FUNCTIONS {
-            self.g.col_as_slice_mut(t).fill(0.0);
-        }
-        for k in 0..l {
-            let h = &self.h[k * n..(k + 1) * n];
-            for t in 0..FUNCTIONS {
-                let q = self.coeffs[t * l + k];
-                if q == 0 {
-                    continue;
+        let n = self.n;
+        self.g.fill(0.0);
+        let mut r0 = 0;
+        while r0 < n {
+            let r1 = (r0 + SYNTHESIS_BLOCK).min(n);
+            let len = r1 - r0;
+            let slice = |k: u32| &self.h[k as usize * n + r0..k as usize * n + r1];
+            for (t, terms) in self.terms.iter().enumerate() {
+                let g = &mut self.g[t * n + r0..t * n + r1];
+                let mut groups = terms.chunks_exact(SYNTHESIS_GROUP);
+                for grp in &mut groups {
+                    let h: [&[f32]; SYNTHESIS_GROUP] = std::array::from_fn(|j| slice(grp[j].0));
+                    let c: [f32; SYNTHESIS_GROUP] = std::array::from_fn(|j| grp[j].1);
+                    for i in 0..len {
+                        let mut a = g[i];
+                        for j in 0..SYNTHESIS_GROUP {
+                            a += h[j][i] * c[j];
+                        }
+                        g[i] = a;
+                    }
                 }
-                let c = q as f64 * self.scale[t];
-                let g = &mut self.g.col_as_slice_mut(t)[..n];
-                for (gr, hr) in g.iter_mut().zip(h) {
-                    *gr += *hr as f64 * c;
+                for &(k, c) in groups.remainder() {
+                    for (gr, hr) in g.iter_mut().zip(slice(k)) {
+                        *gr += *hr * c;
+                    }
                 }
             }
+            r0 = r1;
         }
     }
 }
@@ -101,10 +119,16 @@ pub struct Reconstructor {
     scale: f64,
     next_frame: usize,
     // scratch
-    vertex_functions: Mat<f64>,
+    /// g, column-major n_ref × 9 (f32, see [`Synthesis`]).
+    vertex_functions: Vec<f32>,
     vertex_rows: Vec<[f64; FUNCTIONS]>,
+    terms: [Vec<(u32, f32)>; FUNCTIONS],
     basis_f32: Vec<f32>,
     gradients: Vec<Matrix3<f64>>,
+    /// Per triangle: its corners' rows in the compact (referenced-vertex) numbering, and its
+    /// component.
+    corner_rows: Vec<[u32; 3]>,
+    triangle_component: Vec<u32>,
     solved: Vec<[f64; 3]>,
 }
 
@@ -137,8 +161,9 @@ impl Reconstructor {
             base,
             scale,
             next_frame: 1,
-            vertex_functions: Mat::zeros(nref, FUNCTIONS),
+            vertex_functions: vec![0.0; nref * FUNCTIONS],
             vertex_rows: Vec::new(),
+            terms: Default::default(),
             basis_f32: (0..basis.len())
                 .flat_map(|k| {
                     basis.vectors.col_as_slice(k)[..nref]
@@ -147,6 +172,12 @@ impl Reconstructor {
                 })
                 .collect(),
             gradients: vec![Matrix3::identity(); m],
+            corner_rows: topology.compact_triangles(),
+            triangle_component: topology
+                .triangles
+                .iter()
+                .map(|t| topology.component[t[0] as usize])
+                .collect(),
             solved: Vec::new(),
             topology,
             basis,
@@ -206,11 +237,9 @@ impl Reconstructor {
         Ok(())
     }
 
-    /// Per-triangle gradients of `frame` (synthesis only, no solve).
-    pub fn synthesize_gradients(
-        &mut self,
-        frame: &FrameData,
-    ) -> Result<&[Matrix3<f64>], DecodeError> {
+    /// Per-vertex functions g_t = Σ_k r_{k,t} H_k of `frame`: column-major n_ref × 9, column t
+    /// is function t in stream units (radians for t < 3, strain for the stretch entries).
+    pub fn synthesize(&mut self, frame: &FrameData) -> Result<&[f32], DecodeError> {
         let l = self.basis.len();
         if frame.coeffs.len() != l * FUNCTIONS {
             return Err(DecodeError::BadCount {
@@ -219,17 +248,31 @@ impl Reconstructor {
                 limit: (l * FUNCTIONS) as u64,
             });
         }
-        // g_t = Σ_k r_{k,t} H_k in a fixed order with plain multiply-adds (no FMA, no blocked
-        // GEMM whose kernel choice depends on alignment): bit-identical on every platform, and
-        // the zero coefficients that coarse quantization leaves are skipped.
-        let scale: [f64; FUNCTIONS] =
-            std::array::from_fn(|t| self.quant.steps[t] as f64 * self.scale);
+        // only the non-zero coefficients coarse quantization leaves become terms
+        for (t, terms) in self.terms.iter_mut().enumerate() {
+            terms.clear();
+            let scale = self.quant.steps[t] as f64 * self.scale;
+            for (k, &q) in frame.coeffs[t * l..(t + 1) * l].iter().enumerate() {
+                if q != 0 {
+                    terms.push((k as u32, (q as f64 * scale) as f32));
+                }
+            }
+        }
         pulp::Arch::new().dispatch(Synthesis {
             g: &mut self.vertex_functions,
+            n: self.topology.referenced.len(),
             h: &self.basis_f32,
-            coeffs: &frame.coeffs,
-            scale,
+            terms: &self.terms,
         });
+        Ok(&self.vertex_functions)
+    }
+
+    /// Per-triangle gradients of `frame` (synthesis only, no solve).
+    pub fn synthesize_gradients(
+        &mut self,
+        frame: &FrameData,
+    ) -> Result<&[Matrix3<f64>], DecodeError> {
+        self.synthesize(frame)?;
         let rs = self.quant.rotation_step as f64;
         let rigid: Vec<Matrix3<f64>> = frame
             .rotations
@@ -243,28 +286,30 @@ impl Reconstructor {
             })
             .collect();
         // row-major copy so each corner's nine values are one cache line apart at most
-        let n = self.vertex_functions.nrows();
+        let n = self.topology.referenced.len();
         self.vertex_rows.resize(n, [0.0; FUNCTIONS]);
         for x in 0..FUNCTIONS {
             for (row, v) in self
                 .vertex_rows
                 .iter_mut()
-                .zip(self.vertex_functions.col_as_slice(x))
+                .zip(&self.vertex_functions[x * n..(x + 1) * n])
             {
-                row[x] = *v;
+                row[x] = *v as f64;
             }
         }
         let g = &self.vertex_rows;
-        for (j, t) in self.topology.triangles.iter().enumerate() {
-            let c = t.map(|v| self.topology.compact[v as usize] as usize);
-            let (a, b, d) = (&g[c[0]], &g[c[1]], &g[c[2]]);
-            let mut f = [0.0; FUNCTIONS];
-            for (x, fx) in f.iter_mut().enumerate() {
-                *fx = (a[x] + b[x] + d[x]) / 3.0;
-            }
+        for ((out, c), &comp) in self
+            .gradients
+            .iter_mut()
+            .zip(&self.corner_rows)
+            .zip(&self.triangle_component)
+        {
+            let (a, b, d) = (&g[c[0] as usize], &g[c[1] as usize], &g[c[2] as usize]);
+            let f: [f64; FUNCTIONS] = std::array::from_fn(|x| (a[x] + b[x] + d[x]) * (1.0 / 3.0));
             let u = exp_map(Vector3::new(f[0], f[1], f[2]));
-            let p = Matrix3::identity() + stretch_matrix(&f[3..]);
-            self.gradients[j] = rigid[self.topology.component[t[0] as usize] as usize] * u * p;
+            // U (I + S) = U + U S
+            let up = u + u * stretch_matrix(&f[3..]);
+            *out = rigid[comp as usize] * up;
         }
         Ok(&self.gradients)
     }

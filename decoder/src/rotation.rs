@@ -4,36 +4,62 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-/// Rodrigues' formula R = I + a·[ω]× + b·[ω]×², a = sin θ/θ, b = (1 − cos θ)/θ².
+/// Rodrigues' formula R = I + a·[ω]× + b·[ω]×², a = sin θ/θ, b = (1 − cos θ)/θ², written out
+/// with [ω]×² = ω ωᵀ − θ² I (this is on the decoder's per-triangle hot path).
 /// Below θ = 0.5 rad (most per-frame rotations) a and b come from their Taylor series in θ²,
-/// truncated where the next term is below 1e-16: no square root or sincos, so faster and the
+/// truncated where the next term is below 1e-16 (θ¹⁴/15! < 1e-16): no square root or sincos,
+/// so faster and the
 /// same bits on every platform whatever its libm.
+#[inline]
 pub fn exp_map(w: Vector3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
-    let k = w.cross_matrix();
     let (a, b) = if t2 < 0.25 {
-        let a = 1.0
-            - t2 / 6.0
-                * (1.0
-                    - t2 / 20.0
-                        * (1.0
-                            - t2 / 42.0
-                                * (1.0 - t2 / 72.0 * (1.0 - t2 / 110.0 * (1.0 - t2 / 156.0)))));
-        let b = 0.5
-            * (1.0
-                - t2 / 12.0
-                    * (1.0
-                        - t2 / 30.0
-                            * (1.0
-                                - t2 / 56.0
-                                    * (1.0
-                                        - t2 / 90.0 * (1.0 - t2 / 132.0 * (1.0 - t2 / 182.0))))));
+        // Horner in θ² with reciprocal factorials folded at compile time: no division on the
+        // per-triangle path (a divide chain cost more than the rest of the map).
+        const A: [f64; 7] = [
+            1.0,
+            1.0 / 6.0,
+            1.0 / 120.0,
+            1.0 / 5040.0,
+            1.0 / 362880.0,
+            1.0 / 39916800.0,
+            1.0 / 6227020800.0,
+        ];
+        const B: [f64; 7] = [
+            1.0 / 2.0,
+            1.0 / 24.0,
+            1.0 / 720.0,
+            1.0 / 40320.0,
+            1.0 / 3628800.0,
+            1.0 / 479001600.0,
+            1.0 / 87178291200.0,
+        ];
+        let (mut a, mut b) = (A[6], B[6]);
+        for k in (0..6).rev() {
+            a = A[k] - t2 * a;
+            b = B[k] - t2 * b;
+        }
         (a, b)
     } else {
         let t = t2.sqrt();
         (t.sin() / t, (1.0 - t.cos()) / t2)
     };
-    Matrix3::identity() + k * a + k * k * b
+    let (x, y, z) = (w.x, w.y, w.z);
+    let d = 1.0 - b * t2;
+    let (bx, by) = (b * x, b * y);
+    let (bxy, bxz, byz) = (bx * y, bx * z, by * z);
+    let (ax, ay, az) = (a * x, a * y, a * z);
+    Matrix3::new(
+        d + bx * x,
+        bxy - az,
+        bxz + ay,
+        bxy + az,
+        d + by * y,
+        byz - ax,
+        bxz - ay,
+        byz + ax,
+        d + b * z * z,
+    )
 }
 
 /// Inverse of [`exp_map`] for a proper rotation matrix (det +1, orthonormal).
