@@ -18,29 +18,39 @@ pub fn quality(p: &[Vector3<f64>; 3]) -> f64 {
 /// Below this quality a triangle's frame cannot be inverted reliably.
 pub const MIN_QUALITY: f64 = 1e-4;
 
-fn frame(p: &[Vector3<f64>; 3]) -> Option<Matrix3<f64>> {
-    let a = p[1] - p[0];
-    let b = p[2] - p[0];
+/// Edge vectors a = p1 − p0, b = p2 − p0, their cross product and its length (twice the area).
+type Edges = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
+
+/// The [`Edges`] of a triangle, or `None` when its quality is below [`MIN_QUALITY`] or anything
+/// is not finite.
+fn edges(p: &[Vector3<f64>; 3]) -> Option<Edges> {
+    let (a, b) = (p[1] - p[0], p[2] - p[0]);
+    let s = a.norm_squared() + b.norm_squared() + (b - a).norm_squared();
     let n = a.cross(&b);
     let len = n.norm();
-    if len.is_nan() || len <= 0.0 || !len.is_finite() {
-        return None;
-    }
-    Some(Matrix3::from_columns(&[a, b, n / len]))
+    // quality = 4√3 · (len / 2) / s
+    let good =
+        len.is_finite() && s.is_finite() && len > 0.0 && 2.0 * 3f64.sqrt() * len >= MIN_QUALITY * s;
+    good.then_some((a, b, n, len))
 }
 
 /// J = Ṽ V⁻¹ from `reference` to `target`, or None where either triangle is degenerate
 /// (quality below [`MIN_QUALITY`]) and V⁻¹ does not exist or is meaningless.
+/// V = [a, b, n̂] has det V = |a × b| and V⁻¹ = [b × n̂, n̂ × a, a × b]ᵀ / |a × b|, so no general
+/// 3 × 3 inverse is needed.
 pub fn deformation_gradient(
     reference: &[Vector3<f64>; 3],
     target: &[Vector3<f64>; 3],
 ) -> Option<Matrix3<f64>> {
-    if quality(reference) < MIN_QUALITY || quality(target) < MIN_QUALITY {
-        return None;
-    }
-    let v = frame(reference)?;
-    let vt = frame(target)?;
-    let inv = v.try_inverse()?;
+    let (a, b, n, len) = edges(reference)?;
+    let (ta, tb, tn, tlen) = edges(target)?;
+    let nh = n / len;
+    let inv = Matrix3::from_rows(&[
+        b.cross(&nh).transpose(),
+        nh.cross(&a).transpose(),
+        n.transpose(),
+    ]) / len;
+    let vt = Matrix3::from_columns(&[ta, tb, tn / tlen]);
     let j = vt * inv;
     j.iter().all(|x| x.is_finite()).then_some(j)
 }

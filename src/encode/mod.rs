@@ -270,7 +270,7 @@ pub fn encode(
         timings.gradients += tg.elapsed().as_secs_f64();
 
         let tp = Instant::now();
-        projector.project(recon.basis.vectors.as_ref(), f.as_ref(), &mut r);
+        projector.project(f.as_ref(), &mut r);
         let mut coeffs = Vec::with_capacity(l * FUNCTIONS);
         for t in 0..FUNCTIONS {
             let s = quant.steps[t] as f64 * scale;

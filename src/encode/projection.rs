@@ -16,6 +16,14 @@ use nalgebra::Vector3;
 use sac_decoder::cholesky::SparseCholesky;
 
 use super::gradient::quality;
+use super::FUNCTIONS;
+
+/// Column-major f32 copy of the basis.
+fn basis_f32(h: faer::MatRef<'_, f64>) -> Vec<f32> {
+    (0..h.ncols())
+        .flat_map(|k| (0..h.nrows()).map(move |v| h[(v, k)] as f32))
+        .collect()
+}
 
 /// How per-triangle functions become per-vertex coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -40,6 +48,65 @@ pub struct Projector {
     weights: Vec<f64>,
     mass: Vec<f64>,
     scratch_v: Mat<f64>,
+    /// The basis rounded to f32, column-major n × l: r = Hᵀ v reads all of it every frame and
+    /// is bound by those bytes; products and sums stay in f64 (a relative coefficient error
+    /// near 1e-7 is far below any quantization step, and the closed loop absorbs it).
+    h32: Vec<f32>,
+}
+
+/// r = Hᵀ v (l × 9, column-major into `out`) for the f32 basis `h` (n × l) and v (n × 9), in row
+/// blocks so the block of v stays in L1 while every basis vector's slice is dotted with its nine
+/// columns: the basis streams from memory once. The nine dot products run together, four f64
+/// lanes each (nine independent add chains hide the add latency), and each sums its lanes in
+/// a fixed order, so the result does not depend on the machine's SIMD width.
+struct TransposeProduct<'a> {
+    h: &'a [f32],
+    v: [&'a [f64]; FUNCTIONS],
+    out: &'a mut [f64],
+}
+
+const BLOCK: usize = 512;
+const LANES: usize = 4;
+
+impl pulp::WithSimd for TransposeProduct<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let n = self.v[0].len();
+        let l = self.h.len().checked_div(n).unwrap_or(0);
+        self.out.fill(0.0);
+        let mut r0 = 0;
+        while r0 < n {
+            let r1 = (r0 + BLOCK).min(n);
+            let len = r1 - r0;
+            let full = len - len % LANES;
+            let v: [&[f64]; FUNCTIONS] = std::array::from_fn(|t| &self.v[t][r0..r1]);
+            for k in 0..l {
+                let hk = &self.h[k * n + r0..k * n + r1];
+                let mut acc = [[0.0f64; LANES]; FUNCTIONS];
+                for i in (0..full).step_by(LANES) {
+                    let hc: &[f32; LANES] = hk[i..i + LANES].try_into().unwrap();
+                    let hv = hc.map(|x| x as f64);
+                    for t in 0..FUNCTIONS {
+                        let vc: &[f64; LANES] = v[t][i..i + LANES].try_into().unwrap();
+                        for j in 0..LANES {
+                            acc[t][j] += hv[j] * vc[j];
+                        }
+                    }
+                }
+                for i in full..len {
+                    let hv = hk[i] as f64;
+                    for t in 0..FUNCTIONS {
+                        acc[t][i - full] += hv * v[t][i];
+                    }
+                }
+                for (t, a) in acc.iter().enumerate() {
+                    self.out[t * l + k] += (a[0] + a[1]) + (a[2] + a[3]);
+                }
+            }
+            r0 = r1;
+        }
+    }
 }
 
 impl Projector {
@@ -126,6 +193,7 @@ impl Projector {
                     weights: w,
                     mass: mass.to_vec(),
                     scratch_v: Mat::zeros(n, super::FUNCTIONS),
+                    h32: basis_f32(h),
                 });
             }
         };
@@ -135,16 +203,13 @@ impl Projector {
             weights: areas,
             mass: mass.to_vec(),
             scratch_v: Mat::zeros(n, super::FUNCTIONS),
+            h32: basis_f32(h),
         })
     }
 
-    /// Coefficients (l × 9) of the per-triangle functions `f` (m × 9).
-    pub fn project(
-        &mut self,
-        h: faer::MatRef<'_, f64>,
-        f: faer::MatRef<'_, f64>,
-        out: &mut Mat<f64>,
-    ) {
+    /// Coefficients (l × 9) of the per-triangle functions `f` (m × 9) in the basis the
+    /// projector was made with.
+    pub fn project(&mut self, f: faer::MatRef<'_, f64>, out: &mut Mat<f64>) {
         let nf = f.ncols();
         let v = &mut self.scratch_v;
         v.fill(0.0);
@@ -197,14 +262,17 @@ impl Projector {
             }
         }
         // every method ends in r = Hᵀ v; least squares then applies G⁻¹
-        matmul(
-            out.as_mut(),
-            Accum::Replace,
-            h.transpose(),
-            v.as_ref(),
-            1.0,
-            Par::Seq,
-        );
+        let l = out.nrows();
+        let mut r = vec![0.0; l * super::FUNCTIONS];
+        pulp::Arch::new().dispatch(TransposeProduct {
+            h: &self.h32,
+            v: std::array::from_fn(|t| v.col_as_slice(t)),
+            out: &mut r,
+        });
+        for t in 0..super::FUNCTIONS {
+            out.col_as_slice_mut(t)
+                .copy_from_slice(&r[t * l..(t + 1) * l]);
+        }
         if let Method::Lsq(llt) = &self.method {
             llt.solve_in_place(out.as_mut());
         }

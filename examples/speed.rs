@@ -1,0 +1,106 @@
+//! Speed of the SAC codec at the default settings, one thread (issue #2's targets):
+//!
+//!     cargo run --release --example speed -- [MESH.obj CACHE.pc2] [--repeat N]
+//!
+//! Default input: ../shared/data/sequences/dance. Prints, per run, the basis derivation
+//! (l = 200), encode ms per frame without the basis, open (basis + factorization) and decode ms
+//! per frame, both as this thread's CPU time (what the targets mean: a busy machine inflates
+//! wall time, not CPU time) and as wall time; and the peak resident memory of the process.
+
+use gltf_sac::encode::{encode, EncoderOptions};
+use gltf_sac::input;
+use sac_decoder::basis::Basis;
+use sac_decoder::mesh::Topology;
+use sac_decoder::stream::Decoder;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// CPU seconds of the calling thread.
+fn cpu() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// (CPU seconds, wall seconds, result) of `f`.
+fn timed<T>(f: impl FnOnce() -> T) -> (f64, f64, T) {
+    let (c, w) = (cpu(), Instant::now());
+    let r = f();
+    (cpu() - c, w.elapsed().as_secs_f64(), r)
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut repeat = 1;
+    if let Some(i) = args.iter().position(|a| a == "--repeat") {
+        repeat = args.get(i + 1).ok_or("--repeat N")?.parse()?;
+        args.drain(i..i + 2);
+    }
+    let (mesh, cache) = match args.as_slice() {
+        [m, c] => (PathBuf::from(m), PathBuf::from(c)),
+        [] => {
+            let d = PathBuf::from("../shared/data/sequences/dance");
+            (d.join("dance.ref.obj"), d.join("dance.pc2"))
+        }
+        _ => return Err("usage: speed [MESH.obj CACHE.pc2] [--repeat N]".into()),
+    };
+    if !cache.exists() {
+        println!("SKIPPED: {} not found", cache.display());
+        return Ok(());
+    }
+    let seq = input::load(Some(&mesh), &cache.to_string_lossy())?;
+    let opts = EncoderOptions::default();
+    let (n, f) = (seq.frames[0].len(), seq.frames.len() - 1);
+    println!(
+        "{}: {} vertices, {} coded frames, l = {}",
+        seq.name, n, f, opts.bases
+    );
+    println!("| run | basis s (cpu) | encode ms/frame cpu (wall) | open s cpu | decode ms/frame cpu (wall) |");
+    println!("|---|---|---|---|---|");
+    for run in 1..=repeat {
+        let topo = Topology::new(n, &seq.triangles)?;
+        let pos: Vec<[f64; 3]> = topo
+            .referenced
+            .iter()
+            .map(|&v| seq.frames[0][v as usize].map(|x| x as f64))
+            .collect();
+        let (basis_cpu, _, basis) =
+            timed(|| Basis::derive(&pos, &topo.compact_triangles(), opts.bases));
+        basis?;
+        let (enc_cpu, enc_wall, enc) = timed(|| encode(&seq, &opts, |_, _| {}));
+        let enc = enc?;
+        let (open_cpu, _, dec) =
+            timed(|| Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles));
+        let mut dec = dec?;
+        let (dec_cpu, dec_wall, frames) = timed(|| dec.decode_all());
+        let frames = frames?;
+        if frames.last() != enc.restored.last() {
+            return Err("decoder and encoder disagree".into());
+        }
+        let per = |s: f64| s * 1000.0 / f as f64;
+        println!(
+            "| {run} | {basis_cpu:.3} | {:.2} ({:.2}) | {open_cpu:.3} | {:.3} ({:.3}) |",
+            per(enc_cpu - basis_cpu),
+            per(enc_wall - enc.timings.basis),
+            per(dec_cpu),
+            per(dec_wall)
+        );
+    }
+    println!("peak resident memory: {:.0} MiB", peak_rss_mib());
+    Ok(())
+}
