@@ -4,46 +4,61 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// Below this θ² the Rodrigues coefficients come from their series.
+pub const SERIES_LIMIT: f64 = 0.25;
+
+/// Rodrigues coefficients (a, b) = (sin θ/θ, (1 − cos θ)/θ²) from θ² (see [`exp_map`]).
+#[inline]
+pub fn exp_coefficients(t2: f64) -> (f64, f64) {
+    if t2 < SERIES_LIMIT {
+        exp_series(t2)
+    } else {
+        let t = t2.sqrt();
+        (t.sin() / t, (1.0 - t.cos()) / t2)
+    }
+}
+
+/// The Taylor series of the Rodrigues coefficients in θ², for θ² < [`SERIES_LIMIT`]: Horner
+/// with reciprocal factorials folded at compile time, so no division on the per-triangle path
+/// (a divide chain cost more than the rest of the map), and plain multiplies and adds, so the
+/// same bits everywhere (and in every SIMD lane of the decoder's batched assembly).
+#[inline(always)]
+pub fn exp_series(t2: f64) -> (f64, f64) {
+    const A: [f64; 7] = [
+        1.0,
+        1.0 / 6.0,
+        1.0 / 120.0,
+        1.0 / 5040.0,
+        1.0 / 362880.0,
+        1.0 / 39916800.0,
+        1.0 / 6227020800.0,
+    ];
+    const B: [f64; 7] = [
+        1.0 / 2.0,
+        1.0 / 24.0,
+        1.0 / 720.0,
+        1.0 / 40320.0,
+        1.0 / 3628800.0,
+        1.0 / 479001600.0,
+        1.0 / 87178291200.0,
+    ];
+    let (mut a, mut b) = (A[6], B[6]);
+    for k in (0..6).rev() {
+        a = A[k] - t2 * a;
+        b = B[k] - t2 * b;
+    }
+    (a, b)
+}
+
 /// Rodrigues' formula R = I + a·[ω]× + b·[ω]×², a = sin θ/θ, b = (1 − cos θ)/θ², written out
 /// with [ω]×² = ω ωᵀ − θ² I (this is on the decoder's per-triangle hot path).
 /// Below θ = 0.5 rad (most per-frame rotations) a and b come from their Taylor series in θ²,
 /// truncated where the next term is below 1e-16 (θ¹⁴/15! < 1e-16): no square root or sincos,
-/// so faster and the
-/// same bits on every platform whatever its libm.
+/// so faster and the same bits on every platform whatever its libm.
 #[inline]
 pub fn exp_map(w: Vector3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
-    let (a, b) = if t2 < 0.25 {
-        // Horner in θ² with reciprocal factorials folded at compile time: no division on the
-        // per-triangle path (a divide chain cost more than the rest of the map).
-        const A: [f64; 7] = [
-            1.0,
-            1.0 / 6.0,
-            1.0 / 120.0,
-            1.0 / 5040.0,
-            1.0 / 362880.0,
-            1.0 / 39916800.0,
-            1.0 / 6227020800.0,
-        ];
-        const B: [f64; 7] = [
-            1.0 / 2.0,
-            1.0 / 24.0,
-            1.0 / 720.0,
-            1.0 / 40320.0,
-            1.0 / 3628800.0,
-            1.0 / 479001600.0,
-            1.0 / 87178291200.0,
-        ];
-        let (mut a, mut b) = (A[6], B[6]);
-        for k in (0..6).rev() {
-            a = A[k] - t2 * a;
-            b = B[k] - t2 * b;
-        }
-        (a, b)
-    } else {
-        let t = t2.sqrt();
-        (t.sin() / t, (1.0 - t.cos()) / t2)
-    };
+    let (a, b) = exp_coefficients(t2);
     let (x, y, z) = (w.x, w.y, w.z);
     let d = 1.0 - b * t2;
     let (bx, by) = (b * x, b * y);

@@ -55,18 +55,21 @@ pub struct Projector {
 }
 
 /// r = Hᵀ v (l × 9, column-major into `out`) for the f32 basis `h` (n × l) and v (n × 9), in row
-/// blocks so the block of v stays in L1 while every basis vector's slice is dotted with its nine
-/// columns: the basis streams from memory once. The nine dot products run together, four f64
-/// lanes each (nine independent add chains hide the add latency), and each sums its lanes in
-/// a fixed order, so the result does not depend on the machine's SIMD width.
+/// blocks: the block of v, rounded to f32, sits in one contiguous L1-resident array while every
+/// basis vector's slice is dotted with its nine columns, so the basis streams from memory once.
+/// The nine dot products run together (nine independent add chains hide the add latency) over
+/// eight f32 lanes; per block the lanes are summed in a fixed order into f64, so the result does
+/// not depend on the machine's SIMD width. The f32 rounding (relative ~1e-6 per block sum) is far
+/// below any quantization step, and the closed loop absorbs it.
 struct TransposeProduct<'a> {
     h: &'a [f32],
     v: [&'a [f64]; FUNCTIONS],
     out: &'a mut [f64],
 }
 
+const LANES: usize = 8;
 const BLOCK: usize = 512;
-const LANES: usize = 4;
+const CHUNKS: usize = BLOCK / LANES;
 
 impl pulp::WithSimd for TransposeProduct<'_> {
     type Output = ();
@@ -75,33 +78,37 @@ impl pulp::WithSimd for TransposeProduct<'_> {
         let n = self.v[0].len();
         let l = self.h.len().checked_div(n).unwrap_or(0);
         self.out.fill(0.0);
+        let mut vb = [[[0.0f32; LANES]; CHUNKS]; FUNCTIONS];
         let mut r0 = 0;
         while r0 < n {
             let r1 = (r0 + BLOCK).min(n);
-            let len = r1 - r0;
-            let full = len - len % LANES;
-            let v: [&[f64]; FUNCTIONS] = std::array::from_fn(|t| &self.v[t][r0..r1]);
+            for (t, vt) in self.v.iter().enumerate() {
+                for (i, x) in vt[r0..r1].iter().enumerate() {
+                    vb[t][i / LANES][i % LANES] = *x as f32;
+                }
+            }
             for k in 0..l {
-                let hk = &self.h[k * n + r0..k * n + r1];
-                let mut acc = [[0.0f64; LANES]; FUNCTIONS];
-                for i in (0..full).step_by(LANES) {
-                    let hc: &[f32; LANES] = hk[i..i + LANES].try_into().unwrap();
-                    let hv = hc.map(|x| x as f64);
+                let (hc, hr) = self.h[k * n + r0..k * n + r1].as_chunks::<LANES>();
+                let hc = &hc[..hc.len().min(CHUNKS)];
+                let mut acc = [[0.0f32; LANES]; FUNCTIONS];
+                for (c, h8) in hc.iter().enumerate() {
                     for t in 0..FUNCTIONS {
-                        let vc: &[f64; LANES] = v[t][i..i + LANES].try_into().unwrap();
+                        let v8 = &vb[t][c];
                         for j in 0..LANES {
-                            acc[t][j] += hv[j] * vc[j];
+                            acc[t][j] += h8[j] * v8[j];
                         }
                     }
                 }
-                for i in full..len {
-                    let hv = hk[i] as f64;
+                // the block's last rows (only the final block has any)
+                let c = hc.len().min(CHUNKS - 1);
+                for (j, hx) in hr.iter().enumerate() {
                     for t in 0..FUNCTIONS {
-                        acc[t][i - full] += hv * v[t][i];
+                        acc[t][j] += hx * vb[t][c][j];
                     }
                 }
                 for (t, a) in acc.iter().enumerate() {
-                    self.out[t * l + k] += (a[0] + a[1]) + (a[2] + a[3]);
+                    let s = ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
+                    self.out[t * l + k] += s as f64;
                 }
             }
             r0 = r1;
