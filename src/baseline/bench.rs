@@ -1,0 +1,504 @@
+//! The rate–distortion sweep behind `sac-bench`: every codec over a grid of settings on one
+//! sequence, measured with [`crate::metrics`], then Markdown tables, the issue #5 target
+//! comparisons and SVG charts.
+//!
+//! Rate: bpvf = payload bits / (n·(F−1)) for every codec (SAC: the whole stream; PCA: the
+//! whole baseline stream; gltfpack: see [`super::gltfpack`]). Distortion: KG %, STED (with
+//! STED_s, STED_t) and the largest vertex error over the bounding-box diagonal of frame 0.
+
+use super::gltfpack::Gltfpack;
+use super::shape_pca::ShapePca;
+use super::trajectory_pca::TrajectoryPca;
+use crate::encode::{encode, EncoderOptions};
+use crate::input::Sequence;
+use crate::metrics::{self, StedTopology};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The codecs compared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Codec {
+    Sac,
+    ShapePca,
+    TrajectoryPca,
+    Gltfpack,
+}
+
+impl Codec {
+    pub const ALL: [Codec; 4] = [
+        Codec::Sac,
+        Codec::ShapePca,
+        Codec::TrajectoryPca,
+        Codec::Gltfpack,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            Codec::Sac => "SAC",
+            Codec::ShapePca => "shape PCA",
+            Codec::TrajectoryPca => "trajectory PCA",
+            Codec::Gltfpack => "gltfpack -cc",
+        }
+    }
+}
+
+/// One measured setting.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Point {
+    pub codec: Codec,
+    pub setting: String,
+    pub bpvf: f64,
+    /// Percent.
+    pub kg: f64,
+    pub sted: f64,
+    pub sted_s: f64,
+    pub sted_t: f64,
+    /// Largest vertex error over the bounding-box diagonal of frame 0.
+    pub max_error: f64,
+    /// Wall-clock seconds to code (and for gltfpack decode) this point.
+    pub seconds: f64,
+}
+
+/// All points of one sequence.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SequenceResult {
+    pub name: String,
+    pub frames: usize,
+    pub vertices: usize,
+    pub triangles: usize,
+    pub points: Vec<Point>,
+}
+
+/// The settings grids.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    /// SAC: (l, step for both function groups), other options at their defaults.
+    pub sac: Vec<(usize, f32)>,
+    /// PCA component counts (cut to what each layout allows).
+    pub shape_k: Vec<usize>,
+    pub trajectory_k: Vec<usize>,
+    /// PCA quantization steps, fractions of the bounding-box diagonal of frame 0.
+    pub pca_steps: Vec<f64>,
+    /// gltfpack -vp values.
+    pub gltfpack_vp: Vec<u32>,
+}
+
+impl Grid {
+    /// The full sweep (BENCHMARKS.md).
+    pub fn full() -> Grid {
+        let steps = [8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
+        Grid {
+            sac: [100, 200]
+                .iter()
+                .flat_map(|&l| steps.iter().map(move |&s| (l, s)))
+                .collect(),
+            shape_k: vec![4, 8, 16, 32, 64, 128],
+            trajectory_k: vec![2, 4, 8, 16, 32, 64],
+            pca_steps: vec![2e-3, 7e-4, 2.5e-4, 8e-5],
+            gltfpack_vp: (8..=16).collect(),
+        }
+    }
+    /// A few points per codec (CI, tests).
+    pub fn quick() -> Grid {
+        Grid {
+            sac: vec![(50, 8e-3), (50, 2e-3), (50, 5e-4)],
+            shape_k: vec![4, 16],
+            trajectory_k: vec![4, 16],
+            pca_steps: vec![2e-3, 2.5e-4],
+            gltfpack_vp: vec![8, 12, 16],
+        }
+    }
+}
+
+/// Measure every codec of `grid` on `seq`. `gltfpack`: the executable, or None to leave that
+/// codec out; its temporary files go under `work`. `log` gets one line per point.
+pub fn sweep(
+    seq: &Sequence,
+    grid: &Grid,
+    gltfpack: Option<&Path>,
+    work: &Path,
+    mut log: impl FnMut(&Point),
+) -> Result<SequenceResult, String> {
+    seq.validate().map_err(|e| e.to_string())?;
+    let frames = &seq.frames;
+    let (n, cf) = super::check(frames)?;
+    let topo = StedTopology::new(n, &seq.triangles);
+    let diag = metrics::bbox_diagonal(&frames[0]);
+    let vf = (n * cf) as f64;
+    let mut points = Vec::new();
+    let mut push = |codec, setting: String, bits: u64, decoded: &[Vec<[f32; 3]>], t: Instant| {
+        let d = metrics::distortion_with(&topo, frames, decoded);
+        let p = Point {
+            codec,
+            setting,
+            bpvf: bits as f64 / vf,
+            kg: d.kg,
+            sted: d.sted,
+            sted_s: d.sted_s,
+            sted_t: d.sted_t,
+            max_error: d.max_error,
+            seconds: t.elapsed().as_secs_f64(),
+        };
+        log(&p);
+        points.push(p);
+    };
+    for &(l, s) in &grid.sac {
+        let t = Instant::now();
+        let o = EncoderOptions {
+            bases: l,
+            rotation_step: s,
+            stretch_step: s,
+            ..EncoderOptions::default()
+        };
+        let enc = encode(seq, &o, |_, _| {})?;
+        let bits = enc.bytes.len() as u64 * 8;
+        push(
+            Codec::Sac,
+            format!("l={} step={s:e}", enc.bases),
+            bits,
+            &enc.restored,
+            t,
+        );
+    }
+    if !grid.shape_k.is_empty() {
+        let pca = ShapePca::fit(frames)?;
+        for &k in grid.shape_k.iter().filter(|&&k| k <= pca.max_components()) {
+            for &q in &grid.pca_steps {
+                let t = Instant::now();
+                let (c, _) = pca.code(k, q * diag)?;
+                push(
+                    Codec::ShapePca,
+                    format!("k={k} q={q:e}"),
+                    c.bits,
+                    &c.frames,
+                    t,
+                );
+            }
+        }
+    }
+    if !grid.trajectory_k.is_empty() {
+        let pca = TrajectoryPca::fit(frames)?;
+        for &k in grid.trajectory_k.iter().filter(|&&k| k <= pca.max_components()) {
+            for &q in &grid.pca_steps {
+                let t = Instant::now();
+                let (c, _) = pca.code(k, q * diag)?;
+                push(
+                    Codec::TrajectoryPca,
+                    format!("k={k} q={q:e}"),
+                    c.bits,
+                    &c.frames,
+                    t,
+                );
+            }
+        }
+    }
+    if let Some(exe) = gltfpack.filter(|_| !grid.gltfpack_vp.is_empty()) {
+        let dir = work.join(format!("gltfpack-{}", seq.name));
+        let g = Gltfpack::new(
+            exe,
+            &dir,
+            frames,
+            &seq.triangles,
+            seq.fps.unwrap_or(30.0),
+        )?;
+        for &vp in &grid.gltfpack_vp {
+            let t = Instant::now();
+            let c = g.code(vp)?;
+            push(
+                Codec::Gltfpack,
+                format!("-vp {vp} ({} B − {} B base)", c.file_bytes, c.base_bytes),
+                c.coded.bits,
+                &c.coded.frames,
+                t,
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(SequenceResult {
+        name: seq.name.clone(),
+        frames: frames.len(),
+        vertices: n,
+        triangles: seq.triangles.len(),
+        points,
+    })
+}
+
+/// Which distortion a curve plots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Measure {
+    Kg,
+    Sted,
+}
+
+impl Measure {
+    pub fn of(self, p: &Point) -> f64 {
+        match self {
+            Measure::Kg => p.kg,
+            Measure::Sted => p.sted,
+        }
+    }
+    pub fn label(self) -> &'static str {
+        match self {
+            Measure::Kg => "KG error (%)",
+            Measure::Sted => "STED",
+        }
+    }
+}
+
+/// The lower-left front of one codec's points: sorted by rate, each point lower in `m` than
+/// every cheaper one. (bpvf, distortion) pairs.
+pub fn front(points: &[Point], codec: Codec, m: Measure) -> Vec<(f64, f64)> {
+    let mut v: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| p.codec == codec && m.of(p).is_finite() && p.bpvf > 0.0)
+        .map(|p| (p.bpvf, m.of(p)))
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for p in v {
+        if out.last().is_none_or(|l| p.1 < l.1) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Rate at distortion `target` on a front.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RateAt {
+    /// Interpolated between two measured points (log rate linear in log distortion).
+    Interpolated(f64),
+    /// Even the cheapest measured point is below the target: the rate is at most this.
+    AtMost(f64),
+    /// No measured point reaches the target (the lowest distortion measured).
+    Unreached(f64),
+}
+
+impl RateAt {
+    pub fn value(self) -> Option<f64> {
+        match self {
+            RateAt::Interpolated(r) | RateAt::AtMost(r) => Some(r),
+            RateAt::Unreached(_) => None,
+        }
+    }
+    pub fn show(self) -> String {
+        match self {
+            RateAt::Interpolated(r) => format!("{r:.3}"),
+            RateAt::AtMost(r) => format!("≤ {r:.3}"),
+            RateAt::Unreached(d) => format!("not reached (best {d:.4})"),
+        }
+    }
+}
+
+/// Interpolate a front at distortion `target`; None for an empty front.
+pub fn rate_at(front: &[(f64, f64)], target: f64) -> Option<RateAt> {
+    let first = front.first()?;
+    if first.1 <= target {
+        return Some(RateAt::AtMost(first.0));
+    }
+    for w in front.windows(2) {
+        let ((r1, d1), (r2, d2)) = (w[0], w[1]);
+        if d2 <= target {
+            let u = (d1.ln() - target.ln()) / (d1.ln() - d2.ln());
+            return Some(RateAt::Interpolated((r1.ln() + u * (r2.ln() - r1.ln())).exp()));
+        }
+    }
+    Some(RateAt::Unreached(front.last()?.1))
+}
+
+/// The Markdown table of every point of one sequence (front points of STED in bold).
+pub fn markdown_table(r: &SequenceResult) -> String {
+    let mut s = format!(
+        "### {}: {} frames, {} vertices, {} triangles\n\n",
+        r.name, r.frames, r.vertices, r.triangles
+    );
+    s += "| codec | setting | bpvf | KG % | STED | STED_s | STED_t | max err | s |\n";
+    s += "|---|---|---|---|---|---|---|---|---|\n";
+    for c in Codec::ALL {
+        let f = front(&r.points, c, Measure::Sted);
+        for p in r.points.iter().filter(|p| p.codec == c) {
+            let on = f.iter().any(|&(b, d)| b == p.bpvf && d == p.sted);
+            let b = if on { "**" } else { "" };
+            s += &format!(
+                "| {} | {} | {b}{:.3}{b} | {:.3} | {b}{:.4}{b} | {:.4} | {:.4} | {:.4} | {:.1} |\n",
+                c.name(),
+                p.setting,
+                p.bpvf,
+                p.kg,
+                p.sted,
+                p.sted_s,
+                p.sted_t,
+                p.max_error,
+                p.seconds
+            );
+        }
+    }
+    s
+}
+
+/// The issue #5 targets on one sequence: at STED 0.04 and 0.02 SAC ≤ 0.5 × the lowest
+/// baseline; at KG 1 % SAC ≤ trajectory PCA. Markdown rows
+/// `| sequence | target | SAC | reference | met |`.
+pub fn target_rows(r: &SequenceResult) -> String {
+    let mut s = String::new();
+    let sac = |m| front(&r.points, Codec::Sac, m);
+    for target in [0.04, 0.02] {
+        let mine = rate_at(&sac(Measure::Sted), target);
+        let mut best: Option<(f64, Codec)> = None;
+        let mut shown = Vec::new();
+        for c in [Codec::ShapePca, Codec::TrajectoryPca, Codec::Gltfpack] {
+            if let Some(x) = rate_at(&front(&r.points, c, Measure::Sted), target) {
+                shown.push(format!("{} {}", c.name(), x.show()));
+                if let Some(v) = x.value() {
+                    if best.is_none_or(|b| v < b.0) {
+                        best = Some((v, c));
+                    }
+                }
+            }
+        }
+        let verdict = match (mine.and_then(|m| m.value()), best) {
+            (Some(m), Some((b, _))) => verdict(m, 0.5 * b),
+            (None, _) => "**not met** (SAC does not reach it)".into(),
+            (_, None) => "no baseline reaches it".into(),
+        };
+        s += &format!(
+            "| {} | STED {target}: ≤ 0.5 × lowest baseline | {} | {} | {verdict} |\n",
+            r.name,
+            mine.map_or("—".into(), |m| m.show()),
+            shown.join("; ")
+        );
+    }
+    let mine = rate_at(&sac(Measure::Kg), 1.0);
+    let traj = rate_at(&front(&r.points, Codec::TrajectoryPca, Measure::Kg), 1.0);
+    let verdict = match (mine.and_then(|m| m.value()), traj.and_then(|t| t.value())) {
+        (Some(m), Some(t)) => verdict(m, t),
+        (None, _) => "**not met** (SAC does not reach it)".into(),
+        (_, None) => "trajectory PCA does not reach it".into(),
+    };
+    s += &format!(
+        "| {} | KG 1 %: ≤ trajectory PCA | {} | trajectory PCA {} | {verdict} |\n",
+        r.name,
+        mine.map_or("—".into(), |m| m.show()),
+        traj.map_or("—".into(), |t| t.show())
+    );
+    s
+}
+
+fn verdict(mine: f64, limit: f64) -> String {
+    if mine <= limit {
+        format!("met ({:.2} × the limit)", mine / limit)
+    } else {
+        format!("**not met** ({:.2} × the limit)", mine / limit)
+    }
+}
+
+/// The whole Markdown report of several sequences.
+pub fn markdown(results: &[SequenceResult]) -> String {
+    let mut s = String::from("## Targets (issue #5)\n\n");
+    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | |\n";
+    s += "|---|---|---|---|---|\n";
+    for r in results {
+        s += &target_rows(r);
+    }
+    s += "\n## All points (bold: on the codec's bpvf–STED front)\n\n";
+    for r in results {
+        s += &markdown_table(r);
+        s += "\n";
+    }
+    s
+}
+
+/// Write `<out>/<name>-<kg|sted>.svg`: every codec's points and front on log–log axes.
+pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, String> {
+    use plotters::prelude::*;
+    let mut written = Vec::new();
+    for (m, tag) in [(Measure::Kg, "kg"), (Measure::Sted, "sted")] {
+        let path = out.join(format!("{}-{tag}.svg", r.name));
+        let pts: Vec<&Point> = r
+            .points
+            .iter()
+            .filter(|p| p.bpvf > 0.0 && m.of(p) > 0.0 && m.of(p).is_finite())
+            .collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let (x0, x1) = range(pts.iter().map(|p| p.bpvf));
+        let (y0, y1) = range(pts.iter().map(|p| m.of(p)));
+        let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        {
+            let root = SVGBackend::new(&path, (720, 480)).into_drawing_area();
+            root.fill(&WHITE).map_err(|x| e(&x))?;
+            let mut chart = ChartBuilder::on(&root)
+                .caption(
+                    format!("{}: rate vs {}", r.name, m.label()),
+                    ("sans-serif", 20),
+                )
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                .map_err(|x| e(&x))?;
+            chart
+                .configure_mesh()
+                .x_desc("bits per vertex per frame")
+                .y_desc(m.label())
+                .draw()
+                .map_err(|x| e(&x))?;
+            let colours = [RED, BLUE, GREEN, MAGENTA];
+            for (c, colour) in Codec::ALL.into_iter().zip(colours) {
+                let f = front(&r.points, c, m);
+                if f.is_empty() {
+                    continue;
+                }
+                chart
+                    .draw_series(LineSeries::new(f.clone(), colour.stroke_width(2)))
+                    .map_err(|x| e(&x))?
+                    .label(c.name())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                    });
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .filter(|p| p.codec == c)
+                            .map(|p| Circle::new((p.bpvf, m.of(p)), 3, colour.filled())),
+                    )
+                    .map_err(|x| e(&x))?;
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|x| e(&x))?;
+            root.present().map_err(|x| e(&x))?;
+        }
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Log-axis range with some margin.
+fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v.fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+    (lo / 1.3, hi * 1.3)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_on_a_front() {
+        let f = [(1.0, 0.1), (4.0, 0.01)];
+        assert_eq!(rate_at(&f, 0.2), Some(RateAt::AtMost(1.0)));
+        assert_eq!(rate_at(&f, 0.005), Some(RateAt::Unreached(0.01)));
+        // log–log: halfway in log distortion is halfway in log rate
+        let RateAt::Interpolated(r) = rate_at(&f, 0.001f64.sqrt()).unwrap() else {
+            panic!()
+        };
+        assert!((r - 2.0).abs() < 1e-9, "{r}");
+        assert_eq!(rate_at(&[], 1.0), None);
+    }
+}

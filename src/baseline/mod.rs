@@ -1,0 +1,67 @@
+//! Baseline codecs for the rate–distortion benchmark (not part of the file format): what a
+//! user would pick instead of SAC, measured on the same frames with the same metrics.
+//!
+//! - [`shape_pca`]: shape-space PCA (Alexa & Müller 2000): frames as 3n-vectors.
+//! - [`trajectory_pca`]: trajectory PCA, the core of CoDDyaC (Váša & Skala 2007): vertex
+//!   trajectories as 3(F−1)-vectors.
+//! - [`gltfpack`]: frames as one morph target per frame through `gltfpack -vp N`.
+//!
+//! Both PCA baselines share [`pca`] (quantization and the project's range coder). Like SAC,
+//! every baseline gets frame 0 (the base mesh, which the glTF stores anyway) for free and
+//! codes frames 1..F−1, so bpvf = payload bits / (n·(F−1)) for all codecs.
+
+pub mod bench;
+pub mod gltfpack;
+pub mod pca;
+pub mod shape_pca;
+pub mod trajectory_pca;
+
+pub use pca::PcaBits;
+
+/// A baseline's coded clip.
+#[derive(Debug, Clone)]
+pub struct Coded {
+    /// Payload bits (everything a decoder needs besides the base mesh).
+    pub bits: u64,
+    /// All frames as decoded, frame 0 (the base mesh) included.
+    pub frames: Vec<Vec<[f32; 3]>>,
+}
+
+/// Displacements of frames 1.. from frame 0 as `d[f-1][v][c]`.
+pub(crate) fn displacements(frames: &[Vec<[f32; 3]>]) -> impl Fn(usize, usize, usize) -> f64 + '_ {
+    move |f, v, c| frames[f + 1][v][c] as f64 - frames[0][v][c] as f64
+}
+
+/// Frames from the base mesh and decoded displacements `d(f-1, v, c)`.
+pub(crate) fn frames_from(
+    base: &[[f32; 3]],
+    coded_frames: usize,
+    d: impl Fn(usize, usize, usize) -> f64,
+) -> Vec<Vec<[f32; 3]>> {
+    let mut out = Vec::with_capacity(coded_frames + 1);
+    out.push(base.to_vec());
+    for f in 0..coded_frames {
+        out.push(
+            base.iter()
+                .enumerate()
+                .map(|(v, p)| std::array::from_fn(|c| (p[c] as f64 + d(f, v, c)) as f32))
+                .collect(),
+        );
+    }
+    out
+}
+
+/// The checks every baseline needs: ≥ 2 frames of equal, non-zero vertex counts.
+pub(crate) fn check(frames: &[Vec<[f32; 3]>]) -> Result<(usize, usize), String> {
+    let n = frames.first().map_or(0, |f| f.len());
+    if frames.len() < 2 || n == 0 {
+        return Err(format!(
+            "baseline needs ≥ 2 frames of ≥ 1 vertex, got {} frames of {n}",
+            frames.len()
+        ));
+    }
+    if let Some(f) = frames.iter().position(|f| f.len() != n) {
+        return Err(format!("frame {f} has {} vertices, frame 0 {n}", frames[f].len()));
+    }
+    Ok((n, frames.len() - 1))
+}

@@ -1,0 +1,452 @@
+//! The matrix codec both PCA baselines share: columns of a `dim × samples` matrix X are
+//! samples, coded as mean + k principal components + per-sample coefficients, everything
+//! uniformly quantized and range-coded with the project's entropy coder
+//! ([`sac_decoder::entropy`]). Shape-space PCA and trajectory PCA only lay the frames out
+//! differently ([`super::shape_pca`], [`super::trajectory_pca`]).
+//!
+//! One step q (in the data's units) sets every quantizer, chosen so that each quantized value's
+//! contribution to the squared reconstruction error is q²/12 times its weight:
+//! - mean entry: added to every sample, weight S (samples) → step q/√S;
+//! - basis column j: transmitted as the integer vector b_j = round(u_j σ_j / q) (u_j the unit
+//!   principal direction, σ_j its singular value = ‖coefficients of j‖), so one unit of b_j
+//!   weighs as much in the error as one unit of a coefficient;
+//! - coefficients: the encoder fits a = (BᵀB)⁻¹Bᵀ(X − m̂) against the *decoded* integer basis
+//!   B = [b_j] (closed loop: basis quantization error is partly absorbed) and sends
+//!   round(a_j,s ‖b_j‖ / q); the decoder gets ‖b_j‖ from b_j itself, so no per-column side
+//!   information is needed.
+//!
+//! Stream (little-endian): u32 dim, u32 samples, u32 k, f32 q; per context a table
+//! (varint alphabet size, varint counts, as the SAC stream writes them); u32 byte lengths of
+//! three range-coded segments (mean, basis, coefficients), then the segments. Contexts: one for
+//! the mean, and for basis and coefficients one per band of components (0, 1, 2–3, 4–7, …),
+//! since magnitudes fall with the component index.
+
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use sac_decoder::bitstream::{Reader, Writer};
+use sac_decoder::entropy::{
+    table_from_histogram, zigzag, ContextModel, SymbolDecoder, SymbolEncoder, MAX_ALPHABET,
+};
+
+/// Principal components of one data matrix, computed once and reused for every (k, q).
+pub struct PcaModel {
+    /// The data, `dim × samples`.
+    data: Mat<f64>,
+    /// Mean over samples (length dim).
+    mean: Vec<f64>,
+    /// Unit principal directions, `dim × kmax`, largest first.
+    u: Mat<f64>,
+    /// Singular values of the centred data, largest first.
+    sigma: Vec<f64>,
+}
+
+/// Bits of one coded matrix, by part. Their sum is the stream length × 8.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PcaBits {
+    /// Header, frequency tables and segment lengths.
+    pub side: u64,
+    pub mean: u64,
+    pub basis: u64,
+    pub coefficients: u64,
+}
+
+impl PcaBits {
+    pub fn total(&self) -> u64 {
+        self.side + self.mean + self.basis + self.coefficients
+    }
+}
+
+/// One coded matrix: the stream and what a decoder reconstructs from it.
+pub struct PcaCoded {
+    pub bytes: Vec<u8>,
+    pub bits: PcaBits,
+    /// The decoded matrix, `dim × samples` (identical to [`decode`] of `bytes`).
+    pub decoded: Mat<f64>,
+}
+
+impl PcaModel {
+    /// Fit the principal components of `data` (`dim × samples`). Errors on an empty matrix or
+    /// a failed SVD.
+    pub fn fit(data: Mat<f64>) -> Result<PcaModel, String> {
+        let (dim, samples) = (data.nrows(), data.ncols());
+        if dim == 0 || samples == 0 {
+            return Err(format!("PCA of an empty {dim} × {samples} matrix"));
+        }
+        let mean: Vec<f64> = (0..dim)
+            .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
+            .collect();
+        let centred = Mat::from_fn(dim, samples, |r, s| data[(r, s)] - mean[r]);
+        let svd = centred
+            .thin_svd()
+            .map_err(|e| format!("PCA: SVD failed ({e:?})"))?;
+        let kmax = dim.min(samples);
+        let u = svd.U().subcols(0, kmax).to_owned();
+        let sigma = (0..kmax).map(|j| svd.S()[j]).collect();
+        Ok(PcaModel {
+            data,
+            mean,
+            u,
+            sigma,
+        })
+    }
+
+    /// Largest usable number of components.
+    pub fn max_components(&self) -> usize {
+        self.sigma.len()
+    }
+
+    /// Singular values of the centred data, largest first.
+    pub fn singular_values(&self) -> &[f64] {
+        &self.sigma
+    }
+
+    /// Code with `k` components and quantization step `q` (data units). Errors when k is out of
+    /// range, q is not positive, or q is so small that a quantized value leaves i32.
+    pub fn encode(&self, k: usize, q: f64) -> Result<PcaCoded, String> {
+        let (dim, samples) = (self.data.nrows(), self.data.ncols());
+        if k == 0 || k > self.max_components() {
+            return Err(format!(
+                "PCA: {k} components requested, 1..={} possible",
+                self.max_components()
+            ));
+        }
+        if !(q.is_finite() && q > 0.0) {
+            return Err(format!("PCA: quantization step {q} must be positive"));
+        }
+        let q = q as f32 as f64; // the decoder sees the f32
+        let qi = |x: f64, what: &str| -> Result<i32, String> {
+            let r = x.round();
+            if r.abs() < i32::MAX as f64 {
+                Ok(r as i32)
+            } else {
+                Err(format!("PCA: step {q} too small for the {what} ({x:.3e} steps)"))
+            }
+        };
+        let mean_q: Vec<i32> = self
+            .mean
+            .iter()
+            .map(|&m| qi(m / mean_step(q, samples), "mean"))
+            .collect::<Result<_, _>>()?;
+        let mut basis_q = Vec::with_capacity(dim * k);
+        for j in 0..k {
+            for r in 0..dim {
+                basis_q.push(qi(self.u[(r, j)] * self.sigma[j] / q, "basis")?);
+            }
+        }
+        let basis = Mat::from_fn(dim, k, |r, j| basis_q[j * dim + r] as f64);
+        let norms = column_norms(&basis);
+        let mean_hat: Vec<f64> = mean_q
+            .iter()
+            .map(|&m| m as f64 * mean_step(q, samples))
+            .collect();
+        // least squares against the decoded basis; a column quantized to zero gets no
+        // coefficients (its normal-equation row is replaced by the identity)
+        let centred = Mat::from_fn(dim, samples, |r, s| self.data[(r, s)] - mean_hat[r]);
+        let mut gram = basis.transpose() * &basis;
+        for j in 0..k {
+            if norms[j] == 0.0 {
+                for i in 0..k {
+                    gram[(i, j)] = 0.0;
+                    gram[(j, i)] = 0.0;
+                }
+                gram[(j, j)] = 1.0;
+            }
+        }
+        let mut rhs = basis.transpose() * &centred;
+        let llt = gram
+            .llt(faer::Side::Lower)
+            .map_err(|e| format!("PCA: decoded basis is singular ({e:?})"))?;
+        llt.solve_in_place(rhs.as_mut());
+        let mut coeff_q = Vec::with_capacity(k * samples);
+        for s in 0..samples {
+            for j in 0..k {
+                let c = if norms[j] == 0.0 {
+                    0.0
+                } else {
+                    rhs[(j, s)] * norms[j] / q
+                };
+                coeff_q.push(qi(c, "coefficients")?);
+            }
+        }
+        let parts = Parts {
+            dim,
+            samples,
+            k,
+            q: q as f32,
+            mean: mean_q,
+            basis: basis_q,
+            coefficients: coeff_q,
+        };
+        let (bytes, bits) = parts.write();
+        let decoded = parts.reconstruct();
+        Ok(PcaCoded {
+            bytes,
+            bits,
+            decoded,
+        })
+    }
+}
+
+fn mean_step(q: f64, samples: usize) -> f64 {
+    q / (samples as f64).sqrt()
+}
+
+fn column_norms(m: &Mat<f64>) -> Vec<f64> {
+    (0..m.ncols())
+        .map(|j| (0..m.nrows()).map(|r| m[(r, j)].powi(2)).sum::<f64>().sqrt())
+        .collect()
+}
+
+/// Band of component j: 0, 1, 2–3, 4–7, …
+fn band(j: usize) -> usize {
+    (usize::BITS - j.leading_zeros()) as usize
+}
+
+/// The quantized values of one coded matrix (what the stream holds).
+struct Parts {
+    dim: usize,
+    samples: usize,
+    k: usize,
+    q: f32,
+    /// dim values.
+    mean: Vec<i32>,
+    /// Column-major `dim × k`.
+    basis: Vec<i32>,
+    /// Per sample its k coefficients.
+    coefficients: Vec<i32>,
+}
+
+impl Parts {
+    fn bands(&self) -> usize {
+        band(self.k - 1) + 1
+    }
+
+    /// Context of every symbol, in coding order, per segment.
+    fn contexts(&self) -> [Vec<usize>; 3] {
+        let nb = self.bands();
+        let mean = vec![0; self.dim];
+        let basis = (0..self.k)
+            .flat_map(|j| std::iter::repeat_n(1 + band(j), self.dim))
+            .collect();
+        let coefficients = (0..self.samples)
+            .flat_map(|_| (0..self.k).map(|j| 1 + nb + band(j)))
+            .collect();
+        [mean, basis, coefficients]
+    }
+
+    fn write(&self) -> (Vec<u8>, PcaBits) {
+        let ctx = self.contexts();
+        let values = [&self.mean, &self.basis, &self.coefficients];
+        let nctx = 1 + 2 * self.bands();
+        let mut hist = vec![Vec::<u64>::new(); nctx];
+        for (vals, cs) in values.iter().zip(&ctx) {
+            for (&v, &c) in vals.iter().zip(cs) {
+                let s = (zigzag(v) as usize).min(1 << 16);
+                let h = &mut hist[c];
+                if h.len() <= s {
+                    h.resize(s + 1, 0);
+                }
+                h[s] += 1;
+            }
+        }
+        let tables: Vec<Vec<u32>> = hist
+            .iter()
+            .map(|h| {
+                let a = alphabet(h);
+                let mut folded = vec![0u64; a];
+                for (s, &x) in h.iter().enumerate() {
+                    folded[s.min(a - 1)] += x;
+                }
+                table_from_histogram(&folded)
+            })
+            .collect();
+        let models: Vec<ContextModel> = tables
+            .iter()
+            .map(|t| ContextModel::from_counts(t).expect("tables from histograms are valid"))
+            .collect();
+        let segments: Vec<Vec<u8>> = values
+            .iter()
+            .zip(&ctx)
+            .map(|(vals, cs)| {
+                let mut enc = SymbolEncoder::new();
+                for (&v, &c) in vals.iter().zip(cs) {
+                    enc.encode(v, &models[c]);
+                }
+                enc.finish()
+            })
+            .collect();
+        let mut w = Writer::default();
+        w.u32(self.dim as u32);
+        w.u32(self.samples as u32);
+        w.u32(self.k as u32);
+        w.f32(self.q);
+        for t in &tables {
+            w.varint(t.len() as u32);
+            for &c in t {
+                w.varint(c);
+            }
+        }
+        for s in &segments {
+            w.u32(s.len() as u32);
+        }
+        let side = w.bytes.len() as u64 * 8;
+        for s in &segments {
+            w.bytes(s);
+        }
+        let bits = PcaBits {
+            side,
+            mean: segments[0].len() as u64 * 8,
+            basis: segments[1].len() as u64 * 8,
+            coefficients: segments[2].len() as u64 * 8,
+        };
+        debug_assert_eq!(bits.total(), w.bytes.len() as u64 * 8);
+        (w.bytes, bits)
+    }
+
+    fn read(bytes: &[u8]) -> Result<Parts, String> {
+        let e = |e: sac_decoder::DecodeError| format!("PCA stream: {e}");
+        let mut r = Reader::new(bytes);
+        let dim = r.u32("dim").map_err(e)? as usize;
+        let samples = r.u32("samples").map_err(e)? as usize;
+        let k = r.u32("components").map_err(e)? as usize;
+        let q = r.f32("step").map_err(e)?;
+        // every value costs at least a bit of the remaining stream... except that a range coder
+        // can code certain symbols in less; bound the sizes by what a stream of this length
+        // could plausibly need instead of trusting them
+        let limit = 1usize << 28;
+        if dim == 0 || samples == 0 || k == 0 || k > dim.min(samples) || dim * (k + 1) > limit
+        {
+            return Err(format!(
+                "PCA stream: bad sizes dim {dim}, samples {samples}, k {k}"
+            ));
+        }
+        if samples.saturating_mul(k) > limit || q <= 0.0 {
+            return Err(format!("PCA stream: bad sizes or step {q}"));
+        }
+        let mut parts = Parts {
+            dim,
+            samples,
+            k,
+            q,
+            mean: Vec::new(),
+            basis: Vec::new(),
+            coefficients: Vec::new(),
+        };
+        let nctx = 1 + 2 * parts.bands();
+        let mut models = Vec::with_capacity(nctx);
+        for _ in 0..nctx {
+            let a = r.varint("alphabet size").map_err(e)? as usize;
+            if a == 0 || a > MAX_ALPHABET {
+                return Err(format!("PCA stream: alphabet size {a}"));
+            }
+            let t: Vec<u32> = (0..a)
+                .map(|_| r.varint("table count"))
+                .collect::<Result<_, _>>()
+                .map_err(e)?;
+            models.push(ContextModel::from_counts(&t).map_err(e)?);
+        }
+        let lens: Vec<usize> = (0..3)
+            .map(|_| r.u32("segment length").map(|x| x as usize))
+            .collect::<Result<_, _>>()
+            .map_err(e)?;
+        let ctx = parts.contexts();
+        let mut out: [Vec<i32>; 3] = Default::default();
+        for ((len, cs), o) in lens.iter().zip(&ctx).zip(&mut out) {
+            let seg = r.take(*len, "segment").map_err(e)?;
+            let mut dec = SymbolDecoder::new(seg).map_err(e)?;
+            *o = cs
+                .iter()
+                .map(|&c| dec.decode(&models[c]))
+                .collect::<Result<_, _>>()
+                .map_err(e)?;
+        }
+        let [mean, basis, coefficients] = out;
+        parts.mean = mean;
+        parts.basis = basis;
+        parts.coefficients = coefficients;
+        Ok(parts)
+    }
+
+    /// The decoder's reconstruction (the encoder calls this same function).
+    fn reconstruct(&self) -> Mat<f64> {
+        let (dim, k) = (self.dim, self.k);
+        let q = self.q as f64;
+        let basis = Mat::from_fn(dim, k, |r, j| self.basis[j * dim + r] as f64);
+        let norms = column_norms(&basis);
+        let coeff = Mat::from_fn(k, self.samples, |j, s| {
+            if norms[j] == 0.0 {
+                0.0
+            } else {
+                self.coefficients[s * k + j] as f64 * q / norms[j]
+            }
+        });
+        let ms = mean_step(q, self.samples);
+        let mut x = &basis * &coeff;
+        for s in 0..self.samples {
+            for r in 0..dim {
+                x[(r, s)] += self.mean[r] as f64 * ms;
+            }
+        }
+        x
+    }
+}
+
+/// Decode a stream written by [`PcaModel::encode`] to the `dim × samples` matrix.
+pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, String> {
+    Ok(Parts::read(bytes)?.reconstruct())
+}
+
+/// Alphabet size (escape included) for one context's histogram of zigzag symbols: the
+/// candidate among powers of two and the exact cover minimising estimated table + data +
+/// escape bits. (A coarse search; the SAC stream's encoder picks its own alphabets.)
+fn alphabet(hist: &[u64]) -> usize {
+    let total: u64 = hist.iter().sum();
+    if total == 0 {
+        return 1;
+    }
+    // every used symbol coded directly, the escape unused
+    let cover = (hist.iter().rposition(|&h| h > 0).unwrap_or(0) + 2).min(MAX_ALPHABET);
+    let mut cands: Vec<usize> = (1..=8).map(|b| 1usize << b).filter(|&a| a < cover).collect();
+    cands.push(cover);
+    let cost = |a: usize| {
+        let mut bits = 16.0 * a as f64; // table entries, ~2 varint bytes each at most
+        let mut esc = 0u64;
+        for (s, &h) in hist.iter().enumerate() {
+            if s + 1 >= a {
+                esc += h;
+                let x = (s + 1 - a) as f64 + 1.0;
+                bits += h as f64 * (2.0 * x.log2().floor() + 1.0);
+            } else if h > 0 {
+                bits += h as f64 * (total as f64 / h as f64).log2();
+            }
+        }
+        if esc > 0 {
+            bits += esc as f64 * (total as f64 / esc as f64).log2();
+        }
+        bits
+    };
+    cands
+        .into_iter()
+        .min_by(|&a, &b| cost(a).total_cmp(&cost(b)))
+        .unwrap_or(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bands() {
+        assert_eq!(
+            (0..9).map(band).collect::<Vec<_>>(),
+            [0, 1, 2, 2, 3, 3, 3, 3, 4]
+        );
+    }
+
+    #[test]
+    fn alphabet_covers_small_histograms() {
+        assert!((2..=4).contains(&alphabet(&[10, 5, 3])));
+        assert_eq!(alphabet(&[7]), 2);
+        assert_eq!(alphabet(&[]), 1);
+    }
+}

@@ -1,0 +1,47 @@
+//! Shape-space PCA (Alexa & Müller 2000): each frame's displacement from the base mesh is a
+//! 3n-vector (a sample); the codec sends their mean, k principal shapes and k coefficients per
+//! frame ([`super::pca`]).
+
+use super::pca::{PcaBits, PcaModel};
+use super::{check, displacements, frames_from, Coded};
+use faer::Mat;
+
+/// A fitted shape-space PCA of one sequence (fit once, code at many (k, q)).
+pub struct ShapePca {
+    model: PcaModel,
+    base: Vec<[f32; 3]>,
+    coded_frames: usize,
+}
+
+impl ShapePca {
+    /// Fit on all frames (frame 0 is the base mesh the decoder already has).
+    pub fn fit(frames: &[Vec<[f32; 3]>]) -> Result<ShapePca, String> {
+        let (n, cf) = check(frames)?;
+        let d = displacements(frames);
+        let data = Mat::from_fn(3 * n, cf, |r, f| d(f, r / 3, r % 3));
+        Ok(ShapePca {
+            model: PcaModel::fit(data)?,
+            base: frames[0].clone(),
+            coded_frames: cf,
+        })
+    }
+
+    /// Largest usable k (the number of coded frames, or 3n).
+    pub fn max_components(&self) -> usize {
+        self.model.max_components()
+    }
+
+    /// Code with k components and step `q` in the positions' units.
+    pub fn code(&self, k: usize, q: f64) -> Result<(Coded, PcaBits), String> {
+        let c = self.model.encode(k, q)?;
+        let x = &c.decoded;
+        let frames = frames_from(&self.base, self.coded_frames, |f, v, k| x[(3 * v + k, f)]);
+        Ok((
+            Coded {
+                bits: c.bits.total(),
+                frames,
+            },
+            c.bits,
+        ))
+    }
+}

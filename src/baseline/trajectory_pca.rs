@@ -1,0 +1,50 @@
+//! Trajectory PCA, the core of CoDDyaC (Váša & Skala 2007): each vertex's displacement from
+//! the base mesh over frames 1..F−1 is a 3(F−1)-vector [x₁…x_{F−1}, y₁…, z₁…] (a sample); the
+//! codec sends the mean trajectory, k principal trajectories and k coefficients per vertex
+//! ([`super::pca`]). CoDDyaC's connectivity-driven prediction of the coefficients is not part
+//! of this baseline (it codes them directly).
+
+use super::pca::{PcaBits, PcaModel};
+use super::{check, displacements, frames_from, Coded};
+use faer::Mat;
+
+/// A fitted trajectory PCA of one sequence (fit once, code at many (k, q)).
+pub struct TrajectoryPca {
+    model: PcaModel,
+    base: Vec<[f32; 3]>,
+    coded_frames: usize,
+}
+
+impl TrajectoryPca {
+    /// Fit on all frames (frame 0 is the base mesh the decoder already has).
+    pub fn fit(frames: &[Vec<[f32; 3]>]) -> Result<TrajectoryPca, String> {
+        let (n, cf) = check(frames)?;
+        let d = displacements(frames);
+        let data = Mat::from_fn(3 * cf, n, |r, v| d(r % cf, v, r / cf));
+        Ok(TrajectoryPca {
+            model: PcaModel::fit(data)?,
+            base: frames[0].clone(),
+            coded_frames: cf,
+        })
+    }
+
+    /// Largest usable k (3(F−1), or n).
+    pub fn max_components(&self) -> usize {
+        self.model.max_components()
+    }
+
+    /// Code with k components and step `q` in the positions' units.
+    pub fn code(&self, k: usize, q: f64) -> Result<(Coded, PcaBits), String> {
+        let c = self.model.encode(k, q)?;
+        let x = &c.decoded;
+        let cf = self.coded_frames;
+        let frames = frames_from(&self.base, cf, |f, v, k| x[(k * cf + f, v)]);
+        Ok((
+            Coded {
+                bits: c.bits.total(),
+                frames,
+            },
+            c.bits,
+        ))
+    }
+}

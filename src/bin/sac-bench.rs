@@ -1,0 +1,188 @@
+//! Rate–distortion benchmark: SAC against shape-space PCA, trajectory PCA and gltfpack on the
+//! same frames, with the same metrics (src/baseline/bench.rs).
+//!
+//!     sac-bench [--data DIR] [--only NAME]... [--out DIR] [--quick] [--frames N]
+//!               [--no-gltfpack] [--from-json]
+//!
+//! Sequences: `DIR/<name>/<name>.ref.obj` + `<name>.pc2` for the names given with --only
+//! (default: chicken-crossing, dance, cow, horse-collapse), or the bundled `samples/` when
+//! --data is `samples`. Writes `OUT/rd.md` (targets and every point), `OUT/<name>-kg.svg`,
+//! `OUT/<name>-sted.svg` and `OUT/<name>.json` (the measured points; --from-json redraws the
+//! report from them without measuring again).
+
+use gltf_sac::baseline::bench::{self, Grid, SequenceResult};
+use gltf_sac::baseline::gltfpack;
+use gltf_sac::input::{self, Sequence};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const DEFAULT: [&str; 4] = ["chicken-crossing", "dance", "cow", "horse-collapse"];
+
+struct Args {
+    data: PathBuf,
+    only: Vec<String>,
+    out: PathBuf,
+    quick: bool,
+    frames: Option<usize>,
+    gltfpack: bool,
+    from_json: bool,
+}
+
+fn parse() -> Result<Args, String> {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut a = Args {
+        data: repo.join("../shared/data/sequences"),
+        only: Vec::new(),
+        out: PathBuf::from("rd-out"),
+        quick: false,
+        frames: None,
+        gltfpack: true,
+        from_json: false,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(x) = it.next() {
+        let mut val = |name: &str| it.next().ok_or(format!("{name} needs a value"));
+        match x.as_str() {
+            "--data" => a.data = PathBuf::from(val("--data")?),
+            "--only" => a.only.push(val("--only")?),
+            "--out" => a.out = PathBuf::from(val("--out")?),
+            "--frames" => {
+                let v = val("--frames")?;
+                a.frames = Some(v.parse().map_err(|_| format!("--frames {v}: not a count"))?)
+            }
+            "--quick" => a.quick = true,
+            "--no-gltfpack" => a.gltfpack = false,
+            "--from-json" => a.from_json = true,
+            "-h" | "--help" => {
+                println!("sac-bench [--data DIR|samples] [--only NAME]... [--out DIR] [--quick] [--frames N] [--no-gltfpack] [--from-json]");
+                std::process::exit(0);
+            }
+            _ => return Err(format!("unknown argument {x} (see --help)")),
+        }
+    }
+    Ok(a)
+}
+
+/// The sequences to measure: (name, loader).
+fn sequences(a: &Args) -> Result<Vec<(String, Box<dyn Fn() -> Result<Sequence, String>>)>, String> {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    if a.data.as_os_str() == "samples" {
+        let names: Vec<String> = if a.only.is_empty() {
+            vec!["twist".into(), "wave".into()]
+        } else {
+            a.only.clone()
+        };
+        return Ok(names
+            .into_iter()
+            .map(|n| {
+                let dir = repo.join("samples");
+                let (mesh, cache) = match n.as_str() {
+                    "twist" => (dir.join("twist.obj"), dir.join("twist.pc2")),
+                    _ => (dir.join(format!("{n}.obj")), dir.join(format!("{n}.mdd"))),
+                };
+                let f: Box<dyn Fn() -> Result<Sequence, String>> = Box::new(move || {
+                    input::load(Some(&mesh), &cache.to_string_lossy()).map_err(|e| e.to_string())
+                });
+                (n, f)
+            })
+            .collect());
+    }
+    if !a.data.exists() {
+        return Err(format!(
+            "{} not found (give --data DIR, or --data samples for the bundled samples)",
+            a.data.display()
+        ));
+    }
+    let names: Vec<String> = if a.only.is_empty() {
+        DEFAULT.iter().map(|s| s.to_string()).collect()
+    } else {
+        a.only.clone()
+    };
+    Ok(names
+        .into_iter()
+        .map(|n| {
+            let dir = a.data.join(&n);
+            let nn = n.clone();
+            let f: Box<dyn Fn() -> Result<Sequence, String>> = Box::new(move || {
+                let mut s = input::load(
+                    Some(&dir.join(format!("{nn}.ref.obj"))),
+                    &dir.join(format!("{nn}.pc2")).to_string_lossy(),
+                )
+                .map_err(|e| e.to_string())?;
+                s.name = nn.clone();
+                Ok(s)
+            });
+            (n, f)
+        })
+        .collect())
+}
+
+fn run(a: &Args) -> Result<(), String> {
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let gp = if a.gltfpack && !a.from_json {
+        let g = gltfpack::find(&repo);
+        if g.is_none() {
+            eprintln!("sac-bench: gltfpack not found (npm ci, or set GLTFPACK); leaving it out");
+        }
+        g
+    } else {
+        None
+    };
+    let grid = if a.quick { Grid::quick() } else { Grid::full() };
+    let mut results = Vec::new();
+    for (name, load) in sequences(a)? {
+        let json = a.out.join(format!("{name}.json"));
+        let r: SequenceResult = if a.from_json {
+            let t = std::fs::read_to_string(&json).map_err(|e| format!("{}: {e}", json.display()))?;
+            serde_json::from_str(&t).map_err(|e| format!("{}: {e}", json.display()))?
+        } else {
+            let mut seq = load()?;
+            let keep = a.frames.or(a.quick.then_some(30));
+            if let Some(k) = keep {
+                seq.frames.truncate(k.max(2));
+            }
+            eprintln!(
+                "{name}: {} frames, {} vertices",
+                seq.frames.len(),
+                seq.vertex_count()
+            );
+            let r = bench::sweep(&seq, &grid, gp.as_deref(), &std::env::temp_dir(), |p| {
+                eprintln!(
+                    "  {:<15} {:<40} {:>7.3} bpvf  KG {:>7.3} %  STED {:.4}  ({:.1} s)",
+                    p.codec.name(),
+                    p.setting,
+                    p.bpvf,
+                    p.kg,
+                    p.sted,
+                    p.seconds
+                )
+            })?;
+            let t = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
+            std::fs::write(&json, t).map_err(|e| format!("{}: {e}", json.display()))?;
+            r
+        };
+        for p in bench::write_charts(&r, &a.out)? {
+            eprintln!("wrote {}", p.display());
+        }
+        results.push(r);
+    }
+    let md = a.out.join("rd.md");
+    write(&md, &bench::markdown(&results))?;
+    eprintln!("wrote {}", md.display());
+    Ok(())
+}
+
+fn write(p: &Path, s: &str) -> Result<(), String> {
+    std::fs::write(p, s).map_err(|e| format!("{}: {e}", p.display()))
+}
+
+fn main() -> ExitCode {
+    match parse().and_then(|a| run(&a)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sac-bench: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
