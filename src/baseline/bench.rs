@@ -86,15 +86,18 @@ pub struct Grid {
 impl Grid {
     /// The full sweep (BENCHMARKS.md).
     pub fn full() -> Grid {
-        let steps = [8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
+        let steps = [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
+        // l = 400 for the low-STED end (more bases lower SAC's distortion floor)
+        let fine = [(400, 4e-3), (400, 1e-3)];
         Grid {
             sac: [100, 200]
                 .iter()
                 .flat_map(|&l| steps.iter().map(move |&s| (l, s)))
+                .chain(fine)
                 .collect(),
             shape_k: vec![4, 8, 16, 32, 64, 128],
             trajectory_k: vec![2, 4, 8, 16, 32, 64],
-            pca_steps: vec![2e-3, 7e-4, 2.5e-4, 8e-5],
+            pca_steps: vec![4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4, 6e-5],
             gltfpack_vp: (8..=16).collect(),
         }
     }
@@ -111,7 +114,7 @@ impl Grid {
 }
 
 /// Measure every codec of `grid` on `seq`. `gltfpack`: the executable, or None to leave that
-/// codec out; its temporary files go under `work`. `log` gets one line per point.
+/// codec out; its temporary files go under `work` (kept when `SAC_BENCH_KEEP` is set). `log` gets one line per point.
 pub fn sweep(
     seq: &Sequence,
     grid: &Grid,
@@ -178,7 +181,11 @@ pub fn sweep(
     }
     if !grid.trajectory_k.is_empty() {
         let pca = TrajectoryPca::fit(frames)?;
-        for &k in grid.trajectory_k.iter().filter(|&&k| k <= pca.max_components()) {
+        for &k in grid
+            .trajectory_k
+            .iter()
+            .filter(|&&k| k <= pca.max_components())
+        {
             for &q in &grid.pca_steps {
                 let t = Instant::now();
                 let (c, _) = pca.code(k, q * diag)?;
@@ -194,13 +201,7 @@ pub fn sweep(
     }
     if let Some(exe) = gltfpack.filter(|_| !grid.gltfpack_vp.is_empty()) {
         let dir = work.join(format!("gltfpack-{}", seq.name));
-        let g = Gltfpack::new(
-            exe,
-            &dir,
-            frames,
-            &seq.triangles,
-            seq.fps.unwrap_or(30.0),
-        )?;
+        let g = Gltfpack::new(exe, &dir, frames, &seq.triangles, seq.fps.unwrap_or(30.0))?;
         for &vp in &grid.gltfpack_vp {
             let t = Instant::now();
             let c = g.code(vp)?;
@@ -212,7 +213,10 @@ pub fn sweep(
                 t,
             );
         }
-        let _ = std::fs::remove_dir_all(&dir);
+        // kept for inspection (tools/gltfpack_cc_check.mjs) when asked
+        if std::env::var_os("SAC_BENCH_KEEP").is_none() {
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
     Ok(SequenceResult {
         name: seq.name.clone(),
@@ -300,7 +304,9 @@ pub fn rate_at(front: &[(f64, f64)], target: f64) -> Option<RateAt> {
         let ((r1, d1), (r2, d2)) = (w[0], w[1]);
         if d2 <= target {
             let u = (d1.ln() - target.ln()) / (d1.ln() - d2.ln());
-            return Some(RateAt::Interpolated((r1.ln() + u * (r2.ln() - r1.ln())).exp()));
+            return Some(RateAt::Interpolated(
+                (r1.ln() + u * (r2.ln() - r1.ln())).exp(),
+            ));
         }
     }
     Some(RateAt::Unreached(front.last()?.1))

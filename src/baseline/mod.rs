@@ -61,7 +61,10 @@ pub(crate) fn check(frames: &[Vec<[f32; 3]>]) -> Result<(usize, usize), String> 
         ));
     }
     if let Some(f) = frames.iter().position(|f| f.len() != n) {
-        return Err(format!("frame {f} has {} vertices, frame 0 {n}", frames[f].len()));
+        return Err(format!(
+            "frame {f} has {} vertices, frame 0 {n}",
+            frames[f].len()
+        ));
     }
     Ok((n, frames.len() - 1))
 }

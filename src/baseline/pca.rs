@@ -119,7 +119,9 @@ impl PcaModel {
             if r.abs() < i32::MAX as f64 {
                 Ok(r as i32)
             } else {
-                Err(format!("PCA: step {q} too small for the {what} ({x:.3e} steps)"))
+                Err(format!(
+                    "PCA: step {q} too small for the {what} ({x:.3e} steps)"
+                ))
             }
         };
         let mean_q: Vec<i32> = self
@@ -193,7 +195,12 @@ fn mean_step(q: f64, samples: usize) -> f64 {
 
 fn column_norms(m: &Mat<f64>) -> Vec<f64> {
     (0..m.ncols())
-        .map(|j| (0..m.nrows()).map(|r| m[(r, j)].powi(2)).sum::<f64>().sqrt())
+        .map(|j| {
+            (0..m.nrows())
+                .map(|r| m[(r, j)].powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
         .collect()
 }
 
@@ -314,8 +321,7 @@ impl Parts {
         // can code certain symbols in less; bound the sizes by what a stream of this length
         // could plausibly need instead of trusting them
         let limit = 1usize << 28;
-        if dim == 0 || samples == 0 || k == 0 || k > dim.min(samples) || dim * (k + 1) > limit
-        {
+        if dim == 0 || samples == 0 || k == 0 || k > dim.min(samples) || dim * (k + 1) > limit {
             return Err(format!(
                 "PCA stream: bad sizes dim {dim}, samples {samples}, k {k}"
             ));
@@ -406,7 +412,10 @@ fn alphabet(hist: &[u64]) -> usize {
     }
     // every used symbol coded directly, the escape unused
     let cover = (hist.iter().rposition(|&h| h > 0).unwrap_or(0) + 2).min(MAX_ALPHABET);
-    let mut cands: Vec<usize> = (1..=8).map(|b| 1usize << b).filter(|&a| a < cover).collect();
+    let mut cands: Vec<usize> = (1..=8)
+        .map(|b| 1usize << b)
+        .filter(|&a| a < cover)
+        .collect();
     cands.push(cover);
     let cost = |a: usize| {
         let mut bits = 16.0 * a as f64; // table entries, ~2 varint bytes each at most

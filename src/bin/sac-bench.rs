@@ -48,7 +48,10 @@ fn parse() -> Result<Args, String> {
             "--out" => a.out = PathBuf::from(val("--out")?),
             "--frames" => {
                 let v = val("--frames")?;
-                a.frames = Some(v.parse().map_err(|_| format!("--frames {v}: not a count"))?)
+                a.frames = Some(
+                    v.parse()
+                        .map_err(|_| format!("--frames {v}: not a count"))?,
+                )
             }
             "--quick" => a.quick = true,
             "--no-gltfpack" => a.gltfpack = false,
@@ -134,7 +137,8 @@ fn run(a: &Args) -> Result<(), String> {
     for (name, load) in sequences(a)? {
         let json = a.out.join(format!("{name}.json"));
         let r: SequenceResult = if a.from_json {
-            let t = std::fs::read_to_string(&json).map_err(|e| format!("{}: {e}", json.display()))?;
+            let t =
+                std::fs::read_to_string(&json).map_err(|e| format!("{}: {e}", json.display()))?;
             serde_json::from_str(&t).map_err(|e| format!("{}: {e}", json.display()))?
         } else {
             let mut seq = load()?;
