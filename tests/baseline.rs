@@ -122,7 +122,10 @@ fn sweep_on_the_wave_sample() {
     assert_eq!(count(Codec::TrajectoryPca), 4);
     assert_eq!(count(Codec::Gltfpack), if gp.is_some() { 2 } else { 0 });
     for p in &r.points {
-        assert!(p.bpvf > 0.0 && p.kg.is_finite() && p.sted.is_finite(), "{p:?}");
+        assert!(
+            p.bpvf > 0.0 && p.kg.is_finite() && p.sted.is_finite(),
+            "{p:?}"
+        );
     }
     // finer settings of one codec cost more and distort less
     for c in [Codec::Sac, Codec::Gltfpack] {

@@ -96,7 +96,7 @@ impl Grid {
                 .chain(fine)
                 .collect(),
             shape_k: vec![4, 8, 16, 32, 64, 128],
-            trajectory_k: vec![2, 4, 8, 16, 32, 64],
+            trajectory_k: vec![2, 4, 8, 16, 32, 64, 128],
             pca_steps: vec![4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4, 6e-5],
             gltfpack_vp: (8..=16).collect(),
         }
@@ -414,7 +414,8 @@ pub fn markdown(results: &[SequenceResult]) -> String {
     s
 }
 
-/// Write `<out>/<name>-<kg|sted>.svg`: every codec's points and front on log–log axes.
+/// Write `<out>/<name>-<kg|sted>.svg`: every codec's points and front on log–log axes, dashed
+/// lines at the target levels (KG 1 %; STED 0.02 and 0.04).
 pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, String> {
     use plotters::prelude::*;
     let mut written = Vec::new();
@@ -450,6 +451,21 @@ pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, Stri
                 .y_desc(m.label())
                 .draw()
                 .map_err(|x| e(&x))?;
+            // the issue #5 target levels, where they fall inside the plot
+            let levels: &[f64] = match m {
+                Measure::Kg => &[1.0],
+                Measure::Sted => &[0.02, 0.04],
+            };
+            for &y in levels.iter().filter(|&&y| y > y0 && y < y1) {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(x0, y), (x1, y)],
+                        6,
+                        4,
+                        BLACK.mix(0.4).stroke_width(1),
+                    ))
+                    .map_err(|x| e(&x))?;
+            }
             let colours = [RED, BLUE, GREEN, MAGENTA];
             for (c, colour) in Codec::ALL.into_iter().zip(colours) {
                 let f = front(&r.points, c, m);

@@ -8,7 +8,9 @@
 //! (default: chicken-crossing, dance, cow, horse-collapse), or the bundled `samples/` when
 //! --data is `samples`. Writes `OUT/rd.md` (targets and every point), `OUT/<name>-kg.svg`,
 //! `OUT/<name>-sted.svg` and `OUT/<name>.json` (the measured points; --from-json redraws the
-//! report from them without measuring again).
+//! report from them without measuring again). With `SAC_BENCH_KEEP` set, gltfpack's files stay
+//! in `OUT/gltfpack-<name>/` (`all-N.glb` plain, `all-N-cc.glb` with -cc, for
+//! tools/gltfpack_cc_check.mjs).
 
 use gltf_sac::baseline::bench::{self, Grid, SequenceResult};
 use gltf_sac::baseline::gltfpack;
@@ -66,8 +68,11 @@ fn parse() -> Result<Args, String> {
     Ok(a)
 }
 
+/// Loads one sequence when called (so only one is in memory at a time).
+type Loader = Box<dyn Fn() -> Result<Sequence, String>>;
+
 /// The sequences to measure: (name, loader).
-fn sequences(a: &Args) -> Result<Vec<(String, Box<dyn Fn() -> Result<Sequence, String>>)>, String> {
+fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     if a.data.as_os_str() == "samples" {
         let names: Vec<String> = if a.only.is_empty() {
@@ -83,7 +88,7 @@ fn sequences(a: &Args) -> Result<Vec<(String, Box<dyn Fn() -> Result<Sequence, S
                     "twist" => (dir.join("twist.obj"), dir.join("twist.pc2")),
                     _ => (dir.join(format!("{n}.obj")), dir.join(format!("{n}.mdd"))),
                 };
-                let f: Box<dyn Fn() -> Result<Sequence, String>> = Box::new(move || {
+                let f: Loader = Box::new(move || {
                     input::load(Some(&mesh), &cache.to_string_lossy()).map_err(|e| e.to_string())
                 });
                 (n, f)
@@ -106,7 +111,7 @@ fn sequences(a: &Args) -> Result<Vec<(String, Box<dyn Fn() -> Result<Sequence, S
         .map(|n| {
             let dir = a.data.join(&n);
             let nn = n.clone();
-            let f: Box<dyn Fn() -> Result<Sequence, String>> = Box::new(move || {
+            let f: Loader = Box::new(move || {
                 let mut s = input::load(
                     Some(&dir.join(format!("{nn}.ref.obj"))),
                     &dir.join(format!("{nn}.pc2")).to_string_lossy(),
@@ -151,7 +156,7 @@ fn run(a: &Args) -> Result<(), String> {
                 seq.frames.len(),
                 seq.vertex_count()
             );
-            let r = bench::sweep(&seq, &grid, gp.as_deref(), &std::env::temp_dir(), |p| {
+            let r = bench::sweep(&seq, &grid, gp.as_deref(), &a.out, |p| {
                 eprintln!(
                     "  {:<15} {:<40} {:>7.3} bpvf  KG {:>7.3} %  STED {:.4}  ({:.1} s)",
                     p.codec.name(),
