@@ -134,7 +134,7 @@ fn sweep_on_the_wave_sample() {
             assert!(v[1].bpvf > v[0].bpvf && v[1].kg < v[0].kg, "{c:?}: {v:?}");
         }
     }
-    let md = bench::markdown(std::slice::from_ref(&r));
+    let md = bench::markdown(std::slice::from_ref(&r), true);
     assert!(md.contains("| wave | STED 0.04") && md.contains("trajectory PCA"));
     let charts = bench::write_charts(&r, &tmp).unwrap();
     assert_eq!(charts.len(), 2);

@@ -312,8 +312,9 @@ pub fn rate_at(front: &[(f64, f64)], target: f64) -> Option<RateAt> {
     Some(RateAt::Unreached(front.last()?.1))
 }
 
-/// The Markdown table of every point of one sequence (front points of STED in bold).
-pub fn markdown_table(r: &SequenceResult) -> String {
+/// The Markdown table of one sequence's points: all of them (`fronts_only` false, points on
+/// the codec's bpvf–STED front in bold), or only those on its bpvf–STED or bpvf–KG front.
+pub fn markdown_table(r: &SequenceResult, fronts_only: bool) -> String {
     let mut s = format!(
         "### {}: {} frames, {} vertices, {} triangles\n\n",
         r.name, r.frames, r.vertices, r.triangles
@@ -321,10 +322,15 @@ pub fn markdown_table(r: &SequenceResult) -> String {
     s += "| codec | setting | bpvf | KG % | STED | STED_s | STED_t | max err | s |\n";
     s += "|---|---|---|---|---|---|---|---|---|\n";
     for c in Codec::ALL {
-        let f = front(&r.points, c, Measure::Sted);
+        let fs = front(&r.points, c, Measure::Sted);
+        let fk = front(&r.points, c, Measure::Kg);
         for p in r.points.iter().filter(|p| p.codec == c) {
-            let on = f.iter().any(|&(b, d)| b == p.bpvf && d == p.sted);
-            let b = if on { "**" } else { "" };
+            let on_s = fs.iter().any(|&(b, d)| b == p.bpvf && d == p.sted);
+            let on_k = fk.iter().any(|&(b, d)| b == p.bpvf && d == p.kg);
+            if fronts_only && !(on_s || on_k) {
+                continue;
+            }
+            let b = if on_s && !fronts_only { "**" } else { "" };
             s += &format!(
                 "| {} | {} | {b}{:.3}{b} | {:.3} | {b}{:.4}{b} | {:.4} | {:.4} | {:.4} | {:.1} |\n",
                 c.name(),
@@ -398,17 +404,22 @@ fn verdict(mine: f64, limit: f64) -> String {
     }
 }
 
-/// The whole Markdown report of several sequences.
-pub fn markdown(results: &[SequenceResult]) -> String {
-    let mut s = String::from("## Targets (issue #5)\n\n");
+/// The Markdown report of several sequences: the targets, then per sequence the points on
+/// each codec's bpvf–STED or bpvf–KG front (`all_points`: every point, STED front in bold).
+pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
+    let mut s = String::from("#### Targets (issue #5)\n\n");
     s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | |\n";
     s += "|---|---|---|---|---|\n";
     for r in results {
         s += &target_rows(r);
     }
-    s += "\n## All points (bold: on the codec's bpvf–STED front)\n\n";
+    s += if all_points {
+        "\n#### All points (bold: on the codec's bpvf–STED front)\n\n"
+    } else {
+        "\n#### Points on each codec's bpvf–STED or bpvf–KG front\n\n"
+    };
     for r in results {
-        s += &markdown_table(r);
+        s += &markdown_table(r, !all_points);
         s += "\n";
     }
     s

@@ -154,6 +154,12 @@ impl PcaModel {
                 gram[(j, j)] = 1.0;
             }
         }
+        // a relative ridge of 1e-10: coarse steps can quantize small components to nearly
+        // dependent columns; only the encoder solves this, so the bias costs nothing else
+        let ridge = 1e-10 * (0..k).map(|j| gram[(j, j)]).fold(0.0, f64::max);
+        for j in 0..k {
+            gram[(j, j)] += ridge;
+        }
         let mut rhs = basis.transpose() * &centred;
         let llt = gram
             .llt(faer::Side::Lower)
