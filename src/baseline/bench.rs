@@ -312,9 +312,10 @@ pub fn rate_at(front: &[(f64, f64)], target: f64) -> Option<RateAt> {
     Some(RateAt::Unreached(front.last()?.1))
 }
 
-/// The Markdown table of one sequence's points: all of them (`fronts_only` false, points on
-/// the codec's bpvf–STED front in bold), or only those on its bpvf–STED or bpvf–KG front.
-pub fn markdown_table(r: &SequenceResult, fronts_only: bool) -> String {
+/// The Markdown table of one sequence's points: all of them (`all` true; points on the codec's
+/// bpvf–STED front in bold), or a short one: per codec its bpvf–STED front, thinned to points
+/// at least 10 % below the previous one in STED.
+pub fn markdown_table(r: &SequenceResult, all: bool) -> String {
     let mut s = format!(
         "### {}: {} frames, {} vertices, {} triangles\n\n",
         r.name, r.frames, r.vertices, r.triangles
@@ -323,14 +324,20 @@ pub fn markdown_table(r: &SequenceResult, fronts_only: bool) -> String {
     s += "|---|---|---|---|---|---|---|---|---|\n";
     for c in Codec::ALL {
         let fs = front(&r.points, c, Measure::Sted);
-        let fk = front(&r.points, c, Measure::Kg);
-        for p in r.points.iter().filter(|p| p.codec == c) {
-            let on_s = fs.iter().any(|&(b, d)| b == p.bpvf && d == p.sted);
-            let on_k = fk.iter().any(|&(b, d)| b == p.bpvf && d == p.kg);
-            if fronts_only && !(on_s || on_k) {
-                continue;
+        let mut sorted: Vec<&Point> = r.points.iter().filter(|p| p.codec == c).collect();
+        if !all {
+            sorted.sort_by(|a, b| a.bpvf.total_cmp(&b.bpvf));
+        }
+        let mut last = f64::INFINITY;
+        for p in sorted {
+            let on = fs.iter().any(|&(b, d)| b == p.bpvf && d == p.sted);
+            if !all {
+                if !on || p.sted > 0.9 * last {
+                    continue;
+                }
+                last = p.sted;
             }
-            let b = if on_s && !fronts_only { "**" } else { "" };
+            let b = if on && all { "**" } else { "" };
             s += &format!(
                 "| {} | {} | {b}{:.3}{b} | {:.3} | {b}{:.4}{b} | {:.4} | {:.4} | {:.4} | {:.1} |\n",
                 c.name(),
@@ -356,22 +363,22 @@ pub fn target_rows(r: &SequenceResult) -> String {
     let sac = |m| front(&r.points, Codec::Sac, m);
     for target in [0.04, 0.02] {
         let mine = rate_at(&sac(Measure::Sted), target);
-        let mut best: Option<(f64, Codec)> = None;
+        // bounds on the lowest baseline rate: an interpolated rate is exact, an "at most" one
+        // only bounds it from above, a codec that never gets there does not count
+        let (mut lo, mut hi) = (f64::INFINITY, f64::INFINITY);
         let mut shown = Vec::new();
         for c in [Codec::ShapePca, Codec::TrajectoryPca, Codec::Gltfpack] {
             if let Some(x) = rate_at(&front(&r.points, c, Measure::Sted), target) {
                 shown.push(format!("{} {}", c.name(), x.show()));
-                if let Some(v) = x.value() {
-                    if best.is_none_or(|b| v < b.0) {
-                        best = Some((v, c));
-                    }
-                }
+                let (l, h) = bounds(x);
+                lo = lo.min(l);
+                hi = hi.min(h);
             }
         }
-        let verdict = match (mine.and_then(|m| m.value()), best) {
-            (Some(m), Some((b, _))) => verdict(m, 0.5 * b),
-            (None, _) => "**not met** (SAC does not reach it)".into(),
-            (_, None) => "no baseline reaches it".into(),
+        let verdict = if hi.is_infinite() {
+            "no baseline reaches it".into()
+        } else {
+            verdict(mine, (0.5 * lo, 0.5 * hi))
         };
         s += &format!(
             "| {} | STED {target}: ≤ 0.5 × lowest baseline | {} | {} | {verdict} |\n",
@@ -382,10 +389,9 @@ pub fn target_rows(r: &SequenceResult) -> String {
     }
     let mine = rate_at(&sac(Measure::Kg), 1.0);
     let traj = rate_at(&front(&r.points, Codec::TrajectoryPca, Measure::Kg), 1.0);
-    let verdict = match (mine.and_then(|m| m.value()), traj.and_then(|t| t.value())) {
-        (Some(m), Some(t)) => verdict(m, t),
-        (None, _) => "**not met** (SAC does not reach it)".into(),
-        (_, None) => "trajectory PCA does not reach it".into(),
+    let verdict = match traj.map(bounds) {
+        Some((l, h)) if h.is_finite() => verdict(mine, (l, h)),
+        _ => "trajectory PCA does not reach it".into(),
     };
     s += &format!(
         "| {} | KG 1 %: ≤ trajectory PCA | {} | trajectory PCA {} | {verdict} |\n",
@@ -396,16 +402,31 @@ pub fn target_rows(r: &SequenceResult) -> String {
     s
 }
 
-fn verdict(mine: f64, limit: f64) -> String {
-    if mine <= limit {
-        format!("met ({:.2} × the limit)", mine / limit)
-    } else {
-        format!("**not met** ({:.2} × the limit)", mine / limit)
+/// (lower, upper) bound of a rate read off a front.
+fn bounds(x: RateAt) -> (f64, f64) {
+    match x {
+        RateAt::Interpolated(v) => (v, v),
+        RateAt::AtMost(v) => (0.0, v),
+        RateAt::Unreached(_) => (f64::INFINITY, f64::INFINITY),
     }
 }
 
-/// The Markdown report of several sequences: the targets, then per sequence the points on
-/// each codec's bpvf–STED or bpvf–KG front (`all_points`: every point, STED front in bold).
+/// SAC's rate against a limit known within (lo, hi).
+fn verdict(mine: Option<RateAt>, (lo, hi): (f64, f64)) -> String {
+    let Some((m_lo, m_hi)) = mine.map(bounds).filter(|b| b.1.is_finite()) else {
+        return "**not met** (SAC does not reach it)".into();
+    };
+    if m_hi <= lo {
+        format!("met ({:.2} × the limit)", m_hi / lo)
+    } else if m_lo > hi {
+        format!("**not met** ({:.2} × the limit)", m_lo / hi)
+    } else {
+        "undetermined (the sweep does not bracket it)".into()
+    }
+}
+
+/// The Markdown report of several sequences: the targets, then per sequence the short table
+/// of [`markdown_table`] (`all_points`: every point).
 pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
     let mut s = String::from("#### Targets (issue #5)\n\n");
     s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | |\n";
@@ -416,10 +437,10 @@ pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
     s += if all_points {
         "\n#### All points (bold: on the codec's bpvf–STED front)\n\n"
     } else {
-        "\n#### Points on each codec's bpvf–STED or bpvf–KG front\n\n"
+        "\n#### Each codec's bpvf–STED front (points ≥ 10 % apart in STED; every point: docs/rd-all.md)\n\n"
     };
     for r in results {
-        s += &markdown_table(r, !all_points);
+        s += &markdown_table(r, all_points);
         s += "\n";
     }
     s
@@ -533,5 +554,18 @@ mod tests {
         };
         assert!((r - 2.0).abs() < 1e-9, "{r}");
         assert_eq!(rate_at(&[], 1.0), None);
+    }
+
+    #[test]
+    fn verdicts_only_from_bracketed_rates() {
+        use RateAt::*;
+        assert!(verdict(Some(Interpolated(1.0)), (3.0, 3.0)).starts_with("met"));
+        assert!(verdict(Some(AtMost(1.0)), (3.0, 3.0)).starts_with("met"));
+        assert!(verdict(Some(Interpolated(4.0)), (3.0, 3.0)).starts_with("**not met**"));
+        assert!(verdict(Some(Interpolated(4.0)), (0.0, 3.0)).starts_with("**not met**"));
+        assert!(verdict(Some(AtMost(4.0)), (3.0, 3.0)).starts_with("undetermined"));
+        assert!(verdict(Some(Interpolated(1.0)), (0.0, 3.0)).starts_with("undetermined"));
+        assert!(verdict(Some(Unreached(0.1)), (3.0, 3.0)).contains("does not reach"));
+        assert!(verdict(None, (3.0, 3.0)).contains("does not reach"));
     }
 }

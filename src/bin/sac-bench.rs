@@ -6,7 +6,7 @@
 //!
 //! Sequences: `DIR/<name>/<name>.ref.obj` + `<name>.pc2` for the names given with --only
 //! (default: chicken-crossing, dance, cow, horse-collapse), or the bundled `samples/` when
-//! --data is `samples`. Writes `OUT/rd.md` (targets and the points on each codec's fronts), `OUT/rd-all.md` (every point), `OUT/<name>-kg.svg`,
+//! --data is `samples`. Writes `OUT/rd.md` (targets and each codec's bpvf–STED front), `OUT/rd-all.md` (every point), `OUT/<name>-kg.svg`,
 //! `OUT/<name>-sted.svg` and `OUT/<name>.json` (the measured points; --from-json redraws the
 //! report from them without measuring again). With `SAC_BENCH_KEEP` set, gltfpack's files stay
 //! in `OUT/gltfpack-<name>/` (`all-N.glb` plain, `all-N-cc.glb` with -cc, for
