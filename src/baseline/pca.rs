@@ -265,7 +265,7 @@ impl Parts {
         let tables: Vec<Vec<u32>> = hist
             .iter()
             .map(|h| {
-                let a = alphabet(h);
+                let a = crate::encode::code::choose_alphabet(h);
                 let mut folded = vec![0u64; a];
                 for (s, &x) in h.iter().enumerate() {
                     folded[s.min(a - 1)] += x;
@@ -408,44 +408,6 @@ pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, String> {
     Ok(Parts::read(bytes)?.reconstruct())
 }
 
-/// Alphabet size (escape included) for one context's histogram of zigzag symbols: the
-/// candidate among powers of two and the exact cover minimising estimated table + data +
-/// escape bits. (A coarse search; the SAC stream's encoder picks its own alphabets.)
-fn alphabet(hist: &[u64]) -> usize {
-    let total: u64 = hist.iter().sum();
-    if total == 0 {
-        return 1;
-    }
-    // every used symbol coded directly, the escape unused
-    let cover = (hist.iter().rposition(|&h| h > 0).unwrap_or(0) + 2).min(MAX_ALPHABET);
-    let mut cands: Vec<usize> = (1..=8)
-        .map(|b| 1usize << b)
-        .filter(|&a| a < cover)
-        .collect();
-    cands.push(cover);
-    let cost = |a: usize| {
-        let mut bits = 16.0 * a as f64; // table entries, ~2 varint bytes each at most
-        let mut esc = 0u64;
-        for (s, &h) in hist.iter().enumerate() {
-            if s + 1 >= a {
-                esc += h;
-                let x = (s + 1 - a) as f64 + 1.0;
-                bits += h as f64 * (2.0 * x.log2().floor() + 1.0);
-            } else if h > 0 {
-                bits += h as f64 * (total as f64 / h as f64).log2();
-            }
-        }
-        if esc > 0 {
-            bits += esc as f64 * (total as f64 / esc as f64).log2();
-        }
-        bits
-    };
-    cands
-        .into_iter()
-        .min_by(|&a, &b| cost(a).total_cmp(&cost(b)))
-        .unwrap_or(1)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -456,12 +418,5 @@ mod tests {
             (0..9).map(band).collect::<Vec<_>>(),
             [0, 1, 2, 2, 3, 3, 3, 3, 4]
         );
-    }
-
-    #[test]
-    fn alphabet_covers_small_histograms() {
-        assert!((2..=4).contains(&alphabet(&[10, 5, 3])));
-        assert_eq!(alphabet(&[7]), 2);
-        assert_eq!(alphabet(&[]), 1);
     }
 }

@@ -25,8 +25,10 @@ pub struct CodeStats {
     pub stream_bits: u64,
 }
 
-/// Pick each context's alphabet size A (escape = A − 1) to minimise estimated table + data bits.
-fn choose_alphabet(hist: &[u64]) -> usize {
+/// Pick a context's alphabet size A (escape = A − 1) for its histogram of zigzag symbols, to
+/// minimise estimated table + data + escape bits. Also used by the benchmark's PCA baselines,
+/// so both codecs code their integers the same way.
+pub fn choose_alphabet(hist: &[u64]) -> usize {
     let total: u64 = hist.iter().sum();
     if total == 0 {
         return 1;
@@ -166,4 +168,24 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
         stream_bits: hw.bytes.len() as u64 * 8,
     };
     (hw.bytes, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn alphabet_covers_what_pays_and_escapes_a_rare_tail() {
+        assert_eq!(choose_alphabet(&[]), 1);
+        assert_eq!(choose_alphabet(&[0, 0]), 1);
+        // three frequent symbols: coded directly, the unused escape costs one table entry
+        assert_eq!(choose_alphabet(&[1000, 500, 300]), 4);
+        // one huge outlier symbol far out: cheaper through the escape than a 200-entry table
+        let mut h = vec![0u64; 201];
+        h[0] = 5000;
+        h[1] = 2000;
+        h[200] = 1;
+        let a = choose_alphabet(&h);
+        assert!((2..=4).contains(&a), "alphabet {a}");
+    }
 }
