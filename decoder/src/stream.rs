@@ -520,7 +520,8 @@ impl<'a> Decoder<'a> {
         }
         let r = self
             .read_frame(pos)
-            .and_then(|fd| self.recon.step(&fd).map(to_f32));
+            .and_then(|fd| self.recon.step(&fd).map(to_f32))
+            .and_then(|f| finite_f32(f, pos));
         Some(r)
     }
 
@@ -579,6 +580,18 @@ impl Iterator for Decoder<'_> {
 
 fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
     p.iter().map(|x| x.map(|c| c as f32)).collect()
+}
+
+/// The reconstructor checks its f64 positions are finite, but hostile coefficients or
+/// corrections can still put a vertex beyond f32's range (~3.4e38), which the cast turns into
+/// ±Inf: such a frame is an error, never output (found by the `stream` fuzz target).
+fn finite_f32(f: Vec<[f32; 3]>, frame: usize) -> Result<Vec<[f32; 3]>, DecodeError> {
+    match f.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
+        None => Ok(f),
+        Some(v) => Err(DecodeError::Numerical(format!(
+            "frame {frame}: vertex {v} is outside the f32 range"
+        ))),
+    }
 }
 
 impl<'a> Decoder<'a> {

@@ -1,0 +1,133 @@
+//! Writes the seed corpus of the cargo-fuzz targets (fuzz/corpus/{stream,glb}), committed in
+//! the repository. Streams are real encoder output for the fixed grid mesh of
+//! fuzz/src/lib.rs (included below, so seeds and target agree); each is checked to decode
+//! before it is written.
+//!
+//!     cargo run --release --example fuzz_seeds            (writes into fuzz/corpus)
+
+#[path = "../fuzz/src/lib.rs"]
+#[allow(dead_code)]
+mod fixture;
+
+use gltf_sac::container::{to_glb_bytes, StreamRecord};
+use gltf_sac::encode::{encode, EncoderOptions};
+use gltf_sac::input::Sequence;
+use sac_decoder::gltf::{parse_glb, resolve_buffers};
+use sac_decoder::stream::{BasisMode, Decoder};
+use std::path::PathBuf;
+
+/// `frames` frames of the grid bending and twisting about its x axis, with a wave on top.
+fn sequence(frames: usize, wave: f32) -> Sequence {
+    let (base, triangles) = fixture::base_mesh();
+    let frames = (0..frames)
+        .map(|f| {
+            let t = f as f32 / 8.0;
+            base.iter()
+                .map(|p| {
+                    let a = 0.6 * t * p[0];
+                    let (s, c) = a.sin_cos();
+                    // frame 0 (t = 0) is exactly the fixture mesh
+                    let z = p[2] + wave * t * (3.0 * p[0] + t).sin() * p[1];
+                    [p[0], c * p[1] - s * z, s * p[1] + c * z]
+                })
+                .collect()
+        })
+        .collect();
+    Sequence {
+        name: "grid".into(),
+        triangles,
+        frames,
+        fps: Some(24.0),
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
+    let (base, tris) = fixture::base_mesh();
+    // (name, frames, wave, options)
+    let variants: Vec<(&str, usize, f32, EncoderOptions)> = vec![
+        (
+            "derived",
+            9,
+            0.1,
+            EncoderOptions {
+                bases: 10,
+                refresh_interval: 4,
+                ..Default::default()
+            },
+        ),
+        (
+            "embedded",
+            9,
+            0.1,
+            EncoderOptions {
+                bases: 8,
+                basis: BasisMode::Embedded,
+                refresh_interval: 3,
+                ..Default::default()
+            },
+        ),
+        // Tight residual bound: frames carry vertex corrections.
+        (
+            "corrections",
+            6,
+            0.3,
+            EncoderOptions {
+                bases: 4,
+                max_error: Some(0.001),
+                refresh_interval: 0,
+                ..Default::default()
+            },
+        ),
+        // Coarse steps and no rotation removal: different tables and escapes.
+        (
+            "coarse",
+            5,
+            0.5,
+            EncoderOptions {
+                bases: 6,
+                rotation_step: 0.05,
+                stretch_step: 0.05,
+                remove_rotation: false,
+                max_error: None,
+                ..Default::default()
+            },
+        ),
+    ];
+    std::fs::create_dir_all(root.join("stream"))?;
+    std::fs::create_dir_all(root.join("glb"))?;
+    for (name, frames, wave, opts) in variants {
+        let seq = sequence(frames, wave);
+        let enc = encode(&seq, &opts, |_, _| {})?;
+        // The seed must decode, or the fixture and this generator disagree.
+        let n = Decoder::from_parts(&enc.bytes, &base, &tris)?
+            .decode_all()?
+            .len();
+        assert_eq!(n, frames);
+        std::fs::write(root.join("stream").join(format!("{name}.sac")), &enc.bytes)?;
+        let record = StreamRecord {
+            name: name.into(),
+            bytes: enc.bytes.clone(),
+            frame_count: frames,
+            frame_rate: 24.0,
+            vertex_count: base.len(),
+            basis: opts.basis,
+            extras: None,
+        };
+        let glb = to_glb_bytes(&base, &tris, &[record])?;
+        let (json, bin) = parse_glb(&glb)?;
+        let bufs = resolve_buffers(&json, bin, |_| unreachable!("no external buffers"))?;
+        let slices: Vec<&[u8]> = bufs.iter().map(|b| b.as_slice()).collect();
+        assert_eq!(
+            Decoder::open(&json, &slices, 0)?.decode_all()?.len(),
+            frames
+        );
+        std::fs::write(root.join("glb").join(format!("{name}.glb")), &glb)?;
+        println!(
+            "{name}: stream {} bytes, GLB {} bytes",
+            enc.bytes.len(),
+            glb.len()
+        );
+    }
+    Ok(())
+}
