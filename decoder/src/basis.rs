@@ -401,7 +401,9 @@ impl Basis {
             });
         }
         if &bytes[0..4] != b"SAB1" {
-            return Err(DecodeError::BadMagic);
+            return Err(DecodeError::BadMagic {
+                what: "embedded basis",
+            });
         }
         let n = read_u32(bytes, 4).unwrap_or(0) as u64;
         let l = read_u32(bytes, 8).unwrap_or(0) as u64;
@@ -690,7 +692,7 @@ mod tests {
         bad_magic[0] = b'X';
         assert!(matches!(
             Basis::from_embedded_bytes(&bad_magic, n, m),
-            Err(DecodeError::BadMagic)
+            Err(DecodeError::BadMagic { .. })
         ));
     }
 

@@ -14,6 +14,8 @@ const FLAG_EMBEDDED: u16 = 1;
 /// Limits that keep a hostile header from asking for absurd work.
 pub const MAX_BASES: u32 = 4096;
 pub const MAX_FRAMES: u32 = 1 << 20;
+/// Fewest bytes one frame after frame 0 can take in a stream (see [`Decoder::from_parts`]).
+const MIN_FRAME_BYTES: u64 = 7;
 
 /// Which basis the decoder uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -124,7 +126,7 @@ impl StreamHeader {
 
     pub fn read(r: &mut Reader) -> Result<StreamHeader, DecodeError> {
         if r.take(4, "magic")? != MAGIC {
-            return Err(DecodeError::BadMagic);
+            return Err(DecodeError::BadMagic { what: "stream" });
         }
         let version = r.u16("version")?;
         if version != VERSION {
@@ -354,6 +356,17 @@ impl<'a> Decoder<'a> {
                 limit: triangles.len() as u64,
             });
         }
+        // Every frame after frame 0 carries at least 7 bytes of side data (3 rotation and 3
+        // centroid varints per component, ≥ 1 component, and a correction count), so a frame
+        // count the remaining bytes cannot hold is rejected before anything is sized by it.
+        let min_bytes = (header.frame_count as u64 - 1) * MIN_FRAME_BYTES;
+        if min_bytes > r.remaining() as u64 {
+            return Err(DecodeError::BadCount {
+                what: "frame count (more frames than the stream bytes can hold)",
+                value: header.frame_count as u64,
+                limit: 1 + r.remaining() as u64 / MIN_FRAME_BYTES,
+            });
+        }
         let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
         let sc = r.u32("segment count")? as usize;
         if sc != starts.len() {
@@ -394,6 +407,17 @@ impl<'a> Decoder<'a> {
                 Basis::from_embedded_bytes(bytes, ref_pos.len(), mass)?
             }
             None => {
+                // A fingerprint of the wrong size can never match: say so before the
+                // eigen-solve, the costliest step of opening a stream (layout: Basis::fingerprint).
+                let expected = 16 + 8 * l;
+                if header.fingerprint.len() != expected {
+                    return Err(DecodeError::BasisMismatch {
+                        detail: format!(
+                            "stored fingerprint has {} bytes, expected {expected} for {l} bases",
+                            header.fingerprint.len()
+                        ),
+                    });
+                }
                 let b = Basis::derive(&ref_pos, &ref_tris, header.basis_request as usize)?;
                 b.check_fingerprint(&Fingerprint {
                     bytes: header.fingerprint.clone(),
@@ -521,7 +545,11 @@ impl<'a> Decoder<'a> {
         let r = self
             .read_frame(pos)
             .and_then(|fd| self.recon.step(&fd).map(to_f32))
-            .and_then(|f| finite_f32(f, pos));
+            .and_then(finite_f32)
+            .map_err(|e| DecodeError::Frame {
+                frame: pos,
+                error: Box::new(e),
+            });
         Some(r)
     }
 
@@ -585,11 +613,11 @@ fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
 /// The reconstructor checks its f64 positions are finite, but hostile coefficients or
 /// corrections can still put a vertex beyond f32's range (~3.4e38), which the cast turns into
 /// ±Inf: such a frame is an error, never output (found by the `stream` fuzz target).
-fn finite_f32(f: Vec<[f32; 3]>, frame: usize) -> Result<Vec<[f32; 3]>, DecodeError> {
+fn finite_f32(f: Vec<[f32; 3]>) -> Result<Vec<[f32; 3]>, DecodeError> {
     match f.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
         None => Ok(f),
         Some(v) => Err(DecodeError::Numerical(format!(
-            "frame {frame}: vertex {v} is outside the f32 range"
+            "vertex {v} is outside the f32 range"
         ))),
     }
 }

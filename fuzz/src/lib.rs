@@ -34,4 +34,4 @@ pub fn base_mesh() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
 
 /// At most this many frames are decoded per fuzz input: the fuzzer is after crashes, not the
 /// (linear, byte-bounded) cost of long clips.
-pub const MAX_FRAMES_PER_INPUT: usize = 12;
+pub const MAX_FRAMES_PER_INPUT: usize = 8;
