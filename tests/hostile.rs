@@ -1,0 +1,1091 @@
+//! A corpus of hand-made hostile files (issue #4, point 4), generated here from one real clip:
+//! each kind of damage must give its own clean `DecodeError` — the variant and the object the
+//! message names are asserted — never a panic, a NaN frame or silent garbage.
+//!
+//! The clip is real encoder output for the fixed grid mesh of the fuzz targets
+//! (fuzz/src/lib.rs), damaged one field at a time: through `StreamHeader` for header fields,
+//! by rebuilding segments for frame data, and through the glTF JSON for container damage.
+
+#[path = "../fuzz/src/lib.rs"]
+#[allow(dead_code)]
+mod fixture;
+
+use std::sync::OnceLock;
+
+use gltf_sac::container::{encode_glb, to_glb_bytes, StreamRecord};
+use gltf_sac::encode::{encode, EncoderOptions};
+use gltf_sac::input::Sequence;
+use sac_decoder::bitstream::{Reader, Writer};
+use sac_decoder::gltf::{decode_data_uri, parse_glb, resolve_buffers};
+use sac_decoder::stream::{BasisMode, Decoder, StreamHeader, MAX_FRAMES};
+use sac_decoder::DecodeError;
+use serde_json::{json, Value};
+
+const FRAMES: usize = 7;
+
+type Mesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+fn mesh() -> &'static Mesh {
+    static M: OnceLock<Mesh> = OnceLock::new();
+    M.get_or_init(fixture::base_mesh)
+}
+
+/// A 7-frame clip of the grid bending (frame 0 = the fixture mesh), refresh every 3 frames,
+/// so it has segments starting at frames 1, 3 and 6.
+fn encode_clip(basis: BasisMode) -> Vec<u8> {
+    let (base, triangles) = mesh().clone();
+    let frames = (0..FRAMES)
+        .map(|f| {
+            let a = 0.1 * f as f32;
+            base.iter()
+                .map(|p| {
+                    let (s, c) = (a * p[0]).sin_cos();
+                    [p[0], c * p[1] - s * p[2], s * p[1] + c * p[2]]
+                })
+                .collect()
+        })
+        .collect();
+    let seq = Sequence {
+        name: "grid".into(),
+        triangles,
+        frames,
+        fps: Some(24.0),
+    };
+    let opts = EncoderOptions {
+        bases: 8,
+        basis,
+        refresh_interval: 3,
+        ..Default::default()
+    };
+    encode(&seq, &opts, |_, _| {})
+        .expect("grid clip encodes")
+        .bytes
+}
+
+fn clip(basis: BasisMode) -> &'static [u8] {
+    static D: OnceLock<Vec<u8>> = OnceLock::new();
+    static E: OnceLock<Vec<u8>> = OnceLock::new();
+    match basis {
+        BasisMode::Derived => D.get_or_init(|| encode_clip(basis)),
+        BasisMode::Embedded => E.get_or_init(|| encode_clip(basis)),
+    }
+}
+
+/// Open `bytes` against the fixture mesh; the error if it fails.
+fn open_err(bytes: &[u8]) -> DecodeError {
+    open_err_on(bytes, &mesh().0, &mesh().1)
+}
+
+fn open_err_on(bytes: &[u8], base: &[[f32; 3]], tris: &[[u32; 3]]) -> DecodeError {
+    match Decoder::from_parts(bytes, base, tris) {
+        Ok(_) => panic!("hostile stream was accepted"),
+        Err(e) => e,
+    }
+}
+
+/// Opens fine, then decoding fails at a frame: (frame, the error inside the Frame context).
+fn frame_err(bytes: &[u8]) -> (usize, DecodeError) {
+    let mut dec = Decoder::from_parts(bytes, &mesh().0, &mesh().1).expect("stream opens");
+    match dec.decode_all() {
+        Ok(_) => panic!("hostile frame data was accepted"),
+        Err(DecodeError::Frame { frame, error }) => (frame, *error),
+        Err(e) => panic!("frame error without its Frame context: {e:?}"),
+    }
+}
+
+macro_rules! assert_kind {
+    ($e:expr, $pat:pat) => {{
+        let e = $e;
+        assert!(matches!(e, $pat), "unexpected error: {e:?}");
+        e
+    }};
+}
+
+/// Assert the error's message contains `needle` (the object it names).
+fn names(e: &DecodeError, needle: &str) {
+    let m = e.to_string();
+    assert!(m.contains(needle), "message {m:?} does not name {needle:?}");
+}
+
+/// The parsed header and where it ends.
+fn header(bytes: &[u8]) -> (StreamHeader, usize) {
+    let mut r = Reader::new(bytes);
+    let h = StreamHeader::read(&mut r).expect("genuine header");
+    (h, r.position())
+}
+
+/// The stream with its header replaced by `h` (segments unchanged).
+fn with_header(bytes: &[u8], h: &StreamHeader) -> Vec<u8> {
+    let (_, end) = header(bytes);
+    let mut w = Writer::default();
+    h.write(&mut w);
+    w.bytes(&bytes[end..]);
+    w.bytes
+}
+
+fn edit_header(basis: BasisMode, f: impl FnOnce(&mut StreamHeader)) -> Vec<u8> {
+    let bytes = clip(basis);
+    let (mut h, _) = header(bytes);
+    f(&mut h);
+    with_header(bytes, &h)
+}
+
+/// Header bytes and the segments of a stream.
+fn segments(bytes: &[u8]) -> (Vec<u8>, Vec<Vec<u8>>) {
+    let (_, end) = header(bytes);
+    let mut r = Reader::new(&bytes[end..]);
+    let n = r.u32("segment count").unwrap() as usize;
+    let lens: Vec<usize> = (0..n)
+        .map(|_| r.u32("segment length").unwrap() as usize)
+        .collect();
+    let segs = lens
+        .iter()
+        .map(|&l| r.take(l, "segment").unwrap().to_vec())
+        .collect();
+    assert_eq!(r.remaining(), 0);
+    (bytes[..end].to_vec(), segs)
+}
+
+fn assemble(head: &[u8], segs: &[Vec<u8>]) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.bytes(head);
+    w.u32(segs.len() as u32);
+    for s in segs {
+        w.u32(s.len() as u32);
+    }
+    for s in segs {
+        w.bytes(s);
+    }
+    w.bytes
+}
+
+/// The derived clip with segment 0 (frames 1–2) given `side` as its side data and its
+/// original coded coefficients.
+fn with_side(side: &[u8]) -> Vec<u8> {
+    with_side_in(clip(BasisMode::Derived), side)
+}
+
+fn with_side_in(bytes: &[u8], side: &[u8]) -> Vec<u8> {
+    let (head, mut segs) = segments(bytes);
+    let mut r = Reader::new(&segs[0]);
+    let n = r.varint("side length").unwrap() as usize;
+    let coded = segs[0][r.position() + n..].to_vec();
+    let mut w = Writer::default();
+    w.varint(side.len() as u32);
+    w.bytes(side);
+    w.bytes(&coded);
+    segs[0] = w.bytes;
+    assemble(&head, &segs)
+}
+
+/// Side data of one frame of the (one-component) grid: zero rotation and centroid, then
+/// `tail` (the correction list).
+fn side(tail: impl FnOnce(&mut Writer)) -> Vec<u8> {
+    let mut w = Writer::default();
+    for _ in 0..6 {
+        w.svarint(0);
+    }
+    tail(&mut w);
+    w.bytes
+}
+
+#[test]
+fn the_genuine_clips_decode() {
+    // Without this the tests below could pass on a clip that never decoded at all.
+    for basis in [BasisMode::Derived, BasisMode::Embedded] {
+        let frames = Decoder::from_parts(clip(basis), &mesh().0, &mesh().1)
+            .unwrap()
+            .decode_all()
+            .unwrap();
+        assert_eq!(frames.len(), FRAMES);
+        let (_, segs) = segments(clip(basis));
+        assert_eq!(segs.len(), 3, "segments at frames 1, 3 and 6");
+    }
+}
+
+#[test]
+fn every_truncation_is_reported_as_missing_bytes() {
+    for basis in [BasisMode::Derived, BasisMode::Embedded] {
+        let bytes = clip(basis);
+        let (_, header_end) = header(bytes);
+        for n in 0..bytes.len() {
+            let e = open_err(&bytes[..n]);
+            if n < header_end {
+                assert_kind!(e, DecodeError::Truncated { .. });
+            } else {
+                // Past the header the frame count may already be more than the rest can hold.
+                assert!(
+                    matches!(
+                        e,
+                        DecodeError::Truncated {
+                            what: "segment count" | "segment length" | "segment",
+                            ..
+                        }
+                    ) || matches!(e, DecodeError::BadCount { what, .. } if what.starts_with("frame count")),
+                    "{basis} prefix {n}: {e:?}"
+                );
+            }
+        }
+        let e = open_err(&bytes[..3]);
+        names(
+            &assert_kind!(e, DecodeError::Truncated { what: "magic", .. }),
+            "magic",
+        );
+        let e = open_err(&bytes[..5]);
+        names(
+            &assert_kind!(
+                e,
+                DecodeError::Truncated {
+                    what: "version",
+                    offset: 4
+                }
+            ),
+            "version",
+        );
+    }
+}
+
+#[test]
+fn wrong_magic_version_and_flags() {
+    let mut b = clip(BasisMode::Derived).to_vec();
+    b[0] = b'X';
+    names(
+        &assert_kind!(open_err(&b), DecodeError::BadMagic { what: "stream" }),
+        "stream",
+    );
+    let mut b = clip(BasisMode::Derived).to_vec();
+    b[4..6].copy_from_slice(&2u16.to_le_bytes());
+    names(
+        &assert_kind!(open_err(&b), DecodeError::UnsupportedVersion(2)),
+        "version 2",
+    );
+    let mut b = clip(BasisMode::Derived).to_vec();
+    b[6..8].copy_from_slice(&0x8u16.to_le_bytes());
+    names(
+        &assert_kind!(open_err(&b), DecodeError::BadValue { what: "flags", .. }),
+        "0x8",
+    );
+    let mut b = clip(BasisMode::Derived).to_vec();
+    b[23] = 8; // function count
+    assert_kind!(
+        open_err(&b),
+        DecodeError::BadValue {
+            what: "function count",
+            ..
+        }
+    );
+}
+
+#[test]
+fn counts_larger_than_the_bytes_or_the_limits() {
+    let e = open_err(&edit_header(BasisMode::Derived, |h| h.frame_count = 0));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "frame count",
+            value: 0,
+            ..
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.frame_count = MAX_FRAMES + 1
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "frame count",
+            ..
+        }
+    );
+    // Within the limit, but 100 000 frames cannot fit in a few hundred bytes: rejected before
+    // the segment table is sized by it.
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.frame_count = 100_000
+    }));
+    let e = assert_kind!(e, DecodeError::BadCount { value: 100_000, .. });
+    names(&e, "more frames than the stream bytes can hold");
+    let e = open_err(&edit_header(BasisMode::Derived, |h| h.basis_count = 21));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "basis count",
+            value: 21,
+            limit: 20
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| h.band_starts.clear()));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "band count",
+            value: 0,
+            ..
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| h.basis_request = 1));
+    assert_kind!(
+        e,
+        DecodeError::BadValue {
+            what: "basis request",
+            ..
+        }
+    );
+    // Header says 21 vertices / 23 triangles, the glTF primitive has 20 / 24.
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.vertex_count = 21;
+        h.basis_count = 8;
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "stream vertex count vs base mesh",
+            value: 21,
+            limit: 20
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| h.triangle_count = 23));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "stream triangle count vs base mesh",
+            ..
+        }
+    );
+    // Segment table: a count that does not match the refresh interval, a length past the end.
+    let bytes = clip(BasisMode::Derived);
+    let (_, end) = header(bytes);
+    let mut b = bytes.to_vec();
+    b[end..end + 4].copy_from_slice(&7u32.to_le_bytes());
+    assert_kind!(
+        open_err(&b),
+        DecodeError::BadCount {
+            what: "segment count",
+            value: 7,
+            limit: 3
+        }
+    );
+    let mut b = bytes.to_vec();
+    b[end + 4..end + 8].copy_from_slice(&100_000u32.to_le_bytes());
+    names(
+        &assert_kind!(
+            open_err(&b),
+            DecodeError::Truncated {
+                what: "segment",
+                ..
+            }
+        ),
+        "segment",
+    );
+}
+
+#[test]
+fn nan_inf_and_non_positive_steps() {
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.quant.steps[4] = f32::NAN
+    }));
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "quantization step",
+                ..
+            }
+        ),
+        "NaN is not finite",
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.quant.rotation_step = f32::INFINITY
+    }));
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "rotation step",
+                ..
+            }
+        ),
+        "inf is not finite",
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.quant.translation_step = -1.0
+    }));
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "translation step",
+                ..
+            }
+        ),
+        "not positive",
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.quant.correction_step = 0.0
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadValue {
+            what: "correction step",
+            ..
+        }
+    );
+}
+
+#[test]
+fn bad_bands_and_frequency_tables() {
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.band_starts = vec![0, 5, 5];
+        h.tables = vec![vec![1]; 27];
+    }));
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "band start",
+                ..
+            }
+        ),
+        "band 2 starts at 5",
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| h.band_starts[0] = 1));
+    assert_kind!(
+        e,
+        DecodeError::BadValue {
+            what: "band start",
+            ..
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.tables[3] = Vec::new()
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "table alphabet size",
+            value: 0,
+            ..
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.tables[3] = vec![1; 300]
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "table alphabet size",
+            value: 300,
+            limit: 256
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.tables[5] = vec![0, 0, 0]
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "frequency table total",
+            value: 0,
+            ..
+        }
+    );
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.tables[0] = vec![4000, 97]
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "frequency table total",
+            value: 4097,
+            limit: 4096
+        }
+    );
+}
+
+#[test]
+fn a_basis_fingerprint_that_does_not_match() {
+    // The mesh moved a little: the derived basis is not the encoder's.
+    let (mut base, tris) = mesh().clone();
+    base[7][2] += 0.05;
+    let e = open_err_on(clip(BasisMode::Derived), &base, &tris);
+    names(
+        &assert_kind!(e, DecodeError::BasisMismatch { .. }),
+        "re-encode with --basis embedded",
+    );
+    // One stored eigenvalue altered.
+    // (λ_3, not λ_0: λ_0 is the kernel, ~0, within the absolute tolerance.)
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.fingerprint[16 + 4 * 3 + 2] ^= 0x40
+    }));
+    names(
+        &assert_kind!(e, DecodeError::BasisMismatch { .. }),
+        "eigenvalue",
+    );
+    // The last probe projection off by 0.5 (the basis vector differs: a flipped sign or a
+    // rotated cluster moves it by order 1; the tolerance is 1e-2).
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        let n = h.fingerprint.len();
+        let b = &mut h.fingerprint[n - 4..];
+        let s = f32::from_le_bytes([b[0], b[1], b[2], b[3]]) + 0.5;
+        b.copy_from_slice(&s.to_le_bytes());
+    }));
+    names(&assert_kind!(e, DecodeError::BasisMismatch { .. }), "H_");
+    // A fingerprint of the wrong size is rejected before the eigen-solve.
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.fingerprint.truncate(20)
+    }));
+    names(
+        &assert_kind!(e, DecodeError::BasisMismatch { .. }),
+        "stored fingerprint has 20 bytes",
+    );
+}
+
+#[test]
+fn a_damaged_embedded_basis() {
+    let edit = |f: &dyn Fn(&mut Vec<u8>)| {
+        open_err(&edit_header(BasisMode::Embedded, |h| {
+            f(h.embedded_basis.as_mut().unwrap())
+        }))
+    };
+    let l = {
+        let (h, _) = header(clip(BasisMode::Embedded));
+        let b = h.embedded_basis.unwrap();
+        u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize
+    };
+    let e = edit(&|b| b[0] = b'X');
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadMagic {
+                what: "embedded basis"
+            }
+        ),
+        "embedded basis",
+    );
+    let e = edit(&|b| b[4..8].copy_from_slice(&19u32.to_le_bytes()));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "embedded basis vertex count",
+            value: 19,
+            limit: 20
+        }
+    );
+    let e = edit(&|b| b[8..12].copy_from_slice(&21u32.to_le_bytes()));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "embedded basis size",
+            value: 21,
+            limit: 20
+        }
+    );
+    let e = edit(&|b| {
+        b.pop();
+        b.pop();
+    });
+    assert_kind!(
+        e,
+        DecodeError::Truncated {
+            what: "embedded basis vectors",
+            ..
+        }
+    );
+    let e = edit(&|b| b.extend_from_slice(&[0, 0]));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "embedded basis length",
+            ..
+        }
+    );
+    let e = edit(&|b| b[12..16].copy_from_slice(&f32::NAN.to_le_bytes()));
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "embedded eigenvalue",
+                ..
+            }
+        ),
+        "λ_0 = NaN",
+    );
+    let at = 12 + 4 * l;
+    let e = edit(&|b| b[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes()));
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "embedded basis scale",
+                ..
+            }
+        ),
+        "vector 0: inf",
+    );
+}
+
+#[test]
+fn a_bad_base_mesh() {
+    let (mut base, tris) = mesh().clone();
+    base[3][1] = f32::NAN;
+    let e = open_err_on(clip(BasisMode::Derived), &base, &tris);
+    names(&assert_kind!(e, DecodeError::BadMesh(_)), "non-finite");
+    let (base, mut tris) = mesh().clone();
+    tris[5][1] = 99;
+    let e = open_err_on(clip(BasisMode::Derived), &base, &tris);
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "triangle index",
+                ..
+            }
+        ),
+        "triangle 5 uses vertex 99",
+    );
+}
+
+#[test]
+fn bad_frame_data_names_its_frame() {
+    // More corrections than vertices.
+    let (f, e) = frame_err(&with_side(&side(|w| w.varint(1000))));
+    assert_eq!(f, 1);
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "corrections in frame",
+            value: 1000,
+            limit: 20
+        }
+    );
+    // A correction of a vertex that does not exist.
+    let (f, e) = frame_err(&with_side(&side(|w| {
+        w.varint(1);
+        w.varint(25);
+        for _ in 0..3 {
+            w.svarint(0);
+        }
+    })));
+    assert_eq!(f, 1);
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "correction vertex",
+                ..
+            }
+        ),
+        "vertex 25",
+    );
+    // Side data that ends inside the frame.
+    let (f, e) = frame_err(&with_side(&[0, 0]));
+    assert_eq!(f, 1);
+    assert_kind!(
+        e,
+        DecodeError::Truncated {
+            what: "frame rotation",
+            ..
+        }
+    );
+    // A segment whose side length runs past its end.
+    let (head, mut segs) = segments(clip(BasisMode::Derived));
+    let mut w = Writer::default();
+    w.varint(10_000);
+    w.bytes(&[0; 16]);
+    segs[1] = w.bytes;
+    let (f, e) = frame_err(&assemble(&head, &segs));
+    assert_eq!(f, 3, "segment 1 starts at frame 3");
+    assert_kind!(
+        e,
+        DecodeError::Truncated {
+            what: "segment side data",
+            ..
+        }
+    );
+    // Coded coefficients that are not whole 32-bit words.
+    let (head, mut segs) = segments(clip(BasisMode::Derived));
+    segs[2].push(0);
+    let (f, e) = frame_err(&assemble(&head, &segs));
+    assert_eq!(f, 6);
+    assert_kind!(
+        e,
+        DecodeError::BadValue {
+            what: "coded segment length",
+            ..
+        }
+    );
+}
+
+#[test]
+fn a_frame_beyond_the_f32_range_is_an_error_not_inf() {
+    // Found by the `stream` fuzz target: finite in f64, ±Inf once cast to f32.
+    let bytes = edit_header(BasisMode::Derived, |h| h.quant.correction_step = 1e30);
+    let (f, e) = frame_err(&with_side_in(
+        &bytes,
+        &side(|w| {
+            w.varint(1);
+            w.varint(4);
+            for _ in 0..3 {
+                w.svarint(i32::MAX);
+            }
+        }),
+    ));
+    assert_eq!(f, 1);
+    let e = assert_kind!(e, DecodeError::Numerical(_));
+    names(&e, "vertex 4 is outside the f32 range");
+    assert!(DecodeError::Frame {
+        frame: 1,
+        error: Box::new(e)
+    }
+    .to_string()
+    .starts_with("frame 1: "));
+}
+
+#[test]
+fn seeking_to_a_frame_that_is_no_seek_point() {
+    let mut dec = Decoder::from_parts(clip(BasisMode::Derived), &mesh().0, &mesh().1).unwrap();
+    assert_eq!(dec.seek_points(), vec![0, 1, 3, 6]);
+    match dec.seek(2) {
+        Err(e) => names(
+            &assert_kind!(
+                e,
+                DecodeError::BadValue {
+                    what: "seek target",
+                    ..
+                }
+            ),
+            "frame 2",
+        ),
+        Ok(()) => panic!("seek to frame 2 accepted"),
+    }
+}
+
+// ---- the container: GLB, glTF JSON, buffers, accessors ----
+
+fn glb() -> &'static [u8] {
+    static G: OnceLock<Vec<u8>> = OnceLock::new();
+    G.get_or_init(|| {
+        let record = StreamRecord {
+            name: "bend".into(),
+            bytes: clip(BasisMode::Derived).to_vec(),
+            frame_count: FRAMES,
+            frame_rate: 24.0,
+            vertex_count: 20,
+            basis: BasisMode::Derived,
+            extras: None,
+        };
+        to_glb_bytes(&mesh().0, &mesh().1, &[record]).unwrap()
+    })
+}
+
+/// The GLB's JSON and BIN chunk.
+fn doc() -> (Value, Vec<u8>) {
+    let (json, bin) = parse_glb(glb()).unwrap();
+    (json, bin.unwrap().to_vec())
+}
+
+fn open_doc_err(json: &Value, bin: &[u8]) -> DecodeError {
+    match Decoder::open(json, &[bin], 0) {
+        Ok(_) => panic!("hostile document accepted"),
+        Err(e) => e,
+    }
+}
+
+fn glb_err(bytes: &[u8]) -> DecodeError {
+    match parse_glb(bytes) {
+        Ok(_) => panic!("hostile GLB accepted"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn the_genuine_glb_decodes() {
+    let (json, bin) = doc();
+    assert_eq!(
+        Decoder::open(&json, &[&bin], 0)
+            .unwrap()
+            .decode_all()
+            .unwrap()
+            .len(),
+        FRAMES
+    );
+    // Byte offsets the tests below rely on: positions at 0, indices at 480 (u16).
+    assert_eq!(json["bufferViews"][0]["byteOffset"], json!(0));
+    assert_eq!(json["bufferViews"][2]["byteOffset"], json!(480));
+    assert_eq!(json["accessors"][2]["componentType"], json!(5123));
+}
+
+#[test]
+fn a_damaged_glb_container() {
+    let g = glb();
+    let mut b = g.to_vec();
+    b[0] = b'x';
+    names(
+        &assert_kind!(
+            glb_err(&b),
+            DecodeError::BadValue {
+                what: "GLB magic",
+                ..
+            }
+        ),
+        "is not \"glTF\"",
+    );
+    let mut b = g.to_vec();
+    b[4] = 1;
+    assert_kind!(
+        glb_err(&b),
+        DecodeError::BadValue {
+            what: "GLB version",
+            ..
+        }
+    );
+    for n in [0, 11, 12, 100, g.len() - 1] {
+        assert_kind!(glb_err(&g[..n]), DecodeError::Truncated { .. });
+    }
+    let mut b = g.to_vec();
+    b[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert_kind!(
+        glb_err(&b),
+        DecodeError::BadCount {
+            what: "GLB chunk length",
+            ..
+        }
+    );
+    let mut b = g.to_vec();
+    b[20] = b'#';
+    names(
+        &assert_kind!(glb_err(&b), DecodeError::Json(_)),
+        "GLB JSON chunk",
+    );
+}
+
+#[test]
+fn a_buffer_view_past_its_buffer() {
+    let (mut json, bin) = doc();
+    json["bufferViews"][3]["byteLength"] = json!(100_000);
+    let e = open_doc_err(&json, &bin);
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "bufferView end (past its buffer)",
+            value: 100_624,
+            ..
+        }
+    );
+    let (mut json, bin) = doc();
+    json["bufferViews"][3]["byteOffset"] = json!(u64::MAX);
+    assert_kind!(
+        open_doc_err(&json, &bin),
+        DecodeError::BadCount {
+            what: "bufferView end",
+            ..
+        }
+    );
+    let (mut json, bin) = doc();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["bufferView"] = json!(9);
+    assert_kind!(
+        open_doc_err(&json, &bin),
+        DecodeError::BadCount {
+            what: "bufferView",
+            value: 9,
+            limit: 4
+        }
+    );
+    // A buffer that declares more bytes than the BIN chunk holds.
+    let (mut json, bin) = doc();
+    json["buffers"][0]["byteLength"] = json!(bin.len() + 4);
+    match resolve_buffers(&json, Some(&bin), |_| unreachable!()) {
+        Err(e) => {
+            assert_kind!(
+                e,
+                DecodeError::BadCount {
+                    what: "buffer byteLength (more than the data present)",
+                    ..
+                }
+            );
+        }
+        Ok(_) => panic!("buffer longer than its data accepted"),
+    }
+}
+
+#[test]
+fn accessor_counts_larger_than_the_bytes() {
+    let (mut json, bin) = doc();
+    json["accessors"][0]["count"] = json!(1000);
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["vertexCount"] = json!(1000);
+    let e = open_doc_err(&json, &bin);
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "accessor extent (past its bufferView)",
+            limit: 240,
+            ..
+        }
+    );
+    let (mut json, bin) = doc();
+    json["accessors"][2]["count"] = json!(u64::MAX);
+    assert_kind!(open_doc_err(&json, &bin), DecodeError::BadCount { .. });
+    // The descriptor's vertexCount disagrees with the POSITION accessor.
+    let (mut json, bin) = doc();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["vertexCount"] = json!(21);
+    names(
+        &assert_kind!(
+            open_doc_err(&json, &bin),
+            DecodeError::BadValue {
+                what: "vertexCount",
+                ..
+            }
+        ),
+        "stream 0",
+    );
+    // The descriptor's frameCount disagrees with the stream.
+    let (mut json, bin) = doc();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["frameCount"] = json!(8);
+    names(
+        &assert_kind!(
+            open_doc_err(&json, &bin),
+            DecodeError::BadValue {
+                what: "stream descriptor",
+                ..
+            }
+        ),
+        "8 frames",
+    );
+    let (json, bin) = doc();
+    match Decoder::open(&json, &[&bin], 1) {
+        Err(e) => {
+            assert_kind!(
+                e,
+                DecodeError::BadCount {
+                    what: "stream index",
+                    value: 1,
+                    limit: 1
+                }
+            );
+        }
+        Ok(_) => panic!("stream 1 of 1 opened"),
+    }
+}
+
+#[test]
+fn indices_out_of_range_and_nan_inf_positions() {
+    let (json, mut bin) = doc();
+    bin[480 + 6..480 + 8].copy_from_slice(&20u16.to_le_bytes());
+    let e = open_doc_err(&json, &bin);
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "vertex index",
+                ..
+            }
+        ),
+        "index 3 is 20, vertex count is 20",
+    );
+    let (json, mut bin) = doc();
+    bin[12 * 5 + 4..12 * 5 + 8].copy_from_slice(&f32::NAN.to_le_bytes());
+    let e = open_doc_err(&json, &bin);
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "POSITION",
+                ..
+            }
+        ),
+        "vertex 5 component 1 is NaN",
+    );
+    let (json, mut bin) = doc();
+    bin[8..12].copy_from_slice(&f32::NEG_INFINITY.to_le_bytes());
+    let e = open_doc_err(&json, &bin);
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "POSITION",
+                ..
+            }
+        ),
+        "vertex 0 component 2 is -inf",
+    );
+    // frameRate beyond f32: +Inf once stored.
+    let (mut json, bin) = doc();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["frameRate"] = json!(1e300);
+    assert_kind!(
+        open_doc_err(&json, &bin),
+        DecodeError::BadValue {
+            what: "frameRate",
+            ..
+        }
+    );
+    let (mut json, bin) = doc();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["basis"] = json!("guess");
+    names(
+        &assert_kind!(
+            open_doc_err(&json, &bin),
+            DecodeError::BadValue { what: "basis", .. }
+        ),
+        "\"guess\"",
+    );
+    let (mut json, bin) = doc();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["mesh"] = json!(3);
+    assert_kind!(
+        open_doc_err(&json, &bin),
+        DecodeError::BadCount {
+            what: "mesh",
+            value: 3,
+            limit: 1
+        }
+    );
+    let (mut json, bin) = doc();
+    json["meshes"][0]["primitives"][0]["mode"] = json!(1);
+    assert_kind!(
+        open_doc_err(&json, &bin),
+        DecodeError::BadValue {
+            what: "primitive mode",
+            ..
+        }
+    );
+}
+
+#[test]
+fn the_stream_inside_a_glb_is_checked_like_a_bare_stream() {
+    // The stream's magic altered in the BIN chunk, re-packed as a GLB: the same error kind
+    // as the bare stream gives.
+    let (json, mut bin) = doc();
+    let off = json["bufferViews"][3]["byteOffset"].as_u64().unwrap() as usize;
+    bin[off] = b'Z';
+    let g = encode_glb(&json, &bin).unwrap();
+    let (json, b) = parse_glb(&g).unwrap();
+    match Decoder::open(&json, &[b.unwrap()], 0) {
+        Err(e) => {
+            assert_kind!(e, DecodeError::BadMagic { what: "stream" });
+        }
+        Ok(_) => panic!("stream with bad magic opened"),
+    }
+}
+
+#[test]
+fn bad_data_uris() {
+    let e = decode_data_uri("data:application/octet-stream;base64,AA*A").unwrap_err();
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "data URI",
+                ..
+            }
+        ),
+        "invalid base64 character at 2",
+    );
+    let e = decode_data_uri("data:application/octet-stream,AAAA").unwrap_err();
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "data URI",
+                ..
+            }
+        ),
+        "only base64",
+    );
+}
