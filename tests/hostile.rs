@@ -1089,3 +1089,31 @@ fn bad_data_uris() {
         "only base64",
     );
 }
+
+#[test]
+fn the_committed_fuzz_seeds_still_decode() {
+    // The seeds (fuzz/corpus) are real streams for the fixture mesh; if a format change makes
+    // them stale, regenerate them: `cargo run --release --example fuzz_seeds`.
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(dir.join("stream")).unwrap() {
+        let bytes = std::fs::read(entry.unwrap().path()).unwrap();
+        let frames = Decoder::from_parts(&bytes, &mesh().0, &mesh().1)
+            .expect("seed stream opens (regenerate: cargo run --release --example fuzz_seeds)")
+            .decode_all()
+            .expect("seed stream decodes");
+        assert!(frames.len() > 2);
+        seen += 1;
+    }
+    for entry in std::fs::read_dir(dir.join("glb")).unwrap() {
+        let bytes = std::fs::read(entry.unwrap().path()).unwrap();
+        let (json, bin) = parse_glb(&bytes).unwrap();
+        let frames = Decoder::open(&json, &[bin.unwrap()], 0)
+            .expect("seed GLB opens (regenerate: cargo run --release --example fuzz_seeds)")
+            .decode_all()
+            .expect("seed GLB decodes");
+        assert!(frames.len() > 2);
+        seen += 1;
+    }
+    assert_eq!(seen, 8, "4 stream and 4 GLB seeds");
+}

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Bounded cargo-fuzz run of every target (issue #4): installs cargo-fuzz if missing, builds
+# the targets, fuzzes each for FUZZ_SECONDS (default 60) from the committed seed corpus, and
+# fails on any crash, timeout or out-of-memory (libFuzzer exits non-zero and leaves the input
+# in fuzz/artifacts/<target>/). New corpus entries go to target/fuzz-corpus/, not the repo.
+#
+#   fuzz/run.sh                     # what .ci/run does: both targets, 60 s each
+#   FUZZ_SECONDS=600 fuzz/run.sh stream
+#
+# cargo-fuzz needs nightly-only flags; RUSTC_BOOTSTRAP=1 lets the machine's stable toolchain
+# take them. Built without a sanitizer (safe Rust: libFuzzer itself catches panics, timeouts
+# and OOM) and without trace-compares (the seeds already hold every magic value; the
+# instrumented faer kernels made it 7x slower) — see BENCHMARKS.md "Fuzzing".
+set -euo pipefail
+cd "$(dirname "$0")"
+export RUSTC_BOOTSTRAP=1
+SECONDS_PER_TARGET="${FUZZ_SECONDS:-60}"
+TARGETS=("$@")
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(stream glb)
+FLAGS=(-s none --no-trace-compares)
+
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  echo "installing cargo-fuzz"
+  cargo install cargo-fuzz --locked --version 0.13.2
+fi
+cargo fuzz build "${FLAGS[@]}"
+for t in "${TARGETS[@]}"; do
+  case "$t" in
+    stream) max_len=4096 ;;
+    glb) max_len=8192 ;;
+    *) echo "unknown target $t"; exit 2 ;;
+  esac
+  work="target/fuzz-corpus/$t"
+  mkdir -p "$work"
+  echo "== fuzz $t for ${SECONDS_PER_TARGET}s"
+  log="target/fuzz-$t.log"
+  set +e
+  cargo fuzz run "${FLAGS[@]}" "$t" "$work" "corpus/$t" -- \
+    -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 \
+    -max_len="$max_len" -print_final_stats=1 >"$log" 2>&1
+  rc=$?
+  set -e
+  grep -E "^(Done|#[0-9]+[[:space:]]+DONE)|^stat::(number_of_executed_units|peak_rss_mb|slowest_unit_time_sec)" "$log" || true
+  if [ "$rc" -ne 0 ]; then
+    tail -n 60 "$log"
+    echo "fuzz target $t failed (exit $rc); the input is saved under fuzz/artifacts/$t/"
+    exit "$rc"
+  fi
+done
+echo "fuzz: ${TARGETS[*]} ran ${SECONDS_PER_TARGET}s each without a crash"
