@@ -23,7 +23,7 @@ use serde_json::{json, Value};
 
 const FRAMES: usize = 7;
 
-type Mesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+use fixture::Mesh;
 
 fn mesh() -> &'static Mesh {
     static M: OnceLock<Mesh> = OnceLock::new();

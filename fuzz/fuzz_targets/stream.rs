@@ -7,10 +7,10 @@
 use libfuzzer_sys::fuzz_target;
 use sac_decoder::bitstream::Reader;
 use sac_decoder::stream::{Decoder, StreamHeader};
-use sac_decoder_fuzz::{base_mesh, MAX_FRAMES_PER_INPUT};
+use sac_decoder_fuzz::{base_mesh, Mesh, MAX_FRAMES_PER_INPUT};
 use std::sync::OnceLock;
 
-static MESH: OnceLock<(Vec<[f32; 3]>, Vec<[u32; 3]>)> = OnceLock::new();
+static MESH: OnceLock<Mesh> = OnceLock::new();
 
 fuzz_target!(|data: &[u8]| {
     let (base, tris) = MESH.get_or_init(base_mesh);

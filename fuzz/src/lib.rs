@@ -7,9 +7,12 @@
 pub const GRID_W: usize = 5;
 pub const GRID_H: usize = 4;
 
+/// Positions and triangles of a mesh.
+pub type Mesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
 /// The fixed base mesh of the `stream` target: a gently curved grid (curved so that no
 /// triangle is degenerate and the Laplacian spectrum has no exact ties beyond the grid's own).
-pub fn base_mesh() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+pub fn base_mesh() -> Mesh {
     let mut p = Vec::with_capacity(GRID_W * GRID_H);
     for j in 0..GRID_H {
         for i in 0..GRID_W {
