@@ -10,7 +10,9 @@
 # cargo-fuzz needs nightly-only flags; RUSTC_BOOTSTRAP=1 lets the machine's stable toolchain
 # take them. Built without a sanitizer (safe Rust: libFuzzer itself catches panics, timeouts
 # and OOM) and without trace-compares (the seeds already hold every magic value; the
-# instrumented faer kernels made it 7x slower) — see BENCHMARKS.md "Fuzzing".
+# instrumented faer kernels made it 7x slower) — see BENCHMARKS.md "Fuzzing". The timeout is
+# 30 s although every input runs in milliseconds: whole-process stalls of 10-24 s were seen on
+# this shared machine, and a flaky CI is worse than catching a real hang 20 s later.
 set -euo pipefail
 cd "$(dirname "$0")"
 export RUSTC_BOOTSTRAP=1
@@ -36,7 +38,7 @@ for t in "${TARGETS[@]}"; do
   log="target/fuzz-$t.log"
   set +e
   cargo fuzz run "${FLAGS[@]}" "$t" "$work" "corpus/$t" -- \
-    -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 \
+    -max_total_time="$SECONDS_PER_TARGET" -timeout=30 -rss_limit_mb=2048 \
     -max_len="$max_len" -print_final_stats=1 >"$log" 2>&1
   rc=$?
   set -e
