@@ -1,6 +1,14 @@
 //! Minimal, hostile-input-safe glTF reading for the decoder: the GLB container, the
 //! `EXT_spectral_animation` stream descriptors, buffer views, and the base mesh primitive.
 //!
+//! Welded streams: a stream with a `vertexMap` is coded on fewer vertices than the glTF
+//! primitive has (the converter merges vertices split only for UVs / normals, so seams cannot
+//! crack). [`read_stream_mesh`] gives the codec base mesh the [`crate::stream::Decoder`] opens
+//! on plus the [`VertexMap`]; [`VertexMap::expand`] / [`expand_positions`] put each decoded
+//! frame back into glTF-vertex order, and per-frame normals are computed on the glTF triangles
+//! ([`crate::normals::vertex_normals`] on the expanded positions), so split vertices keep hard
+//! edges.
+//!
 //! Only `serde_json` is used (no `gltf` crate), so the decoder stays small and builds for
 //! WebAssembly. Every index, offset and count read from the file is checked before it is used;
 //! declared counts are validated against the byte lengths actually present before anything is
@@ -161,10 +169,23 @@ pub struct StreamDesc {
     pub frame_count: usize,
     /// Frames per second (finite, > 0).
     pub frame_rate: f32,
-    /// Vertex count of the animated primitive (its POSITION accessor count).
+    /// Codec vertex count: the primitive's POSITION count, or with a [`vertex_map`]
+    /// (`StreamDesc::vertex_map`) the number of codec vertices the map names.
     pub vertex_count: usize,
     /// `"derived"` or `"embedded"` (other strings are rejected).
     pub basis: String,
+    /// Accessor index of the optional `vertexMap` (SCALAR UNSIGNED_SHORT / UNSIGNED_INT, count =
+    /// the primitive's POSITION count): glTF vertex `v` shows codec vertex `vertexMap[v]`.
+    /// The JSON-level facts are checked by [`stream_descriptors`]; the values by
+    /// [`read_vertex_map`].
+    pub vertex_map: Option<usize>,
+    /// The primitive's POSITION count (the number of glTF vertices the stream animates).
+    pub gltf_vertex_count: usize,
+    /// Optional `firstFrame` (default 0, < `frame_count`): the frame shown when the clip
+    /// starts; frame `f >= first_frame` is shown `(f - first_frame) / frame_rate` seconds after
+    /// the start. Frames before it are reference poses that playback skips (gltf-sac's glTF
+    /// conversion: frame 0 is the rest pose the base primitive shows, `firstFrame` 1).
+    pub first_frame: usize,
 }
 
 fn array_len(json: &Value, key: &str) -> usize {
@@ -347,14 +368,67 @@ pub fn stream_descriptors(json: &Value) -> Result<Vec<StreamDesc>, DecodeError> 
         let pos_count = json["accessors"][pos as usize]
             .get("count")
             .and_then(Value::as_u64);
-        if pos_count != Some(vertex_count as u64) {
-            return Err(DecodeError::BadValue {
-                what: "vertexCount",
-                detail: format!(
-                    "stream {i}: {vertex_count} but the primitive's POSITION count is {}",
-                    pos_count.map_or("missing".to_string(), |c| c.to_string())
-                ),
+        let vertex_map = get_index(s, "vertexMap", false, n_accessors).map_err(ctx)?;
+        let first_frame = to_usize(
+            get_u64(s, "firstFrame").map_err(ctx)?.unwrap_or(0),
+            "firstFrame",
+        )?;
+        if first_frame >= frame_count {
+            return Err(DecodeError::BadCount {
+                what: "firstFrame (must be below frameCount)",
+                value: first_frame as u64,
+                limit: frame_count as u64,
             });
+        }
+        let Some(gltf_vertex_count) = pos_count else {
+            return Err(DecodeError::Json(format!(
+                "stream {i}: the primitive's POSITION accessor has no count"
+            )));
+        };
+        let gltf_vertex_count = to_usize(gltf_vertex_count, "POSITION count")?;
+        match vertex_map {
+            None if gltf_vertex_count != vertex_count => {
+                return Err(DecodeError::BadValue {
+                    what: "vertexCount",
+                    detail: format!(
+                        "stream {i}: {vertex_count} but the primitive's POSITION count is {gltf_vertex_count}"
+                    ),
+                });
+            }
+            None => {}
+            Some(a) => {
+                let acc = &json["accessors"][a];
+                let ty = acc.get("type").and_then(Value::as_str).unwrap_or("");
+                let ct = acc
+                    .get("componentType")
+                    .and_then(Value::as_u64)
+                    .unwrap_or(0);
+                if ty != "SCALAR" || !(ct == 5123 || ct == 5125) {
+                    return Err(DecodeError::BadValue {
+                        what: "vertexMap",
+                        detail: format!(
+                            "stream {i}: accessor {a} is {ty:?} of componentType {ct} (must be SCALAR UNSIGNED_SHORT or UNSIGNED_INT)"
+                        ),
+                    });
+                }
+                let count = acc.get("count").and_then(Value::as_u64);
+                if count != Some(gltf_vertex_count as u64) {
+                    return Err(DecodeError::BadValue {
+                        what: "vertexMap",
+                        detail: format!(
+                            "stream {i}: accessor {a} has count {count:?}, the primitive's POSITION count is {gltf_vertex_count}"
+                        ),
+                    });
+                }
+                if vertex_count == 0 || vertex_count > gltf_vertex_count {
+                    return Err(DecodeError::BadValue {
+                        what: "vertexCount",
+                        detail: format!(
+                            "stream {i}: {vertex_count} codec vertices for {gltf_vertex_count} glTF vertices (must be 1..={gltf_vertex_count} with a vertexMap)"
+                        ),
+                    });
+                }
+            }
         }
         out.push(StreamDesc {
             name,
@@ -366,6 +440,9 @@ pub fn stream_descriptors(json: &Value) -> Result<Vec<StreamDesc>, DecodeError> 
             frame_rate: frame_rate_f32,
             vertex_count,
             basis,
+            vertex_map,
+            gltf_vertex_count,
+            first_frame,
         });
     }
     Ok(out)
@@ -663,6 +740,265 @@ pub fn read_base_mesh(
         .map(|t| [t[0], t[1], t[2]])
         .collect();
     Ok((positions, triangles))
+}
+
+/// The map from glTF vertices to codec vertices of a stream with a `vertexMap`: glTF vertex `v`
+/// shows codec vertex `indices()[v]`. Validated on construction: every entry is below
+/// `codec_count` and every codec vertex is mapped from at least one glTF vertex.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct VertexMap {
+    indices: Vec<u32>,
+    codec_count: usize,
+}
+
+impl VertexMap {
+    /// Check and wrap a map (`indices[v]` = codec vertex of glTF vertex `v`).
+    pub fn new(indices: Vec<u32>, codec_count: usize) -> Result<VertexMap, DecodeError> {
+        if codec_count == 0 || codec_count > indices.len() {
+            return Err(DecodeError::BadValue {
+                what: "vertexMap",
+                detail: format!(
+                    "{codec_count} codec vertices for {} glTF vertices",
+                    indices.len()
+                ),
+            });
+        }
+        let mut seen = vec![false; codec_count];
+        for (v, &c) in indices.iter().enumerate() {
+            match seen.get_mut(c as usize) {
+                Some(s) => *s = true,
+                None => {
+                    return Err(DecodeError::BadValue {
+                        what: "vertexMap",
+                        detail: format!(
+                            "glTF vertex {v} maps to codec vertex {c}, vertexCount is {codec_count}"
+                        ),
+                    })
+                }
+            }
+        }
+        if let Some(c) = seen.iter().position(|s| !s) {
+            return Err(DecodeError::BadValue {
+                what: "vertexMap",
+                detail: format!("codec vertex {c} is mapped from no glTF vertex"),
+            });
+        }
+        Ok(VertexMap {
+            indices,
+            codec_count,
+        })
+    }
+
+    /// `indices()[v]`: the codec vertex glTF vertex `v` shows.
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+
+    /// Number of glTF vertices (the primitive's POSITION count).
+    pub fn gltf_count(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Number of codec vertices (the stream's `vertexCount`).
+    pub fn codec_count(&self) -> usize {
+        self.codec_count
+    }
+
+    /// The lowest glTF vertex mapped to each codec vertex (whose POSITION is the codec base).
+    pub fn representatives(&self) -> Vec<u32> {
+        let mut rep = vec![u32::MAX; self.codec_count];
+        for (v, &c) in self.indices.iter().enumerate() {
+            let r = &mut rep[c as usize];
+            if *r == u32::MAX {
+                *r = v as u32;
+            }
+        }
+        rep
+    }
+
+    /// Triangles of glTF vertices re-indexed to codec vertices. Indices not below the glTF
+    /// vertex count are an error.
+    pub fn codec_triangles(&self, triangles: &[[u32; 3]]) -> Result<Vec<[u32; 3]>, DecodeError> {
+        let n = self.indices.len();
+        triangles
+            .iter()
+            .enumerate()
+            .map(|(j, t)| {
+                let mut out = [0u32; 3];
+                for k in 0..3 {
+                    out[k] =
+                        *self
+                            .indices
+                            .get(t[k] as usize)
+                            .ok_or_else(|| DecodeError::BadValue {
+                                what: "vertex index",
+                                detail: format!("triangle {j} uses vertex {} of {n}", t[k]),
+                            })?;
+                }
+                Ok(out)
+            })
+            .collect()
+    }
+
+    /// Codec-vertex positions (one decoded frame) in glTF-vertex order.
+    pub fn expand(&self, codec: &[[f32; 3]]) -> Result<Vec<[f32; 3]>, DecodeError> {
+        let mut out = vec![[0f32; 3]; self.indices.len()];
+        self.expand_into(codec, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`expand`](Self::expand) into a caller buffer of `gltf_count()` entries (no allocation:
+    /// for per-frame playback).
+    pub fn expand_into(&self, codec: &[[f32; 3]], out: &mut [[f32; 3]]) -> Result<(), DecodeError> {
+        expand_positions(codec, &self.indices, out)
+    }
+}
+
+/// Expand codec-vertex positions to glTF-vertex order: `out[v] = codec[map[v]]`. `out` must
+/// have `map.len()` entries and every `map[v]` must be below `codec.len()` (errors otherwise;
+/// a [`VertexMap`] guarantees it). The same works for any per-vertex triple (e.g. normals).
+pub fn expand_positions(
+    codec: &[[f32; 3]],
+    map: &[u32],
+    out: &mut [[f32; 3]],
+) -> Result<(), DecodeError> {
+    if out.len() != map.len() {
+        return Err(DecodeError::BadCount {
+            what: "expanded vertex buffer length",
+            value: out.len() as u64,
+            limit: map.len() as u64,
+        });
+    }
+    for (v, (o, &c)) in out.iter_mut().zip(map).enumerate() {
+        *o = *codec.get(c as usize).ok_or_else(|| DecodeError::BadValue {
+            what: "vertexMap",
+            detail: format!(
+                "glTF vertex {v} maps to codec vertex {c}, the frame has {}",
+                codec.len()
+            ),
+        })?;
+    }
+    Ok(())
+}
+
+/// Read and validate a stream's `vertexMap` (None when the stream has none). The accessor's
+/// values must all be below `vertexCount`, and every codec vertex must be mapped.
+pub fn read_vertex_map(
+    json: &Value,
+    buffers: &[&[u8]],
+    stream: &StreamDesc,
+) -> Result<Option<VertexMap>, DecodeError> {
+    let Some(a) = stream.vertex_map else {
+        return Ok(None);
+    };
+    let (view, ct) = accessor_view(json, buffers, a, "SCALAR", &[5123, 5125])?;
+    if view.count != stream.gltf_vertex_count {
+        return Err(DecodeError::BadValue {
+            what: "vertexMap",
+            detail: format!(
+                "accessor {a} has {} entries, the primitive has {} vertices",
+                view.count, stream.gltf_vertex_count
+            ),
+        });
+    }
+    let mut indices = Vec::with_capacity(view.count);
+    for k in 0..view.count {
+        let o = k * view.stride;
+        let value = if ct == 5123 {
+            view.data
+                .get(o..o + 2)
+                .map(|b| u16::from_le_bytes([b[0], b[1]]) as u32)
+        } else {
+            view.data
+                .get(o..o + 4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        }
+        .ok_or(DecodeError::Truncated {
+            what: "vertexMap element",
+            offset: o,
+        })?;
+        indices.push(value);
+    }
+    VertexMap::new(indices, stream.vertex_count).map(Some)
+}
+
+/// The meshes of one stream: the codec base mesh the stream is coded on, and the glTF
+/// primitive's triangles for output (normals, rendering).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamMesh {
+    /// Codec base positions (frame 0 of the stream): POSITION, or with a vertex map POSITION of
+    /// the lowest glTF vertex mapped to each codec vertex.
+    pub positions: Vec<[f32; 3]>,
+    /// Codec triangles: the primitive's triangles through the vertex map (all of them, in order).
+    pub triangles: Vec<[u32; 3]>,
+    /// The primitive's own triangles (glTF vertex indices).
+    pub gltf_triangles: Vec<[u32; 3]>,
+    /// The stream's vertex map, if it has one.
+    pub vertex_map: Option<VertexMap>,
+}
+
+impl StreamMesh {
+    /// Number of glTF vertices (the primitive's POSITION count).
+    pub fn gltf_vertex_count(&self) -> usize {
+        self.vertex_map
+            .as_ref()
+            .map_or(self.positions.len(), VertexMap::gltf_count)
+    }
+
+    /// A decoded frame (codec vertices) in glTF-vertex order (a copy when there is no map).
+    pub fn expand(&self, codec: &[[f32; 3]]) -> Result<Vec<[f32; 3]>, DecodeError> {
+        match &self.vertex_map {
+            Some(m) => m.expand(codec),
+            None if codec.len() == self.positions.len() => Ok(codec.to_vec()),
+            None => Err(DecodeError::BadCount {
+                what: "frame vertex count",
+                value: codec.len() as u64,
+                limit: self.positions.len() as u64,
+            }),
+        }
+    }
+}
+
+/// Read the meshes of `stream` (see [`StreamMesh`]): the primitive's base mesh
+/// ([`read_base_mesh`]) and, with a `vertexMap`, the derived codec mesh.
+pub fn read_stream_mesh(
+    json: &Value,
+    buffers: &[&[u8]],
+    stream: &StreamDesc,
+) -> Result<StreamMesh, DecodeError> {
+    let (positions, gltf_triangles) = read_base_mesh(json, buffers, stream.mesh, stream.primitive)?;
+    match read_vertex_map(json, buffers, stream)? {
+        None => Ok(StreamMesh {
+            positions,
+            triangles: gltf_triangles.clone(),
+            gltf_triangles,
+            vertex_map: None,
+        }),
+        Some(map) => {
+            if map.gltf_count() != positions.len() {
+                return Err(DecodeError::BadValue {
+                    what: "vertexMap",
+                    detail: format!(
+                        "{} entries for {} POSITION elements",
+                        map.gltf_count(),
+                        positions.len()
+                    ),
+                });
+            }
+            let codec_positions = map
+                .representatives()
+                .iter()
+                .map(|&v| positions[v as usize])
+                .collect();
+            let triangles = map.codec_triangles(&gltf_triangles)?;
+            Ok(StreamMesh {
+                positions: codec_positions,
+                triangles,
+                gltf_triangles,
+                vertex_map: Some(map),
+            })
+        }
+    }
 }
 
 /// Decode a `data:[<mediatype>][;base64],<data>` URI (base64 only).
@@ -1122,5 +1458,166 @@ mod tests {
         assert_eq!(bufs[0].as_slice().len(), bin.len());
         assert!(resolve_buffers(&json, Some(&bin[..10]), |_| unreachable!()).is_err());
         assert!(resolve_buffers(&json, None, |_| unreachable!()).is_err());
+    }
+
+    /// Six glTF vertices (two triangles with their own corners) welded to a four-vertex quad.
+    fn welded() -> (Value, Vec<u8>) {
+        let mut bin = Vec::new();
+        let pos: [[f32; 3]; 6] = [
+            [0., 0., 0.],
+            [1., 0., 0.],
+            [1., 1., 0.],
+            [0., 0., 0.],
+            [1., 1., 0.],
+            [0., 1., 0.],
+        ];
+        for p in pos {
+            for c in p {
+                bin.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        for i in [0u16, 1, 2, 3, 4, 5] {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+        for i in [0u16, 1, 2, 0, 2, 3] {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+        bin.extend_from_slice(b"SACx");
+        let json = json!({
+            "asset": {"version": "2.0"},
+            "extensionsUsed": [EXTENSION_NAME],
+            "extensions": {EXTENSION_NAME: {"streams": [{
+                "mesh": 0, "primitive": 0, "bufferView": 3, "vertexMap": 2, "firstFrame": 1,
+                "frameCount": 3, "frameRate": 24.0, "vertexCount": 4, "basis": "derived"
+            }]}},
+            "nodes": [{"mesh": 0}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5126, "type": "VEC3", "count": 6},
+                {"bufferView": 1, "componentType": 5123, "type": "SCALAR", "count": 6},
+                {"bufferView": 2, "componentType": 5123, "type": "SCALAR", "count": 6}
+            ],
+            "bufferViews": [
+                {"buffer": 0, "byteOffset": 0, "byteLength": 72},
+                {"buffer": 0, "byteOffset": 72, "byteLength": 12},
+                {"buffer": 0, "byteOffset": 84, "byteLength": 12},
+                {"buffer": 0, "byteOffset": 96, "byteLength": 4}
+            ],
+            "buffers": [{"byteLength": 100}]
+        });
+        (json, bin)
+    }
+
+    #[test]
+    fn vertex_map_welds_and_expands() {
+        let (json, bin) = welded();
+        let d = stream_descriptors(&json).unwrap().remove(0);
+        assert_eq!(d.vertex_map, Some(2));
+        assert_eq!(d.vertex_count, 4);
+        assert_eq!(d.gltf_vertex_count, 6);
+        assert_eq!(d.first_frame, 1);
+        let m = read_stream_mesh(&json, &[&bin], &d).unwrap();
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(m.gltf_triangles, vec![[0, 1, 2], [3, 4, 5]]);
+        assert_eq!(m.positions[3], [0., 1., 0.]);
+        assert_eq!(m.gltf_vertex_count(), 6);
+        let codec = [[0., 0., 1.], [1., 0., 1.], [1., 1., 1.], [0., 1., 1.]];
+        let g = m.expand(&codec).unwrap();
+        assert_eq!(g[3], codec[0]);
+        assert_eq!(g[4], codec[2]);
+        assert_eq!(g[5], codec[3]);
+        assert!(m.expand(&codec[..3]).is_err());
+        let mut out = vec![[0f32; 3]; 5];
+        assert!(
+            expand_positions(&codec, m.vertex_map.as_ref().unwrap().indices(), &mut out).is_err()
+        );
+    }
+
+    #[test]
+    fn hostile_vertex_maps() {
+        // values: out of range, a codec vertex nobody maps
+        for (k, bad) in [(0usize, 4u16), (5, 1), (3, 0xffff)] {
+            let (json, mut bin) = welded();
+            bin[84 + 2 * k..86 + 2 * k].copy_from_slice(&bad.to_le_bytes());
+            let d = stream_descriptors(&json).unwrap().remove(0);
+            let e = read_stream_mesh(&json, &[&bin], &d).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    DecodeError::BadValue {
+                        what: "vertexMap",
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+        }
+        // JSON-level: wrong type, component type, count, vertexCount, index, firstFrame
+        let cases: Vec<(&str, &str, Value)> = vec![
+            ("acc", "type", json!("VEC2")),
+            ("acc", "componentType", json!(5121)),
+            ("acc", "componentType", json!(5126)),
+            ("acc", "count", json!(5)),
+            ("acc", "count", json!(u64::MAX)),
+            ("stream", "vertexCount", json!(7)),
+            ("stream", "vertexCount", json!(0)),
+            ("stream", "vertexMap", json!(3)),
+            ("stream", "vertexMap", json!(-1)),
+            ("stream", "firstFrame", json!(3)),
+            ("stream", "firstFrame", json!("one")),
+        ];
+        for (what, key, value) in cases {
+            let (mut json, _) = welded();
+            if what == "acc" {
+                json["accessors"][2][key] = value.clone();
+            } else {
+                json["extensions"][EXTENSION_NAME]["streams"][0][key] = value.clone();
+            }
+            assert!(
+                stream_descriptors(&json).is_err(),
+                "{what}.{key} = {value} accepted"
+            );
+        }
+        // the map's accessor past its view, sparse, normalized
+        for (key, value) in [
+            ("byteOffset", json!(4)),
+            ("sparse", json!({"count": 1})),
+            ("normalized", json!(true)),
+        ] {
+            let (mut json, bin) = welded();
+            json["accessors"][2][key] = value;
+            if let Ok(d) = stream_descriptors(&json) {
+                assert!(read_stream_mesh(&json, &[&bin], &d[0]).is_err(), "{key}");
+            }
+        }
+        // a map with fewer codec vertices than 1 or more than glTF vertices: VertexMap::new
+        assert!(VertexMap::new(vec![0, 0], 0).is_err());
+        assert!(VertexMap::new(vec![0, 1], 3).is_err());
+        assert!(VertexMap::new(vec![0, 1, 1], 2).is_ok());
+    }
+
+    #[test]
+    fn mutated_vertex_map_never_panics() {
+        let (json, bin) = welded();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..3000 {
+            let mut b = bin.clone();
+            for _ in 0..3 {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let pos = 84 + (state % 12) as usize;
+                b[pos] = (state >> 40) as u8;
+            }
+            let d = stream_descriptors(&json).unwrap().remove(0);
+            if let Ok(m) = read_stream_mesh(&json, &[&b], &d) {
+                let map = m.vertex_map.as_ref().unwrap();
+                assert!(map
+                    .indices()
+                    .iter()
+                    .all(|&c| (c as usize) < map.codec_count()));
+                m.expand(&m.positions).unwrap();
+            }
+        }
     }
 }

@@ -596,8 +596,9 @@ impl<'a> Decoder<'a> {
             limit: descs.len() as u64,
         })?;
         let bytes = crate::gltf::buffer_view_bytes(json, buffers, d.buffer_view)?;
-        let (base, triangles) = crate::gltf::read_base_mesh(json, buffers, d.mesh, d.primitive)?;
-        let dec = Decoder::from_parts(bytes, &base, &triangles)?;
+        // the codec mesh: the primitive itself, or welded through the stream's vertexMap
+        let mesh = crate::gltf::read_stream_mesh(json, buffers, d)?;
+        let dec = Decoder::from_parts(bytes, &mesh.positions, &mesh.triangles)?;
         if dec.frame_count() != d.frame_count || dec.header.vertex_count as usize != d.vertex_count
         {
             return Err(DecodeError::BadValue {
