@@ -20,8 +20,10 @@ use sac_decoder::stream::BasisMode;
     long_about = "Compress an animated mesh into a glTF/GLB whose EXT_spectral_animation extension holds \
                   the Spectral Animation Compression stream; the base mesh (frame 0) is an ordinary \
                   primitive, so viewers without the extension show it static.\n\n\
-                  Inputs: an OBJ mesh with a PC2 or MDD point cache (--mesh REF.obj IN.pc2), or a numbered \
-                  OBJ sequence ('frames/mesh_%04d.obj').",
+                  Inputs: a glTF asset (in.glb / in.gltf: every animation that deforms a mesh, by skin or \
+                  morph targets, is baked and compressed; everything else passes through), an OBJ mesh \
+                  with a PC2 or MDD point cache (--mesh REF.obj IN.pc2), or a numbered OBJ sequence \
+                  ('frames/mesh_%04d.obj').",
     args_conflicts_with_subcommands = true
 )]
 struct Cli {
@@ -51,7 +53,8 @@ enum Command {
 
 #[derive(Args)]
 struct VerifyArgs {
-    /// The original: a .pc2/.mdd point cache (with --mesh) or an OBJ sequence pattern.
+    /// The original: a .glb/.gltf asset (its clips are baked again and compared), a .pc2/.mdd
+    /// point cache (with --mesh) or an OBJ sequence pattern.
     original: String,
     /// The compressed .glb/.gltf.
     compressed: PathBuf,
@@ -79,7 +82,8 @@ enum BasisArg {
 
 #[derive(Args)]
 struct EncodeArgs {
-    /// Input: .pc2 / .mdd point cache (needs --mesh), or an OBJ sequence pattern like 'frames/mesh_%04d.obj'.
+    /// Input: a .glb / .gltf asset, a .pc2 / .mdd point cache (needs --mesh), or an OBJ sequence
+    /// pattern like 'frames/mesh_%04d.obj'.
     input: Option<String>,
     /// Output .glb (or .gltf).
     output: Option<PathBuf>,
@@ -117,9 +121,15 @@ struct EncodeArgs {
     /// bounding-box diagonal from its true position (0: off).
     #[arg(long, default_value_t = 0.03)]
     max_error: f64,
-    /// Frames per second stored in the file (default: the cache's rate, else 30).
+    /// Frames per second stored in the file (default: the cache's rate, else 30). For glTF
+    /// input: the sampling rate of clips whose key times are not uniform or sparser than it
+    /// (default 30).
     #[arg(long)]
     fps: Option<f32>,
+    /// glTF input: keep the baked primitives' skins, morph targets and animation channels (the
+    /// extension is then additive; viewers without it still play the source animation).
+    #[arg(long)]
+    keep_source: bool,
     /// Print timings and bit accounting.
     #[arg(short, long)]
     verbose: bool,
@@ -154,13 +164,9 @@ fn main() -> ExitCode {
     }
 }
 
-fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
-    let (Some(input), Some(output)) = (&a.input, &a.output) else {
-        return Err("usage: gltf-sac [OPTIONS] --mesh REF.obj IN.pc2 OUT.glb (see --help)".into());
-    };
-    let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
+fn encoder_options(a: &EncodeArgs) -> EncoderOptions {
     let d = EncoderOptions::default();
-    let opts = EncoderOptions {
+    EncoderOptions {
         bases: a.bases,
         rotation_step: a.rotation_step.or(a.step).unwrap_or(d.rotation_step),
         stretch_step: a.stretch_step.or(a.step).unwrap_or(d.stretch_step),
@@ -176,20 +182,109 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         } else {
             None
         },
-    };
-    let bar = if std::io::stderr().is_terminal() && seq.frames.len() > 20 {
-        let b = indicatif::ProgressBar::new(seq.frames.len() as u64 - 1);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {pos}/{len} frames, {eta} left",
-            )
+    }
+}
+
+/// A `.glb` / `.gltf` file name (any case).
+fn is_gltf(input: &str) -> bool {
+    let l = input.to_ascii_lowercase();
+    l.ends_with(".glb") || l.ends_with(".gltf")
+}
+
+fn progress_bar(len: u64, msg: String) -> Option<indicatif::ProgressBar> {
+    if !std::io::stderr().is_terminal() || len <= 20 {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new(len);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {eta} left")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b.set_message(format!("encoding {}", seq.name));
-        Some(b)
-    } else {
-        None
+    );
+    b.set_message(msg);
+    Some(b)
+}
+
+fn run_convert_gltf(
+    a: &EncodeArgs,
+    input: &std::path::Path,
+    output: &std::path::Path,
+) -> Result<ExitCode, String> {
+    use gltf_sac::bake::convert::{self, ConvertOptions};
+    let fps = a.fps.unwrap_or(30.0) as f64;
+    let doc = gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?;
+    let opts = ConvertOptions {
+        bake: convert::conversion_bake_options(fps),
+        encoder: encoder_options(a),
+        keep_source: a.keep_source,
     };
+    let t0 = std::time::Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let mut current = usize::MAX;
+    let out = convert::convert(&doc, input.parent(), &opts, |k, total, i, n| {
+        if k != current {
+            if let Some(b) = bar.take() {
+                b.finish_and_clear();
+            }
+            current = k;
+            bar = progress_bar(n as u64, format!("stream {}/{total}", k + 1));
+        }
+        if let Some(b) = &bar {
+            b.set_position(i as u64);
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    ensure_parent(output)?;
+    container::write_document(
+        output,
+        &out.json,
+        &out.bin,
+        container::OutputFormat::from_path(output),
+    )
+    .map_err(|e| e.to_string())?;
+    let src = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    let dst = std::fs::metadata(output).map(|m| m.len()).unwrap_or(0);
+    eprintln!(
+        "{}: {} stream(s) from {} clip(s), {} -> {} bytes, {:.2} s",
+        output.display(),
+        out.encoded.len(),
+        out.encoded
+            .iter()
+            .map(|e| e.clip.as_str())
+            .collect::<std::collections::BTreeSet<_>>()
+            .len(),
+        src,
+        dst,
+        t0.elapsed().as_secs_f64()
+    );
+    if a.verbose {
+        for e in &out.encoded {
+            eprintln!(
+                "  {:?} node {}: {} frames, {} glTF / {} codec vertices, {} stream bytes, {:.3} s",
+                e.clip, e.node, e.frames, e.gltf_vertices, e.codec_vertices, e.bytes, e.seconds
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
+    let (Some(input), Some(output)) = (&a.input, &a.output) else {
+        return Err("usage: gltf-sac [OPTIONS] IN.glb OUT.glb, or --mesh REF.obj IN.pc2 OUT.glb (see --help)".into());
+    };
+    if a.mesh.is_none() && is_gltf(input) {
+        return run_convert_gltf(a, std::path::Path::new(input), output);
+    }
+    if a.keep_source {
+        return Err("--keep-source applies to glTF input only".into());
+    }
+    let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
+    let opts = encoder_options(a);
+    let bar = progress_bar(
+        seq.frames.len() as u64 - 1,
+        format!("encoding {}", seq.name),
+    );
     let enc = encode::encode(&seq, &opts, |i, _| {
         if let Some(b) = &bar {
             b.set_position(i as u64);
@@ -274,11 +369,12 @@ fn run_decode(
         )
     })?;
     ensure_parent(output)?;
+    // frames before firstFrame (a converted asset's rest pose) are not part of the clip
     container::write_morph_animation(
         output,
         &clip.frames[0],
         &clip.triangles,
-        &clip.frames,
+        &clip.frames[clip.first_frame..],
         clip.frame_rate,
         &clip.name,
     )
@@ -286,15 +382,21 @@ fn run_decode(
     eprintln!(
         "{}: {} frames of {} vertices written as morph targets",
         output.display(),
-        clip.frames.len(),
+        clip.frames.len() - clip.first_frame,
         clip.frames[0].len()
     );
     Ok(ExitCode::SUCCESS)
 }
 
 fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
-    let original = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
     let file = verify::decode_file(&a.compressed)?;
+    // one list of original frames per stream
+    let originals: Vec<Vec<Vec<[f32; 3]>>> = if a.mesh.is_none() && is_gltf(&a.original) {
+        verify::gltf_originals(std::path::Path::new(&a.original), &file)?
+    } else {
+        let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
+        vec![o.frames; file.clips.len()]
+    };
     if file.clips.is_empty() {
         return Err(format!(
             "{}: no EXT_spectral_animation stream",
@@ -304,8 +406,8 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
     let mut ok = true;
     // a closed pipe (`| head`) is not an error worth a panic: stop printing, keep the verdict
     let mut out = std::io::stdout().lock();
-    for clip in &file.clips {
-        let r = verify::report(&original.frames, clip, file.file_bytes)?;
+    for (clip, original) in file.clips.iter().zip(&originals) {
+        let r = verify::report(original, clip, file.file_bytes)?;
         if a.json {
             let _ = writeln!(
                 out,
@@ -315,8 +417,8 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
         } else {
             let _ = writeln!(
                 out,
-                "{}: {} frames x {} vertices\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  encode {} s; decode: open {:.3} s, {:.3} ms/frame",
-                r.clip, r.frames, r.vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
+                "{}: {} frames x {} vertices ({} glTF)\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  encode {} s; decode: open {:.3} s, {:.3} ms/frame",
+                r.clip, r.frames, r.vertices, r.gltf_vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
                 r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.encode_seconds.map_or("unknown".to_string(), |s| format!("{s:.3}")), r.open_seconds, r.decode_ms_per_frame
             );
         }

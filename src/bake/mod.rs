@@ -5,13 +5,16 @@
 //! deformation) → here: which primitive instances a clip deforms, and the frames.
 //!
 //! # Output spaces
-//! * Skinned primitives ([`StreamSpace::World`]): frames are world-space positions, computed as
-//!   the spec says (Σ w · world(joint) · inverseBind · p); the skinned mesh node's own transform
-//!   is ignored.
-//! * Morph-only primitives ([`StreamSpace::Node`]): frames are in the node's local mesh space
-//!   (base + Σ wₖ · targetₖ); [`BakedStream::node_world`] holds the node's world matrix at each
-//!   frame, so a viewer renders `node_world[f] · p` ([`BakedStream::world_frames`]). The node's
-//!   own (rigid) animation therefore stays separate from the deformation.
+//! Frames are in the node's local mesh space ([`StreamSpace::Node`]): a viewer renders
+//! `node_world[f] · p` ([`BakedStream::world_frames`]), so the node's own (rigid) animation
+//! stays separate from the deformation, and a converted file plays the frames as an ordinary
+//! mesh under its node.
+//! * Morph-only primitives: base + Σ wₖ · targetₖ.
+//! * Skinned primitives: the spec's world-space result (Σ w · world(joint) · inverseBind · p;
+//!   the skinned mesh node's own transform is ignored), taken into the node's space by the
+//!   inverse of the node's world matrix at the same time. Only when that matrix is singular at
+//!   some frame do the frames stay in world space ([`StreamSpace::World`], `node_world`
+//!   identity).
 //!
 //! # What is baked
 //! For each glTF animation (a clip), every (node, mesh, primitive) instance the clip deforms:
@@ -35,9 +38,11 @@
 //! to the last key so the whole duration is covered.
 
 pub mod animation;
+pub mod convert;
 pub mod morph;
 pub mod read;
 pub mod skin;
+pub mod weld;
 
 pub use read::{BakeError, Document};
 
@@ -95,6 +100,15 @@ pub struct BakedStream {
 }
 
 impl BakedStream {
+    /// Turn the frames baked so far back into world space (a node matrix turned singular).
+    fn to_world(&mut self) {
+        self.frames = self.world_frames();
+        for m in &mut self.node_world {
+            *m = identity16();
+        }
+        self.space = StreamSpace::World;
+    }
+
     /// Frames in world space, where a viewer renders them.
     pub fn world_frames(&self) -> Vec<Vec<[f32; 3]>> {
         if self.space == StreamSpace::World {
@@ -186,17 +200,36 @@ struct Candidate {
 
 /// Bake every animation of `doc`.
 pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, BakeError> {
-    bake_impl(doc, opts, false)
+    bake_impl(doc, opts, false, &[])
+}
+
+/// A primitive instance: (node, mesh, primitive).
+pub type Instance = (usize, usize, usize);
+
+/// [`bake_with`], and also every instance of `always` in every clip that moves it at all (its
+/// joints, its node or the node's ancestors, or its weights), rigidly or not. A converter that
+/// removes an instance's skin must give it a stream in every clip that moved it.
+pub fn bake_instances(
+    doc: &Document,
+    opts: &BakeOptions,
+    always: &[Instance],
+) -> Result<Vec<BakedClip>, BakeError> {
+    bake_impl(doc, opts, false, always)
 }
 
 /// The rest pose (no animation: node transforms and node / mesh default morph weights) of every
 /// skinned or morphed primitive instance (every instance with `include_rigid`), as a one-frame
 /// clip named "rest" with `animation: None`.
 pub fn bake_rest(doc: &Document, opts: &BakeOptions) -> Result<BakedClip, BakeError> {
-    Ok(bake_impl(doc, opts, true)?.remove(0))
+    Ok(bake_impl(doc, opts, true, &[])?.remove(0))
 }
 
-fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<BakedClip>, BakeError> {
+fn bake_impl(
+    doc: &Document,
+    opts: &BakeOptions,
+    rest: bool,
+    always: &[Instance],
+) -> Result<Vec<BakedClip>, BakeError> {
     if !(opts.fps.is_finite() && opts.fps > 0.0) {
         return err(format!("fps {} must be positive", opts.fps));
     }
@@ -315,8 +348,17 @@ fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<Baked
                     .channels
                     .iter()
                     .any(|ch| ch.path != Path::Weights && h.is_ancestor_or_self(ch.node, c.node));
-            if morphs || skins_move || moves || rest {
-                chosen.push((ci, morphs));
+            let forced = always.contains(&(c.node, c.mesh, c.primitive))
+                && anim.channels.iter().any(|ch| {
+                    (ch.path == Path::Weights && ch.node == c.node)
+                        || (ch.path != Path::Weights
+                            && (h.is_ancestor_or_self(ch.node, c.node)
+                                || c.skin.as_ref().is_some_and(|s| {
+                                    s.joints.iter().any(|&j| h.is_ancestor_or_self(ch.node, j))
+                                })))
+                });
+            if morphs || skins_move || moves || rest || forced {
+                chosen.push((ci, morphs || forced));
             }
         }
         let mut streams: Vec<BakedStream> = chosen
@@ -327,11 +369,7 @@ fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<Baked
                     node: c.node,
                     mesh: c.mesh,
                     primitive: c.primitive,
-                    space: if c.skin.is_some() {
-                        StreamSpace::World
-                    } else {
-                        StreamSpace::Node
-                    },
+                    space: StreamSpace::Node,
                     frames: Vec::with_capacity(times.len()),
                     node_world: Vec::with_capacity(times.len()),
                     triangles: c.data.triangles.clone(),
@@ -363,17 +401,31 @@ fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<Baked
                                 &sk.used_joints(&c.data),
                             );
                         }
-                        s.node_world.push(identity16());
-                        skin::apply(&c.data, &local, &joint_mats[si])
+                        let skinned = skin::apply(&c.data, &local, &joint_mats[si]);
+                        // into the node's space (see the module docs); World if singular
+                        match world[c.node].try_inverse() {
+                            Some(inv) if s.space == StreamSpace::Node => {
+                                s.node_world.push(to16(&world[c.node]));
+                                skinned
+                                    .iter()
+                                    .map(|p| {
+                                        let v = inv * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
+                                        [v.x, v.y, v.z]
+                                    })
+                                    .collect()
+                            }
+                            _ => {
+                                if s.space == StreamSpace::Node {
+                                    s.to_world();
+                                }
+                                s.node_world.push(identity16());
+                                skinned
+                            }
+                        }
                     }
                     None => {
                         rigid[si] = false;
-                        let m = world[c.node];
-                        let mut a = [0f32; 16];
-                        for (k, x) in m.as_slice().iter().enumerate() {
-                            a[k] = *x as f32;
-                        }
-                        s.node_world.push(a);
+                        s.node_world.push(to16(&world[c.node]));
                         local
                     }
                 };
@@ -406,6 +458,14 @@ fn bake_impl(doc: &Document, opts: &BakeOptions, rest: bool) -> Result<Vec<Baked
         });
     }
     Ok(clips)
+}
+
+fn to16(m: &Matrix4<f64>) -> [f32; 16] {
+    let mut a = [0f32; 16];
+    for (k, x) in m.as_slice().iter().enumerate() {
+        a[k] = *x as f32;
+    }
+    a
 }
 
 fn identity16() -> [f32; 16] {

@@ -19,6 +19,11 @@ pub struct StreamTarget {
     pub primitive: usize,
     /// The node instantiating the mesh, if any (recommended).
     pub node: Option<usize>,
+    /// Accessor of the stream's `vertexMap` (welded streams; the record's `vertex_count` is
+    /// then the codec vertex count), or None.
+    pub vertex_map: Option<usize>,
+    /// The stream's `firstFrame` (written when > 0).
+    pub first_frame: usize,
 }
 
 impl Default for StreamTarget {
@@ -28,6 +33,8 @@ impl Default for StreamTarget {
             mesh: 0,
             primitive: 0,
             node: Some(0),
+            vertex_map: None,
+            first_frame: 0,
         }
     }
 }
@@ -143,10 +150,34 @@ pub fn add_streams(
                     .get("count")?
                     .as_u64()
             });
-        if count != Some(s.vertex_count as u64) {
+        match t.vertex_map {
+            None if count != Some(s.vertex_count as u64) => {
+                return Err(invalid(format!(
+                    "stream {i}: vertexCount {} but the primitive's POSITION count is {:?}",
+                    s.vertex_count, count
+                )));
+            }
+            None => {}
+            Some(a) => {
+                let acc = json.get("accessors").and_then(|x| x.get(a));
+                let map_count = acc.and_then(|x| x.get("count")).and_then(Value::as_u64);
+                if map_count.is_none() || map_count != count {
+                    return Err(invalid(format!(
+                        "stream {i}: vertexMap accessor {a} has count {map_count:?}, the primitive's POSITION count is {count:?}"
+                    )));
+                }
+                if s.vertex_count as u64 > map_count.unwrap_or(0) {
+                    return Err(invalid(format!(
+                        "stream {i}: vertexCount {} codec vertices for {map_count:?} glTF vertices",
+                        s.vertex_count
+                    )));
+                }
+            }
+        }
+        if t.first_frame >= s.frame_count {
             return Err(invalid(format!(
-                "stream {i}: vertexCount {} but the primitive's POSITION count is {:?}",
-                s.vertex_count, count
+                "stream {i}: firstFrame {} not below frameCount {}",
+                t.first_frame, s.frame_count
             )));
         }
     }
@@ -187,6 +218,12 @@ pub fn add_streams(
         });
         if let Some(n) = t.node {
             d["node"] = json!(n);
+        }
+        if let Some(a) = t.vertex_map {
+            d["vertexMap"] = json!(a);
+        }
+        if t.first_frame > 0 {
+            d["firstFrame"] = json!(t.first_frame);
         }
         if let Some(x) = &s.extras {
             d["extras"] = x.clone();
@@ -329,7 +366,7 @@ impl SacFile {
     }
 }
 
-fn percent_decode(s: &str) -> String {
+pub(crate) fn percent_decode(s: &str) -> String {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
