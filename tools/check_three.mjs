@@ -3,14 +3,77 @@
 //
 //   node tools/check_three.mjs <file.glb>...
 //
-// Every file must load and contain at least one mesh with a non-empty position attribute.
+// Images are dropped before loading (no DOM in Node to decode them; geometry and animation do
+// not need them), as in tools/three_eval.mjs. Every file must load and contain at least one mesh with a non-empty position attribute.
 // A file with animations (the morph-target export) must also play: for each weights track,
 // an AnimationMixer set to key time f must give morph influences one-hot on target f.
 // Exit status 1 on any failure.
 
 import { readFile } from "node:fs/promises";
+import path from "node:path";
 import * as THREE from "three";
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
+
+// Silence texture-loading noise: images cannot be decoded without a DOM.
+const origError = console.error;
+console.error = (...a) => {
+  const s = a.map(String).join(" ");
+  if (/texture|image|createImageBitmap|document is not defined|self is not defined/i.test(s)) return;
+  origError(...a);
+};
+console.warn = () => {};
+// Node has no ProgressEvent; FileLoader (data: URIs of .gltf buffers) creates them.
+if (typeof globalThis.ProgressEvent === "undefined") {
+  globalThis.ProgressEvent = class ProgressEvent extends Event {
+    constructor(type, init = {}) {
+      super(type);
+      Object.assign(this, init);
+    }
+  };
+}
+
+// Images are not needed for geometry and cannot be decoded without a DOM: drop textures and
+// images, and give every material no texture references (materials keep their indices).
+function stripImages(json) {
+  delete json.images;
+  delete json.textures;
+  delete json.samplers;
+  if (json.materials) json.materials = json.materials.map((m) => ({ name: m.name }));
+  if (json.extensionsRequired) {
+    json.extensionsRequired = json.extensionsRequired.filter((e) => !/texture/i.test(e));
+  }
+}
+
+async function loadFile(file) {
+  const buf = await readFile(file);
+  if (buf.readUInt32LE(0) === 0x46546c67) {
+    // GLB: rewrite the JSON chunk, keep the other chunks.
+    const jsonLen = buf.readUInt32LE(12);
+    const json = JSON.parse(buf.subarray(20, 20 + jsonLen).toString("utf8"));
+    stripImages(json);
+    let text = Buffer.from(JSON.stringify(json));
+    const pad = (4 - (text.length % 4)) % 4;
+    text = Buffer.concat([text, Buffer.alloc(pad, 0x20)]);
+    const rest = buf.subarray(20 + jsonLen);
+    const head = Buffer.alloc(20);
+    head.writeUInt32LE(0x46546c67, 0);
+    head.writeUInt32LE(2, 4);
+    head.writeUInt32LE(20 + text.length + rest.length, 8);
+    head.writeUInt32LE(text.length, 12);
+    head.writeUInt32LE(0x4e4f534a, 16);
+    return Buffer.concat([head, text, rest]);
+  }
+  // .gltf with external buffers: inline them as data URIs (no fetch of file: URLs in Node).
+  const json = JSON.parse(buf.toString("utf8"));
+  for (const b of json.buffers || []) {
+    if (b.uri && !b.uri.startsWith("data:")) {
+      const bin = await readFile(path.join(path.dirname(file), decodeURIComponent(b.uri)));
+      b.uri = "data:application/octet-stream;base64," + bin.toString("base64");
+    }
+  }
+  stripImages(json);
+  return Buffer.from(JSON.stringify(json));
+}
 
 function parse(buf) {
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);
@@ -18,7 +81,7 @@ function parse(buf) {
 }
 
 async function check(file) {
-  const gltf = await parse(await readFile(file));
+  const gltf = await parse(await loadFile(file));
   const meshes = [];
   gltf.scene.traverse((o) => o.isMesh && meshes.push(o));
   if (meshes.length === 0) throw new Error("no mesh in the scene");
