@@ -5,7 +5,7 @@
 //
 // Images are dropped before loading (no DOM in Node to decode them; geometry and animation do
 // not need them), as in tools/three_eval.mjs. Every file must load and contain at least one mesh with a non-empty position attribute.
-// A file with animations (the morph-target export) must also play: for each weights track,
+// A decoded morph-target export (targets named frame_0000, ...) must also play: for each weights track,
 // an AnimationMixer set to key time f must give morph influences one-hot on target f.
 // Exit status 1 on any failure.
 
@@ -101,6 +101,9 @@ async function check(file) {
       const n = track.values.length / times.length;
       const mesh = meshes.find((m) => m.morphTargetInfluences?.length === n);
       if (!mesh) throw new Error(`no mesh with ${n} morph targets for track ${track.name}`);
+      // one-hot playback is what the decoded morph export does (targets frame_0000, ...); a
+      // source asset's own morph animation only has to load
+      if (!("frame_0000" in (mesh.morphTargetDictionary ?? {}))) continue;
       for (let f = 0; f < times.length; f++) {
         mixer.setTime(times[f]);
         const w = mesh.morphTargetInfluences;
