@@ -1,0 +1,393 @@
+//! `gltf-sac in.glb out.glb` end to end (issue #3 points 4–6): welding keeps seams closed and
+//! maps back exactly, untouched objects pass through byte for byte, `--keep-source` is
+//! additive, instanced meshes get one stream per instance, frames agree with the bake, and
+//! hostile `vertexMap` values in a converted file get clean decoder errors.
+
+use gltf_sac::bake::convert::{convert, ConvertOptions, Converted};
+use gltf_sac::bake::{bake_with, BakeOptions, Document};
+
+use gltf_sac::container::{encode_glb, SacFile};
+use gltf_sac::verify;
+use sac_decoder::gltf::{buffer_view_bytes, read_stream_mesh, stream_descriptors};
+use sac_decoder::stream::Decoder;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn sample(name: &str) -> Document {
+    Document::open(&repo().join("samples").join(name)).unwrap()
+}
+
+fn run(doc: &Document, keep_source: bool) -> Converted {
+    let opts = ConvertOptions {
+        keep_source,
+        ..Default::default()
+    };
+    convert(doc, None, &opts, |_, _, _, _| {}).unwrap()
+}
+
+/// Write a conversion to a temporary GLB and return its path.
+fn write(c: &Converted, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("gltf-sac-convert-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, encode_glb(&c.json, &c.bin).unwrap()).unwrap();
+    p
+}
+
+fn accessor_bytes(json: &Value, bufs: &[&[u8]], a: usize) -> Vec<u8> {
+    let acc = &json["accessors"][a];
+    let v = acc["bufferView"].as_u64().unwrap() as usize;
+    let bytes = buffer_view_bytes(json, bufs, v).unwrap();
+    let off = acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+    bytes[off..].to_vec()
+}
+
+#[test]
+fn weld_keeps_seams_closed_and_maps_back_exactly() {
+    for name in ["skinned_tube.glb", "morph_wave.glb"] {
+        let doc = sample(name);
+        let c = run(&doc, false);
+        let path = write(&c, name);
+        let file = verify::decode_file(&path).unwrap();
+        assert_eq!(file.clips.len(), 1, "{name}");
+        let clip = &file.clips[0];
+        assert_eq!(clip.first_frame, 1);
+        let d = stream_descriptors(&c.json).unwrap().remove(0);
+        let n = d.gltf_vertex_count;
+        assert!(
+            d.vertex_count < n,
+            "{name}: nothing welded ({} of {n})",
+            d.vertex_count
+        );
+        // the source's split vertices: equal bind positions
+        let src = doc.primitive(0, 0).unwrap();
+        let mut pairs = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                if src.positions[a] == src.positions[b] {
+                    pairs.push((a, b));
+                }
+            }
+        }
+        assert!(pairs.len() >= 10, "{name}: {} seam pairs", pairs.len());
+        for (f, frame) in clip.frames.iter().enumerate() {
+            for &(a, b) in &pairs {
+                assert_eq!(frame[a], frame[b], "{name}: frame {f}: seam {a}/{b} opened");
+            }
+        }
+        // frame 0 expands to the base POSITION exactly, bit for bit
+        let sac = SacFile::from_bytes(&encode_glb(&c.json, &c.bin).unwrap(), None).unwrap();
+        let bufs: Vec<&[u8]> = sac.buffers.iter().map(|b| b.as_slice()).collect();
+        let mesh = read_stream_mesh(&sac.json, &bufs, &d).unwrap();
+        let (base, _) = sac.base_mesh(d.mesh, d.primitive).unwrap();
+        assert_eq!(clip.frames[0], base);
+        assert_eq!(mesh.expand(&mesh.positions).unwrap(), base);
+        // and every decoded frame is close to the bake (the verify figures)
+        let originals = verify::gltf_originals(&repo().join("samples").join(name), &file).unwrap();
+        let r = verify::report(&originals[0], clip, file.file_bytes).unwrap();
+        assert!(r.max_error < 0.03 && r.kg < 1.0, "{name}: {r:?}");
+        assert_eq!(r.gltf_vertices, n);
+    }
+}
+
+#[test]
+fn frames_are_in_node_space_and_agree_with_the_bake() {
+    // wave: node rotated 45° about y; frames are in the node's space
+    let doc = sample("morph_wave.glb");
+    let c = run(&doc, false);
+    let baked = bake_with(
+        &doc,
+        &gltf_sac::bake::convert::conversion_bake_options(30.0),
+    )
+    .unwrap();
+    let s = &c.plan.streams[0];
+    assert_eq!(s.frames.len(), baked[0].streams[0].frames.len() + 1);
+    // tube: skinned; base = rest pose in the node's space (the node has no transform here)
+    let doc = sample("skinned_tube.glb");
+    let c = run(&doc, false);
+    let rest = gltf_sac::bake::bake_rest(&doc, &BakeOptions::default()).unwrap();
+    let base = &c.plan.streams[0].frames[0];
+    for (a, b) in base.iter().zip(&rest.streams[0].world_frames()[0]) {
+        for k in 0..3 {
+            assert!((a[k] - b[k]).abs() < 1e-5, "{a:?} vs {b:?}");
+        }
+    }
+}
+
+#[test]
+fn pass_through_keeps_untouched_objects() {
+    // the tube plus: a static extra mesh instance, an unknown extension, names and extras
+    let src = std::fs::read(repo().join("samples/skinned_tube.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let bin = bin.unwrap().to_vec();
+    // a second, unskinned mesh sharing the tube's NORMAL/TEXCOORD_0/indices accessors
+    let attrs = json["meshes"][0]["primitives"][0]["attributes"].clone();
+    let indices = json["meshes"][0]["primitives"][0]["indices"].clone();
+    json["meshes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"name": "static", "extras": {"x": 1},
+        "primitives": [{"attributes": {"POSITION": attrs["POSITION"], "NORMAL": attrs["NORMAL"]},
+                        "indices": indices, "material": 0}]}));
+    json["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"name": "statue", "mesh": 1,
+        "translation": [2.0, 0.0, 0.0], "extensions": {"EXT_unknown_test": {"keep": [1, 2]}}}));
+    json["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(5));
+    json["extensionsUsed"] = json!(["EXT_unknown_test"]);
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let out = &c.json;
+    for key in ["materials", "cameras", "scenes", "scene", "extras", "asset"] {
+        assert_eq!(out[key], json[key], "{key} changed");
+    }
+    for n in [4, 5] {
+        assert_eq!(out["nodes"][n], json["nodes"][n], "node {n} changed");
+    }
+    // joints keep names and rest transforms; their channels are gone with the skin
+    for n in 1..4 {
+        assert_eq!(out["nodes"][n]["name"], json["nodes"][n]["name"]);
+        assert_eq!(
+            out["nodes"][n]["translation"],
+            json["nodes"][n]["translation"]
+        );
+    }
+    assert!(out.get("skins").is_none());
+    assert!(
+        out.get("animations").is_none(),
+        "the bend channels only drove the skin"
+    );
+    assert!(out["nodes"][0].get("skin").is_none());
+    let prim = &out["meshes"][0]["primitives"][0];
+    assert!(prim["attributes"].get("JOINTS_0").is_none());
+    assert!(prim["attributes"].get("WEIGHTS_0").is_none());
+    assert_eq!(prim["material"], json!(0));
+    // the static mesh: same JSON (the unknown extension turns pruning off, so indices hold),
+    // and its accessors' bytes are identical
+    assert_eq!(out["meshes"][1], json["meshes"][1]);
+    assert_eq!(out["extensionsUsed"][0], json!("EXT_unknown_test"));
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let sac = SacFile::from_bytes(&glb, None).unwrap();
+    let obufs: Vec<&[u8]> = sac.buffers.iter().map(|b| b.as_slice()).collect();
+    let sbufs: Vec<&[u8]> = vec![&bin];
+    for key in ["POSITION", "NORMAL"] {
+        let a = json["meshes"][1]["primitives"][0]["attributes"][key]
+            .as_u64()
+            .unwrap() as usize;
+        assert_eq!(
+            accessor_bytes(&sac.json, &obufs, a),
+            accessor_bytes(&json, &sbufs, a),
+            "{key}"
+        );
+    }
+    // TEXCOORD_0 of the baked primitive is untouched too
+    let a = prim["attributes"]["TEXCOORD_0"].as_u64().unwrap() as usize;
+    let sa = json["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
+        .as_u64()
+        .unwrap() as usize;
+    assert_eq!(
+        accessor_bytes(&sac.json, &obufs, a),
+        accessor_bytes(&json, &sbufs, sa)
+    );
+
+    // without the unknown extension, accessors only the skin used are pruned and the rest
+    // renumbered consistently
+    let mut json2 = json.clone();
+    json2.as_object_mut().unwrap().remove("extensionsUsed");
+    json2["nodes"][5]
+        .as_object_mut()
+        .unwrap()
+        .remove("extensions");
+    let doc2 = Document {
+        json: json2.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c2 = run(&doc2, false);
+    let n_src = json2["accessors"].as_array().unwrap().len();
+    let n_out = c2.json["accessors"].as_array().unwrap().len();
+    // removed: JOINTS, WEIGHTS, IBM, 2 rotation outputs, times; added: POSITION, vertexMap
+    assert_eq!(n_out, n_src - 6 + 2, "accessors {n_src} -> {n_out}");
+    let glb2 = encode_glb(&c2.json, &c2.bin).unwrap();
+    let sac2 = SacFile::from_bytes(&glb2, None).unwrap();
+    let b2: Vec<&[u8]> = sac2.buffers.iter().map(|b| b.as_slice()).collect();
+    let a_out = c2.json["meshes"][1]["primitives"][0]["attributes"]["NORMAL"]
+        .as_u64()
+        .unwrap() as usize;
+    let a_src = json2["meshes"][1]["primitives"][0]["attributes"]["NORMAL"]
+        .as_u64()
+        .unwrap() as usize;
+    assert_eq!(
+        accessor_bytes(&sac2.json, &b2, a_out),
+        accessor_bytes(&json2, &sbufs, a_src)
+    );
+    assert!(c2.bin.len() < c.bin.len(), "pruning saved nothing");
+}
+
+#[test]
+fn keep_source_is_additive() {
+    let doc = sample("skinned_tube.glb");
+    let c = run(&doc, true);
+    let out = &c.json;
+    assert_eq!(out["skins"][0]["joints"], doc.json["skins"][0]["joints"]);
+    assert!(out["skins"][0]["inverseBindMatrices"].is_u64());
+    assert_eq!(out["nodes"][0]["skin"], json!(0));
+    assert_eq!(
+        out["animations"][0]["channels"],
+        doc.json["animations"][0]["channels"]
+    );
+    let prim = &out["meshes"][0]["primitives"][0];
+    assert!(prim["attributes"].get("JOINTS_0").is_some());
+    assert!(prim["attributes"].get("WEIGHTS_0").is_some());
+    // the base is the bind pose the source skin still deforms
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let sac = SacFile::from_bytes(&glb, None).unwrap();
+    let (base, _) = sac.base_mesh(0, 0).unwrap();
+    let src = doc.primitive(0, 0).unwrap();
+    for (a, b) in base.iter().zip(&src.positions) {
+        assert_eq!(*a, b.map(|x| x as f32));
+    }
+    let path = write(&c, "keep.glb");
+    let file = verify::decode_file(&path).unwrap();
+    let originals =
+        verify::gltf_originals(&repo().join("samples/skinned_tube.glb"), &file).unwrap();
+    let r = verify::report(&originals[0], &file.clips[0], file.file_bytes).unwrap();
+    assert!(r.max_error < 0.03, "{r:?}");
+    // morph wave: targets and weights stay
+    let doc = sample("morph_wave.glb");
+    let c = run(&doc, true);
+    assert!(c.json["meshes"][0]["primitives"][0]
+        .get("targets")
+        .is_some());
+    assert_eq!(
+        c.json["meshes"][0]["weights"],
+        doc.json["meshes"][0]["weights"]
+    );
+    assert_eq!(
+        c.json["animations"][0]["channels"],
+        doc.json["animations"][0]["channels"]
+    );
+}
+
+#[test]
+fn instances_get_one_stream_and_mesh_each() {
+    // a second node instancing the tube with the same skin, placed elsewhere (skinned meshes
+    // ignore their node's transform, so the source shows both in one place)
+    let src = std::fs::read(repo().join("samples/skinned_tube.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let bin = bin.unwrap().to_vec();
+    json["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"name": "tube2", "mesh": 0, "skin": 0, "translation": [1.0, 0.0, 0.0]}));
+    json["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(5));
+    let doc = Document {
+        json,
+        buffers: vec![bin],
+    };
+    let c = run(&doc, false);
+    let streams = stream_descriptors(&c.json).unwrap();
+    assert_eq!(streams.len(), 2);
+    assert_eq!(streams[0].node, Some(0));
+    assert_eq!(streams[1].node, Some(5));
+    assert_eq!(streams[0].mesh, 0);
+    assert_eq!(
+        streams[1].mesh, 1,
+        "the second instance needs its own base POSITION"
+    );
+    assert_eq!(c.json["nodes"][5]["mesh"], json!(1));
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let sac = SacFile::from_bytes(&glb, None).unwrap();
+    let (b0, _) = sac.base_mesh(0, 0).unwrap();
+    let (b1, _) = sac.base_mesh(1, 0).unwrap();
+    // same place in the world: node 5's base is shifted by its translation's inverse
+    for (p, q) in b0.iter().zip(&b1) {
+        assert!((p[0] - (q[0] + 1.0)).abs() < 1e-5 && (p[1] - q[1]).abs() < 1e-6);
+    }
+    // the copy shares every other accessor
+    let a0 = &c.json["meshes"][0]["primitives"][0];
+    let a1 = &c.json["meshes"][1]["primitives"][0];
+    assert_eq!(a0["indices"], a1["indices"]);
+    assert_eq!(
+        a0["attributes"]["TEXCOORD_0"],
+        a1["attributes"]["TEXCOORD_0"]
+    );
+    assert_ne!(a0["attributes"]["POSITION"], a1["attributes"]["POSITION"]);
+}
+
+#[test]
+fn recursive_skeletons_one_stream_per_instance() {
+    let path = repo().join("../shared/data/khronos/recursive-skeletons/RecursiveSkeletons.glb");
+    if !path.exists() {
+        println!("SKIPPED: {} not found", path.display());
+        return;
+    }
+    let doc = Document::open(&path).unwrap();
+    let t = std::time::Instant::now();
+    let c = run(&doc, false);
+    let streams = stream_descriptors(&c.json).unwrap();
+    let nodes: std::collections::BTreeSet<_> = streams.iter().map(|s| s.node).collect();
+    let meshes: std::collections::BTreeSet<_> = streams.iter().map(|s| s.mesh).collect();
+    println!(
+        "RecursiveSkeletons: {} streams, {} nodes, {} meshes, {} bytes, {:.1} s",
+        streams.len(),
+        nodes.len(),
+        meshes.len(),
+        c.bin.len(),
+        t.elapsed().as_secs_f64()
+    );
+    assert_eq!(streams.len(), 84);
+    assert_eq!(nodes.len(), 84);
+    assert_eq!(meshes.len(), 84);
+}
+
+#[test]
+fn hostile_vertex_map_in_a_converted_file() {
+    let doc = sample("skinned_tube.glb");
+    let c = run(&doc, false);
+    let d = stream_descriptors(&c.json).unwrap().remove(0);
+    let map = d.vertex_map.unwrap();
+    let view = c.json["accessors"][map]["bufferView"].as_u64().unwrap() as usize;
+    let off = c.json["bufferViews"][view]["byteOffset"].as_u64().unwrap() as usize;
+    let codec = d.vertex_count as u16;
+    // a glTF vertex alone in its class: mapping it elsewhere leaves its codec vertex unmapped
+    let m = read_stream_mesh(&c.json, &[&c.bin], &d).unwrap();
+    let idx = m.vertex_map.as_ref().unwrap().indices().to_vec();
+    let lone = (1..idx.len())
+        .find(|&v| idx.iter().filter(|&&x| x == idx[v]).count() == 1 && idx[v] != 0)
+        .unwrap();
+    let cases: Vec<(usize, u16)> = vec![(0, codec), (7, u16::MAX), (lone, 0)];
+    for (v, value) in cases {
+        let mut bin = c.bin.clone();
+        // entry v of the u16 map; entry 3 -> 0 leaves codec vertex 3 unmapped
+        bin[off + 2 * v..off + 2 * v + 2].copy_from_slice(&value.to_le_bytes());
+        let e = match Decoder::open(&c.json, &[&bin], 0) {
+            Err(e) => e,
+            Ok(_) => panic!("map entry {v} = {value} accepted"),
+        };
+        assert!(e.to_string().contains("vertexMap"), "{e}");
+    }
+    // the JSON claims more codec vertices than the stream codes
+    let mut json = c.json.clone();
+    json["extensions"]["EXT_spectral_animation"]["streams"][0]["vertexCount"] =
+        json!(d.vertex_count + 1);
+    assert!(Decoder::open(&json, &[&c.bin], 0).is_err());
+    // a map accessor that is not a map
+    let mut json = c.json.clone();
+    json["accessors"][map]["componentType"] = json!(5126);
+    assert!(stream_descriptors(&json).is_err());
+    let _ = Path::new(".");
+}
