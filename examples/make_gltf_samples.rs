@@ -20,7 +20,13 @@ const KEYS: usize = 48;
 const FPS: f64 = 24.0;
 const FLOAT: u32 = 5126;
 
-fn push_f32s(b: &mut GltfBuilder, data: &[f32], ty: &str, count: usize, target: Option<u32>) -> usize {
+fn push_f32s(
+    b: &mut GltfBuilder,
+    data: &[f32],
+    ty: &str,
+    count: usize,
+    target: Option<u32>,
+) -> usize {
     let mut bytes = Vec::with_capacity(data.len() * 4);
     for x in data {
         bytes.extend_from_slice(&x.to_le_bytes());
@@ -77,7 +83,11 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
         let y = LENGTH * r as f64 / (RINGS - 1) as f64;
         for s in 0..=SEGS {
             let a = 2.0 * PI * s as f64 / SEGS as f64;
-            let (c, sn) = if s == SEGS { (1.0, 0.0) } else { (a.cos(), a.sin()) };
+            let (c, sn) = if s == SEGS {
+                (1.0, 0.0)
+            } else {
+                (a.cos(), a.sin())
+            };
             pos.push([RADIUS * c, y, RADIUS * sn]);
             nrm.push([c, 0.0, sn]);
             uv.push([s as f64 / SEGS as f64, y / LENGTH]);
@@ -86,7 +96,12 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
     let side = |r: usize, s: usize| (r * (SEGS + 1) + s) as u32;
     for r in 0..RINGS - 1 {
         for s in 0..SEGS {
-            let (a, b, c, d) = (side(r, s), side(r, s + 1), side(r + 1, s + 1), side(r + 1, s));
+            let (a, b, c, d) = (
+                side(r, s),
+                side(r, s + 1),
+                side(r + 1, s + 1),
+                side(r + 1, s),
+            );
             // outward: (b - a) × (d - a) points away from the axis
             tris.push([a, d, b]);
             tris.push([b, d, c]);
@@ -106,7 +121,11 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
         }
         for s in 0..SEGS as u32 {
             let (p, q) = (centre + 1 + s, centre + 1 + (s + 1) % SEGS as u32);
-            tris.push(if ny > 0.0 { [centre, q, p] } else { [centre, p, q] });
+            tris.push(if ny > 0.0 {
+                [centre, q, p]
+            } else {
+                [centre, p, q]
+            });
         }
     }
     // weights: linear between the two nearest joints along y (joint k at y = k·L/3)
@@ -130,7 +149,10 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
     common(&mut b, "tube");
     let p32: Vec<[f32; 3]> = pos.iter().map(|p| p.map(|x| x as f32)).collect();
     let pa = b.push_vec3(&p32, Some(34962), true);
-    let n32: Vec<[f32; 3]> = nrm.iter().map(|p| normalize(*p).map(|x| x as f32)).collect();
+    let n32: Vec<[f32; 3]> = nrm
+        .iter()
+        .map(|p| normalize(*p).map(|x| x as f32))
+        .collect();
     let na = b.push_vec3(&n32, Some(34962), false);
     let uvf: Vec<f32> = uv.iter().flat_map(|t| [t[0] as f32, t[1] as f32]).collect();
     let ua = push_f32s(&mut b, &uvf, "VEC2", uv.len(), Some(34962));
@@ -172,7 +194,10 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
         "nodes",
         json!({"name": "camera", "camera": 0, "translation": [0.0, 1.0, 5.0], "extras": {"note": "kept"}}),
     );
-    b.push("skins", json!({"name": "chain", "joints": [1, 2, 3], "inverseBindMatrices": ibma, "skeleton": 1}));
+    b.push(
+        "skins",
+        json!({"name": "chain", "joints": [1, 2, 3], "inverseBindMatrices": ibma, "skeleton": 1}),
+    );
     b.push("scenes", json!({"nodes": [0, 1, 4]}));
     b.root.insert("scene".into(), json!(0));
     // animation: bone1 and bone2 bend about z, a full left-right swing over 2 s
@@ -188,9 +213,14 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
         }
         let qa = push_f32s(&mut b, &q, "VEC4", KEYS, None);
         samplers.push(json!({"input": ta, "output": qa, "interpolation": "LINEAR"}));
-        channels.push(json!({"sampler": samplers.len() - 1, "target": {"node": 1 + k, "path": "rotation"}}));
+        channels.push(
+            json!({"sampler": samplers.len() - 1, "target": {"node": 1 + k, "path": "rotation"}}),
+        );
     }
-    b.push("animations", json!({"name": "bend", "channels": channels, "samplers": samplers}));
+    b.push(
+        "animations",
+        json!({"name": "bend", "channels": channels, "samplers": samplers}),
+    );
     b.finish()
 }
 
@@ -225,7 +255,11 @@ fn morph_wave() -> (serde_json::Value, Vec<u8>) {
     }
     let mut tris = Vec::new();
     for island in 0..2 {
-        let (c0, c1) = if island == 0 { (0, half) } else { (half, GRID - 1) };
+        let (c0, c1) = if island == 0 {
+            (0, half)
+        } else {
+            (half, GRID - 1)
+        };
         for r in 0..GRID - 1 {
             for c in c0..c1 {
                 let v = |rr: usize, cc: usize| index[island * GRID + rr][cc];
@@ -265,8 +299,14 @@ fn morph_wave() -> (serde_json::Value, Vec<u8>) {
                "primitives": [{"attributes": {"POSITION": pa, "NORMAL": na, "TEXCOORD_0": ua},
                                "indices": ia, "material": 0, "targets": ts}]}),
     );
-    b.push("nodes", json!({"name": "wave", "mesh": 0, "rotation": [0.0, 0.3826834, 0.0, 0.9238795]}));
-    b.push("nodes", json!({"name": "camera", "camera": 0, "translation": [0.0, 1.5, 4.0]}));
+    b.push(
+        "nodes",
+        json!({"name": "wave", "mesh": 0, "rotation": [0.0, 0.3826834, 0.0, 0.9238795]}),
+    );
+    b.push(
+        "nodes",
+        json!({"name": "camera", "camera": 0, "translation": [0.0, 1.5, 4.0]}),
+    );
     b.push("scenes", json!({"nodes": [0, 1]}));
     b.root.insert("scene".into(), json!(0));
     let ta = times(&mut b);
