@@ -258,10 +258,18 @@ fn skin_and_morph_evaluation() {
     );
     assert_eq!(c.streams.len(), 1, "only the skinned mesh deforms");
     let s = &c.streams[0];
+    // skinned frames are taken into the node's space: node 0's translation (100, 0, 0) is
+    // ignored by skinning, so in its space the mesh sits at x - 100
     assert_eq!(
         (s.node, s.mesh, s.primitive, s.space),
-        (0, 0, 0, StreamSpace::World)
+        (0, 0, 0, StreamSpace::Node)
     );
+    assert!((s.frames[0][1][0] - -100.0).abs() < 1e-4, "{:?}", s.frames[0]);
+    let local = s.frames.clone();
+    let s = &BakedWorld {
+        frames: s.world_frames(),
+    };
+    assert!((s.frames[0][1][0] - local[0][1][0] - 100.0).abs() < 1e-4);
     // Frame 0: joint 1 at identity (inverse bind identity): vertex 1 = (0,1,0) + (0,1,0) of
     // node 2 ... with identity inverse binds joint matrices are the joints' world matrices.
     let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-5);
@@ -284,6 +292,11 @@ fn skin_and_morph_evaluation() {
     assert!(close(s.frames[1][1], [1.0, 1.0, 0.0]));
     let w = s.world_frames();
     assert!(close(w[1][1], [1.0, 1.0, 5.0]));
+}
+
+/// World-space frames of a stream, for assertions written against the spec's skinning result.
+struct BakedWorld {
+    frames: Vec<Vec<[f32; 3]>>,
 }
 
 #[test]
