@@ -1,0 +1,85 @@
+#!/usr/bin/env node
+// glTF-input benchmark table (BENCHMARKS.md, "glTF input"): per asset the source bytes, the
+// gltf-sac output bytes, the same asset through `gltfpack -cc`, and the verify figures of the
+// round trip (worst stream of the asset).
+//
+//   cargo build --release && node tools/gltf_bench.mjs [asset.glb ...]
+//
+// Without arguments: samples/*.glb and every animated glb/gltf of ../shared/data/khronos and
+// ../shared/data/threejs that has a deformation (assets without one are listed as such).
+// Outputs go to target/gltf-bench/. Prints a Markdown table on stdout.
+
+import { execFileSync } from "node:child_process";
+import { existsSync, mkdirSync, readdirSync, statSync } from "node:fs";
+import path from "node:path";
+
+const root = path.resolve(path.dirname(new URL(import.meta.url).pathname), "..");
+const bin = path.join(root, "target/release/gltf-sac");
+const pack = path.join(root, "node_modules/.bin/gltfpack");
+const out = path.join(root, "target/gltf-bench");
+mkdirSync(out, { recursive: true });
+
+function assets() {
+  const list = readdirSync(path.join(root, "samples"))
+    .filter((f) => /\.glb$/.test(f))
+    .sort()
+    .map((f) => path.join(root, "samples", f));
+  for (const d of ["khronos", "threejs"]) {
+    const dir = path.join(root, "../shared/data", d);
+    if (!existsSync(dir)) {
+      console.error(`SKIPPED: ${dir} not found`);
+      continue;
+    }
+    for (const a of readdirSync(dir).sort()) {
+      const sub = path.join(dir, a);
+      if (!statSync(sub).isDirectory()) continue;
+      for (const f of readdirSync(sub).sort()) {
+        if (/\.(glb|gltf)$/i.test(f)) list.push(path.join(sub, f));
+      }
+    }
+  }
+  return list;
+}
+
+const rows = [];
+for (const src of process.argv.length > 2 ? process.argv.slice(2) : assets()) {
+  const name = path.basename(src).replace(/\.(glb|gltf)$/i, "");
+  const dst = path.join(out, `${name}.glb`);
+  const t0 = Date.now();
+  try {
+    execFileSync(bin, [src, dst], { stdio: ["ignore", "ignore", "pipe"] });
+  } catch (e) {
+    const msg = String(e.stderr).trim().split("\n").pop();
+    rows.push(`| ${name} | ${statSync(src).size} | — | — | not converted: ${msg.replace("gltf-sac: error: ", "")} |`);
+    continue;
+  }
+  const secs = (Date.now() - t0) / 1000;
+  let packed = "—";
+  if (existsSync(pack)) {
+    const p = path.join(out, `${name}.gltfpack.glb`);
+    try {
+      execFileSync(pack, ["-i", src, "-o", p, "-cc"], { stdio: "ignore" });
+      packed = String(statSync(p).size);
+    } catch {
+      packed = "failed";
+    }
+  }
+  const lines = execFileSync(bin, ["verify", "--json", src, dst]).toString().trim().split("\n");
+  const r = lines.map((l) => JSON.parse(l));
+  const worst = (k) => Math.max(...r.map((x) => x[k]));
+  const frames = r.reduce((s, x) => s + x.frames, 0);
+  const codec = r.reduce((s, x) => s + x.vertices, 0);
+  const gltf = r.reduce((s, x) => s + x.gltf_vertices, 0);
+  const streamBytes = r.reduce((s, x) => s + x.stream_bytes, 0);
+  const bpvf = (streamBytes * 8) / r.reduce((s, x) => s + x.vertices * Math.max(1, x.frames - 1), 0);
+  rows.push(
+    `| ${name} | ${statSync(src).size} | ${statSync(dst).size} | ${packed} | ${r.length} streams, ` +
+      `${frames} frames, ${codec}/${gltf} codec/glTF vertices; ${bpvf.toFixed(2)} bpvf, ` +
+      `KG ≤ ${worst("kg").toFixed(3)} %, STED ≤ ${worst("sted").toFixed(4)}, ` +
+      `max error ≤ ${worst("max_error").toFixed(4)}; ${secs.toFixed(1)} s |`,
+  );
+  console.error(`done ${name}`);
+}
+console.log("| asset | source bytes | gltf-sac bytes | gltfpack -cc bytes | round trip (worst stream) |");
+console.log("|---|---|---|---|---|");
+for (const r of rows) console.log(r);
