@@ -7,7 +7,8 @@
 //
 // Without arguments: samples/*.glb and every animated glb/gltf of ../shared/data/khronos and
 // ../shared/data/threejs that has a deformation (assets without one are listed as such).
-// Outputs go to target/gltf-bench/. Prints a Markdown table on stdout.
+// Outputs go to target/gltf-bench/sac/ (gltfpack's to target/gltf-bench/gltfpack/). Prints a
+// Markdown table on stdout.
 
 import { execFileSync } from "node:child_process";
 import { existsSync, mkdirSync, readdirSync, statSync } from "node:fs";
@@ -16,8 +17,10 @@ import path from "node:path";
 const root = path.resolve(path.dirname(new URL(import.meta.url).pathname), "..");
 const bin = path.join(root, "target/release/gltf-sac");
 const pack = path.join(root, "node_modules/.bin/gltfpack");
-const out = path.join(root, "target/gltf-bench");
+const out = path.join(root, "target/gltf-bench/sac");
+const packed_dir = path.join(root, "target/gltf-bench/gltfpack");
 mkdirSync(out, { recursive: true });
+mkdirSync(packed_dir, { recursive: true });
 
 function assets() {
   const list = readdirSync(path.join(root, "samples"))
@@ -56,7 +59,7 @@ for (const src of process.argv.length > 2 ? process.argv.slice(2) : assets()) {
   const secs = (Date.now() - t0) / 1000;
   let packed = "—";
   if (existsSync(pack)) {
-    const p = path.join(out, `${name}.gltfpack.glb`);
+    const p = path.join(packed_dir, `${name}.glb`);
     try {
       execFileSync(pack, ["-i", src, "-o", p, "-cc"], { stdio: "ignore" });
       packed = String(statSync(p).size);

@@ -92,6 +92,12 @@ pub struct PlannedStream {
     pub weld: usize,
 }
 
+/// A baked primitive's weld: its (mesh, primitive), the weld, and its glTF triangles.
+pub type PrimitiveWeld = ((usize, usize), Weld, Vec<[u32; 3]>);
+
+/// Calls `f` on every JSON value of a document that holds an index of one kind.
+type RefVisitor = fn(&mut Value, &mut dyn FnMut(&mut Value));
+
 /// Everything baked for a conversion, before encoding.
 #[derive(Debug, Clone)]
 pub struct Plan {
@@ -99,7 +105,7 @@ pub struct Plan {
     /// Baked instances, with their base POSITION (node space).
     pub instances: Vec<(Instance, Vec<[f32; 3]>)>,
     /// One weld per baked (mesh, primitive), with that primitive's triangles.
-    pub welds: Vec<((usize, usize), Weld, Vec<[u32; 3]>)>,
+    pub welds: Vec<PrimitiveWeld>,
 }
 
 /// Bake and weld what a conversion writes (deterministic: `verify` re-plans the source to
@@ -141,7 +147,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
     let clips = bake_instances(doc, bake, &always)?;
     let rest = bake_rest(doc, bake)?;
 
-    let mut welds: Vec<((usize, usize), Weld, Vec<[u32; 3]>)> = Vec::new();
+    let mut welds: Vec<PrimitiveWeld> = Vec::new();
     let mut data: HashMap<(usize, usize), PrimitiveData> = HashMap::new();
     for &(_, m, p) in &always {
         if let std::collections::hash_map::Entry::Vacant(e) = data.entry((m, p)) {
@@ -427,7 +433,7 @@ fn view_refs(json: &mut Value, f: &mut dyn FnMut(&mut Value)) {
     }
 }
 
-fn collect(json: &mut Value, refs: fn(&mut Value, &mut dyn FnMut(&mut Value))) -> BTreeSet<u64> {
+fn collect(json: &mut Value, refs: RefVisitor) -> BTreeSet<u64> {
     let mut set = BTreeSet::new();
     refs(json, &mut |v| {
         if let Some(i) = v.as_u64() {
@@ -438,12 +444,7 @@ fn collect(json: &mut Value, refs: fn(&mut Value, &mut dyn FnMut(&mut Value))) -
 }
 
 /// Remove entries `remove` of the top-level array `key` and renumber the references.
-fn remove_entries(
-    json: &mut Value,
-    key: &str,
-    remove: &BTreeSet<u64>,
-    refs: fn(&mut Value, &mut dyn FnMut(&mut Value)),
-) {
+fn remove_entries(json: &mut Value, key: &str, remove: &BTreeSet<u64>, refs: RefVisitor) {
     if remove.is_empty() {
         return;
     }
@@ -617,7 +618,8 @@ fn write_output(
     }
     // 2. Edit baked primitives; POSITION (and NORMAL) get filled in after pruning.
     // (mesh, primitive) → (base, weld index when NORMAL is recomputed)
-    let mut fill: BTreeMap<(usize, usize), (Vec<[f32; 3]>, Option<usize>)> = BTreeMap::new();
+    type Fill = (Vec<[f32; 3]>, Option<usize>);
+    let mut fill: BTreeMap<(usize, usize), Fill> = BTreeMap::new();
     let mut stripped_nodes: BTreeSet<usize> = BTreeSet::new();
     for ((node, mesh, p), base) in &plan.instances {
         let tm = node_mesh[node];

@@ -101,7 +101,7 @@ pub struct BakedStream {
 
 impl BakedStream {
     /// Turn the frames baked so far back into world space (a node matrix turned singular).
-    fn to_world(&mut self) {
+    fn make_world(&mut self) {
         self.frames = self.world_frames();
         for m in &mut self.node_world {
             *m = identity16();
@@ -416,7 +416,7 @@ fn bake_impl(
                             }
                             _ => {
                                 if s.space == StreamSpace::Node {
-                                    s.to_world();
+                                    s.make_world();
                                 }
                                 s.node_world.push(identity16());
                                 skinned
