@@ -264,7 +264,11 @@ fn skin_and_morph_evaluation() {
         (s.node, s.mesh, s.primitive, s.space),
         (0, 0, 0, StreamSpace::Node)
     );
-    assert!((s.frames[0][1][0] - -100.0).abs() < 1e-4, "{:?}", s.frames[0]);
+    assert!(
+        (s.frames[0][1][0] - -100.0).abs() < 1e-4,
+        "{:?}",
+        s.frames[0]
+    );
     let local = s.frames.clone();
     let s = &BakedWorld {
         frames: s.world_frames(),
