@@ -244,7 +244,12 @@ fn run_convert_gltf(
     )
     .map_err(|e| e.to_string())?;
     let src = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
-    let dst = std::fs::metadata(output).map(|m| m.len()).unwrap_or(0);
+    // a .gltf output's buffer is the .bin beside it
+    let bin_size = match container::OutputFormat::from_path(output) {
+        container::OutputFormat::Glb => 0,
+        _ => std::fs::metadata(output.with_extension("bin")).map_or(0, |m| m.len()),
+    };
+    let dst = std::fs::metadata(output).map(|m| m.len()).unwrap_or(0) + bin_size;
     eprintln!(
         "{}: {} stream(s) from {} clip(s), {} -> {} bytes, {:.2} s",
         output.display(),

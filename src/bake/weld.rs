@@ -140,7 +140,7 @@ mod tests {
         let p = vec![[0., 0., 0.]; 4];
         let mut d = prim(p);
         d.skin_sets = vec![(
-            vec![[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]],
+            vec![[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 1, 0, 0]],
             vec![
                 [0.5, 0.5, 0., 0.],
                 [0.5, 0.5, 0., 0.],
@@ -149,9 +149,12 @@ mod tests {
             ],
         )];
         let w = weld(&d);
-        // 0 and 1 name the same joints in another order: one class
+        // 0 and 1 name the same joints in another order: one class; 3 differs from 2
         assert_eq!(w.map, vec![0, 0, 1, 2]);
+        // a joint named twice counts with its summed weight
+        d.skin_sets[0].0[3] = [0, 0, 0, 0];
+        assert_eq!(weld(&d).map, vec![0, 0, 1, 1]);
         d.targets = vec![vec![[0., 0., 0.], [0., 0., 1.], [0., 0., 0.], [0., 0., 0.]]];
-        assert_eq!(weld(&d).map, vec![0, 1, 2, 3]);
+        assert_eq!(weld(&d).map, vec![0, 1, 2, 2]);
     }
 }
