@@ -391,3 +391,62 @@ fn hostile_vertex_map_in_a_converted_file() {
     assert!(stream_descriptors(&json).is_err());
     let _ = Path::new(".");
 }
+
+// ---- the extension JSON of a conversion against schema/ -----------------------------------
+
+struct SchemaDir;
+
+impl jsonschema::Retrieve for SchemaDir {
+    fn retrieve(
+        &self,
+        uri: &jsonschema::Uri<String>,
+    ) -> Result<Value, Box<dyn std::error::Error + Send + Sync>> {
+        let name = uri
+            .path()
+            .as_str()
+            .rsplit('/')
+            .next()
+            .unwrap_or("")
+            .to_string();
+        match name.as_str() {
+            // stand-ins for the glTF 2.0 core schemas the extension schemas reference
+            "glTFProperty.schema.json" => Ok(json!({
+                "$schema": "https://json-schema.org/draft/2020-12/schema",
+                "type": "object",
+                "properties": {"extensions": {"type": "object"}, "extras": {}}
+            })),
+            "glTFid.schema.json" => Ok(json!({
+                "$schema": "https://json-schema.org/draft/2020-12/schema",
+                "type": "integer", "minimum": 0
+            })),
+            _ => Ok(serde_json::from_slice(&std::fs::read(
+                repo().join("schema").join(&name),
+            )?)?),
+        }
+    }
+}
+
+#[test]
+fn converted_extension_json_matches_schema() {
+    let schema: Value = serde_json::from_slice(
+        &std::fs::read(repo().join("schema/glTF.EXT_spectral_animation.schema.json")).unwrap(),
+    )
+    .unwrap();
+    let v = jsonschema::options()
+        .with_draft(jsonschema::Draft::Draft202012)
+        .with_retriever(SchemaDir)
+        .build(&schema)
+        .unwrap();
+    let c = run(&sample("skinned_tube.glb"), false);
+    let ext = &c.json["extensions"]["EXT_spectral_animation"];
+    assert!(ext["streams"][0]["vertexMap"].is_u64());
+    assert_eq!(ext["streams"][0]["firstFrame"], json!(1));
+    let errors: Vec<String> = v.iter_errors(ext).map(|e| e.to_string()).collect();
+    assert!(errors.is_empty(), "{errors:?}");
+    // the schema rejects what the decoder rejects
+    for (key, bad) in [("vertexMap", json!(-1)), ("firstFrame", json!("1"))] {
+        let mut e = ext.clone();
+        e["streams"][0][key] = bad;
+        assert!(!v.is_valid(&e), "{key}");
+    }
+}
