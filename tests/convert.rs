@@ -450,3 +450,53 @@ fn converted_extension_json_matches_schema() {
         assert!(!v.is_valid(&e), "{key}");
     }
 }
+
+#[test]
+fn gltf_with_external_bin_and_image() {
+    // .gltf + external .bin + external PNG: the image is embedded with its bytes unchanged
+    let src = std::fs::read(repo().join("samples/skinned_tube.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let bin = bin.unwrap().to_vec();
+    let dir = std::env::temp_dir().join(format!("gltf-sac-extimg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("tube data.bin"), &bin).unwrap();
+    let png: Vec<u8> = b"\x89PNG\r\n\x1a\n-not-decoded-by-the-converter-".to_vec();
+    std::fs::write(dir.join("tex.png"), &png).unwrap();
+    json["buffers"][0]["uri"] = json!("tube%20data.bin");
+    json["images"] = json!([{"uri": "tex.png", "name": "albedo"}]);
+    json["textures"] = json!([{"source": 0}]);
+    json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
+    let path = dir.join("tube.gltf");
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let doc = Document::open(&path).unwrap();
+    let c = convert(
+        &doc,
+        Some(&dir),
+        &ConvertOptions::default(),
+        |_, _, _, _| {},
+    )
+    .unwrap();
+    let img = &c.json["images"][0];
+    assert_eq!(img["name"], json!("albedo"));
+    assert_eq!(img["mimeType"], json!("image/png"));
+    assert!(img.get("uri").is_none());
+    assert_eq!(c.json["textures"], json["textures"]);
+    assert_eq!(c.json["materials"], json["materials"]);
+    let v = img["bufferView"].as_u64().unwrap() as usize;
+    assert_eq!(
+        buffer_view_bytes(&c.json, &[&c.bin], v).unwrap(),
+        png.as_slice()
+    );
+    // and it writes as .gltf + .bin and reads back
+    let out = dir.join("out.gltf");
+    gltf_sac::container::write_document(
+        &out,
+        &c.json,
+        &c.bin,
+        gltf_sac::container::OutputFormat::GltfExternalBin,
+    )
+    .unwrap();
+    let file = verify::decode_file(&out).unwrap();
+    assert_eq!(file.clips.len(), 1);
+    assert!(dir.join("out.bin").exists());
+}
