@@ -6,13 +6,18 @@
 
 // xyz and small fixed-size loops read clearest with an index
 #![allow(clippy::needless_range_loop)]
+// `unsafe` lives only in the FFI module, which allows it explicitly.
+#![deny(unsafe_code)]
 
 pub mod basis;
 pub mod bitstream;
 pub mod cholesky;
 pub mod eigen;
+pub mod engine;
 pub mod entropy;
 pub mod error;
+#[cfg(any(feature = "ffi", target_arch = "wasm32"))]
+pub mod ffi;
 pub mod gltf;
 pub mod laplacian;
 pub mod mesh;

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Build web/sac_decoder.wasm: the sac-decoder crate for wasm32-unknown-unknown as a cdylib with
+# its C-ABI exports (decoder/src/ffi.rs). Native builds are untouched: the crate type and the
+# size-tuned profile are given here, not in Cargo.toml.
+#   web/build-wasm.sh            # release build, copies to web/sac_decoder.wasm
+set -euo pipefail
+cd "$(dirname "$0")/.."
+rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown \
+  || rustup target add wasm32-unknown-unknown
+# simd128: pulp/faer pick their wasm SIMD paths at compile time (no runtime dispatch on wasm);
+# every current browser and Node ≥ 16 runs it.
+RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" \
+cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unknown \
+  --profile wasm \
+  --config 'profile.wasm.inherits="release"' \
+  --config "profile.wasm.opt-level=${SAC_WASM_OPT:-3}" \
+  --config 'profile.wasm.lto=true' \
+  --config 'profile.wasm.codegen-units=1' \
+  --config 'profile.wasm.debug=0' \
+  --config 'profile.wasm.strip=true' \
+  --config 'profile.wasm.panic="abort"'
+cp target/wasm32-unknown-unknown/wasm/sac_decoder.wasm web/sac_decoder.wasm
+ls -l web/sac_decoder.wasm

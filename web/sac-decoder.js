@@ -1,0 +1,212 @@
+// ES module around sac_decoder.wasm (the Rust sac-decoder crate built for
+// wasm32-unknown-unknown; C-ABI exports in decoder/src/ffi.rs). No decoding happens in
+// JavaScript: this file only moves bytes in and Float32Arrays out.
+//
+//   import { loadDecoder } from './sac-decoder.js';
+//   const sac = await loadDecoder();                 // fetches ./sac_decoder.wasm
+//   const asset = sac.openGLB(new Uint8Array(glbBytes));
+//   asset.clips;                                      // [{name, mesh, primitive, node, frameCount,
+//                                                     //   frameRate, vertexCount, basis, duration}]
+//   const { positions, normals } = asset.frame(0, 10, { normals: true });
+//   asset.close();
+//
+// Positions are x0 y0 z0 x1 … in the glTF primitive's vertex order and local units; frame i
+// is shown at i / frameRate seconds; frame 0 is the base mesh.
+
+const SAC_END = -1;
+
+/** Error thrown by the decoder; `message` is the decoder's own description. */
+export class SacError extends Error {
+  constructor(message) {
+    super(message);
+    this.name = 'SacError';
+  }
+}
+
+async function wasmBytes(source) {
+  if (source instanceof WebAssembly.Module) return source;
+  if (source instanceof ArrayBuffer || ArrayBuffer.isView(source)) return source;
+  const url = source ?? new URL('./sac_decoder.wasm', import.meta.url);
+  const href = url instanceof URL ? url : new URL(url, globalThis.location?.href ?? import.meta.url);
+  if (href.protocol === 'file:') {
+    // Node: fetch() cannot read file: URLs.
+    const { readFile } = await import('node:fs/promises');
+    return readFile(href);
+  }
+  const res = await fetch(href);
+  if (!res.ok) throw new SacError(`cannot fetch ${href}: HTTP ${res.status}`);
+  return res.arrayBuffer();
+}
+
+/**
+ * Instantiate the decoder. `source`: URL / path of the .wasm (default: next to this module),
+ * its bytes, or a compiled WebAssembly.Module.
+ */
+export async function loadDecoder(source) {
+  const bytes = await wasmBytes(source);
+  const module = bytes instanceof WebAssembly.Module ? bytes : await WebAssembly.compile(bytes);
+  const instance = await WebAssembly.instantiate(module, {});
+  return new SacDecoder(instance.exports);
+}
+
+export class SacDecoder {
+  constructor(exports) {
+    this.x = exports;
+  }
+
+  /** Copy `bytes` into module memory; returns [ptr, len]. */
+  _copyIn(bytes) {
+    const u8 = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes.buffer ?? bytes, bytes.byteOffset ?? 0, bytes.byteLength);
+    const len = u8.byteLength;
+    if (len === 0) return [0, 0];
+    const ptr = this.x.sac_alloc(len);
+    if (!ptr) throw new SacError(`cannot allocate ${len} bytes in the decoder`);
+    new Uint8Array(this.x.memory.buffer, ptr, len).set(u8);
+    return [ptr, len];
+  }
+
+  _free(ptr, len) {
+    if (ptr) this.x.sac_free(ptr, len);
+  }
+
+  _string(ptr, len) {
+    return new TextDecoder().decode(new Uint8Array(this.x.memory.buffer, ptr, len));
+  }
+
+  _lastError() {
+    return new SacError(this._string(this.x.sac_error_ptr(), this.x.sac_error_len()));
+  }
+
+  /** Open a GLB file (ArrayBuffer or Uint8Array). The bytes are copied. */
+  openGLB(bytes) {
+    const [ptr, len] = this._copyIn(bytes);
+    try {
+      const h = this.x.sac_open_glb(ptr, len);
+      if (!h) throw this._lastError();
+      return new SacAsset(this, h);
+    } finally {
+      this._free(ptr, len);
+    }
+  }
+
+  /**
+   * Open a glTF document: `json` (string or object) and one ArrayBuffer / Uint8Array per entry
+   * of its `buffers` (for a GLB, buffer 0 is the BIN chunk). Everything is copied.
+   */
+  openGLTF(json, buffers = []) {
+    const text = new TextEncoder().encode(typeof json === 'string' ? json : JSON.stringify(json));
+    const allocs = [];
+    try {
+      const [jp, jl] = this._copyIn(text);
+      allocs.push([jp, jl]);
+      const n = buffers.length;
+      const table = n ? this.x.sac_alloc(8 * n) : 0;
+      if (n && !table) throw new SacError('cannot allocate the buffer table');
+      if (n) allocs.push([table, 8 * n]);
+      const parts = buffers.map((b) => this._copyIn(b));
+      allocs.push(...parts);
+      // wasm32: pointers and usize are both 32-bit.
+      const t = new Uint32Array(this.x.memory.buffer, table, 2 * n);
+      parts.forEach(([p, l], k) => {
+        t[k] = p;
+        t[n + k] = l;
+      });
+      const h = this.x.sac_open_gltf(jp, jl, table, table + 4 * n, n);
+      if (!h) throw this._lastError();
+      return new SacAsset(this, h);
+    } finally {
+      for (const [p, l] of allocs) this._free(p, l);
+    }
+  }
+}
+
+/** One open asset: its clips and their frames. Call close() when done. */
+export class SacAsset {
+  constructor(dec, handle) {
+    this.dec = dec;
+    this.h = handle;
+    const x = dec.x;
+    /** Clip descriptions, in file order. */
+    this.clips = JSON.parse(dec._string(x.sac_clips_json_ptr(handle), x.sac_clips_json_len(handle)));
+    this.scratch = new Map(); // clip -> { pos, nrm, len } in module memory
+  }
+
+  _live() {
+    if (!this.h) throw new SacError('asset is closed');
+    return this.dec.x;
+  }
+
+  _scratch(clip) {
+    let s = this.scratch.get(clip);
+    if (!s) {
+      const info = this.clips[clip];
+      if (!info) throw new SacError(`no clip ${clip} (${this.clips.length} clips)`);
+      const len = 3 * info.vertexCount;
+      const x = this.dec.x;
+      const bytes = Math.max(4 * len, 4);
+      s = { pos: x.sac_alloc(bytes), nrm: x.sac_alloc(bytes), len, bytes };
+      if (!s.pos || !s.nrm) throw new SacError('cannot allocate frame buffers');
+      this.scratch.set(clip, s);
+    }
+    return s;
+  }
+
+  /**
+   * Open clip `clip` now: derives (or reads) its basis and factors the solver, the slow step.
+   * Frame calls do it on first use; call this to pay the cost at load time.
+   */
+  openClip(clip) {
+    const x = this._live();
+    if (x.sac_clip_open(this.h, clip) < 0) throw this.dec._lastError();
+  }
+
+  _out(clip, s, wantNormals, opts) {
+    const mem = this.dec.x.memory.buffer; // re-read: memory may have grown
+    const positions = opts.positions ?? new Float32Array(s.len);
+    positions.set(new Float32Array(mem, s.pos, s.len));
+    let normals = null;
+    if (wantNormals) {
+      normals = opts.normals instanceof Float32Array ? opts.normals : new Float32Array(s.len);
+      normals.set(new Float32Array(mem, s.nrm, s.len));
+    }
+    return { positions, normals };
+  }
+
+  /**
+   * Frame `frame` of clip `clip` (random access; sequential calls are cheapest). `opts`:
+   * `positions` / `normals`: Float32Arrays to fill (3 × vertexCount); `normals: true` to get
+   * new ones. Returns { positions, normals } (normals null unless asked for).
+   */
+  frame(clip, frame, opts = {}) {
+    const x = this._live();
+    const s = this._scratch(clip);
+    const wantNormals = !!opts.normals;
+    const r = x.sac_frame(this.h, clip, frame, s.pos, wantNormals ? s.nrm : 0, s.len);
+    if (r < 0) throw this.dec._lastError();
+    return this._out(clip, s, wantNormals, opts);
+  }
+
+  /** The next frame of clip `clip`: { index, positions, normals }, or null after the last. */
+  next(clip, opts = {}) {
+    const x = this._live();
+    const s = this._scratch(clip);
+    const wantNormals = !!opts.normals;
+    const r = x.sac_next_frame(this.h, clip, s.pos, wantNormals ? s.nrm : 0, s.len);
+    if (r === SAC_END) return null;
+    if (r < 0) throw this.dec._lastError();
+    return { index: r, ...this._out(clip, s, wantNormals, opts) };
+  }
+
+  /** Release the asset, its players and scratch buffers. */
+  close() {
+    if (!this.h) return;
+    const x = this.dec.x;
+    for (const s of this.scratch.values()) {
+      x.sac_free(s.pos, s.bytes);
+      x.sac_free(s.nrm, s.bytes);
+    }
+    this.scratch.clear();
+    x.sac_close(this.h);
+    this.h = 0;
+  }
+}
