@@ -1,0 +1,97 @@
+// three.js GLTFLoader + SpectralAnimationPlugin in Node (no rendering): each clip plays
+// through an AnimationMixer and the geometry's positions/normals match the native decoder.
+//
+//   node tools/three_plugin_test.mjs FILE.glb NATIVE.f32 [...]
+//
+// NATIVE.f32 as for tools/wasm_node_test.mjs. Bound: 1e-5 of the bounding-box diagonal.
+import { readFile } from 'node:fs/promises';
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
+import { loadDecoder } from '../web/sac-decoder.js';
+import { SpectralAnimationPlugin } from '../web/three-spectral-animation.js';
+import { diagonal, maxAbsDiff } from './frame_compare.mjs';
+
+const args = process.argv.slice(2);
+if (args.length < 2 || args.length % 2) {
+  console.error('usage: three_plugin_test.mjs FILE.glb NATIVE.f32 ...');
+  process.exit(2);
+}
+const sac = await loadDecoder();
+let failures = 0;
+const fail = (m) => {
+  console.error(`FAIL ${m}`);
+  failures++;
+};
+
+function parse(buf, interpolation) {
+  const loader = new GLTFLoader();
+  loader.register((parser) => new SpectralAnimationPlugin(parser, { decoder: sac, interpolation }));
+  const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);
+  return new Promise((resolve, reject) => loader.parse(ab, '', resolve, reject));
+}
+
+for (let a = 0; a < args.length; a += 2) {
+  const file = args[a];
+  const glb = await readFile(file);
+  const native = new Float32Array((await readFile(args[a + 1])).buffer.slice(0));
+  for (const interpolation of ['step', 'linear']) {
+    const gltf = await parse(glb, interpolation);
+    const clip = gltf.animations.find((c) => c.userData.spectralAnimation);
+    if (!clip) {
+      fail(`${file}: no spectral AnimationClip`);
+      continue;
+    }
+    const info = clip.userData.spectralAnimation;
+    const F = info.frameCount;
+    const n = 3 * info.vertexCount;
+    const expectDuration = (F - 1) / info.frameRate;
+    if (Math.abs(clip.duration - expectDuration) > 1e-6) fail(`${file}: duration ${clip.duration}, expected ${expectDuration}`);
+    const obj = gltf.userData.spectralAnimation.clips[0].objects[0];
+    if (!obj) {
+      fail(`${file}: the clip drives no mesh`);
+      continue;
+    }
+    const diag = diagonal(native.subarray(0, n));
+    const mixer = new THREE.AnimationMixer(gltf.scene);
+    const action = mixer.clipAction(clip);
+    action.setLoop(THREE.LoopOnce, 1);
+    action.clampWhenFinished = true;
+    action.play();
+    let worstP = 0;
+    let worstN = 0;
+    const frameAt = (k) => native.subarray(k * n, (k + 1) * n);
+    const normalAt = (k) => native.subarray((F + k) * n, (F + k + 1) * n);
+    for (let i = 0; i < F; i++) {
+      // Mid-frame under STEP (the key time itself may round either way in float32); exact key
+      // times under LINEAR, where the track maps time to the fractional frame index.
+      const t = interpolation === 'step' ? (i + 0.5) / info.frameRate : i / info.frameRate;
+      action.reset();
+      mixer.setTime(Math.min(t, clip.duration));
+      const p = obj.geometry.getAttribute('position').array;
+      const nr = obj.geometry.getAttribute('normal')?.array;
+      worstP = Math.max(worstP, maxAbsDiff(p, frameAt(i)) / diag);
+      if (nr) worstN = Math.max(worstN, maxAbsDiff(nr, normalAt(i)));
+    }
+    if (interpolation === 'linear' && F > 2) {
+      // Half-way between frames 1 and 2: the mean of both.
+      action.reset();
+      mixer.setTime(1.5 / info.frameRate);
+      const p = obj.geometry.getAttribute('position').array;
+      const mid = frameAt(1).map((x, k) => 0.5 * (x + frameAt(2)[k]));
+      const d = maxAbsDiff(p, mid) / diag;
+      if (!(d <= 1e-5)) fail(`${file}: linear half-frame differs from the blend by ${d}`);
+    }
+    console.log(
+      `${file} (${interpolation}): ${F} frames through AnimationMixer, max position error ` +
+        `${worstP.toExponential(2)} × diagonal, max normal error ${worstN.toExponential(2)}`,
+    );
+    if (!(worstP <= 1e-5)) fail(`${file} (${interpolation}): positions off by ${worstP} of the diagonal`);
+    if (!(worstN <= 1e-4)) fail(`${file} (${interpolation}): normals off by ${worstN}`);
+    gltf.userData.spectralAnimation.asset.close();
+  }
+}
+if (failures) {
+  console.error(`${failures} failure(s)`);
+  process.exit(1);
+}
+console.log('three.js plugin plays the native frames');
