@@ -1,0 +1,159 @@
+// End-to-end browser test: Debian's chromium (headless, SwiftShader WebGL) driven by
+// playwright-core loads web/index.html, which loads a converted GLB through GLTFLoader +
+// SpectralAnimationPlugin; every frame is stepped through the AnimationMixer, rendered, and the
+// geometry's vertex positions (and normals) are read back and compared with the native
+// decoder's frames (≤ 1e-5 of the bounding-box diagonal). Saves a screenshot.
+//
+//   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
+//   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
+//
+// FILE.glb must lie under the repository root (the test serves the root). NATIVE.f32 comes
+// from `cargo run -p sac-decoder --example play_clip -- FILE.glb --dump NATIVE.f32`.
+import { chromium } from 'playwright-core';
+import { mkdtempSync, rmSync, existsSync } from 'node:fs';
+import { readFile, writeFile } from 'node:fs/promises';
+import { tmpdir } from 'node:os';
+import { join, relative, resolve } from 'node:path';
+import { serve, ROOT } from './serve.mjs';
+import { diagonal, maxAbsDiff } from './frame_compare.mjs';
+
+const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
+const argv = process.argv.slice(2);
+const opt = (name) => {
+  const i = argv.indexOf(name);
+  if (i < 0) return undefined;
+  const v = argv[i + 1];
+  argv.splice(i, 2);
+  return v;
+};
+const bench = opt('--bench');
+const jsonOut = opt('--json');
+const shot = opt('--screenshot');
+const shotFrame = opt('--frame');
+
+function urlPath(file) {
+  const rel = relative(ROOT, resolve(file));
+  if (rel.startsWith('..')) throw new Error(`${file} is outside the repository root ${ROOT}`);
+  return '/' + rel.split('\\').join('/');
+}
+
+if (!existsSync(CHROMIUM)) {
+  console.error(`no chromium at ${CHROMIUM} (apt-get install -y chromium, or set CHROMIUM)`);
+  process.exit(2);
+}
+const server = await serve(ROOT, 0);
+const base = `http://127.0.0.1:${server.address().port}`;
+const profile = mkdtempSync(join(tmpdir(), 'sac-chromium-'));
+const context = await chromium.launchPersistentContext(profile, {
+  executablePath: CHROMIUM,
+  headless: true,
+  viewport: { width: 800, height: 600 },
+  args: [
+    '--no-sandbox',
+    '--use-angle=swiftshader',
+    '--enable-unsafe-swiftshader',
+    '--disable-background-networking',
+    '--disable-component-update',
+    '--disable-sync',
+    '--no-first-run',
+  ],
+});
+let failures = 0;
+const fail = (m) => {
+  console.error(`FAIL ${m}`);
+  failures++;
+};
+try {
+  const page = await context.newPage();
+  const logs = [];
+  page.on('console', (m) => logs.push(`[${m.type()}] ${m.text()}`));
+  page.on('pageerror', (e) => logs.push(`[pageerror] ${e.message}`));
+
+  if (bench) {
+    // Decode time per frame of the wasm decoder in the page (positions only, as native).
+    await page.goto(`${base}/web/blank.html`);
+    const r = await page.evaluate(async (file) => {
+      const { loadDecoder } = await import('/web/sac-decoder.js');
+      const sac = await loadDecoder('/web/sac_decoder.wasm');
+      const bytes = new Uint8Array(await (await fetch(file)).arrayBuffer());
+      const asset = sac.openGLB(bytes);
+      const info = asset.clips[0];
+      let t = performance.now();
+      asset.openClip(0);
+      const openSeconds = (performance.now() - t) / 1e3;
+      const positions = new Float32Array(3 * info.vertexCount);
+      let frames = 0;
+      t = performance.now();
+      while (asset.next(0, { positions })) frames++;
+      const msPerFrame = (performance.now() - t) / Math.max(frames - 1, 1);
+      asset.close();
+      return { frames, vertexCount: info.vertexCount, basis: info.basis, openSeconds, msPerFrame };
+    }, urlPath(bench));
+    const out = { file: bench, runtime: 'chromium', ...r };
+    console.log(JSON.stringify(out));
+    if (jsonOut) await writeFile(jsonOut, JSON.stringify(out));
+  } else {
+    const [file, nativePath] = argv;
+    if (!file || !nativePath) throw new Error('usage: browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png]');
+    const native = new Float32Array((await readFile(nativePath)).buffer.slice(0));
+    await page.goto(`${base}/web/index.html?autoplay=0&file=${encodeURIComponent(urlPath(file))}`);
+    await page.waitForFunction(() => window.demoReady || window.demoError, null, { timeout: 120000 });
+    const err = await page.evaluate(() => window.demoError);
+    if (err) throw new Error(`demo page failed: ${err}\n${logs.join('\n')}`);
+    const info = await page.evaluate(() => window.demo.info);
+    const gl = await page.evaluate(() => {
+      const g = window.demo.renderer.getContext();
+      return `${g.getParameter(g.VERSION)}`;
+    });
+    const F = info.frameCount;
+    const n = 3 * info.vertexCount;
+    if (native.length !== 2 * F * n) throw new Error(`native dump has ${native.length} floats, expected ${2 * F * n}`);
+    const diag = diagonal(native.subarray(0, n));
+    let worstP = 0;
+    let worstN = 0;
+    let moved = 0;
+    for (let i = 0; i < F; i++) {
+      const { positions, normals } = await page.evaluate((k) => window.demo.setFrame(k), i);
+      worstP = Math.max(worstP, maxAbsDiff(positions, native.subarray(i * n, (i + 1) * n)) / diag);
+      if (normals.length) worstN = Math.max(worstN, maxAbsDiff(normals, native.subarray((F + i) * n, (F + i + 1) * n)));
+      moved = Math.max(moved, maxAbsDiff(positions, native.subarray(0, n)) / diag);
+    }
+    console.log(
+      `${file} in Chromium (${gl}): ${F} frames × ${info.vertexCount} vertices through the plugin, ` +
+        `max position error ${worstP.toExponential(2)} × diagonal, max normal error ${worstN.toExponential(2)}, ` +
+        `largest motion ${moved.toFixed(3)} × diagonal`,
+    );
+    if (!(worstP <= 1e-5)) fail(`positions differ by ${worstP} of the diagonal (> 1e-5)`);
+    if (!(worstN <= 1e-4)) fail(`normals differ by ${worstN} (> 1e-4)`);
+    if (!(moved > 1e-3)) fail('the clip does not move the mesh: nothing was animated');
+    // Something was drawn: the canvas is not all background.
+    const k = shotFrame !== undefined ? Number(shotFrame) : Math.floor((F - 1) / 2);
+    await page.evaluate((f) => window.demo.setFrame(f), k);
+    const lit = await page.evaluate(() => {
+      const c = window.demo.renderer.domElement;
+      const g = window.demo.renderer.getContext();
+      const px = new Uint8Array(4 * c.width * c.height);
+      g.readPixels(0, 0, c.width, c.height, g.RGBA, g.UNSIGNED_BYTE, px);
+      let differ = 0;
+      for (let i = 0; i < px.length; i += 4) {
+        if (Math.abs(px[i] - 0x20) + Math.abs(px[i + 1] - 0x24) + Math.abs(px[i + 2] - 0x2b) > 24) differ++;
+      }
+      return differ / (c.width * c.height);
+    });
+    console.log(`  frame ${k}: ${(100 * lit).toFixed(1)} % of the canvas shows the mesh`);
+    if (!(lit > 0.01)) fail(`the rendered frame is empty (${lit})`);
+    if (shot) {
+      await page.screenshot({ path: shot });
+      console.log(`  screenshot: ${shot}`);
+    }
+  }
+  if (failures) console.error(logs.join('\n'));
+} finally {
+  await context.close();
+  server.close();
+  rmSync(profile, { recursive: true, force: true });
+}
+if (failures) {
+  console.error(`${failures} failure(s)`);
+  process.exit(1);
+}
