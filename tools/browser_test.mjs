@@ -74,20 +74,10 @@ try {
     await page.goto(`${base}/web/blank.html`);
     const r = await page.evaluate(async (file) => {
       const { loadDecoder } = await import('/web/sac-decoder.js');
+      const { benchDecode } = await import('/web/sac-bench.js');
       const sac = await loadDecoder('/web/sac_decoder.wasm');
       const bytes = new Uint8Array(await (await fetch(file)).arrayBuffer());
-      const asset = sac.openGLB(bytes);
-      const info = asset.clips[0];
-      let t = performance.now();
-      asset.openClip(0);
-      const openSeconds = (performance.now() - t) / 1e3;
-      const positions = new Float32Array(3 * info.vertexCount);
-      let frames = 0;
-      t = performance.now();
-      while (asset.next(0, { positions })) frames++;
-      const msPerFrame = (performance.now() - t) / Math.max(frames - 1, 1);
-      asset.close();
-      return { frames, vertexCount: info.vertexCount, basis: info.basis, openSeconds, msPerFrame };
+      return benchDecode(sac, bytes);
     }, urlPath(bench));
     const out = { file: bench, runtime: 'chromium', ...r };
     console.log(JSON.stringify(out));

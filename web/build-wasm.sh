@@ -19,5 +19,15 @@ cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unk
   --config 'profile.wasm.debug=0' \
   --config 'profile.wasm.strip=true' \
   --config 'profile.wasm.panic="abort"'
-cp target/wasm32-unknown-unknown/wasm/sac_decoder.wasm web/sac_decoder.wasm
+RAW=target/wasm32-unknown-unknown/wasm/sac_decoder.wasm
+# Binaryen's optimizer (npm `binaryen`, a devDependency) takes another ~10 % off; without it the
+# raw module works the same, only larger.
+WASM_OPT=node_modules/.bin/wasm-opt
+if [ -x "$WASM_OPT" ]; then
+  "$WASM_OPT" -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int \
+    --enable-sign-ext --enable-mutable-globals "$RAW" -o web/sac_decoder.wasm
+else
+  echo "note: $WASM_OPT missing (npm ci installs it); copying the unoptimized module" >&2
+  cp "$RAW" web/sac_decoder.wasm
+fi
 ls -l web/sac_decoder.wasm
