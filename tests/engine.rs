@@ -131,7 +131,10 @@ fn caller_mistakes_are_typed_errors() {
     ));
     assert!(matches!(
         player.normals_into(&mut ok),
-        Err(DecodeError::BadValue { what: "normals", .. })
+        Err(DecodeError::BadValue {
+            what: "normals",
+            ..
+        })
     ));
 }
 

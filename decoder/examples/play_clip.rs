@@ -78,7 +78,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mid = last / 2;
     player.frame_into(mid, &mut pos, None)?;
     let same = pos == all_pos[mid * n..(mid + 1) * n];
-    println!("seek to frame {mid}: {}", if same { "identical to sequential" } else { "DIFFERS" });
+    println!(
+        "seek to frame {mid}: {}",
+        if same {
+            "identical to sequential"
+        } else {
+            "DIFFERS"
+        }
+    );
     if !same {
         return Err("random access differs from sequential decoding".into());
     }

@@ -352,9 +352,11 @@ pub unsafe extern "C" fn sac_next_frame(
         return SAC_ERROR;
     };
     let nrm = out_slice(normals, len);
-    status(handle(asset).and_then(|a| a.player(clip)).and_then(|p| match p.next_frame_into(pos, nrm)? {
-        Some(i) => frame_index(i),
-        None => Ok(SAC_END),
+    status(handle(asset).and_then(|a| a.player(clip)).and_then(|p| {
+        match p.next_frame_into(pos, nrm)? {
+            Some(i) => frame_index(i),
+            None => Ok(SAC_END),
+        }
     }))
 }
 
@@ -378,9 +380,8 @@ pub unsafe extern "C" fn sac_frame(
         return SAC_ERROR;
     };
     let nrm = out_slice(normals, len);
-    status(
-        handle(asset)
-            .and_then(|a| a.player(clip))
-            .and_then(|p| p.frame_into(frame, pos, nrm).and_then(|_| frame_index(frame))),
-    )
+    status(handle(asset).and_then(|a| a.player(clip)).and_then(|p| {
+        p.frame_into(frame, pos, nrm)
+            .and_then(|_| frame_index(frame))
+    }))
 }
