@@ -28,7 +28,7 @@
 //! Hostile input: everything here returns [`DecodeError`] instead of panicking; declared counts
 //! are checked against the bytes present before anything of that size is allocated.
 
-use crate::gltf::{self, BufferData, StreamDesc};
+use crate::gltf::{self, BufferData, StreamDesc, VertexMap};
 use crate::normals::vertex_normals;
 use crate::stream::{BasisMode, Decoder};
 use crate::DecodeError;
@@ -45,21 +45,36 @@ pub struct ClipInfo {
     pub primitive: usize,
     /// Node that instantiates the mesh, when the file names one.
     pub node: Option<usize>,
-    /// Frames including frame 0 (the base mesh).
+    /// Frames in the stream, including frame 0 (the base mesh).
     pub frame_count: usize,
+    /// The frame shown when the clip starts (`firstFrame`, default 0): frame `f ≥ first_frame`
+    /// is shown `(f - first_frame) / frame_rate` seconds after the start; earlier frames are
+    /// reference poses (glTF conversions: frame 0 is the rest pose, `first_frame` 1).
+    pub first_frame: usize,
     /// Frames per second (finite, > 0).
     pub frame_rate: f32,
     /// Vertices of the glTF primitive: the length of every position / normal frame is
     /// `3 * vertex_count` floats.
     pub vertex_count: usize,
+    /// Vertices the stream codes: `vertex_count`, or fewer for a welded stream (`vertexMap`).
+    pub codec_vertex_count: usize,
     /// Whether opening a player recomputes the basis (slow) or reads it from the file.
     pub basis: BasisMode,
 }
 
 impl ClipInfo {
-    /// Duration in seconds: the time of the last frame, `(frame_count - 1) / frame_rate`.
+    /// Duration in seconds: the time of the last frame, `(frame_count - 1 - first_frame) /
+    /// frame_rate`.
     pub fn duration(&self) -> f32 {
-        (self.frame_count.saturating_sub(1)) as f32 / self.frame_rate
+        (self.frame_count.saturating_sub(1 + self.first_frame)) as f32 / self.frame_rate
+    }
+
+    /// The frame shown `seconds` after the clip starts (STEP: the last frame whose time has
+    /// come), clamped to the clip.
+    pub fn frame_at(&self, seconds: f32) -> usize {
+        let k = (seconds.max(0.0) * self.frame_rate + 1e-4).floor();
+        let k = if k.is_finite() { k as usize } else { 0 };
+        (self.first_frame + k).min(self.frame_count.saturating_sub(1))
     }
 }
 
@@ -120,8 +135,10 @@ impl<'a> Asset<'a> {
                     primitive: d.primitive,
                     node: d.node,
                     frame_count: d.frame_count,
+                    first_frame: d.first_frame,
                     frame_rate: d.frame_rate,
-                    vertex_count: d.vertex_count,
+                    vertex_count: d.gltf_vertex_count,
+                    codec_vertex_count: d.vertex_count,
                     basis: BasisMode::parse(&d.basis).ok_or_else(|| DecodeError::BadValue {
                         what: "basis",
                         detail: d.basis.clone(),
@@ -158,9 +175,9 @@ impl<'a> Asset<'a> {
         })?;
         let buffers: Vec<&[u8]> = self.buffers.iter().map(BufferData::as_slice).collect();
         let stream = gltf::buffer_view_bytes(&self.json, &buffers, d.buffer_view)?;
-        let (base, triangles) = gltf::read_base_mesh(&self.json, &buffers, d.mesh, d.primitive)?;
-        // Without a vertexMap the codec vertices are the glTF vertices (identity).
-        let decoder = Decoder::from_parts(stream, &base, &triangles)?;
+        // The codec mesh: the primitive itself, or welded through the stream's vertexMap.
+        let mesh = gltf::read_stream_mesh(&self.json, &buffers, d)?;
+        let decoder = Decoder::from_parts(stream, &mesh.positions, &mesh.triangles)?;
         if decoder.frame_count() != d.frame_count
             || decoder.header.vertex_count as usize != d.vertex_count
         {
@@ -178,7 +195,8 @@ impl<'a> Asset<'a> {
         Ok(Player {
             info: self.clips[clip].clone(),
             decoder,
-            triangles,
+            triangles: mesh.gltf_triangles,
+            vertex_map: mesh.vertex_map,
             current: None,
             stream_len: stream.len(),
         })
@@ -191,6 +209,8 @@ pub struct Player<'a> {
     decoder: Decoder<'a>,
     /// Triangles of the glTF primitive (glTF vertex indices), for the normals.
     triangles: Vec<[u32; 3]>,
+    /// glTF vertex → codec vertex, for welded streams.
+    vertex_map: Option<VertexMap>,
     /// The last frame decoded: (index, positions in glTF vertex order).
     current: Option<(usize, Vec<[f32; 3]>)>,
     stream_len: usize,
@@ -348,7 +368,10 @@ impl<'a> Player<'a> {
         match self.decoder.next_frame() {
             None => Ok(false),
             Some(frame) => {
-                let frame = frame?;
+                let frame = match &self.vertex_map {
+                    Some(m) => m.expand(&frame?)?,
+                    None => frame?,
+                };
                 if frame.len() != self.vertex_count() {
                     return Err(DecodeError::BadCount {
                         what: "decoded vertex count",

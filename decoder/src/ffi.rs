@@ -109,6 +109,8 @@ fn clips_json(asset: &Asset<'_>) -> String {
                 "frameCount": c.frame_count,
                 "frameRate": c.frame_rate,
                 "vertexCount": c.vertex_count,
+                "codecVertexCount": c.codec_vertex_count,
+                "firstFrame": c.first_frame,
                 "basis": c.basis.as_str(),
                 "duration": c.duration(),
             })
@@ -231,8 +233,8 @@ pub unsafe extern "C" fn sac_close(asset: *mut SacAsset) {
     }
 }
 
-/// The clips as a JSON array (`name`, `mesh`, `primitive`, `node`, `frameCount`, `frameRate`,
-/// `vertexCount`, `basis`, `duration` in seconds); pointer to UTF-8 bytes owned by the asset.
+/// The clips as a JSON array (`name`, `mesh`, `primitive`, `node`, `frameCount`, `firstFrame`,
+/// `frameRate`, `vertexCount` (glTF vertices), `codecVertexCount`, `basis`, `duration` in s); pointer to UTF-8 bytes owned by the asset.
 ///
 /// # Safety
 /// `asset` must be a live handle.
