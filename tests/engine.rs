@@ -63,6 +63,13 @@ fn plays_what_the_stream_decoder_gives() {
         assert_eq!(c.vertex_count, want[0].len());
         assert_eq!(c.basis.as_str(), basis.as_str());
         assert!((c.duration() - (want.len() - 1) as f32 / 24.0).abs() < 1e-6);
+        // A point cache plays from frame 0; frame_at is STEP timing, clamped to the clip.
+        assert_eq!((c.first_frame, c.codec_vertex_count), (0, c.vertex_count));
+        assert_eq!(c.frame_at(0.0), 0);
+        assert_eq!(c.frame_at(5.5 / 24.0), 5);
+        assert_eq!(c.frame_at(-3.0), 0);
+        assert_eq!(c.frame_at(f32::NAN), 0);
+        assert_eq!(c.frame_at(1e9), want.len() - 1);
 
         let mut player = asset.player(0).unwrap();
         let n = 3 * player.vertex_count();

@@ -31,16 +31,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let asset = Asset::from_glb(&bytes)?;
     for (i, c) in asset.clips().iter().enumerate() {
         println!(
-            "clip {i} \"{}\": mesh {} primitive {} node {:?}, {} frames at {} fps ({:.3} s), \
-             {} vertices, {} basis",
+            "clip {i} \"{}\": mesh {} primitive {} node {:?}, {} frames (playback from {}) at \
+             {} fps ({:.3} s), {} vertices ({} coded), {} basis",
             c.name,
             c.mesh,
             c.primitive,
             c.node,
             c.frame_count,
+            c.first_frame,
             c.frame_rate,
             c.duration(),
             c.vertex_count,
+            c.codec_vertex_count,
             c.basis
         );
     }

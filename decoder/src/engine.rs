@@ -13,7 +13,8 @@
 //! let mut positions = vec![0f32; 3 * player.vertex_count()];
 //! let mut normals = vec![0f32; 3 * player.vertex_count()];
 //! while let Some(frame) = player.next_frame_into(&mut positions, Some(&mut normals))? {
-//!     // upload positions / normals of `frame` (shown at time frame / frame_rate seconds)
+//!     // upload positions / normals of `frame` (frames before `first_frame` are reference
+//!     // poses that playback skips)
 //!     let _ = frame;
 //! }
 //! # Ok(()) }
@@ -22,8 +23,11 @@
 //! Units and conventions: positions are in the primitive's local space (the glTF POSITION
 //! accessor's units, metres by glTF convention), laid out `x0 y0 z0 x1 …` in the glTF
 //! primitive's vertex order; normals are unit vectors in the same layout, computed on the glTF
-//! triangles so split vertices keep hard edges. Frame `i` is shown at time `i / frame_rate`
-//! seconds; frame 0 is the base mesh stored in the primitive itself.
+//! triangles so split vertices keep hard edges. Frames are numbered as in the stream: frame 0 is
+//! the base mesh stored in the primitive itself, and frame `f ≥ first_frame` is shown
+//! `(f - first_frame) / frame_rate` seconds after the clip starts ([`ClipInfo::frame_at`]).
+//! Welded streams (`vertexMap`) code fewer vertices than the primitive has; the player expands
+//! every frame to the primitive's vertices, so callers never see codec order.
 //!
 //! Hostile input: everything here returns [`DecodeError`] instead of panicking; declared counts
 //! are checked against the bytes present before anything of that size is allocated.

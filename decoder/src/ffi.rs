@@ -234,7 +234,8 @@ pub unsafe extern "C" fn sac_close(asset: *mut SacAsset) {
 }
 
 /// The clips as a JSON array (`name`, `mesh`, `primitive`, `node`, `frameCount`, `firstFrame`,
-/// `frameRate`, `vertexCount` (glTF vertices), `codecVertexCount`, `basis`, `duration` in s); pointer to UTF-8 bytes owned by the asset.
+/// `frameRate`, `vertexCount` (glTF vertices), `codecVertexCount`, `basis`, `duration` in
+/// seconds); pointer to UTF-8 bytes owned by the asset.
 ///
 /// # Safety
 /// `asset` must be a live handle.
