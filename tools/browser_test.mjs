@@ -102,14 +102,16 @@ try {
     let worstP = 0;
     let worstN = 0;
     let moved = 0;
-    for (let i = 0; i < F; i++) {
+    // Frames before firstFrame are reference poses the clip never plays.
+    const first = info.firstFrame ?? 0;
+    for (let i = first; i < F; i++) {
       const { positions, normals } = await page.evaluate((k) => window.demo.setFrame(k), i);
       worstP = Math.max(worstP, maxAbsDiff(positions, native.subarray(i * n, (i + 1) * n)) / diag);
       if (normals.length) worstN = Math.max(worstN, maxAbsDiff(normals, native.subarray((F + i) * n, (F + i + 1) * n)));
       moved = Math.max(moved, maxAbsDiff(positions, native.subarray(0, n)) / diag);
     }
     console.log(
-      `${file} in Chromium (${gl}): ${F} frames × ${info.vertexCount} vertices through the plugin, ` +
+      `${file} in Chromium (${gl}): ${F - first} frames × ${info.vertexCount} vertices through the plugin, ` +
         `max position error ${worstP.toExponential(2)} × diagonal, max normal error ${worstN.toExponential(2)}, ` +
         `largest motion ${moved.toFixed(3)} × diagonal`,
     );
@@ -117,7 +119,7 @@ try {
     if (!(worstN <= 1e-4)) fail(`normals differ by ${worstN} (> 1e-4)`);
     if (!(moved > 1e-3)) fail('the clip does not move the mesh: nothing was animated');
     // Something was drawn: the canvas is not all background.
-    const k = shotFrame !== undefined ? Number(shotFrame) : Math.floor((F - 1) / 2);
+    const k = shotFrame !== undefined ? Number(shotFrame) : Math.floor((F - 1 + first) / 2);
     await page.evaluate((f) => window.demo.setFrame(f), k);
     const lit = await page.evaluate(() => {
       const c = window.demo.renderer.domElement;

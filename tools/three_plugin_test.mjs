@@ -44,7 +44,8 @@ for (let a = 0; a < args.length; a += 2) {
     const info = clip.userData.spectralAnimation;
     const F = info.frameCount;
     const n = 3 * info.vertexCount;
-    const expectDuration = (F - 1) / info.frameRate;
+    const first = info.firstFrame ?? 0;
+    const expectDuration = (F - 1 - first) / info.frameRate;
     if (Math.abs(clip.duration - expectDuration) > 1e-6) fail(`${file}: duration ${clip.duration}, expected ${expectDuration}`);
     const obj = gltf.userData.spectralAnimation.clips[0].objects[0];
     if (!obj) {
@@ -61,10 +62,13 @@ for (let a = 0; a < args.length; a += 2) {
     let worstN = 0;
     const frameAt = (k) => native.subarray(k * n, (k + 1) * n);
     const normalAt = (k) => native.subarray((F + k) * n, (F + k + 1) * n);
-    for (let i = 0; i < F; i++) {
+    // Before playing, the mesh shows frame 0 (the base mesh the primitive stores).
+    worstP = Math.max(worstP, maxAbsDiff(obj.geometry.getAttribute('position').array, frameAt(0)) / diag);
+    for (let i = first; i < F; i++) {
       // Mid-frame under STEP (the key time itself may round either way in float32); exact key
       // times under LINEAR, where the track maps time to the fractional frame index.
-      const t = interpolation === 'step' ? (i + 0.5) / info.frameRate : i / info.frameRate;
+      const k = i - first;
+      const t = interpolation === 'step' ? (k + 0.5) / info.frameRate : k / info.frameRate;
       action.reset();
       mixer.setTime(Math.min(t, clip.duration));
       const p = obj.geometry.getAttribute('position').array;
@@ -72,17 +76,18 @@ for (let a = 0; a < args.length; a += 2) {
       worstP = Math.max(worstP, maxAbsDiff(p, frameAt(i)) / diag);
       if (nr) worstN = Math.max(worstN, maxAbsDiff(nr, normalAt(i)));
     }
-    if (interpolation === 'linear' && F > 2) {
-      // Half-way between frames 1 and 2: the mean of both.
+    if (interpolation === 'linear' && F > first + 2) {
+      // Half-way between the clip's second and third frames: the mean of both.
+      const f = first + 1;
       action.reset();
       mixer.setTime(1.5 / info.frameRate);
       const p = obj.geometry.getAttribute('position').array;
-      const mid = frameAt(1).map((x, k) => 0.5 * (x + frameAt(2)[k]));
+      const mid = frameAt(f).map((x, k) => 0.5 * (x + frameAt(f + 1)[k]));
       const d = maxAbsDiff(p, mid) / diag;
       if (!(d <= 1e-5)) fail(`${file}: linear half-frame differs from the blend by ${d}`);
     }
     console.log(
-      `${file} (${interpolation}): ${F} frames through AnimationMixer, max position error ` +
+      `${file} (${interpolation}): ${F - first} frames through AnimationMixer, max position error ` +
         `${worstP.toExponential(2)} × diagonal, max normal error ${worstN.toExponential(2)}`,
     );
     if (!(worstP <= 1e-5)) fail(`${file} (${interpolation}): positions off by ${worstP} of the diagonal`);

@@ -80,7 +80,32 @@ for (let a = 0; a < args.length; a += 2) {
   if (!(d2 <= 1e-5)) fail(`${args[a]}: openGLTF last frame differs by ${d2}`);
   a2.close();
 
-  // Hostile input: a truncated file and a flipped byte in the stream give clean errors.
+  // Flipped bytes inside the BIN chunk (stream, mesh, maps): each open + full decode either
+  // works (finite output) or throws a SacError; a Rust panic would surface as a wasm trap
+  // (RuntimeError) and fail here.
+  const tries = clip.basis === 'embedded' ? 24 : 6;
+  let rejected = 0;
+  for (let t = 0; t < tries; t++) {
+    const bad = glb.slice();
+    const off = 28 + jsonLen + Math.floor(((t + 0.5) / tries) * binLen);
+    bad[off] ^= 0xa5;
+    try {
+      const b = sac.openGLB(bad);
+      try {
+        for (let r; (r = b.next(0)); ) {
+          if (!r.positions.every(Number.isFinite)) fail(`${args[a]}: byte ${off} flipped gives non-finite positions`);
+        }
+      } finally {
+        b.close();
+      }
+    } catch (e) {
+      if (!(e instanceof SacError)) fail(`${args[a]}: byte ${off} flipped: ${e} (not a SacError)`);
+      rejected++;
+    }
+  }
+  console.log(`  ${tries} flipped bytes: ${rejected} rejected with a SacError, the rest decode to finite frames`);
+
+  // Hostile input: a truncated file and garbage give clean errors.
   for (const [what, bytes] of [
     ['truncated', glb.subarray(0, glb.length - 100)],
     ['garbage', new Uint8Array(64).fill(7)],

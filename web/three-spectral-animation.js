@@ -183,19 +183,25 @@ export class ClipPlayer {
     geom.computeBoundingBox();
   }
 
-  /** The clip's track on `obj`: frame index over time. */
+  /**
+   * The clip's track on `obj`: frame index over time. Frame f ≥ firstFrame plays at
+   * (f − firstFrame) / frameRate s; frames before firstFrame are reference poses (glTF
+   * conversions: frame 0 is the rest pose the primitive stores) that playback skips.
+   */
   track(obj) {
     const { frameCount, frameRate } = this.info;
+    const first = this.info.firstFrame ?? 0;
     const name = `${obj.uuid}.${this.property}`;
     if (this.options.interpolation === 'linear') {
-      const end = (frameCount - 1) / frameRate;
-      return new THREE.NumberKeyframeTrack(name, [0, end], [0, frameCount - 1], THREE.InterpolateLinear);
+      const end = (frameCount - 1 - first) / frameRate;
+      return new THREE.NumberKeyframeTrack(name, [0, end], [first, frameCount - 1], THREE.InterpolateLinear);
     }
-    const times = new Float32Array(frameCount);
-    const values = new Float32Array(frameCount);
-    for (let i = 0; i < frameCount; i++) {
-      times[i] = i / frameRate;
-      values[i] = i;
+    const keys = frameCount - first;
+    const times = new Float32Array(keys);
+    const values = new Float32Array(keys);
+    for (let k = 0; k < keys; k++) {
+      times[k] = k / frameRate;
+      values[k] = first + k;
     }
     return new THREE.NumberKeyframeTrack(name, times, values, THREE.InterpolateDiscrete);
   }
