@@ -19,7 +19,7 @@ cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unk
   --config 'profile.wasm.debug=0' \
   --config 'profile.wasm.strip=true' \
   --config 'profile.wasm.panic="abort"'
-RAW=target/wasm32-unknown-unknown/wasm/sac_decoder.wasm
+RAW="${CARGO_TARGET_DIR:-target}/wasm32-unknown-unknown/wasm/sac_decoder.wasm"
 # Binaryen's optimizer (npm `binaryen`, a devDependency) takes another ~10 % off; without it the
 # raw module works the same, only larger.
 WASM_OPT=node_modules/.bin/wasm-opt
