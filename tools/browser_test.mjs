@@ -7,13 +7,13 @@
 //   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
 //   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
 //
-// FILE.glb must lie under the repository root (the test serves the root). NATIVE.f32 comes
+// The test serves the repository root (and FILE.glb wherever it is). NATIVE.f32 comes
 // from `cargo run -p sac-decoder --example play_clip -- FILE.glb --dump NATIVE.f32`.
 import { chromium } from 'playwright-core';
 import { mkdtempSync, rmSync, existsSync } from 'node:fs';
 import { readFile, writeFile } from 'node:fs/promises';
 import { tmpdir } from 'node:os';
-import { join, relative, resolve } from 'node:path';
+import { basename, join, relative, resolve } from 'node:path';
 import { serve, ROOT } from './serve.mjs';
 import { diagonal, maxAbsDiff } from './frame_compare.mjs';
 
@@ -31,17 +31,21 @@ const jsonOut = opt('--json');
 const shot = opt('--screenshot');
 const shotFrame = opt('--frame');
 
+// Inputs outside the served repository root are served under /__input/.
+const extra = new Map();
 function urlPath(file) {
   const rel = relative(ROOT, resolve(file));
-  if (rel.startsWith('..')) throw new Error(`${file} is outside the repository root ${ROOT}`);
-  return '/' + rel.split('\\').join('/');
+  if (!rel.startsWith('..')) return '/' + rel.split('\\').join('/');
+  const url = `/__input/${extra.size}/${basename(file)}`;
+  extra.set(url, resolve(file));
+  return url;
 }
 
 if (!existsSync(CHROMIUM)) {
   console.error(`no chromium at ${CHROMIUM} (apt-get install -y chromium, or set CHROMIUM)`);
   process.exit(2);
 }
-const server = await serve(ROOT, 0);
+const server = await serve(ROOT, 0, extra);
 const base = `http://127.0.0.1:${server.address().port}`;
 const profile = mkdtempSync(join(tmpdir(), 'sac-chromium-'));
 const context = await chromium.launchPersistentContext(profile, {

@@ -20,13 +20,16 @@ const TYPES = {
 
 export const ROOT = resolve(fileURLToPath(new URL('..', import.meta.url)));
 
-/** Serve `root` on 127.0.0.1:`port` (0: any free port); resolves to the http.Server. */
-export function serve(root = ROOT, port = 0) {
+/**
+ * Serve `root` on 127.0.0.1:`port` (0: any free port), plus the files of `extra` (a Map from URL
+ * path to a file anywhere, e.g. a test input outside the root); resolves to the http.Server.
+ */
+export function serve(root = ROOT, port = 0, extra = new Map()) {
   const server = createServer(async (req, res) => {
     try {
       const path = decodeURIComponent(new URL(req.url, 'http://x').pathname);
-      let file = normalize(join(root, path));
-      if (file !== root && !file.startsWith(root + sep)) throw new Error('outside root');
+      let file = extra.get(path) ?? normalize(join(root, path));
+      if (!extra.has(path) && file !== root && !file.startsWith(root + sep)) throw new Error('outside root');
       if ((await stat(file)).isDirectory()) file = join(file, 'index.html');
       const body = await readFile(file);
       res.writeHead(200, { 'content-type': TYPES[extname(file)] ?? 'application/octet-stream', 'cache-control': 'no-store' });
