@@ -6,6 +6,9 @@
 //! steps at the default settings, the seed conversion beside the default on dance at
 //! l = 100, 200, 500, timings per frame, and the coded bits against their empirical entropy.
 
+#[path = "common/process.rs"]
+mod process;
+use process::peak_rss_mib;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -74,17 +77,6 @@ fn print_row(r: &Row) {
         "| {} | {:.3} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.4} |",
         r.label, r.bpvf, r.d.kg, r.d.sted, r.d.sted_s, r.d.sted_t, r.worst_frame_max, r.enc_ms, r.dec_ms, r.basis_s, r.open_s, r.coded_over_entropy, r.coded_over_entropy_with_tables
     );
-}
-
-fn peak_rss_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 fn main() {

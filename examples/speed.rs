@@ -7,8 +7,11 @@
 //! per frame, both as this thread's CPU time (what the targets mean: a busy machine inflates
 //! wall time, not CPU time) and as wall time; and the peak resident memory of the process.
 
+#[path = "common/process.rs"]
+mod process;
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input;
+use process::peak_rss_mib;
 use sac_decoder::basis::Basis;
 use sac_decoder::mesh::Topology;
 use sac_decoder::stream::Decoder;
@@ -31,17 +34,6 @@ fn timed<T>(f: impl FnOnce() -> T) -> (f64, f64, T) {
     let (c, w) = (cpu(), Instant::now());
     let r = f();
     (cpu() - c, w.elapsed().as_secs_f64(), r)
-}
-
-fn peak_rss_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -34,7 +34,7 @@
 use super::read::{BakeError, Document, PrimitiveData};
 use super::weld::{weld, Weld};
 use super::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamSpace};
-use crate::container::document::{ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
+use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
 use crate::container::{add_streams, StreamRecord, StreamTarget};
 use crate::encode::{self, EncoderOptions};
 use crate::input::Sequence;
@@ -517,16 +517,7 @@ fn push_accessor(json: &mut Value, acc: Value) -> usize {
 }
 
 fn push_vec3(json: &mut Value, bin: &mut Vec<u8>, data: &[[f32; 3]], min_max: bool) -> usize {
-    let mut bytes = Vec::with_capacity(data.len() * 12);
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for p in data {
-        for c in 0..3 {
-            bytes.extend_from_slice(&p[c].to_le_bytes());
-            lo[c] = lo[c].min(p[c]);
-            hi[c] = hi[c].max(p[c]);
-        }
-    }
+    let (bytes, lo, hi) = vec3_bytes(data);
     let views = json["bufferViews"]
         .as_array_mut()
         .expect("bufferViews array");

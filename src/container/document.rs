@@ -103,16 +103,7 @@ impl GltfBuilder {
 
     /// Append a tightly packed f32 VEC3 accessor (own bufferView) with exact min/max.
     pub fn push_vec3(&mut self, data: &[[f32; 3]], target: Option<u32>, min_max: bool) -> usize {
-        let mut bytes = Vec::with_capacity(data.len() * 12);
-        let mut lo = [f32::INFINITY; 3];
-        let mut hi = [f32::NEG_INFINITY; 3];
-        for p in data {
-            for c in 0..3 {
-                bytes.extend_from_slice(&p[c].to_le_bytes());
-                lo[c] = lo[c].min(p[c]);
-                hi[c] = hi[c].max(p[c]);
-            }
-        }
+        let (bytes, lo, hi) = vec3_bytes(data);
         let view = self.push_view(&bytes, target);
         let mut acc = json!({"bufferView": view, "componentType": FLOAT, "count": data.len(), "type": "VEC3"});
         if min_max && !data.is_empty() {
@@ -173,6 +164,22 @@ impl GltfBuilder {
         }
         (Value::Object(self.root), self.bin)
     }
+}
+
+/// Little-endian f32 bytes of `data` (tightly packed VEC3) and its per-component min and max
+/// (±∞ when empty), as glTF's POSITION accessor needs them.
+pub fn vec3_bytes(data: &[[f32; 3]]) -> (Vec<u8>, [f32; 3], [f32; 3]) {
+    let mut bytes = Vec::with_capacity(data.len() * 12);
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in data {
+        for c in 0..3 {
+            bytes.extend_from_slice(&p[c].to_le_bytes());
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    (bytes, lo, hi)
 }
 
 /// Add `EXT_spectral_animation` to `extensionsUsed` of a document (once).
