@@ -130,9 +130,60 @@ struct EncodeArgs {
     /// extension is then additive; viewers without it still play the source animation).
     #[arg(long)]
     keep_source: bool,
-    /// Print timings and bit accounting.
+    /// Rate control: pick l, the steps, the refresh interval and the residual threshold so
+    /// that STED (as `verify` prints it) lands in [0.9, 1] × this. If SAC cannot reach it on
+    /// this sequence, the best file reached is still written and the exit status is 1.
+    #[arg(long, help_heading = "Rate control", conflicts_with_all = ["max_kg", "bpvf", "quality"])]
+    max_sted: Option<f64>,
+    /// Rate control: KG error in percent (as `verify` prints it) in [0.9, 1] × this (same
+    /// rules as --max-sted).
+    #[arg(long, help_heading = "Rate control", conflicts_with_all = ["bpvf", "quality"])]
+    max_kg: Option<f64>,
+    /// Rate control: bits per vertex per frame within ±10 % of this, at the lowest STED found
+    /// (exit status 1, best file written, when no setting lands there).
+    #[arg(long, help_heading = "Rate control", conflicts_with = "quality")]
+    bpvf: Option<f64>,
+    /// Rate control preset: low = STED 0.06, medium = STED 0.04, high = STED 0.025. A preset is
+    /// best effort: where SAC cannot reach its STED the best file reached is written, exit
+    /// status 0. Figures on the sample and on dance: README.md, "Rate control".
+    #[arg(short, long, value_enum, help_heading = "Rate control")]
+    quality: Option<Preset>,
+    /// Print timings and bit accounting (with rate control: every trial).
     #[arg(short, long)]
     verbose: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Preset {
+    Low,
+    Medium,
+    High,
+}
+
+impl Preset {
+    fn sted(self) -> f64 {
+        match self {
+            Preset::Low => 0.06,
+            Preset::Medium => 0.04,
+            Preset::High => 0.025,
+        }
+    }
+}
+
+impl EncodeArgs {
+    /// The rate-control request, if any, and whether it is a best-effort preset.
+    fn request(&self) -> Option<(encode::rate::Request, bool)> {
+        use encode::rate::Request;
+        if let Some(x) = self.max_sted {
+            Some((Request::MaxSted(x), false))
+        } else if let Some(x) = self.max_kg {
+            Some((Request::MaxKg(x), false))
+        } else if let Some(x) = self.bpvf {
+            Some((Request::Bpvf(x), false))
+        } else {
+            self.quality.map(|p| (Request::MaxSted(p.sted()), true))
+        }
+    }
 }
 
 /// Create the folder an output file goes into, so `out/x.glb` works in a fresh checkout.
@@ -278,26 +329,44 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     let (Some(input), Some(output)) = (&a.input, &a.output) else {
         return Err("usage: gltf-sac [OPTIONS] IN.glb OUT.glb, or --mesh REF.obj IN.pc2 OUT.glb (see --help)".into());
     };
+    let request = a.request();
+    if request.is_some() && (a.step.is_some() || a.rotation_step.is_some() || a.stretch_step.is_some()) {
+        return Err("rate control (--max-sted, --max-kg, --bpvf, -q) chooses the steps itself: drop --step, --rotation-step and --stretch-step".into());
+    }
     if a.mesh.is_none() && is_gltf(input) {
+        if request.is_some() {
+            return Err(format!("{input}: rate control (--max-sted, --max-kg, --bpvf, -q) is not available for glTF input yet; it works on point caches and OBJ sequences (use --bases and --step here)"));
+        }
         return run_convert_gltf(a, std::path::Path::new(input), output);
     }
     if a.keep_source {
         return Err("--keep-source applies to glTF input only".into());
     }
     let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
-    let opts = encoder_options(a);
-    let bar = progress_bar(
-        seq.frames.len() as u64 - 1,
-        format!("encoding {}", seq.name),
-    );
-    let enc = encode::encode(&seq, &opts, |i, _| {
-        if let Some(b) = &bar {
-            b.set_position(i as u64);
+    let mut opts = encoder_options(a);
+    let mut status = ExitCode::SUCCESS;
+    let enc = if let Some((request, best_effort)) = request {
+        let (rc, ok) = rate_controlled(&seq, request, best_effort, &opts, a.verbose)?;
+        opts = rc.options.clone();
+        if !ok {
+            status = ExitCode::from(1);
         }
-    })?;
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+        rc.encoded
+    } else {
+        let bar = progress_bar(
+            seq.frames.len() as u64 - 1,
+            format!("encoding {}", seq.name),
+        );
+        let enc = encode::encode(&seq, &opts, |i, _| {
+            if let Some(b) = &bar {
+                b.set_position(i as u64);
+            }
+        })?;
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        enc
+    };
     let fps = a
         .fps
         .or(seq.fps)
@@ -357,7 +426,88 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             enc.corrected_vertices
         );
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(status)
+}
+
+/// Describe one trial's settings and figures on one line.
+fn trial_line(t: &encode::rate::Trial) -> String {
+    let c = &t.config;
+    format!(
+        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, refresh {}, residual {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.2} s",
+        t.bases_used,
+        if t.bases_used != c.bases { format!(" (of {})", c.bases) } else { String::new() },
+        t.step * c.ratio,
+        t.step,
+        if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
+        c.max_error.map_or("off".to_string(), |e| format!("{:.1} %", e * 100.0)),
+        t.bpvf,
+        t.distortion.kg,
+        t.distortion.sted,
+        t.distortion.max_error,
+        t.seconds
+    )
+}
+
+/// Run the rate-control search and print what it chose; the bool is false when the request
+/// is not met and this is not a best-effort preset (the caller exits with status 1).
+fn rate_controlled(
+    seq: &input::Sequence,
+    request: encode::rate::Request,
+    best_effort: bool,
+    base: &EncoderOptions,
+    verbose: bool,
+) -> Result<(encode::rate::RateControlled, bool), String> {
+    use encode::rate::{search, Outcome, SearchOptions};
+    let mut k = 0;
+    let rc = search(seq, request, base, &SearchOptions::default(), |t| {
+        k += 1;
+        if verbose {
+            eprintln!("  trial {k}: {}", trial_line(t));
+        }
+    })?;
+    let t = rc.trial();
+    let got = request.figure(t);
+    let want = request.value();
+    eprintln!(
+        "rate control: {} {} requested, {:.4} achieved ({:+.1} %) with {}",
+        request.name(),
+        want,
+        got,
+        (got / want - 1.0) * 100.0,
+        trial_line(t)
+    );
+    eprintln!(
+        "  {} trials in {:.1} s (bases {:.1} s)",
+        rc.trials.len(),
+        rc.seconds,
+        rc.basis_seconds
+    );
+    let ok = match rc.outcome {
+        Outcome::Met => true,
+        Outcome::BetterThanRequested => {
+            eprintln!(
+                "  note: even the coarsest setting searched gives {} {got:.4}, better than requested; this is the cheapest such file",
+                request.name()
+            );
+            true
+        }
+        Outcome::Unreachable => {
+            eprintln!(
+                "gltf-sac: {} {want} is below what SAC reaches on {}: its best is {got:.4} (a floor of the representation, not of the rate); the file holds that best setting",
+                request.name(),
+                seq.name
+            );
+            best_effort
+        }
+        Outcome::RateOutOfRange => {
+            eprintln!(
+                "gltf-sac: no setting lands within ±10 % of {want} bpvf on {}: the closest is {got:.3} bpvf; the file holds it",
+                seq.name
+            );
+            best_effort
+        }
+    };
+    Ok((rc, ok))
 }
 
 fn run_decode(

@@ -9,6 +9,7 @@ pub mod code;
 pub mod gradient;
 pub mod polar;
 pub mod projection;
+pub mod rate;
 
 use std::time::Instant;
 
@@ -95,10 +96,53 @@ pub const MAX_ROTATION: f64 = 3.0;
 /// Stretch entries (P − I) are clamped to this magnitude.
 pub const MAX_STRETCH: f64 = 3.0;
 
+/// The derived basis of a sequence's base mesh for one requested l, computed once and reused
+/// by several encodes of the same sequence ([`encode_with_basis`]; rate control runs many
+/// trials per l). It is exactly what [`encode`] derives itself, so the stream is the same.
+#[derive(Clone)]
+pub struct PreparedBasis {
+    /// The l it was derived for ([`EncoderOptions::bases`] must equal it).
+    pub requested: usize,
+    pub basis: Basis,
+    /// Wall-clock seconds the eigen-solve took.
+    pub seconds: f64,
+}
+
+/// Derive the basis [`encode`] would derive for `seq` at `requested` bases.
+pub fn prepare_basis(seq: &Sequence, requested: usize) -> Result<PreparedBasis, String> {
+    seq.validate().map_err(|e| e.to_string())?;
+    let n = seq.frames.first().map_or(0, |f| f.len());
+    let topology = Topology::new(n, &seq.triangles).map_err(|e| e.to_string())?;
+    let ref_pos: Vec<[f64; 3]> = topology
+        .referenced
+        .iter()
+        .map(|&v| seq.frames[0][v as usize].map(|x| x as f64))
+        .collect();
+    let t = Instant::now();
+    let basis = Basis::derive(&ref_pos, &topology.compact_triangles(), requested)
+        .map_err(|e| e.to_string())?;
+    Ok(PreparedBasis {
+        requested,
+        basis,
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
 /// Compress one clip. `progress` is called with (frames done, frame count).
 pub fn encode(
     seq: &Sequence,
     opts: &EncoderOptions,
+    progress: impl FnMut(usize, usize),
+) -> Result<Encoded, String> {
+    encode_with_basis(seq, opts, None, progress)
+}
+
+/// [`encode`] with the derived basis given (from [`prepare_basis`] on the same sequence and
+/// `opts.bases`) instead of derived again; `None` derives it.
+pub fn encode_with_basis(
+    seq: &Sequence,
+    opts: &EncoderOptions,
+    prepared: Option<&PreparedBasis>,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Encoded, String> {
     let t0 = Instant::now();
@@ -139,7 +183,22 @@ pub fn encode(
     let ref_tris = topology.compact_triangles();
 
     let tb = Instant::now();
-    let derived = Basis::derive(&ref_pos, &ref_tris, opts.bases).map_err(|e| e.to_string())?;
+    let derived = match prepared {
+        Some(p) => {
+            if p.requested != opts.bases || p.basis.vectors.nrows() != ref_pos.len() {
+                return Err(format!(
+                    "{}: prepared basis is for l = {} and {} vertices, not l = {} and {}",
+                    seq.name,
+                    p.requested,
+                    p.basis.vectors.nrows(),
+                    opts.bases,
+                    ref_pos.len()
+                ));
+            }
+            p.basis.clone()
+        }
+        None => Basis::derive(&ref_pos, &ref_tris, opts.bases).map_err(|e| e.to_string())?,
+    };
     let (basis, embedded) = match opts.basis {
         BasisMode::Derived => (derived, None),
         BasisMode::Embedded => {

@@ -1,0 +1,571 @@
+//! Rate control (issue #5): the user asks for a quality (a STED or KG bound) or a size (bits
+//! per vertex per frame) and the encoder picks l, the quantization steps of the two function
+//! groups (rotation, stretch), the refresh interval and the residual layer's threshold by
+//! measurement on the sequence itself.
+//!
+//! Every trial is a real encode; it is scored with the project's own metrics
+//! ([`crate::metrics::distortion_with`]) on the encoder's restored frames, which are
+//! bit-identical to what the decoder outputs: the closed loop runs the decoder's own
+//! [`Reconstructor::step`](sac_decoder::reconstruct::Reconstructor::step) and adds the residual
+//! corrections the same way the decoder does (its frames are the f64 state cast to f32, as
+//! the decoder's `next_frame` does; `tests/codec.rs` checks the equality bit for bit). So no
+//! trial needs a separate decode. The basis is derived once per l ([`super::prepare_basis`])
+//! and shared by every trial at that l.
+//!
+//! The search ([`search`]):
+//! 1. a one-dimensional solve on log(step) for one configuration (l, refresh interval,
+//!    residual threshold, rotation/stretch step ratio): bracketing, then secant steps on
+//!    log(figure) against log(step) (the figures are close to power laws in the step); it
+//!    stops at the first trial inside the tolerance band, or when the figure stops moving
+//!    (a distortion floor: the representation's, not the quantizer's), or at the step range's
+//!    ends;
+//! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
+//!    step: refresh interval, residual threshold, l, step ratio; a configuration whose first
+//!    trial is worse on both rate and quality than the incumbent is dropped after that one
+//!    trial.
+//!
+//! A quality request is met when the achieved figure is ≤ the request and ≥ (1 − tolerance) ×
+//! the request (not wastefully better); a size request when the rate is within ± tolerance.
+//! Among configurations that meet a quality request the lowest rate wins; among those that meet
+//! a size request the lowest STED wins. When nothing meets the request the result says why
+//! ([`Outcome`]) and holds the closest trial.
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use super::{encode_with_basis, prepare_basis, EncoderOptions, Encoded, PreparedBasis};
+use crate::input::Sequence;
+use crate::metrics::{distortion_with, Distortion, StedTopology};
+
+/// What the user asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Request {
+    /// STED (as `verify` prints it) at most this.
+    MaxSted(f64),
+    /// KG error in percent (as `verify` prints it) at most this.
+    MaxKg(f64),
+    /// Bits per vertex per frame (whole stream / (n·(F−1)), as `verify` prints it).
+    Bpvf(f64),
+}
+
+impl Request {
+    /// The requested figure.
+    pub fn value(&self) -> f64 {
+        match *self {
+            Request::MaxSted(x) | Request::MaxKg(x) | Request::Bpvf(x) => x,
+        }
+    }
+
+    /// The figure of a trial this request is about.
+    pub fn figure(&self, t: &Trial) -> f64 {
+        match self {
+            Request::MaxSted(_) => t.distortion.sted,
+            Request::MaxKg(_) => t.distortion.kg,
+            Request::Bpvf(_) => t.bpvf,
+        }
+    }
+
+    pub fn is_quality(&self) -> bool {
+        !matches!(self, Request::Bpvf(_))
+    }
+
+    /// Short name as on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Request::MaxSted(_) => "STED",
+            Request::MaxKg(_) => "KG %",
+            Request::Bpvf(_) => "bpvf",
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let v = self.value();
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(format!("rate control: the requested {} must be a positive number, not {v}", self.name()))
+        }
+    }
+}
+
+/// The settings the search varies (everything else comes from the caller's options).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Config {
+    /// Requested l.
+    pub bases: usize,
+    /// Every k-th frame coded against the base mesh (0: never).
+    pub refresh: u32,
+    /// Residual layer threshold (fraction of the diagonal), None: off.
+    pub max_error: Option<f64>,
+    /// Rotation step / stretch step.
+    pub ratio: f64,
+}
+
+/// One trial encode and its measured figures.
+#[derive(Debug, Clone)]
+pub struct Trial {
+    pub config: Config,
+    /// Stretch-group step; the rotation group's is `step × config.ratio`.
+    pub step: f64,
+    /// l actually used (cut to a spectral gap).
+    pub bases_used: usize,
+    pub bpvf: f64,
+    pub distortion: Distortion,
+    /// Wall-clock seconds of the encode and its scoring (basis excluded).
+    pub seconds: f64,
+}
+
+impl Trial {
+    /// The encoder options of this trial on top of `base`.
+    pub fn options(&self, base: &EncoderOptions) -> EncoderOptions {
+        EncoderOptions {
+            bases: self.config.bases,
+            rotation_step: (self.step * self.config.ratio) as f32,
+            stretch_step: self.step as f32,
+            refresh_interval: self.config.refresh,
+            max_error: self.config.max_error,
+            ..base.clone()
+        }
+    }
+}
+
+/// How the result relates to the request.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Outcome {
+    /// Within the tolerance band.
+    Met,
+    /// Quality request: even the coarsest setting searched is better than the band's lower
+    /// edge; the result is the cheapest trial that satisfies the request.
+    BetterThanRequested,
+    /// Quality request: no setting reaches it; the result is the best figure reached.
+    Unreachable,
+    /// Size request: no setting lands in the band; the result is the trial whose rate is
+    /// closest to the request (in ratio).
+    RateOutOfRange,
+}
+
+/// Limits and candidate settings of the search. [`SearchOptions::default`] is what the CLI uses.
+#[derive(Debug, Clone)]
+pub struct SearchOptions {
+    /// Relative tolerance (0.1: ±10 % for a size, [0.9, 1] × the request for a quality).
+    pub tolerance: f64,
+    /// Stretch-step range searched.
+    pub min_step: f64,
+    pub max_step: f64,
+    /// First step tried.
+    pub start_step: f64,
+    /// Trials per configuration at most.
+    pub trials_per_config: usize,
+    /// Trials in all at most.
+    pub max_trials: usize,
+    /// Candidate l beside the caller's (multiples of it; cut to the vertex count).
+    pub bases_factors: Vec<f64>,
+    /// Candidate refresh intervals beside the caller's.
+    pub refresh: Vec<u32>,
+    /// Candidate residual thresholds beside the caller's (None: off).
+    pub max_error: Vec<Option<f64>>,
+    /// Candidate rotation/stretch step ratios beside 1.
+    pub ratios: Vec<f64>,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        SearchOptions {
+            tolerance: 0.1,
+            min_step: 1.25e-4,
+            max_step: 0.128,
+            start_step: 2e-3,
+            trials_per_config: 6,
+            max_trials: 40,
+            bases_factors: vec![0.5, 2.0],
+            refresh: vec![0, 30],
+            max_error: vec![None, Some(0.015)],
+            ratios: vec![2.0, 0.5],
+        }
+    }
+}
+
+/// The chosen encode and how it was found.
+pub struct RateControlled {
+    /// The chosen trial's encode (its `restored` and `frames` are dropped to save memory).
+    pub encoded: Encoded,
+    /// The encoder options that produced it.
+    pub options: EncoderOptions,
+    /// Index of the chosen trial in `trials`.
+    pub chosen: usize,
+    pub trials: Vec<Trial>,
+    pub outcome: Outcome,
+    /// Seconds spent deriving bases.
+    pub basis_seconds: f64,
+    /// Seconds in all.
+    pub seconds: f64,
+}
+
+impl RateControlled {
+    pub fn trial(&self) -> &Trial {
+        &self.trials[self.chosen]
+    }
+}
+
+/// Find the settings that meet `request` on `seq`. `base` gives everything the search does not
+/// vary (vertex conversion, basis mode, rigid-rotation removal) and its starting point (l,
+/// refresh interval, residual threshold). `on_trial` sees every trial as it finishes.
+pub fn search(
+    seq: &Sequence,
+    request: Request,
+    base: &EncoderOptions,
+    opts: &SearchOptions,
+    on_trial: impl FnMut(&Trial),
+) -> Result<RateControlled, String> {
+    request.validate()?;
+    seq.validate().map_err(|e| e.to_string())?;
+    if seq.frames.len() < 2 {
+        return Err(format!(
+            "{}: needs at least 2 frames, has {}",
+            seq.name,
+            seq.frames.len()
+        ));
+    }
+    let t0 = Instant::now();
+    let mut s = Searcher {
+        seq,
+        request,
+        base,
+        opts,
+        topo: StedTopology::new(seq.frames[0].len(), &seq.triangles),
+        bases: HashMap::new(),
+        trials: Vec::new(),
+        encodes: Vec::new(),
+        on_trial,
+        basis_seconds: 0.0,
+    };
+    let n = seq.frames[0].len();
+    let l0 = base.bases.clamp(1, n);
+    let start = Config {
+        bases: l0,
+        refresh: base.refresh_interval,
+        max_error: base.max_error,
+        ratio: 1.0,
+    };
+    let mut best = s.solve(start, opts.start_step)?;
+    // coordinate descent: each setting in turn, the others at the incumbent's
+    let stages: [Vec<Config>; 4] = [
+        opts.refresh.iter().map(|&r| Config { refresh: r, ..start }).collect(),
+        opts.max_error.iter().map(|&e| Config { max_error: e, ..start }).collect(),
+        opts.bases_factors
+            .iter()
+            .map(|&f| Config {
+                bases: ((l0 as f64 * f).round() as usize).clamp(1, n),
+                ..start
+            })
+            .collect(),
+        opts.ratios.iter().map(|&r| Config { ratio: r, ..start }).collect(),
+    ];
+    for (k, stage) in stages.iter().enumerate() {
+        for cand in stage {
+            // apply only this stage's setting on top of the incumbent
+            let inc = s.trials[best].config;
+            let c = match k {
+                0 => Config { refresh: cand.refresh, ..inc },
+                1 => Config { max_error: cand.max_error, ..inc },
+                2 => Config { bases: cand.bases, ..inc },
+                _ => Config { ratio: cand.ratio, ..inc },
+            };
+            if c == inc || s.trials.iter().any(|t| t.config == c) {
+                continue;
+            }
+            if s.trials.len() >= opts.max_trials {
+                break;
+            }
+            let b = s.solve_against(c, best)?;
+            if s.better(b, best) {
+                best = b;
+            }
+        }
+    }
+    // the only encode still kept is the best trial of all (see `forget_losers`)
+    if let Some(k) = s.encodes.iter().position(Option::is_some) {
+        best = k;
+    }
+    let outcome = s.outcome(best);
+    let trial = s.trials[best].clone();
+    let options = trial.options(base);
+    let encoded = s.encodes[best]
+        .take()
+        .ok_or("rate control: the chosen encode was not kept")?;
+    Ok(RateControlled {
+        encoded,
+        options,
+        chosen: best,
+        trials: s.trials,
+        outcome,
+        basis_seconds: s.basis_seconds,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+struct Searcher<'a, F: FnMut(&Trial)> {
+    seq: &'a Sequence,
+    request: Request,
+    base: &'a EncoderOptions,
+    opts: &'a SearchOptions,
+    topo: StedTopology,
+    bases: HashMap<usize, PreparedBasis>,
+    trials: Vec<Trial>,
+    /// The encode of each trial while it may still be chosen (None once it cannot).
+    encodes: Vec<Option<Encoded>>,
+    on_trial: F,
+    basis_seconds: f64,
+}
+
+impl<F: FnMut(&Trial)> Searcher<'_, F> {
+    fn tol(&self) -> f64 {
+        self.opts.tolerance
+    }
+
+    /// Whether the figure of trial `i` is inside the request's band.
+    fn in_band(&self, i: usize) -> bool {
+        let v = self.request.figure(&self.trials[i]);
+        let r = self.request.value();
+        if self.request.is_quality() {
+            v <= r && v >= (1.0 - self.tol()) * r
+        } else {
+            (v - r).abs() <= self.tol() * r
+        }
+    }
+
+    /// The value the solve aims at: inside the band, near its costly-side edge for quality
+    /// (every bit below the request's figure is wasted) and at the request for a size.
+    fn aim(&self) -> f64 {
+        let r = self.request.value();
+        if self.request.is_quality() {
+            r * (1.0 - 0.3 * self.tol())
+        } else {
+            r
+        }
+    }
+
+    /// log(figure / aim), signed so that it grows with log(step).
+    fn h(&self, i: usize) -> f64 {
+        let v = self.request.figure(&self.trials[i]).max(1e-300);
+        let d = (v / self.aim()).ln();
+        if self.request.is_quality() {
+            d
+        } else {
+            -d
+        }
+    }
+
+    /// Is trial `a` a better final answer than trial `b`?
+    fn better(&self, a: usize, b: usize) -> bool {
+        let (ta, tb) = (&self.trials[a], &self.trials[b]);
+        let (ia, ib) = (self.in_band(a), self.in_band(b));
+        let r = self.request.value();
+        if self.request.is_quality() {
+            let (fa, fb) = (self.request.figure(ta), self.request.figure(tb));
+            let (oka, okb) = (fa <= r, fb <= r);
+            match (oka, okb) {
+                // both satisfy the request: in the band beats wastefully better, then cheaper
+                (true, true) => (ia, -ta.bpvf) > (ib, -tb.bpvf),
+                (true, false) => true,
+                (false, true) => false,
+                // neither: the closer figure
+                (false, false) => fa < fb,
+            }
+        } else {
+            match (ia, ib) {
+                (true, true) => ta.distortion.sted < tb.distortion.sted,
+                (true, false) => true,
+                (false, true) => false,
+                (false, false) => (ta.bpvf / r).ln().abs() < (tb.bpvf / r).ln().abs(),
+            }
+        }
+    }
+
+    fn outcome(&self, best: usize) -> Outcome {
+        if self.in_band(best) {
+            return Outcome::Met;
+        }
+        let v = self.request.figure(&self.trials[best]);
+        if !self.request.is_quality() {
+            Outcome::RateOutOfRange
+        } else if v <= self.request.value() {
+            Outcome::BetterThanRequested
+        } else {
+            Outcome::Unreachable
+        }
+    }
+
+    /// Run (or reuse) the trial of `c` at `step`; returns its index.
+    fn trial(&mut self, c: Config, step: f64) -> Result<usize, String> {
+        let step = step.clamp(self.opts.min_step, self.opts.max_step);
+        // steps closer than 1 % count as the same trial
+        if let Some(i) = self
+            .trials
+            .iter()
+            .position(|t| t.config == c && (t.step / step).ln().abs() < 0.01)
+        {
+            return Ok(i);
+        }
+        if !self.bases.contains_key(&c.bases) {
+            let p = prepare_basis(self.seq, c.bases)?;
+            self.basis_seconds += p.seconds;
+            self.bases.insert(c.bases, p);
+        }
+        let t = Instant::now();
+        let trial = Trial {
+            config: c,
+            step,
+            bases_used: 0,
+            bpvf: 0.0,
+            distortion: Distortion {
+                kg: 0.0,
+                sted: 0.0,
+                sted_s: 0.0,
+                sted_t: 0.0,
+                max_error: 0.0,
+                rms_error: 0.0,
+            },
+            seconds: 0.0,
+        };
+        let o = trial.options(self.base);
+        let mut enc = encode_with_basis(self.seq, &o, self.bases.get(&c.bases), |_, _| {})?;
+        // the encoder's restored frames are the decoder's output (see the module doc)
+        let d = distortion_with(&self.topo, &self.seq.frames, &enc.restored);
+        let n = self.seq.frames[0].len() as f64;
+        let f = (self.seq.frames.len() - 1) as f64;
+        let trial = Trial {
+            bases_used: enc.bases,
+            bpvf: enc.bytes.len() as f64 * 8.0 / (n * f),
+            distortion: d,
+            seconds: t.elapsed().as_secs_f64(),
+            ..trial
+        };
+        enc.restored = Vec::new();
+        enc.frames = Vec::new();
+        (self.on_trial)(&trial);
+        self.trials.push(trial);
+        self.encodes.push(Some(enc));
+        let i = self.trials.len() - 1;
+        self.forget_losers();
+        Ok(i)
+    }
+
+    /// Drop the encodes that can no longer be chosen (only the best of the trials so far can).
+    fn forget_losers(&mut self) {
+        let Some(best) = (0..self.trials.len())
+            .filter(|&i| self.encodes[i].is_some())
+            .reduce(|a, b| if self.better(b, a) { b } else { a })
+        else {
+            return;
+        };
+        for (i, e) in self.encodes.iter_mut().enumerate() {
+            if i != best {
+                *e = None;
+            }
+        }
+    }
+
+    /// Solve configuration `c` starting from the incumbent's step; give up after one trial
+    /// when that trial is worse than the incumbent on both rate and quality.
+    fn solve_against(&mut self, c: Config, incumbent: usize) -> Result<usize, String> {
+        let step = self.trials[incumbent].step;
+        let first = self.trial(c, step)?;
+        let (a, b) = (&self.trials[first], &self.trials[incumbent]);
+        let quality = |t: &Trial| match self.request {
+            Request::MaxKg(_) => t.distortion.kg,
+            _ => t.distortion.sted,
+        };
+        if a.bpvf >= b.bpvf && quality(a) >= quality(b) {
+            return Ok(first);
+        }
+        self.solve_from(c, first)
+    }
+
+    fn solve(&mut self, c: Config, step: f64) -> Result<usize, String> {
+        let first = self.trial(c, step)?;
+        self.solve_from(c, first)
+    }
+
+    /// The one-dimensional solve on log(step) for configuration `c`, given its first trial.
+    /// Returns the best trial of `c` (by [`Self::better`]).
+    fn solve_from(&mut self, c: Config, first: usize) -> Result<usize, String> {
+        let (xmin, xmax) = (self.opts.min_step.ln(), self.opts.max_step.ln());
+        // typical |d log(figure) / d log(step)| for the first extrapolation: the distortions
+        // are flat in the step (they approach a floor), the rate is steeper
+        let default_slope = if self.request.is_quality() { 0.15 } else { 0.6 };
+        let mut mine = vec![first];
+        let mut cur = first;
+        while mine.len() < self.opts.trials_per_config && self.trials.len() < self.opts.max_trials
+        {
+            if self.in_band(cur) {
+                break;
+            }
+            let pts: Vec<(f64, f64)> = mine
+                .iter()
+                .map(|&i| (self.trials[i].step.ln(), self.h(i)))
+                .collect();
+            let lo = pts
+                .iter()
+                .filter(|p| p.1 < 0.0)
+                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .copied();
+            let hi = pts
+                .iter()
+                .filter(|p| p.1 > 0.0)
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .copied();
+            let x = match (lo, hi) {
+                (Some(l), Some(h)) => {
+                    if h.0 - l.0 < 0.02 {
+                        break; // bracket collapsed: the figure jumps across the band
+                    }
+                    // secant inside the bracket, kept off its ends
+                    let t = (-l.1 / (h.1 - l.1)).clamp(0.15, 0.85);
+                    l.0 + t * (h.0 - l.0)
+                }
+                _ => {
+                    // one side only: extrapolate with the slope of the two nearest points
+                    let (x0, h0) = (self.trials[cur].step.ln(), self.h(cur));
+                    let slope = if pts.len() >= 2 {
+                        let mut by = pts.clone();
+                        by.sort_by(|a, b| (a.0 - x0).abs().total_cmp(&(b.0 - x0).abs()));
+                        let (p, q) = (by[0], by[1]);
+                        let s = (q.1 - p.1) / (q.0 - p.0);
+                        if s.is_finite() && s > 0.0 {
+                            s.max(0.02)
+                        } else {
+                            default_slope
+                        }
+                    } else {
+                        default_slope
+                    };
+                    // a figure that barely moves over a factor 4 in step: a floor or ceiling
+                    if pts.len() >= 2 {
+                        let spread = pts.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max)
+                            - pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+                        if spread >= 4f64.ln() && slope <= 0.025 {
+                            break;
+                        }
+                    }
+                    let dx = (-h0 / slope).clamp(-16f64.ln(), 16f64.ln());
+                    let x = (x0 + dx).clamp(xmin, xmax);
+                    if (x - x0).abs() < 1e-9 {
+                        break; // at the end of the step range
+                    }
+                    x
+                }
+            };
+            cur = self.trial(c, x.exp())?;
+            if mine.contains(&cur) {
+                break;
+            }
+            mine.push(cur);
+        }
+        Ok(mine
+            .iter()
+            .copied()
+            .reduce(|a, b| if self.better(b, a) { b } else { a })
+            .unwrap_or(first))
+    }
+}
