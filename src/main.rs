@@ -459,7 +459,7 @@ fn rate_controlled(
 ) -> Result<(encode::rate::RateControlled, bool), String> {
     use encode::rate::{search, Outcome, SearchOptions};
     let mut k = 0;
-    let rc = search(seq, request, base, &SearchOptions::default(), |t| {
+    let rc = search(seq, request, base, &SearchOptions::for_request(&request), |t| {
         k += 1;
         if verbose {
             eprintln!("  trial {k}: {}", trial_line(t));
@@ -499,9 +499,20 @@ fn rate_controlled(
             );
             best_effort
         }
-        Outcome::RateOutOfRange => {
+        Outcome::RateTooLow => {
+            let n = seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64;
+            let st = &rc.encoded.stats;
             eprintln!(
-                "gltf-sac: no setting lands within ±10 % of {want} bpvf on {}: the closest is {got:.3} bpvf; the file holds it",
+                "gltf-sac: {want} bpvf is below what SAC reaches on {}: its cheapest setting costs {got:.3} bpvf, {:.3} of it side information that does not shrink with the steps (per-component rigid rotations and centroids, residual corrections), {:.3} coefficients; the file holds that setting",
+                seq.name,
+                st.side_bits as f64 / n,
+                st.coefficient_bits as f64 / n,
+            );
+            best_effort
+        }
+        Outcome::QualitySaturated => {
+            eprintln!(
+                "gltf-sac: more than {got:.3} bpvf buys no better STED on {} (finer steps and more bases stop paying: a floor of the representation); the file holds that setting, below the requested {want} bpvf",
                 seq.name
             );
             best_effort

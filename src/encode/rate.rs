@@ -111,6 +111,8 @@ pub struct Trial {
     pub bases_used: usize,
     pub bpvf: f64,
     pub distortion: Distortion,
+    /// Vertex-frames the residual layer corrected.
+    pub corrected: usize,
     /// Wall-clock seconds of the encode and its scoring (basis excluded).
     pub seconds: f64,
 }
@@ -139,9 +141,13 @@ pub enum Outcome {
     BetterThanRequested,
     /// Quality request: no setting reaches it; the result is the best figure reached.
     Unreachable,
-    /// Size request: no setting lands in the band; the result is the trial whose rate is
-    /// closest to the request (in ratio).
-    RateOutOfRange,
+    /// Size request: even the cheapest setting searched costs more than the band's upper
+    /// edge (side information, which does not shrink with the steps, dominates); the result
+    /// is the cheapest trial.
+    RateTooLow,
+    /// Size request: the lowest STED found costs less than the band's lower edge (finer steps
+    /// and more bases stop paying); the result is that trial.
+    QualitySaturated,
 }
 
 /// Limits and candidate settings of the search. [`SearchOptions::default`] is what the CLI uses.
@@ -166,6 +172,8 @@ pub struct SearchOptions {
     pub max_error: Vec<Option<f64>>,
     /// Candidate rotation/stretch step ratios beside 1.
     pub ratios: Vec<f64>,
+    /// Trial encodes run at once (the candidates of one stage are independent).
+    pub threads: usize,
 }
 
 impl Default for SearchOptions {
@@ -175,13 +183,27 @@ impl Default for SearchOptions {
             min_step: 1.25e-4,
             max_step: 0.128,
             start_step: 2e-3,
-            trials_per_config: 6,
+            trials_per_config: 5,
             max_trials: 40,
             bases_factors: vec![0.5, 2.0],
             refresh: vec![0, 30],
             max_error: vec![None, Some(0.015)],
             ratios: vec![2.0, 0.5],
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
         }
+    }
+}
+
+impl SearchOptions {
+    /// The defaults, with finer residual thresholds for a KG request: the residual layer is
+    /// the setting that lowers KG most (it bounds every vertex's error), while it barely
+    /// lowers STED and costs rate when nothing asks for KG.
+    pub fn for_request(request: &Request) -> Self {
+        let mut o = SearchOptions::default();
+        if let Request::MaxKg(_) = request {
+            o.max_error = vec![None, Some(0.015), Some(0.0075), Some(0.004)];
+        }
+        o
     }
 }
 
@@ -255,33 +277,56 @@ pub fn search(
         opts.bases_factors
             .iter()
             .map(|&f| Config {
-                bases: ((l0 as f64 * f).round() as usize).clamp(1, n),
+                // l near n costs rate for nothing: the bases beyond n/2 are the noise band
+                bases: ((l0 as f64 * f).round() as usize).clamp(1, (n / 2).max(l0)),
                 ..start
             })
             .collect(),
         opts.ratios.iter().map(|&r| Config { ratio: r, ..start }).collect(),
     ];
     for (k, stage) in stages.iter().enumerate() {
+        // apply only this stage's setting on top of the incumbent
+        let inc = s.trials[best].config;
+        let mut cands: Vec<Config> = Vec::new();
         for cand in stage {
-            // apply only this stage's setting on top of the incumbent
-            let inc = s.trials[best].config;
             let c = match k {
                 0 => Config { refresh: cand.refresh, ..inc },
                 1 => Config { max_error: cand.max_error, ..inc },
                 2 => Config { bases: cand.bases, ..inc },
                 _ => Config { ratio: cand.ratio, ..inc },
             };
-            if c == inc || s.trials.iter().any(|t| t.config == c) {
+            if c == inc || cands.contains(&c) || s.trials.iter().any(|t| t.config == c) {
                 continue;
             }
-            if s.trials.len() >= opts.max_trials {
-                break;
+            // where the incumbent's layer corrected no vertex and its largest error stays
+            // below the candidate threshold, the candidate corrects none either: same stream
+            if k == 1
+                && s.trials[best].corrected == 0
+                && s.trials[best].distortion.max_error < 0.99 * c.max_error.unwrap_or(f64::INFINITY)
+            {
+                continue;
             }
-            let b = s.solve_against(c, best)?;
+            cands.push(c);
+        }
+        if cands.is_empty() || s.trials.len() + cands.len() > opts.max_trials {
+            continue;
+        }
+        // every candidate's first trial at the incumbent's step, concurrently
+        let step = s.trials[best].step;
+        let jobs: Vec<(Config, f64)> = cands.iter().map(|&c| (c, step)).collect();
+        let firsts = s.trials_batch(&jobs)?;
+        let incumbent = best;
+        for (&c, &first) in cands.iter().zip(&firsts) {
+            let b = s.solve_against(c, incumbent, first)?;
             if s.better(b, best) {
                 best = b;
             }
         }
+    }
+    // unreachable: the solve went to the finest step; find the cheaper knee where the
+    // figure is still within 2 % of the best reached
+    if request.is_quality() && s.outcome(best) == Outcome::Unreachable {
+        s.knee(best)?;
     }
     // the only encode still kept is the best trial of all (see `forget_losers`)
     if let Some(k) = s.encodes.iter().position(Option::is_some) {
@@ -302,6 +347,48 @@ pub fn search(
         basis_seconds: s.basis_seconds,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// One trial: encode `seq` with `c` at stretch step `step` on top of `base`, and score the
+/// encoder's restored frames (the decoder's output, see the module doc).
+fn run_trial(
+    seq: &Sequence,
+    base: &EncoderOptions,
+    topo: &StedTopology,
+    basis: &PreparedBasis,
+    c: Config,
+    step: f64,
+) -> Result<(Trial, Encoded), String> {
+    let t = Instant::now();
+    let mut trial = Trial {
+        config: c,
+        step,
+        bases_used: 0,
+        bpvf: 0.0,
+        distortion: Distortion {
+            kg: 0.0,
+            sted: 0.0,
+            sted_s: 0.0,
+            sted_t: 0.0,
+            max_error: 0.0,
+            rms_error: 0.0,
+        },
+        corrected: 0,
+        seconds: 0.0,
+    };
+    let o = trial.options(base);
+    let mut enc = encode_with_basis(seq, &o, Some(basis), |_, _| {})?;
+    let n = seq.frames[0].len() as f64;
+    let f = (seq.frames.len() - 1) as f64;
+    trial.distortion = distortion_with(topo, &seq.frames, &enc.restored);
+    trial.bases_used = enc.bases;
+    trial.bpvf = enc.bytes.len() as f64 * 8.0 / (n * f);
+    trial.corrected = enc.corrected_vertices;
+    trial.seconds = t.elapsed().as_secs_f64();
+    // only the bytes and the accounting are kept
+    enc.restored = Vec::new();
+    enc.frames = Vec::new();
+    Ok((trial, enc))
 }
 
 struct Searcher<'a, F: FnMut(&Trial)> {
@@ -356,99 +443,156 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
     }
 
-    /// Is trial `a` a better final answer than trial `b`?
-    fn better(&self, a: usize, b: usize) -> bool {
-        let (ta, tb) = (&self.trials[a], &self.trials[b]);
-        let (ia, ib) = (self.in_band(a), self.in_band(b));
+    /// Coarser steps of the best trial's configuration while the figure stays within 2 % of
+    /// the best (the file an unreachable request gets: near the best figure, not at any rate).
+    fn knee(&mut self, best: usize) -> Result<(), String> {
+        let c = self.trials[best].config;
+        let mut step = self.trials[best].step;
+        let limit = self.request.figure(&self.trials[best]) * 1.02;
+        for factor in [4.0, 4.0, 2.0] {
+            if self.trials.len() >= self.opts.max_trials + 3 || step >= self.opts.max_step {
+                break;
+            }
+            let i = self.trial(c, step * factor)?;
+            if self.request.figure(&self.trials[i]) <= limit {
+                step *= factor;
+            } else {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Does trial `i` satisfy the request's hard side: figure ≤ request for a quality, rate ≤
+    /// (1 + tolerance) × request for a size?
+    fn feasible(&self, i: usize) -> bool {
+        let t = &self.trials[i];
         let r = self.request.value();
         if self.request.is_quality() {
-            let (fa, fb) = (self.request.figure(ta), self.request.figure(tb));
-            let (oka, okb) = (fa <= r, fb <= r);
-            match (oka, okb) {
-                // both satisfy the request: in the band beats wastefully better, then cheaper
-                (true, true) => (ia, -ta.bpvf) > (ib, -tb.bpvf),
-                (true, false) => true,
-                (false, true) => false,
-                // neither: the closer figure
-                (false, false) => fa < fb,
-            }
+            self.request.figure(t) <= r
         } else {
-            match (ia, ib) {
-                (true, true) => ta.distortion.sted < tb.distortion.sted,
-                (true, false) => true,
-                (false, true) => false,
-                (false, false) => (ta.bpvf / r).ln().abs() < (tb.bpvf / r).ln().abs(),
+            t.bpvf <= (1.0 + self.tol()) * r
+        }
+    }
+
+    /// Is trial `a` a better final answer than trial `b`? Feasible beats infeasible; among
+    /// feasible trials the cheaper wins for a quality request and the lower STED for a size
+    /// request (a trial below the size band with a lower STED than one inside it dominates
+    /// it); among infeasible ones the closer figure.
+    fn better(&self, a: usize, b: usize) -> bool {
+        let (ta, tb) = (&self.trials[a], &self.trials[b]);
+        match (self.feasible(a), self.feasible(b)) {
+            (true, false) => true,
+            (false, true) => false,
+            (true, true) => {
+                if self.request.is_quality() {
+                    ta.bpvf < tb.bpvf
+                } else {
+                    ta.distortion.sted < tb.distortion.sted
+                }
+            }
+            (false, false) => {
+                let (fa, fb) = (self.request.figure(ta), self.request.figure(tb));
+                // a figure within 2 % of the other's at a lower rate wins (a floor is flat:
+                // do not pay for its last digits)
+                if self.request.is_quality() && fa <= 1.02 * fb && fb <= 1.02 * fa {
+                    ta.bpvf < tb.bpvf
+                } else {
+                    fa < fb
+                }
             }
         }
     }
 
     fn outcome(&self, best: usize) -> Outcome {
         if self.in_band(best) {
-            return Outcome::Met;
-        }
-        let v = self.request.figure(&self.trials[best]);
-        if !self.request.is_quality() {
-            Outcome::RateOutOfRange
-        } else if v <= self.request.value() {
-            Outcome::BetterThanRequested
+            Outcome::Met
+        } else if self.request.is_quality() {
+            if self.feasible(best) {
+                Outcome::BetterThanRequested
+            } else {
+                Outcome::Unreachable
+            }
+        } else if self.feasible(best) {
+            Outcome::QualitySaturated
         } else {
-            Outcome::Unreachable
+            Outcome::RateTooLow
         }
     }
 
     /// Run (or reuse) the trial of `c` at `step`; returns its index.
     fn trial(&mut self, c: Config, step: f64) -> Result<usize, String> {
-        let step = step.clamp(self.opts.min_step, self.opts.max_step);
-        // steps closer than 1 % count as the same trial
-        if let Some(i) = self
-            .trials
+        Ok(self.trials_batch(&[(c, step)])?[0])
+    }
+
+    /// Run (or reuse) several trials, up to [`SearchOptions::threads`] at once (each encode
+    /// is single-threaded and independent; the results are recorded in `jobs` order, so the
+    /// search is the same whatever the thread count). Returns their indices.
+    fn trials_batch(&mut self, jobs: &[(Config, f64)]) -> Result<Vec<usize>, String> {
+        let jobs: Vec<(Config, f64)> = jobs
             .iter()
-            .position(|t| t.config == c && (t.step / step).ln().abs() < 0.01)
-        {
-            return Ok(i);
-        }
-        if !self.bases.contains_key(&c.bases) {
-            let p = prepare_basis(self.seq, c.bases)?;
-            self.basis_seconds += p.seconds;
-            self.bases.insert(c.bases, p);
-        }
-        let t = Instant::now();
-        let trial = Trial {
-            config: c,
-            step,
-            bases_used: 0,
-            bpvf: 0.0,
-            distortion: Distortion {
-                kg: 0.0,
-                sted: 0.0,
-                sted_s: 0.0,
-                sted_t: 0.0,
-                max_error: 0.0,
-                rms_error: 0.0,
-            },
-            seconds: 0.0,
+            .map(|&(c, st)| (c, st.clamp(self.opts.min_step, self.opts.max_step)))
+            .collect();
+        // steps closer than 1 % count as the same trial
+        let existing = |trials: &[Trial], c: Config, st: f64| {
+            trials
+                .iter()
+                .position(|t| t.config == c && (t.step / st).ln().abs() < 0.01)
         };
-        let o = trial.options(self.base);
-        let mut enc = encode_with_basis(self.seq, &o, self.bases.get(&c.bases), |_, _| {})?;
-        // the encoder's restored frames are the decoder's output (see the module doc)
-        let d = distortion_with(&self.topo, &self.seq.frames, &enc.restored);
-        let n = self.seq.frames[0].len() as f64;
-        let f = (self.seq.frames.len() - 1) as f64;
-        let trial = Trial {
-            bases_used: enc.bases,
-            bpvf: enc.bytes.len() as f64 * 8.0 / (n * f),
-            distortion: d,
-            seconds: t.elapsed().as_secs_f64(),
-            ..trial
-        };
-        enc.restored = Vec::new();
-        enc.frames = Vec::new();
-        (self.on_trial)(&trial);
-        self.trials.push(trial);
-        self.encodes.push(Some(enc));
-        let i = self.trials.len() - 1;
-        self.forget_losers();
-        Ok(i)
+        let mut todo: Vec<(Config, f64)> = Vec::new();
+        for &(c, st) in &jobs {
+            if existing(&self.trials, c, st).is_none()
+                && !todo.iter().any(|&(d, u)| d == c && (u / st).ln().abs() < 0.01)
+            {
+                todo.push((c, st));
+            }
+        }
+        let threads = self.opts.threads.max(1);
+        // bases first (the eigen-solves are the costliest single items), then the encodes
+        let mut need: Vec<usize> = todo.iter().map(|j| j.0.bases).collect();
+        need.sort_unstable();
+        need.dedup();
+        need.retain(|l| !self.bases.contains_key(l));
+        for chunk in need.chunks(threads) {
+            let seq = self.seq;
+            let got: Vec<Result<PreparedBasis, String>> = std::thread::scope(|sc| {
+                let hs: Vec<_> = chunk
+                    .iter()
+                    .map(|&l| sc.spawn(move || prepare_basis(seq, l)))
+                    .collect();
+                hs.into_iter()
+                    .map(|h| h.join().unwrap_or_else(|_| Err("basis thread panicked".into())))
+                    .collect()
+            });
+            for p in got {
+                let p = p?;
+                self.basis_seconds += p.seconds;
+                self.bases.insert(p.requested, p);
+            }
+        }
+        for chunk in todo.chunks(threads) {
+            let (seq, base, topo, bases) = (self.seq, self.base, &self.topo, &self.bases);
+            let got: Vec<Result<(Trial, Encoded), String>> = std::thread::scope(|sc| {
+                let hs: Vec<_> = chunk
+                    .iter()
+                    .map(|&(c, st)| sc.spawn(move || run_trial(seq, base, topo, &bases[&c.bases], c, st)))
+                    .collect();
+                hs.into_iter()
+                    .map(|h| h.join().unwrap_or_else(|_| Err("trial thread panicked".into())))
+                    .collect()
+            });
+            for r in got {
+                let (trial, enc) = r?;
+                (self.on_trial)(&trial);
+                self.trials.push(trial);
+                self.encodes.push(Some(enc));
+                self.forget_losers();
+            }
+        }
+        Ok(jobs
+            .iter()
+            .map(|&(c, st)| existing(&self.trials, c, st).expect("every job was run"))
+            .collect())
     }
 
     /// Drop the encodes that can no longer be chosen (only the best of the trials so far can).
@@ -468,9 +612,12 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
 
     /// Solve configuration `c` starting from the incumbent's step; give up after one trial
     /// when that trial is worse than the incumbent on both rate and quality.
-    fn solve_against(&mut self, c: Config, incumbent: usize) -> Result<usize, String> {
-        let step = self.trials[incumbent].step;
-        let first = self.trial(c, step)?;
+    fn solve_against(
+        &mut self,
+        c: Config,
+        incumbent: usize,
+        first: usize,
+    ) -> Result<usize, String> {
         let (a, b) = (&self.trials[first], &self.trials[incumbent]);
         let quality = |t: &Trial| match self.request {
             Request::MaxKg(_) => t.distortion.kg,
@@ -479,21 +626,100 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         if a.bpvf >= b.bpvf && quality(a) >= quality(b) {
             return Ok(first);
         }
-        self.solve_from(c, first)
+        // predict where `c` lands at the request with the incumbent configuration's local
+        // slopes; solve on only when that beats the incumbent
+        if self.in_band(incumbent) && !self.in_band(first) {
+            let (rs, qs) = self.slopes(incumbent);
+            let (a, b) = (&self.trials[first], &self.trials[incumbent]);
+            let ln_q = |t: &Trial| quality(t).max(1e-300).ln();
+            let promising = if self.request.is_quality() {
+                // step change that brings a's figure to the aim, and a's rate there
+                let dx = -self.h(first) / qs;
+                (a.bpvf.ln() + rs * dx) < b.bpvf.ln()
+            } else {
+                let dx = (self.request.value().ln() - a.bpvf.ln()) / rs;
+                (ln_q(a) + qs * dx) < ln_q(b)
+            };
+            if !promising {
+                return Ok(first);
+            }
+        }
+        let prior = self.h_slope(incumbent);
+        self.solve_from(c, first, prior)
+    }
+
+    /// Local d log(bpvf)/d log(step) (negative) and d log(quality)/d log(step) (positive) at
+    /// trial `i`, from the two trials of its configuration nearest in step, or typical values.
+    fn slopes(&self, i: usize) -> (f64, f64) {
+        let t = &self.trials[i];
+        let quality = |t: &Trial| match self.request {
+            Request::MaxKg(_) => t.distortion.kg,
+            _ => t.distortion.sted,
+        };
+        let other = self
+            .trials
+            .iter()
+            .filter(|u| u.config == t.config && (u.step / t.step).ln().abs() > 0.05)
+            .min_by(|a, b| {
+                (a.step / t.step).ln().abs().total_cmp(&(b.step / t.step).ln().abs())
+            });
+        let (mut rs, mut qs) = match self.request {
+            Request::MaxKg(_) => (-0.6, 0.4),
+            _ => (-0.6, 0.2),
+        };
+        if let Some(u) = other {
+            let dx = (u.step / t.step).ln();
+            let r = (u.bpvf / t.bpvf).ln() / dx;
+            let q = (quality(u).max(1e-300) / quality(t).max(1e-300)).ln() / dx;
+            if r.is_finite() && r < -0.05 {
+                rs = r;
+            }
+            if q.is_finite() && q > 0.02 {
+                qs = q;
+            }
+        }
+        (rs, qs)
     }
 
     fn solve(&mut self, c: Config, step: f64) -> Result<usize, String> {
         let first = self.trial(c, step)?;
-        self.solve_from(c, first)
+        self.solve_from(c, first, None)
+    }
+
+    /// d h / d log(step) at trial `i` from its configuration's trials, if it has two.
+    fn h_slope(&self, i: usize) -> Option<f64> {
+        let t = &self.trials[i];
+        let u = self
+            .trials
+            .iter()
+            .enumerate()
+            .filter(|(_, u)| u.config == t.config && (u.step / t.step).ln().abs() > 0.05)
+            .min_by(|a, b| {
+                (a.1.step / t.step).ln().abs().total_cmp(&(b.1.step / t.step).ln().abs())
+            })?
+            .0;
+        let s = (self.h(u) - self.h(i)) / (self.trials[u].step / t.step).ln();
+        (s.is_finite() && s > 0.02).then_some(s)
     }
 
     /// The one-dimensional solve on log(step) for configuration `c`, given its first trial.
     /// Returns the best trial of `c` (by [`Self::better`]).
-    fn solve_from(&mut self, c: Config, first: usize) -> Result<usize, String> {
+    /// `prior`: d h / d log(step) to extrapolate with while `c` has one trial only (the
+    /// incumbent configuration's, which is closer than a typical value).
+    fn solve_from(
+        &mut self,
+        c: Config,
+        first: usize,
+        prior: Option<f64>,
+    ) -> Result<usize, String> {
         let (xmin, xmax) = (self.opts.min_step.ln(), self.opts.max_step.ln());
         // typical |d log(figure) / d log(step)| for the first extrapolation: the distortions
         // are flat in the step (they approach a floor), the rate is steeper
-        let default_slope = if self.request.is_quality() { 0.15 } else { 0.6 };
+        let default_slope = match self.request {
+            Request::MaxSted(_) => 0.2,
+            Request::MaxKg(_) => 0.4,
+            Request::Bpvf(_) => 0.6,
+        };
         let mut mine = vec![first];
         let mut cur = first;
         while mine.len() < self.opts.trials_per_config && self.trials.len() < self.opts.max_trials
@@ -538,7 +764,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                             default_slope
                         }
                     } else {
-                        default_slope
+                        prior.unwrap_or(default_slope)
                     };
                     // a figure that barely moves over a factor 4 in step: a floor or ceiling
                     if pts.len() >= 2 {
@@ -548,7 +774,9 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                             break;
                         }
                     }
-                    let dx = (-h0 / slope).clamp(-16f64.ln(), 16f64.ln());
+                    // a measured slope is trusted further than a typical one
+                    let reach = if pts.len() >= 2 { 16f64.ln() } else { 8f64.ln() };
+                    let dx = (-h0 / slope).clamp(-reach, reach);
                     let x = (x0 + dx).clamp(xmin, xmax);
                     if (x - x0).abs() < 1e-9 {
                         break; // at the end of the step range

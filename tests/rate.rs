@@ -1,0 +1,160 @@
+//! Rate control (src/encode/rate.rs) on the generated samples: each request lands inside its
+//! tolerance band, the chosen stream decodes to exactly the figures the search measured, and a
+//! request below what SAC reaches is reported as such, quickly. On the classic sequences (when
+//! ../shared/data is present) one request per kind on the two shortest clips.
+
+use std::path::PathBuf;
+
+use gltf_sac::encode::rate::{search, Outcome, RateControlled, Request, SearchOptions};
+use gltf_sac::encode::EncoderOptions;
+use gltf_sac::input::{self, Sequence};
+use gltf_sac::metrics;
+use sac_decoder::stream::Decoder;
+
+fn sample(obj: &str, cache: &str) -> Sequence {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    input::load(Some(&root.join(obj)), root.join(cache).to_str().unwrap()).unwrap()
+}
+
+fn run(seq: &Sequence, req: Request) -> RateControlled {
+    search(
+        seq,
+        req,
+        &EncoderOptions::default(),
+        &SearchOptions::for_request(&req),
+        |_| {},
+    )
+    .unwrap()
+}
+
+/// The figure of `req` measured on the decoder's output of the chosen stream.
+fn decoded_figure(seq: &Sequence, rc: &RateControlled, req: Request) -> f64 {
+    let frames = Decoder::from_parts(&rc.encoded.bytes, &seq.frames[0], &seq.triangles)
+        .unwrap()
+        .decode_all()
+        .unwrap();
+    let d = metrics::distortion(&seq.frames, &frames, &seq.triangles);
+    // the search scored the encoder's restored frames: they must be the decoder's
+    assert_eq!(d, rc.trial().distortion, "decoded figures differ from the trial's");
+    let bpvf = rc.encoded.bytes.len() as f64 * 8.0
+        / (seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64);
+    match req {
+        Request::MaxSted(_) => d.sted,
+        Request::MaxKg(_) => d.kg,
+        Request::Bpvf(_) => bpvf,
+    }
+}
+
+fn assert_met(seq: &Sequence, req: Request) {
+    let rc = run(seq, req);
+    let got = decoded_figure(seq, &rc, req);
+    let want = req.value();
+    assert_eq!(
+        rc.outcome,
+        Outcome::Met,
+        "{}: {req:?} gave {got} after {} trials",
+        seq.name,
+        rc.trials.len()
+    );
+    if req.is_quality() {
+        assert!(
+            got <= want && got >= 0.9 * want,
+            "{}: {req:?} achieved {got}",
+            seq.name
+        );
+    } else {
+        assert!(
+            (got / want - 1.0).abs() <= 0.1,
+            "{}: {req:?} achieved {got}",
+            seq.name
+        );
+    }
+    // the options reported are the ones that produced the stream
+    let again = gltf_sac::encode::encode(seq, &rc.options, |_, _| {}).unwrap();
+    assert_eq!(again.bytes, rc.encoded.bytes, "{}: {req:?}", seq.name);
+}
+
+#[test]
+fn quality_requests_land_in_their_band() {
+    let twist = sample("twist.obj", "twist.pc2");
+    assert_met(&twist, Request::MaxSted(0.005));
+    assert_met(&twist, Request::MaxKg(0.5));
+    let wave = sample("wave.obj", "wave.mdd");
+    assert_met(&wave, Request::MaxSted(0.01));
+}
+
+#[test]
+fn size_requests_land_within_ten_percent() {
+    let twist = sample("twist.obj", "twist.pc2");
+    assert_met(&twist, Request::Bpvf(2.0));
+    let wave = sample("wave.obj", "wave.mdd");
+    assert_met(&wave, Request::Bpvf(4.0));
+}
+
+#[test]
+fn an_unreachable_quality_is_reported_with_the_best_figure() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let req = Request::MaxSted(1e-5);
+    let rc = run(&twist, req);
+    assert_eq!(rc.outcome, Outcome::Unreachable);
+    let got = decoded_figure(&twist, &rc, req);
+    assert!(got > 1e-5);
+    // the best reported is the best of every trial (within the 2 % the search allows to save rate)
+    let best = rc
+        .trials
+        .iter()
+        .map(|t| t.distortion.sted)
+        .fold(f64::INFINITY, f64::min);
+    assert!(got <= 1.02 * best, "chose STED {got}, best trial {best}");
+    // found out quickly, not by trying everything
+    assert!(rc.trials.len() <= 20, "{} trials", rc.trials.len());
+}
+
+#[test]
+fn bad_requests_are_errors() {
+    let twist = sample("twist.obj", "twist.pc2");
+    for req in [
+        Request::MaxSted(0.0),
+        Request::MaxKg(-1.0),
+        Request::Bpvf(f64::NAN),
+    ] {
+        let e = search(
+            &twist,
+            req,
+            &EncoderOptions::default(),
+            &SearchOptions::default(),
+            |_| {},
+        )
+        .err()
+        .expect("an error");
+        assert!(e.contains("positive"), "{e}");
+    }
+}
+
+#[test]
+fn classic_sequences_meet_a_request_of_each_kind() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/sequences");
+    // horse-collapse (53 frames) and cow (204 frames, 2904 vertices) are the cheapest to encode
+    for (name, req) in [
+        ("horse-collapse", Request::Bpvf(0.5)),
+        ("cow", Request::MaxKg(2.0)),
+        ("horse-collapse", Request::MaxKg(4.0)),
+    ] {
+        let d = dir.join(name);
+        let pc2 = d.join(format!("{name}.pc2"));
+        if !pc2.exists() {
+            println!("SKIPPED: {} not found", pc2.display());
+            continue;
+        }
+        let seq = input::load(Some(&d.join(format!("{name}.ref.obj"))), pc2.to_str().unwrap())
+            .unwrap();
+        let rc = run(&seq, req);
+        let got = decoded_figure(&seq, &rc, req);
+        println!(
+            "{name}: {req:?}: {got:.4} in {} trials, {:.1} s",
+            rc.trials.len(),
+            rc.seconds
+        );
+        assert_eq!(rc.outcome, Outcome::Met, "{name}: {req:?} gave {got}");
+    }
+}
