@@ -27,7 +27,9 @@ fn cpu_seconds() -> f64 {
 fn parse_requests(s: &str) -> Vec<Request> {
     s.split(',')
         .map(|r| {
-            let (k, v) = r.split_once('=').expect("requests look like sted=0.04,kg=1,bpvf=0.5");
+            let (k, v) = r
+                .split_once('=')
+                .expect("requests look like sted=0.04,kg=1,bpvf=0.5");
             let v: f64 = v.parse().expect("request value");
             match k {
                 "sted" => Request::MaxSted(v),
@@ -59,8 +61,8 @@ fn main() {
         return;
     }
     let names = ["chicken-crossing", "dance", "cow", "horse-collapse"];
-    println!("| sequence | request | outcome | chosen | bpvf | KG % | STED | max err | trials | wall s | CPU s |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| sequence | request | outcome | chosen | bpvf | KG % | STED | max err | corrected | trials | wall s | CPU s |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for name in names {
         if only.as_deref().is_some_and(|o| o != name) {
             continue;
@@ -91,11 +93,14 @@ fn main() {
             let cpu = cpu_seconds() - cpu0;
             let t = rc.trial();
             // the claim the search rests on: decoding the chosen stream gives the same figures
-            let mut dec =
-                Decoder::from_parts(&rc.encoded.bytes, &seq.frames[0], &seq.triangles).expect("open");
+            let mut dec = Decoder::from_parts(&rc.encoded.bytes, &seq.frames[0], &seq.triangles)
+                .expect("open");
             let frames = dec.decode_all().expect("decode");
             let d = metrics::distortion_with(&topo, &seq.frames, &frames);
-            assert_eq!(d, t.distortion, "{name}: decoded figures differ from the trial's");
+            assert_eq!(
+                d, t.distortion,
+                "{name}: decoded figures differ from the trial's"
+            );
             let outcome = match rc.outcome {
                 Outcome::Met => "met",
                 Outcome::BetterThanRequested => "better (coarsest setting)",
@@ -105,18 +110,20 @@ fn main() {
             };
             let c = t.config;
             println!(
-                "| {name} | {} {} | {outcome} | l={} rot={:.2e} str={:.2e} refresh={} residual={} | {:.3} | {:.3} | {:.4} | {:.4} | {} | {:.1} | {:.1} |",
+                "| {name} | {} {} | {outcome} | l={} rot={:.2e} str={:.2e} refresh={} residual={} | {:.3} | {:.3} | {:.4} | {:.4} | {:.1} % | {} | {:.1} | {:.1} |",
                 req.name(),
                 req.value(),
                 t.bases_used,
                 t.step * c.ratio,
                 t.step,
                 c.refresh,
-                c.max_error.map_or("off".into(), |e| format!("{e}")),
+                c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
                 t.bpvf,
                 t.distortion.kg,
                 t.distortion.sted,
                 t.distortion.max_error,
+                100.0 * t.corrected as f64
+                    / (seq.frames[0].len() * (seq.frames.len() - 1)) as f64,
                 rc.trials.len(),
                 rc.seconds,
                 cpu

@@ -330,7 +330,9 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         return Err("usage: gltf-sac [OPTIONS] IN.glb OUT.glb, or --mesh REF.obj IN.pc2 OUT.glb (see --help)".into());
     };
     let request = a.request();
-    if request.is_some() && (a.step.is_some() || a.rotation_step.is_some() || a.stretch_step.is_some()) {
+    if request.is_some()
+        && (a.step.is_some() || a.rotation_step.is_some() || a.stretch_step.is_some())
+    {
         return Err("rate control (--max-sted, --max-kg, --bpvf, -q) chooses the steps itself: drop --step, --rotation-step and --stretch-step".into());
     }
     if a.mesh.is_none() && is_gltf(input) {
@@ -430,20 +432,21 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
 }
 
 /// Describe one trial's settings and figures on one line.
-fn trial_line(t: &encode::rate::Trial) -> String {
+fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
     let c = &t.config;
     format!(
-        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, refresh {}, residual {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.2} s",
+        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, refresh {}, residual {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
         t.bases_used,
         if t.bases_used != c.bases { format!(" (of {})", c.bases) } else { String::new() },
         t.step * c.ratio,
         t.step,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
-        c.max_error.map_or("off".to_string(), |e| format!("{:.1} %", e * 100.0)),
+        c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
         t.bpvf,
         t.distortion.kg,
         t.distortion.sted,
         t.distortion.max_error,
+        100.0 * t.corrected as f64 / vertex_frames.max(1) as f64,
         t.seconds
     )
 }
@@ -459,12 +462,19 @@ fn rate_controlled(
 ) -> Result<(encode::rate::RateControlled, bool), String> {
     use encode::rate::{search, Outcome, SearchOptions};
     let mut k = 0;
-    let rc = search(seq, request, base, &SearchOptions::for_request(&request), |t| {
-        k += 1;
-        if verbose {
-            eprintln!("  trial {k}: {}", trial_line(t));
-        }
-    })?;
+    let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+    let rc = search(
+        seq,
+        request,
+        base,
+        &SearchOptions::for_request(&request),
+        |t| {
+            k += 1;
+            if verbose {
+                eprintln!("  trial {k}: {}", trial_line(t, vf));
+            }
+        },
+    )?;
     let t = rc.trial();
     let got = request.figure(t);
     let want = request.value();
@@ -474,8 +484,15 @@ fn rate_controlled(
         want,
         got,
         (got / want - 1.0) * 100.0,
-        trial_line(t)
+        trial_line(t, vf)
     );
+    let share = t.corrected as f64 / vf.max(1) as f64;
+    if share > 0.2 {
+        eprintln!(
+            "  note: the residual layer corrects {:.0} % of the vertex-frames: most of this rate is explicit vertex corrections, not the spectral code",
+            share * 100.0
+        );
+    }
     eprintln!(
         "  {} trials in {:.1} s (bases {:.1} s)",
         rc.trials.len(),
@@ -486,7 +503,7 @@ fn rate_controlled(
         Outcome::Met => true,
         Outcome::BetterThanRequested => {
             eprintln!(
-                "  note: even the coarsest setting searched gives {} {got:.4}, better than requested; this is the cheapest such file",
+                "  note: no setting searched lands in [0.9, 1] x {want}; the cheapest one that meets the request gives {} {got:.4}",
                 request.name()
             );
             true

@@ -1,7 +1,8 @@
 //! Rate control (src/encode/rate.rs) on the generated samples: each request lands inside its
 //! tolerance band, the chosen stream decodes to exactly the figures the search measured, and a
 //! request below what SAC reaches is reported as such, quickly. On the classic sequences (when
-//! ../shared/data is present) one request per kind on the two shortest clips.
+//! ../shared/data is present; `--ignored`, it takes minutes) one request per kind on the two
+//! cheapest clips.
 
 use std::path::PathBuf;
 
@@ -35,7 +36,11 @@ fn decoded_figure(seq: &Sequence, rc: &RateControlled, req: Request) -> f64 {
         .unwrap();
     let d = metrics::distortion(&seq.frames, &frames, &seq.triangles);
     // the search scored the encoder's restored frames: they must be the decoder's
-    assert_eq!(d, rc.trial().distortion, "decoded figures differ from the trial's");
+    assert_eq!(
+        d,
+        rc.trial().distortion,
+        "decoded figures differ from the trial's"
+    );
     let bpvf = rc.encoded.bytes.len() as f64 * 8.0
         / (seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64);
     match req {
@@ -131,7 +136,11 @@ fn bad_requests_are_errors() {
     }
 }
 
+/// Minutes on the shared machine (each search is 10–25 trial encodes of a full sequence), so
+/// not part of the default run: `cargo test --release --test rate -- --ignored`. The whole
+/// corpus table is `cargo run --release --example rate_bench` (BENCHMARKS.md).
 #[test]
+#[ignore]
 fn classic_sequences_meet_a_request_of_each_kind() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/sequences");
     // horse-collapse (53 frames) and cow (204 frames, 2904 vertices) are the cheapest to encode
@@ -146,8 +155,11 @@ fn classic_sequences_meet_a_request_of_each_kind() {
             println!("SKIPPED: {} not found", pc2.display());
             continue;
         }
-        let seq = input::load(Some(&d.join(format!("{name}.ref.obj"))), pc2.to_str().unwrap())
-            .unwrap();
+        let seq = input::load(
+            Some(&d.join(format!("{name}.ref.obj"))),
+            pc2.to_str().unwrap(),
+        )
+        .unwrap();
         let rc = run(&seq, req);
         let got = decoded_figure(&seq, &rc, req);
         println!(

@@ -20,9 +20,19 @@
 //!    (a distortion floor: the representation's, not the quantizer's), or at the step range's
 //!    ends;
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
-//!    step: refresh interval, residual threshold, l, step ratio; a configuration whose first
-//!    trial is worse on both rate and quality than the incumbent is dropped after that one
-//!    trial.
+//!    step: refresh interval, residual threshold, l, step ratio. The candidates of one stage
+//!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
+//!    fixed order: the result does not depend on the thread count). A candidate is dropped
+//!    after that first trial when it is worse on both rate and quality than the incumbent, or
+//!    when the incumbent configuration's local slopes predict it cannot beat the incumbent
+//!    at the requested figure;
+//! 3. a quality request still outside its band: a solve on log(residual threshold) at the
+//!    best trial's step, down to [`SearchOptions::min_residual`] (the residual layer bounds
+//!    every vertex's error, so it reaches low KG and, at a high rate, low STED where the
+//!    spectral part has a floor; the CLI says how many vertex-frames it corrects);
+//! 4. a quality request that is still out of reach: coarser steps of the best configuration
+//!    while the figure stays within 2 % of the best reached (the file it gets is near the best
+//!    figure, not at any rate).
 //!
 //! A quality request is met when the achieved figure is ≤ the request and ≥ (1 − tolerance) ×
 //! the request (not wastefully better); a size request when the rate is within ± tolerance.
@@ -33,7 +43,7 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
-use super::{encode_with_basis, prepare_basis, EncoderOptions, Encoded, PreparedBasis};
+use super::{encode_with_basis, prepare_basis, Encoded, EncoderOptions, PreparedBasis};
 use crate::input::Sequence;
 use crate::metrics::{distortion_with, Distortion, StedTopology};
 
@@ -83,7 +93,10 @@ impl Request {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(format!("rate control: the requested {} must be a positive number, not {v}", self.name()))
+            Err(format!(
+                "rate control: the requested {} must be a positive number, not {v}",
+                self.name()
+            ))
         }
     }
 }
@@ -136,8 +149,9 @@ impl Trial {
 pub enum Outcome {
     /// Within the tolerance band.
     Met,
-    /// Quality request: even the coarsest setting searched is better than the band's lower
-    /// edge; the result is the cheapest trial that satisfies the request.
+    /// Quality request: no trial landed inside the band (the figure jumps across it, or even
+    /// the coarsest setting is better than its lower edge); the result is the cheapest trial
+    /// that satisfies the request.
     BetterThanRequested,
     /// Quality request: no setting reaches it; the result is the best figure reached.
     Unreachable,
@@ -172,6 +186,9 @@ pub struct SearchOptions {
     pub max_error: Vec<Option<f64>>,
     /// Candidate rotation/stretch step ratios beside 1.
     pub ratios: Vec<f64>,
+    /// Finest residual threshold a quality request may escalate to (fraction of the
+    /// diagonal): below it the layer codes nearly every vertex, a position codec, not SAC.
+    pub min_residual: f64,
     /// Trial encodes run at once (the candidates of one stage are independent).
     pub threads: usize,
 }
@@ -184,11 +201,12 @@ impl Default for SearchOptions {
             max_step: 0.128,
             start_step: 2e-3,
             trials_per_config: 5,
-            max_trials: 40,
+            max_trials: 30,
             bases_factors: vec![0.5, 2.0],
             refresh: vec![0, 30],
             max_error: vec![None, Some(0.015)],
             ratios: vec![2.0, 0.5],
+            min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
         }
     }
@@ -272,8 +290,20 @@ pub fn search(
     let mut best = s.solve(start, opts.start_step)?;
     // coordinate descent: each setting in turn, the others at the incumbent's
     let stages: [Vec<Config>; 4] = [
-        opts.refresh.iter().map(|&r| Config { refresh: r, ..start }).collect(),
-        opts.max_error.iter().map(|&e| Config { max_error: e, ..start }).collect(),
+        opts.refresh
+            .iter()
+            .map(|&r| Config {
+                refresh: r,
+                ..start
+            })
+            .collect(),
+        opts.max_error
+            .iter()
+            .map(|&e| Config {
+                max_error: e,
+                ..start
+            })
+            .collect(),
         opts.bases_factors
             .iter()
             .map(|&f| Config {
@@ -282,7 +312,10 @@ pub fn search(
                 ..start
             })
             .collect(),
-        opts.ratios.iter().map(|&r| Config { ratio: r, ..start }).collect(),
+        opts.ratios
+            .iter()
+            .map(|&r| Config { ratio: r, ..start })
+            .collect(),
     ];
     for (k, stage) in stages.iter().enumerate() {
         // apply only this stage's setting on top of the incumbent
@@ -290,10 +323,22 @@ pub fn search(
         let mut cands: Vec<Config> = Vec::new();
         for cand in stage {
             let c = match k {
-                0 => Config { refresh: cand.refresh, ..inc },
-                1 => Config { max_error: cand.max_error, ..inc },
-                2 => Config { bases: cand.bases, ..inc },
-                _ => Config { ratio: cand.ratio, ..inc },
+                0 => Config {
+                    refresh: cand.refresh,
+                    ..inc
+                },
+                1 => Config {
+                    max_error: cand.max_error,
+                    ..inc
+                },
+                2 => Config {
+                    bases: cand.bases,
+                    ..inc
+                },
+                _ => Config {
+                    ratio: cand.ratio,
+                    ..inc
+                },
             };
             if c == inc || cands.contains(&c) || s.trials.iter().any(|t| t.config == c) {
                 continue;
@@ -321,6 +366,14 @@ pub fn search(
             if s.better(b, best) {
                 best = b;
             }
+        }
+    }
+    // a quality request still outside its band: the residual threshold is the setting that
+    // moves the figures most at a given step (it bounds every vertex), solve on it
+    if request.is_quality() && !s.in_band(best) && s.trials.len() < opts.max_trials {
+        let b = s.solve_knob(s.trials[best].config, best, None, Knob::Residual)?;
+        if s.better(b, best) {
+            best = b;
         }
     }
     // unreachable: the solve went to the finest step; find the cheaper knee where the
@@ -389,6 +442,15 @@ fn run_trial(
     enc.restored = Vec::new();
     enc.frames = Vec::new();
     Ok((trial, enc))
+}
+
+/// The setting a one-dimensional solve moves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Knob {
+    /// The stretch step (the rotation step follows at the configuration's ratio).
+    Step,
+    /// The residual layer's threshold.
+    Residual,
 }
 
 struct Searcher<'a, F: FnMut(&Trial)> {
@@ -542,7 +604,9 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         let mut todo: Vec<(Config, f64)> = Vec::new();
         for &(c, st) in &jobs {
             if existing(&self.trials, c, st).is_none()
-                && !todo.iter().any(|&(d, u)| d == c && (u / st).ln().abs() < 0.01)
+                && !todo
+                    .iter()
+                    .any(|&(d, u)| d == c && (u / st).ln().abs() < 0.01)
             {
                 todo.push((c, st));
             }
@@ -561,7 +625,10 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                     .map(|&l| sc.spawn(move || prepare_basis(seq, l)))
                     .collect();
                 hs.into_iter()
-                    .map(|h| h.join().unwrap_or_else(|_| Err("basis thread panicked".into())))
+                    .map(|h| {
+                        h.join()
+                            .unwrap_or_else(|_| Err("basis thread panicked".into()))
+                    })
                     .collect()
             });
             for p in got {
@@ -575,10 +642,15 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             let got: Vec<Result<(Trial, Encoded), String>> = std::thread::scope(|sc| {
                 let hs: Vec<_> = chunk
                     .iter()
-                    .map(|&(c, st)| sc.spawn(move || run_trial(seq, base, topo, &bases[&c.bases], c, st)))
+                    .map(|&(c, st)| {
+                        sc.spawn(move || run_trial(seq, base, topo, &bases[&c.bases], c, st))
+                    })
                     .collect();
                 hs.into_iter()
-                    .map(|h| h.join().unwrap_or_else(|_| Err("trial thread panicked".into())))
+                    .map(|h| {
+                        h.join()
+                            .unwrap_or_else(|_| Err("trial thread panicked".into()))
+                    })
                     .collect()
             });
             for r in got {
@@ -661,7 +733,10 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             .iter()
             .filter(|u| u.config == t.config && (u.step / t.step).ln().abs() > 0.05)
             .min_by(|a, b| {
-                (a.step / t.step).ln().abs().total_cmp(&(b.step / t.step).ln().abs())
+                (a.step / t.step)
+                    .ln()
+                    .abs()
+                    .total_cmp(&(b.step / t.step).ln().abs())
             });
         let (mut rs, mut qs) = match self.request {
             Request::MaxKg(_) => (-0.6, 0.4),
@@ -695,7 +770,10 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             .enumerate()
             .filter(|(_, u)| u.config == t.config && (u.step / t.step).ln().abs() > 0.05)
             .min_by(|a, b| {
-                (a.1.step / t.step).ln().abs().total_cmp(&(b.1.step / t.step).ln().abs())
+                (a.1.step / t.step)
+                    .ln()
+                    .abs()
+                    .total_cmp(&(b.1.step / t.step).ln().abs())
             })?
             .0;
         let s = (self.h(u) - self.h(i)) / (self.trials[u].step / t.step).ln();
@@ -706,30 +784,47 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// Returns the best trial of `c` (by [`Self::better`]).
     /// `prior`: d h / d log(step) to extrapolate with while `c` has one trial only (the
     /// incumbent configuration's, which is closer than a typical value).
-    fn solve_from(
+    fn solve_from(&mut self, c: Config, first: usize, prior: Option<f64>) -> Result<usize, String> {
+        self.solve_knob(c, first, prior, Knob::Step)
+    }
+
+    /// The one-dimensional solve on log(knob) from trial `first` (of configuration `c`):
+    /// the step at `c`, or the residual threshold at `first`'s step.
+    fn solve_knob(
         &mut self,
         c: Config,
         first: usize,
         prior: Option<f64>,
+        knob: Knob,
     ) -> Result<usize, String> {
-        let (xmin, xmax) = (self.opts.min_step.ln(), self.opts.max_step.ln());
-        // typical |d log(figure) / d log(step)| for the first extrapolation: the distortions
-        // are flat in the step (they approach a floor), the rate is steeper
-        let default_slope = match self.request {
-            Request::MaxSted(_) => 0.2,
-            Request::MaxKg(_) => 0.4,
-            Request::Bpvf(_) => 0.6,
+        let (xmin, xmax) = match knob {
+            Knob::Step => (self.opts.min_step.ln(), self.opts.max_step.ln()),
+            Knob::Residual => (self.opts.min_residual.ln(), 0.05f64.ln()),
+        };
+        let fixed_step = self.trials[first].step;
+        let x_of = |t: &Trial| match knob {
+            Knob::Step => t.step.ln(),
+            Knob::Residual => t.config.max_error.unwrap_or(0.05).ln(),
+        };
+        // typical |d log(figure) / d log(knob)| for the first extrapolation: the distortions
+        // are flat in the step (they approach a floor), the rate is steeper; the residual
+        // threshold moves KG most
+        let default_slope = match (knob, self.request) {
+            (Knob::Step, Request::MaxSted(_)) => 0.2,
+            (Knob::Step, Request::MaxKg(_)) => 0.4,
+            (Knob::Step, Request::Bpvf(_)) => 0.6,
+            (Knob::Residual, Request::MaxSted(_)) => 0.3,
+            (Knob::Residual, _) => 0.6,
         };
         let mut mine = vec![first];
         let mut cur = first;
-        while mine.len() < self.opts.trials_per_config && self.trials.len() < self.opts.max_trials
-        {
+        while mine.len() < self.opts.trials_per_config && self.trials.len() < self.opts.max_trials {
             if self.in_band(cur) {
                 break;
             }
             let pts: Vec<(f64, f64)> = mine
                 .iter()
-                .map(|&i| (self.trials[i].step.ln(), self.h(i)))
+                .map(|&i| (x_of(&self.trials[i]), self.h(i)))
                 .collect();
             let lo = pts
                 .iter()
@@ -752,7 +847,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                 }
                 _ => {
                     // one side only: extrapolate with the slope of the two nearest points
-                    let (x0, h0) = (self.trials[cur].step.ln(), self.h(cur));
+                    let (x0, h0) = (x_of(&self.trials[cur]), self.h(cur));
                     let slope = if pts.len() >= 2 {
                         let mut by = pts.clone();
                         by.sort_by(|a, b| (a.0 - x0).abs().total_cmp(&(b.0 - x0).abs()));
@@ -775,7 +870,11 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                         }
                     }
                     // a measured slope is trusted further than a typical one
-                    let reach = if pts.len() >= 2 { 16f64.ln() } else { 8f64.ln() };
+                    let reach = if pts.len() >= 2 {
+                        16f64.ln()
+                    } else {
+                        8f64.ln()
+                    };
                     let dx = (-h0 / slope).clamp(-reach, reach);
                     let x = (x0 + dx).clamp(xmin, xmax);
                     if (x - x0).abs() < 1e-9 {
@@ -784,7 +883,16 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                     x
                 }
             };
-            cur = self.trial(c, x.exp())?;
+            cur = match knob {
+                Knob::Step => self.trial(c, x.exp())?,
+                Knob::Residual => self.trial(
+                    Config {
+                        max_error: Some(x.exp()),
+                        ..c
+                    },
+                    fixed_step,
+                )?,
+            };
             if mine.contains(&cur) {
                 break;
             }
