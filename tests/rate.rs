@@ -170,3 +170,22 @@ fn classic_sequences_meet_a_request_of_each_kind() {
         assert_eq!(rc.outcome, Outcome::Met, "{name}: {req:?} gave {got}");
     }
 }
+
+#[test]
+fn the_choice_does_not_depend_on_the_thread_count() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let req = Request::MaxKg(0.5);
+    let go = |threads| {
+        let o = SearchOptions {
+            threads,
+            ..SearchOptions::for_request(&req)
+        };
+        search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
+    };
+    let (a, b) = (go(1), go(3));
+    assert_eq!(a.encoded.bytes, b.encoded.bytes);
+    assert_eq!(a.trials.len(), b.trials.len());
+    for (x, y) in a.trials.iter().zip(&b.trials) {
+        assert_eq!((x.config, x.step, x.bpvf), (y.config, y.step, y.bpvf));
+    }
+}

@@ -219,7 +219,7 @@ impl SearchOptions {
     pub fn for_request(request: &Request) -> Self {
         let mut o = SearchOptions::default();
         if let Request::MaxKg(_) = request {
-            o.max_error = vec![None, Some(0.015), Some(0.0075), Some(0.004)];
+            o.max_error = vec![None, Some(0.015), Some(0.0075)];
         }
         o
     }
@@ -278,7 +278,11 @@ pub fn search(
         encodes: Vec::new(),
         on_trial,
         basis_seconds: 0.0,
+        limit: opts.max_trials,
     };
+    // a quality request keeps trials for the residual-threshold solve after the stages
+    let reserve = if request.is_quality() { 5 } else { 0 };
+    s.limit = opts.max_trials.saturating_sub(reserve);
     let n = seq.frames[0].len();
     let l0 = base.bases.clamp(1, n);
     let start = Config {
@@ -353,7 +357,7 @@ pub fn search(
             }
             cands.push(c);
         }
-        if cands.is_empty() || s.trials.len() + cands.len() > opts.max_trials {
+        if cands.is_empty() || s.trials.len() + cands.len() > s.limit {
             continue;
         }
         // every candidate's first trial at the incumbent's step, concurrently
@@ -370,6 +374,7 @@ pub fn search(
     }
     // a quality request still outside its band: the residual threshold is the setting that
     // moves the figures most at a given step (it bounds every vertex), solve on it
+    s.limit = opts.max_trials;
     if request.is_quality() && !s.in_band(best) && s.trials.len() < opts.max_trials {
         let b = s.solve_knob(s.trials[best].config, best, None, Knob::Residual)?;
         if s.better(b, best) {
@@ -465,6 +470,8 @@ struct Searcher<'a, F: FnMut(&Trial)> {
     encodes: Vec<Option<Encoded>>,
     on_trial: F,
     basis_seconds: f64,
+    /// Trials the current phase may run up to (the stages leave some for the last solves).
+    limit: usize,
 }
 
 impl<F: FnMut(&Trial)> Searcher<'_, F> {
@@ -818,9 +825,21 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         };
         let mut mine = vec![first];
         let mut cur = first;
-        while mine.len() < self.opts.trials_per_config && self.trials.len() < self.opts.max_trials {
+        while mine.len() < self.opts.trials_per_config && self.trials.len() < self.limit {
             if self.in_band(cur) {
                 break;
+            }
+            // a quality request already met, where a coarser setting of this solve cost more
+            // (the residual layer corrects more vertices than the coarser step saves): going
+            // coarser cannot get cheaper
+            if self.request.is_quality() && self.feasible(cur) {
+                let t = &self.trials[cur];
+                if mine.iter().any(|&i| {
+                    let u = &self.trials[i];
+                    x_of(u) > x_of(t) && u.bpvf >= t.bpvf
+                }) {
+                    break;
+                }
             }
             let pts: Vec<(f64, f64)> = mine
                 .iter()
