@@ -147,7 +147,7 @@ struct EncodeArgs {
     /// best effort: where SAC cannot reach its STED the best file reached is written, exit
     /// status 0. On dance (201 frames, 7061 vertices) they give 0.053 / 0.104 / 0.659 bpvf at
     /// STED 0.049 / 0.039 / 0.025 (KG 3.0 / 2.0 / 0.93 %); on the sample twist 1.07–1.09 bpvf at
-    /// STED 0.023 / 0.040 / 0.025 (a 354-vertex mesh: side information sets the rate). README.md,
+    /// STED 0.023 / 0.039 / 0.025 (a 354-vertex mesh: side information sets the rate). README.md,
     /// "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
