@@ -11,23 +11,12 @@
 mod process;
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input;
-use process::peak_rss_mib;
+use process::{peak_rss_mib, thread_cpu_seconds as cpu};
 use sac_decoder::basis::Basis;
 use sac_decoder::mesh::Topology;
 use sac_decoder::stream::Decoder;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// CPU seconds of the calling thread.
-fn cpu() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
 
 /// (CPU seconds, wall seconds, result) of `f`.
 fn timed<T>(f: impl FnOnce() -> T) -> (f64, f64, T) {

@@ -1,6 +1,7 @@
 //! Process measurements shared by the benchmark examples.
 
 /// Peak resident memory of this process (VmHWM), MiB; NaN where /proc is unavailable.
+#[allow(dead_code)] // each example includes this file and uses what it needs
 pub fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -10,4 +11,17 @@ pub fn peak_rss_mib() -> f64 {
                 .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
         })
         .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// CPU seconds of the calling thread (what the speed targets mean: a busy machine inflates
+/// wall time, not CPU time).
+#[allow(dead_code)] // each example includes this file and uses what it needs
+pub fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }

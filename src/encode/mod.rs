@@ -5,6 +5,7 @@
 //! quantization → the decoder's own reconstruction of the frame (closed loop), and finally
 //! entropy coding of the whole clip ([`code`]).
 
+pub mod analyse;
 pub mod code;
 pub mod gradient;
 pub mod polar;
@@ -233,38 +234,23 @@ pub fn encode(
                 .transpose()
             })
             .collect();
-        for (j, t) in seq.triangles.iter().enumerate() {
-            let p = t.map(|v| Vector3::from(reference[v as usize]));
-            let q = t.map(|v| Vector3::from(target[v as usize]));
-            bad[j] = true;
-            if let Some(jm) = gradient::deformation_gradient(&p, &q) {
-                let gt = &rigid_t[recon.topology.component[t[0] as usize] as usize];
-                let (u, pm) = polar::polar_right(&(gt * jm));
-                let w = log_map(&u);
-                if w.norm() <= MAX_ROTATION && pm.determinant() > 0.0 {
-                    bad[j] = false;
-                    let s = pm - Matrix3::identity();
-                    let vals = [
-                        w[0],
-                        w[1],
-                        w[2],
-                        s[(0, 0)],
-                        s[(1, 1)],
-                        s[(2, 2)],
-                        s[(0, 1)],
-                        s[(0, 2)],
-                        s[(1, 2)],
-                    ];
-                    for (x, v) in vals.iter().enumerate() {
-                        f[(j, x)] = if x < 3 {
-                            *v
-                        } else {
-                            v.clamp(-MAX_STRETCH, MAX_STRETCH)
-                        };
-                    }
-                }
-            }
-        }
+        // J from the reference to the target with the component's rotation removed is the
+        // gradient to the target rotated back: rotate the vertices once, not every triangle's J
+        let rotated: Vec<[f64; 3]> = target
+            .iter()
+            .enumerate()
+            .map(|(v, q)| {
+                let gt = &rigid_t[recon.topology.component[v] as usize];
+                (gt * Vector3::from(*q)).into()
+            })
+            .collect();
+        analyse::analyse_frame(analyse::FrameAnalysis {
+            reference,
+            target: &rotated,
+            triangles: &seq.triangles,
+            functions: f.as_mut(),
+            bad: &mut bad,
+        });
         replaced += fill_bad(&mut f, &bad, &neighbours);
         let centroids = recon.topology.centroids(&target);
         timings.gradients += tg.elapsed().as_secs_f64();

@@ -4,42 +4,123 @@
 //! is almost every triangle, and an SVD otherwise, where for det J < 0 the smallest singular
 //! direction is flipped so U stays proper and P takes the negative eigenvalue.
 
+// Lane loops index several per-lane arrays by the same lane number.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::Matrix3;
+
+pub use super::gradient::Mat3Lanes;
 
 /// Returns (U, P) with J = U P, Uᵀ U = I, det U = +1, P = Pᵀ.
 pub fn polar_right(j: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    if newton_schulz_applies(j) {
+        let mut x: Mat3Lanes<1> = std::array::from_fn(|k| [j[(k / 3, k % 3)]]);
+        if newton_schulz(&mut x, [true])[0] {
+            return from_factor(Matrix3::from_fn(|r, c| x[3 * r + c][0]), j);
+        }
+    }
+    polar_fallback(j)
+}
+
+/// Whether J is orientation-preserving and far enough from singular for the iterations:
+/// det J > 10⁻⁶ ‖J‖³.
+#[inline(always)]
+pub fn newton_schulz_applies(j: &Matrix3<f64>) -> bool {
     let det = j.determinant();
     let scale = j.norm();
-    if det > 1e-6 * scale * scale * scale {
-        if let Some(u) = newton_schulz(j).or_else(|| newton(j)) {
-            let p = u.transpose() * j;
-            return (u, (p + p.transpose()) * 0.5);
+    det > 1e-6 * scale * scale * scale
+}
+
+/// (U, sym(Uᵀ J)) for the rotation U of J's polar decomposition.
+#[inline(always)]
+pub fn from_factor(u: Matrix3<f64>, j: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let p = u.transpose() * j;
+    (u, (p + p.transpose()) * 0.5)
+}
+
+/// [`polar_right`] where Newton–Schulz does not apply or failed: scaled Newton for
+/// orientation-preserving J, the SVD otherwise.
+pub fn polar_fallback(j: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    if newton_schulz_applies(j) {
+        if let Some(u) = newton(j) {
+            return from_factor(u, j);
         }
     }
     polar_svd(j)
 }
 
-/// Newton–Schulz iteration X ← X + X (I − XᵀX) / 2: multiplications only, no inverse, square
-/// root or division. It converges quadratically to the orthogonal polar factor while
-/// ‖I − XᵀX‖ < 1; it is used when ‖I − JᵀJ‖_F < 1/2, which is the common case (the encoder
-/// takes gradients between consecutive frames with the rigid motion removed), and returns
-/// `None` otherwise (then the scaled Newton iteration runs).
-fn newton_schulz(j: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let mut x = *j;
+/// Newton–Schulz iteration X ← X + X (I − XᵀX) / 2 in every lane where `active`: multiplications
+/// only, no inverse, square root or division. It converges quadratically to the orthogonal
+/// polar factor while ‖I − XᵀX‖ < 1; a lane is given up (false in the result) once
+/// ‖I − XᵀX‖_F ≥ 1/2 (or NaN), which is rare: the encoder takes gradients between consecutive
+/// frames with the rigid motion removed. Callers pass only orientation-preserving J (see
+/// [`newton_schulz_applies`]), so the factor reached is a proper rotation. Lanes that
+/// converge early keep stepping until all have (a step at an orthogonal X changes it by
+/// rounding only), so a lane's result depends on its batch only in the last bits.
+#[inline(always)]
+pub fn newton_schulz<const L: usize>(x: &mut Mat3Lanes<L>, active: [bool; L]) -> [bool; L] {
+    let mut live = active;
+    let mut done = [false; L];
     for _ in 0..12 {
-        let e = Matrix3::identity() - x.transpose() * x;
-        let e2 = e.norm_squared();
-        // also catches NaN
-        if e2.partial_cmp(&0.25) != Some(std::cmp::Ordering::Less) {
-            return None;
+        let mut e2 = [0.0; L];
+        let mut e = [[0.0; L]; 6];
+        for l in 0..L {
+            // E = I − XᵀX is symmetric: six dot products of X's columns (xx yy zz xy xz yz)
+            let col = |c: usize| [x[c][l], x[3 + c][l], x[6 + c][l]];
+            let (c0, c1, c2) = (col(0), col(1), col(2));
+            let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+            let s = [
+                1.0 - dot(c0, c0),
+                1.0 - dot(c1, c1),
+                1.0 - dot(c2, c2),
+                -dot(c0, c1),
+                -dot(c0, c2),
+                -dot(c1, c2),
+            ];
+            e2[l] = s[0] * s[0]
+                + s[1] * s[1]
+                + s[2] * s[2]
+                + 2.0 * (s[3] * s[3] + s[4] * s[4] + s[5] * s[5]);
+            for k in 0..6 {
+                e[k][l] = s[k];
+            }
         }
-        x += x * e * 0.5;
-        // the step just taken leaves an error near ¾‖E‖² ≤ 1e-16
-        if e2 < 1e-16 {
-            return Some(x);
+        let mut all = true;
+        for l in 0..L {
+            // `<` is false for NaN
+            live[l] &= e2[l] < 0.25;
+            if !live[l] {
+                // keep the arithmetic of the other lanes away from overflow
+                for (k, v) in x.iter_mut().enumerate() {
+                    v[l] = if k % 4 == 0 { 1.0 } else { 0.0 };
+                }
+                for v in e.iter_mut() {
+                    v[l] = 0.0;
+                }
+            }
+        }
+        for l in 0..L {
+            let em = [
+                [e[0][l], e[3][l], e[4][l]],
+                [e[3][l], e[1][l], e[5][l]],
+                [e[4][l], e[5][l], e[2][l]],
+            ];
+            for r in 0..3 {
+                let xr = [x[3 * r][l], x[3 * r + 1][l], x[3 * r + 2][l]];
+                for c in 0..3 {
+                    x[3 * r + c][l] +=
+                        (xr[0] * em[0][c] + xr[1] * em[1][c] + xr[2] * em[2][c]) * 0.5;
+                }
+            }
+            // the step just taken leaves an error near ¾‖E‖² ≤ 1e-16
+            done[l] |= live[l] && e2[l] < 1e-16;
+            all &= done[l] || !live[l];
+        }
+        if all {
+            break;
         }
     }
-    None
+    std::array::from_fn(|l| live[l] && done[l])
 }
 
 /// X⁻ᵀ = cof(X) / det X, the cofactor columns being cross products of X's columns; `None`
@@ -173,7 +254,7 @@ mod tests {
             let j = r.into_inner() * s;
             // small stretches take the Newton–Schulz path, large ones the scaled Newton path
             assert_eq!(
-                newton_schulz(&j).is_some(),
+                newton_schulz(&mut std::array::from_fn(|k| [j[(k / 3, k % 3)]]), [true])[0],
                 stretch <= 0.2,
                 "stretch {stretch}"
             );
