@@ -1,6 +1,7 @@
-//! Per-stage CPU time of the encoder's per-triangle path on real frames (dance by default):
-//! deformation gradient, polar decomposition, log map, each over every triangle of every
-//! consecutive frame pair.
+//! CPU time of the encoder's per-triangle analysis on real frames (dance by default), over
+//! every triangle of every consecutive frame pair: one triangle at a time by stage
+//! (deformation gradient, polar decomposition, log map), then the batched SIMD-lane path the
+//! encoder uses (`encode::analyse`).
 //!
 //!     cargo run --release --example gradient_profile -- [MESH.obj CACHE.pc2]
 
@@ -81,7 +82,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "batched analysis (gradient + polar + log): {:.3} ms/frame",
         (t5 - t4) * 1000.0 / f as f64
     );
-    pieces(&pos, tris);
     let per = |s: f64| s * 1000.0 / f as f64;
     println!(
         "{}: {} triangles, {} frame pairs; ms/frame: gradient {:.3}, polar {:.3}, log {:.3}",
@@ -93,52 +93,4 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         per(t3 - t2)
     );
     Ok(())
-}
-
-struct Pieces<'a> {
-    pos: &'a [Vec<[f64; 3]>],
-    tris: &'a [[u32; 3]],
-    ns: bool,
-}
-impl pulp::WithSimd for Pieces<'_> {
-    type Output = (f64, usize, usize);
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> (f64, usize, usize) {
-        const L: usize = 4;
-        let mut acc = 0.0;
-        let (mut conv, mut tot) = (0, 0);
-        for i in 1..self.pos.len() {
-            let (r, t) = (&self.pos[i - 1], &self.pos[i]);
-            for start in (0..self.tris.len() - L).step_by(L) {
-                let gather = |pos: &[[f64; 3]]| -> gradient::Corners<L> {
-                    std::array::from_fn(|c| {
-                        std::array::from_fn(|d| {
-                            std::array::from_fn(|l| pos[self.tris[start + l][c] as usize][d])
-                        })
-                    })
-                };
-                let (mut j, ok) = gradient::deformation_gradients(&gather(r), &gather(t));
-                if self.ns {
-                    let c = polar::newton_schulz(&mut j, ok);
-                    conv += c.iter().filter(|&&x| x).count();
-                    tot += L;
-                }
-                acc += j[0][0] + j[4][1] + j[8][2] + j[3][3];
-            }
-        }
-        (acc, conv, tot)
-    }
-}
-
-#[allow(dead_code)]
-pub fn pieces(pos: &[Vec<[f64; 3]>], tris: &[[u32; 3]]) {
-    for ns in [false, true] {
-        let t = cpu();
-        let (acc, conv, tot) = pulp::Arch::new().dispatch(Pieces { pos, tris, ns });
-        println!(
-            "gather+gradients{}: {:.3} s total ({acc:.1}), NS converged {conv} of {tot}",
-            if ns { "+NS" } else { "" },
-            cpu() - t
-        );
-    }
 }
