@@ -30,6 +30,56 @@ pub struct SparseCholesky {
     col_ptr: Vec<u32>,
     row_idx: Vec<u32>,
     perm: Option<(Vec<u32>, Vec<u32>)>,
+    /// 1 / L_jj: the substitutions multiply instead of dividing.
+    inv_diag: Vec<f64>,
+}
+
+/// Forward (L y = b) then backward (Lᵀ x = y) substitution over padded rows `[x, y, z, 0]`.
+struct Substitution<'a> {
+    col_ptr: &'a [u32],
+    row_idx: &'a [u32],
+    values: &'a [f64],
+    inv_diag: &'a [f64],
+    x: &'a mut [[f64; 4]],
+}
+
+impl pulp::WithSimd for Substitution<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Substitution {
+            col_ptr,
+            row_idx,
+            values,
+            inv_diag,
+            x,
+        } = self;
+        let n = inv_diag.len();
+        for j in 0..n {
+            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+            let d = inv_diag[j];
+            let xj = x[j].map(|c| c * d);
+            x[j] = xj;
+            for (&i, &lij) in row_idx[a + 1..b].iter().zip(&values[a + 1..b]) {
+                let xi = &mut x[i as usize];
+                for c in 0..4 {
+                    xi[c] -= lij * xj[c];
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+            let mut acc = x[j];
+            for (&i, &lij) in row_idx[a + 1..b].iter().zip(&values[a + 1..b]) {
+                let xi = x[i as usize];
+                for c in 0..4 {
+                    acc[c] -= lij * xi[c];
+                }
+            }
+            let d = inv_diag[j];
+            x[j] = acc.map(|c| c * d);
+        }
+    }
 }
 
 impl SparseCholesky {
@@ -86,7 +136,7 @@ impl SparseCholesky {
                 values.len()
             )));
         }
-        let col_ptr = l.col_ptr().iter().map(|&p| p as u32).collect();
+        let col_ptr: Vec<u32> = l.col_ptr().iter().map(|&p| p as u32).collect();
         let row_idx = l.row_idx().iter().map(|&i| i as u32).collect();
         let perm = symbolic.perm().map(|p| {
             let (fwd, inv) = p.arrays();
@@ -95,8 +145,10 @@ impl SparseCholesky {
                 inv.iter().map(|&i| i as u32).collect(),
             )
         });
+        let inv_diag = (0..n).map(|j| 1.0 / values[col_ptr[j] as usize]).collect();
         Ok(SparseCholesky {
             symbolic,
+            inv_diag,
             values,
             n,
             col_ptr,
@@ -116,48 +168,37 @@ impl SparseCholesky {
 
     /// rhs ← A⁻¹ rhs for three right-hand sides stored interleaved (one `[x, y, z]` per row):
     /// the same simplicial forward and backward substitution, but each nonzero of L is
-    /// visited once for all three coordinates.
-    pub fn solve3_in_place(&self, rhs: &mut [[f64; 3]], work: &mut Vec<[f64; 3]>) {
-        let (col_ptr, row_idx) = (&self.col_ptr, &self.row_idx);
-        let n = self.n;
+    /// visited once for all three coordinates, which sit in one padded 4-lane row so a
+    /// nonzero costs one vector multiply and subtract (pulp compiles the loops for the
+    /// machine's SIMD width; separate multiplies and subtracts, so the same bits at any width).
+    /// `work` is scratch, reused between calls.
+    pub fn solve3_in_place(&self, rhs: &mut [[f64; 3]], work: &mut Vec<[f64; 4]>) {
         work.clear();
+        let pad = |r: [f64; 3]| [r[0], r[1], r[2], 0.0];
         match &self.perm {
-            Some((fwd, _)) => work.extend(fwd.iter().map(|&f| rhs[f as usize])),
-            None => work.extend_from_slice(rhs),
+            Some((fwd, _)) => work.extend(fwd.iter().map(|&f| pad(rhs[f as usize]))),
+            None => work.extend(rhs.iter().map(|&r| pad(r))),
         }
-        let x = work.as_mut_slice();
-        let v = &self.values;
-        for j in 0..n {
-            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
-            let d = v[a];
-            let xj = [x[j][0] / d, x[j][1] / d, x[j][2] / d];
-            x[j] = xj;
-            for (&i, &lij) in row_idx[a + 1..b].iter().zip(&v[a + 1..b]) {
-                let xi = &mut x[i as usize];
-                xi[0] -= lij * xj[0];
-                xi[1] -= lij * xj[1];
-                xi[2] -= lij * xj[2];
-            }
-        }
-        for j in (0..n).rev() {
-            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
-            let mut acc = x[j];
-            for (&i, &lij) in row_idx[a + 1..b].iter().zip(&v[a + 1..b]) {
-                let xi = x[i as usize];
-                acc[0] -= lij * xi[0];
-                acc[1] -= lij * xi[1];
-                acc[2] -= lij * xi[2];
-            }
-            let d = v[a];
-            x[j] = [acc[0] / d, acc[1] / d, acc[2] / d];
-        }
+        pulp::Arch::new().dispatch(Substitution {
+            col_ptr: &self.col_ptr,
+            row_idx: &self.row_idx,
+            values: &self.values,
+            inv_diag: &self.inv_diag,
+            x: work.as_mut_slice(),
+        });
+        let x = work.as_slice();
+        let unpad = |r: [f64; 4]| [r[0], r[1], r[2]];
         match &self.perm {
             Some((_, inv)) => {
                 for (r, &i) in rhs.iter_mut().zip(inv.iter()) {
-                    *r = x[i as usize];
+                    *r = unpad(x[i as usize]);
                 }
             }
-            None => rhs.copy_from_slice(x),
+            None => {
+                for (r, &xr) in rhs.iter_mut().zip(x) {
+                    *r = unpad(xr);
+                }
+            }
         }
     }
 

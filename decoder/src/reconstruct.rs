@@ -6,7 +6,7 @@
 use crate::basis::Basis;
 use crate::mesh::Topology;
 use crate::poisson::PoissonSolver;
-use crate::rotation::exp_map;
+use crate::rotation::{exp_map, exp_map_lanes};
 use crate::DecodeError;
 use nalgebra::{Matrix3, Vector3};
 
@@ -104,6 +104,70 @@ impl pulp::WithSimd for Synthesis<'_> {
                 }
             }
             r0 = r1;
+        }
+    }
+}
+
+/// Per triangle J = R_c · U (I + S): U = exp of the mean of its corners' rotation vectors, S the
+/// mean of their stretches, R_c its component's rigid rotation. Triangles go in batches of
+/// [`TRIANGLE_LANES`] written over lanes (pulp compiles them for the machine's SIMD width);
+/// each lane runs the one-triangle sequence of plain multiplies and adds, so the bits do not
+/// depend on the width, the batch or the platform.
+struct TriangleGradients<'a> {
+    /// Per compact vertex its nine functions (row-major copy of g).
+    rows: &'a [[f64; FUNCTIONS]],
+    corners: &'a [[u32; 3]],
+    component: &'a [u32],
+    rigid: &'a [Matrix3<f64>],
+    out: &'a mut [Matrix3<f64>],
+}
+
+/// Triangles per batch of [`TriangleGradients`].
+const TRIANGLE_LANES: usize = 4;
+
+impl pulp::WithSimd for TriangleGradients<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        const L: usize = TRIANGLE_LANES;
+        let m = self.corners.len();
+        let mut start = 0;
+        while start < m {
+            // a short last batch repeats its last triangle in the spare lanes
+            let tri = |l: usize| (start + l).min(m - 1);
+            let mut f = [[0.0; L]; FUNCTIONS];
+            for l in 0..L {
+                let c = self.corners[tri(l)];
+                let (a, b, d) = (
+                    &self.rows[c[0] as usize],
+                    &self.rows[c[1] as usize],
+                    &self.rows[c[2] as usize],
+                );
+                for x in 0..FUNCTIONS {
+                    f[x][l] = (a[x] + b[x] + d[x]) * (1.0 / 3.0);
+                }
+            }
+            let u = exp_map_lanes(&[f[0], f[1], f[2]]);
+            // U (I + S) = U + U S, S = [[xx xy xz] [xy yy yz] [xz yz zz]]
+            let s = [[3, 6, 7], [6, 4, 8], [7, 8, 5]];
+            let mut up = [[0.0; L]; 9];
+            for l in 0..L {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        up[3 * i + j][l] = u[3 * i + j][l]
+                            + (u[3 * i][l] * f[s[0][j]][l]
+                                + u[3 * i + 1][l] * f[s[1][j]][l]
+                                + u[3 * i + 2][l] * f[s[2][j]][l]);
+                    }
+                }
+            }
+            for l in 0..L.min(m - start) {
+                let r = &self.rigid[self.component[start + l] as usize];
+                self.out[start + l] = Matrix3::from_fn(|i, j| {
+                    r[(i, 0)] * up[j][l] + r[(i, 1)] * up[3 + j][l] + r[(i, 2)] * up[6 + j][l]
+                });
+            }
+            start += L;
         }
     }
 }
@@ -297,20 +361,13 @@ impl Reconstructor {
                 row[x] = *v as f64;
             }
         }
-        let g = &self.vertex_rows;
-        for ((out, c), &comp) in self
-            .gradients
-            .iter_mut()
-            .zip(&self.corner_rows)
-            .zip(&self.triangle_component)
-        {
-            let (a, b, d) = (&g[c[0] as usize], &g[c[1] as usize], &g[c[2] as usize]);
-            let f: [f64; FUNCTIONS] = std::array::from_fn(|x| (a[x] + b[x] + d[x]) * (1.0 / 3.0));
-            let u = exp_map(Vector3::new(f[0], f[1], f[2]));
-            // U (I + S) = U + U S
-            let up = u + u * stretch_matrix(&f[3..]);
-            *out = rigid[comp as usize] * up;
-        }
+        pulp::Arch::new().dispatch(TriangleGradients {
+            rows: &self.vertex_rows,
+            corners: &self.corner_rows,
+            component: &self.triangle_component,
+            rigid: &rigid,
+            out: &mut self.gradients,
+        });
         Ok(&self.gradients)
     }
 

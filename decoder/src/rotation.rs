@@ -2,6 +2,9 @@
 //! logarithm maps of SO(3). The log map returns |ω| ≤ π; at exactly π the sign of the axis
 //! is chosen deterministically (first non-zero component positive).
 
+// Lane loops index several per-lane arrays by the same lane number.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix3, Vector3};
 
 /// Below this θ² the Rodrigues coefficients come from their series.
@@ -57,24 +60,60 @@ pub fn exp_series(t2: f64) -> (f64, f64) {
 /// so faster and the same bits on every platform whatever its libm.
 #[inline]
 pub fn exp_map(w: Vector3<f64>) -> Matrix3<f64> {
-    let t2 = w.norm_squared();
-    let (a, b) = exp_coefficients(t2);
-    let (x, y, z) = (w.x, w.y, w.z);
-    let d = 1.0 - b * t2;
-    let (bx, by) = (b * x, b * y);
-    let (bxy, bxz, byz) = (bx * y, bx * z, by * z);
-    let (ax, ay, az) = (a * x, a * y, a * z);
-    Matrix3::new(
-        d + bx * x,
-        bxy - az,
-        bxz + ay,
-        bxy + az,
-        d + by * y,
-        byz - ax,
-        bxz - ay,
-        byz + ax,
-        d + b * z * z,
-    )
+    let r = exp_map_lanes(&[[w.x], [w.y], [w.z]]);
+    Matrix3::from_fn(|i, j| r[3 * i + j][0])
+}
+
+/// [`exp_map`] of L rotation vectors at once, `w[d][lane]` → row-major `r[3 * row + col][lane]`:
+/// every lane runs exactly the one-vector sequence, so the decoder's batched per-triangle
+/// assembly vectorizes it and still gets the same bits. Lanes past the series' range take
+/// sin and cos one at a time.
+#[inline(always)]
+pub fn exp_map_lanes<const L: usize>(w: &[[f64; L]; 3]) -> [[f64; L]; 9] {
+    let mut t2 = [0.0; L];
+    let mut a = [0.0; L];
+    let mut b = [0.0; L];
+    let mut near = [true; L];
+    let mut far = false;
+    for l in 0..L {
+        let (x, y, z) = (w[0][l], w[1][l], w[2][l]);
+        t2[l] = x * x + y * y + z * z;
+        (a[l], b[l]) = exp_series(t2[l]);
+        // `<` is false for NaN, which then goes through sin/cos and stays NaN
+        near[l] = t2[l] < SERIES_LIMIT;
+        far |= !near[l];
+    }
+    if far {
+        for l in 0..L {
+            if !near[l] {
+                (a[l], b[l]) = exp_coefficients(t2[l]);
+            }
+        }
+    }
+    let mut r = [[0.0; L]; 9];
+    for l in 0..L {
+        let (x, y, z) = (w[0][l], w[1][l], w[2][l]);
+        let (a, b) = (a[l], b[l]);
+        let d = 1.0 - b * t2[l];
+        let (bx, by) = (b * x, b * y);
+        let (bxy, bxz, byz) = (bx * y, bx * z, by * z);
+        let (ax, ay, az) = (a * x, a * y, a * z);
+        let m = [
+            d + bx * x,
+            bxy - az,
+            bxz + ay,
+            bxy + az,
+            d + by * y,
+            byz - ax,
+            bxz - ay,
+            byz + ax,
+            d + b * z * z,
+        ];
+        for k in 0..9 {
+            r[k][l] = m[k];
+        }
+    }
+    r
 }
 
 /// Inverse of [`exp_map`] for a proper rotation matrix (det +1, orthonormal).
