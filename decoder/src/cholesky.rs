@@ -179,13 +179,7 @@ impl SparseCholesky {
             Some((fwd, _)) => work.extend(fwd.iter().map(|&f| pad(rhs[f as usize]))),
             None => work.extend(rhs.iter().map(|&r| pad(r))),
         }
-        pulp::Arch::new().dispatch(Substitution {
-            col_ptr: &self.col_ptr,
-            row_idx: &self.row_idx,
-            values: &self.values,
-            inv_diag: &self.inv_diag,
-            x: work.as_mut_slice(),
-        });
+        self.solve_permuted_in_place(work);
         let x = work.as_slice();
         let unpad = |r: [f64; 4]| [r[0], r[1], r[2]];
         match &self.perm {
@@ -200,6 +194,29 @@ impl SparseCholesky {
                 }
             }
         }
+    }
+
+    /// Where row i of the matrix sits in the factor's (fill-reducing) order: callers that
+    /// assemble right-hand sides straight into that order use
+    /// [`solve_permuted_in_place`](Self::solve_permuted_in_place) and skip two permutations.
+    pub fn factor_position(&self, i: usize) -> usize {
+        match &self.perm {
+            Some((_, inv)) => inv[i] as usize,
+            None => i,
+        }
+    }
+
+    /// x ← A⁻¹ x for three right-hand sides in padded rows `[x, y, z, 0]` that are already in
+    /// the factor's order (row k holds matrix row i with [`factor_position`](Self::factor_position)(i) = k).
+    pub fn solve_permuted_in_place(&self, x: &mut [[f64; 4]]) {
+        assert_eq!(x.len(), self.n, "right-hand side rows");
+        pulp::Arch::new().dispatch(Substitution {
+            col_ptr: &self.col_ptr,
+            row_idx: &self.row_idx,
+            values: &self.values,
+            inv_diag: &self.inv_diag,
+            x,
+        });
     }
 
     /// rhs ← A⁻¹ rhs (any number of columns).

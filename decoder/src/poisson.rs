@@ -19,8 +19,9 @@ use nalgebra::{Matrix3, Vector3};
 pub struct PoissonSolver {
     /// Per triangle weight (dimensionless; see [`triangle_weights`]).
     weights: Vec<f64>,
-    /// Unknown index of each vertex, or u32::MAX for anchors (and isolated vertices).
-    unknown: Vec<u32>,
+    /// Row of each vertex's unknown in the Cholesky factor's order, or u32::MAX for anchors
+    /// (and isolated vertices).
+    slot: Vec<u32>,
     free_count: usize,
     llt: Option<SparseCholesky>,
 }
@@ -91,9 +92,16 @@ impl PoissonSolver {
         } else {
             Some(SparseCholesky::from_lower_triplets(free_count, &trip)?)
         };
+        let slot = unknown
+            .iter()
+            .map(|&u| match (&llt, u) {
+                (Some(llt), u) if u != u32::MAX => llt.factor_position(u as usize) as u32,
+                _ => u32::MAX,
+            })
+            .collect();
         Ok(PoissonSolver {
             weights,
-            unknown,
+            slot,
             free_count,
             llt,
         })
@@ -113,43 +121,55 @@ impl PoissonSolver {
         gradients: &[Matrix3<f64>],
         out: &mut Vec<[f64; 3]>,
     ) {
-        let mut acc = vec![[0.0f64; 3]; self.free_count];
+        // right-hand side in the factor's order, padded rows (see SparseCholesky)
+        let mut acc = vec![[0.0f64; 4]; self.free_count];
+        let sub = |a: [f64; 3], b: [f64; 3]| Vector3::new(a[0] - b[0], a[1] - b[1], a[2] - b[2]);
         for ((t, &w), j) in topology.triangles.iter().zip(&self.weights).zip(gradients) {
-            for &(i, k) in &EDGES {
-                let (va, vb) = (t[i] as usize, t[k] as usize);
-                let (pa, pb) = (reference[va], reference[vb]);
-                let d = Vector3::new(pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]);
-                let e = j * d * w;
-                let (a, b) = (self.unknown[va], self.unknown[vb]);
-                if b != u32::MAX {
-                    let r = &mut acc[b as usize];
+            let p = t.map(|v| reference[v as usize]);
+            // edge e_ik = w J (p_k − p_i) adds to row k and subtracts from row i; the three edge
+            // vectors sum to zero, so e_20 = −(e_01 + e_12) and two products suffice
+            let e01 = j * sub(p[1], p[0]) * w;
+            let e12 = j * sub(p[2], p[1]) * w;
+            let rows = [-(e01 * 2.0) - e12, e01 - e12, e01 + e12 * 2.0];
+            let slots = t.map(|v| self.slot[v as usize]);
+            for (r, &s) in rows.iter().zip(&slots) {
+                if s != u32::MAX {
+                    let a = &mut acc[s as usize];
                     for c in 0..3 {
-                        r[c] += e[c];
-                        if a == u32::MAX {
-                            r[c] += w * pa[c];
-                        }
+                        a[c] += r[c];
                     }
                 }
-                if a != u32::MAX {
-                    let r = &mut acc[a as usize];
-                    for c in 0..3 {
-                        r[c] -= e[c];
-                        if b == u32::MAX {
-                            r[c] += w * pb[c];
+            }
+            if slots.contains(&u32::MAX) {
+                // an anchor's fixed position moves to the right-hand side of its neighbours
+                for &(i, k) in &EDGES {
+                    match (slots[i], slots[k]) {
+                        (u32::MAX, u32::MAX) => {}
+                        (u32::MAX, b) => {
+                            for c in 0..3 {
+                                acc[b as usize][c] += w * p[i][c];
+                            }
                         }
+                        (a, u32::MAX) => {
+                            for c in 0..3 {
+                                acc[a as usize][c] += w * p[k][c];
+                            }
+                        }
+                        _ => {}
                     }
                 }
             }
         }
         if let Some(llt) = &self.llt {
-            llt.solve3_in_place(&mut acc, &mut Vec::new());
+            llt.solve_permuted_in_place(&mut acc);
         }
         out.clear();
-        out.extend(self.unknown.iter().enumerate().map(|(v, &u)| {
-            if u == u32::MAX {
+        out.extend(self.slot.iter().enumerate().map(|(v, &s)| {
+            if s == u32::MAX {
                 reference[v]
             } else {
-                acc[u as usize]
+                let a = acc[s as usize];
+                [a[0], a[1], a[2]]
             }
         }));
     }
