@@ -7,7 +7,7 @@
 
 #[path = "common/process.rs"]
 mod process;
-use gltf_sac::encode::{analyse, gradient, polar};
+use gltf_sac::encode::{analyse, gradient, polar, projection};
 use gltf_sac::input;
 use nalgebra::{Matrix3, Vector3};
 use process::thread_cpu_seconds as cpu;
@@ -78,6 +78,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         });
     }
     let t5 = cpu();
+    // projection of one frame's functions, as the encoder does it (l = 200, least squares)
+    let topo = sac_decoder::mesh::Topology::new(pos[0].len(), tris)?;
+    let ref_pos: Vec<[f64; 3]> = topo
+        .referenced
+        .iter()
+        .map(|&v| pos[0][v as usize])
+        .collect();
+    let ref_tris = topo.compact_triangles();
+    let basis = sac_decoder::basis::Basis::derive(&ref_pos, &ref_tris, 200)?;
+    let mut projector = projection::Projector::new(
+        projection::VertexConversion::Lsq,
+        &ref_pos,
+        &ref_tris,
+        basis.vectors.as_ref(),
+        &basis.mass,
+    )?;
+    let mut r = faer::Mat::<f64>::zeros(basis.len(), 9);
+    let t6 = cpu();
+    for _ in 1..pos.len() {
+        projector.project(fm.as_ref(), &mut r);
+    }
+    let t7 = cpu();
+    println!(
+        "projection (lsq, l = {}): {:.3} ms/frame",
+        basis.len(),
+        (t7 - t6) * 1000.0 / f as f64
+    );
     println!(
         "batched analysis (gradient + polar + log): {:.3} ms/frame",
         (t5 - t4) * 1000.0 / f as f64

@@ -51,13 +51,20 @@ impl pulp::WithSimd for FrameAnalysis<'_> {
         let mut start = 0;
         while start < m {
             // a short last batch repeats its last triangle in the spare lanes
-            let tri = |l: usize| triangles[(start + l).min(m - 1)];
-            let gather = |pos: &[[f64; 3]]| -> Corners<LANES> {
-                std::array::from_fn(|c| {
-                    std::array::from_fn(|d| std::array::from_fn(|l| pos[tri(l)[c] as usize][d]))
-                })
-            };
-            let (j, ok) = deformation_gradients(&gather(reference), &gather(target));
+            // (plain loops: closures here would not inherit the SIMD target features)
+            let mut p: Corners<LANES> = [[[0.0; LANES]; 3]; 3];
+            let mut q: Corners<LANES> = [[[0.0; LANES]; 3]; 3];
+            for l in 0..LANES {
+                let t = triangles[(start + l).min(m - 1)];
+                for c in 0..3 {
+                    let (a, b) = (reference[t[c] as usize], target[t[c] as usize]);
+                    for d in 0..3 {
+                        p[c][d][l] = a[d];
+                        q[c][d][l] = b[d];
+                    }
+                }
+            }
+            let (j, ok) = deformation_gradients(&p, &q);
             let mut u: Mat3Lanes<LANES> = j;
             let converged = newton_schulz(&mut u, applies(&j, ok));
             // the common case in lanes: Newton–Schulz converged, the rotation is small enough

@@ -18,11 +18,23 @@ use sac_decoder::cholesky::SparseCholesky;
 use super::gradient::quality;
 use super::FUNCTIONS;
 
-/// Column-major f32 copy of the basis.
-fn basis_f32(h: faer::MatRef<'_, f64>) -> Vec<f32> {
-    (0..h.ncols())
-        .flat_map(|k| (0..h.nrows()).map(move |v| h[(v, k)] as f32))
-        .collect()
+/// The basis rounded to f32 in row blocks of [`BLOCK`]: block b holds, for k = 0..l, rows
+/// b·BLOCK.. of basis vector k (the last block zero-padded), so [`TransposeProduct`] reads it
+/// front to back as one stream, which the hardware prefetcher keeps up with (column by
+/// column, every block would jump n · 4 bytes per vector and wait on memory).
+fn basis_f32_blocked(h: faer::MatRef<'_, f64>) -> Vec<f32> {
+    let (n, l) = (h.nrows(), h.ncols());
+    let blocks = n.div_ceil(BLOCK);
+    let mut out = vec![0.0f32; blocks * l * BLOCK];
+    for b in 0..blocks {
+        for k in 0..l {
+            let dst = &mut out[(b * l + k) * BLOCK..][..BLOCK];
+            for (i, d) in dst.iter_mut().enumerate().take(n.saturating_sub(b * BLOCK)) {
+                *d = h[(b * BLOCK + i, k)] as f32;
+            }
+        }
+    }
+    out
 }
 
 /// How per-triangle functions become per-vertex coefficients.
@@ -46,12 +58,16 @@ pub struct Projector {
     triangles: Vec<[u32; 3]>,
     /// Per triangle weight (lsq: area × quality; average: area).
     weights: Vec<f64>,
+    /// weights / 3 (C averages a triangle's three corners).
+    third_weights: Vec<f64>,
     mass: Vec<f64>,
     scratch_v: Mat<f64>,
-    /// The basis rounded to f32, column-major n × l: r = Hᵀ v reads all of it every frame and
-    /// is bound by those bytes; products and sums stay in f64 (a relative coefficient error
-    /// near 1e-7 is far below any quantization step, and the closed loop absorbs it).
+    /// The basis rounded to f32 in row blocks ([`basis_f32_blocked`]): r = Hᵀ v reads all of
+    /// it every frame and is bound by those bytes (a relative coefficient error near 1e-7 is
+    /// far below any quantization step, and the closed loop absorbs it).
     h32: Vec<f32>,
+    /// Basis vectors l.
+    l: usize,
 }
 
 /// r = Hᵀ v (l × 9, column-major into `out`) for the f32 basis `h` (n × l) and v (n × 9), in row
@@ -62,7 +78,9 @@ pub struct Projector {
 /// not depend on the machine's SIMD width. The f32 rounding (relative ~1e-6 per block sum) is far
 /// below any quantization step, and the closed loop absorbs it.
 struct TransposeProduct<'a> {
+    /// [`basis_f32_blocked`]'s layout.
     h: &'a [f32],
+    l: usize,
     v: [&'a [f64]; FUNCTIONS],
     out: &'a mut [f64],
 }
@@ -76,34 +94,29 @@ impl pulp::WithSimd for TransposeProduct<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let n = self.v[0].len();
-        let l = self.h.len().checked_div(n).unwrap_or(0);
+        let l = self.l;
         self.out.fill(0.0);
-        let mut vb = [[[0.0f32; LANES]; CHUNKS]; FUNCTIONS];
         let mut r0 = 0;
+        let mut block = 0;
         while r0 < n {
             let r1 = (r0 + BLOCK).min(n);
+            // rows past n stay zero in both factors
+            let mut vb = [[[0.0f32; LANES]; CHUNKS]; FUNCTIONS];
             for (t, vt) in self.v.iter().enumerate() {
                 for (i, x) in vt[r0..r1].iter().enumerate() {
                     vb[t][i / LANES][i % LANES] = *x as f32;
                 }
             }
+            let chunks = (r1 - r0).div_ceil(LANES);
             for k in 0..l {
-                let (hc, hr) = self.h[k * n + r0..k * n + r1].as_chunks::<LANES>();
-                let hc = &hc[..hc.len().min(CHUNKS)];
+                let (hc, _) = self.h[(block * l + k) * BLOCK..][..BLOCK].as_chunks::<LANES>();
                 let mut acc = [[0.0f32; LANES]; FUNCTIONS];
-                for (c, h8) in hc.iter().enumerate() {
+                for (c, h8) in hc[..chunks].iter().enumerate() {
                     for t in 0..FUNCTIONS {
                         let v8 = &vb[t][c];
                         for j in 0..LANES {
-                            acc[t][j] += h8[j] * v8[j];
+                            acc[t][j] = h8[j].mul_add(v8[j], acc[t][j]);
                         }
-                    }
-                }
-                // the block's last rows (only the final block has any)
-                let c = hc.len().min(CHUNKS - 1);
-                for (j, hx) in hr.iter().enumerate() {
-                    for t in 0..FUNCTIONS {
-                        acc[t][j] += hx * vb[t][c][j];
                     }
                 }
                 for (t, a) in acc.iter().enumerate() {
@@ -112,6 +125,7 @@ impl pulp::WithSimd for TransposeProduct<'_> {
                 }
             }
             r0 = r1;
+            block += 1;
         }
     }
 }
@@ -197,20 +211,24 @@ impl Projector {
                 return Ok(Projector {
                     method: Method::Lsq(llt),
                     triangles: triangles.to_vec(),
+                    third_weights: w.iter().map(|x| x / 3.0).collect(),
                     weights: w,
                     mass: mass.to_vec(),
                     scratch_v: Mat::zeros(n, super::FUNCTIONS),
-                    h32: basis_f32(h),
+                    h32: basis_f32_blocked(h),
+                    l: h.ncols(),
                 });
             }
         };
         Ok(Projector {
             method,
             triangles: triangles.to_vec(),
+            third_weights: areas.iter().map(|x| x / 3.0).collect(),
             weights: areas,
             mass: mass.to_vec(),
             scratch_v: Mat::zeros(n, super::FUNCTIONS),
-            h32: basis_f32(h),
+            h32: basis_f32_blocked(h),
+            l: h.ncols(),
         })
     }
 
@@ -222,13 +240,14 @@ impl Projector {
         v.fill(0.0);
         match &self.method {
             Method::Lsq(_) => {
-                // y = Cᵀ W f
-                for (j, t) in self.triangles.iter().enumerate() {
-                    let w = self.weights[j] / 3.0;
-                    for x in 0..nf {
-                        let y = w * f[(j, x)];
+                // y = Cᵀ W f, one function at a time over plain slices
+                for x in 0..nf {
+                    let fx = f.col(x);
+                    let vx = v.col_as_slice_mut(x);
+                    for ((t, w), j) in self.triangles.iter().zip(&self.third_weights).zip(0..) {
+                        let y = w * fx[j];
                         for &c in t {
-                            v[(c as usize, x)] += y;
+                            vx[c as usize] += y;
                         }
                     }
                 }
@@ -273,6 +292,7 @@ impl Projector {
         let mut r = vec![0.0; l * super::FUNCTIONS];
         pulp::Arch::new().dispatch(TransposeProduct {
             h: &self.h32,
+            l: self.l,
             v: std::array::from_fn(|t| v.col_as_slice(t)),
             out: &mut r,
         });
