@@ -61,10 +61,31 @@ struct Synthesis<'a> {
     /// Output, column-major n × 9.
     g: &'a mut [f32],
     n: usize,
-    /// The basis rounded to f32, column-major n × l.
+    /// The basis rounded to f32 in row blocks ([`basis_f32_blocked`]).
     h: &'a [f32],
+    l: usize,
     /// Non-zero terms (k, r_{k,t}) of each function t, k ascending.
     terms: &'a [Vec<(u32, f32)>; FUNCTIONS],
+}
+
+/// The basis rounded to f32 in row blocks of [`SYNTHESIS_BLOCK`]: block b holds, for
+/// k = 0..l, rows b·BLOCK.. of basis vector k (the last block zero-padded), so a block's
+/// slices are one contiguous run that the prefetcher streams (column-major, each slice would
+/// be n · 4 bytes from the last).
+fn basis_f32_blocked(h: faer::MatRef<'_, f64>, n: usize) -> Vec<f32> {
+    let l = h.ncols();
+    let blocks = n.div_ceil(SYNTHESIS_BLOCK);
+    let mut out = vec![0.0f32; blocks * l * SYNTHESIS_BLOCK];
+    for b in 0..blocks {
+        for k in 0..l {
+            let rows = n.saturating_sub(b * SYNTHESIS_BLOCK).min(SYNTHESIS_BLOCK);
+            let dst = &mut out[(b * l + k) * SYNTHESIS_BLOCK..][..rows];
+            for (i, d) in dst.iter_mut().enumerate() {
+                *d = h[(b * SYNTHESIS_BLOCK + i, k)] as f32;
+            }
+        }
+    }
+    out
 }
 
 /// Rows per synthesis block.
@@ -81,8 +102,8 @@ impl pulp::WithSimd for Synthesis<'_> {
         let mut r0 = 0;
         while r0 < n {
             let r1 = (r0 + SYNTHESIS_BLOCK).min(n);
-            let len = r1 - r0;
-            let slice = |k: u32| &self.h[k as usize * n + r0..k as usize * n + r1];
+            let (block, len) = (r0 / SYNTHESIS_BLOCK, r1 - r0);
+            let slice = |k: u32| &self.h[(block * self.l + k as usize) * SYNTHESIS_BLOCK..][..len];
             for (t, terms) in self.terms.iter().enumerate() {
                 let g = &mut self.g[t * n + r0..t * n + r1];
                 let mut groups = terms.chunks_exact(SYNTHESIS_GROUP);
@@ -187,6 +208,7 @@ pub struct Reconstructor {
     vertex_functions: Vec<f32>,
     vertex_rows: Vec<[f64; FUNCTIONS]>,
     terms: [Vec<(u32, f32)>; FUNCTIONS],
+    /// The basis in f32, row-block-major ([`basis_f32_blocked`]).
     basis_f32: Vec<f32>,
     gradients: Vec<Matrix3<f64>>,
     /// Per triangle: its corners' rows in the compact (referenced-vertex) numbering, and its
@@ -228,13 +250,7 @@ impl Reconstructor {
             vertex_functions: vec![0.0; nref * FUNCTIONS],
             vertex_rows: Vec::new(),
             terms: Default::default(),
-            basis_f32: (0..basis.len())
-                .flat_map(|k| {
-                    basis.vectors.col_as_slice(k)[..nref]
-                        .iter()
-                        .map(|&x| x as f32)
-                })
-                .collect(),
+            basis_f32: basis_f32_blocked(basis.vectors.as_ref(), nref),
             gradients: vec![Matrix3::identity(); m],
             corner_rows: topology.compact_triangles(),
             triangle_component: topology
@@ -326,6 +342,7 @@ impl Reconstructor {
             g: &mut self.vertex_functions,
             n: self.topology.referenced.len(),
             h: &self.basis_f32,
+            l,
             terms: &self.terms,
         });
         Ok(&self.vertex_functions)
