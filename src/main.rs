@@ -235,6 +235,9 @@ fn run_convert_gltf(
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    for n in &out.notices {
+        eprintln!("gltf-sac: notice: {n}");
+    }
     ensure_parent(output)?;
     container::write_document(
         output,

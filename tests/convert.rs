@@ -500,3 +500,271 @@ fn gltf_with_external_bin_and_image() {
     assert_eq!(file.clips.len(), 1);
     assert!(dir.join("out.bin").exists());
 }
+
+/// The validator's weights rule (gltf-validator 2.0): per vertex, the nonzero weights of all
+/// sets summed in f32 are within 2·10⁻⁷ per weight of 1.
+fn validator_normalized(w: &[f32]) -> bool {
+    let (mut s, mut tol) = (0f32, 0f64);
+    for &x in w {
+        if x != 0.0 {
+            s += x;
+            tol += 2e-7;
+        }
+    }
+    (s as f64 - 1.0).abs() <= tol
+}
+
+/// The tube plus a second skinned mesh that no clip deforms (its joints never move), under a
+/// parent with a translation, with WEIGHTS that do not sum to 1 (RobotExpressive's Hand.L):
+/// the output carries a normalized copy, the node moves to the scene root without transform,
+/// a notice names each repair, the rest stays byte-identical and the mesh shows the same.
+#[test]
+fn passed_through_skin_is_repaired_for_the_validator() {
+    let src = std::fs::read(repo().join("samples/skinned_tube.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let mut bin = bin.unwrap().to_vec();
+    let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
+    let add_view = |json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8]| {
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        let v = json["bufferViews"].as_array().unwrap().len();
+        json["bufferViews"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()}));
+        bin.extend_from_slice(bytes);
+        v
+    };
+    // joints of a new skin on static nodes (0 where the weight is 0); weights: sum 1.1, 1, 0
+    let joints: Vec<u8> = (0..n)
+        .flat_map(|v| match v % 3 {
+            0 => [0u8, 1, 2, 0],
+            1 => [0, 1, 0, 0],
+            _ => [0; 4],
+        })
+        .collect();
+    let src_weights: Vec<[f32; 4]> = (0..n)
+        .map(|v| match v % 3 {
+            0 => [0.6, 0.3, 0.2, 0.0],
+            1 => [0.75, 0.25, 0.0, 0.0],
+            _ => [0.0; 4],
+        })
+        .collect();
+    let wbytes: Vec<u8> = src_weights
+        .iter()
+        .flatten()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let jv = add_view(&mut json, &mut bin, &joints);
+    let wv = add_view(&mut json, &mut bin, &wbytes);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let acc = json["accessors"].as_array_mut().unwrap();
+    acc.push(json!({"bufferView": jv, "componentType": 5121, "count": n, "type": "VEC4"}));
+    acc.push(json!({"bufferView": wv, "componentType": 5126, "count": n, "type": "VEC4"}));
+    let (ja, wa) = (acc.len() - 2, acc.len() - 1);
+    let mut attrs = json["meshes"][0]["primitives"][0]["attributes"].clone();
+    attrs["JOINTS_0"] = json!(ja);
+    attrs["WEIGHTS_0"] = json!(wa);
+    let indices = json["meshes"][0]["primitives"][0]["indices"].clone();
+    json["meshes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"name": "still",
+        "primitives": [{"attributes": attrs, "indices": indices, "material": 0}]}));
+    let nodes = json["nodes"].as_array_mut().unwrap();
+    nodes.push(json!({"name": "j1", "translation": [0.0, 1.0, 0.0]}));
+    nodes.push(json!({"name": "j2", "translation": [1.0, 0.0, 0.0]}));
+    nodes.push(json!({"name": "still", "mesh": 1, "skin": 1, "translation": [3.0, 0.0, 0.0]}));
+    json["nodes"][4]["children"] = json!([5, 6, 7]);
+    json["skins"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"joints": [1, 5, 6]}));
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let notices = c.notices.join("\n");
+    assert!(
+        notices.contains("node 7 (\"still\")") && notices.contains("scene root"),
+        "{notices}"
+    );
+    assert!(
+        notices.contains(&format!(
+            "mesh 1 (\"still\") primitive 0: WEIGHTS_0 (accessor {wa})"
+        )) && notices.contains(&format!("on {} of {n} vertices", n - n / 3)),
+        "{notices}"
+    );
+    assert_eq!(c.notices.len(), 2, "{notices}");
+    let out = &c.json;
+    // the node: at the root of the scene, no transform; its parent keeps the other children
+    assert!(out["nodes"][7].get("translation").is_none());
+    assert_eq!(out["nodes"][4]["children"], json!([5, 6]));
+    assert!(out["scenes"][0]["nodes"]
+        .as_array()
+        .unwrap()
+        .contains(&json!(7)));
+    assert_eq!(
+        out["nodes"][7]["skin"],
+        json!(0),
+        "skin 1 renumbered after skin 0 went"
+    );
+    // the weights: a new FLOAT accessor, normalized as the validator checks, proportional
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let outdoc = Document::from_bytes(&glb, None).unwrap();
+    let prim = &out["meshes"][1]["primitives"][0]["attributes"];
+    let na = prim["WEIGHTS_0"].as_u64().unwrap() as usize;
+    assert_eq!(out["accessors"][na]["componentType"], json!(5126));
+    let nw = outdoc.accessor(na).unwrap();
+    for (v, s) in src_weights.iter().enumerate() {
+        let w: Vec<f32> = nw.element(v).iter().map(|&x| x as f32).collect();
+        assert!(validator_normalized(&w), "vertex {v}: {w:?}");
+        let total: f32 = s.iter().sum();
+        let expect: Vec<f32> = if total == 0.0 {
+            vec![1.0, 0.0, 0.0, 0.0]
+        } else {
+            s.iter().map(|x| x / total).collect()
+        };
+        for k in 0..4 {
+            assert!(
+                (w[k] - expect[k]).abs() <= 1e-7,
+                "vertex {v}: {w:?} vs {expect:?}"
+            );
+        }
+        if total == 1.0 {
+            assert_eq!(
+                &w[..],
+                &s[..],
+                "vertex {v}: a normalized vertex must not change"
+            );
+        }
+    }
+    // everything else of that primitive is the source's, byte for byte
+    let obufs: Vec<&[u8]> = outdoc.buffers.iter().map(|b| b.as_slice()).collect();
+    let sbufs: Vec<&[u8]> = vec![&bin];
+    for key in ["JOINTS_0", "NORMAL", "TEXCOORD_0", "POSITION"] {
+        let a = prim[key].as_u64().unwrap() as usize;
+        let sa = json["meshes"][1]["primitives"][0]["attributes"][key]
+            .as_u64()
+            .unwrap() as usize;
+        let len = match key {
+            "JOINTS_0" => 4 * n,
+            "TEXCOORD_0" => 8 * n,
+            _ => 12 * n,
+        };
+        assert_eq!(
+            accessor_bytes(out, &obufs, a)[..len],
+            accessor_bytes(&json, &sbufs, sa)[..len],
+            "{key}"
+        );
+    }
+    // shown the same: the skinned result of the still mesh, source against output
+    let opts = BakeOptions {
+        include_rigid: true,
+        ..Default::default()
+    };
+    let a = gltf_sac::bake::bake_rest(&doc, &opts).unwrap();
+    let b = gltf_sac::bake::bake_rest(&outdoc, &opts).unwrap();
+    let sa = a.streams.iter().find(|s| s.node == 7).unwrap();
+    let sb = b.streams.iter().find(|s| s.node == 7).unwrap();
+    for (p, q) in sa.world_frames()[0].iter().zip(&sb.world_frames()[0]) {
+        for k in 0..3 {
+            assert!((p[k] - q[k]).abs() <= 1e-6, "{p:?} vs {q:?}");
+        }
+    }
+    // and the Khronos validator agrees, when it is installed
+    if repo()
+        .join("node_modules/gltf-validator/package.json")
+        .exists()
+    {
+        let p = write(&c, "repaired.glb");
+        let o = std::process::Command::new("node")
+            .arg(repo().join("tools/validate.mjs"))
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    } else {
+        println!("SKIPPED: validator check (node_modules/gltf-validator missing; run `npm ci`)");
+    }
+}
+
+/// RobotExpressive's hand Hand.L keeps its skin (its joints move rigidly): the repaired output
+/// (normalized weights, node at the root) plays in three.js exactly as the source does.
+#[test]
+fn robot_expressive_hand_plays_the_same_in_three_js() {
+    let src = repo().join("../shared/data/threejs/robot-expressive/RobotExpressive.glb");
+    if !src.exists() {
+        println!("SKIPPED: {} not found", src.display());
+        return;
+    }
+    if !repo().join("node_modules/three/package.json").exists() {
+        println!("SKIPPED: node_modules/three missing (run `npm ci`)");
+        return;
+    }
+    let doc = Document::open(&src).unwrap();
+    let c = run(&doc, false);
+    assert!(
+        c.notices
+            .iter()
+            .any(|n| n.contains("Hand.L") && n.contains("WEIGHTS_0")),
+        "{:?}",
+        c.notices
+    );
+    let out = write(&c, "robot.glb");
+    let node = (0..doc.count("nodes"))
+        .find(|&i| doc.json["nodes"][i]["name"] == json!("Hand.L"))
+        .unwrap();
+    let mesh = doc.json["nodes"][node]["mesh"].as_u64().unwrap();
+    let nclips = doc.count("animations");
+    let request = json!({"clips": (0..nclips).map(|a| json!({
+        "index": a, "times": [0.0, 0.37, 0.8, 1.5],
+        "streams": [{"node": node, "mesh": mesh, "primitive": 0},
+                    {"node": node, "mesh": mesh, "primitive": 1}]})).collect::<Vec<_>>()});
+    let req = out.with_extension("request.json");
+    std::fs::write(&req, serde_json::to_vec(&request).unwrap()).unwrap();
+    let eval = |file: &Path| -> Value {
+        let o = std::process::Command::new("node")
+            .arg(repo().join("tools/three_eval.mjs"))
+            .arg(file)
+            .arg(&req)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (eval(&src), eval(&out));
+    let mut worst: f64 = 0.0;
+    let mut extent: f64 = 0.0;
+    for (ca, cb) in a["clips"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(b["clips"].as_array().unwrap())
+    {
+        for (sa, sb) in ca["streams"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(cb["streams"].as_array().unwrap())
+        {
+            assert!(sa["found"].as_bool().unwrap() && sb["found"].as_bool().unwrap());
+            for (fa, fb) in sa["frames"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .zip(sb["frames"].as_array().unwrap())
+            {
+                for (x, y) in fa.as_array().unwrap().iter().zip(fb.as_array().unwrap()) {
+                    let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                    worst = worst.max((x - y).abs());
+                    extent = extent.max(x.abs());
+                }
+            }
+        }
+    }
+    println!("RobotExpressive Hand.L, {nclips} clips: max |source − output| in three.js {worst:.2e} (extent {extent:.2})");
+    assert!(worst <= 1e-5 * extent.max(1e-9), "{worst}");
+}

@@ -32,6 +32,7 @@
 //! that moves it at all (even rigidly) gets a stream for it, since its skin is gone.
 
 use super::read::{BakeError, Document, PrimitiveData};
+use super::repair;
 use super::weld::{weld, Weld};
 use super::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamSpace};
 use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
@@ -229,6 +230,8 @@ pub struct Converted {
     pub plan: Plan,
     /// Per stream: the encoder's result summary.
     pub encoded: Vec<EncodedSummary>,
+    /// Repairs made to passed-through source data ([`super::repair`]), one line each.
+    pub notices: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -302,12 +305,13 @@ pub fn convert(
             })),
         });
     }
-    let (json, bin) = write_output(doc, source_dir, &plan, records, opts.keep_source)?;
+    let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts.keep_source)?;
     Ok(Converted {
         json,
         bin,
         plan,
         encoded: summary,
+        notices,
     })
 }
 
@@ -568,7 +572,7 @@ fn write_output(
     plan: &Plan,
     records: Vec<StreamRecord>,
     keep_source: bool,
-) -> Result<(Value, Vec<u8>), String> {
+) -> Result<(Value, Vec<u8>, Vec<String>), String> {
     let mut json = doc.json.clone();
     let obj = json.as_object_mut().ok_or("glTF root is not an object")?;
     for key in ["accessors", "bufferViews", "meshes"] {
@@ -628,6 +632,18 @@ fn write_output(
             if moved && prim["attributes"].get("NORMAL").is_some() {
                 prim["attributes"]["NORMAL"] = Value::Null;
                 normals = true;
+            }
+            // TANGENT: the stream deforms the primitive, the tangents would not follow
+            // (see the module docs); kept only where a normal texture needs them.
+            let normal_mapped = prim
+                .get("material")
+                .and_then(Value::as_u64)
+                .and_then(|m| doc.json["materials"].get(m as usize))
+                .is_some_and(|m| m.get("normalTexture").is_some());
+            if !normal_mapped {
+                if let Some(a) = prim["attributes"].as_object_mut() {
+                    a.remove("TANGENT");
+                }
             }
             stripped_nodes.insert(*node);
         }
@@ -807,6 +823,11 @@ fn write_output(
             }
         }
     }
+    // Repairs of passed-through source data the validator rejects (super::repair).
+    let streamed: BTreeSet<usize> = plan.streams.iter().map(|s| s.instance.0).collect();
+    let mut notices = repair::place_skinned_nodes(&mut json, &streamed);
+    let (new_weights, weight_notices) = repair::normalize_weights(doc, &mut json)?;
+    notices.extend(weight_notices);
     // 5. Prune accessors and bufferViews only baked data used (if every extension is known).
     let safe = doc.json["extensionsUsed"]
         .as_array()
@@ -899,6 +920,12 @@ fn write_output(
             json["meshes"][tm]["primitives"][p]["attributes"]["NORMAL"] = json!(n);
         }
     }
+    repair::add_weights(&mut json, &new_weights, |json, bytes| {
+        let views = json["bufferViews"]
+            .as_array_mut()
+            .expect("bufferViews array");
+        push_view(&mut bin, views, bytes, 0)
+    });
     let mut map_accessor: HashMap<usize, usize> = HashMap::new();
     let mut placed = Vec::with_capacity(records.len());
     for (s, r) in plan.streams.iter().zip(records) {
@@ -922,7 +949,7 @@ fn write_output(
     }
     json["buffers"][0]["byteLength"] = json!(bin.len());
     add_streams(&mut json, &mut bin, &placed).map_err(|e| e.to_string())?;
-    Ok((json, bin))
+    Ok((json, bin, notices))
 }
 
 /// The baked frames a conversion of `doc` wrote as its streams, in stream order (frame 0 the

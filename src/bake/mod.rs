@@ -47,6 +47,7 @@ pub mod animation;
 pub mod convert;
 pub mod morph;
 pub mod read;
+pub mod repair;
 pub mod skin;
 pub mod weld;
 
