@@ -452,7 +452,7 @@ mod tests {
         assert!(!is_normalized(&w, FLOAT));
         let n = normalize(&w, FLOAT);
         assert!(is_normalized(&n, FLOAT));
-        assert!((n[0][0] - 0.5).abs() < 1e-7 && (n[0][2] - 0.2 / 1.1).abs() < 1e-7);
+        assert!((n[0][0] - 0.6 / 1.1).abs() < 1e-7 && (n[0][2] - 0.2 / 1.1).abs() < 1e-7);
         assert_eq!(n[0][3], 0.0);
         // across two sets, with awkward thirds
         let w = vec![[0.1, 0.1, 0.1, 0.0], [0.1, 0.0, 0.0, 0.0]];
