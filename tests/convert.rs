@@ -768,3 +768,54 @@ fn robot_expressive_hand_plays_the_same_in_three_js() {
     println!("RobotExpressive Hand.L, {nclips} clips: max |source − output| in three.js {worst:.2e} (extent {extent:.2})");
     assert!(worst <= 1e-5 * extent.max(1e-9), "{worst}");
 }
+
+/// TANGENT of a baked primitive would not follow the decoded deformation: it is dropped
+/// (engines generate tangents when they need them, glTF 2.0 §3.7.2.1), unless the material has
+/// a normal texture, where the validator requires them (the rest-pose tangents are kept).
+#[test]
+fn baked_primitives_lose_stale_tangents() {
+    let src = std::fs::read(repo().join("samples/morph_wave.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let mut bin = bin.unwrap().to_vec();
+    let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
+    let bytes: Vec<u8> = (0..n)
+        .flat_map(|_| [1f32, 0.0, 0.0, 1.0])
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let off = bin.len();
+    bin.extend_from_slice(&bytes);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": off, "byteLength": bytes.len()}));
+    let v = views.len() - 1;
+    let acc = json["accessors"].as_array_mut().unwrap();
+    acc.push(json!({"bufferView": v, "componentType": 5126, "count": n, "type": "VEC4"}));
+    let t = acc.len() - 1;
+    json["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = json!(t);
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let attrs = &c.json["meshes"][0]["primitives"][0]["attributes"];
+    assert!(attrs.get("TANGENT").is_none(), "{attrs}");
+    assert!(attrs.get("NORMAL").is_some() && attrs.get("TEXCOORD_0").is_some());
+    // with --keep-source the source still deforms it in viewers without the extension: kept
+    let k = run(&doc, true);
+    assert!(k.json["meshes"][0]["primitives"][0]["attributes"]
+        .get("TANGENT")
+        .is_some());
+    // a normal-mapped material needs them
+    json["materials"][0]["normalTexture"] = json!({"index": 0});
+    json["textures"] = json!([{"source": 0}]);
+    json["images"] = json!([{"uri": "data:image/png;base64,AA=="}]);
+    let doc = Document {
+        json,
+        buffers: vec![bin],
+    };
+    let c = run(&doc, false);
+    let a = c.json["meshes"][0]["primitives"][0]["attributes"]["TANGENT"]
+        .as_u64()
+        .expect("TANGENT kept for the normal texture") as usize;
+    assert_eq!(c.json["accessors"][a]["type"], json!("VEC4"));
+}
