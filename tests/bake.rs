@@ -657,12 +657,26 @@ struct Figure {
     streams: usize,
     frames: usize,
     rel: f64,
+    /// Largest angle (radians) between the baked normals and three.js's, over the streams
+    /// whose primitive has normals (None: no such stream).
+    normal_angle: Option<f64>,
     note: String,
+}
+
+/// Angle in radians between two unit vectors (robust for small angles).
+fn angle(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let c = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
+    let s = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+    s.atan2(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 }
 
 fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, String> {
     let picks: Vec<Vec<usize>> = clips.iter().map(|c| pick_frames(c.times.len())).collect();
-    let request = json!({"clips": clips.iter().zip(&picks).map(|(c, p)| json!({
+    let request = json!({"normals": true, "clips": clips.iter().zip(&picks).map(|(c, p)| json!({
         "index": c.animation.map(|a| a as i64).unwrap_or(-1),
         "times": p.iter().map(|&f| c.times[f]).collect::<Vec<_>>(),
         "streams": c.streams.iter().map(|s| json!({"node": s.node, "mesh": s.mesh, "primitive": s.primitive})).collect::<Vec<_>>(),
@@ -691,6 +705,7 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
         .zip(three["clips"].as_array().unwrap())
     {
         let mut rel: f64 = 0.0;
+        let mut normal_angle: Option<f64> = None;
         let mut notes = Vec::new();
         for (s, ts) in clip.streams.iter().zip(tc["streams"].as_array().unwrap()) {
             if !ts["found"].as_bool().unwrap_or(false) {
@@ -743,6 +758,39 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
                 ));
             }
             rel = rel.max(r);
+            // normals: the baked ones (NORMAL targets, skinning) against three.js's
+            let tn = ts["normals"].as_array();
+            if s.normals.is_empty() != tn.is_none() {
+                notes.push(format!(
+                    "node {} mesh {} prim {}: normals baked {} / three.js {}",
+                    s.node,
+                    s.mesh,
+                    s.primitive,
+                    !s.normals.is_empty(),
+                    tn.is_some()
+                ));
+            }
+            if let (false, Some(tn)) = (s.normals.is_empty(), tn) {
+                let wn = s.world_normals();
+                let mut worst: f64 = 0.0;
+                for (&f, tf) in picks.iter().zip(tn) {
+                    let tf: Vec<f64> = tf
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|x| x.as_f64().unwrap_or(f64::NAN))
+                        .collect();
+                    for (v, n) in wn[f].iter().enumerate() {
+                        let t = [tf[3 * v], tf[3 * v + 1], tf[3 * v + 2]];
+                        if t.iter().any(|x| !x.is_finite()) {
+                            continue; // three.js has no direction there (a zero normal)
+                        }
+                        let a = angle([n[0] as f64, n[1] as f64, n[2] as f64], t);
+                        worst = worst.max(a);
+                    }
+                }
+                normal_angle = Some(normal_angle.unwrap_or(0.0).max(worst));
+            }
         }
         notes.dedup();
         figures.push(Figure {
@@ -751,6 +799,7 @@ fn compare(path: &Path, clips: &[BakedClip], tmp: &Path) -> Result<Vec<Figure>, 
             streams: clip.streams.len(),
             frames: picks.len(),
             rel,
+            normal_angle,
             note: notes.join("; "),
         });
     }
@@ -771,6 +820,10 @@ fn gltfpack() -> Option<PathBuf> {
             .is_ok_and(|o| o.status.success() || !o.stdout.is_empty() || !o.stderr.is_empty())
     })
 }
+
+/// Largest angle (radians) allowed between baked and three.js normals: both evaluate the same
+/// formulas; what is left is f32 rounding of unit vectors.
+const MAX_NORMAL_ANGLE: f64 = 1e-4;
 
 /// Assets and clips where gltf-sac and three.js are known to differ, with the reason.
 const KNOWN_MISMATCH: &[(&str, &str)] = &[];
@@ -868,25 +921,30 @@ fn agrees_with_three_js() {
             let known = KNOWN_MISMATCH
                 .iter()
                 .any(|(a, c)| *a == f.asset && (*c == f.clip || c.is_empty()));
-            let ok = f.rel <= 1e-5;
+            let ok = f.rel <= 1e-5 && f.normal_angle.is_none_or(|a| a <= MAX_NORMAL_ANGLE);
             let status = match (ok, known) {
                 (true, _) => "OK",
                 (false, true) => "KNOWN MISMATCH",
                 (false, false) => "MISMATCH",
             };
             println!(
-                "{:<24} {:<24} streams {:>3} (deformed {:>2}) frames {:>3}  max err/diag {:.2e}  {status}{}  (bake {:.2}s)",
+                "{:<24} {:<24} streams {:>3} (deformed {:>2}) frames {:>3}  max err/diag {:.2e}  normals {}  {status}{}  (bake {:.2}s)",
                 f.asset,
                 f.clip,
                 f.streams,
                 deformed,
                 f.frames,
                 f.rel,
+                f.normal_angle
+                    .map_or("—".to_string(), |a| format!("≤ {:.1e} rad", a)),
                 if f.note.is_empty() { String::new() } else { format!("  [{}]", f.note) },
                 bake_s
             );
             if !ok && !known {
-                failures.push(format!("{} / {}: {:.2e}", f.asset, f.clip, f.rel));
+                failures.push(format!(
+                    "{} / {}: {:.2e}, normals {:?} rad",
+                    f.asset, f.clip, f.rel, f.normal_angle
+                ));
             }
         }
     }

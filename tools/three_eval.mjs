@@ -7,8 +7,16 @@
 //
 // request.json: {"clips": [{"index": <animation index, -1: rest pose>, "times": [t...],
 //                           "streams": [{"node": n, "mesh": m, "primitive": p}, ...]}, ...]}
+//               optional "normals": true at the top level adds "normals" per stream.
 // stdout:       {"clips": [{"index", "name", "streams": [{"node", "mesh", "primitive",
-//                 "found", "skinned", "nodeWorldIdentity", "frames": [[x, y, z, x, y, z, ...], ...]}]}]}
+//                 "found", "skinned", "nodeWorldIdentity", "frames": [[x, y, z, x, y, z, ...], ...],
+//                 "normals": [[x, y, z, ...], ...] (when requested and the mesh has normals)}]}]}
+//
+// Normals are what three.js's shaders shade with, computed the same way on the CPU: the
+// normal attribute plus the morph influences times the morph normals (morphnormal_vertex),
+// for a SkinnedMesh times bindMatrixInverse · Σ w · boneMatrix · bindMatrix as a direction
+// (skinnormal_vertex, weights as normalized on load), then the object's normal matrix
+// (inverse transpose of matrixWorld), normalized.
 //
 // Positions are where three.js renders them: Mesh.getVertexPosition (morphed, then for a
 // SkinnedMesh bone-transformed into the mesh's local space: three's default AttachedBindMode
@@ -96,6 +104,48 @@ function nodeOf(parser, o) {
   return p && p.nodes !== undefined ? p.nodes : undefined;
 }
 
+const _n = new THREE.Vector3();
+const _m = new THREE.Vector3();
+const _nm = new THREE.Matrix3();
+const _skin = new THREE.Matrix4();
+const _bone = new THREE.Matrix4();
+
+// The world-space unit normal three.js shades vertex i of mesh o with (see the header).
+function vertexNormal(o, i, out) {
+  const g = o.geometry;
+  out.fromBufferAttribute(g.attributes.normal, i);
+  const morphs = g.morphAttributes.normal;
+  if (morphs && o.morphTargetInfluences) {
+    if (!g.morphTargetsRelative) {
+      const sum = o.morphTargetInfluences.reduce((a, b) => a + b, 0);
+      out.multiplyScalar(1 - sum);
+    }
+    for (let k = 0; k < morphs.length; k++) {
+      const w = o.morphTargetInfluences[k];
+      if (w === 0) continue;
+      _m.fromBufferAttribute(morphs[k], i);
+      out.addScaledVector(_m, w);
+    }
+  }
+  if (o.isSkinnedMesh) {
+    const sk = o.skeleton;
+    const idx = g.attributes.skinIndex;
+    const wt = g.attributes.skinWeight;
+    _skin.set(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0);
+    for (let k = 0; k < 4; k++) {
+      const w = wt.getComponent(i, k);
+      if (w === 0) continue;
+      const j = idx.getComponent(i, k);
+      _bone.multiplyMatrices(sk.bones[j].matrixWorld, sk.boneInverses[j]);
+      for (let e = 0; e < 16; e++) _skin.elements[e] += w * _bone.elements[e];
+    }
+    _skin.premultiply(o.bindMatrixInverse).multiply(o.bindMatrix);
+    out.transformDirection(_skin); // (normalizes: harmless, the normal matrix is linear)
+  }
+  _nm.getNormalMatrix(o.matrixWorld);
+  return out.applyMatrix3(_nm).normalize();
+}
+
 function isIdentity(m) {
   const id = new THREE.Matrix4();
   return m.elements.every((x, i) => Math.abs(x - id.elements[i]) <= 1e-9 * (1 + Math.abs(x)));
@@ -152,6 +202,16 @@ async function main() {
         }
         s.frames.push(f);
         s.nodeWorldIdentity = isIdentity(o.matrixWorld);
+        if (request.normals && o.geometry.attributes.normal) {
+          const nf = new Array(3 * n);
+          for (let i = 0; i < n; i++) {
+            vertexNormal(o, i, _n);
+            nf[3 * i] = _n.x;
+            nf[3 * i + 1] = _n.y;
+            nf[3 * i + 2] = _n.z;
+          }
+          (s.normals ??= []).push(nf);
+        }
       }
     }
     out.clips.push({

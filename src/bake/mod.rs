@@ -104,16 +104,43 @@ pub struct BakedStream {
     /// The node's world matrix per frame (column-major); identity for `World` streams.
     pub node_world: Vec<[f32; 16]>,
     pub triangles: Vec<[u32; 3]>,
+    /// `normals[f][v]`: the source's unit normal of glTF vertex `v` at frame `f`, in `space`
+    /// (NORMAL morphed by the NORMAL targets, skinned as three.js skins normals); empty when
+    /// the primitive has no NORMAL. A viewer shows `normal_matrix(node_world[f]) · n`
+    /// ([`BakedStream::world_normals`]).
+    pub normals: Vec<Vec<[f32; 3]>>,
 }
 
 impl BakedStream {
     /// Turn the frames baked so far back into world space (a node matrix turned singular).
     fn make_world(&mut self) {
         self.frames = self.world_frames();
+        self.normals = self.world_normals();
         for m in &mut self.node_world {
             *m = identity16();
         }
         self.space = StreamSpace::World;
+    }
+
+    /// Normals in world space, as a viewer shades them (unit length; the normal matrix of the
+    /// node's world matrix, i.e. its inverse transpose).
+    pub fn world_normals(&self) -> Vec<Vec<[f32; 3]>> {
+        if self.space == StreamSpace::World {
+            return self.normals.clone();
+        }
+        self.normals
+            .iter()
+            .zip(&self.node_world)
+            .map(|(f, m)| {
+                let m = Matrix4::<f64>::from_column_slice(&m.map(|x| x as f64));
+                let nm = normal_matrix(&m);
+                f.iter()
+                    .map(|n| {
+                        unit(nm * nalgebra::Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64))
+                    })
+                    .collect()
+            })
+            .collect()
     }
 
     /// Frames in world space, where a viewer renders them.
@@ -380,6 +407,7 @@ fn bake_impl(
                     frames: Vec::with_capacity(times.len()),
                     node_world: Vec::with_capacity(times.len()),
                     triangles: c.data.triangles.clone(),
+                    normals: Vec::new(),
                 }
             })
             .collect();
@@ -395,6 +423,7 @@ fn bake_impl(
                     .as_deref()
                     .unwrap_or(&c.default_weights);
                 let local = morph::apply(&c.data, weights);
+                let local_normals = morph::apply_normals(&c.data, weights);
                 let s = &mut streams[si];
                 let positions = match &c.skin {
                     Some(sk) => {
@@ -409,10 +438,25 @@ fn bake_impl(
                             );
                         }
                         let skinned = skin::apply(&c.data, &local, &joint_mats[si]);
+                        let skinned_normals =
+                            skin::apply_normals(&c.data, &local_normals, &joint_mats[si]);
                         // into the node's space (see the module docs); World if singular
                         match world[c.node].try_inverse() {
                             Some(inv) if s.space == StreamSpace::Node => {
                                 s.node_world.push(to16(&world[c.node]));
+                                // three.js: object normal = inverse(node world) · skinned
+                                // normal, shaded with the node's normal matrix
+                                let lin = inv.fixed_view::<3, 3>(0, 0).into_owned();
+                                if !skinned_normals.is_empty() {
+                                    s.normals.push(
+                                        skinned_normals
+                                            .iter()
+                                            .map(|n| {
+                                                unit(lin * nalgebra::Vector3::new(n[0], n[1], n[2]))
+                                            })
+                                            .collect(),
+                                    );
+                                }
                                 skinned
                                     .iter()
                                     .map(|p| {
@@ -426,6 +470,14 @@ fn bake_impl(
                                     s.make_world();
                                 }
                                 s.node_world.push(identity16());
+                                if !skinned_normals.is_empty() {
+                                    s.normals.push(
+                                        skinned_normals
+                                            .iter()
+                                            .map(|n| unit(nalgebra::Vector3::new(n[0], n[1], n[2])))
+                                            .collect(),
+                                    );
+                                }
                                 skinned
                             }
                         }
@@ -433,6 +485,14 @@ fn bake_impl(
                     None => {
                         rigid[si] = false;
                         s.node_world.push(to16(&world[c.node]));
+                        if !local_normals.is_empty() {
+                            s.normals.push(
+                                local_normals
+                                    .iter()
+                                    .map(|n| unit(nalgebra::Vector3::new(n[0], n[1], n[2])))
+                                    .collect(),
+                            );
+                        }
                         local
                     }
                 };
@@ -465,6 +525,24 @@ fn bake_impl(
         });
     }
     Ok(clips)
+}
+
+/// The normal matrix of `m`: the inverse transpose of its linear part (identity if singular).
+fn normal_matrix(m: &Matrix4<f64>) -> nalgebra::Matrix3<f64> {
+    let lin = m.fixed_view::<3, 3>(0, 0).into_owned();
+    lin.try_inverse()
+        .map(|i| i.transpose())
+        .unwrap_or_else(nalgebra::Matrix3::identity)
+}
+
+/// `v` normalized as f32; `+Z` when it has no direction (as the decoder's vertex normals).
+fn unit(v: nalgebra::Vector3<f64>) -> [f32; 3] {
+    let n = v.norm();
+    if n.is_finite() && n > 1e-300 {
+        [(v.x / n) as f32, (v.y / n) as f32, (v.z / n) as f32]
+    } else {
+        [0.0, 0.0, 1.0]
+    }
 }
 
 fn to16(m: &Matrix4<f64>) -> [f32; 16] {

@@ -80,6 +80,11 @@ pub struct PrimitiveData {
     pub skin_sets: Vec<SkinSet>,
     /// POSITION displacement of every morph target (empty vectors for targets without one).
     pub targets: Vec<Vec<[f64; 3]>>,
+    /// The NORMAL attribute (empty when the primitive has none).
+    pub normals: Vec<[f64; 3]>,
+    /// NORMAL displacement of every morph target (empty vectors for targets without one, and
+    /// for every target when the primitive has no NORMAL).
+    pub normal_targets: Vec<Vec<[f64; 3]>>,
 }
 
 /// Interpolation of an animation sampler.
@@ -606,22 +611,33 @@ impl Document {
                 _ => return err(format!("{}: {jk} and {wk} must come together", what())),
             }
         }
+        let vec3s = |a: usize, role: String| -> Result<Vec<[f64; 3]>, BakeError> {
+            let d = self.accessor_checked(a, 3, Some(n), &role)?;
+            Ok(d.values
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect())
+        };
+        let normals = match get_ref(&self.json, attrs, "NORMAL", "accessors", &what)? {
+            Some(a) => vec3s(a, format!("{} NORMAL", what()))?,
+            None => Vec::new(),
+        };
         let mut targets = Vec::new();
+        let mut normal_targets = Vec::new();
         for (t, tdef) in array(pdef, "targets").iter().enumerate() {
             let twhat = || format!("mesh {mesh} primitive {prim} target {t}");
-            match get_ref(&self.json, tdef, "POSITION", "accessors", &twhat)? {
-                Some(a) => {
-                    let d =
-                        self.accessor_checked(a, 3, Some(n), &format!("{} POSITION", twhat()))?;
-                    targets.push(
-                        d.values
-                            .chunks_exact(3)
-                            .map(|c| [c[0], c[1], c[2]])
-                            .collect(),
-                    );
-                }
-                None => targets.push(Vec::new()),
-            }
+            targets.push(
+                match get_ref(&self.json, tdef, "POSITION", "accessors", &twhat)? {
+                    Some(a) => vec3s(a, format!("{} POSITION", twhat()))?,
+                    None => Vec::new(),
+                },
+            );
+            normal_targets.push(
+                match get_ref(&self.json, tdef, "NORMAL", "accessors", &twhat)? {
+                    Some(a) if !normals.is_empty() => vec3s(a, format!("{} NORMAL", twhat()))?,
+                    _ => Vec::new(),
+                },
+            );
         }
         Ok(PrimitiveData {
             positions,
@@ -629,6 +645,8 @@ impl Document {
             mode,
             skin_sets,
             targets,
+            normals,
+            normal_targets,
         })
     }
 
