@@ -130,6 +130,11 @@ struct EncodeArgs {
     /// extension is then additive; viewers without it still play the source animation).
     #[arg(long)]
     keep_source: bool,
+    /// glTF input: remove the NORMAL morph targets of baked primitives too; clients then
+    /// compute normals from the decoded frames (smaller; by default they are kept and shade
+    /// the frames, `normals: "morphTargets"`).
+    #[arg(long)]
+    computed_normals: bool,
     /// Print timings and bit accounting.
     #[arg(short, long)]
     verbose: bool,
@@ -216,6 +221,7 @@ fn run_convert_gltf(
         bake: convert::conversion_bake_options(fps),
         encoder: encoder_options(a),
         keep_source: a.keep_source,
+        normal_targets: !a.computed_normals,
     };
     let t0 = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
@@ -284,8 +290,8 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     if a.mesh.is_none() && is_gltf(input) {
         return run_convert_gltf(a, std::path::Path::new(input), output);
     }
-    if a.keep_source {
-        return Err("--keep-source applies to glTF input only".into());
+    if a.keep_source || a.computed_normals {
+        return Err("--keep-source and --computed-normals apply to glTF input only".into());
     }
     let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
     let opts = encoder_options(a);

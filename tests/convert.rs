@@ -819,3 +819,112 @@ fn baked_primitives_lose_stale_tangents() {
         .expect("TANGENT kept for the normal texture") as usize;
     assert_eq!(c.json["accessors"][a]["type"], json!("VEC4"));
 }
+
+/// A morph-only primitive whose targets carry NORMAL (Khronos AnimatedMorphSphere,
+/// MorphStressTest): the output keeps NORMAL-only targets with the weights animation and the
+/// stream says `normals: "morphTargets"`, so the shaded normals are the source's in every frame;
+/// `normal_targets: false` removes them as for any baked primitive.
+#[test]
+fn normal_targets_shade_the_decoded_frames() {
+    let src = std::fs::read(repo().join("samples/morph_wave.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let mut bin = bin.unwrap().to_vec();
+    // NORMAL displacements: a tilt towards +X (the wave's POSITION displacements are vertical,
+    // along the flat sheet's normals)
+    let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
+    let tilt: Vec<u8> = (0..n)
+        .flat_map(|_| [0.8f32, 0.0, 0.0])
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let off = bin.len();
+    bin.extend_from_slice(&tilt);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": off, "byteLength": tilt.len()}));
+    let v = views.len() - 1;
+    let acc = json["accessors"].as_array_mut().unwrap();
+    acc.push(
+        json!({"bufferView": v, "componentType": 5126, "count": n, "type": "VEC3",
+        "min": [0.8, 0.0, 0.0], "max": [0.8, 0.0, 0.0]}),
+    );
+    let a = acc.len() - 1;
+    for t in json["meshes"][0]["primitives"][0]["targets"]
+        .as_array_mut()
+        .unwrap()
+    {
+        t["NORMAL"] = json!(a);
+    }
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let out = &c.json;
+    let prim = &out["meshes"][0]["primitives"][0];
+    let targets = prim["targets"].as_array().expect("NORMAL targets kept");
+    assert_eq!(targets.len(), 3);
+    for t in targets {
+        assert_eq!(
+            t.as_object().unwrap().keys().collect::<Vec<_>>(),
+            ["NORMAL"]
+        );
+    }
+    assert_eq!(out["meshes"][0]["weights"], json["meshes"][0]["weights"]);
+    let channels = out["animations"][0]["channels"].as_array().unwrap();
+    assert!(channels
+        .iter()
+        .any(|c| c["target"]["path"] == json!("weights")));
+    let streams = out["extensions"]["EXT_spectral_animation"]["streams"]
+        .as_array()
+        .unwrap();
+    assert!(streams
+        .iter()
+        .all(|s| s["normals"] == json!("morphTargets")));
+    // the shaded normals: the output's own morphed normals equal the source's in every frame
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let outdoc = Document::from_bytes(&glb, None).unwrap();
+    let descs = stream_descriptors(&outdoc.json).unwrap();
+    assert_eq!(
+        descs[0].normals,
+        sac_decoder::gltf::NormalSource::MorphTargets
+    );
+    let opts = BakeOptions::default();
+    let a = bake_with(&doc, &opts).unwrap();
+    let inst = [(0usize, 0usize, 0usize)];
+    let b = gltf_sac::bake::bake_instances(&outdoc, &opts, &inst).unwrap();
+    let (sa, sb) = (&a[0].streams[0], &b[0].streams[0]);
+    assert_eq!(a[0].times, b[0].times);
+    assert!(!sa.normals.is_empty());
+    let moved = sa
+        .normals
+        .iter()
+        .any(|f| f.iter().zip(&sa.normals[0]).any(|(x, y)| x != y));
+    assert!(moved, "the NORMAL targets change the normals over the clip");
+    assert_eq!(sa.normals, sb.normals);
+    // the output validates
+    if repo()
+        .join("node_modules/gltf-validator/package.json")
+        .exists()
+    {
+        let p = write(&c, "normal-targets.glb");
+        let o = std::process::Command::new("node")
+            .arg(repo().join("tools/validate.mjs"))
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    }
+    // opted out: no targets, no weights channel, computed normals
+    let opts = ConvertOptions {
+        normal_targets: false,
+        ..Default::default()
+    };
+    let c = convert(&doc, None, &opts, |_, _, _, _| {}).unwrap();
+    assert!(c.json["meshes"][0]["primitives"][0]
+        .get("targets")
+        .is_none());
+    assert!(c.json.get("animations").is_none());
+    assert!(c.json["extensions"]["EXT_spectral_animation"]["streams"][0]
+        .get("normals")
+        .is_none());
+}

@@ -16,7 +16,9 @@ use gltf_sac::container::{encode_glb, to_glb_bytes, StreamRecord};
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input::Sequence;
 use sac_decoder::bitstream::{Reader, Writer};
-use sac_decoder::gltf::{decode_data_uri, parse_glb, resolve_buffers};
+use sac_decoder::gltf::{
+    decode_data_uri, parse_glb, resolve_buffers, stream_descriptors, NormalSource,
+};
 use sac_decoder::stream::{BasisMode, Decoder, StreamHeader, MAX_FRAMES};
 use sac_decoder::DecodeError;
 use serde_json::{json, Value};
@@ -1116,4 +1118,89 @@ fn the_committed_fuzz_seeds_still_decode() {
         seen += 1;
     }
     assert_eq!(seen, 8, "4 stream and 4 GLB seeds");
+}
+
+/// The optional stream property `normals` (schema/README.md, "Normals"): a string, one of
+/// "computed" / "morphTargets"; "morphTargets" only on a primitive with NORMAL, NORMAL targets
+/// and no POSITION target (else a client would morph the positions on top of the frames).
+#[test]
+fn a_bad_normals_property() {
+    let (json, bin) = doc();
+    let with = |normals: Value, targets: Option<Value>| {
+        let mut j = json.clone();
+        j["extensions"]["EXT_spectral_animation"]["streams"][0]["normals"] = normals;
+        if let Some(t) = targets {
+            j["meshes"][0]["primitives"][0]["targets"] = t;
+        }
+        j
+    };
+    let normal = json["meshes"][0]["primitives"][0]["attributes"]["NORMAL"].clone();
+    assert!(normal.is_u64(), "the container's mesh has NORMAL");
+    for bad in [
+        json!(1),
+        json!("smooth"),
+        json!(null),
+        json!(["morphTargets"]),
+    ] {
+        let j = with(bad.clone(), None);
+        names(
+            &assert_kind!(
+                open_doc_err(&j, &bin),
+                DecodeError::BadValue {
+                    what: "normals",
+                    ..
+                }
+            ),
+            "expected \"computed\" or \"morphTargets\"",
+        );
+        assert!(stream_descriptors(&j).is_err(), "{bad}");
+    }
+    // morphTargets without NORMAL targets, or with a POSITION target
+    let position = json["meshes"][0]["primitives"][0]["attributes"]["POSITION"].clone();
+    for targets in [
+        None,
+        Some(json!([{"POSITION": position}])),
+        Some(json!([{"NORMAL": normal, "POSITION": position}])),
+    ] {
+        let j = with(json!("morphTargets"), targets);
+        names(
+            &assert_kind!(
+                open_doc_err(&j, &bin),
+                DecodeError::BadValue {
+                    what: "normals",
+                    ..
+                }
+            ),
+            "needs a primitive with a NORMAL attribute",
+        );
+    }
+    let mut j = with(json!("morphTargets"), Some(json!([{"NORMAL": normal}])));
+    j["meshes"][0]["primitives"][0]["attributes"]
+        .as_object_mut()
+        .unwrap()
+        .remove("NORMAL");
+    assert!(open_doc_err(&j, &bin).to_string().contains("NORMAL false"));
+    // the valid forms
+    let j = with(json!("morphTargets"), Some(json!([{"NORMAL": normal}])));
+    assert_eq!(
+        stream_descriptors(&j).unwrap()[0].normals,
+        NormalSource::MorphTargets
+    );
+    assert_eq!(
+        Decoder::open(&j, &[&bin], 0)
+            .unwrap()
+            .decode_all()
+            .unwrap()
+            .len(),
+        FRAMES
+    );
+    let j = with(json!("computed"), None);
+    assert_eq!(
+        stream_descriptors(&j).unwrap()[0].normals,
+        NormalSource::Computed
+    );
+    assert_eq!(
+        stream_descriptors(&json).unwrap()[0].normals,
+        NormalSource::Computed
+    );
 }

@@ -21,7 +21,8 @@
 // Options: `decoder` (a SacDecoder or a promise of one, required), `interpolation` ('step',
 // the default, shows the decoded frames exactly; or 'linear'), `normals` (default true:
 // the decoder's normals, computed on the glTF triangles, replace the NORMAL attribute each
-// frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none).
+// frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none; a stream with
+// `normals: "morphTargets"` keeps the primitive's own morphed normals).
 import * as THREE from 'three';
 
 export const EXTENSION_NAME = 'EXT_spectral_animation';
@@ -70,7 +71,12 @@ export class SpectralAnimationPlugin {
       for (const obj of scenes.length ? allMeshes(scenes) : []) {
         byGeometry.set(obj.geometry, (byGeometry.get(obj.geometry) ?? 0) + 1);
       }
-      const player = new ClipPlayer(asset, clipIndex, info, this.options);
+      // normals: "morphTargets": the primitive's own NORMAL + NORMAL morph targets (driven by
+      // the asset's kept weights animation) shade the frames; the decoder's are not written.
+      const desc = json.extensions[EXTENSION_NAME].streams?.[clipIndex];
+      const options =
+        desc?.normals === 'morphTargets' ? { ...this.options, normals: false } : this.options;
+      const player = new ClipPlayer(asset, clipIndex, info, options);
       const tracks = [];
       for (const obj of targets) {
         if (byGeometry.get(obj.geometry) > 1) obj.geometry = obj.geometry.clone();

@@ -186,6 +186,24 @@ pub struct StreamDesc {
     /// the start. Frames before it are reference poses that playback skips (gltf-sac's glTF
     /// conversion: frame 0 is the rest pose the base primitive shows, `firstFrame` 1).
     pub first_frame: usize,
+    /// Optional `normals` (default [`NormalSource::Computed`]): where a client takes the
+    /// shading normals of the animated primitive from.
+    pub normals: NormalSource,
+}
+
+/// A stream's `normals` property (schema/README.md, "Normals").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NormalSource {
+    /// `"computed"` (the default): per-frame normals computed from the decoded positions on the
+    /// primitive's glTF triangles ([`crate::normals::vertex_normals`]).
+    #[default]
+    Computed,
+    /// `"morphTargets"`: the primitive's own NORMAL attribute plus its morph targets' NORMAL
+    /// displacements, weighted by the morph weights the asset's animations drive, as in plain
+    /// glTF; a client keeps them and does not replace them with computed normals. The primitive
+    /// has a NORMAL attribute, targets with NORMAL and no POSITION target (the positions are
+    /// the stream's).
+    MorphTargets,
 }
 
 fn array_len(json: &Value, key: &str) -> usize {
@@ -430,6 +448,41 @@ pub fn stream_descriptors(json: &Value) -> Result<Vec<StreamDesc>, DecodeError> 
                 }
             }
         }
+        let normals = match s.get("normals") {
+            None => NormalSource::Computed,
+            Some(Value::String(v)) if v == "computed" => NormalSource::Computed,
+            Some(Value::String(v)) if v == "morphTargets" => NormalSource::MorphTargets,
+            Some(other) => {
+                return Err(DecodeError::BadValue {
+                    what: "normals",
+                    detail: format!(
+                        "stream {i}: {other} (expected \"computed\" or \"morphTargets\")"
+                    ),
+                })
+            }
+        };
+        if normals == NormalSource::MorphTargets {
+            let prim = &prims[primitive];
+            let has_normal = prim
+                .get("attributes")
+                .and_then(|a| a.get("NORMAL"))
+                .is_some();
+            let targets = prim.get("targets").and_then(Value::as_array);
+            let normal_targets =
+                targets.is_some_and(|t| t.iter().any(|t| t.get("NORMAL").is_some()));
+            let position_targets =
+                targets.is_some_and(|t| t.iter().any(|t| t.get("POSITION").is_some()));
+            if !has_normal || !normal_targets || position_targets {
+                return Err(DecodeError::BadValue {
+                    what: "normals",
+                    detail: format!(
+                        "stream {i}: \"morphTargets\" needs a primitive with a NORMAL attribute, \
+                         NORMAL morph targets and no POSITION target (NORMAL {has_normal}, \
+                         NORMAL targets {normal_targets}, POSITION targets {position_targets})"
+                    ),
+                });
+            }
+        }
         out.push(StreamDesc {
             name,
             mesh,
@@ -443,6 +496,7 @@ pub fn stream_descriptors(json: &Value) -> Result<Vec<StreamDesc>, DecodeError> 
             vertex_map,
             gltf_vertex_count,
             first_frame,
+            normals,
         });
     }
     Ok(out)

@@ -51,6 +51,12 @@ pub struct ConvertOptions {
     pub encoder: EncoderOptions,
     /// Keep skins, morph targets and channels of baked primitives (the extension is additive).
     pub keep_source: bool,
+    /// Morph-only primitives whose every target has NORMAL keep those NORMAL displacements
+    /// (as NORMAL-only targets, with the weights and their channels) and their streams say
+    /// `normals: "morphTargets"`, so clients shade with the source's morphed normals rather
+    /// than normals computed from the decoded positions. Off: every baked primitive's targets
+    /// are removed (smaller; normals computed).
+    pub normal_targets: bool,
 }
 
 impl Default for ConvertOptions {
@@ -59,6 +65,7 @@ impl Default for ConvertOptions {
             bake: conversion_bake_options(30.0),
             encoder: EncoderOptions::default(),
             keep_source: false,
+            normal_targets: true,
         }
     }
 }
@@ -305,7 +312,7 @@ pub fn convert(
             })),
         });
     }
-    let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts.keep_source)?;
+    let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts)?;
     Ok(Converted {
         json,
         bin,
@@ -571,8 +578,9 @@ fn write_output(
     source_dir: Option<&Path>,
     plan: &Plan,
     records: Vec<StreamRecord>,
-    keep_source: bool,
+    opts: &ConvertOptions,
 ) -> Result<(Value, Vec<u8>, Vec<String>), String> {
+    let keep_source = opts.keep_source;
     let mut json = doc.json.clone();
     let obj = json.as_object_mut().ok_or("glTF root is not an object")?;
     for key in ["accessors", "bufferViews", "meshes"] {
@@ -616,13 +624,38 @@ fn write_output(
     type Fill = (Vec<[f32; 3]>, Option<usize>);
     let mut fill: BTreeMap<(usize, usize), Fill> = BTreeMap::new();
     let mut stripped_nodes: BTreeSet<usize> = BTreeSet::new();
+    // (mesh, primitive) of the output whose streams take normals from NORMAL targets
+    let mut morph_normals: BTreeSet<(usize, usize)> = BTreeSet::new();
     for ((node, mesh, p), base) in &plan.instances {
         let tm = node_mesh[node];
         let data = doc.primitive(*mesh, *p).map_err(|e| e.to_string())?;
+        let skinned = !data.skin_sets.is_empty() && doc.json["nodes"][*node].get("skin").is_some();
+        let keep_normal_targets = opts.normal_targets
+            && !keep_source
+            && !skinned
+            && !data.normals.is_empty()
+            && !data.normal_targets.is_empty()
+            && data.normal_targets.iter().all(|t| !t.is_empty());
         let prim = &mut json["meshes"][tm]["primitives"][*p];
         prim["attributes"]["POSITION"] = Value::Null;
         let mut normals = false;
-        if !keep_source {
+        if keep_normal_targets {
+            // NORMAL-only targets: the source's morphed normals, with the kept weights (see
+            // the module docs); the source NORMAL is their base, so it stays as it is
+            let targets: Vec<Value> = prim["targets"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|t| json!({"NORMAL": t["NORMAL"].clone()}))
+                .collect();
+            strip_skin_and_targets(prim);
+            prim["targets"] = Value::Array(targets);
+            if let Some(a) = prim["attributes"].as_object_mut() {
+                a.remove("TANGENT");
+            }
+            morph_normals.insert((tm, *p));
+            stripped_nodes.insert(*node);
+        } else if !keep_source {
             strip_skin_and_targets(prim);
             let diag = crate::metrics::bbox_diagonal(base).max(1e-30);
             let moved =
@@ -944,6 +977,11 @@ fn write_output(
             node: Some(s.instance.0),
             vertex_map: Some(map),
             first_frame: 1,
+            normals: if morph_normals.contains(&(node_mesh[&s.instance.0], s.instance.2)) {
+                sac_decoder::gltf::NormalSource::MorphTargets
+            } else {
+                sac_decoder::gltf::NormalSource::Computed
+            },
         };
         placed.push((r, target));
     }

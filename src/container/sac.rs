@@ -24,6 +24,8 @@ pub struct StreamTarget {
     pub vertex_map: Option<usize>,
     /// The stream's `firstFrame` (written when > 0).
     pub first_frame: usize,
+    /// The stream's `normals` (written when not the default, computed).
+    pub normals: dgltf::NormalSource,
 }
 
 impl Default for StreamTarget {
@@ -35,6 +37,7 @@ impl Default for StreamTarget {
             node: Some(0),
             vertex_map: None,
             first_frame: 0,
+            normals: dgltf::NormalSource::Computed,
         }
     }
 }
@@ -224,6 +227,9 @@ pub fn add_streams(
         }
         if t.first_frame > 0 {
             d["firstFrame"] = json!(t.first_frame);
+        }
+        if t.normals == dgltf::NormalSource::MorphTargets {
+            d["normals"] = json!("morphTargets");
         }
         if let Some(x) = &s.extras {
             d["extras"] = x.clone();
