@@ -151,13 +151,13 @@ fn run(source: &Path, converted: &Path) -> Result<(), String> {
              mean {em:.2}° p99 {e99:.2}° max {emax:.2}°; decoded ({}) mean {dm:.2}° p99 {d99:.2}° \
              max {dmax:.2}°",
             c.name,
+            truth.len(),
+            truth[0].len(),
             if shaded.is_some() {
                 "morphTargets"
             } else {
                 "computed"
-            },
-            truth.len(),
-            truth[0].len()
+            }
         );
     }
     Ok(())

@@ -18,6 +18,19 @@
 //!   whose node's whole subtree is joints of removed skins with nothing else to show (no mesh,
 //!   camera or extension). Animations left without channels are removed. NORMAL is recomputed
 //!   from the rest pose when the rest pose is not the bind pose; otherwise kept.
+//! * TANGENT of a baked primitive is removed: the stream deforms the primitive and the tangents
+//!   would not follow (the decoder computes normals per frame, not tangents); glTF clients
+//!   generate tangents when a material needs them (three.js: per-pixel from screen-space
+//!   derivatives). Kept only when the material has a normal texture, where the validator
+//!   requires a tangent space (MESH_PRIMITIVE_GENERATED_TANGENT_SPACE), as the rest pose's.
+//! * NORMAL morph targets (`normal_targets`, default on): a morph-only primitive (no skin) whose
+//!   every target has NORMAL keeps its targets as NORMAL-only targets, with the source NORMAL
+//!   as their base, the mesh / node weights and the weights channels; its streams say
+//!   `normals: "morphTargets"` (schema/README.md, "Normals"), so clients shade the decoded
+//!   frames with the source's own morphed normals. Positions come from the stream only.
+//! * Source data the validator rejects and that can be repaired without changing what is shown
+//!   ([`super::repair`]): non-normalized WEIGHTS of primitives that keep their skin, skinned
+//!   nodes with a parent or a transform. Each repair is a line of [`Converted::notices`].
 //! * `keep_source`: nothing is removed (the extension is additive); the new POSITION holds the
 //!   bind pose (the source's POSITION as f32), which the source skin / targets still deform in
 //!   viewers without the extension.
