@@ -928,3 +928,41 @@ fn normal_targets_shade_the_decoded_frames() {
         .get("normals")
         .is_none());
 }
+
+/// `--keep-source` on a skinned node with a transform (ignored for skins; the validator warns):
+/// the node moves to the scene root without it, and its streams' frames are in world space,
+/// which is then the node's space, so they show where the source's skin puts the mesh.
+#[test]
+fn keep_source_moves_a_transformed_skinned_node_with_world_frames() {
+    let doc = sample("skinned_tube.glb");
+    let mut json = doc.json.clone();
+    json["nodes"][0]["translation"] = json!([1.0, 0.0, 0.5]);
+    let doc = Document {
+        json,
+        buffers: doc.buffers.clone(),
+    };
+    let c = run(&doc, true);
+    assert!(c.json["nodes"][0].get("translation").is_none());
+    assert!(c.plan.world_nodes.contains(&0));
+    assert!(
+        c.notices.iter().any(|n| n.contains("node 0")),
+        "{:?}",
+        c.notices
+    );
+    let opts = gltf_sac::bake::convert::conversion_bake_options(30.0);
+    let baked = bake_with(&doc, &opts).unwrap();
+    let world = baked[0].streams[0].world_frames();
+    let s = &c.plan.streams[0];
+    assert_eq!(s.frames.len(), world.len() + 1);
+    for (a, b) in s.frames[1..].iter().zip(&world) {
+        assert_eq!(a, b);
+    }
+    // and the node-space frames of the plain conversion differ by the translation only where
+    // the node keeps it (it loses its skin there, so it is not moved)
+    let plain = run(&doc, false);
+    assert_eq!(
+        plain.json["nodes"][0]["translation"],
+        json!([1.0, 0.0, 0.5])
+    );
+    assert!(plain.plan.world_nodes.is_empty());
+}

@@ -127,6 +127,9 @@ pub struct Plan {
     pub instances: Vec<(Instance, Vec<[f32; 3]>)>,
     /// One weld per baked (mesh, primitive), with that primitive's triangles.
     pub welds: Vec<PrimitiveWeld>,
+    /// Nodes whose streams are in world space: with `keep_source`, skinned nodes the output
+    /// moves to the scene root without a transform ([`repair::movable_skinned_nodes`]).
+    pub world_nodes: BTreeSet<usize>,
 }
 
 /// Bake and weld what a conversion writes (deterministic: `verify` re-plans the source to
@@ -144,6 +147,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
             streams: Vec::new(),
             instances: Vec::new(),
             welds: Vec::new(),
+            world_nodes: BTreeSet::new(),
         });
     }
     // A skinned node loses its skin only whole: bake all its skinned primitives.
@@ -202,6 +206,11 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
         base_of.insert(inst, base.clone());
         instances.push((inst, base));
     }
+    let world_nodes: BTreeSet<usize> = if keep_source {
+        repair::movable_skinned_nodes(&doc.json)
+    } else {
+        BTreeSet::new()
+    };
     let mut streams = Vec::new();
     for c in clips {
         let Some(animation) = c.animation else {
@@ -217,7 +226,11 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
             }
             let mut frames = Vec::with_capacity(s.frames.len() + 1);
             frames.push(base.clone());
-            frames.extend(s.frames);
+            if world_nodes.contains(&inst.0) {
+                frames.extend(s.world_frames());
+            } else {
+                frames.extend(s.frames);
+            }
             streams.push(PlannedStream {
                 clip: c.name.clone(),
                 animation,
@@ -232,6 +245,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
         streams,
         instances,
         welds,
+        world_nodes,
     })
 }
 
@@ -870,7 +884,12 @@ fn write_output(
         }
     }
     // Repairs of passed-through source data the validator rejects (super::repair).
-    let streamed: BTreeSet<usize> = plan.streams.iter().map(|s| s.instance.0).collect();
+    let streamed: BTreeSet<usize> = plan
+        .streams
+        .iter()
+        .map(|s| s.instance.0)
+        .filter(|n| !plan.world_nodes.contains(n))
+        .collect();
     let mut notices = repair::place_skinned_nodes(&mut json, &streamed);
     let (new_weights, weight_notices) = repair::normalize_weights(doc, &mut json)?;
     notices.extend(weight_notices);

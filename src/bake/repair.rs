@@ -20,8 +20,9 @@
 //!   a skinned mesh (three.js too: it binds with the identity and cancels the node's world
 //!   matrix), so the node is moved to the root of the scenes that showed it, without a
 //!   transform. Only nodes with nothing else the transform would move (no children, camera,
-//!   extension or transform animation) and that no stream names (a stream's frames are in its
-//!   node's space).
+//!   extension or transform animation). With `--keep-source` such a node keeps its skin and
+//!   has streams: the conversion then writes those streams' frames in world space, which is
+//!   the moved node's space ([`movable_skinned_nodes`], used by the plan).
 
 use super::read::Document;
 use serde_json::{json, Value};
@@ -335,13 +336,8 @@ pub fn add_weights(
     }
 }
 
-/// Move skinned nodes with a parent or a local transform to the scene root, untransformed (see
-/// the module documentation); `streamed`: nodes a stream names (left alone). Returns one notice
-/// per node moved.
-pub fn place_skinned_nodes(json: &mut Value, streamed: &BTreeSet<usize>) -> Vec<String> {
-    let Some(nodes) = json.get("nodes").and_then(Value::as_array).cloned() else {
-        return Vec::new();
-    };
+/// Parent of every node (the last one listing it; a valid asset has at most one).
+fn parents(nodes: &[Value]) -> Vec<Option<usize>> {
     let mut parent: Vec<Option<usize>> = vec![None; nodes.len()];
     for (i, n) in nodes.iter().enumerate() {
         for c in n
@@ -355,6 +351,18 @@ pub fn place_skinned_nodes(json: &mut Value, streamed: &BTreeSet<usize>) -> Vec<
             }
         }
     }
+    parent
+}
+
+const TRANSFORM_KEYS: [&str; 4] = ["matrix", "translation", "rotation", "scale"];
+
+/// Skinned nodes of `json` that [`place_skinned_nodes`] moves to the scene root (see the module
+/// documentation), streams aside.
+pub fn movable_skinned_nodes(json: &Value) -> BTreeSet<usize> {
+    let Some(nodes) = json.get("nodes").and_then(Value::as_array) else {
+        return BTreeSet::new();
+    };
+    let parent = parents(nodes);
     let animated: BTreeSet<usize> = json
         .get("animations")
         .and_then(Value::as_array)
@@ -374,28 +382,36 @@ pub fn place_skinned_nodes(json: &mut Value, streamed: &BTreeSet<usize>) -> Vec<
         .filter_map(|c| c.pointer("/target/node").and_then(Value::as_u64))
         .map(|n| n as usize)
         .collect();
-    let transform_keys = ["matrix", "translation", "rotation", "scale"];
+    (0..nodes.len())
+        .filter(|&i| {
+            let n = &nodes[i];
+            let local = TRANSFORM_KEYS.iter().any(|k| n.get(*k).is_some());
+            let has_children = n
+                .get("children")
+                .and_then(Value::as_array)
+                .is_some_and(|c| !c.is_empty());
+            n.get("skin").is_some()
+                && n.get("mesh").is_some()
+                && (parent[i].is_some() || local)
+                && !has_children
+                && n.get("camera").is_none()
+                && n.get("extensions").is_none()
+                && !animated.contains(&i)
+        })
+        .collect()
+}
+
+/// Move skinned nodes with a parent or a local transform to the scene root, untransformed (see
+/// the module documentation); `skip`: nodes a stream names in their own space (left alone).
+/// Returns one notice per node moved.
+pub fn place_skinned_nodes(json: &mut Value, skip: &BTreeSet<usize>) -> Vec<String> {
+    let movable = movable_skinned_nodes(json);
+    let Some(nodes) = json.get("nodes").and_then(Value::as_array).cloned() else {
+        return Vec::new();
+    };
+    let mut parent = parents(&nodes);
     let mut notices = Vec::new();
-    for (i, n) in nodes.iter().enumerate() {
-        if n.get("skin").is_none() || n.get("mesh").is_none() {
-            continue;
-        }
-        let local = transform_keys.iter().any(|k| n.get(*k).is_some());
-        if parent[i].is_none() && !local {
-            continue;
-        }
-        let has_children = n
-            .get("children")
-            .and_then(Value::as_array)
-            .is_some_and(|c| !c.is_empty());
-        if has_children
-            || n.get("camera").is_some()
-            || n.get("extensions").is_some()
-            || animated.contains(&i)
-            || streamed.contains(&i)
-        {
-            continue;
-        }
+    for &i in movable.difference(skip) {
         // the root above i (a cycle, which the reader rejects elsewhere, stops the walk)
         let mut root = i;
         let mut steps = 0;
@@ -428,7 +444,7 @@ pub fn place_skinned_nodes(json: &mut Value, streamed: &BTreeSet<usize>) -> Vec<
             }
         }
         let o = json["nodes"][i].as_object_mut().unwrap();
-        for k in transform_keys {
+        for k in TRANSFORM_KEYS {
             o.remove(k);
         }
         notices.push(format!(
