@@ -165,7 +165,7 @@ fn run(source: &Path, converted: &Path) -> Result<(), String> {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.is_empty() || args.len() % 2 != 0 {
+    if args.is_empty() || !args.len().is_multiple_of(2) {
         eprintln!("usage: normal_error in.glb out.glb [in2.glb out2.glb ...]");
         std::process::exit(2);
     }

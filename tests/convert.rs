@@ -525,7 +525,7 @@ fn passed_through_skin_is_repaired_for_the_validator() {
     let mut bin = bin.unwrap().to_vec();
     let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
     let add_view = |json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8]| {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let v = json["bufferViews"].as_array().unwrap().len();

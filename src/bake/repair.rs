@@ -86,8 +86,8 @@ fn normalize(w: &[[f64; 4]], ctype: u64) -> Vec<[f64; 4]> {
     // index of the largest weight: the one that absorbs the rounding
     let (mut bs, mut bk) = (0, 0);
     for (s, set) in exact.iter().enumerate() {
-        for k in 0..4 {
-            if set[k] > exact[bs][bk] {
+        for (k, &x) in set.iter().enumerate() {
+            if x > exact[bs][bk] {
                 (bs, bk) = (s, k);
             }
         }
