@@ -74,8 +74,8 @@ export class SpectralAnimationPlugin {
       // normals: "morphTargets": the primitive's own NORMAL + NORMAL morph targets (driven by
       // the asset's kept weights animation) shade the frames; the decoder's are not written.
       const desc = json.extensions[EXTENSION_NAME].streams?.[clipIndex];
-      const options =
-        desc?.normals === 'morphTargets' ? { ...this.options, normals: false } : this.options;
+      const own = (info.normals ?? desc?.normals) === 'morphTargets';
+      const options = own ? { ...this.options, normals: false } : this.options;
       const player = new ClipPlayer(asset, clipIndex, info, options);
       const tracks = [];
       for (const obj of targets) {

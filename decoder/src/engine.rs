@@ -64,6 +64,10 @@ pub struct ClipInfo {
     pub codec_vertex_count: usize,
     /// Whether opening a player recomputes the basis (slow) or reads it from the file.
     pub basis: BasisMode,
+    /// Where the shading normals come from: with [`gltf::NormalSource::MorphTargets`] the
+    /// primitive's own NORMAL morph targets (played by the asset's weights animation) shade
+    /// the frames, and an engine keeps them rather than uploading the player's normals.
+    pub normals: gltf::NormalSource,
 }
 
 impl ClipInfo {
@@ -147,6 +151,7 @@ impl<'a> Asset<'a> {
                         what: "basis",
                         detail: d.basis.clone(),
                     })?,
+                    normals: d.normals,
                 })
             })
             .collect::<Result<Vec<_>, DecodeError>>()?;

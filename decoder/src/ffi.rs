@@ -112,6 +112,10 @@ fn clips_json(asset: &Asset<'_>) -> String {
                 "codecVertexCount": c.codec_vertex_count,
                 "firstFrame": c.first_frame,
                 "basis": c.basis.as_str(),
+                "normals": match c.normals {
+                    crate::gltf::NormalSource::Computed => "computed",
+                    crate::gltf::NormalSource::MorphTargets => "morphTargets",
+                },
                 "duration": c.duration(),
             })
         })
@@ -234,8 +238,8 @@ pub unsafe extern "C" fn sac_close(asset: *mut SacAsset) {
 }
 
 /// The clips as a JSON array (`name`, `mesh`, `primitive`, `node`, `frameCount`, `firstFrame`,
-/// `frameRate`, `vertexCount` (glTF vertices), `codecVertexCount`, `basis`, `duration` in
-/// seconds); pointer to UTF-8 bytes owned by the asset.
+/// `frameRate`, `vertexCount` (glTF vertices), `codecVertexCount`, `basis`, `normals`
+/// (`"computed"` or `"morphTargets"`), `duration` in seconds); pointer to UTF-8 bytes owned by the asset.
 ///
 /// # Safety
 /// `asset` must be a live handle.
