@@ -1,5 +1,6 @@
 // three.js GLTFLoader + SpectralAnimationPlugin in Node (no rendering): each clip plays
-// through an AnimationMixer and the geometry's positions/normals match the native decoder.
+// through an AnimationMixer and the geometry's positions/normals match the native decoder
+// (streams with normals "morphTargets": the loaded normals stay and the morph weights play).
 //
 //   node tools/three_plugin_test.mjs FILE.glb NATIVE.f32 [...]
 //
@@ -60,6 +61,15 @@ for (let a = 0; a < args.length; a += 2) {
     action.play();
     let worstP = 0;
     let worstN = 0;
+    // normals: "morphTargets": the plugin leaves the normal attribute as loaded (the morph
+    // normals apply in three's shader) and the clip carries the morph weights tracks
+    const own = info.normals === 'morphTargets';
+    const loadedNormals = own ? obj.geometry.getAttribute('normal').array.slice() : null;
+    const weightTracks = clip.tracks.filter((t) => t.name.endsWith('.morphTargetInfluences'));
+    if (own && !(weightTracks.length > 0 && obj.geometry.morphAttributes.normal?.length > 0)) {
+      fail(`${file}: normals "morphTargets" but no morph normals / weights tracks`);
+    }
+    let influencesMoved = false;
     const frameAt = (k) => native.subarray(k * n, (k + 1) * n);
     const normalAt = (k) => native.subarray((F + k) * n, (F + k + 1) * n);
     // Before playing, the mesh shows frame 0 (the base mesh the primitive stores).
@@ -74,7 +84,8 @@ for (let a = 0; a < args.length; a += 2) {
       const p = obj.geometry.getAttribute('position').array;
       const nr = obj.geometry.getAttribute('normal')?.array;
       worstP = Math.max(worstP, maxAbsDiff(p, frameAt(i)) / diag);
-      if (nr) worstN = Math.max(worstN, maxAbsDiff(nr, normalAt(i)));
+      if (nr) worstN = Math.max(worstN, maxAbsDiff(nr, own ? loadedNormals : normalAt(i)));
+      if (own && obj.morphTargetInfluences.some((w) => w !== 0)) influencesMoved = true;
     }
     if (interpolation === 'linear' && F > first + 2) {
       // Half-way between the clip's second and third frames: the mean of both.
@@ -90,6 +101,7 @@ for (let a = 0; a < args.length; a += 2) {
       `${file} (${interpolation}): ${F - first} frames through AnimationMixer, max position error ` +
         `${worstP.toExponential(2)} × diagonal, max normal error ${worstN.toExponential(2)}`,
     );
+    if (own && !influencesMoved) fail(`${file} (${interpolation}): morph weights never moved`);
     if (!(worstP <= 1e-5)) fail(`${file} (${interpolation}): positions off by ${worstP} of the diagonal`);
     if (!(worstN <= 1e-4)) fail(`${file} (${interpolation}): normals off by ${worstN}`);
     gltf.userData.spectralAnimation.asset.close();

@@ -22,7 +22,8 @@
 // the default, shows the decoded frames exactly; or 'linear'), `normals` (default true:
 // the decoder's normals, computed on the glTF triangles, replace the NORMAL attribute each
 // frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none; a stream with
-// `normals: "morphTargets"` keeps the primitive's own morphed normals).
+// `normals: "morphTargets"` keeps the primitive's own morphed normals, and the clip also
+// carries the weights tracks of the asset's animation of the same name that drive them).
 import * as THREE from 'three';
 
 export const EXTENSION_NAME = 'EXT_spectral_animation';
@@ -82,6 +83,15 @@ export class SpectralAnimationPlugin {
         if (byGeometry.get(obj.geometry) > 1) obj.geometry = obj.geometry.clone();
         player.attach(obj);
         tracks.push(player.track(obj));
+      }
+      if (own) {
+        // The asset's own animation of the same name drives the morph weights these normals
+        // follow: its weights tracks join this clip (shifted so that its first key is at the
+        // clip's start, as the stream's first frame), so one action plays frames and normals.
+        const src = result.animations.find((a) => a.name === info.name && !a.userData?.spectralAnimation);
+        const weights = src ? src.tracks.filter((t) => t.name.endsWith('.morphTargetInfluences')) : [];
+        const t0 = Math.min(...(src ? src.tracks.map((t) => t.times[0]) : [0]));
+        for (const t of weights) tracks.push(t.clone().shift(-t0));
       }
       const clip = new THREE.AnimationClip(info.name || `spectral ${clipIndex}`, info.duration, tracks);
       clip.userData = { spectralAnimation: { clip: clipIndex, ...info } };
