@@ -221,7 +221,10 @@ fn repair_sets(
             .and_then(Value::as_u64)
             .unwrap_or(0);
         let normalized = acc.get("normalized").and_then(Value::as_bool) == Some(true);
-        let d = doc.accessor(a).map_err(|e| e.to_string())?;
+        // an accessor this reader rejects passes through as it is (it is not baked)
+        let Ok(d) = doc.accessor(a) else {
+            return Ok(vec![None; sets.len()]);
+        };
         // other component types are not valid WEIGHTS: nothing this repair can keep
         if d.components != 4 || !(ct == FLOAT || (normalized && int_max(ct).is_some())) {
             return Ok(vec![None; sets.len()]);
