@@ -500,3 +500,469 @@ fn gltf_with_external_bin_and_image() {
     assert_eq!(file.clips.len(), 1);
     assert!(dir.join("out.bin").exists());
 }
+
+/// The validator's weights rule (gltf-validator 2.0): per vertex, the nonzero weights of all
+/// sets summed in f32 are within 2·10⁻⁷ per weight of 1.
+fn validator_normalized(w: &[f32]) -> bool {
+    let (mut s, mut tol) = (0f32, 0f64);
+    for &x in w {
+        if x != 0.0 {
+            s += x;
+            tol += 2e-7;
+        }
+    }
+    (s as f64 - 1.0).abs() <= tol
+}
+
+/// The tube plus a second skinned mesh that no clip deforms (its joints never move), under a
+/// parent with a translation, with WEIGHTS that do not sum to 1 (RobotExpressive's Hand.L):
+/// the output carries a normalized copy, the node moves to the scene root without transform,
+/// a notice names each repair, the rest stays byte-identical and the mesh shows the same.
+#[test]
+fn passed_through_skin_is_repaired_for_the_validator() {
+    let src = std::fs::read(repo().join("samples/skinned_tube.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let mut bin = bin.unwrap().to_vec();
+    let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
+    let add_view = |json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8]| {
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+        let v = json["bufferViews"].as_array().unwrap().len();
+        json["bufferViews"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()}));
+        bin.extend_from_slice(bytes);
+        v
+    };
+    // joints of a new skin on static nodes (0 where the weight is 0); weights: sum 1.1, 1, 0
+    let joints: Vec<u8> = (0..n)
+        .flat_map(|v| match v % 3 {
+            0 => [0u8, 1, 2, 0],
+            1 => [0, 1, 0, 0],
+            _ => [0; 4],
+        })
+        .collect();
+    let src_weights: Vec<[f32; 4]> = (0..n)
+        .map(|v| match v % 3 {
+            0 => [0.6, 0.3, 0.2, 0.0],
+            1 => [0.75, 0.25, 0.0, 0.0],
+            _ => [0.0; 4],
+        })
+        .collect();
+    let wbytes: Vec<u8> = src_weights
+        .iter()
+        .flatten()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let jv = add_view(&mut json, &mut bin, &joints);
+    let wv = add_view(&mut json, &mut bin, &wbytes);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let acc = json["accessors"].as_array_mut().unwrap();
+    acc.push(json!({"bufferView": jv, "componentType": 5121, "count": n, "type": "VEC4"}));
+    acc.push(json!({"bufferView": wv, "componentType": 5126, "count": n, "type": "VEC4"}));
+    let (ja, wa) = (acc.len() - 2, acc.len() - 1);
+    let mut attrs = json["meshes"][0]["primitives"][0]["attributes"].clone();
+    attrs["JOINTS_0"] = json!(ja);
+    attrs["WEIGHTS_0"] = json!(wa);
+    let indices = json["meshes"][0]["primitives"][0]["indices"].clone();
+    json["meshes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"name": "still",
+        "primitives": [{"attributes": attrs, "indices": indices, "material": 0}]}));
+    let nodes = json["nodes"].as_array_mut().unwrap();
+    nodes.push(json!({"name": "j1", "translation": [0.0, 1.0, 0.0]}));
+    nodes.push(json!({"name": "j2", "translation": [1.0, 0.0, 0.0]}));
+    nodes.push(json!({"name": "still", "mesh": 1, "skin": 1, "translation": [3.0, 0.0, 0.0]}));
+    json["nodes"][4]["children"] = json!([5, 6, 7]);
+    json["skins"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"joints": [1, 5, 6]}));
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let notices = c.notices.join("\n");
+    assert!(
+        notices.contains("node 7 (\"still\")") && notices.contains("scene root"),
+        "{notices}"
+    );
+    assert!(
+        notices.contains(&format!(
+            "mesh 1 (\"still\") primitive 0: WEIGHTS_0 (accessor {wa})"
+        )) && notices.contains(&format!("on {} of {n} vertices", n - n / 3)),
+        "{notices}"
+    );
+    assert_eq!(c.notices.len(), 2, "{notices}");
+    let out = &c.json;
+    // the node: at the root of the scene, no transform; its parent keeps the other children
+    assert!(out["nodes"][7].get("translation").is_none());
+    assert_eq!(out["nodes"][4]["children"], json!([5, 6]));
+    assert!(out["scenes"][0]["nodes"]
+        .as_array()
+        .unwrap()
+        .contains(&json!(7)));
+    assert_eq!(
+        out["nodes"][7]["skin"],
+        json!(0),
+        "skin 1 renumbered after skin 0 went"
+    );
+    // the weights: a new FLOAT accessor, normalized as the validator checks, proportional
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let outdoc = Document::from_bytes(&glb, None).unwrap();
+    let prim = &out["meshes"][1]["primitives"][0]["attributes"];
+    let na = prim["WEIGHTS_0"].as_u64().unwrap() as usize;
+    assert_eq!(out["accessors"][na]["componentType"], json!(5126));
+    let nw = outdoc.accessor(na).unwrap();
+    for (v, s) in src_weights.iter().enumerate() {
+        let w: Vec<f32> = nw.element(v).iter().map(|&x| x as f32).collect();
+        assert!(validator_normalized(&w), "vertex {v}: {w:?}");
+        let total: f32 = s.iter().sum();
+        let expect: Vec<f32> = if total == 0.0 {
+            vec![1.0, 0.0, 0.0, 0.0]
+        } else {
+            s.iter().map(|x| x / total).collect()
+        };
+        for k in 0..4 {
+            assert!(
+                (w[k] - expect[k]).abs() <= 1e-7,
+                "vertex {v}: {w:?} vs {expect:?}"
+            );
+        }
+        if total == 1.0 {
+            assert_eq!(
+                &w[..],
+                &s[..],
+                "vertex {v}: a normalized vertex must not change"
+            );
+        }
+    }
+    // everything else of that primitive is the source's, byte for byte
+    let obufs: Vec<&[u8]> = outdoc.buffers.iter().map(|b| b.as_slice()).collect();
+    let sbufs: Vec<&[u8]> = vec![&bin];
+    for key in ["JOINTS_0", "NORMAL", "TEXCOORD_0", "POSITION"] {
+        let a = prim[key].as_u64().unwrap() as usize;
+        let sa = json["meshes"][1]["primitives"][0]["attributes"][key]
+            .as_u64()
+            .unwrap() as usize;
+        let len = match key {
+            "JOINTS_0" => 4 * n,
+            "TEXCOORD_0" => 8 * n,
+            _ => 12 * n,
+        };
+        assert_eq!(
+            accessor_bytes(out, &obufs, a)[..len],
+            accessor_bytes(&json, &sbufs, sa)[..len],
+            "{key}"
+        );
+    }
+    // shown the same: the skinned result of the still mesh, source against output
+    let opts = BakeOptions {
+        include_rigid: true,
+        ..Default::default()
+    };
+    let a = gltf_sac::bake::bake_rest(&doc, &opts).unwrap();
+    let b = gltf_sac::bake::bake_rest(&outdoc, &opts).unwrap();
+    let sa = a.streams.iter().find(|s| s.node == 7).unwrap();
+    let sb = b.streams.iter().find(|s| s.node == 7).unwrap();
+    for (p, q) in sa.world_frames()[0].iter().zip(&sb.world_frames()[0]) {
+        for k in 0..3 {
+            assert!((p[k] - q[k]).abs() <= 1e-6, "{p:?} vs {q:?}");
+        }
+    }
+    // and the Khronos validator agrees, when it is installed
+    if repo()
+        .join("node_modules/gltf-validator/package.json")
+        .exists()
+    {
+        let p = write(&c, "repaired.glb");
+        let o = std::process::Command::new("node")
+            .arg(repo().join("tools/validate.mjs"))
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    } else {
+        println!("SKIPPED: validator check (node_modules/gltf-validator missing; run `npm ci`)");
+    }
+}
+
+/// RobotExpressive's hand Hand.L keeps its skin (its joints move rigidly): the repaired output
+/// (normalized weights, node at the root) plays in three.js exactly as the source does.
+#[test]
+fn robot_expressive_hand_plays_the_same_in_three_js() {
+    let src = repo().join("../shared/data/threejs/robot-expressive/RobotExpressive.glb");
+    if !src.exists() {
+        println!("SKIPPED: {} not found", src.display());
+        return;
+    }
+    if !repo().join("node_modules/three/package.json").exists() {
+        println!("SKIPPED: node_modules/three missing (run `npm ci`)");
+        return;
+    }
+    let doc = Document::open(&src).unwrap();
+    let c = run(&doc, false);
+    assert!(
+        c.notices
+            .iter()
+            .any(|n| n.contains("Hand.L") && n.contains("WEIGHTS_0")),
+        "{:?}",
+        c.notices
+    );
+    let out = write(&c, "robot.glb");
+    let node = (0..doc.count("nodes"))
+        .find(|&i| doc.json["nodes"][i]["name"] == json!("Hand.L"))
+        .unwrap();
+    let mesh = doc.json["nodes"][node]["mesh"].as_u64().unwrap();
+    let nclips = doc.count("animations");
+    let request = json!({"clips": (0..nclips).map(|a| json!({
+        "index": a, "times": [0.0, 0.37, 0.8, 1.5],
+        "streams": [{"node": node, "mesh": mesh, "primitive": 0},
+                    {"node": node, "mesh": mesh, "primitive": 1}]})).collect::<Vec<_>>()});
+    let req = out.with_extension("request.json");
+    std::fs::write(&req, serde_json::to_vec(&request).unwrap()).unwrap();
+    let eval = |file: &Path| -> Value {
+        let o = std::process::Command::new("node")
+            .arg(repo().join("tools/three_eval.mjs"))
+            .arg(file)
+            .arg(&req)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (eval(&src), eval(&out));
+    let mut worst: f64 = 0.0;
+    let mut extent: f64 = 0.0;
+    for (ca, cb) in a["clips"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(b["clips"].as_array().unwrap())
+    {
+        for (sa, sb) in ca["streams"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(cb["streams"].as_array().unwrap())
+        {
+            assert!(sa["found"].as_bool().unwrap() && sb["found"].as_bool().unwrap());
+            for (fa, fb) in sa["frames"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .zip(sb["frames"].as_array().unwrap())
+            {
+                for (x, y) in fa.as_array().unwrap().iter().zip(fb.as_array().unwrap()) {
+                    let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                    worst = worst.max((x - y).abs());
+                    extent = extent.max(x.abs());
+                }
+            }
+        }
+    }
+    println!("RobotExpressive Hand.L, {nclips} clips: max |source − output| in three.js {worst:.2e} (extent {extent:.2})");
+    assert!(worst <= 1e-5 * extent.max(1e-9), "{worst}");
+}
+
+/// TANGENT of a baked primitive would not follow the decoded deformation: it is dropped
+/// (engines generate tangents when they need them, glTF 2.0 §3.7.2.1), unless the material has
+/// a normal texture, where the validator requires them (the rest-pose tangents are kept).
+#[test]
+fn baked_primitives_lose_stale_tangents() {
+    let src = std::fs::read(repo().join("samples/morph_wave.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let mut bin = bin.unwrap().to_vec();
+    let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
+    let bytes: Vec<u8> = (0..n)
+        .flat_map(|_| [1f32, 0.0, 0.0, 1.0])
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let off = bin.len();
+    bin.extend_from_slice(&bytes);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": off, "byteLength": bytes.len()}));
+    let v = views.len() - 1;
+    let acc = json["accessors"].as_array_mut().unwrap();
+    acc.push(json!({"bufferView": v, "componentType": 5126, "count": n, "type": "VEC4"}));
+    let t = acc.len() - 1;
+    json["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = json!(t);
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let attrs = &c.json["meshes"][0]["primitives"][0]["attributes"];
+    assert!(attrs.get("TANGENT").is_none(), "{attrs}");
+    assert!(attrs.get("NORMAL").is_some() && attrs.get("TEXCOORD_0").is_some());
+    // with --keep-source the source still deforms it in viewers without the extension: kept
+    let k = run(&doc, true);
+    assert!(k.json["meshes"][0]["primitives"][0]["attributes"]
+        .get("TANGENT")
+        .is_some());
+    // a normal-mapped material needs them
+    json["materials"][0]["normalTexture"] = json!({"index": 0});
+    json["textures"] = json!([{"source": 0}]);
+    json["images"] = json!([{"uri": "data:image/png;base64,AA=="}]);
+    let doc = Document {
+        json,
+        buffers: vec![bin],
+    };
+    let c = run(&doc, false);
+    let a = c.json["meshes"][0]["primitives"][0]["attributes"]["TANGENT"]
+        .as_u64()
+        .expect("TANGENT kept for the normal texture") as usize;
+    assert_eq!(c.json["accessors"][a]["type"], json!("VEC4"));
+}
+
+/// A morph-only primitive whose targets carry NORMAL (Khronos AnimatedMorphSphere,
+/// MorphStressTest): the output keeps NORMAL-only targets with the weights animation and the
+/// stream says `normals: "morphTargets"`, so the shaded normals are the source's in every frame;
+/// `normal_targets: false` removes them as for any baked primitive.
+#[test]
+fn normal_targets_shade_the_decoded_frames() {
+    let src = std::fs::read(repo().join("samples/morph_wave.glb")).unwrap();
+    let (mut json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let mut bin = bin.unwrap().to_vec();
+    // NORMAL displacements: a tilt towards +X (the wave's POSITION displacements are vertical,
+    // along the flat sheet's normals)
+    let n = json["accessors"][0]["count"].as_u64().unwrap() as usize;
+    let tilt: Vec<u8> = (0..n)
+        .flat_map(|_| [0.8f32, 0.0, 0.0])
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let off = bin.len();
+    bin.extend_from_slice(&tilt);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": off, "byteLength": tilt.len()}));
+    let v = views.len() - 1;
+    let acc = json["accessors"].as_array_mut().unwrap();
+    acc.push(
+        json!({"bufferView": v, "componentType": 5126, "count": n, "type": "VEC3",
+        "min": [0.8, 0.0, 0.0], "max": [0.8, 0.0, 0.0]}),
+    );
+    let a = acc.len() - 1;
+    for t in json["meshes"][0]["primitives"][0]["targets"]
+        .as_array_mut()
+        .unwrap()
+    {
+        t["NORMAL"] = json!(a);
+    }
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let out = &c.json;
+    let prim = &out["meshes"][0]["primitives"][0];
+    let targets = prim["targets"].as_array().expect("NORMAL targets kept");
+    assert_eq!(targets.len(), 3);
+    for t in targets {
+        assert_eq!(
+            t.as_object().unwrap().keys().collect::<Vec<_>>(),
+            ["NORMAL"]
+        );
+    }
+    assert_eq!(out["meshes"][0]["weights"], json["meshes"][0]["weights"]);
+    let channels = out["animations"][0]["channels"].as_array().unwrap();
+    assert!(channels
+        .iter()
+        .any(|c| c["target"]["path"] == json!("weights")));
+    let streams = out["extensions"]["EXT_spectral_animation"]["streams"]
+        .as_array()
+        .unwrap();
+    assert!(streams
+        .iter()
+        .all(|s| s["normals"] == json!("morphTargets")));
+    // the shaded normals: the output's own morphed normals equal the source's in every frame
+    let glb = encode_glb(&c.json, &c.bin).unwrap();
+    let outdoc = Document::from_bytes(&glb, None).unwrap();
+    let descs = stream_descriptors(&outdoc.json).unwrap();
+    assert_eq!(
+        descs[0].normals,
+        sac_decoder::gltf::NormalSource::MorphTargets
+    );
+    let opts = BakeOptions::default();
+    let a = bake_with(&doc, &opts).unwrap();
+    let inst = [(0usize, 0usize, 0usize)];
+    let b = gltf_sac::bake::bake_instances(&outdoc, &opts, &inst).unwrap();
+    let (sa, sb) = (&a[0].streams[0], &b[0].streams[0]);
+    assert_eq!(a[0].times, b[0].times);
+    assert!(!sa.normals.is_empty());
+    let moved = sa
+        .normals
+        .iter()
+        .any(|f| f.iter().zip(&sa.normals[0]).any(|(x, y)| x != y));
+    assert!(moved, "the NORMAL targets change the normals over the clip");
+    assert_eq!(sa.normals, sb.normals);
+    // the output validates
+    if repo()
+        .join("node_modules/gltf-validator/package.json")
+        .exists()
+    {
+        let p = write(&c, "normal-targets.glb");
+        let o = std::process::Command::new("node")
+            .arg(repo().join("tools/validate.mjs"))
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    }
+    // opted out: no targets, no weights channel, computed normals
+    let opts = ConvertOptions {
+        normal_targets: false,
+        ..Default::default()
+    };
+    let c = convert(&doc, None, &opts, |_, _, _, _| {}).unwrap();
+    assert!(c.json["meshes"][0]["primitives"][0]
+        .get("targets")
+        .is_none());
+    assert!(c.json.get("animations").is_none());
+    assert!(c.json["extensions"]["EXT_spectral_animation"]["streams"][0]
+        .get("normals")
+        .is_none());
+}
+
+/// `--keep-source` on a skinned node with a transform (ignored for skins; the validator warns):
+/// the node moves to the scene root without it, and its streams' frames are in world space,
+/// which is then the node's space, so they show where the source's skin puts the mesh.
+#[test]
+fn keep_source_moves_a_transformed_skinned_node_with_world_frames() {
+    let doc = sample("skinned_tube.glb");
+    let mut json = doc.json.clone();
+    json["nodes"][0]["translation"] = json!([1.0, 0.0, 0.5]);
+    let doc = Document {
+        json,
+        buffers: doc.buffers.clone(),
+    };
+    let c = run(&doc, true);
+    assert!(c.json["nodes"][0].get("translation").is_none());
+    assert!(c.plan.world_nodes.contains(&0));
+    assert!(
+        c.notices.iter().any(|n| n.contains("node 0")),
+        "{:?}",
+        c.notices
+    );
+    let opts = gltf_sac::bake::convert::conversion_bake_options(30.0);
+    let baked = bake_with(&doc, &opts).unwrap();
+    let world = baked[0].streams[0].world_frames();
+    let s = &c.plan.streams[0];
+    assert_eq!(s.frames.len(), world.len() + 1);
+    for (a, b) in s.frames[1..].iter().zip(&world) {
+        assert_eq!(a, b);
+    }
+    // and the node-space frames of the plain conversion differ by the translation only where
+    // the node keeps it (it loses its skin there, so it is not moved)
+    let plain = run(&doc, false);
+    assert_eq!(
+        plain.json["nodes"][0]["translation"],
+        json!([1.0, 0.0, 0.5])
+    );
+    assert!(plain.plan.world_nodes.is_empty());
+}

@@ -21,7 +21,9 @@
 // Options: `decoder` (a SacDecoder or a promise of one, required), `interpolation` ('step',
 // the default, shows the decoded frames exactly; or 'linear'), `normals` (default true:
 // the decoder's normals, computed on the glTF triangles, replace the NORMAL attribute each
-// frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none).
+// frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none; a stream with
+// `normals: "morphTargets"` keeps the primitive's own morphed normals, and the clip also
+// carries the weights tracks of the asset's animation of the same name that drive them).
 import * as THREE from 'three';
 
 export const EXTENSION_NAME = 'EXT_spectral_animation';
@@ -70,12 +72,26 @@ export class SpectralAnimationPlugin {
       for (const obj of scenes.length ? allMeshes(scenes) : []) {
         byGeometry.set(obj.geometry, (byGeometry.get(obj.geometry) ?? 0) + 1);
       }
-      const player = new ClipPlayer(asset, clipIndex, info, this.options);
+      // normals: "morphTargets": the primitive's own NORMAL + NORMAL morph targets (driven by
+      // the asset's kept weights animation) shade the frames; the decoder's are not written.
+      const desc = json.extensions[EXTENSION_NAME].streams?.[clipIndex];
+      const own = (info.normals ?? desc?.normals) === 'morphTargets';
+      const options = own ? { ...this.options, normals: false } : this.options;
+      const player = new ClipPlayer(asset, clipIndex, info, options);
       const tracks = [];
       for (const obj of targets) {
         if (byGeometry.get(obj.geometry) > 1) obj.geometry = obj.geometry.clone();
         player.attach(obj);
         tracks.push(player.track(obj));
+      }
+      if (own) {
+        // The asset's own animation of the same name drives the morph weights these normals
+        // follow: its weights tracks join this clip (shifted so that its first key is at the
+        // clip's start, as the stream's first frame), so one action plays frames and normals.
+        const src = result.animations.find((a) => a.name === info.name && !a.userData?.spectralAnimation);
+        const weights = src ? src.tracks.filter((t) => t.name.endsWith('.morphTargetInfluences')) : [];
+        const t0 = Math.min(...(src ? src.tracks.map((t) => t.times[0]) : [0]));
+        for (const t of weights) tracks.push(t.clone().shift(-t0));
       }
       const clip = new THREE.AnimationClip(info.name || `spectral ${clipIndex}`, info.duration, tracks);
       clip.userData = { spectralAnimation: { clip: clipIndex, ...info } };
