@@ -34,6 +34,14 @@ pub fn choose_alphabet(hist: &[u64]) -> usize {
         return 1;
     }
     let max_s = hist.iter().rposition(|&h| h > 0).unwrap_or(0);
+    // only the occupied symbols cost anything: sparse histograms of large symbols (coarse
+    // meshes, fine steps) would otherwise make this alphabet × largest-symbol work
+    let occupied: Vec<(usize, u64)> = hist
+        .iter()
+        .enumerate()
+        .filter(|(_, &h)| h > 0)
+        .map(|(s, &h)| (s, h))
+        .collect();
     let mut best = (f64::INFINITY, 1);
     let upper = (max_s + 2).min(MAX_ALPHABET);
     for a in 1..=upper {
@@ -48,9 +56,11 @@ pub fn choose_alphabet(hist: &[u64]) -> usize {
         }
         if esc > 0 {
             bits += esc as f64 * (total as f64 / esc as f64).log2() + 10.0;
-            for (s, &h) in hist.iter().enumerate().skip(a - 1) {
-                let x = (s - (a - 1)) as f64 + 1.0;
-                bits += h as f64 * (2.0 * x.log2().floor() + 1.0);
+            let first = occupied.partition_point(|&(s, _)| s < a - 1);
+            for &(s, h) in &occupied[first..] {
+                // Elias-gamma-like escape payload: 2·⌊log₂ x⌋ + 1 bits for x = s − (A − 1) + 1
+                let x = (s - (a - 1)) as u64 + 1;
+                bits += h as f64 * (2 * x.ilog2() + 1) as f64;
             }
         }
         if bits < best.0 {
