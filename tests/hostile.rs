@@ -19,7 +19,7 @@ use sac_decoder::bitstream::{Reader, Writer};
 use sac_decoder::gltf::{
     decode_data_uri, parse_glb, resolve_buffers, stream_descriptors, NormalSource,
 };
-use sac_decoder::stream::{BasisMode, Decoder, StreamHeader, MAX_FRAMES};
+use sac_decoder::stream::{BasisMode, Decoder, StreamHeader, MAX_BASIS_ENTRIES, MAX_FRAMES};
 use sac_decoder::DecodeError;
 use serde_json::{json, Value};
 
@@ -313,6 +313,18 @@ fn counts_larger_than_the_bytes_or_the_limits() {
             what: "basis count",
             value: 21,
             limit: 20
+        }
+    );
+    // a derived basis costs no bytes, so its size has a cap of its own (memory, eigen-solve time)
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.vertex_count = 1 << 26
+    }));
+    assert_kind!(
+        e,
+        DecodeError::BadCount {
+            what: "basis entries (vertices × bases)",
+            limit: MAX_BASIS_ENTRIES,
+            ..
         }
     );
     let e = open_err(&edit_header(BasisMode::Derived, |h| h.band_starts.clear()));

@@ -14,6 +14,11 @@ const FLAG_EMBEDDED: u16 = 1;
 /// Limits that keep a hostile header from asking for absurd work.
 pub const MAX_BASES: u32 = 4096;
 pub const MAX_FRAMES: u32 = 1 << 20;
+/// Largest basis a stream may ask for, in entries (vertices × bases; 8 bytes each, so 1 GiB):
+/// a derived basis costs the file no bytes, so its memory and eigen-solve time cannot be
+/// bounded by the file's size; this cap is what bounds them (dance needs 1.4 M entries, a
+/// 250 000-vertex mesh at l = 500 fits).
+pub const MAX_BASIS_ENTRIES: u64 = 1 << 27;
 /// Fewest bytes one frame after frame 0 can take in a stream (see [`Decoder::from_parts`]).
 const MIN_FRAME_BYTES: u64 = 7;
 
@@ -155,6 +160,13 @@ impl StreamHeader {
                 what: "basis count",
                 value: basis_count as u64,
                 limit: (MAX_BASES.min(vertex_count)) as u64,
+            });
+        }
+        if vertex_count as u64 * basis_count as u64 > MAX_BASIS_ENTRIES {
+            return Err(DecodeError::BadCount {
+                what: "basis entries (vertices × bases)",
+                value: vertex_count as u64 * basis_count as u64,
+                limit: MAX_BASIS_ENTRIES,
             });
         }
         let bands = r.u8("band count")? as usize;
