@@ -135,9 +135,31 @@ pub fn apply(
     local: &[[f64; 3]],
     joint_mats: &[Matrix4<f64>],
 ) -> Vec<[f64; 3]> {
-    let mut out = Vec::with_capacity(local.len());
-    for (v, p) in local.iter().enumerate() {
-        let p4 = Vector4::new(p[0], p[1], p[2], 1.0);
+    blend(data, local, 1.0, joint_mats)
+}
+
+/// Skinned normals of `normals` (the morphed normals of `data`): Σ w · (linear part of the
+/// joint matrix) · n with the weights normalized as in [`apply`], in world space, not
+/// normalized. This is what three.js does (its skinning matrix applied to the normal as a
+/// direction), which for joints without shear is the normal of the skinned surface.
+pub fn apply_normals(
+    data: &PrimitiveData,
+    normals: &[[f64; 3]],
+    joint_mats: &[Matrix4<f64>],
+) -> Vec<[f64; 3]> {
+    blend(data, normals, 0.0, joint_mats)
+}
+
+/// Linear blend skinning of `vectors` with homogeneous coordinate `w` (1: points, 0: directions).
+fn blend(
+    data: &PrimitiveData,
+    vectors: &[[f64; 3]],
+    w: f64,
+    joint_mats: &[Matrix4<f64>],
+) -> Vec<[f64; 3]> {
+    let mut out = Vec::with_capacity(vectors.len());
+    for (v, p) in vectors.iter().enumerate() {
+        let p4 = Vector4::new(p[0], p[1], p[2], w);
         let total: f64 = data
             .skin_sets
             .iter()
@@ -153,42 +175,6 @@ pub fn apply(
                     let w = weights[v][k];
                     if w != 0.0 {
                         acc += joint_mats[joints[v][k] as usize] * p4 * (w / total);
-                    }
-                }
-            }
-        }
-        out.push([acc.x, acc.y, acc.z]);
-    }
-    out
-}
-
-/// Skinned normals of `normals` (the morphed normals of `data`): Σ w · (linear part of the
-/// joint matrix) · n with the weights normalized as in [`apply`], in world space, not
-/// normalized. This is what three.js does (its skinning matrix applied to the normal as a
-/// direction), which for joints without shear is the normal of the skinned surface.
-pub fn apply_normals(
-    data: &PrimitiveData,
-    normals: &[[f64; 3]],
-    joint_mats: &[Matrix4<f64>],
-) -> Vec<[f64; 3]> {
-    let mut out = Vec::with_capacity(normals.len());
-    for (v, n) in normals.iter().enumerate() {
-        let n4 = Vector4::new(n[0], n[1], n[2], 0.0);
-        let total: f64 = data
-            .skin_sets
-            .iter()
-            .map(|(_, w)| w[v].iter().sum::<f64>())
-            .sum();
-        let mut acc = Vector4::zeros();
-        if total == 0.0 || !total.is_finite() {
-            let j = data.skin_sets[0].0[v][0] as usize;
-            acc = joint_mats.get(j).map(|m| m * n4).unwrap_or(n4);
-        } else {
-            for (joints, weights) in &data.skin_sets {
-                for k in 0..4 {
-                    let w = weights[v][k];
-                    if w != 0.0 {
-                        acc += joint_mats[joints[v][k] as usize] * n4 * (w / total);
                     }
                 }
             }

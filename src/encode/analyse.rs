@@ -123,29 +123,41 @@ impl pulp::WithSimd for FrameAnalysis<'_> {
                 } else {
                     polar_fallback(&jm)
                 };
-                let w = log_map(&rot);
-                if w.norm() <= MAX_ROTATION && pm.determinant() > 0.0 {
+                if let Some(vals) = triangle_functions(&rot, &pm) {
                     bad[t] = false;
-                    let s = pm - Matrix3::identity();
-                    let stretch = [
-                        s[(0, 0)],
-                        s[(1, 1)],
-                        s[(2, 2)],
-                        s[(0, 1)],
-                        s[(0, 2)],
-                        s[(1, 2)],
-                    ];
-                    for x in 0..3 {
-                        functions[(t, x)] = w[x];
-                    }
-                    for (x, v) in stretch.iter().enumerate() {
-                        functions[(t, 3 + x)] = v.clamp(-MAX_STRETCH, MAX_STRETCH);
+                    for (x, v) in vals.iter().enumerate() {
+                        functions[(t, x)] = *v;
                     }
                 }
             }
             start += LANES;
         }
     }
+}
+
+/// The nine functions of one triangle from its polar factors J = U P (one at a time, with the
+/// log map's atan2): ω = log U, then P − I clamped to ±[`MAX_STRETCH`]; None where the
+/// rotation is past [`MAX_ROTATION`] or P is not positive definite.
+pub fn triangle_functions(u: &Matrix3<f64>, p: &Matrix3<f64>) -> Option<[f64; 9]> {
+    let w = log_map(u);
+    if !(w.norm() <= MAX_ROTATION && p.determinant() > 0.0) {
+        return None;
+    }
+    let s = p - Matrix3::identity();
+    let stretch = [
+        s[(0, 0)],
+        s[(1, 1)],
+        s[(2, 2)],
+        s[(0, 1)],
+        s[(0, 2)],
+        s[(1, 2)],
+    ];
+    let mut out = [0.0; 9];
+    out[..3].copy_from_slice(w.as_slice());
+    for (o, v) in out[3..].iter_mut().zip(stretch) {
+        *o = v.clamp(-MAX_STRETCH, MAX_STRETCH);
+    }
+    Some(out)
 }
 
 /// sin²θ below which [`small_log`] applies (θ < 14.4°).
@@ -267,21 +279,7 @@ mod tests {
             let q = tri.map(|v| Vector3::from(target[v as usize]));
             let expect = crate::encode::gradient::deformation_gradient(&p, &q).and_then(|j| {
                 let (u, pm) = crate::encode::polar::polar_right(&j);
-                let w = log_map(&u);
-                (w.norm() <= MAX_ROTATION && pm.determinant() > 0.0).then(|| {
-                    let s = pm - Matrix3::identity();
-                    [
-                        w[0],
-                        w[1],
-                        w[2],
-                        s[(0, 0)],
-                        s[(1, 1)],
-                        s[(2, 2)],
-                        s[(0, 1)],
-                        s[(0, 2)],
-                        s[(1, 2)],
-                    ]
-                })
+                triangle_functions(&u, &pm)
             });
             match expect {
                 None => assert!(bad[t], "triangle {t} should be bad"),
