@@ -6,7 +6,7 @@
 use crate::basis::Basis;
 use crate::mesh::Topology;
 use crate::poisson::PoissonSolver;
-use crate::rotation::exp_map;
+use crate::rotation::{exp_map, exp_map_lanes};
 use crate::DecodeError;
 use nalgebra::{Matrix3, Vector3};
 
@@ -61,10 +61,31 @@ struct Synthesis<'a> {
     /// Output, column-major n × 9.
     g: &'a mut [f32],
     n: usize,
-    /// The basis rounded to f32, column-major n × l.
+    /// The basis rounded to f32 in row blocks ([`basis_f32_blocked`]).
     h: &'a [f32],
+    l: usize,
     /// Non-zero terms (k, r_{k,t}) of each function t, k ascending.
     terms: &'a [Vec<(u32, f32)>; FUNCTIONS],
+}
+
+/// The basis rounded to f32 in row blocks of [`SYNTHESIS_BLOCK`]: block b holds, for
+/// k = 0..l, rows b·BLOCK.. of basis vector k (the last block zero-padded), so a block's
+/// slices are one contiguous run that the prefetcher streams (column-major, each slice would
+/// be n · 4 bytes from the last).
+fn basis_f32_blocked(h: faer::MatRef<'_, f64>, n: usize) -> Vec<f32> {
+    let l = h.ncols();
+    let blocks = n.div_ceil(SYNTHESIS_BLOCK);
+    let mut out = vec![0.0f32; blocks * l * SYNTHESIS_BLOCK];
+    for b in 0..blocks {
+        for k in 0..l {
+            let rows = n.saturating_sub(b * SYNTHESIS_BLOCK).min(SYNTHESIS_BLOCK);
+            let dst = &mut out[(b * l + k) * SYNTHESIS_BLOCK..][..rows];
+            for (i, d) in dst.iter_mut().enumerate() {
+                *d = h[(b * SYNTHESIS_BLOCK + i, k)] as f32;
+            }
+        }
+    }
+    out
 }
 
 /// Rows per synthesis block.
@@ -81,8 +102,8 @@ impl pulp::WithSimd for Synthesis<'_> {
         let mut r0 = 0;
         while r0 < n {
             let r1 = (r0 + SYNTHESIS_BLOCK).min(n);
-            let len = r1 - r0;
-            let slice = |k: u32| &self.h[k as usize * n + r0..k as usize * n + r1];
+            let (block, len) = (r0 / SYNTHESIS_BLOCK, r1 - r0);
+            let slice = |k: u32| &self.h[(block * self.l + k as usize) * SYNTHESIS_BLOCK..][..len];
             for (t, terms) in self.terms.iter().enumerate() {
                 let g = &mut self.g[t * n + r0..t * n + r1];
                 let mut groups = terms.chunks_exact(SYNTHESIS_GROUP);
@@ -108,6 +129,70 @@ impl pulp::WithSimd for Synthesis<'_> {
     }
 }
 
+/// Per triangle J = R_c · U (I + S): U = exp of the mean of its corners' rotation vectors, S the
+/// mean of their stretches, R_c its component's rigid rotation. Triangles go in batches of
+/// [`TRIANGLE_LANES`] written over lanes (pulp compiles them for the machine's SIMD width);
+/// each lane runs the one-triangle sequence of plain multiplies and adds, so the bits do not
+/// depend on the width, the batch or the platform.
+struct TriangleGradients<'a> {
+    /// Per compact vertex its nine functions (row-major copy of g).
+    rows: &'a [[f64; FUNCTIONS]],
+    corners: &'a [[u32; 3]],
+    component: &'a [u32],
+    rigid: &'a [Matrix3<f64>],
+    out: &'a mut [Matrix3<f64>],
+}
+
+/// Triangles per batch of [`TriangleGradients`].
+const TRIANGLE_LANES: usize = 4;
+
+impl pulp::WithSimd for TriangleGradients<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        const L: usize = TRIANGLE_LANES;
+        let m = self.corners.len();
+        let mut start = 0;
+        while start < m {
+            // a short last batch repeats its last triangle in the spare lanes
+            let tri = |l: usize| (start + l).min(m - 1);
+            let mut f = [[0.0; L]; FUNCTIONS];
+            for l in 0..L {
+                let c = self.corners[tri(l)];
+                let (a, b, d) = (
+                    &self.rows[c[0] as usize],
+                    &self.rows[c[1] as usize],
+                    &self.rows[c[2] as usize],
+                );
+                for x in 0..FUNCTIONS {
+                    f[x][l] = (a[x] + b[x] + d[x]) * (1.0 / 3.0);
+                }
+            }
+            let u = exp_map_lanes(&[f[0], f[1], f[2]]);
+            // U (I + S) = U + U S, S = [[xx xy xz] [xy yy yz] [xz yz zz]]
+            let s = [[3, 6, 7], [6, 4, 8], [7, 8, 5]];
+            let mut up = [[0.0; L]; 9];
+            for l in 0..L {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        up[3 * i + j][l] = u[3 * i + j][l]
+                            + (u[3 * i][l] * f[s[0][j]][l]
+                                + u[3 * i + 1][l] * f[s[1][j]][l]
+                                + u[3 * i + 2][l] * f[s[2][j]][l]);
+                    }
+                }
+            }
+            for l in 0..L.min(m - start) {
+                let r = &self.rigid[self.component[start + l] as usize];
+                self.out[start + l] = Matrix3::from_fn(|i, j| {
+                    r[(i, 0)] * up[j][l] + r[(i, 1)] * up[3 + j][l] + r[(i, 2)] * up[6 + j][l]
+                });
+            }
+            start += L;
+        }
+    }
+}
+
 /// The decoder state: base mesh, basis, factored Poisson system and the last restored frame.
 pub struct Reconstructor {
     pub topology: Topology,
@@ -123,6 +208,7 @@ pub struct Reconstructor {
     vertex_functions: Vec<f32>,
     vertex_rows: Vec<[f64; FUNCTIONS]>,
     terms: [Vec<(u32, f32)>; FUNCTIONS],
+    /// The basis in f32, row-block-major ([`basis_f32_blocked`]).
     basis_f32: Vec<f32>,
     gradients: Vec<Matrix3<f64>>,
     /// Per triangle: its corners' rows in the compact (referenced-vertex) numbering, and its
@@ -164,13 +250,7 @@ impl Reconstructor {
             vertex_functions: vec![0.0; nref * FUNCTIONS],
             vertex_rows: Vec::new(),
             terms: Default::default(),
-            basis_f32: (0..basis.len())
-                .flat_map(|k| {
-                    basis.vectors.col_as_slice(k)[..nref]
-                        .iter()
-                        .map(|&x| x as f32)
-                })
-                .collect(),
+            basis_f32: basis_f32_blocked(basis.vectors.as_ref(), nref),
             gradients: vec![Matrix3::identity(); m],
             corner_rows: topology.compact_triangles(),
             triangle_component: topology
@@ -262,6 +342,7 @@ impl Reconstructor {
             g: &mut self.vertex_functions,
             n: self.topology.referenced.len(),
             h: &self.basis_f32,
+            l,
             terms: &self.terms,
         });
         Ok(&self.vertex_functions)
@@ -297,20 +378,13 @@ impl Reconstructor {
                 row[x] = *v as f64;
             }
         }
-        let g = &self.vertex_rows;
-        for ((out, c), &comp) in self
-            .gradients
-            .iter_mut()
-            .zip(&self.corner_rows)
-            .zip(&self.triangle_component)
-        {
-            let (a, b, d) = (&g[c[0] as usize], &g[c[1] as usize], &g[c[2] as usize]);
-            let f: [f64; FUNCTIONS] = std::array::from_fn(|x| (a[x] + b[x] + d[x]) * (1.0 / 3.0));
-            let u = exp_map(Vector3::new(f[0], f[1], f[2]));
-            // U (I + S) = U + U S
-            let up = u + u * stretch_matrix(&f[3..]);
-            *out = rigid[comp as usize] * up;
-        }
+        pulp::Arch::new().dispatch(TriangleGradients {
+            rows: &self.vertex_rows,
+            corners: &self.corner_rows,
+            component: &self.triangle_component,
+            rigid: &rigid,
+            out: &mut self.gradients,
+        });
         Ok(&self.gradients)
     }
 

@@ -18,6 +18,19 @@
 //!   whose node's whole subtree is joints of removed skins with nothing else to show (no mesh,
 //!   camera or extension). Animations left without channels are removed. NORMAL is recomputed
 //!   from the rest pose when the rest pose is not the bind pose; otherwise kept.
+//! * TANGENT of a baked primitive is removed: the stream deforms the primitive and the tangents
+//!   would not follow (the decoder computes normals per frame, not tangents); glTF clients
+//!   generate tangents when a material needs them (three.js: per-pixel from screen-space
+//!   derivatives). Kept only when the material has a normal texture, where the validator
+//!   requires a tangent space (MESH_PRIMITIVE_GENERATED_TANGENT_SPACE), as the rest pose's.
+//! * NORMAL morph targets (`normal_targets`, default on): a morph-only primitive (no skin) whose
+//!   every target has NORMAL keeps its targets as NORMAL-only targets, with the source NORMAL
+//!   as their base, the mesh / node weights and the weights channels; its streams say
+//!   `normals: "morphTargets"` (schema/README.md, "Normals"), so clients shade the decoded
+//!   frames with the source's own morphed normals. Positions come from the stream only.
+//! * Source data the validator rejects and that can be repaired without changing what is shown
+//!   ([`super::repair`]): non-normalized WEIGHTS of primitives that keep their skin, skinned
+//!   nodes with a parent or a transform. Each repair is a line of [`Converted::notices`].
 //! * `keep_source`: nothing is removed (the extension is additive); the new POSITION holds the
 //!   bind pose (the source's POSITION as f32), which the source skin / targets still deform in
 //!   viewers without the extension.
@@ -32,6 +45,7 @@
 //! that moves it at all (even rigidly) gets a stream for it, since its skin is gone.
 
 use super::read::{BakeError, Document, PrimitiveData};
+use super::repair;
 use super::weld::{weld, Weld};
 use super::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamSpace};
 use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
@@ -50,6 +64,12 @@ pub struct ConvertOptions {
     pub encoder: EncoderOptions,
     /// Keep skins, morph targets and channels of baked primitives (the extension is additive).
     pub keep_source: bool,
+    /// Morph-only primitives whose every target has NORMAL keep those NORMAL displacements
+    /// (as NORMAL-only targets, with the weights and their channels) and their streams say
+    /// `normals: "morphTargets"`, so clients shade with the source's morphed normals rather
+    /// than normals computed from the decoded positions. Off: every baked primitive's targets
+    /// are removed (smaller; normals computed).
+    pub normal_targets: bool,
 }
 
 impl Default for ConvertOptions {
@@ -58,6 +78,7 @@ impl Default for ConvertOptions {
             bake: conversion_bake_options(30.0),
             encoder: EncoderOptions::default(),
             keep_source: false,
+            normal_targets: true,
         }
     }
 }
@@ -106,6 +127,9 @@ pub struct Plan {
     pub instances: Vec<(Instance, Vec<[f32; 3]>)>,
     /// One weld per baked (mesh, primitive), with that primitive's triangles.
     pub welds: Vec<PrimitiveWeld>,
+    /// Nodes whose streams are in world space: with `keep_source`, skinned nodes the output
+    /// moves to the scene root without a transform ([`repair::movable_skinned_nodes`]).
+    pub world_nodes: BTreeSet<usize>,
 }
 
 /// Bake and weld what a conversion writes (deterministic: `verify` re-plans the source to
@@ -123,6 +147,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
             streams: Vec::new(),
             instances: Vec::new(),
             welds: Vec::new(),
+            world_nodes: BTreeSet::new(),
         });
     }
     // A skinned node loses its skin only whole: bake all its skinned primitives.
@@ -181,6 +206,11 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
         base_of.insert(inst, base.clone());
         instances.push((inst, base));
     }
+    let world_nodes: BTreeSet<usize> = if keep_source {
+        repair::movable_skinned_nodes(&doc.json)
+    } else {
+        BTreeSet::new()
+    };
     let mut streams = Vec::new();
     for c in clips {
         let Some(animation) = c.animation else {
@@ -196,7 +226,11 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
             }
             let mut frames = Vec::with_capacity(s.frames.len() + 1);
             frames.push(base.clone());
-            frames.extend(s.frames);
+            if world_nodes.contains(&inst.0) {
+                frames.extend(s.world_frames());
+            } else {
+                frames.extend(s.frames);
+            }
             streams.push(PlannedStream {
                 clip: c.name.clone(),
                 animation,
@@ -211,6 +245,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
         streams,
         instances,
         welds,
+        world_nodes,
     })
 }
 
@@ -229,6 +264,8 @@ pub struct Converted {
     pub plan: Plan,
     /// Per stream: the encoder's result summary.
     pub encoded: Vec<EncodedSummary>,
+    /// Repairs made to passed-through source data ([`super::repair`]), one line each.
+    pub notices: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -302,12 +339,13 @@ pub fn convert(
             })),
         });
     }
-    let (json, bin) = write_output(doc, source_dir, &plan, records, opts.keep_source)?;
+    let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts)?;
     Ok(Converted {
         json,
         bin,
         plan,
         encoded: summary,
+        notices,
     })
 }
 
@@ -567,8 +605,9 @@ fn write_output(
     source_dir: Option<&Path>,
     plan: &Plan,
     records: Vec<StreamRecord>,
-    keep_source: bool,
-) -> Result<(Value, Vec<u8>), String> {
+    opts: &ConvertOptions,
+) -> Result<(Value, Vec<u8>, Vec<String>), String> {
+    let keep_source = opts.keep_source;
     let mut json = doc.json.clone();
     let obj = json.as_object_mut().ok_or("glTF root is not an object")?;
     for key in ["accessors", "bufferViews", "meshes"] {
@@ -612,13 +651,38 @@ fn write_output(
     type Fill = (Vec<[f32; 3]>, Option<usize>);
     let mut fill: BTreeMap<(usize, usize), Fill> = BTreeMap::new();
     let mut stripped_nodes: BTreeSet<usize> = BTreeSet::new();
+    // (mesh, primitive) of the output whose streams take normals from NORMAL targets
+    let mut morph_normals: BTreeSet<(usize, usize)> = BTreeSet::new();
     for ((node, mesh, p), base) in &plan.instances {
         let tm = node_mesh[node];
         let data = doc.primitive(*mesh, *p).map_err(|e| e.to_string())?;
+        let skinned = !data.skin_sets.is_empty() && doc.json["nodes"][*node].get("skin").is_some();
+        let keep_normal_targets = opts.normal_targets
+            && !keep_source
+            && !skinned
+            && !data.normals.is_empty()
+            && !data.normal_targets.is_empty()
+            && data.normal_targets.iter().all(|t| !t.is_empty());
         let prim = &mut json["meshes"][tm]["primitives"][*p];
         prim["attributes"]["POSITION"] = Value::Null;
         let mut normals = false;
-        if !keep_source {
+        if keep_normal_targets {
+            // NORMAL-only targets: the source's morphed normals, with the kept weights (see
+            // the module docs); the source NORMAL is their base, so it stays as it is
+            let targets: Vec<Value> = prim["targets"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|t| json!({"NORMAL": t["NORMAL"].clone()}))
+                .collect();
+            strip_skin_and_targets(prim);
+            prim["targets"] = Value::Array(targets);
+            if let Some(a) = prim["attributes"].as_object_mut() {
+                a.remove("TANGENT");
+            }
+            morph_normals.insert((tm, *p));
+            stripped_nodes.insert(*node);
+        } else if !keep_source {
             strip_skin_and_targets(prim);
             let diag = crate::metrics::bbox_diagonal(base).max(1e-30);
             let moved =
@@ -628,6 +692,18 @@ fn write_output(
             if moved && prim["attributes"].get("NORMAL").is_some() {
                 prim["attributes"]["NORMAL"] = Value::Null;
                 normals = true;
+            }
+            // TANGENT: the stream deforms the primitive, the tangents would not follow
+            // (see the module docs); kept only where a normal texture needs them.
+            let normal_mapped = prim
+                .get("material")
+                .and_then(Value::as_u64)
+                .and_then(|m| doc.json["materials"].get(m as usize))
+                .is_some_and(|m| m.get("normalTexture").is_some());
+            if !normal_mapped {
+                if let Some(a) = prim["attributes"].as_object_mut() {
+                    a.remove("TANGENT");
+                }
             }
             stripped_nodes.insert(*node);
         }
@@ -807,6 +883,16 @@ fn write_output(
             }
         }
     }
+    // Repairs of passed-through source data the validator rejects (super::repair).
+    let streamed: BTreeSet<usize> = plan
+        .streams
+        .iter()
+        .map(|s| s.instance.0)
+        .filter(|n| !plan.world_nodes.contains(n))
+        .collect();
+    let mut notices = repair::place_skinned_nodes(&mut json, &streamed);
+    let (new_weights, weight_notices) = repair::normalize_weights(doc, &mut json)?;
+    notices.extend(weight_notices);
     // 5. Prune accessors and bufferViews only baked data used (if every extension is known).
     let safe = doc.json["extensionsUsed"]
         .as_array()
@@ -899,6 +985,12 @@ fn write_output(
             json["meshes"][tm]["primitives"][p]["attributes"]["NORMAL"] = json!(n);
         }
     }
+    repair::add_weights(&mut json, &new_weights, |json, bytes| {
+        let views = json["bufferViews"]
+            .as_array_mut()
+            .expect("bufferViews array");
+        push_view(&mut bin, views, bytes, 0)
+    });
     let mut map_accessor: HashMap<usize, usize> = HashMap::new();
     let mut placed = Vec::with_capacity(records.len());
     for (s, r) in plan.streams.iter().zip(records) {
@@ -917,12 +1009,17 @@ fn write_output(
             node: Some(s.instance.0),
             vertex_map: Some(map),
             first_frame: 1,
+            normals: if morph_normals.contains(&(node_mesh[&s.instance.0], s.instance.2)) {
+                sac_decoder::gltf::NormalSource::MorphTargets
+            } else {
+                sac_decoder::gltf::NormalSource::Computed
+            },
         };
         placed.push((r, target));
     }
     json["buffers"][0]["byteLength"] = json!(bin.len());
     add_streams(&mut json, &mut bin, &placed).map_err(|e| e.to_string())?;
-    Ok((json, bin))
+    Ok((json, bin, notices))
 }
 
 /// The baked frames a conversion of `doc` wrote as its streams, in stream order (frame 0 the
