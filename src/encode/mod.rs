@@ -1,9 +1,10 @@
 //! The SAC encoder (DESIGN.md §2): for each frame i ≥ 1, against the restored reference frame
-//! (M'_{i−1}, or M'_0 on refresh frames): deformation gradients ([`gradient`]) → a global rigid
-//! rotation removed → right polar decomposition ([`polar`]) → log-map rotation and P − I
-//! stretch → projection on the first l Manifold Harmonics ([`projection`]) → uniform
+//! (M'_{i−1}, or M'_0 on refresh frames): a rigid rotation per component removed →
+//! deformation gradients ([`gradient`]) → right polar decomposition ([`polar`]) → log-map
+//! rotation and P − I stretch (these three per triangle in SIMD lanes: [`analyse`]) → projection on the first l Manifold Harmonics ([`projection`]) → uniform
 //! quantization → the decoder's own reconstruction of the frame (closed loop), and finally
-//! entropy coding of the whole clip ([`code`]).
+//! entropy coding of the whole clip ([`code`]). [`rate`] picks the settings for a requested
+//! quality or size by trial encodes.
 
 pub mod analyse;
 pub mod code;
