@@ -38,6 +38,25 @@ fn write(c: &Converted, name: &str) -> PathBuf {
     p
 }
 
+/// The Khronos validator (tools/validate.mjs) reports no errors or warnings on `c`, when it
+/// is installed; otherwise says the check was skipped.
+fn validates(c: &Converted, name: &str) {
+    if !repo()
+        .join("node_modules/gltf-validator/package.json")
+        .exists()
+    {
+        println!("SKIPPED: validator check (node_modules/gltf-validator missing; run `npm ci`)");
+        return;
+    }
+    let p = write(c, name);
+    let o = std::process::Command::new("node")
+        .arg(repo().join("tools/validate.mjs"))
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+}
+
 fn accessor_bytes(json: &Value, bufs: &[&[u8]], a: usize) -> Vec<u8> {
     let acc = &json["accessors"][a];
     let v = acc["bufferView"].as_u64().unwrap() as usize;
@@ -675,20 +694,7 @@ fn passed_through_skin_is_repaired_for_the_validator() {
         }
     }
     // and the Khronos validator agrees, when it is installed
-    if repo()
-        .join("node_modules/gltf-validator/package.json")
-        .exists()
-    {
-        let p = write(&c, "repaired.glb");
-        let o = std::process::Command::new("node")
-            .arg(repo().join("tools/validate.mjs"))
-            .arg(&p)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
-    } else {
-        println!("SKIPPED: validator check (node_modules/gltf-validator missing; run `npm ci`)");
-    }
+    validates(&c, "repaired.glb");
 }
 
 /// RobotExpressive's hand Hand.L keeps its skin (its joints move rigidly): the repaired output
@@ -902,18 +908,7 @@ fn normal_targets_shade_the_decoded_frames() {
     assert!(moved, "the NORMAL targets change the normals over the clip");
     assert_eq!(sa.normals, sb.normals);
     // the output validates
-    if repo()
-        .join("node_modules/gltf-validator/package.json")
-        .exists()
-    {
-        let p = write(&c, "normal-targets.glb");
-        let o = std::process::Command::new("node")
-            .arg(repo().join("tools/validate.mjs"))
-            .arg(&p)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
-    }
+    validates(&c, "normal-targets.glb");
     // opted out: no targets, no weights channel, computed normals
     let opts = ConvertOptions {
         normal_targets: false,
