@@ -121,6 +121,14 @@ struct EncodeArgs {
     /// bounding-box diagonal from its true position (0: off).
     #[arg(long, default_value_t = 0.03)]
     max_error: f64,
+    /// Trajectory residual layer: code what the closed loop leaves as this many principal
+    /// error trajectories (0: off). Lowers KG and the largest errors for little rate on
+    /// drifting sequences; the decoder adds it to every frame.
+    #[arg(long, default_value_t = 0)]
+    trajectory_components: usize,
+    /// Quantization step of the trajectory residual layer, fraction of the bounding-box diagonal.
+    #[arg(long, default_value_t = 1e-3)]
+    trajectory_step: f64,
     /// Frames per second stored in the file (default: the cache's rate, else 30). For glTF
     /// input: the sampling rate of clips whose key times are not uniform or sparser than it
     /// (default 30).
@@ -241,6 +249,9 @@ fn encoder_options(a: &EncodeArgs) -> EncoderOptions {
         } else {
             None
         },
+        trajectory_components: a.trajectory_components,
+        trajectory_step: a.trajectory_step,
+        ..d
     }
 }
 
@@ -447,13 +458,14 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
 fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
     let c = &t.config;
     format!(
-        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, refresh {}, residual {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
+        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, refresh {}, residual {}, trajectory layer {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
         t.bases_used,
         if t.bases_used != c.bases { format!(" (of {})", c.bases) } else { String::new() },
         t.step * c.ratio,
         t.step,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
         c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
+        if c.trajectory == 0 { "off".to_string() } else { format!("{} components", c.trajectory) },
         t.bpvf,
         t.distortion.kg,
         t.distortion.sted,

@@ -327,3 +327,50 @@ fn seeking_to_a_refresh_frame_gives_the_same_frames() {
     }
     assert!(d.seek(15).is_err());
 }
+
+#[test]
+fn trajectory_residual_layer_round_trips_and_lowers_the_error() {
+    let seq = twist();
+    let plain = EncoderOptions {
+        bases: 30,
+        rotation_step: 8e-3,
+        stretch_step: 8e-3,
+        max_error: None,
+        refresh_interval: 8,
+        ..Default::default()
+    };
+    let with = EncoderOptions {
+        trajectory_components: 6,
+        ..plain.clone()
+    };
+    let a = encode(&seq, &plain, |_, _| {}).unwrap();
+    let b = encode(&seq, &with, |_, _| {}).unwrap();
+    // the spectral part is untouched: same bytes up to the flags, then the layer
+    assert_eq!(a.bytes[8..], b.bytes[8..a.bytes.len()]);
+    assert_eq!(b.stats.stream_bits, b.bytes.len() as u64 * 8);
+    assert_eq!(
+        b.stats.trajectory_bits,
+        (b.bytes.len() - a.bytes.len()) as u64 * 8
+    );
+    let dec = decode(&b.bytes, &seq);
+    assert_eq!(dec, b.restored, "decoder output differs from the encoder's");
+    let ka = metrics::kg_error(&seq.frames, &a.restored);
+    let kb = metrics::kg_error(&seq.frames, &b.restored);
+    println!(
+        "twist: KG {ka:.3} % → {kb:.3} % with the layer ({} bytes)",
+        b.bytes.len() - a.bytes.len()
+    );
+    assert!(kb < 0.8 * ka, "KG {ka} → {kb}");
+    // seeking to a refresh frame gives the same frames as decoding straight through
+    let mut d = Decoder::from_parts(&b.bytes, &seq.frames[0], &seq.triangles).unwrap();
+    let seek = *d.seek_points().last().unwrap();
+    assert!(seek >= 8);
+    d.seek(seek).unwrap();
+    for (i, f) in dec.iter().enumerate().skip(seek) {
+        assert_eq!(
+            &d.next_frame().unwrap().unwrap(),
+            f,
+            "frame {i} after seeking"
+        );
+    }
+}

@@ -1216,3 +1216,90 @@ fn a_bad_normals_property() {
         NormalSource::Computed
     );
 }
+
+/// The grid clip with a 3-component trajectory residual layer at the end of the stream.
+fn trajectory_clip() -> &'static [u8] {
+    static T: OnceLock<Vec<u8>> = OnceLock::new();
+    T.get_or_init(|| {
+        let plain = clip(BasisMode::Derived);
+        let (h, _) = header(plain);
+        assert!(!h.trajectory_residual);
+        let (base, triangles) = mesh().clone();
+        let frames = (0..FRAMES)
+            .map(|f| {
+                let a = 0.1 * f as f32;
+                base.iter()
+                    .map(|p| {
+                        let (s, c) = (a * p[0]).sin_cos();
+                        [p[0], c * p[1] - s * p[2], s * p[1] + c * p[2]]
+                    })
+                    .collect()
+            })
+            .collect();
+        let seq = Sequence {
+            name: "grid".into(),
+            triangles,
+            frames,
+            fps: Some(24.0),
+        };
+        let opts = EncoderOptions {
+            bases: 8,
+            refresh_interval: 3,
+            trajectory_components: 3,
+            ..Default::default()
+        };
+        encode(&seq, &opts, |_, _| {})
+            .expect("grid clip encodes")
+            .bytes
+    })
+}
+
+#[test]
+fn a_damaged_trajectory_residual_layer() {
+    let good = trajectory_clip();
+    let (h, _) = header(good);
+    assert!(h.trajectory_residual);
+    Decoder::from_parts(good, &mesh().0, &mesh().1)
+        .expect("genuine layer opens")
+        .decode_all()
+        .expect("genuine layer decodes");
+    // where the layer starts: the plain clip's segments end at the same offset when the
+    // spectral part is the same (the layer does not change it)
+    let plain = clip(BasisMode::Derived);
+    let start = plain.len();
+    assert_eq!(&good[8..start], &plain[8..], "spectral part differs");
+    // the flag without a layer
+    let mut b = plain.to_vec();
+    b[6..8].copy_from_slice(&2u16.to_le_bytes());
+    names(
+        &assert_kind!(open_err(&b), DecodeError::Truncated { .. }),
+        "trajectory residual length",
+    );
+    // every truncation inside the layer
+    for len in start..good.len() {
+        assert_kind!(open_err(&good[..len]), DecodeError::Truncated { .. });
+    }
+    let layer = start + 4;
+    let patch = |off: usize, v: [u8; 4]| {
+        let mut b = good.to_vec();
+        b[layer + off..layer + off + 4].copy_from_slice(&v);
+        b
+    };
+    let u = |x: u32| x.to_le_bytes();
+    let dim = u32::from_le_bytes(good[layer..layer + 4].try_into().unwrap());
+    assert_eq!(dim as usize, 3 * (FRAMES - 1));
+    // a layer sized for another clip
+    names(&open_err(&patch(0, u(dim + 3))), "trajectory residual size");
+    names(&open_err(&patch(4, u(1 << 30))), "trajectory residual size");
+    // components 0 and beyond the matrix
+    names(&open_err(&patch(8, u(0))), "PCA components");
+    names(&open_err(&patch(8, u(dim + 1))), "PCA components");
+    // non-finite and non-positive steps
+    for q in [f32::NAN, f32::INFINITY, 0.0, -1.0] {
+        names(&open_err(&patch(12, q.to_le_bytes())), "PCA step");
+    }
+    // a huge step makes the residual leave the f32 range: a frame error, never Inf output
+    let (frame, e) = frame_err(&patch(12, 1e38f32.to_le_bytes()));
+    assert!(frame >= 1, "frame {frame}");
+    names(&e, "f32 range");
+}

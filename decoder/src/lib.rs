@@ -26,5 +26,6 @@ pub mod poisson;
 pub mod reconstruct;
 pub mod rotation;
 pub mod stream;
+pub mod trajectory;
 
 pub use error::DecodeError;

@@ -6,11 +6,14 @@ use crate::bitstream::{Reader, Writer};
 use crate::entropy::{ContextModel, SymbolDecoder, MAX_ALPHABET};
 use crate::mesh::Topology;
 use crate::reconstruct::{FrameData, Quantization, Reconstructor, FUNCTIONS};
+use crate::trajectory::TrajectoryResidual;
 use crate::DecodeError;
 
 pub const MAGIC: &[u8; 4] = b"SACS";
 pub const VERSION: u16 = 1;
 const FLAG_EMBEDDED: u16 = 1;
+/// A trajectory residual layer ([`crate::trajectory`]) follows the segments.
+const FLAG_TRAJECTORY: u16 = 2;
 /// Limits that keep a hostile header from asking for absurd work.
 pub const MAX_BASES: u32 = 4096;
 pub const MAX_FRAMES: u32 = 1 << 20;
@@ -74,6 +77,8 @@ pub struct StreamHeader {
     pub embedded_basis: Option<Vec<u8>>,
     /// Transmitted counts per context, context = t · bands + band.
     pub tables: Vec<Vec<u32>>,
+    /// A trajectory residual layer (u32 length, then its bytes) follows the segments.
+    pub trajectory_residual: bool,
 }
 
 impl StreamHeader {
@@ -93,11 +98,14 @@ impl StreamHeader {
     pub fn write(&self, w: &mut Writer) {
         w.bytes(MAGIC);
         w.u16(VERSION);
-        w.u16(if self.embedded_basis.is_some() {
-            FLAG_EMBEDDED
-        } else {
-            0
-        });
+        let mut flags = 0;
+        if self.embedded_basis.is_some() {
+            flags |= FLAG_EMBEDDED;
+        }
+        if self.trajectory_residual {
+            flags |= FLAG_TRAJECTORY;
+        }
+        w.u16(flags);
         w.u32(self.vertex_count);
         w.u32(self.triangle_count);
         w.u32(self.frame_count);
@@ -138,7 +146,7 @@ impl StreamHeader {
             return Err(DecodeError::UnsupportedVersion(version));
         }
         let flags = r.u16("flags")?;
-        if flags & !FLAG_EMBEDDED != 0 {
+        if flags & !(FLAG_EMBEDDED | FLAG_TRAJECTORY) != 0 {
             return Err(DecodeError::BadValue {
                 what: "flags",
                 detail: format!("unknown bits {flags:#x}"),
@@ -255,6 +263,7 @@ impl StreamHeader {
             band_starts,
             fingerprint,
             embedded_basis,
+            trajectory_residual: flags & FLAG_TRAJECTORY != 0,
             tables,
         })
     }
@@ -343,6 +352,8 @@ pub struct Decoder<'a> {
     last: Option<FrameData>,
     /// Frame 0 has been returned.
     started: bool,
+    residual: Option<TrajectoryResidual>,
+    scratch: Vec<f64>,
 }
 
 impl<'a> Decoder<'a> {
@@ -396,6 +407,17 @@ impl<'a> Decoder<'a> {
         for &n in &lens {
             segments.push(r.take(n, "segment")?);
         }
+        let residual = if header.trajectory_residual {
+            let len = r.u32("trajectory residual length")? as usize;
+            let bytes = r.take(len, "trajectory residual")?;
+            Some(TrajectoryResidual::parse(
+                bytes,
+                header.vertex_count as usize,
+                header.frame_count as usize,
+            )?)
+        } else {
+            None
+        };
         let models = header
             .tables
             .iter()
@@ -455,6 +477,8 @@ impl<'a> Decoder<'a> {
             coded: None,
             last: None,
             started: false,
+            residual,
+            scratch: Vec::new(),
         })
     }
 
@@ -557,6 +581,12 @@ impl<'a> Decoder<'a> {
         let r = self
             .read_frame(pos)
             .and_then(|fd| self.recon.step(&fd).map(to_f32))
+            .and_then(|mut p| {
+                if let Some(t) = &self.residual {
+                    t.apply(pos, &mut p, &mut self.scratch)?;
+                }
+                Ok(p)
+            })
             .and_then(finite_f32)
             .map_err(|e| DecodeError::Frame {
                 frame: pos,

@@ -12,7 +12,7 @@
 
 pub mod bench;
 pub mod gltfpack;
-pub mod pca;
+pub use crate::encode::pca;
 pub mod shape_pca;
 pub mod trajectory_pca;
 

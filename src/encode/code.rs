@@ -21,6 +21,8 @@ pub struct CodeStats {
     pub table_bits: u64,
     /// Rotation and centroid side information, bits.
     pub side_bits: u64,
+    /// The trajectory residual layer with its length field, bits (0 without one).
+    pub trajectory_bits: u64,
     /// The whole stream, bits.
     pub stream_bits: u64,
 }
@@ -175,6 +177,7 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
         entropy_bits,
         table_bits,
         side_bits,
+        trajectory_bits: 0,
         stream_bits: hw.bytes.len() as u64 * 8,
     };
     (hw.bytes, stats)

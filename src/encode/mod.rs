@@ -9,6 +9,7 @@
 pub mod analyse;
 pub mod code;
 pub mod gradient;
+pub mod pca;
 pub mod polar;
 pub mod projection;
 pub mod rate;
@@ -46,6 +47,16 @@ pub struct EncoderOptions {
     /// Residual layer: vertices farther than this fraction of the bounding-box diagonal from
     /// their true position get an explicit correction (None: no residual layer).
     pub max_error: Option<f64>,
+    /// Dead zone of the coefficient quantizer, in steps, in [0, 0.5): a coefficient x (in
+    /// steps) codes as sign(x)·⌊|x| + ½ − dead_zone⌋, so 0 is rounding to the nearest level.
+    /// The decoder is unchanged (levels are still k·step); a larger zero bin trades a little
+    /// error for fewer bits, and the closed loop sends what was dropped in later frames.
+    pub dead_zone: f64,
+    /// Trajectory residual layer ([`sac_decoder::trajectory`]): principal components of the
+    /// closed loop's residual trajectories (0: no layer). Cut to min(3(F−1), n).
+    pub trajectory_components: usize,
+    /// Quantization step of that layer, as a fraction of the bounding-box diagonal of frame 0.
+    pub trajectory_step: f64,
 }
 
 impl Default for EncoderOptions {
@@ -59,6 +70,9 @@ impl Default for EncoderOptions {
             refresh_interval: 10,
             remove_rotation: true,
             max_error: Some(0.03),
+            dead_zone: 0.0,
+            trajectory_components: 0,
+            trajectory_step: 1e-3,
         }
     }
 }
@@ -163,6 +177,20 @@ pub fn encode_with_basis(
             sac_decoder::stream::MAX_BASES
         ));
     }
+    if !(0.0..0.5).contains(&opts.dead_zone) {
+        return Err(format!(
+            "dead zone {} must be in [0, 0.5) steps",
+            opts.dead_zone
+        ));
+    }
+    if opts.trajectory_components > 0
+        && !(opts.trajectory_step.is_finite() && opts.trajectory_step > 0.0)
+    {
+        return Err(format!(
+            "trajectory residual step {} must be positive",
+            opts.trajectory_step
+        ));
+    }
     for s in [opts.rotation_step, opts.stretch_step] {
         if !(s.is_finite() && s > 0.0) {
             return Err(format!("quantization step {s} must be positive"));
@@ -245,6 +273,7 @@ pub fn encode_with_basis(
         fingerprint: basis.fingerprint().bytes,
         embedded_basis: embedded,
         tables: Vec::new(),
+        trajectory_residual: opts.trajectory_components > 0,
     };
     let mut projector = projection::Projector::new(
         opts.vertex_conversion,
@@ -321,7 +350,7 @@ pub fn encode_with_basis(
         for t in 0..FUNCTIONS {
             let s = quant.steps[t] as f64 * scale;
             for k in 0..l {
-                coeffs.push(quantize(r[(k, t)] / s));
+                coeffs.push(quantize_dead_zone(r[(k, t)] / s, opts.dead_zone));
             }
         }
         let ts = quant.translation_step as f64;
@@ -359,7 +388,21 @@ pub fn encode_with_basis(
         progress(i, nframes);
     }
     let tc = Instant::now();
-    let (bytes, stats) = code::write_stream(&mut header, &frames);
+    let (mut bytes, mut stats) = code::write_stream(&mut header, &frames);
+    if opts.trajectory_components > 0 {
+        let layer = trajectory_residual(seq, &restored, opts, diag)?;
+        bytes.extend_from_slice(&(layer.len() as u32).to_le_bytes());
+        bytes.extend_from_slice(&layer);
+        stats.trajectory_bits = (layer.len() as u64 + 4) * 8;
+        stats.stream_bits = bytes.len() as u64 * 8;
+        // the decoder's own layer, so the restored frames stay what the decoder outputs
+        let t = sac_decoder::trajectory::TrajectoryResidual::parse(&layer, n, nframes)
+            .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
+        let mut scratch = Vec::new();
+        for (i, f) in restored.iter_mut().enumerate().skip(1) {
+            t.apply(i, f, &mut scratch).map_err(|e| e.to_string())?;
+        }
+    }
     let frames_out = frames;
     timings.coding = tc.elapsed().as_secs_f64();
     timings.total = t0.elapsed().as_secs_f64();
@@ -373,6 +416,31 @@ pub fn encode_with_basis(
         corrected_vertices: corrected,
         frames: frames_out,
     })
+}
+
+/// The trajectory residual layer's bytes: trajectory PCA of `seq` − `restored` over frames 1..
+/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]).
+fn trajectory_residual(
+    seq: &Sequence,
+    restored: &[Vec<[f32; 3]>],
+    opts: &EncoderOptions,
+    diag: f64,
+) -> Result<Vec<u8>, String> {
+    let n = seq.frames[0].len();
+    let cf = seq.frames.len() - 1;
+    let data = Mat::from_fn(3 * cf, n, |r, v| {
+        let (f, c) = (r % cf + 1, r / cf);
+        seq.frames[f][v][c] as f64 - restored[f][v][c] as f64
+    });
+    let model = pca::PcaModel::fit(data).map_err(|e| format!("{}: {e}", seq.name))?;
+    let k = opts
+        .trajectory_components
+        .min(model.max_components())
+        .min(sac_decoder::trajectory::MAX_COMPONENTS);
+    let coded = model
+        .encode(k, opts.trajectory_step * diag)
+        .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
+    Ok(coded.bytes)
 }
 
 /// Residual-layer corrections for the vertices of `restored` farther than `bound` from `target`.
@@ -393,6 +461,15 @@ fn corrections(
                 .then(|| (v as u32, d.map(|x| quantize(x / step))))
         })
         .collect()
+}
+
+/// `quantize` with the zero bin widened by `dz` steps on each side and every other level's bin
+/// shifted outwards by the same amount.
+fn quantize_dead_zone(x: f64, dz: f64) -> i32 {
+    if dz == 0.0 {
+        return quantize(x);
+    }
+    quantize(x.signum() * (x.abs() + 0.5 - dz).floor())
 }
 
 /// Round to the nearest integer, saturating well inside i32 so deltas cannot overflow.

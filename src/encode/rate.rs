@@ -20,7 +20,8 @@
 //!    (a distortion floor: the representation's, not the quantizer's), or at the step range's
 //!    ends;
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
-//!    step: refresh interval, residual threshold, l, step ratio. The candidates of one stage
+//!    step: refresh interval, residual threshold, trajectory residual
+//!    components, l, step ratio. The candidates of one stage
 //!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
@@ -112,6 +113,8 @@ pub struct Config {
     pub max_error: Option<f64>,
     /// Rotation step / stretch step.
     pub ratio: f64,
+    /// Components of the trajectory residual layer (0: off).
+    pub trajectory: usize,
 }
 
 /// One trial encode and its measured figures.
@@ -139,6 +142,7 @@ impl Trial {
             stretch_step: self.step as f32,
             refresh_interval: self.config.refresh,
             max_error: self.config.max_error,
+            trajectory_components: self.config.trajectory,
             ..base.clone()
         }
     }
@@ -186,6 +190,8 @@ pub struct SearchOptions {
     pub max_error: Vec<Option<f64>>,
     /// Candidate rotation/stretch step ratios beside 1.
     pub ratios: Vec<f64>,
+    /// Candidate trajectory residual components beside the caller's (0: off).
+    pub trajectory: Vec<usize>,
     /// Finest residual threshold a quality request may escalate to (fraction of the
     /// diagonal): below it the layer codes nearly every vertex, a position codec, not SAC.
     pub min_residual: f64,
@@ -201,11 +207,12 @@ impl Default for SearchOptions {
             max_step: 0.128,
             start_step: 2e-3,
             trials_per_config: 5,
-            max_trials: 30,
+            max_trials: 36,
             bases_factors: vec![0.5, 2.0],
             refresh: vec![0, 30],
             max_error: vec![None, Some(0.015)],
             ratios: vec![2.0, 0.5],
+            trajectory: vec![8, 16],
             min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
         }
@@ -290,10 +297,11 @@ pub fn search(
         refresh: base.refresh_interval,
         max_error: base.max_error,
         ratio: 1.0,
+        trajectory: base.trajectory_components,
     };
     let mut best = s.solve(start, opts.start_step)?;
     // coordinate descent: each setting in turn, the others at the incumbent's
-    let stages: [Vec<Config>; 4] = [
+    let stages: [Vec<Config>; 5] = [
         opts.refresh
             .iter()
             .map(|&r| Config {
@@ -305,6 +313,13 @@ pub fn search(
             .iter()
             .map(|&e| Config {
                 max_error: e,
+                ..start
+            })
+            .collect(),
+        opts.trajectory
+            .iter()
+            .map(|&t| Config {
+                trajectory: t,
                 ..start
             })
             .collect(),
@@ -336,6 +351,10 @@ pub fn search(
                     ..inc
                 },
                 2 => Config {
+                    trajectory: cand.trajectory,
+                    ..inc
+                },
+                3 => Config {
                     bases: cand.bases,
                     ..inc
                 },

@@ -1,0 +1,372 @@
+//! The trajectory residual layer: a principal-component code of what the closed loop left,
+//! added to every decoded frame.
+//!
+//! The spectral closed loop keeps the high-frequency part of the accumulated deformation
+//! (DESIGN.md §3). That error drifts slowly, so over a clip the vertices' error trajectories
+//! are close to a low-rank set: the encoder codes the residual matrix X (3(F−1) × n: row
+//! c·(F−1) + f − 1 holds coordinate c of frame f, column v is vertex v) of the true frames
+//! minus the restored ones as mean + k principal trajectories + k coefficients per vertex
+//! (trajectory PCA, as in CoDDyaC, on the residual instead of the motion), and the decoder
+//! adds row f of the decoded X to frame f. The layer is open loop: the spectral loop's
+//! reference frames stay the restored frames without it.
+//!
+//! The same matrix code serves the benchmark's PCA baselines (`gltf_sac::baseline::pca`).
+//! Its quantized parts and their layout (schema/README.md, "Trajectory residual"):
+//! - mean m (dim integers, step q/√samples),
+//! - basis b_j (dim integers each, column j scaled by its singular value / q),
+//! - coefficients a_{j,s} (k per sample, step q/‖b_j‖, so no per-column scale is sent);
+//!
+//! decoded: X[r, s] = Σ_j b_j[r] · a_{j,s} · q/‖b_j‖ + m[r] · q/√samples, summed in that order
+//! (j ascending, then the mean) in f64 so every platform gets the same bits.
+
+use crate::bitstream::Reader;
+use crate::entropy::{ContextModel, SymbolDecoder, MAX_ALPHABET};
+use crate::DecodeError;
+
+/// Largest number of components a stream may use.
+pub const MAX_COMPONENTS: usize = 1024;
+/// Largest dim·k and samples·k (8 bytes each once decoded: 256 MiB): the decoded matrices'
+/// memory cannot be bounded by the section's size (a range coder codes likely symbols in far
+/// less than a bit), so this cap bounds it.
+pub const MAX_ENTRIES: usize = 1 << 25;
+
+/// Band of component j: 0, 1, 2–3, 4–7, … (one entropy context per band for basis and
+/// coefficients: their magnitudes fall with the component index).
+pub fn band(j: usize) -> usize {
+    (usize::BITS - j.leading_zeros()) as usize
+}
+
+/// The quantized values of one coded `dim × samples` matrix (what the stream holds).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PcaParts {
+    pub dim: usize,
+    pub samples: usize,
+    /// Components, 1 ≤ k ≤ min(dim, samples).
+    pub k: usize,
+    /// Step in the data's units (> 0, finite).
+    pub q: f32,
+    /// dim values.
+    pub mean: Vec<i32>,
+    /// Column-major `dim × k`.
+    pub basis: Vec<i32>,
+    /// Per sample its k coefficients.
+    pub coefficients: Vec<i32>,
+}
+
+impl PcaParts {
+    /// Number of bands of components.
+    pub fn bands(&self) -> usize {
+        band(self.k - 1) + 1
+    }
+
+    /// Number of entropy contexts: one for the mean, one per band for basis and coefficients.
+    pub fn context_count(&self) -> usize {
+        1 + 2 * self.bands()
+    }
+
+    /// Context of every symbol, in coding order, per segment (mean, basis, coefficients).
+    pub fn contexts(&self) -> [Vec<usize>; 3] {
+        let nb = self.bands();
+        let mean = vec![0; self.dim];
+        let basis = (0..self.k)
+            .flat_map(|j| std::iter::repeat_n(1 + band(j), self.dim))
+            .collect();
+        let coefficients = (0..self.samples)
+            .flat_map(|_| (0..self.k).map(|j| 1 + nb + band(j)))
+            .collect();
+        [mean, basis, coefficients]
+    }
+
+    /// Parse a matrix stream: u32 dim, u32 samples, u32 k, f32 q; per context a table (varint
+    /// alphabet size, varint counts); three u32 segment lengths; the three range-coded
+    /// segments. Sizes beyond [`MAX_COMPONENTS`] / [`MAX_ENTRIES`] are refused before anything
+    /// is allocated by them.
+    pub fn read(bytes: &[u8]) -> Result<PcaParts, DecodeError> {
+        let mut r = Reader::new(bytes);
+        let dim = r.u32("PCA dim")? as usize;
+        let samples = r.u32("PCA samples")? as usize;
+        let k = r.u32("PCA components")? as usize;
+        let q = r.f32("PCA step")?;
+        if dim == 0 || samples == 0 {
+            return Err(DecodeError::BadValue {
+                what: "PCA sizes",
+                detail: format!("{dim} × {samples} matrix"),
+            });
+        }
+        let kmax = dim.min(samples).min(MAX_COMPONENTS);
+        if k == 0 || k > kmax {
+            return Err(DecodeError::BadCount {
+                what: "PCA components",
+                value: k as u64,
+                limit: kmax as u64,
+            });
+        }
+        for (what, n) in [("PCA basis entries", dim), ("PCA coefficients", samples)] {
+            if n.saturating_mul(k + 1) > MAX_ENTRIES {
+                return Err(DecodeError::BadCount {
+                    what,
+                    value: n.saturating_mul(k + 1) as u64,
+                    limit: MAX_ENTRIES as u64,
+                });
+            }
+        }
+        if !(q.is_finite() && q > 0.0) {
+            return Err(DecodeError::BadValue {
+                what: "PCA step",
+                detail: format!("{q}"),
+            });
+        }
+        let mut parts = PcaParts {
+            dim,
+            samples,
+            k,
+            q,
+            mean: Vec::new(),
+            basis: Vec::new(),
+            coefficients: Vec::new(),
+        };
+        let mut models = Vec::with_capacity(parts.context_count());
+        for _ in 0..parts.context_count() {
+            let a = r.varint("PCA alphabet size")? as usize;
+            if a == 0 || a > MAX_ALPHABET {
+                return Err(DecodeError::BadCount {
+                    what: "PCA alphabet size",
+                    value: a as u64,
+                    limit: MAX_ALPHABET as u64,
+                });
+            }
+            let t: Vec<u32> = (0..a)
+                .map(|_| r.varint("PCA table count"))
+                .collect::<Result<_, _>>()?;
+            models.push(ContextModel::from_counts(&t)?);
+        }
+        let mut lens = [0usize; 3];
+        for l in &mut lens {
+            *l = r.u32("PCA segment length")? as usize;
+        }
+        let ctx = parts.contexts();
+        let mut out: [Vec<i32>; 3] = Default::default();
+        for ((len, cs), o) in lens.iter().zip(&ctx).zip(&mut out) {
+            let seg = r.take(*len, "PCA segment")?;
+            let mut dec = SymbolDecoder::new(seg)?;
+            *o = cs
+                .iter()
+                .map(|&c| dec.decode(&models[c]))
+                .collect::<Result<_, _>>()?;
+        }
+        let [mean, basis, coefficients] = out;
+        parts.mean = mean;
+        parts.basis = basis;
+        parts.coefficients = coefficients;
+        Ok(parts)
+    }
+}
+
+/// A decoded matrix code, ready to synthesise rows.
+#[derive(Debug, Clone)]
+pub struct PcaSynthesis {
+    dim: usize,
+    samples: usize,
+    k: usize,
+    /// Row-major `dim × k`: b_j[r] at r·k + j.
+    basis: Vec<f64>,
+    /// Row-major `samples × k`: a_{j,s} · q/‖b_j‖ at s·k + j (0 for a zero column).
+    coefficients: Vec<f64>,
+    /// m[r] · q/√samples.
+    mean: Vec<f64>,
+}
+
+impl PcaSynthesis {
+    pub fn new(p: &PcaParts) -> PcaSynthesis {
+        let (dim, k) = (p.dim, p.k);
+        let q = p.q as f64;
+        let norms: Vec<f64> = (0..k)
+            .map(|j| {
+                p.basis[j * dim..(j + 1) * dim]
+                    .iter()
+                    .map(|&b| (b as f64) * (b as f64))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        let mut basis = vec![0.0; dim * k];
+        for j in 0..k {
+            for r in 0..dim {
+                basis[r * k + j] = p.basis[j * dim + r] as f64;
+            }
+        }
+        let coefficients = (0..p.samples * k)
+            .map(|i| {
+                let j = i % k;
+                if norms[j] == 0.0 {
+                    0.0
+                } else {
+                    p.coefficients[i] as f64 * q / norms[j]
+                }
+            })
+            .collect();
+        let ms = mean_step(q, p.samples);
+        PcaSynthesis {
+            dim,
+            samples: p.samples,
+            k,
+            basis,
+            coefficients,
+            mean: p.mean.iter().map(|&m| m as f64 * ms).collect(),
+        }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Row `r` of the decoded matrix into `out` (length samples).
+    pub fn row_into(&self, r: usize, out: &mut [f64]) {
+        let b = &self.basis[r * self.k..(r + 1) * self.k];
+        let m = self.mean[r];
+        for (s, o) in out.iter_mut().enumerate() {
+            let a = &self.coefficients[s * self.k..(s + 1) * self.k];
+            let mut acc = 0.0;
+            for j in 0..self.k {
+                acc += b[j] * a[j];
+            }
+            *o = acc + m;
+        }
+    }
+}
+
+/// Step of the mean entries: each is added to every sample, so its error weighs `samples`
+/// times; q/√samples gives it the same error share as one coefficient.
+pub fn mean_step(q: f64, samples: usize) -> f64 {
+    q / (samples as f64).sqrt()
+}
+
+/// The trajectory residual layer of one stream.
+#[derive(Debug, Clone)]
+pub struct TrajectoryResidual {
+    synthesis: PcaSynthesis,
+    /// Frames after frame 0 (F − 1).
+    coded_frames: usize,
+}
+
+impl TrajectoryResidual {
+    /// Parse the layer of a stream with `vertex_count` vertices and `frame_count` frames
+    /// (frame 0 included); the matrix must be 3(F − 1) × n.
+    pub fn parse(
+        bytes: &[u8],
+        vertex_count: usize,
+        frame_count: usize,
+    ) -> Result<TrajectoryResidual, DecodeError> {
+        let cf = frame_count.saturating_sub(1);
+        // the sizes first: a layer for another clip is refused before its symbols are decoded
+        let mut r = Reader::new(bytes);
+        let (dim, samples) = (r.u32("PCA dim")? as usize, r.u32("PCA samples")? as usize);
+        if dim != 3 * cf || samples != vertex_count {
+            return Err(DecodeError::BadValue {
+                what: "trajectory residual size",
+                detail: format!(
+                    "{dim} × {samples} matrix for {cf} coded frames of {vertex_count} vertices (needs {} × {vertex_count})",
+                    3 * cf
+                ),
+            });
+        }
+        let parts = PcaParts::read(bytes)?;
+        if parts.dim != 3 * cf || parts.samples != vertex_count {
+            return Err(DecodeError::BadValue {
+                what: "trajectory residual size",
+                detail: format!(
+                    "{} × {} matrix for {cf} coded frames of {vertex_count} vertices (needs {} × {vertex_count})",
+                    parts.dim,
+                    parts.samples,
+                    3 * cf
+                ),
+            });
+        }
+        Ok(TrajectoryResidual {
+            synthesis: PcaSynthesis::new(&parts),
+            coded_frames: cf,
+        })
+    }
+
+    /// Add the layer to frame `frame` (1 ≤ frame < F) in place: each coordinate becomes
+    /// f32(f64(coordinate) + residual). `scratch` is reused between calls.
+    pub fn apply(
+        &self,
+        frame: usize,
+        positions: &mut [[f32; 3]],
+        scratch: &mut Vec<f64>,
+    ) -> Result<(), DecodeError> {
+        if frame == 0 || frame > self.coded_frames || positions.len() != self.synthesis.samples {
+            return Err(DecodeError::BadValue {
+                what: "trajectory residual frame",
+                detail: format!("frame {frame} of {} positions", positions.len()),
+            });
+        }
+        scratch.resize(positions.len(), 0.0);
+        for c in 0..3 {
+            self.synthesis
+                .row_into(c * self.coded_frames + frame - 1, scratch);
+            for (p, &d) in positions.iter_mut().zip(scratch.iter()) {
+                p[c] = (p[c] as f64 + d) as f32;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bands() {
+        assert_eq!(
+            (0..9).map(band).collect::<Vec<_>>(),
+            [0, 1, 2, 2, 3, 3, 3, 3, 4]
+        );
+    }
+
+    #[test]
+    fn synthesis_by_hand() {
+        // dim 2, samples 3, k 1: b = [3, 4] (‖b‖ = 5), a = [5, −10, 0], q = 0.5, mean [2, −2]
+        let p = PcaParts {
+            dim: 2,
+            samples: 3,
+            k: 1,
+            q: 0.5,
+            mean: vec![2, -2],
+            basis: vec![3, 4],
+            coefficients: vec![5, -10, 0],
+        };
+        let s = PcaSynthesis::new(&p);
+        let ms = 0.5 / 3f64.sqrt();
+        let mut row = vec![0.0; 3];
+        s.row_into(0, &mut row);
+        // X[0, s] = 3 · a_s · 0.5/5 + 2·ms
+        assert_eq!(row, vec![1.5 + 2.0 * ms, -3.0 + 2.0 * ms, 2.0 * ms]);
+        s.row_into(1, &mut row);
+        assert_eq!(row, vec![2.0 - 2.0 * ms, -4.0 - 2.0 * ms, -2.0 * ms]);
+    }
+
+    #[test]
+    fn hostile_sizes_are_refused_before_allocation() {
+        let mut b = Vec::new();
+        for x in [1u32 << 30, 1 << 30, 1000] {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+        b.extend_from_slice(&1.0f32.to_le_bytes());
+        let e = PcaParts::read(&b).unwrap_err().to_string();
+        assert!(e.contains("PCA"), "{e}");
+        // zero step
+        let mut b = Vec::new();
+        for x in [4u32, 4, 1] {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+        b.extend_from_slice(&0.0f32.to_le_bytes());
+        assert!(PcaParts::read(&b).unwrap_err().to_string().contains("step"));
+    }
+}

@@ -1,0 +1,298 @@
+//! The PCA matrix codec: columns of a `dim × samples` matrix X are samples, coded as mean +
+//! k principal components + per-sample coefficients, everything uniformly quantized and
+//! range-coded with the project's entropy coder ([`sac_decoder::entropy`]). The encoder's
+//! trajectory residual layer codes the closed loop's residual with it (the decoder side:
+//! [`sac_decoder::trajectory`]); the benchmark's shape-space and trajectory PCA baselines
+//! code the frames with it, laid out differently ([`crate::baseline::shape_pca`],
+//! [`crate::baseline::trajectory_pca`]).
+//!
+//! One step q (in the data's units) sets every quantizer, chosen so that each quantized value's
+//! contribution to the squared reconstruction error is q²/12 times its weight:
+//! - mean entry: added to every sample, weight S (samples) → step q/√S;
+//! - basis column j: transmitted as the integer vector b_j = round(u_j σ_j / q) (u_j the unit
+//!   principal direction, σ_j its singular value = ‖coefficients of j‖), so one unit of b_j
+//!   weighs as much in the error as one unit of a coefficient;
+//! - coefficients: the encoder fits a = (BᵀB)⁻¹Bᵀ(X − m̂) against the *decoded* integer basis
+//!   B = [b_j] (closed loop: basis quantization error is partly absorbed) and sends
+//!   round(a_j,s ‖b_j‖ / q); the decoder gets ‖b_j‖ from b_j itself, so no per-column side
+//!   information is needed.
+//!
+//! Stream (little-endian; the reader is [`PcaParts::read`]): u32 dim, u32 samples, u32 k, f32 q; per context a table
+//! (varint alphabet size, varint counts, as the SAC stream writes them); u32 byte lengths of
+//! three range-coded segments (mean, basis, coefficients), then the segments. Contexts: one for
+//! the mean, and for basis and coefficients one per band of components (0, 1, 2–3, 4–7, …),
+//! since magnitudes fall with the component index.
+
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use sac_decoder::bitstream::Writer;
+use sac_decoder::entropy::{table_from_histogram, zigzag, ContextModel, SymbolEncoder};
+pub use sac_decoder::trajectory::{mean_step, PcaParts, PcaSynthesis};
+
+/// Principal components of one data matrix, computed once and reused for every (k, q).
+pub struct PcaModel {
+    /// The data, `dim × samples`.
+    data: Mat<f64>,
+    /// Mean over samples (length dim).
+    mean: Vec<f64>,
+    /// Unit principal directions, `dim × kmax`, largest first.
+    u: Mat<f64>,
+    /// Singular values of the centred data, largest first.
+    sigma: Vec<f64>,
+}
+
+/// Bits of one coded matrix, by part. Their sum is the stream length × 8.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PcaBits {
+    /// Header, frequency tables and segment lengths.
+    pub side: u64,
+    pub mean: u64,
+    pub basis: u64,
+    pub coefficients: u64,
+}
+
+impl PcaBits {
+    pub fn total(&self) -> u64 {
+        self.side + self.mean + self.basis + self.coefficients
+    }
+}
+
+/// One coded matrix: the stream and what a decoder reconstructs from it.
+pub struct PcaCoded {
+    pub bytes: Vec<u8>,
+    pub bits: PcaBits,
+    /// The decoded matrix, `dim × samples` (identical to [`decode`] of `bytes`).
+    pub decoded: Mat<f64>,
+}
+
+impl PcaModel {
+    /// Fit the principal components of `data` (`dim × samples`). Errors on an empty matrix or
+    /// a failed SVD.
+    pub fn fit(data: Mat<f64>) -> Result<PcaModel, String> {
+        let (dim, samples) = (data.nrows(), data.ncols());
+        if dim == 0 || samples == 0 {
+            return Err(format!("PCA of an empty {dim} × {samples} matrix"));
+        }
+        let mean: Vec<f64> = (0..dim)
+            .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
+            .collect();
+        let centred = Mat::from_fn(dim, samples, |r, s| data[(r, s)] - mean[r]);
+        let svd = centred
+            .thin_svd()
+            .map_err(|e| format!("PCA: SVD failed ({e:?})"))?;
+        let kmax = dim.min(samples);
+        let u = svd.U().subcols(0, kmax).to_owned();
+        let sigma = (0..kmax).map(|j| svd.S()[j]).collect();
+        Ok(PcaModel {
+            data,
+            mean,
+            u,
+            sigma,
+        })
+    }
+
+    /// Largest usable number of components.
+    pub fn max_components(&self) -> usize {
+        self.sigma.len()
+    }
+
+    /// Singular values of the centred data, largest first.
+    pub fn singular_values(&self) -> &[f64] {
+        &self.sigma
+    }
+
+    /// Code with `k` components and quantization step `q` (data units). Errors when k is out of
+    /// range, q is not positive, or q is so small that a quantized value leaves i32.
+    pub fn encode(&self, k: usize, q: f64) -> Result<PcaCoded, String> {
+        let (dim, samples) = (self.data.nrows(), self.data.ncols());
+        if k == 0 || k > self.max_components() {
+            return Err(format!(
+                "PCA: {k} components requested, 1..={} possible",
+                self.max_components()
+            ));
+        }
+        if !(q.is_finite() && q > 0.0) {
+            return Err(format!("PCA: quantization step {q} must be positive"));
+        }
+        let q = q as f32 as f64; // the decoder sees the f32
+        let qi = |x: f64, what: &str| -> Result<i32, String> {
+            let r = x.round();
+            if r.abs() < i32::MAX as f64 {
+                Ok(r as i32)
+            } else {
+                Err(format!(
+                    "PCA: step {q} too small for the {what} ({x:.3e} steps)"
+                ))
+            }
+        };
+        let mean_q: Vec<i32> = self
+            .mean
+            .iter()
+            .map(|&m| qi(m / mean_step(q, samples), "mean"))
+            .collect::<Result<_, _>>()?;
+        let mut basis_q = Vec::with_capacity(dim * k);
+        for j in 0..k {
+            for r in 0..dim {
+                basis_q.push(qi(self.u[(r, j)] * self.sigma[j] / q, "basis")?);
+            }
+        }
+        let basis = Mat::from_fn(dim, k, |r, j| basis_q[j * dim + r] as f64);
+        let norms = column_norms(&basis);
+        let mean_hat: Vec<f64> = mean_q
+            .iter()
+            .map(|&m| m as f64 * mean_step(q, samples))
+            .collect();
+        // least squares against the decoded basis; a column quantized to zero gets no
+        // coefficients (its normal-equation row is replaced by the identity)
+        let centred = Mat::from_fn(dim, samples, |r, s| self.data[(r, s)] - mean_hat[r]);
+        let mut gram = basis.transpose() * &basis;
+        for j in 0..k {
+            if norms[j] == 0.0 {
+                for i in 0..k {
+                    gram[(i, j)] = 0.0;
+                    gram[(j, i)] = 0.0;
+                }
+                gram[(j, j)] = 1.0;
+            }
+        }
+        // a relative ridge of 1e-10: coarse steps can quantize small components to nearly
+        // dependent columns; only the encoder solves this, so the bias costs nothing else
+        let ridge = 1e-10 * (0..k).map(|j| gram[(j, j)]).fold(0.0, f64::max);
+        for j in 0..k {
+            gram[(j, j)] += ridge;
+        }
+        let mut rhs = basis.transpose() * &centred;
+        let llt = gram
+            .llt(faer::Side::Lower)
+            .map_err(|e| format!("PCA: decoded basis is singular ({e:?})"))?;
+        llt.solve_in_place(rhs.as_mut());
+        let mut coeff_q = Vec::with_capacity(k * samples);
+        for s in 0..samples {
+            for j in 0..k {
+                let c = if norms[j] == 0.0 {
+                    0.0
+                } else {
+                    rhs[(j, s)] * norms[j] / q
+                };
+                coeff_q.push(qi(c, "coefficients")?);
+            }
+        }
+        let parts = PcaParts {
+            dim,
+            samples,
+            k,
+            q: q as f32,
+            mean: mean_q,
+            basis: basis_q,
+            coefficients: coeff_q,
+        };
+        let (bytes, bits) = write_parts(&parts);
+        let decoded = reconstruct(&parts);
+        Ok(PcaCoded {
+            bytes,
+            bits,
+            decoded,
+        })
+    }
+}
+
+fn column_norms(m: &Mat<f64>) -> Vec<f64> {
+    (0..m.ncols())
+        .map(|j| {
+            (0..m.nrows())
+                .map(|r| m[(r, j)].powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect()
+}
+
+/// Write the stream of `p` (layout: [`PcaParts::read`]).
+pub fn write_parts(p: &PcaParts) -> (Vec<u8>, PcaBits) {
+    let ctx = p.contexts();
+    let values = [&p.mean, &p.basis, &p.coefficients];
+    let nctx = p.context_count();
+    let mut hist = vec![Vec::<u64>::new(); nctx];
+    for (vals, cs) in values.iter().zip(&ctx) {
+        for (&v, &c) in vals.iter().zip(cs) {
+            let s = (zigzag(v) as usize).min(1 << 16);
+            let h = &mut hist[c];
+            if h.len() <= s {
+                h.resize(s + 1, 0);
+            }
+            h[s] += 1;
+        }
+    }
+    let tables: Vec<Vec<u32>> = hist
+        .iter()
+        .map(|h| {
+            let a = crate::encode::code::choose_alphabet(h);
+            let mut folded = vec![0u64; a];
+            for (s, &x) in h.iter().enumerate() {
+                folded[s.min(a - 1)] += x;
+            }
+            table_from_histogram(&folded)
+        })
+        .collect();
+    let models: Vec<ContextModel> = tables
+        .iter()
+        .map(|t| ContextModel::from_counts(t).expect("tables from histograms are valid"))
+        .collect();
+    let segments: Vec<Vec<u8>> = values
+        .iter()
+        .zip(&ctx)
+        .map(|(vals, cs)| {
+            let mut enc = SymbolEncoder::new();
+            for (&v, &c) in vals.iter().zip(cs) {
+                enc.encode(v, &models[c]);
+            }
+            enc.finish()
+        })
+        .collect();
+    let mut w = Writer::default();
+    w.u32(p.dim as u32);
+    w.u32(p.samples as u32);
+    w.u32(p.k as u32);
+    w.f32(p.q);
+    for t in &tables {
+        w.varint(t.len() as u32);
+        for &c in t {
+            w.varint(c);
+        }
+    }
+    for s in &segments {
+        w.u32(s.len() as u32);
+    }
+    let side = w.bytes.len() as u64 * 8;
+    for s in &segments {
+        w.bytes(s);
+    }
+    let bits = PcaBits {
+        side,
+        mean: segments[0].len() as u64 * 8,
+        basis: segments[1].len() as u64 * 8,
+        coefficients: segments[2].len() as u64 * 8,
+    };
+    debug_assert_eq!(bits.total(), w.bytes.len() as u64 * 8);
+    (w.bytes, bits)
+}
+
+/// The decoder's reconstruction of the whole matrix (the encoder calls this same function).
+pub fn reconstruct(p: &PcaParts) -> Mat<f64> {
+    let synth = PcaSynthesis::new(p);
+    let mut x = Mat::zeros(p.dim, p.samples);
+    let mut row = vec![0.0; p.samples];
+    for r in 0..p.dim {
+        synth.row_into(r, &mut row);
+        for (s, &v) in row.iter().enumerate() {
+            x[(r, s)] = v;
+        }
+    }
+    x
+}
+
+/// Decode a stream written by [`PcaModel::encode`] to the `dim × samples` matrix.
+pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, String> {
+    let p = PcaParts::read(bytes).map_err(|e| format!("PCA stream: {e}"))?;
+    Ok(reconstruct(&p))
+}
