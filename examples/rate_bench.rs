@@ -110,7 +110,7 @@ fn main() {
             };
             let c = t.config;
             println!(
-                "| {name} | {} {} | {outcome} | l={} rot={:.2e} str={:.2e} refresh={} residual={} | {:.3} | {:.3} | {:.4} | {:.4} | {:.1} % | {} | {:.1} | {:.1} |",
+                "| {name} | {} {} | {outcome} | l={} rot={:.2e} str={:.2e} refresh={} residual={} trajectory={} | {:.3} | {:.3} | {:.4} | {:.4} | {:.1} % | {} | {:.1} | {:.1} |",
                 req.name(),
                 req.value(),
                 t.bases_used,
@@ -118,6 +118,7 @@ fn main() {
                 t.step,
                 c.refresh,
                 c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
+                c.trajectory,
                 t.bpvf,
                 t.distortion.kg,
                 t.distortion.sted,
