@@ -72,8 +72,9 @@ pub struct SequenceResult {
 /// The settings grids.
 #[derive(Debug, Clone)]
 pub struct Grid {
-    /// SAC: (l, step for both function groups), other options at their defaults.
-    pub sac: Vec<(usize, f32)>,
+    /// SAC: (l, step for both function groups, trajectory residual components), other options
+    /// at their defaults; with a trajectory layer the per-vertex residual layer is off.
+    pub sac: Vec<(usize, f32, usize)>,
     /// PCA component counts (cut to what each layout allows).
     pub shape_k: Vec<usize>,
     pub trajectory_k: Vec<usize>,
@@ -88,12 +89,17 @@ impl Grid {
     pub fn full() -> Grid {
         let steps = [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
         // l = 400 for the low-STED end (more bases lower SAC's distortion floor)
-        let fine = [(400, 4e-3), (400, 1e-3)];
+        let fine = [(400, 4e-3, 0), (400, 1e-3, 0)];
+        // the trajectory residual layer (issue #5 improvements): l = 200 at three steps
+        let trajectory = [8, 16, 32]
+            .into_iter()
+            .flat_map(|k| [8e-3, 4e-3, 2e-3].map(|s| (200, s, k)));
         Grid {
             sac: [100, 200]
                 .iter()
-                .flat_map(|&l| steps.iter().map(move |&s| (l, s)))
+                .flat_map(|&l| steps.iter().map(move |&s| (l, s, 0)))
                 .chain(fine)
+                .chain(trajectory)
                 .collect(),
             shape_k: vec![4, 8, 16, 32, 64, 128],
             trajectory_k: vec![2, 4, 8, 16, 32, 64, 128],
@@ -104,7 +110,7 @@ impl Grid {
     /// A few points per codec (CI, tests).
     pub fn quick() -> Grid {
         Grid {
-            sac: vec![(50, 8e-3), (50, 2e-3), (50, 5e-4)],
+            sac: vec![(50, 8e-3, 0), (50, 2e-3, 0), (50, 5e-4, 0), (50, 2e-3, 4)],
             shape_k: vec![4, 16],
             trajectory_k: vec![4, 16],
             pca_steps: vec![2e-3, 2.5e-4],
@@ -145,19 +151,26 @@ pub fn sweep(
         log(&p);
         points.push(p);
     };
-    for &(l, s) in &grid.sac {
+    for &(l, s, k) in &grid.sac {
         let t = Instant::now();
+        let d = EncoderOptions::default();
         let o = EncoderOptions {
             bases: l,
             rotation_step: s,
             stretch_step: s,
-            ..EncoderOptions::default()
+            trajectory_components: k,
+            max_error: if k > 0 { None } else { d.max_error },
+            ..d
         };
         let enc = encode(seq, &o, |_, _| {})?;
         let bits = enc.bytes.len() as u64 * 8;
         push(
             Codec::Sac,
-            format!("l={} step={s:e}", enc.bases),
+            if k > 0 {
+                format!("l={} step={s:e} traj={k}", enc.bases)
+            } else {
+                format!("l={} step={s:e}", enc.bases)
+            },
             bits,
             &enc.restored,
             t,

@@ -2,13 +2,14 @@
 //! same frames, with the same metrics (src/baseline/bench.rs).
 //!
 //!     sac-bench [--data DIR] [--only NAME]... [--out DIR] [--quick] [--frames N]
-//!               [--no-gltfpack] [--from-json]
+//!               [--no-gltfpack] [--from-json] [--sac-only]
 //!
 //! Sequences: `DIR/<name>/<name>.ref.obj` + `<name>.pc2` for the names given with --only
 //! (default: chicken-crossing, dance, cow, horse-collapse), or the bundled `samples/` when
 //! --data is `samples`. Writes `OUT/rd.md` (targets and each codec's bpvf–STED front), `OUT/rd-all.md` (every point), `OUT/<name>-kg.svg`,
 //! `OUT/<name>-sted.svg` and `OUT/<name>.json` (the measured points; --from-json redraws the
-//! report from them without measuring again). With `SAC_BENCH_KEEP` set, gltfpack's files stay
+//! report from them without measuring again; --sac-only measures SAC again and keeps the other
+//! codecs' points from the JSON). With `SAC_BENCH_KEEP` set, gltfpack's files stay
 //! in `OUT/gltfpack-<name>/` (`all-N.glb` plain, `all-N-cc.glb` with -cc, for
 //! tools/gltfpack_cc_check.mjs).
 
@@ -28,6 +29,7 @@ struct Args {
     frames: Option<usize>,
     gltfpack: bool,
     from_json: bool,
+    sac_only: bool,
 }
 
 fn parse() -> Result<Args, String> {
@@ -40,6 +42,7 @@ fn parse() -> Result<Args, String> {
         frames: None,
         gltfpack: true,
         from_json: false,
+        sac_only: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(x) = it.next() {
@@ -58,8 +61,9 @@ fn parse() -> Result<Args, String> {
             "--quick" => a.quick = true,
             "--no-gltfpack" => a.gltfpack = false,
             "--from-json" => a.from_json = true,
+            "--sac-only" => a.sac_only = true,
             "-h" | "--help" => {
-                println!("sac-bench [--data DIR|samples] [--only NAME]... [--out DIR] [--quick] [--frames N] [--no-gltfpack] [--from-json]");
+                println!("sac-bench [--data DIR|samples] [--only NAME]... [--out DIR] [--quick] [--frames N] [--no-gltfpack] [--from-json] [--sac-only]");
                 std::process::exit(0);
             }
             _ => return Err(format!("unknown argument {x} (see --help)")),
@@ -137,7 +141,12 @@ fn run(a: &Args) -> Result<(), String> {
     } else {
         None
     };
-    let grid = if a.quick { Grid::quick() } else { Grid::full() };
+    let mut grid = if a.quick { Grid::quick() } else { Grid::full() };
+    if a.sac_only {
+        grid.shape_k.clear();
+        grid.trajectory_k.clear();
+        grid.gltfpack_vp.clear();
+    }
     let mut results = Vec::new();
     for (name, load) in sequences(a)? {
         let json = a.out.join(format!("{name}.json"));
@@ -156,7 +165,7 @@ fn run(a: &Args) -> Result<(), String> {
                 seq.frames.len(),
                 seq.vertex_count()
             );
-            let r = bench::sweep(&seq, &grid, gp.as_deref(), &a.out, |p| {
+            let mut r = bench::sweep(&seq, &grid, gp.as_deref(), &a.out, |p| {
                 eprintln!(
                     "  {:<15} {:<40} {:>7.3} bpvf  KG {:>7.3} %  STED {:.4}  ({:.1} s)",
                     p.codec.name(),
@@ -167,6 +176,22 @@ fn run(a: &Args) -> Result<(), String> {
                     p.seconds
                 )
             })?;
+            if a.sac_only {
+                // the other codecs' points from the last full run
+                let t = std::fs::read_to_string(&json).map_err(|e| {
+                    format!(
+                        "{} (--sac-only needs a full run's points): {e}",
+                        json.display()
+                    )
+                })?;
+                let old: SequenceResult =
+                    serde_json::from_str(&t).map_err(|e| format!("{}: {e}", json.display()))?;
+                r.points.extend(
+                    old.points
+                        .into_iter()
+                        .filter(|p| p.codec != bench::Codec::Sac),
+                );
+            }
             let t = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
             std::fs::write(&json, t).map_err(|e| format!("{}: {e}", json.display()))?;
             r

@@ -20,8 +20,8 @@
 //!    (a distortion floor: the representation's, not the quantizer's), or at the step range's
 //!    ends;
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
-//!    step: refresh interval, residual threshold, trajectory residual
-//!    components, l, step ratio. The candidates of one stage
+//!    step: refresh interval, trajectory residual components (with the per-vertex residual
+//!    layer off), residual threshold, l, step ratio. The candidates of one stage
 //!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
@@ -309,17 +309,17 @@ pub fn search(
                 ..start
             })
             .collect(),
-        opts.max_error
-            .iter()
-            .map(|&e| Config {
-                max_error: e,
-                ..start
-            })
-            .collect(),
         opts.trajectory
             .iter()
             .map(|&t| Config {
                 trajectory: t,
+                ..start
+            })
+            .collect(),
+        opts.max_error
+            .iter()
+            .map(|&e| Config {
+                max_error: e,
                 ..start
             })
             .collect(),
@@ -346,12 +346,15 @@ pub fn search(
                     refresh: cand.refresh,
                     ..inc
                 },
+                // the trajectory layer replaces the per-vertex residual layer (the next stage
+                // may add a threshold back on top of it)
                 1 => Config {
-                    max_error: cand.max_error,
+                    trajectory: cand.trajectory,
+                    max_error: None,
                     ..inc
                 },
                 2 => Config {
-                    trajectory: cand.trajectory,
+                    max_error: cand.max_error,
                     ..inc
                 },
                 3 => Config {
@@ -368,7 +371,7 @@ pub fn search(
             }
             // where the incumbent's layer corrected no vertex and its largest error stays
             // below the candidate threshold, the candidate corrects none either: same stream
-            if k == 1
+            if k == 2
                 && s.trials[best].corrected == 0
                 && s.trials[best].distortion.max_error < 0.99 * c.max_error.unwrap_or(f64::INFINITY)
             {
