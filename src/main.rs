@@ -429,12 +429,13 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     if a.verbose {
         let t = &enc.timings;
         eprintln!(
-            "  bits: coefficients {} (entropy {:.0}, ratio {:.4}), tables {}, side {}, whole stream {}",
+            "  bits: coefficients {} (entropy {:.0}, ratio {:.4}), tables {}, side {}, trajectory layer {}, whole stream {}",
             s.coefficient_bits,
             s.entropy_bits,
             s.coefficient_bits as f64 / s.entropy_bits.max(1.0),
             s.table_bits,
             s.side_bits,
+            s.trajectory_bits,
             s.stream_bits
         );
         eprintln!(
