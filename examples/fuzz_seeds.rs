@@ -93,6 +93,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..Default::default()
             },
         ),
+        // A trajectory residual layer after the segments (flags bit 1).
+        (
+            "trajectory",
+            7,
+            0.3,
+            EncoderOptions {
+                bases: 6,
+                max_error: None,
+                refresh_interval: 3,
+                trajectory_components: 3,
+                ..Default::default()
+            },
+        ),
     ];
     std::fs::create_dir_all(root.join("stream"))?;
     std::fs::create_dir_all(root.join("glb"))?;
