@@ -8,8 +8,9 @@
 //! Paper configuration: the seed's vertex conversion (CᵀC)⁻¹Cᵀ, l = 200, one step for all nine
 //! functions, every frame coded against the previous restored frame (no refresh), no rigid
 //! rotation removed, no residual layers. For each of its points, rate control (the CLI's
-//! `--max-sted`, defaults otherwise) asks this encoder for the same STED; both streams are
-//! decoded by the decoder and measured with the same metrics.
+//! `--max-sted` and `--max-kg`, defaults otherwise) asks this encoder for the same STED, and
+//! separately for the same KG; every stream is decoded by the decoder and measured with the
+//! same metrics.
 
 use std::path::PathBuf;
 
@@ -43,8 +44,8 @@ fn main() {
         eprintln!("{}: not found, nothing to measure", data.display());
         return;
     }
-    println!("| sequence | paper step | paper bpvf | paper KG % | paper STED | ours: chosen | ours bpvf | ours KG % | ours STED | bits saved | coded/H | (+tables)/H |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| sequence | paper step | paper bpvf | paper KG % | paper STED | ours at | chosen | ours bpvf | ours KG % | ours STED | bits saved | coded/H | (+tables)/H |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for name in ["chicken-crossing", "dance", "cow", "horse-collapse"] {
         if !only.is_empty() && !only.iter().any(|o| o == name) {
             continue;
@@ -79,27 +80,28 @@ fn main() {
             };
             let p = encode(&seq, &paper, |_, _| {}).expect("paper encode");
             let pd = measure(&p.bytes);
-            let req = Request::MaxSted(pd.sted);
-            let rc = search(
-                &seq,
-                req,
-                &EncoderOptions::default(),
-                &SearchOptions::for_request(&req),
-                |_| {},
-            )
-            .expect("search");
-            let od = measure(&rc.encoded.bytes);
-            let t = rc.trial();
-            let c = t.config;
-            let st = rc.encoded.stats;
-            let (pb, ob) = (
-                p.bytes.len() as f64 * 8.0 / vf,
-                rc.encoded.bytes.len() as f64 * 8.0 / vf,
-            );
-            println!(
-                "| {name} | {s:e} | {pb:.3} | {:.3} | {:.4} | l={} rot={:.2e} str={:.2e} refresh={} residual={} trajectory={} | {ob:.3} | {:.3} | {:.4} | {:.0} % | {:.4} | {:.4} |",
+            for req in [Request::MaxSted(pd.sted), Request::MaxKg(pd.kg)] {
+                let rc = search(
+                    &seq,
+                    req,
+                    &EncoderOptions::default(),
+                    &SearchOptions::for_request(&req),
+                    |_| {},
+                )
+                .expect("search");
+                let od = measure(&rc.encoded.bytes);
+                let t = rc.trial();
+                let c = t.config;
+                let st = rc.encoded.stats;
+                let (pb, ob) = (
+                    p.bytes.len() as f64 * 8.0 / vf,
+                    rc.encoded.bytes.len() as f64 * 8.0 / vf,
+                );
+                println!(
+                "| {name} | {s:e} | {pb:.3} | {:.3} | {:.4} | {} | l={} rot={:.2e} str={:.2e} refresh={} residual={} trajectory={} | {ob:.3} | {:.3} | {:.4} | {:.0} % | {:.4} | {:.4} |",
                 pd.kg,
                 pd.sted,
+                req.name(),
                 t.bases_used,
                 t.step * c.ratio,
                 t.step,
@@ -112,10 +114,11 @@ fn main() {
                 st.coefficient_bits as f64 / st.entropy_bits.max(1.0),
                 (st.coefficient_bits + st.table_bits) as f64 / st.entropy_bits.max(1.0),
             );
-            assert!(
-                od.sted <= pd.sted * 1.0001,
-                "ours is worse than the request"
-            );
+                assert!(
+                    req.figure(t) <= req.value() * 1.0001,
+                    "ours is worse than the request"
+                );
+            }
         }
     }
 }
