@@ -161,8 +161,8 @@ fn assemble(head: &[u8], segs: &[Vec<u8>]) -> Vec<u8> {
     w.bytes
 }
 
-/// The derived clip with segment 0 (frames 1–2) given `side` as its side data and its
-/// original coded coefficients.
+/// The derived clip with segment 0 (frames 1–2) given `side` as its side data (the
+/// corrections) and its original rigid data and coded coefficients.
 fn with_side(side: &[u8]) -> Vec<u8> {
     with_side_in(clip(BasisMode::Derived), side)
 }
@@ -171,22 +171,18 @@ fn with_side_in(bytes: &[u8], side: &[u8]) -> Vec<u8> {
     let (head, mut segs) = segments(bytes);
     let mut r = Reader::new(&segs[0]);
     let n = r.varint("side length").unwrap() as usize;
-    let coded = segs[0][r.position() + n..].to_vec();
+    let rest = segs[0][r.position() + n..].to_vec();
     let mut w = Writer::default();
     w.varint(side.len() as u32);
     w.bytes(side);
-    w.bytes(&coded);
+    w.bytes(&rest);
     segs[0] = w.bytes;
     assemble(&head, &segs)
 }
 
-/// Side data of one frame of the (one-component) grid: zero rotation and centroid, then
-/// `tail` (the correction list).
+/// Side data of one frame: `tail` writes its correction list (count, then the corrections).
 fn side(tail: impl FnOnce(&mut Writer)) -> Vec<u8> {
     let mut w = Writer::default();
-    for _ in 0..6 {
-        w.svarint(0);
-    }
     tail(&mut w);
     w.bytes
 }
@@ -256,11 +252,14 @@ fn wrong_magic_version_and_flags() {
         "stream",
     );
     let mut b = clip(BasisMode::Derived).to_vec();
-    b[4..6].copy_from_slice(&2u16.to_le_bytes());
-    names(
-        &assert_kind!(open_err(&b), DecodeError::UnsupportedVersion(2)),
-        "version 2",
-    );
+    // version 1 (varint rigid side information) is not read any more, nor any future one
+    for v in [1u16, 3] {
+        b[4..6].copy_from_slice(&v.to_le_bytes());
+        names(
+            &assert_kind!(open_err(&b), DecodeError::UnsupportedVersion(_)),
+            &format!("version {v}"),
+        );
+    }
     let mut b = clip(BasisMode::Derived).to_vec();
     b[6..8].copy_from_slice(&0x8u16.to_le_bytes());
     names(
@@ -690,13 +689,40 @@ fn bad_frame_data_names_its_frame() {
         ),
         "vertex 25",
     );
-    // Side data that ends inside the frame.
-    let (f, e) = frame_err(&with_side(&[0, 0]));
+    // Side data that ends inside the frame, and before the segment's second frame.
+    let (f, e) = frame_err(&with_side(&[]));
     assert_eq!(f, 1);
     assert_kind!(
         e,
         DecodeError::Truncated {
-            what: "frame rotation",
+            what: "correction count",
+            ..
+        }
+    );
+    let (f, e) = frame_err(&with_side(&[0]));
+    assert_eq!(f, 2);
+    assert_kind!(
+        e,
+        DecodeError::Truncated {
+            what: "correction count",
+            ..
+        }
+    );
+    // Rigid data that runs past the segment.
+    let (head, mut segs) = segments(clip(BasisMode::Derived));
+    let mut r = Reader::new(&segs[0]);
+    let n = r.varint("side length").unwrap() as usize;
+    let mut w = Writer::default();
+    w.varint(n as u32);
+    w.bytes(&segs[0][r.position()..r.position() + n]);
+    w.varint(1 << 20);
+    segs[0] = w.bytes;
+    let (f, e) = frame_err(&assemble(&head, &segs));
+    assert_eq!(f, 1);
+    assert_kind!(
+        e,
+        DecodeError::Truncated {
+            what: "segment rigid data",
             ..
         }
     );
@@ -1129,7 +1155,7 @@ fn the_committed_fuzz_seeds_still_decode() {
         assert!(frames.len() > 2);
         seen += 1;
     }
-    assert_eq!(seen, 8, "4 stream and 4 GLB seeds");
+    assert_eq!(seen, 10, "5 stream and 5 GLB seeds");
 }
 
 /// The optional stream property `normals` (schema/README.md, "Normals"): a string, one of

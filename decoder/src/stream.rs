@@ -10,7 +10,8 @@ use crate::trajectory::TrajectoryResidual;
 use crate::DecodeError;
 
 pub const MAGIC: &[u8; 4] = b"SACS";
-pub const VERSION: u16 = 1;
+/// 2: rigid side information range-coded (1: varints; no longer read).
+pub const VERSION: u16 = 2;
 const FLAG_EMBEDDED: u16 = 1;
 /// A trajectory residual layer ([`crate::trajectory`]) follows the segments.
 const FLAG_TRAJECTORY: u16 = 2;
@@ -22,8 +23,12 @@ pub const MAX_FRAMES: u32 = 1 << 20;
 /// bounded by the file's size; this cap is what bounds them (dance needs 1.4 M entries, a
 /// 250 000-vertex mesh at l = 500 fits).
 pub const MAX_BASIS_ENTRIES: u64 = 1 << 27;
-/// Fewest bytes one frame after frame 0 can take in a stream (see [`Decoder::from_parts`]).
-const MIN_FRAME_BYTES: u64 = 7;
+/// Fewest bytes one frame after frame 0 can take in a stream (its correction count; see
+/// [`Decoder::from_parts`]).
+const MIN_FRAME_BYTES: u64 = 1;
+/// Entropy contexts of the rigid side information, after the coefficients' 9·B: component
+/// rotations, then component centroids.
+pub const RIGID_CONTEXTS: usize = 2;
 
 /// Which basis the decoder uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -75,7 +80,8 @@ pub struct StreamHeader {
     pub band_starts: Vec<u16>,
     pub fingerprint: Vec<u8>,
     pub embedded_basis: Option<Vec<u8>>,
-    /// Transmitted counts per context, context = t · bands + band.
+    /// Transmitted counts per context: coefficient context t · bands + band, then the
+    /// [`RIGID_CONTEXTS`] (rotation, centroid).
     pub tables: Vec<Vec<u32>>,
     /// A trajectory residual layer (u32 length, then its bytes) follows the segments.
     pub trajectory_residual: bool,
@@ -231,8 +237,8 @@ impl StreamHeader {
         } else {
             None
         };
-        let mut tables = Vec::with_capacity(FUNCTIONS * bands);
-        for _ in 0..FUNCTIONS * bands {
+        let mut tables = Vec::with_capacity(FUNCTIONS * bands + RIGID_CONTEXTS);
+        for _ in 0..FUNCTIONS * bands + RIGID_CONTEXTS {
             let a = r.varint("table alphabet size")? as usize;
             if a == 0 || a > MAX_ALPHABET {
                 return Err(DecodeError::BadCount {
@@ -315,18 +321,8 @@ pub fn segment_starts(frame_count: usize, refresh_interval: u32) -> Vec<usize> {
         .collect()
 }
 
-/// Writes the side information of one frame (delta to the previous frame of its segment).
-pub fn write_side(w: &mut Writer, frame: &FrameData, prev: Option<&FrameData>) {
-    for (c, x) in frame.rotations.iter().enumerate() {
-        for d in 0..3 {
-            w.svarint(x[d].wrapping_sub(prev.map_or(0, |p| p.rotations[c][d])));
-        }
-    }
-    for (c, x) in frame.centroids.iter().enumerate() {
-        for d in 0..3 {
-            w.svarint(x[d].wrapping_sub(prev.map_or(0, |p| p.centroids[c][d])));
-        }
-    }
+/// Writes one frame's residual corrections to the segment's side bytes.
+pub fn write_corrections(w: &mut Writer, frame: &FrameData) {
     w.varint(frame.corrections.len() as u32);
     let mut next = 0u32;
     for &(v, d) in &frame.corrections {
@@ -336,6 +332,51 @@ pub fn write_side(w: &mut Writer, frame: &FrameData, prev: Option<&FrameData>) {
             w.svarint(x);
         }
     }
+}
+
+/// The prediction of one rigid value of a frame from the frames before it in its segment
+/// (`last`, then `before`): a component rotation (`centroid` false) is predicted by the last
+/// frame's (the rotations are per-frame increments), a centroid by linear extrapolation of the
+/// last two (2·last − before; the last alone for a segment's second frame); 0 for a segment's
+/// first frame. Wrapping i32 arithmetic, so hostile values cannot overflow.
+pub fn rigid_prediction(last: Option<i32>, before: Option<i32>, centroid: bool) -> i32 {
+    match (last, before) {
+        (Some(a), Some(b)) if centroid => a.wrapping_mul(2).wrapping_sub(b),
+        (Some(a), _) => a,
+        _ => 0,
+    }
+}
+
+/// The symbols a frame's rigid side information is coded as: per component c and axis d the
+/// rotation ρ_c minus its prediction, then the same for the centroids.
+pub fn rigid_residuals(
+    frame: &FrameData,
+    last: Option<&FrameData>,
+    before: Option<&FrameData>,
+) -> (Vec<i32>, Vec<i32>) {
+    let mut rot = Vec::with_capacity(frame.rotations.len() * 3);
+    let mut cen = Vec::with_capacity(frame.centroids.len() * 3);
+    for (c, x) in frame.rotations.iter().enumerate() {
+        for d in 0..3 {
+            let p = rigid_prediction(
+                last.map(|f| f.rotations[c][d]),
+                before.map(|f| f.rotations[c][d]),
+                false,
+            );
+            rot.push(x[d].wrapping_sub(p));
+        }
+    }
+    for (c, x) in frame.centroids.iter().enumerate() {
+        for d in 0..3 {
+            let p = rigid_prediction(
+                last.map(|f| f.centroids[c][d]),
+                before.map(|f| f.centroids[c][d]),
+                true,
+            );
+            cen.push(x[d].wrapping_sub(p));
+        }
+    }
+    (rot, cen)
 }
 
 /// Frame-by-frame decoder of one stream.
@@ -348,8 +389,10 @@ pub struct Decoder<'a> {
     models: Vec<ContextModel>,
     // current segment
     side: Reader<'a>,
+    rigid: Option<SymbolDecoder>,
     coded: Option<SymbolDecoder>,
     last: Option<FrameData>,
+    before: Option<FrameData>,
     /// Frame 0 has been returned.
     started: bool,
     residual: Option<TrajectoryResidual>,
@@ -379,9 +422,9 @@ impl<'a> Decoder<'a> {
                 limit: triangles.len() as u64,
             });
         }
-        // Every frame after frame 0 carries at least 7 bytes of side data (3 rotation and 3
-        // centroid varints per component, ≥ 1 component, and a correction count), so a frame
-        // count the remaining bytes cannot hold is rejected before anything is sized by it.
+        // Every frame after frame 0 carries at least one byte of side data (its correction
+        // count), so a frame count the remaining bytes cannot hold is rejected before anything
+        // is sized by it.
         let min_bytes = (header.frame_count as u64 - 1) * MIN_FRAME_BYTES;
         if min_bytes > r.remaining() as u64 {
             return Err(DecodeError::BadCount {
@@ -474,8 +517,10 @@ impl<'a> Decoder<'a> {
             contexts,
             models,
             side: Reader::new(&[]),
+            rigid: None,
             coded: None,
             last: None,
+            before: None,
             started: false,
             residual,
             scratch: Vec::new(),
@@ -505,12 +550,15 @@ impl<'a> Decoder<'a> {
             let seg = self.segments[s];
             let mut r = Reader::new(seg);
             let side_len = r.varint("segment side length")? as usize;
-            let side_start = r.position();
             let side = r.take(side_len, "segment side data")?;
-            let coded = &seg[side_start + side_len..];
+            let rigid_len = r.varint("segment rigid length")? as usize;
+            let rigid = r.take(rigid_len, "segment rigid data")?;
+            let coded = &seg[r.position()..];
             self.side = Reader::new(side);
+            self.rigid = Some(SymbolDecoder::new(rigid)?);
             self.coded = Some(SymbolDecoder::new(coded)?);
             self.last = None;
+            self.before = None;
         }
         let comps = self.recon.topology.component_count;
         let mut fd = FrameData {
@@ -519,18 +567,33 @@ impl<'a> Decoder<'a> {
             coeffs: Vec::with_capacity(self.contexts.len()),
             corrections: Vec::new(),
         };
+        let rigid = self.rigid.as_mut().ok_or(DecodeError::BadValue {
+            what: "segment",
+            detail: "no segment open".into(),
+        })?;
+        let nb = self.header.band_starts.len() * FUNCTIONS;
+        let (rot_model, cen_model) = (&self.models[nb], &self.models[nb + 1]);
+        let (last, before) = (self.last.as_ref(), self.before.as_ref());
         for c in 0..comps {
             for d in 0..3 {
-                let v = self.side.svarint("frame rotation")?;
-                fd.rotations[c][d] =
-                    v.wrapping_add(self.last.as_ref().map_or(0, |p| p.rotations[c][d]));
+                let v = rigid.decode(rot_model)?;
+                let p = rigid_prediction(
+                    last.map(|f| f.rotations[c][d]),
+                    before.map(|f| f.rotations[c][d]),
+                    false,
+                );
+                fd.rotations[c][d] = v.wrapping_add(p);
             }
         }
         for c in 0..comps {
             for d in 0..3 {
-                let v = self.side.svarint("frame centroid")?;
-                fd.centroids[c][d] =
-                    v.wrapping_add(self.last.as_ref().map_or(0, |p| p.centroids[c][d]));
+                let v = rigid.decode(cen_model)?;
+                let p = rigid_prediction(
+                    last.map(|f| f.centroids[c][d]),
+                    before.map(|f| f.centroids[c][d]),
+                    true,
+                );
+                fd.centroids[c][d] = v.wrapping_add(p);
             }
         }
         let count = self.side.varint("correction count")? as usize;
@@ -564,7 +627,7 @@ impl<'a> Decoder<'a> {
         for &ctx in &self.contexts {
             fd.coeffs.push(dec.decode(&self.models[ctx as usize])?);
         }
-        self.last = Some(fd.clone());
+        self.before = self.last.replace(fd.clone());
         Ok(fd)
     }
 
@@ -613,8 +676,10 @@ impl<'a> Decoder<'a> {
         if frame == 0 || frame == 1 {
             self.recon.rewind();
             self.started = frame == 1;
+            self.rigid = None;
             self.coded = None;
             self.last = None;
+            self.before = None;
             return Ok(());
         }
         if !self.starts.contains(&frame) || !self.recon.is_refresh(frame) {
@@ -625,8 +690,10 @@ impl<'a> Decoder<'a> {
         }
         self.recon.seek_refresh(frame)?;
         self.started = true;
+        self.rigid = None;
         self.coded = None;
         self.last = None;
+        self.before = None;
         Ok(())
     }
 

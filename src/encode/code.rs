@@ -6,7 +6,9 @@ use sac_decoder::entropy::{
     table_from_histogram, zigzag, ContextModel, SymbolEncoder, MAX_ALPHABET,
 };
 use sac_decoder::reconstruct::FrameData;
-use sac_decoder::stream::{segment_starts, write_side, StreamHeader};
+use sac_decoder::stream::{
+    rigid_residuals, segment_starts, write_corrections, StreamHeader, RIGID_CONTEXTS,
+};
 
 /// Bit accounting of one coded clip.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -19,7 +21,8 @@ pub struct CodeStats {
     pub entropy_bits: f64,
     /// Frequency tables in the header, bits.
     pub table_bits: u64,
-    /// Rotation and centroid side information, bits.
+    /// Side information, bits: the range-coded component rotations and centroids and the
+    /// residual layer's corrections, with their segments' length fields.
     pub side_bits: u64,
     /// The trajectory residual layer with its length field, bits (0 without one).
     pub trajectory_bits: u64,
@@ -72,21 +75,52 @@ pub fn choose_alphabet(hist: &[u64]) -> usize {
     best.1
 }
 
+/// The rigid side information's symbols of every frame ([`rigid_residuals`]: each value
+/// against its prediction from the frames before it in its segment).
+fn rigid_symbols(
+    frames: &[FrameData],
+    starts: &[usize],
+    frame_count: usize,
+) -> Vec<(Vec<i32>, Vec<i32>)> {
+    let mut out = Vec::with_capacity(frames.len());
+    for (s, &first) in starts.iter().enumerate() {
+        let end = starts.get(s + 1).copied().unwrap_or(frame_count);
+        let seg = &frames[first - 1..end - 1];
+        for (j, fd) in seg.iter().enumerate() {
+            let last = j.checked_sub(1).map(|k| &seg[k]);
+            let before = j.checked_sub(2).map(|k| &seg[k]);
+            out.push(rigid_residuals(fd, last, before));
+        }
+    }
+    out
+}
+
 /// Fill `header.tables` from the frames and write the complete stream.
 pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>, CodeStats) {
     let contexts = header.contexts();
     let nctx = header.band_starts.len() * sac_decoder::reconstruct::FUNCTIONS;
     // histograms of zigzag symbols; the tail above the largest alphabet is lumped
     let cap = 1 << 16;
-    let mut hist = vec![vec![0u64; 0]; nctx];
-    for fd in frames {
+    let mut hist = vec![vec![0u64; 0]; nctx + RIGID_CONTEXTS];
+    let mut count = |c: usize, q: i32| {
+        let s = (zigzag(q) as usize).min(cap - 1);
+        let h = &mut hist[c];
+        if h.len() <= s {
+            h.resize(s + 1, 0);
+        }
+        h[s] += 1;
+    };
+    let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
+    let rigid = rigid_symbols(frames, &starts, header.frame_count as usize);
+    for (fd, (rot, cen)) in frames.iter().zip(&rigid) {
         for (q, &c) in fd.coeffs.iter().zip(&contexts) {
-            let s = (zigzag(*q) as usize).min(cap - 1);
-            let h = &mut hist[c as usize];
-            if h.len() <= s {
-                h.resize(s + 1, 0);
-            }
-            h[s] += 1;
+            count(c as usize, *q);
+        }
+        for &q in rot {
+            count(nctx, q);
+        }
+        for &q in cen {
+            count(nctx + 1, q);
         }
     }
     let mut entropy_bits = 0.0;
@@ -95,14 +129,15 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
     let mut k_hist = [0u64; 33];
     let mut models = Vec::with_capacity(nctx);
     header.tables.clear();
-    for h in &hist {
+    for (ci, h) in hist.iter().enumerate() {
         let a = choose_alphabet(h).max(1);
         let mut folded = vec![0u64; a];
         for (s, &x) in h.iter().enumerate() {
             folded[s.min(a - 1)] += x;
         }
         let total: u64 = folded.iter().sum();
-        for (s, &x) in folded.iter().enumerate() {
+        // the coded/entropy ratio is the coefficients' (the rigid symbols have their own coder)
+        for (s, &x) in folded.iter().enumerate().filter(|_| ci < nctx) {
             if x > 0 {
                 entropy_bits += x as f64 * (total as f64 / x as f64).log2();
             }
@@ -138,7 +173,6 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
     }
     let table_bits = tw.bytes.len() as u64 * 8;
 
-    let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
     let mut segments = Vec::with_capacity(starts.len());
     let (mut coefficient_bits, mut side_bits) = (0u64, 0u64);
     for (s, &first) in starts.iter().enumerate() {
@@ -147,20 +181,31 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
             .copied()
             .unwrap_or(header.frame_count as usize);
         let mut side = Writer::default();
+        let mut rigid_enc = SymbolEncoder::new();
         let mut enc = SymbolEncoder::new();
-        let mut prev: Option<&FrameData> = None;
-        for fd in &frames[first - 1..end - 1] {
-            write_side(&mut side, fd, prev);
+        for (fd, (rot, cen)) in frames[first - 1..end - 1]
+            .iter()
+            .zip(&rigid[first - 1..end - 1])
+        {
+            for &q in rot {
+                rigid_enc.encode(q, &models[nctx]);
+            }
+            for &q in cen {
+                rigid_enc.encode(q, &models[nctx + 1]);
+            }
+            write_corrections(&mut side, fd);
             for (q, &c) in fd.coeffs.iter().zip(&contexts) {
                 enc.encode(*q, &models[c as usize]);
             }
-            prev = Some(fd);
         }
         let coded = enc.finish();
         coefficient_bits += coded.len() as u64 * 8;
+        let rigid_bytes = rigid_enc.finish();
         let mut seg = Writer::default();
         seg.varint(side.bytes.len() as u32);
         seg.bytes(&side.bytes);
+        seg.varint(rigid_bytes.len() as u32);
+        seg.bytes(&rigid_bytes);
         side_bits += (seg.bytes.len() * 8) as u64;
         seg.bytes(&coded);
         segments.push(seg.bytes);
