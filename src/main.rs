@@ -137,7 +137,11 @@ struct EncodeArgs {
     computed_normals: bool,
     /// Rate control: pick l, the steps, the refresh interval and the residual threshold so
     /// that STED (as `verify` prints it) lands in [0.9, 1] × this. If SAC cannot reach it on
-    /// this sequence, the best file reached is still written and the exit status is 1.
+    /// this sequence, the best file reached is still written and the exit status is 1. glTF
+    /// input: every stream (clip × deformed primitive instance) is searched on its own, one
+    /// line each; exit status 1 when any stream misses (named by clip and node), the file
+    /// holding each stream's closest setting; the choice is in the stream's
+    /// `extras.rateControl`.
     #[arg(long, help_heading = "Rate control", conflicts_with_all = ["max_kg", "bpvf", "quality"])]
     max_sted: Option<f64>,
     /// Rate control: KG error in percent (as `verify` prints it) in [0.9, 1] × this (same
@@ -152,8 +156,9 @@ struct EncodeArgs {
     /// best effort: where SAC cannot reach its STED the best file reached is written, exit
     /// status 0. On dance (201 frames, 7061 vertices) they give 0.053 / 0.104 / 0.659 bpvf at
     /// STED 0.049 / 0.039 / 0.025 (KG 3.0 / 2.0 / 0.93 %); on the sample twist 1.07–1.09 bpvf at
-    /// STED 0.023 / 0.039 / 0.025 (a 354-vertex mesh: side information sets the rate). README.md,
-    /// "Rate control".
+    /// STED 0.023 / 0.039 / 0.025 (a 354-vertex mesh: side information sets the rate); on the
+    /// Khronos Fox (3 clips, 290 codec vertices) 105 / 140 / 154 KB files (source 163 KB).
+    /// README.md, "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
     /// Print timings and bit accounting (with rate control: every trial).
@@ -268,28 +273,63 @@ fn run_convert_gltf(
     input: &std::path::Path,
     output: &std::path::Path,
 ) -> Result<ExitCode, String> {
-    use gltf_sac::bake::convert::{self, ConvertOptions};
+    use gltf_sac::bake::convert::{self, ConvertOptions, Progress, RateOptions};
     let fps = a.fps.unwrap_or(30.0) as f64;
     let doc = gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?;
+    let request = a.request();
     let opts = ConvertOptions {
         bake: convert::conversion_bake_options(fps),
         encoder: encoder_options(a),
         keep_source: a.keep_source,
         normal_targets: !a.computed_normals,
+        rate: request.map(|(r, _)| RateOptions::new(r)),
     };
+    let best_effort = request.is_some_and(|r| r.1);
     let t0 = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     let mut current = usize::MAX;
-    let out = convert::convert(&doc, input.parent(), &opts, |k, total, i, n| {
-        if k != current {
-            if let Some(b) = bar.take() {
-                b.finish_and_clear();
+    let (mut trial, mut vf) = (0, 0);
+    let out = convert::convert_with(&doc, input.parent(), &opts, |p| match p {
+        Progress::Frame {
+            stream: k,
+            streams: total,
+            frame: i,
+            frames: n,
+        } => {
+            if k != current {
+                if let Some(b) = bar.take() {
+                    b.finish_and_clear();
+                }
+                current = k;
+                bar = progress_bar(n as u64, format!("stream {}/{total}", k + 1));
             }
-            current = k;
-            bar = progress_bar(n as u64, format!("stream {}/{total}", k + 1));
+            if let Some(b) = &bar {
+                b.set_position(i as u64);
+            }
         }
-        if let Some(b) = &bar {
-            b.set_position(i as u64);
+        Progress::Search {
+            stream,
+            streams,
+            clip,
+            node,
+            vertex_frames,
+        } => {
+            (trial, vf) = (0, vertex_frames);
+            if a.verbose {
+                eprintln!("stream {}/{streams}: clip {clip:?} node {node}", stream + 1);
+            }
+        }
+        Progress::Trial { trial: t, .. } => {
+            trial += 1;
+            if a.verbose {
+                eprintln!("  trial {trial}: {}", trial_line(t, vf));
+            }
+        }
+        Progress::Chosen {
+            clip, node, rate, ..
+        } => {
+            let name = format!("clip {clip:?} node {node}");
+            report_rate(Some(&name), &name, rate, best_effort, a.verbose);
         }
     })?;
     if let Some(b) = bar {
@@ -334,6 +374,27 @@ fn run_convert_gltf(
             );
         }
     }
+    // unmet requests (not presets): the file holds each stream's closest setting; exit 1
+    let unmet: Vec<String> = out
+        .encoded
+        .iter()
+        .filter(|e| {
+            e.rate
+                .as_ref()
+                .is_some_and(|r| !best_effort && !request_met(r.outcome))
+        })
+        .map(|e| format!("clip {:?} node {}", e.clip, e.node))
+        .collect();
+    if !unmet.is_empty() {
+        eprintln!(
+            "gltf-sac: {} of {} stream(s) miss the request ({}); {} holds the closest setting of each",
+            unmet.len(),
+            out.encoded.len(),
+            unmet.join(", "),
+            output.display()
+        );
+        return Ok(ExitCode::from(1));
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -348,9 +409,6 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         return Err("rate control (--max-sted, --max-kg, --bpvf, -q) chooses the steps itself: drop --step, --rotation-step and --stretch-step".into());
     }
     if a.mesh.is_none() && is_gltf(input) {
-        if request.is_some() {
-            return Err(format!("{input}: rate control (--max-sted, --max-kg, --bpvf, -q) is not available for glTF input yet; it works on point caches and OBJ sequences (use --bases and --step here)"));
-        }
         return run_convert_gltf(a, std::path::Path::new(input), output);
     }
     if a.keep_source || a.computed_normals {
@@ -463,8 +521,16 @@ fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
     )
 }
 
-/// Run the rate-control search and print what it chose; the bool is false when the request
-/// is not met and this is not a best-effort preset (the caller exits with status 1).
+/// Whether an outcome counts as meeting the request (a quality met more cheaply than its band
+/// allows does).
+fn request_met(o: encode::rate::Outcome) -> bool {
+    use encode::rate::Outcome;
+    matches!(o, Outcome::Met | Outcome::BetterThanRequested)
+}
+
+/// Run the rate-control search on a point cache or OBJ sequence and print what it chose; the
+/// bool is false when the request is not met and this is not a best-effort preset (the caller
+/// exits with status 1).
 fn rate_controlled(
     seq: &input::Sequence,
     request: encode::rate::Request,
@@ -472,7 +538,7 @@ fn rate_controlled(
     base: &EncoderOptions,
     verbose: bool,
 ) -> Result<(encode::rate::RateControlled, bool), String> {
-    use encode::rate::{search, Outcome, SearchOptions};
+    use encode::rate::{search, SearchOptions};
     let mut k = 0;
     let vf = seq.frames[0].len() * (seq.frames.len() - 1);
     let rc = search(
@@ -487,67 +553,103 @@ fn rate_controlled(
             }
         },
     )?;
-    let t = rc.trial();
-    let got = request.figure(t);
+    let ok = report_rate(
+        None,
+        &seq.name,
+        &rc.summary(request, vf),
+        best_effort,
+        verbose,
+    );
+    Ok((rc, ok))
+}
+
+/// Print what a rate-control search chose, one line: request, achieved figure, settings,
+/// trials; then a line saying why when the request is not met (or met only more cheaply
+/// than its band allows). `stream` names a converted glTF stream (clip and node); `on` is
+/// what the messages call the sequence. Returns false when the request is not met and this
+/// is not a best-effort preset.
+fn report_rate(
+    stream: Option<&str>,
+    on: &str,
+    r: &encode::rate::Summary,
+    best_effort: bool,
+    verbose: bool,
+) -> bool {
+    use encode::rate::Outcome;
+    let t = r.trial();
+    let request = r.request;
+    let got = r.achieved();
     let want = request.value();
+    let vf = r.vertex_frames.max(1) as f64;
     eprintln!(
-        "rate control: {} {} requested, {:.4} achieved ({:+.1} %) with {}",
+        "rate control{}: {} {} requested, {:.4} achieved ({:+.1} %) with {}; {} trials in {:.1} s (bases {:.1} s)",
+        stream.map_or(String::new(), |s| format!(", {s}")),
         request.name(),
         want,
         got,
         (got / want - 1.0) * 100.0,
-        trial_line(t, vf)
+        trial_line(t, r.vertex_frames),
+        r.trials.len(),
+        r.seconds,
+        r.basis_seconds
     );
-    let share = t.corrected as f64 / vf.max(1) as f64;
+    let share = t.corrected as f64 / vf;
     if share > 0.2 {
         eprintln!(
             "  note: the residual layer corrects {:.0} % of the vertex-frames: most of this rate is explicit vertex corrections, not the spectral code",
             share * 100.0
         );
     }
-    eprintln!(
-        "  {} trials in {:.1} s (bases {:.1} s)",
-        rc.trials.len(),
-        rc.seconds,
-        rc.basis_seconds
-    );
-    let ok = match rc.outcome {
+    // what is not coefficients (frequency tables, headers, per-frame rigid rotations and
+    // centroids of each component) barely shrinks with the steps: on small meshes, and at
+    // coarse steps, it sets the rate
+    let side = r.side_bits as f64 / vf;
+    let coefficients = r.coefficient_bits as f64 / vf;
+    let fixed = (t.bpvf - coefficients).max(0.0);
+    let fixed_share = if t.bpvf > 0.0 { fixed / t.bpvf } else { 0.0 };
+    if verbose && r.outcome == Outcome::Met && fixed_share > 0.5 {
+        eprintln!(
+            "  note: {:.0} % of the rate ({fixed:.3} bpvf) is tables, headers and per-frame side information ({side:.3} bpvf rigid rotations and centroids), which the steps barely change",
+            100.0 * fixed_share
+        );
+    }
+    match r.outcome {
         Outcome::Met => true,
         Outcome::BetterThanRequested => {
+            let why = if got <= 1e-3 * want {
+                " (coded nearly exactly: the stream moves each connected part rigidly, which the per-frame side information carries)".to_string()
+            } else if fixed_share > 0.5 {
+                format!(" ({:.0} % of the rate is tables, headers and per-frame side information, which coarser steps do not shrink)", 100.0 * fixed_share)
+            } else {
+                String::new()
+            };
             eprintln!(
-                "  note: no setting searched lands in [0.9, 1] x {want}; the cheapest one that meets the request gives {} {got:.4}",
+                "  note: no setting searched lands in [0.9, 1] x {want}{why}; the cheapest one that meets the request gives {} {got:.4}",
                 request.name()
             );
             true
         }
         Outcome::Unreachable => {
             eprintln!(
-                "gltf-sac: {} {want} is below what SAC reaches on {}: its best is {got:.4} (a floor of the representation, not of the rate); the file holds that best setting",
+                "gltf-sac: {} {want} is below what SAC reaches on {on}: its best is {got:.4} (a floor of the representation, not of the rate); the file holds that best setting",
                 request.name(),
-                seq.name
             );
             best_effort
         }
         Outcome::RateTooLow => {
-            let n = seq.frames[0].len() as f64 * (seq.frames.len() - 1) as f64;
-            let st = &rc.encoded.stats;
             eprintln!(
-                "gltf-sac: {want} bpvf is below what SAC reaches on {}: its cheapest setting costs {got:.3} bpvf, {:.3} of it side information that does not shrink with the steps (per-component rigid rotations and centroids, residual corrections), {:.3} coefficients; the file holds that setting",
-                seq.name,
-                st.side_bits as f64 / n,
-                st.coefficient_bits as f64 / n,
+                "gltf-sac: {want} bpvf is below what SAC reaches on {on}: its cheapest setting costs {got:.3} bpvf, {side:.3} of it side information that does not shrink with the steps (per-component rigid rotations and centroids, residual corrections), {:.3} frequency tables and headers, {coefficients:.3} coefficients; the file holds that setting",
+                (fixed - side).max(0.0),
             );
             best_effort
         }
         Outcome::QualitySaturated => {
             eprintln!(
-                "gltf-sac: more than {got:.3} bpvf buys no better STED on {} (finer steps and more bases stop paying: a floor of the representation); the file holds that setting, below the requested {want} bpvf",
-                seq.name
+                "gltf-sac: more than {got:.3} bpvf buys no better STED on {on} (finer steps and more bases stop paying: a floor of the representation); the file holds that setting, below the requested {want} bpvf",
             );
             best_effort
         }
-    };
-    Ok((rc, ok))
+    }
 }
 
 fn run_decode(

@@ -1,7 +1,9 @@
 //! `gltf-sac in.glb out.glb` end to end (issue #3 points 4–6): welding keeps seams closed and
 //! maps back exactly, untouched objects pass through byte for byte, `--keep-source` is
 //! additive, instanced meshes get one stream per instance, frames agree with the bake, and
-//! hostile `vertexMap` values in a converted file get clean decoder errors.
+//! hostile `vertexMap` values in a converted file get clean decoder errors; rate control
+//! (`--max-sted`, `-q`, …) searches each stream's settings, records them, and reports unmet
+//! requests.
 
 use gltf_sac::bake::convert::{convert, ConvertOptions, Converted};
 use gltf_sac::bake::{bake_with, BakeOptions, Document};
@@ -41,6 +43,11 @@ fn write(c: &Converted, name: &str) -> PathBuf {
 /// The Khronos validator (tools/validate.mjs) reports no errors or warnings on `c`, when it
 /// is installed; otherwise says the check was skipped.
 fn validates(c: &Converted, name: &str) {
+    validates_file(&write(c, name));
+}
+
+/// [`validates`] for a file on disk.
+fn validates_file(p: &Path) {
     if !repo()
         .join("node_modules/gltf-validator/package.json")
         .exists()
@@ -48,10 +55,9 @@ fn validates(c: &Converted, name: &str) {
         println!("SKIPPED: validator check (node_modules/gltf-validator missing; run `npm ci`)");
         return;
     }
-    let p = write(c, name);
     let o = std::process::Command::new("node")
         .arg(repo().join("tools/validate.mjs"))
-        .arg(&p)
+        .arg(p)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
@@ -960,4 +966,130 @@ fn keep_source_moves_a_transformed_skinned_node_with_world_frames() {
         json!([1.0, 0.0, 0.5])
     );
     assert!(plain.plan.world_nodes.is_empty());
+}
+
+/// Rate control on glTF input: one search per stream, scored where `verify` measures (the
+/// glTF vertices the welded stream expands to). On each sample stream a STED request lands in
+/// [0.9, 1] × the request as the decoder's output of the written file measures it against the
+/// baked source frames, and the settings recorded in `extras.rateControl` re-encode the
+/// stream's bytes exactly.
+#[test]
+fn rate_control_lands_each_stream_in_its_band() {
+    use gltf_sac::bake::convert::{rate_options_from_extras, stream_sequence, RateOptions};
+    use gltf_sac::encode::rate::{Outcome, Request};
+    for (name, sted) in [("skinned_tube.glb", 0.005), ("morph_wave.glb", 0.005)] {
+        let doc = sample(name);
+        let req = Request::MaxSted(sted);
+        let opts = ConvertOptions {
+            rate: Some(RateOptions::new(req)),
+            ..Default::default()
+        };
+        let c = convert(&doc, None, &opts, |_, _, _, _| {}).unwrap();
+        let path = write(&c, &format!("rate-{name}"));
+        let file = verify::decode_file(&path).unwrap();
+        assert_eq!(file.clips.len(), c.plan.streams.len());
+        let sac = SacFile::from_bytes(&std::fs::read(&path).unwrap(), None).unwrap();
+        let bufs: Vec<&[u8]> = sac.buffers.iter().map(|b| b.as_slice()).collect();
+        for (k, (clip, s)) in file.clips.iter().zip(&c.plan.streams).enumerate() {
+            let rate = c.encoded[k].rate.as_ref().expect("a rate summary");
+            assert_eq!(rate.outcome, Outcome::Met, "{name}: {:?}", rate.trial());
+            // the decoder's output of the file against the baked source frames (glTF vertices)
+            let d = gltf_sac::metrics::distortion(&s.frames, &clip.frames, &clip.triangles);
+            assert!(
+                d.sted <= sted && d.sted >= 0.9 * sted,
+                "{name} stream {k}: STED {} for a request of {sted}",
+                d.sted
+            );
+            // exactly what the search measured, so what `verify` prints is what was asked for
+            assert_eq!(d, rate.trial().distortion, "{name} stream {k}");
+            let r = verify::report(&s.frames, clip, file.file_bytes).unwrap();
+            assert_eq!(r.sted, d.sted);
+            assert_eq!(r.bpvf, rate.trial().bpvf, "{name} stream {k}");
+            // the recorded settings reproduce the stream
+            let x = &clip.extras["rateControl"];
+            assert_eq!(x["request"]["maxSted"], json!(sted), "{x}");
+            assert_eq!(x["outcome"], json!("met"));
+            assert_eq!(x["achieved"]["sted"].as_f64(), Some(d.sted));
+            let o = rate_options_from_extras(&clip.extras, &opts.encoder).expect("settings");
+            let again =
+                gltf_sac::encode::encode(&stream_sequence(&c.plan, k), &o, |_, _| {}).unwrap();
+            let d = &stream_descriptors(&sac.json).unwrap()[k];
+            let bytes = buffer_view_bytes(&sac.json, &bufs, d.buffer_view).unwrap();
+            assert_eq!(again.bytes, bytes, "{name} stream {k}: {o:?}");
+        }
+        validates(&c, &format!("rate-{name}"));
+    }
+}
+
+/// The CLI with a rate request on glTF input: a preset converts and `verify` holds the file to
+/// it; an unreachable STED and a too-low bpvf exit 1 naming the clip and node, with a valid
+/// file holding the closest setting; `--step` with a request is refused.
+#[test]
+fn rate_control_cli_on_gltf_input() {
+    let dir = std::env::temp_dir().join(format!("gltf-sac-rate-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = repo().join("samples/skinned_tube.glb");
+    let cli = |args: &[&str], out: &Path| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
+            .arg(&src)
+            .arg(out)
+            .args(args)
+            .output()
+            .expect("CLI runs");
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let verify_sted = |out: &Path, max: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
+            .arg("verify")
+            .arg(&src)
+            .arg(out)
+            .args(["--max-sted", max])
+            .output()
+            .unwrap()
+            .status
+            .success()
+    };
+    // a preset: best effort, exit 0, one line per stream naming it
+    let out = dir.join("medium.glb");
+    let (code, err) = cli(&["-q", "medium"], &out);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains(r#"rate control, clip "bend" node 0: STED 0.04 requested"#),
+        "{err}"
+    );
+    assert!(verify_sted(&out, "0.04"));
+    // far below what SAC reaches: the best file, exit 1, the stream named
+    let out = dir.join("unreachable.glb");
+    let (code, err) = cli(&["--max-sted", "1e-5"], &out);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains(r#"below what SAC reaches on clip "bend" node 0"#),
+        "{err}"
+    );
+    assert!(
+        err.contains(r#"1 of 1 stream(s) miss the request (clip "bend" node 0)"#),
+        "{err}"
+    );
+    let file = verify::decode_file(&out).unwrap();
+    assert_eq!(
+        file.clips[0].extras["rateControl"]["outcome"],
+        json!("unreachable")
+    );
+    validates_file(&out);
+    // a rate below the side information's
+    let out = dir.join("too-low.glb");
+    let (code, err) = cli(&["--bpvf", "0.01"], &out);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("side information"), "{err}");
+    assert!(verify::decode_file(&out).is_ok());
+    // the steps are the search's to choose
+    let (code, err) = cli(
+        &["--max-sted", "0.01", "--step", "0.01"],
+        &dir.join("x.glb"),
+    );
+    assert_eq!(code, Some(2));
+    assert!(err.contains("drop --step"), "{err}");
 }

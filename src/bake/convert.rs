@@ -50,6 +50,7 @@ use super::weld::{weld, Weld};
 use super::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamSpace};
 use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
 use crate::container::{add_streams, StreamRecord, StreamTarget};
+use crate::encode::rate::{self, Expansion, Request, SearchOptions, Trial};
 use crate::encode::{self, EncoderOptions};
 use crate::input::Sequence;
 use sac_decoder::normals::vertex_normals;
@@ -70,6 +71,63 @@ pub struct ConvertOptions {
     /// than normals computed from the decoded positions. Off: every baked primitive's targets
     /// are removed (smaller; normals computed).
     pub normal_targets: bool,
+    /// Rate control: each stream's settings are searched for ([`encode::rate::search`]) on
+    /// top of `encoder`, instead of `encoder` as it is.
+    pub rate: Option<RateOptions>,
+}
+
+/// Rate control of a conversion: one search per stream, each scored where `verify` measures
+/// it (the glTF vertices and triangles the welded stream expands to).
+#[derive(Debug, Clone)]
+pub struct RateOptions {
+    pub request: Request,
+    /// Limits and candidates of each stream's search (its `scoring` is set per stream).
+    pub search: SearchOptions,
+}
+
+impl RateOptions {
+    /// `request` with the search options the CLI uses for it.
+    pub fn new(request: Request) -> Self {
+        RateOptions {
+            request,
+            search: SearchOptions::for_request(&request),
+        }
+    }
+}
+
+/// What [`convert_with`] reports while it works.
+#[derive(Debug)]
+pub enum Progress<'a> {
+    /// Stream `stream` of `streams` (without rate control): `frame` of `frames` encoded.
+    Frame {
+        stream: usize,
+        streams: usize,
+        frame: usize,
+        frames: usize,
+    },
+    /// Stream `stream` of `streams` (rate control): the search starts on it.
+    Search {
+        stream: usize,
+        streams: usize,
+        clip: &'a str,
+        node: usize,
+        /// Codec vertices × (frames − 1).
+        vertex_frames: usize,
+    },
+    /// Rate control on stream `stream`: one trial encode finished.
+    Trial {
+        stream: usize,
+        streams: usize,
+        trial: &'a Trial,
+    },
+    /// Rate control on stream `stream`: the search chose this.
+    Chosen {
+        stream: usize,
+        streams: usize,
+        clip: &'a str,
+        node: usize,
+        rate: &'a rate::Summary,
+    },
 }
 
 impl Default for ConvertOptions {
@@ -79,6 +137,7 @@ impl Default for ConvertOptions {
             encoder: EncoderOptions::default(),
             keep_source: false,
             normal_targets: true,
+            rate: None,
         }
     }
 }
@@ -249,6 +308,19 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
     })
 }
 
+/// What stream `k` of `plan` encodes: its frames and triangles on the codec (welded)
+/// vertices, named after its clip.
+pub fn stream_sequence(plan: &Plan, k: usize) -> Sequence {
+    let s = &plan.streams[k];
+    let (_, w, tris) = &plan.welds[s.weld];
+    Sequence {
+        name: s.clip.clone(),
+        triangles: w.codec_triangles(tris),
+        frames: s.frames.iter().map(|f| w.codec_frame(f)).collect(),
+        fps: Some(s.fps as f32),
+    }
+}
+
 fn singular(inst: Instance) -> BakeError {
     BakeError(format!(
         "node {}: its world matrix is singular at some frame (a zero scale), so its skinned \
@@ -276,16 +348,39 @@ pub struct EncodedSummary {
     pub gltf_vertices: usize,
     pub codec_vertices: usize,
     pub bytes: usize,
+    /// Encode seconds (with rate control: the whole search, every trial and basis).
     pub seconds: f64,
+    /// With rate control: what the search chose for this stream and how.
+    pub rate: Option<rate::Summary>,
 }
 
 /// Convert `doc` (read from a file in `source_dir`, for external images). `progress` gets
-/// (stream, stream count, frame, frame count).
+/// (stream, stream count, frame, frame count) of streams encoded without rate control.
 pub fn convert(
     doc: &Document,
     source_dir: Option<&Path>,
     opts: &ConvertOptions,
     mut progress: impl FnMut(usize, usize, usize, usize),
+) -> Result<Converted, String> {
+    convert_with(doc, source_dir, opts, |p| {
+        if let Progress::Frame {
+            stream,
+            streams,
+            frame,
+            frames,
+        } = p
+        {
+            progress(stream, streams, frame, frames)
+        }
+    })
+}
+
+/// [`convert`], reporting every [`Progress`] event (rate-control trials too).
+pub fn convert_with(
+    doc: &Document,
+    source_dir: Option<&Path>,
+    opts: &ConvertOptions,
+    mut progress: impl FnMut(Progress),
 ) -> Result<Converted, String> {
     let plan = plan(doc, &opts.bake, opts.keep_source).map_err(|e| e.to_string())?;
     if plan.streams.is_empty() {
@@ -300,14 +395,75 @@ pub fn convert(
     let total = plan.streams.len();
     for (k, s) in plan.streams.iter().enumerate() {
         let (_, w, tris) = &plan.welds[s.weld];
-        let seq = Sequence {
-            name: s.clip.clone(),
-            triangles: w.codec_triangles(tris),
-            frames: s.frames.iter().map(|f| w.codec_frame(f)).collect(),
-            fps: Some(s.fps as f32),
+        let seq = stream_sequence(&plan, k);
+        let in_stream = |e: String| format!("clip {:?} node {}: {e}", s.clip, s.instance.0);
+        let (enc, options, rate) = match &opts.rate {
+            None => {
+                let enc = encode::encode(&seq, &opts.encoder, |i, n| {
+                    progress(Progress::Frame {
+                        stream: k,
+                        streams: total,
+                        frame: i,
+                        frames: n,
+                    })
+                })
+                .map_err(in_stream)?;
+                (enc, opts.encoder.clone(), None)
+            }
+            Some(r) => {
+                let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+                progress(Progress::Search {
+                    stream: k,
+                    streams: total,
+                    clip: &s.clip,
+                    node: s.instance.0,
+                    vertex_frames: vf,
+                });
+                // scored on the glTF vertices, as `verify` measures the file
+                let search = SearchOptions {
+                    scoring: (!w.is_identity()).then(|| Expansion {
+                        vertex_map: w.map.clone(),
+                        triangles: tris.clone(),
+                    }),
+                    ..r.search.clone()
+                };
+                let rc = rate::search(&seq, r.request, &opts.encoder, &search, |t| {
+                    progress(Progress::Trial {
+                        stream: k,
+                        streams: total,
+                        trial: t,
+                    })
+                })
+                .map_err(in_stream)?;
+                let summary = rc.summary(r.request, vf);
+                progress(Progress::Chosen {
+                    stream: k,
+                    streams: total,
+                    clip: &s.clip,
+                    node: s.instance.0,
+                    rate: &summary,
+                });
+                (rc.encoded, rc.options, Some(summary))
+            }
         };
-        let enc = encode::encode(&seq, &opts.encoder, |i, n| progress(k, total, i, n))
-            .map_err(|e| format!("clip {:?} node {}: {e}", s.clip, s.instance.0))?;
+        // what the stream cost to make: with rate control, the whole search
+        let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
+        let mut extras = json!({
+            "encoder": "gltf-sac",
+            "encodeSeconds": seconds,
+            "bases": enc.bases,
+            "source": {
+                "animation": s.animation,
+                "node": s.instance.0,
+                "mesh": s.instance.1,
+                "primitive": s.instance.2,
+                "fps": opts.bake.fps,
+                "keepSource": opts.keep_source,
+            },
+        });
+        if let Some(r) = &rate {
+            extras["rateControl"] = rate_extras(r);
+        }
         summary.push(EncodedSummary {
             clip: s.clip.clone(),
             node: s.instance.0,
@@ -315,7 +471,8 @@ pub fn convert(
             gltf_vertices: s.frames[0].len(),
             codec_vertices: w.codec_count(),
             bytes: enc.bytes.len(),
-            seconds: enc.timings.total,
+            seconds,
+            rate,
         });
         records.push(StreamRecord {
             name: s.clip.clone(),
@@ -323,20 +480,8 @@ pub fn convert(
             frame_count: seq.frames.len(),
             frame_rate: s.fps as f32,
             vertex_count: w.codec_count(),
-            basis: opts.encoder.basis,
-            extras: Some(json!({
-                "encoder": "gltf-sac",
-                "encodeSeconds": enc.timings.total,
-                "bases": enc.bases,
-                "source": {
-                    "animation": s.animation,
-                    "node": s.instance.0,
-                    "mesh": s.instance.1,
-                    "primitive": s.instance.2,
-                    "fps": opts.bake.fps,
-                    "keepSource": opts.keep_source,
-                },
-            })),
+            basis: options.basis,
+            extras: Some(extras),
         });
     }
     let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts)?;
@@ -346,6 +491,61 @@ pub fn convert(
         plan,
         encoded: summary,
         notices,
+    })
+}
+
+/// A stream's `extras.rateControl`: the request, what the chosen setting achieved, and the
+/// settings it chose, which [`rate_options_from_extras`] turns back into the encoder options
+/// that reproduce the stream's bytes (with the conversion's other options).
+pub fn rate_extras(r: &rate::Summary) -> Value {
+    let t = r.trial();
+    let o = &r.options;
+    let key = match r.request {
+        Request::MaxSted(_) => "maxSted",
+        Request::MaxKg(_) => "maxKg",
+        Request::Bpvf(_) => "bpvf",
+    };
+    json!({
+        "request": { key: r.request.value() },
+        "outcome": match r.outcome {
+            rate::Outcome::Met => "met",
+            rate::Outcome::BetterThanRequested => "betterThanRequested",
+            rate::Outcome::Unreachable => "unreachable",
+            rate::Outcome::RateTooLow => "rateTooLow",
+            rate::Outcome::QualitySaturated => "qualitySaturated",
+        },
+        "achieved": {
+            "bpvf": t.bpvf,
+            "kg": t.distortion.kg,
+            "sted": t.distortion.sted,
+            "maxError": t.distortion.max_error,
+        },
+        "settings": {
+            "bases": o.bases,
+            "basesUsed": t.bases_used,
+            "rotationStep": o.rotation_step,
+            "stretchStep": o.stretch_step,
+            "refresh": o.refresh_interval,
+            "maxError": o.max_error,
+        },
+        "trials": r.trials.len(),
+    })
+}
+
+/// The encoder options recorded in a stream's `extras.rateControl.settings` on top of `base`
+/// (the conversion's options the search did not vary), or None without them.
+pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option<EncoderOptions> {
+    let s = extras.get("rateControl")?.get("settings")?;
+    Some(EncoderOptions {
+        bases: s.get("bases")?.as_u64()? as usize,
+        rotation_step: s.get("rotationStep")?.as_f64()? as f32,
+        stretch_step: s.get("stretchStep")?.as_f64()? as f32,
+        refresh_interval: s.get("refresh")?.as_u64()? as u32,
+        max_error: match s.get("maxError")? {
+            Value::Null => None,
+            v => Some(v.as_f64()?),
+        },
+        ..base.clone()
     })
 }
 

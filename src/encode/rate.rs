@@ -9,7 +9,9 @@
 //! [`Reconstructor::step`](sac_decoder::reconstruct::Reconstructor::step) and adds the residual
 //! corrections the same way the decoder does (its frames are the f64 state cast to f32, as
 //! the decoder's `next_frame` does; `tests/codec.rs` checks the equality bit for bit). So no
-//! trial needs a separate decode. The basis is derived once per l ([`super::prepare_basis`])
+//! trial needs a separate decode. A converted glTF primitive's stream is welded: with
+//! [`SearchOptions::scoring`] its trials are scored on the glTF vertices and triangles the
+//! decoder's output expands to, where `verify` measures (src/bake/convert.rs sets it). The basis is derived once per l ([`super::prepare_basis`])
 //! and shared by every trial at that l.
 //!
 //! The search ([`search`]):
@@ -191,6 +193,28 @@ pub struct SearchOptions {
     pub min_residual: f64,
     /// Trial encodes run at once (the candidates of one stage are independent).
     pub threads: usize,
+    /// Where trials are scored: None, on the sequence's own vertices and triangles; Some, on
+    /// the vertices a welded stream expands to (a converted glTF primitive, whose figures
+    /// `verify` measures on the glTF vertices and triangles).
+    pub scoring: Option<Expansion>,
+}
+
+/// A vertex set each of whose vertices copies one of the sequence's (a welded stream's glTF
+/// vertices: `vertex_map[v]` is the sequence vertex glTF vertex `v` shows), with its own
+/// triangles. Trials scored on it measure what a decoder's expanded output shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expansion {
+    pub vertex_map: Vec<u32>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Expansion {
+    fn frames(&self, frames: &[Vec<[f32; 3]>]) -> Vec<Vec<[f32; 3]>> {
+        frames
+            .iter()
+            .map(|f| self.vertex_map.iter().map(|&v| f[v as usize]).collect())
+            .collect()
+    }
 }
 
 impl Default for SearchOptions {
@@ -208,6 +232,7 @@ impl Default for SearchOptions {
             ratios: vec![2.0, 0.5],
             min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+            scoring: None,
         }
     }
 }
@@ -245,6 +270,54 @@ impl RateControlled {
     pub fn trial(&self) -> &Trial {
         &self.trials[self.chosen]
     }
+
+    /// What was chosen and how, without the encode (what a caller keeps to report once the
+    /// bytes are in a file). `request` is the one searched for; `vertex_frames` the
+    /// sequence's vertices × (frames − 1).
+    pub fn summary(&self, request: Request, vertex_frames: usize) -> Summary {
+        Summary {
+            request,
+            options: self.options.clone(),
+            chosen: self.chosen,
+            trials: self.trials.clone(),
+            outcome: self.outcome,
+            side_bits: self.encoded.stats.side_bits,
+            coefficient_bits: self.encoded.stats.coefficient_bits,
+            vertex_frames,
+            basis_seconds: self.basis_seconds,
+            seconds: self.seconds,
+        }
+    }
+}
+
+/// A search's choice and trials without its encode ([`RateControlled::summary`]).
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub request: Request,
+    /// The encoder options of the chosen trial.
+    pub options: EncoderOptions,
+    /// Index of the chosen trial in `trials`.
+    pub chosen: usize,
+    pub trials: Vec<Trial>,
+    pub outcome: Outcome,
+    /// The chosen encode's side-information and coefficient bits.
+    pub side_bits: u64,
+    pub coefficient_bits: u64,
+    /// Vertices × (frames − 1) of the sequence (what bpvf and shares are per).
+    pub vertex_frames: usize,
+    pub basis_seconds: f64,
+    pub seconds: f64,
+}
+
+impl Summary {
+    pub fn trial(&self) -> &Trial {
+        &self.trials[self.chosen]
+    }
+
+    /// The chosen trial's figure of the request.
+    pub fn achieved(&self) -> f64 {
+        self.request.figure(self.trial())
+    }
 }
 
 /// Find the settings that meet `request` on `seq`. `base` gives everything the search does not
@@ -267,12 +340,38 @@ pub fn search(
         ));
     }
     let t0 = Instant::now();
+    let (topo, expanded) = match &opts.scoring {
+        None => (StedTopology::new(seq.frames[0].len(), &seq.triangles), None),
+        Some(x) => {
+            let n = seq.frames[0].len();
+            if let Some(&v) = x.vertex_map.iter().find(|&&v| v as usize >= n) {
+                return Err(format!(
+                    "rate control: the scoring vertex map names vertex {v}, the sequence has {n}"
+                ));
+            }
+            let m = x.vertex_map.len();
+            if let Some(t) = x
+                .triangles
+                .iter()
+                .find(|t| t.iter().any(|&v| v as usize >= m))
+            {
+                return Err(format!(
+                    "rate control: scoring triangle {t:?} is out of range ({m} vertices)"
+                ));
+            }
+            (
+                StedTopology::new(m, &x.triangles),
+                Some(x.frames(&seq.frames)),
+            )
+        }
+    };
     let mut s = Searcher {
         seq,
         request,
         base,
         opts,
-        topo: StedTopology::new(seq.frames[0].len(), &seq.triangles),
+        topo,
+        expanded,
         bases: HashMap::new(),
         trials: Vec::new(),
         encodes: Vec::new(),
@@ -413,6 +512,7 @@ fn run_trial(
     seq: &Sequence,
     base: &EncoderOptions,
     topo: &StedTopology,
+    scoring: Option<(&Expansion, &[Vec<[f32; 3]>])>,
     basis: &PreparedBasis,
     c: Config,
     step: f64,
@@ -438,7 +538,10 @@ fn run_trial(
     let mut enc = encode_with_basis(seq, &o, Some(basis), |_, _| {})?;
     let n = seq.frames[0].len() as f64;
     let f = (seq.frames.len() - 1) as f64;
-    trial.distortion = distortion_with(topo, &seq.frames, &enc.restored);
+    trial.distortion = match scoring {
+        None => distortion_with(topo, &seq.frames, &enc.restored),
+        Some((x, originals)) => distortion_with(topo, originals, &x.frames(&enc.restored)),
+    };
     trial.bases_used = enc.bases;
     trial.bpvf = enc.bytes.len() as f64 * 8.0 / (n * f);
     trial.corrected = enc.corrected_vertices;
@@ -464,6 +567,8 @@ struct Searcher<'a, F: FnMut(&Trial)> {
     base: &'a EncoderOptions,
     opts: &'a SearchOptions,
     topo: StedTopology,
+    /// With [`SearchOptions::scoring`]: the sequence's frames expanded through it.
+    expanded: Option<Vec<Vec<[f32; 3]>>>,
     bases: HashMap<usize, PreparedBasis>,
     trials: Vec<Trial>,
     /// The encode of each trial while it may still be chosen (None once it cannot).
@@ -646,11 +751,14 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
         for chunk in todo.chunks(threads) {
             let (seq, base, topo, bases) = (self.seq, self.base, &self.topo, &self.bases);
+            let scoring = self.opts.scoring.as_ref().zip(self.expanded.as_deref());
             let got: Vec<Result<(Trial, Encoded), String>> = std::thread::scope(|sc| {
                 let hs: Vec<_> = chunk
                     .iter()
                     .map(|&(c, st)| {
-                        sc.spawn(move || run_trial(seq, base, topo, &bases[&c.bases], c, st))
+                        sc.spawn(move || {
+                            run_trial(seq, base, topo, scoring, &bases[&c.bases], c, st)
+                        })
                     })
                     .collect();
                 hs.into_iter()
