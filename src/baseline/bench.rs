@@ -90,10 +90,12 @@ impl Grid {
         let steps = [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
         // l = 400 for the low-STED end (more bases lower SAC's distortion floor)
         let fine = [(400, 4e-3, 0), (400, 1e-3, 0)];
-        // the trajectory residual layer (issue #5 improvements): l = 200 at three steps
+        // the trajectory residual layer (issue #5 improvements): l = 200 at three steps, and
+        // l = 100 for the cheap end
         let trajectory = [8, 16, 32]
             .into_iter()
-            .flat_map(|k| [8e-3, 4e-3, 2e-3].map(|s| (200, s, k)));
+            .flat_map(|k| [8e-3, 4e-3, 2e-3].map(|s| (200, s, k)))
+            .chain([(100, 8e-3, 16), (100, 8e-3, 32), (100, 4e-3, 32)]);
         Grid {
             sac: [100, 200]
                 .iter()
