@@ -1,0 +1,161 @@
+//! Two quantizer ideas of issue #5 item 4, measured (BENCHMARKS.md "Improvements beyond the
+//! paper"):
+//!
+//!     cargo run --release --example quantizer_probe -- prediction dance 2e-3 200
+//!     cargo run --release --example quantizer_probe -- dead-zone cow 200 0,0.15,0.3 4e-3,2e-3,1e-3
+//!
+//! `prediction NAME STEP L`: encodes at the defaults (l = L, both steps STEP) and measures the
+//! empirical entropy of the coefficient symbols under the coder's contexts (function × band)
+//! when each frame's quantized coefficients are predicted from the previous frame's of the same
+//! segment (q − round(ρ · q_prev); refresh frames and the first frame of a segment unpredicted),
+//! for one ρ for all contexts and for the best ρ of each context. The prediction is lossless on
+//! the integers, so the frames do not change: only the rate would.
+//!
+//! `dead-zone NAME L DZS STEPS`: full encodes (closed loop) with the coefficient quantizer's
+//! zero bin widened by each dead zone, at each step; prints bpvf, KG and STED of the decoded
+//! frames.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use gltf_sac::encode::{self, EncoderOptions};
+use gltf_sac::input::{self, Sequence};
+use gltf_sac::metrics::{distortion_with, StedTopology};
+use sac_decoder::stream::{coefficient_contexts, default_band_starts, Decoder};
+
+fn load(name: &str) -> Sequence {
+    let dir = PathBuf::from("../shared/data/sequences").join(name);
+    input::load(
+        Some(&dir.join(format!("{name}.ref.obj"))),
+        dir.join(format!("{name}.pc2"))
+            .to_str()
+            .expect("utf-8 path"),
+    )
+    .expect("sequence loads (../shared/data/sequences)")
+}
+
+/// Σ −log₂ of each symbol's relative frequency within its context, bits.
+fn entropy(symbols: &[(u16, i64)]) -> f64 {
+    let mut count: HashMap<(u16, i64), u64> = HashMap::new();
+    let mut total: HashMap<u16, u64> = HashMap::new();
+    for &(c, s) in symbols {
+        *count.entry((c, s)).or_default() += 1;
+        *total.entry(c).or_default() += 1;
+    }
+    count
+        .iter()
+        .map(|(&(c, _), &k)| k as f64 * (total[&c] as f64 / k as f64).log2())
+        .sum()
+}
+
+fn prediction(name: &str, step: f32, l: usize) {
+    let seq = load(name);
+    let o = EncoderOptions {
+        bases: l,
+        rotation_step: step,
+        stretch_step: step,
+        ..Default::default()
+    };
+    let enc = encode::encode(&seq, &o, |_, _| {}).expect("encode");
+    let ctx = coefficient_contexts(enc.bases, &default_band_starts(enc.bases));
+    let k = o.refresh_interval as usize;
+    let refresh = |i: usize| k > 0 && i.is_multiple_of(k);
+    // frames[j] is frame j + 1; predict from frame j when it is in the same segment
+    let symbols = |rho: f64, only: Option<u16>| -> Vec<(u16, i64)> {
+        let mut out = Vec::new();
+        for (j, fd) in enc.frames.iter().enumerate() {
+            let i = j + 1;
+            let prev =
+                (i >= 2 && !refresh(i) && !refresh(i - 1)).then(|| &enc.frames[j - 1].coeffs);
+            for (p, &q) in fd.coeffs.iter().enumerate() {
+                if only.is_some_and(|c| c != ctx[p]) {
+                    continue;
+                }
+                let pred = prev.map_or(0, |pv| (rho * pv[p] as f64).round() as i64);
+                out.push((ctx[p], q as i64 - pred));
+            }
+        }
+        out
+    };
+    let base = entropy(&symbols(0.0, None));
+    println!(
+        "{name}, l = {}, step {step:e}: coefficient entropy {base:.0} bits without prediction (coded {} bits)",
+        enc.bases, enc.stats.coefficient_bits
+    );
+    let rhos = [0.25, 0.5, 0.75, 1.0];
+    for rho in rhos {
+        let h = entropy(&symbols(rho, None));
+        println!(
+            "  ρ = {rho}: {h:.0} bits ({:+.1} %)",
+            100.0 * (h / base - 1.0)
+        );
+    }
+    let nctx = ctx.iter().copied().max().unwrap_or(0) + 1;
+    let best: f64 = (0..nctx)
+        .map(|c| {
+            [0.0]
+                .iter()
+                .chain(&rhos)
+                .map(|&r| entropy(&symbols(r, Some(c))))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .sum();
+    println!(
+        "  best ρ per context: {best:.0} bits ({:+.1} %)",
+        100.0 * (best / base - 1.0)
+    );
+}
+
+fn dead_zone(name: &str, l: usize, dzs: &[f64], steps: &[f32]) {
+    let seq = load(name);
+    let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
+    let basis = encode::prepare_basis(&seq, l).expect("basis");
+    let vf = (seq.frames[0].len() * (seq.frames.len() - 1)) as f64;
+    println!("| sequence | l | dead zone | step | bpvf | KG % | STED |");
+    println!("|---|---|---|---|---|---|---|");
+    for &dz in dzs {
+        for &s in steps {
+            let o = EncoderOptions {
+                bases: l,
+                rotation_step: s,
+                stretch_step: s,
+                dead_zone: dz,
+                ..Default::default()
+            };
+            let enc = encode::encode_with_basis(&seq, &o, Some(&basis), |_, _| {}).expect("encode");
+            let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles)
+                .expect("open")
+                .decode_all()
+                .expect("decode");
+            let d = distortion_with(&topo, &seq.frames, &frames);
+            println!(
+                "| {name} | {} | {dz} | {s:e} | {:.3} | {:.3} | {:.4} |",
+                enc.bases,
+                enc.bytes.len() as f64 * 8.0 / vf,
+                d.kg,
+                d.sted
+            );
+        }
+    }
+}
+
+fn list<T: std::str::FromStr>(s: &str) -> Vec<T> {
+    s.split(',')
+        .map(|x| x.parse().unwrap_or_else(|_| panic!("{x}: not a number")))
+        .collect()
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    match a.first().map(String::as_str) {
+        Some("prediction") if a.len() == 4 => {
+            prediction(&a[1], a[2].parse().expect("step"), a[3].parse().expect("l"))
+        }
+        Some("dead-zone") if a.len() == 5 => {
+            dead_zone(&a[1], a[2].parse().expect("l"), &list(&a[3]), &list(&a[4]))
+        }
+        _ => {
+            eprintln!("usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS")
+        }
+    }
+}
