@@ -107,7 +107,11 @@ fn main() {
                 t.step,
                 c.refresh,
                 c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
-                c.trajectory,
+                if c.trajectory == 0 {
+                    "off".to_string()
+                } else {
+                    format!("{}@{:.0e}", c.trajectory, c.trajectory_step)
+                },
                 od.kg,
                 od.sted,
                 100.0 * (1.0 - ob / pb),

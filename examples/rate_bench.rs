@@ -118,7 +118,7 @@ fn main() {
                 t.step,
                 c.refresh,
                 c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
-                c.trajectory,
+                if c.trajectory == 0 { "off".to_string() } else { format!("{}@{:.0e}", c.trajectory, c.trajectory_step) },
                 t.bpvf,
                 t.distortion.kg,
                 t.distortion.sted,

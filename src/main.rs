@@ -524,7 +524,7 @@ fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
         t.step,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
         c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
-        if c.trajectory == 0 { "off".to_string() } else { format!("{} components", c.trajectory) },
+        if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {:.0e}", c.trajectory, c.trajectory_step) },
         t.bpvf,
         t.distortion.kg,
         t.distortion.sted,

@@ -105,7 +105,7 @@ fn sweep_on_the_wave_sample() {
     let mut seq = sample("wave");
     seq.frames.truncate(20);
     let grid = Grid {
-        sac: vec![(30, 8e-3, 0), (30, 1e-3, 0)],
+        sac: vec![(30, 8e-3, 0, 0.0), (30, 1e-3, 0, 0.0)],
         gltfpack_vp: vec![10, 14],
         ..Grid::quick()
     };

@@ -527,6 +527,8 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
             "stretchStep": o.stretch_step,
             "refresh": o.refresh_interval,
             "maxError": o.max_error,
+            "trajectoryComponents": o.trajectory_components,
+            "trajectoryStep": o.trajectory_step,
         },
         "trials": r.trials.len(),
     })
@@ -545,6 +547,8 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
             Value::Null => None,
             v => Some(v.as_f64()?),
         },
+        trajectory_components: s.get("trajectoryComponents")?.as_u64()? as usize,
+        trajectory_step: s.get("trajectoryStep")?.as_f64()?,
         ..base.clone()
     })
 }

@@ -72,9 +72,10 @@ pub struct SequenceResult {
 /// The settings grids.
 #[derive(Debug, Clone)]
 pub struct Grid {
-    /// SAC: (l, step for both function groups, trajectory residual components), other options
-    /// at their defaults; with a trajectory layer the per-vertex residual layer is off.
-    pub sac: Vec<(usize, f32, usize)>,
+    /// SAC: (l, step for both function groups, trajectory residual components, that layer's
+    /// step as a fraction of the diagonal), other options at their defaults; with a trajectory
+    /// layer the per-vertex residual layer is off.
+    pub sac: Vec<(usize, f32, usize, f64)>,
     /// PCA component counts (cut to what each layout allows).
     pub shape_k: Vec<usize>,
     pub trajectory_k: Vec<usize>,
@@ -89,17 +90,27 @@ impl Grid {
     pub fn full() -> Grid {
         let steps = [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
         // l = 400 for the low-STED end (more bases lower SAC's distortion floor)
-        let fine = [(400, 4e-3, 0), (400, 1e-3, 0)];
+        let fine = [(400, 4e-3, 0, 0.0), (400, 1e-3, 0, 0.0)];
         // the trajectory residual layer (issue #5 improvements): l = 200 at three steps, and
         // l = 100 for the cheap end
         let trajectory = [8, 16, 32]
             .into_iter()
-            .flat_map(|k| [8e-3, 4e-3, 2e-3].map(|s| (200, s, k)))
-            .chain([(100, 8e-3, 16), (100, 8e-3, 32), (100, 4e-3, 32)]);
+            .flat_map(|k| [8e-3, 4e-3, 2e-3].map(|s| (200, s, k, 1e-3)))
+            .chain([
+                (100, 8e-3, 16, 1e-3),
+                (100, 8e-3, 32, 1e-3),
+                (100, 4e-3, 32, 1e-3),
+            ])
+            // the coarser layer step rate control takes for KG requests
+            .chain([
+                (100, 1.6e-2, 16, 2e-3),
+                (100, 8e-3, 16, 2e-3),
+                (100, 8e-3, 24, 2e-3),
+            ]);
         Grid {
             sac: [100, 200]
                 .iter()
-                .flat_map(|&l| steps.iter().map(move |&s| (l, s, 0)))
+                .flat_map(|&l| steps.iter().map(move |&s| (l, s, 0, 0.0)))
                 .chain(fine)
                 .chain(trajectory)
                 .collect(),
@@ -112,7 +123,12 @@ impl Grid {
     /// A few points per codec (CI, tests).
     pub fn quick() -> Grid {
         Grid {
-            sac: vec![(50, 8e-3, 0), (50, 2e-3, 0), (50, 5e-4, 0), (50, 2e-3, 4)],
+            sac: vec![
+                (50, 8e-3, 0, 0.0),
+                (50, 2e-3, 0, 0.0),
+                (50, 5e-4, 0, 0.0),
+                (50, 2e-3, 4, 1e-3),
+            ],
             shape_k: vec![4, 16],
             trajectory_k: vec![4, 16],
             pca_steps: vec![2e-3, 2.5e-4],
@@ -153,7 +169,7 @@ pub fn sweep(
         log(&p);
         points.push(p);
     };
-    for &(l, s, k) in &grid.sac {
+    for &(l, s, k, q) in &grid.sac {
         let t = Instant::now();
         let d = EncoderOptions::default();
         let o = EncoderOptions {
@@ -161,6 +177,7 @@ pub fn sweep(
             rotation_step: s,
             stretch_step: s,
             trajectory_components: k,
+            trajectory_step: if k > 0 { q } else { d.trajectory_step },
             max_error: if k > 0 { None } else { d.max_error },
             ..d
         };
@@ -169,7 +186,7 @@ pub fn sweep(
         push(
             Codec::Sac,
             if k > 0 {
-                format!("l={} step={s:e} traj={k}", enc.bases)
+                format!("l={} step={s:e} traj={k}@{q:e}", enc.bases)
             } else {
                 format!("l={} step={s:e}", enc.bases)
             },

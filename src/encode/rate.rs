@@ -117,6 +117,8 @@ pub struct Config {
     pub ratio: f64,
     /// Components of the trajectory residual layer (0: off).
     pub trajectory: usize,
+    /// That layer's step, fraction of the bounding-box diagonal.
+    pub trajectory_step: f64,
 }
 
 /// One trial encode and its measured figures.
@@ -145,6 +147,7 @@ impl Trial {
             refresh_interval: self.config.refresh,
             max_error: self.config.max_error,
             trajectory_components: self.config.trajectory,
+            trajectory_step: self.config.trajectory_step,
             ..base.clone()
         }
     }
@@ -192,8 +195,9 @@ pub struct SearchOptions {
     pub max_error: Vec<Option<f64>>,
     /// Candidate rotation/stretch step ratios beside 1.
     pub ratios: Vec<f64>,
-    /// Candidate trajectory residual components beside the caller's (0: off).
-    pub trajectory: Vec<usize>,
+    /// Candidate trajectory residual layers beside the caller's: (components, step as a
+    /// fraction of the diagonal).
+    pub trajectory: Vec<(usize, f64)>,
     /// Finest residual threshold a quality request may escalate to (fraction of the
     /// diagonal): below it the layer codes nearly every vertex, a position codec, not SAC.
     pub min_residual: f64,
@@ -236,7 +240,7 @@ impl Default for SearchOptions {
             refresh: vec![0, 30],
             max_error: vec![None, Some(0.015)],
             ratios: vec![2.0, 0.5],
-            trajectory: vec![8, 16],
+            trajectory: vec![(8, 1e-3), (16, 1e-3)],
             min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
             scoring: None,
@@ -245,13 +249,16 @@ impl Default for SearchOptions {
 }
 
 impl SearchOptions {
-    /// The defaults, with finer residual thresholds for a KG request: the residual layer is
-    /// the setting that lowers KG most (it bounds every vertex's error), while it barely
-    /// lowers STED and costs rate when nothing asks for KG.
+    /// The defaults, with finer residual thresholds and more trajectory-layer components at a
+    /// coarser step for a KG request: these lower KG most, while they barely lower STED and
+    /// cost rate when nothing asks for KG.
     pub fn for_request(request: &Request) -> Self {
         let mut o = SearchOptions::default();
         if let Request::MaxKg(_) = request {
             o.max_error = vec![None, Some(0.015), Some(0.0075)];
+            // for KG the trajectory layer's components matter, not its step: a coarser step
+            // saves a fifth of its bits at the same KG (it costs STED, so not for the others)
+            o.trajectory = vec![(8, 2e-3), (16, 2e-3), (32, 2e-3)];
         }
         o
     }
@@ -397,6 +404,7 @@ pub fn search(
         max_error: base.max_error,
         ratio: 1.0,
         trajectory: base.trajectory_components,
+        trajectory_step: base.trajectory_step,
     };
     let mut best = s.solve(start, opts.start_step)?;
     // coordinate descent: each setting in turn, the others at the incumbent's
@@ -410,8 +418,9 @@ pub fn search(
             .collect(),
         opts.trajectory
             .iter()
-            .map(|&t| Config {
+            .map(|&(t, q)| Config {
                 trajectory: t,
+                trajectory_step: q,
                 ..start
             })
             .collect(),
@@ -449,6 +458,7 @@ pub fn search(
                 // may add a threshold back on top of it)
                 1 => Config {
                     trajectory: cand.trajectory,
+                    trajectory_step: cand.trajectory_step,
                     max_error: None,
                     ..inc
                 },
