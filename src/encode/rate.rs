@@ -342,7 +342,53 @@ pub fn search(
     request: Request,
     base: &EncoderOptions,
     opts: &SearchOptions,
-    on_trial: impl FnMut(&Trial),
+    mut on_trial: impl FnMut(&Trial),
+) -> Result<RateControlled, String> {
+    let first = search_once(seq, request, base, opts, &mut on_trial)?;
+    // The descent is local: once the trajectory layer is in the incumbent, the later stages
+    // keep it, and its own bits can put a request out of its band (cow at 0.5 bpvf: 0.617
+    // with the layer, 0.504 without; horse-collapse at KG 2 %: 1.10 % even at the coarsest
+    // step). Then search again without it and keep the better. (An unreachable quality is a
+    // floor the layer lowers: searching without it cannot help.)
+    let retry = matches!(
+        first.outcome,
+        Outcome::RateTooLow | Outcome::QualitySaturated | Outcome::BetterThanRequested
+    );
+    if !retry || opts.trajectory.is_empty() || first.trial().config.trajectory == 0 {
+        return Ok(first);
+    }
+    let without = SearchOptions {
+        trajectory: Vec::new(),
+        ..opts.clone()
+    };
+    let base0 = EncoderOptions {
+        trajectory_components: 0,
+        ..base.clone()
+    };
+    let second = search_once(seq, request, &base0, &without, &mut on_trial)?;
+    let (a, b) = (first.trial(), second.trial());
+    let second_better = second.outcome == Outcome::Met
+        || (first.outcome == Outcome::RateTooLow
+            && second.outcome == Outcome::RateTooLow
+            && b.bpvf < a.bpvf);
+    let (mut win, lose) = if second_better {
+        (second, first)
+    } else {
+        (first, second)
+    };
+    // every trial of both searches, the winner's first so `chosen` still points at it
+    win.trials.extend(lose.trials);
+    win.basis_seconds += lose.basis_seconds;
+    win.seconds += lose.seconds;
+    Ok(win)
+}
+
+fn search_once(
+    seq: &Sequence,
+    request: Request,
+    base: &EncoderOptions,
+    opts: &SearchOptions,
+    on_trial: &mut impl FnMut(&Trial),
 ) -> Result<RateControlled, String> {
     request.validate()?;
     seq.validate().map_err(|e| e.to_string())?;
