@@ -9,38 +9,17 @@
 //! chosen trial's, else it panics. Streams coded nearly exactly (STED below 1/1000 of the
 //! request: every part moves rigidly) are counted per asset, not listed.
 
+#[path = "common/process.rs"]
+mod process;
+#[path = "common/requests.rs"]
+mod requests;
+use requests::parse_requests;
 use std::path::PathBuf;
 
 use gltf_sac::bake::convert::{self, ConvertOptions, RateOptions};
 use gltf_sac::bake::Document;
 use gltf_sac::encode::rate::{Outcome, Request};
 use gltf_sac::verify;
-
-/// CPU seconds of this process so far (all threads: the search runs trials concurrently).
-fn cpu_seconds() -> f64 {
-    // SAFETY: getrusage writes into the struct we pass and reads nothing else
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(u.ru_utime) + tv(u.ru_stime)
-}
-
-fn parse_requests(s: &str) -> Vec<Request> {
-    s.split(',')
-        .map(|r| {
-            let (k, v) = r
-                .split_once('=')
-                .expect("requests look like sted=0.04,kg=1,bpvf=0.5");
-            let v: f64 = v.parse().expect("request value");
-            match k {
-                "sted" => Request::MaxSted(v),
-                "kg" => Request::MaxKg(v),
-                "bpvf" => Request::Bpvf(v),
-                _ => panic!("unknown request kind {k}"),
-            }
-        })
-        .collect()
-}
 
 /// The preset a request is, if any (src/main.rs `Preset::sted`).
 fn preset(r: Request) -> &'static str {
@@ -105,9 +84,12 @@ fn main() {
                 rate: Some(RateOptions::new(req)),
                 ..Default::default()
             };
-            let (cpu0, t0) = (cpu_seconds(), std::time::Instant::now());
+            let (cpu0, t0) = (process::process_cpu_seconds(), std::time::Instant::now());
             let c = convert::convert(&doc, path.parent(), &opts, |_, _, _, _| {}).expect("convert");
-            let (cpu, wall) = (cpu_seconds() - cpu0, t0.elapsed().as_secs_f64());
+            let (cpu, wall) = (
+                process::process_cpu_seconds() - cpu0,
+                t0.elapsed().as_secs_f64(),
+            );
             let out = out_dir.join(format!("{name}.glb"));
             std::fs::write(
                 &out,

@@ -7,39 +7,18 @@
 //! Every chosen stream is decoded again with the decoder and measured: the figures must equal
 //! the trial's (the encoder's restored frames are the decoder's output), else it panics.
 
+#[path = "common/process.rs"]
+mod process;
+#[path = "common/requests.rs"]
+mod requests;
+use requests::parse_requests;
 use std::path::PathBuf;
 
-use gltf_sac::encode::rate::{search, Outcome, Request, SearchOptions};
+use gltf_sac::encode::rate::{search, Outcome, SearchOptions};
 use gltf_sac::encode::EncoderOptions;
 use gltf_sac::input;
 use gltf_sac::metrics;
 use sac_decoder::stream::Decoder;
-
-/// CPU seconds of this process so far (all threads: the search runs trials concurrently).
-fn cpu_seconds() -> f64 {
-    // SAFETY: getrusage writes into the struct we pass and reads nothing else
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(u.ru_utime) + tv(u.ru_stime)
-}
-
-fn parse_requests(s: &str) -> Vec<Request> {
-    s.split(',')
-        .map(|r| {
-            let (k, v) = r
-                .split_once('=')
-                .expect("requests look like sted=0.04,kg=1,bpvf=0.5");
-            let v: f64 = v.parse().expect("request value");
-            match k {
-                "sted" => Request::MaxSted(v),
-                "kg" => Request::MaxKg(v),
-                "bpvf" => Request::Bpvf(v),
-                _ => panic!("unknown request kind {k}"),
-            }
-        })
-        .collect()
-}
 
 fn main() {
     let mut data = PathBuf::from("../shared/data/sequences");
@@ -73,7 +52,7 @@ fn main() {
         let seq = input::load(Some(&mesh), pc2.to_str().expect("utf-8 path")).expect("load");
         let topo = metrics::StedTopology::new(seq.frames[0].len(), &seq.triangles);
         for &req in &requests {
-            let cpu0 = cpu_seconds();
+            let cpu0 = process::process_cpu_seconds();
             let rc = search(
                 &seq,
                 req,
@@ -90,7 +69,7 @@ fn main() {
                 },
             )
             .expect("search");
-            let cpu = cpu_seconds() - cpu0;
+            let cpu = process::process_cpu_seconds() - cpu0;
             let t = rc.trial();
             // the claim the search rests on: decoding the chosen stream gives the same figures
             let mut dec = Decoder::from_parts(&rc.encoded.bytes, &seq.frames[0], &seq.triangles)

@@ -35,6 +35,16 @@ fn mesh() -> &'static Mesh {
 /// A 7-frame clip of the grid bending (frame 0 = the fixture mesh), refresh every 3 frames,
 /// so it has segments starting at frames 1, 3 and 6.
 fn encode_clip(basis: BasisMode) -> Vec<u8> {
+    encode_grid(EncoderOptions {
+        bases: 8,
+        basis,
+        refresh_interval: 3,
+        ..Default::default()
+    })
+}
+
+/// The bending grid clip encoded with `opts`.
+fn encode_grid(opts: EncoderOptions) -> Vec<u8> {
     let (base, triangles) = mesh().clone();
     let frames = (0..FRAMES)
         .map(|f| {
@@ -52,12 +62,6 @@ fn encode_clip(basis: BasisMode) -> Vec<u8> {
         triangles,
         frames,
         fps: Some(24.0),
-    };
-    let opts = EncoderOptions {
-        bases: 8,
-        basis,
-        refresh_interval: 3,
-        ..Default::default()
     };
     encode(&seq, &opts, |_, _| {})
         .expect("grid clip encodes")
@@ -1250,33 +1254,12 @@ fn trajectory_clip() -> &'static [u8] {
         let plain = clip(BasisMode::Derived);
         let (h, _) = header(plain);
         assert!(!h.trajectory_residual);
-        let (base, triangles) = mesh().clone();
-        let frames = (0..FRAMES)
-            .map(|f| {
-                let a = 0.1 * f as f32;
-                base.iter()
-                    .map(|p| {
-                        let (s, c) = (a * p[0]).sin_cos();
-                        [p[0], c * p[1] - s * p[2], s * p[1] + c * p[2]]
-                    })
-                    .collect()
-            })
-            .collect();
-        let seq = Sequence {
-            name: "grid".into(),
-            triangles,
-            frames,
-            fps: Some(24.0),
-        };
-        let opts = EncoderOptions {
+        encode_grid(EncoderOptions {
             bases: 8,
             refresh_interval: 3,
             trajectory_components: 3,
             ..Default::default()
-        };
-        encode(&seq, &opts, |_, _| {})
-            .expect("grid clip encodes")
-            .bytes
+        })
     })
 }
 

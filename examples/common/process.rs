@@ -25,3 +25,13 @@ pub fn thread_cpu_seconds() -> f64 {
     unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
+
+/// CPU seconds of this process so far, all threads (rate control runs trials concurrently).
+#[allow(dead_code)] // each example includes this file and uses what it needs
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the struct we pass and reads nothing else
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
