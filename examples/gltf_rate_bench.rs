@@ -126,7 +126,7 @@ fn main() {
                     Outcome::QualitySaturated => "**quality saturated**",
                 };
                 println!(
-                    "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | l={} rot={:.2e} str={:.2e} refresh={} residual={} | {} | {:.2} |",
+                    "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | l={} rot={:.2e} str={:.2e} refresh={} residual={} trajectory={} | {} | {:.2} |",
                     e.clip,
                     e.node,
                     e.codec_vertices,
@@ -143,6 +143,11 @@ fn main() {
                     o.stretch_step,
                     o.refresh_interval,
                     o.max_error.map_or("off".into(), |e| format!("{e:.4}")),
+                    if o.trajectory_components == 0 {
+                        "off".to_string()
+                    } else {
+                        format!("{}@{:.0e}", o.trajectory_components, o.trajectory_step)
+                    },
                     r.trials.len(),
                     r.seconds,
                 );
