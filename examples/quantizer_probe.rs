@@ -14,6 +14,16 @@
 //! `dead-zone NAME L DZS STEPS`: full encodes (closed loop) with the coefficient quantizer's
 //! zero bin widened by each dead zone, at each step; prints bpvf, KG and STED of the decoded
 //! frames.
+//!
+//! `band-steps NAME L ALPHAS STEPS`: per-frequency steps, step_k = step · (1 + k/16)^α for
+//! basis index k (α > 0: coarser high frequencies). Emulated without a format change: basis
+//! vector k is scaled by (1 + k/16)^α, so the least-squares projection's coefficient is the
+//! unscaled one divided by it and quantizing it at `step` is quantizing the unscaled one at
+//! step_k; the closed loop runs on the scaled basis, so the restored frames are exactly what a
+//! decoder with per-frequency steps would show. Prints bpvf, KG and STED of the restored
+//! frames (not decoded from the bytes: the stream's derived basis is the unscaled one).
+//!
+//!     cargo run --release --example quantizer_probe -- band-steps dance 200 0,0.25,0.5,-0.25 4e-3,2e-3,1e-3
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -139,6 +149,42 @@ fn dead_zone(name: &str, l: usize, dzs: &[f64], steps: &[f32]) {
     }
 }
 
+fn band_steps(name: &str, l: usize, alphas: &[f64], steps: &[f32]) {
+    let seq = load(name);
+    let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
+    let plain = encode::prepare_basis(&seq, l).expect("basis");
+    let vf = (seq.frames[0].len() * (seq.frames.len() - 1)) as f64;
+    println!("| sequence | l | α | step | bpvf | KG % | STED |");
+    println!("|---|---|---|---|---|---|---|");
+    for &alpha in alphas {
+        let mut basis = plain.clone();
+        let v = &mut basis.basis.vectors;
+        for k in 0..v.ncols() {
+            let w = (1.0 + k as f64 / 16.0).powf(alpha);
+            for i in 0..v.nrows() {
+                v[(i, k)] *= w;
+            }
+        }
+        for &s in steps {
+            let o = EncoderOptions {
+                bases: l,
+                rotation_step: s,
+                stretch_step: s,
+                ..Default::default()
+            };
+            let enc = encode::encode_with_basis(&seq, &o, Some(&basis), |_, _| {}).expect("encode");
+            let d = distortion_with(&topo, &seq.frames, &enc.restored);
+            println!(
+                "| {name} | {} | {alpha} | {s:e} | {:.3} | {:.3} | {:.4} |",
+                enc.bases,
+                enc.bytes.len() as f64 * 8.0 / vf,
+                d.kg,
+                d.sted
+            );
+        }
+    }
+}
+
 fn list<T: std::str::FromStr>(s: &str) -> Vec<T> {
     s.split(',')
         .map(|x| x.parse().unwrap_or_else(|_| panic!("{x}: not a number")))
@@ -154,8 +200,14 @@ fn main() {
         Some("dead-zone") if a.len() == 5 => {
             dead_zone(&a[1], a[2].parse().expect("l"), &list(&a[3]), &list(&a[4]))
         }
+        Some("band-steps") if a.len() == 5 => {
+            band_steps(&a[1], a[2].parse().expect("l"), &list(&a[3]), &list(&a[4]))
+        }
         _ => {
-            eprintln!("usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS")
+            eprintln!(
+                "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
+                 | band-steps NAME L ALPHAS STEPS"
+            )
         }
     }
 }
