@@ -79,7 +79,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..Default::default()
             },
         ),
-        // Coarse steps and no rotation removal: different tables and escapes.
+        // Coarse steps, no rotation removal and no frequency slope (flags bit 2 clear, the
+        // header without its byte): different tables and escapes.
         (
             "coarse",
             5,
@@ -90,6 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 stretch_step: 0.05,
                 remove_rotation: false,
                 max_error: None,
+                frequency_slope: 0,
                 ..Default::default()
             },
         ),

@@ -129,6 +129,11 @@ struct EncodeArgs {
     /// Quantization step of the trajectory residual layer, fraction of the bounding-box diagonal.
     #[arg(long, default_value_t = 1e-3)]
     trajectory_step: f64,
+    /// Frequency slope α of the coefficient steps: basis function k's step is the group's
+    /// step × (1 + k/16)^α, so high frequencies are quantized coarser (fewer bits at equal
+    /// STED). A multiple of 0.25 in [-2, 2]; 0: every basis function at the same step.
+    #[arg(long, default_value = "0.25", value_parser = parse_slope)]
+    frequency_slope: i8,
     /// Frames per second stored in the file (default: the cache's rate, else 30). For glTF
     /// input: the sampling rate of clips whose key times are not uniform or sparser than it
     /// (default 30).
@@ -256,8 +261,19 @@ fn encoder_options(a: &EncodeArgs) -> EncoderOptions {
         },
         trajectory_components: a.trajectory_components,
         trajectory_step: a.trajectory_step,
+        frequency_slope: a.frequency_slope,
         ..d
     }
+}
+
+/// `--frequency-slope`: α as quarters (the stream stores an i8).
+fn parse_slope(s: &str) -> Result<i8, String> {
+    let a: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    let q = a * 4.0;
+    if !(q.abs() <= 8.0 && q == q.round()) {
+        return Err(format!("{s}: must be a multiple of 0.25 in [-2, 2]"));
+    }
+    Ok(q as i8)
 }
 
 /// A `.glb` / `.gltf` file name (any case).

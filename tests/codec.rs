@@ -59,6 +59,39 @@ fn encoder_restored_frames_equal_decoder_output_bit_for_bit() {
 }
 
 #[test]
+fn every_frequency_slope_round_trips_bit_for_bit_and_coarser_costs_fewer_bits() {
+    let seq = twist();
+    let mut sizes = Vec::new();
+    for slope in [-8i8, 0, 1, 4, 8] {
+        let enc = encode(
+            &seq,
+            &EncoderOptions {
+                bases: 60,
+                frequency_slope: slope,
+                ..Default::default()
+            },
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(enc.restored, decode(&enc.bytes, &seq), "slope {slope}");
+        sizes.push(enc.bytes.len());
+    }
+    // coarser high frequencies, fewer bits (same group steps)
+    assert!(sizes.windows(2).all(|w| w[0] > w[1]), "{sizes:?}");
+    let e = encode(
+        &seq,
+        &EncoderOptions {
+            frequency_slope: 9,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .err()
+    .expect("slope 9 is refused");
+    assert!(e.contains("frequency slope"), "{e}");
+}
+
+#[test]
 fn many_bases_and_a_fine_step_round_trip_closely() {
     let seq = twist();
     let n = seq.frames[0].len();

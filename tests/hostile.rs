@@ -1277,9 +1277,10 @@ fn a_damaged_trajectory_residual_layer() {
     let plain = clip(BasisMode::Derived);
     let start = plain.len();
     assert_eq!(&good[8..start], &plain[8..], "spectral part differs");
-    // the flag without a layer
+    // the flag without a layer (the other flags kept)
     let mut b = plain.to_vec();
-    b[6..8].copy_from_slice(&2u16.to_le_bytes());
+    let flags = u16::from_le_bytes([b[6], b[7]]) | 2;
+    b[6..8].copy_from_slice(&flags.to_le_bytes());
     names(
         &assert_kind!(open_err(&b), DecodeError::Truncated { .. }),
         "trajectory residual length",
@@ -1311,4 +1312,34 @@ fn a_damaged_trajectory_residual_layer() {
     let (frame, e) = frame_err(&patch(12, 1e38f32.to_le_bytes()));
     assert!(frame >= 1, "frame {frame}");
     names(&e, "f32 range");
+}
+
+#[test]
+fn a_bad_frequency_slope() {
+    // the genuine clip is encoded with the default slope: flags bit 2 and an i8 at offset 76
+    let bytes = clip(BasisMode::Derived);
+    let flags = u16::from_le_bytes([bytes[6], bytes[7]]);
+    assert_ne!(flags & 4, 0, "the default encode writes a frequency slope");
+    assert_eq!(header(bytes).0.quant.frequency_slope, 1);
+    for e in [0i8, 9, -9, i8::MIN] {
+        let mut b = bytes.to_vec();
+        b[76] = e as u8;
+        names(
+            &assert_kind!(
+                open_err(&b),
+                DecodeError::BadValue {
+                    what: "frequency slope",
+                    ..
+                }
+            ),
+            &format!("{e} quarters"),
+        );
+    }
+    // a slope the format holds but the header round trip must keep exactly
+    let b = edit_header(BasisMode::Derived, |h| h.quant.frequency_slope = -8);
+    assert_eq!(header(&b).0.quant.frequency_slope, -8);
+    Decoder::from_parts(&b, &mesh().0, &mesh().1)
+        .expect("opens")
+        .decode_all()
+        .expect("a different slope is only other frames, not an error");
 }

@@ -28,6 +28,35 @@ pub struct Quantization {
     /// Frames i with i % refresh_interval == 0 are coded against the base mesh M'_0 instead of
     /// the previous restored frame (0: never).
     pub refresh_interval: u32,
+    /// Frequency slope of the coefficient steps in quarters: coefficient k of function t has
+    /// step `steps[t] · w_k`, w_k = (1 + k/16)^(e/4) ([`frequency_weights`]); 0: every k
+    /// alike. Within ±[`MAX_FREQUENCY_SLOPE`].
+    pub frequency_slope: i8,
+}
+
+/// Largest |[`Quantization::frequency_slope`]|, in quarters (w_k up to (1 + k/16)²).
+pub const MAX_FREQUENCY_SLOPE: i8 = 8;
+
+/// The step factors w_k = (1 + k/16)^(e/4), k < l, of frequency slope `e` (quarters).
+///
+/// Square roots and products only, in a fixed order: IEEE 754 rounds both exactly, so every
+/// platform (native, wasm) gets the same bits, which the closed loop relies on (a `powf` would
+/// differ between libms).
+pub fn frequency_weights(l: usize, e: i8) -> Vec<f64> {
+    (0..l)
+        .map(|k| {
+            let quarter = (1.0 + k as f64 / 16.0).sqrt().sqrt();
+            let mut w = 1.0;
+            for _ in 0..e.unsigned_abs() {
+                w *= quarter;
+            }
+            if e < 0 {
+                1.0 / w
+            } else {
+                w
+            }
+        })
+        .collect()
 }
 
 /// Everything one frame transmits, as integers.
@@ -202,6 +231,8 @@ pub struct Reconstructor {
     base: Vec<[f64; 3]>,
     prev: Vec<[f64; 3]>,
     scale: f64,
+    /// [`frequency_weights`] of the stream's slope.
+    weights: Vec<f64>,
     next_frame: usize,
     // scratch
     /// g, column-major n_ref × 9 (f32, see [`Synthesis`]).
@@ -239,6 +270,15 @@ impl Reconstructor {
         if !(scale.is_finite() && scale > 0.0) {
             return Err(DecodeError::BadMesh("base mesh has no area".into()));
         }
+        if quant.frequency_slope.unsigned_abs() > MAX_FREQUENCY_SLOPE as u8 {
+            return Err(DecodeError::BadValue {
+                what: "frequency slope",
+                detail: format!(
+                    "{} quarters (at most ±{MAX_FREQUENCY_SLOPE})",
+                    quant.frequency_slope
+                ),
+            });
+        }
         let nref = topology.referenced.len();
         let m = topology.triangles.len();
         Ok(Reconstructor {
@@ -246,6 +286,7 @@ impl Reconstructor {
             prev: base.clone(),
             base,
             scale,
+            weights: frequency_weights(basis.len(), quant.frequency_slope),
             next_frame: 1,
             vertex_functions: vec![0.0; nref * FUNCTIONS],
             vertex_rows: Vec::new(),
@@ -299,6 +340,12 @@ impl Reconstructor {
         self.scale
     }
 
+    /// What one quantum of coefficient k of function t is worth: r = q · this
+    /// (`steps[t] · scale · w_k`); the encoder quantizes with the same value.
+    pub fn coefficient_step(&self, t: usize, k: usize) -> f64 {
+        self.quant.steps[t] as f64 * self.scale * self.weights[k]
+    }
+
     /// Back to frame 1 (restart, looping).
     pub fn rewind(&mut self) {
         self.prev.clone_from(&self.base);
@@ -331,10 +378,10 @@ impl Reconstructor {
         // only the non-zero coefficients coarse quantization leaves become terms
         for (t, terms) in self.terms.iter_mut().enumerate() {
             terms.clear();
-            let scale = self.quant.steps[t] as f64 * self.scale;
             for (k, &q) in frame.coeffs[t * l..(t + 1) * l].iter().enumerate() {
                 if q != 0 {
-                    terms.push((k as u32, (q as f64 * scale) as f32));
+                    let step = self.quant.steps[t] as f64 * self.scale * self.weights[k];
+                    terms.push((k as u32, (q as f64 * step) as f32));
                 }
             }
         }
@@ -462,5 +509,29 @@ impl Reconstructor {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frequency_weights_are_quarter_powers_of_one_plus_k_over_16() {
+        assert!(frequency_weights(50, 0).iter().all(|&w| w == 1.0));
+        for e in [-8i8, -4, -1, 1, 3, 4, 8] {
+            let w = frequency_weights(200, e);
+            assert_eq!(w[0], 1.0, "k = 0 keeps the group's step");
+            for (k, &wk) in w.iter().enumerate() {
+                let want = (1.0 + k as f64 / 16.0).powf(e as f64 / 4.0);
+                assert!(
+                    (wk - want).abs() <= 1e-14 * want,
+                    "e {e} k {k}: {wk} vs {want}"
+                );
+            }
+        }
+        // a negative slope is the reciprocal of the positive one, bit for bit
+        let (up, down) = (frequency_weights(64, 5), frequency_weights(64, -5));
+        assert!(up.iter().zip(&down).all(|(u, d)| *d == 1.0 / *u));
     }
 }

@@ -5,7 +5,7 @@ use crate::basis::{Basis, Fingerprint};
 use crate::bitstream::{Reader, Writer};
 use crate::entropy::{ContextModel, SymbolDecoder, MAX_ALPHABET};
 use crate::mesh::Topology;
-use crate::reconstruct::{FrameData, Quantization, Reconstructor, FUNCTIONS};
+use crate::reconstruct::{FrameData, Quantization, Reconstructor, FUNCTIONS, MAX_FREQUENCY_SLOPE};
 use crate::trajectory::TrajectoryResidual;
 use crate::DecodeError;
 
@@ -15,6 +15,9 @@ pub const VERSION: u16 = 2;
 const FLAG_EMBEDDED: u16 = 1;
 /// A trajectory residual layer ([`crate::trajectory`]) follows the segments.
 const FLAG_TRAJECTORY: u16 = 2;
+/// The header holds a frequency slope of the coefficient steps (an i8 after the correction
+/// step; [`Quantization::frequency_slope`]); without it the slope is 0.
+const FLAG_FREQUENCY_SLOPE: u16 = 4;
 /// Limits that keep a hostile header from asking for absurd work.
 pub const MAX_BASES: u32 = 4096;
 pub const MAX_FRAMES: u32 = 1 << 20;
@@ -111,6 +114,9 @@ impl StreamHeader {
         if self.trajectory_residual {
             flags |= FLAG_TRAJECTORY;
         }
+        if self.quant.frequency_slope != 0 {
+            flags |= FLAG_FREQUENCY_SLOPE;
+        }
         w.u16(flags);
         w.u32(self.vertex_count);
         w.u32(self.triangle_count);
@@ -126,6 +132,9 @@ impl StreamHeader {
         w.f32(self.quant.translation_step);
         w.f32(self.quant.rotation_step);
         w.f32(self.quant.correction_step);
+        if self.quant.frequency_slope != 0 {
+            w.u8(self.quant.frequency_slope as u8);
+        }
         for &b in &self.band_starts {
             w.u16(b);
         }
@@ -152,7 +161,7 @@ impl StreamHeader {
             return Err(DecodeError::UnsupportedVersion(version));
         }
         let flags = r.u16("flags")?;
-        if flags & !(FLAG_EMBEDDED | FLAG_TRAJECTORY) != 0 {
+        if flags & !(FLAG_EMBEDDED | FLAG_TRAJECTORY | FLAG_FREQUENCY_SLOPE) != 0 {
             return Err(DecodeError::BadValue {
                 what: "flags",
                 detail: format!("unknown bits {flags:#x}"),
@@ -213,6 +222,20 @@ impl StreamHeader {
         let translation_step = positive(r.f32("translation step")?, "translation step")?;
         let rotation_step = positive(r.f32("rotation step")?, "rotation step")?;
         let correction_step = positive(r.f32("correction step")?, "correction step")?;
+        let frequency_slope = if flags & FLAG_FREQUENCY_SLOPE != 0 {
+            let e = r.u8("frequency slope")? as i8;
+            if e == 0 || e.unsigned_abs() > MAX_FREQUENCY_SLOPE as u8 {
+                return Err(DecodeError::BadValue {
+                    what: "frequency slope",
+                    detail: format!(
+                        "{e} quarters (flagged: non-zero, at most ±{MAX_FREQUENCY_SLOPE})"
+                    ),
+                });
+            }
+            e
+        } else {
+            0
+        };
         let mut band_starts = Vec::with_capacity(bands);
         for i in 0..bands {
             let b = r.u16("band start")?;
@@ -265,6 +288,7 @@ impl StreamHeader {
                 rotation_step,
                 correction_step,
                 refresh_interval,
+                frequency_slope,
             },
             band_starts,
             fingerprint,

@@ -529,6 +529,7 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
             "maxError": o.max_error,
             "trajectoryComponents": o.trajectory_components,
             "trajectoryStep": o.trajectory_step,
+            "frequencySlope": o.frequency_slope as f64 / 4.0,
         },
         "trials": r.trials.len(),
     })
@@ -549,6 +550,11 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
         },
         trajectory_components: s.get("trajectoryComponents")?.as_u64()? as usize,
         trajectory_step: s.get("trajectoryStep")?.as_f64()?,
+        // absent in files written before the slope existed: their streams have none
+        frequency_slope: match s.get("frequencySlope") {
+            None => 0,
+            Some(v) => (v.as_f64()? * 4.0).round() as i8,
+        },
         ..base.clone()
     })
 }

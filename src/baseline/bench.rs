@@ -482,6 +482,7 @@ pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
 /// lines at the target levels (KG 1 %; STED 0.02 and 0.04).
 pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, String> {
     use plotters::prelude::*;
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut written = Vec::new();
     for (m, tag) in [(Measure::Kg, "kg"), (Measure::Sted, "sted")] {
         let path = out.join(format!("{}-{tag}.svg", r.name));

@@ -57,6 +57,12 @@ pub struct EncoderOptions {
     pub trajectory_components: usize,
     /// Quantization step of that layer, as a fraction of the bounding-box diagonal of frame 0.
     pub trajectory_step: f64,
+    /// Frequency slope of the coefficient steps, in quarters: coefficient k's step is the
+    /// function group's step × (1 + k/16)^(slope/4) ([`sac_decoder::reconstruct::frequency_weights`]).
+    /// A positive slope quantizes the high frequencies coarser: at equal STED it saves 5–12 %
+    /// of the bits on dance and cow and lowers KG (BENCHMARKS.md "Improvements beyond the
+    /// paper"). Within ±8; 0 writes a plain version-2 header.
+    pub frequency_slope: i8,
 }
 
 impl Default for EncoderOptions {
@@ -73,6 +79,7 @@ impl Default for EncoderOptions {
             dead_zone: 0.0,
             trajectory_components: 0,
             trajectory_step: 1e-3,
+            frequency_slope: 1,
         }
     }
 }
@@ -268,6 +275,7 @@ pub fn encode_with_basis(
         correction_step: (diag * (1.0f64 / 4096.0).min(opts.max_error.unwrap_or(1.0) / 4.0))
             .max(f32::MIN_POSITIVE as f64) as f32,
         refresh_interval: opts.refresh_interval,
+        frequency_slope: opts.frequency_slope,
     };
     let mut header = StreamHeader {
         vertex_count: n as u32,
@@ -308,7 +316,6 @@ pub fn encode_with_basis(
     };
     let mut replaced = 0usize;
     let mut corrected = 0usize;
-    let scale = recon.scale();
     for i in 1..nframes {
         let tg = Instant::now();
         let target: Vec<[f64; 3]> = seq.frames[i].iter().map(|p| p.map(|x| x as f64)).collect();
@@ -355,8 +362,8 @@ pub fn encode_with_basis(
         projector.project(f.as_ref(), &mut r);
         let mut coeffs = Vec::with_capacity(l * FUNCTIONS);
         for t in 0..FUNCTIONS {
-            let s = quant.steps[t] as f64 * scale;
             for k in 0..l {
+                let s = recon.coefficient_step(t, k);
                 coeffs.push(quantize_dead_zone(r[(k, t)] / s, opts.dead_zone));
             }
         }
