@@ -56,6 +56,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..Default::default()
             },
         ),
+        // An embedded basis (flags bit 0) and a frequency slope (flags bit 2, an i8 in the
+        // header).
         (
             "embedded",
             9,
@@ -64,6 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 bases: 8,
                 basis: BasisMode::Embedded,
                 refresh_interval: 3,
+                frequency_slope: 2,
                 ..Default::default()
             },
         ),
@@ -79,8 +82,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..Default::default()
             },
         ),
-        // Coarse steps, no rotation removal and no frequency slope (flags bit 2 clear, the
-        // header without its byte): different tables and escapes.
+        // Coarse steps and no rotation removal: different tables and escapes.
         (
             "coarse",
             5,
@@ -91,7 +93,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 stretch_step: 0.05,
                 remove_rotation: false,
                 max_error: None,
-                frequency_slope: 0,
                 ..Default::default()
             },
         ),

@@ -7,7 +7,7 @@
 //!
 //! Paper configuration: the seed's vertex conversion (CᵀC)⁻¹Cᵀ, l = 200, one step for all nine
 //! functions, every frame coded against the previous restored frame (no refresh), no rigid
-//! rotation removed, no residual layers. For each of its points, rate control (the CLI's
+//! rotation removed, no residual layers, no frequency slope. For each of its points, rate control (the CLI's
 //! `--max-sted` and `--max-kg`, defaults otherwise) asks this encoder for the same STED, and
 //! separately for the same KG; every stream is decoded by the decoder and measured with the
 //! same metrics.
@@ -76,6 +76,7 @@ fn main() {
                 refresh_interval: 0,
                 remove_rotation: false,
                 max_error: None,
+                frequency_slope: 0,
                 ..Default::default()
             };
             let p = encode(&seq, &paper, |_, _| {}).expect("paper encode");

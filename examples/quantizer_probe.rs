@@ -19,8 +19,8 @@
 //! basis index k (α > 0: coarser high frequencies). Emulated without a format change: basis
 //! vector k is scaled by (1 + k/16)^α, so the least-squares projection's coefficient is the
 //! unscaled one divided by it and quantizing it at `step` is quantizing the unscaled one at
-//! step_k; the closed loop runs on the scaled basis, so the restored frames are exactly what a
-//! decoder with per-frequency steps would show. Prints bpvf, KG and STED of the restored
+//! step_k; the closed loop runs on the scaled basis (with the encoder's own slope at 0), so the
+//! restored frames are exactly what a decoder with that frequency slope would show. Prints bpvf, KG and STED of the restored
 //! frames (not decoded from the bytes: the stream's derived basis is the unscaled one).
 //!
 //!     cargo run --release --example quantizer_probe -- band-steps dance 200 0,0.25,0.5,-0.25 4e-3,2e-3,1e-3
@@ -170,6 +170,7 @@ fn band_steps(name: &str, l: usize, alphas: &[f64], steps: &[f32]) {
                 bases: l,
                 rotation_step: s,
                 stretch_step: s,
+                frequency_slope: 0,
                 ..Default::default()
             };
             let enc = encode::encode_with_basis(&seq, &o, Some(&basis), |_, _| {}).expect("encode");

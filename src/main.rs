@@ -130,9 +130,10 @@ struct EncodeArgs {
     #[arg(long, default_value_t = 1e-3)]
     trajectory_step: f64,
     /// Frequency slope α of the coefficient steps: basis function k's step is the group's
-    /// step × (1 + k/16)^α, so high frequencies are quantized coarser (fewer bits at equal
-    /// STED). A multiple of 0.25 in [-2, 2]; 0: every basis function at the same step.
-    #[arg(long, default_value = "0.25", value_parser = parse_slope)]
+    /// step × (1 + k/16)^α, so high frequencies are quantized coarser (lower KG, and as few
+    /// or fewer bits, at equal STED). A multiple of 0.25 in [-2, 2]; 0: every basis function
+    /// at the same step.
+    #[arg(long, default_value = "0", value_parser = parse_slope)]
     frequency_slope: i8,
     /// Frames per second stored in the file (default: the cache's rate, else 30). For glTF
     /// input: the sampling rate of clips whose key times are not uniform or sparser than it
@@ -533,11 +534,12 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
 fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
     let c = &t.config;
     format!(
-        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, refresh {}, residual {}, trajectory layer {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
+        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, frequency slope {}, refresh {}, residual {}, trajectory layer {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
         t.bases_used,
         if t.bases_used != c.bases { format!(" (of {})", c.bases) } else { String::new() },
         t.step * c.ratio,
         t.step,
+        c.slope as f64 / 4.0,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
         c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
         if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {:.0e}", c.trajectory, c.trajectory_step) },

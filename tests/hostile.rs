@@ -1314,13 +1314,40 @@ fn a_damaged_trajectory_residual_layer() {
     names(&e, "f32 range");
 }
 
+/// The grid clip with a frequency slope of 1 quarter (flags bit 2, an i8 at offset 76).
+fn slope_clip() -> &'static [u8] {
+    static S: OnceLock<Vec<u8>> = OnceLock::new();
+    S.get_or_init(|| {
+        encode_grid(EncoderOptions {
+            bases: 8,
+            refresh_interval: 3,
+            frequency_slope: 1,
+            ..Default::default()
+        })
+    })
+}
+
 #[test]
 fn a_bad_frequency_slope() {
-    // the genuine clip is encoded with the default slope: flags bit 2 and an i8 at offset 76
-    let bytes = clip(BasisMode::Derived);
+    let bytes = slope_clip();
     let flags = u16::from_le_bytes([bytes[6], bytes[7]]);
-    assert_ne!(flags & 4, 0, "the default encode writes a frequency slope");
-    assert_eq!(header(bytes).0.quant.frequency_slope, 1);
+    assert_eq!(flags & 4, 4, "a slope sets flags bit 2");
+    let (h, header_end) = header(bytes);
+    assert_eq!(h.quant.frequency_slope, 1);
+    assert_eq!(
+        header(clip(BasisMode::Derived)).1 + 1,
+        header_end,
+        "one byte more"
+    );
+    Decoder::from_parts(bytes, &mesh().0, &mesh().1)
+        .expect("opens")
+        .decode_all()
+        .expect("the genuine slope clip decodes");
+    let e = open_err(&bytes[..76]);
+    names(
+        &assert_kind!(e, DecodeError::Truncated { .. }),
+        "frequency slope",
+    );
     for e in [0i8, 9, -9, i8::MIN] {
         let mut b = bytes.to_vec();
         b[76] = e as u8;
@@ -1335,7 +1362,17 @@ fn a_bad_frequency_slope() {
             &format!("{e} quarters"),
         );
     }
-    // a slope the format holds but the header round trip must keep exactly
+    // the flag cleared: the slope byte is read as the first band start (1, not 0)
+    let mut b = bytes.to_vec();
+    b[6..8].copy_from_slice(&(flags & !4).to_le_bytes());
+    assert_kind!(
+        open_err(&b),
+        DecodeError::BadValue {
+            what: "band start",
+            ..
+        }
+    );
+    // any slope the format holds round-trips through the header and decodes
     let b = edit_header(BasisMode::Derived, |h| h.quant.frequency_slope = -8);
     assert_eq!(header(&b).0.quant.frequency_slope, -8);
     Decoder::from_parts(&b, &mesh().0, &mesh().1)

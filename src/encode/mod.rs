@@ -59,9 +59,11 @@ pub struct EncoderOptions {
     pub trajectory_step: f64,
     /// Frequency slope of the coefficient steps, in quarters: coefficient k's step is the
     /// function group's step × (1 + k/16)^(slope/4) ([`sac_decoder::reconstruct::frequency_weights`]).
-    /// A positive slope quantizes the high frequencies coarser: at equal STED it saves 5–12 %
-    /// of the bits on dance and cow and lowers KG (BENCHMARKS.md "Improvements beyond the
-    /// paper"). Within ±8; 0 writes a plain version-2 header.
+    /// A positive slope quantizes the high frequencies coarser: on plain encodes 1 (α = 0.25)
+    /// costs 0–9 % fewer bits at equal STED on dance and cow, with 3–11 % lower KG at equal
+    /// rate, but it raises the lowest STED a step reaches and on the benchmark sweep it loses
+    /// KG on cow (BENCHMARKS.md "Improvements beyond the paper"), so the default is 0, which
+    /// writes a header without the slope. Within ±8.
     pub frequency_slope: i8,
 }
 
@@ -79,7 +81,7 @@ impl Default for EncoderOptions {
             dead_zone: 0.0,
             trajectory_components: 0,
             trajectory_step: 1e-3,
-            frequency_slope: 1,
+            frequency_slope: 0,
         }
     }
 }

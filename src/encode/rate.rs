@@ -23,7 +23,8 @@
 //!    ends;
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
 //!    step: refresh interval, trajectory residual components (with the per-vertex residual
-//!    layer off), residual threshold, l, step ratio. The candidates of one stage
+//!    layer off), residual threshold, l, step ratio, frequency slope of the steps. The
+//!    candidates of one stage
 //!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
@@ -119,6 +120,9 @@ pub struct Config {
     pub trajectory: usize,
     /// That layer's step, fraction of the bounding-box diagonal.
     pub trajectory_step: f64,
+    /// Frequency slope of the coefficient steps, quarters
+    /// ([`EncoderOptions::frequency_slope`]).
+    pub slope: i8,
 }
 
 /// One trial encode and its measured figures.
@@ -148,6 +152,7 @@ impl Trial {
             max_error: self.config.max_error,
             trajectory_components: self.config.trajectory,
             trajectory_step: self.config.trajectory_step,
+            frequency_slope: self.config.slope,
             ..base.clone()
         }
     }
@@ -198,6 +203,8 @@ pub struct SearchOptions {
     /// Candidate trajectory residual layers beside the caller's: (components, step as a
     /// fraction of the diagonal).
     pub trajectory: Vec<(usize, f64)>,
+    /// Candidate frequency slopes (quarters) beside the caller's.
+    pub slopes: Vec<i8>,
     /// Finest residual threshold a quality request may escalate to (fraction of the
     /// diagonal): below it the layer codes nearly every vertex, a position codec, not SAC.
     pub min_residual: f64,
@@ -241,6 +248,7 @@ impl Default for SearchOptions {
             max_error: vec![None, Some(0.015)],
             ratios: vec![2.0, 0.5],
             trajectory: vec![(8, 1e-3), (16, 1e-3)],
+            slopes: vec![1],
             min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
             scoring: None,
@@ -451,10 +459,11 @@ fn search_once(
         ratio: 1.0,
         trajectory: base.trajectory_components,
         trajectory_step: base.trajectory_step,
+        slope: base.frequency_slope,
     };
     let mut best = s.solve(start, opts.start_step)?;
     // coordinate descent: each setting in turn, the others at the incumbent's
-    let stages: [Vec<Config>; 5] = [
+    let stages: [Vec<Config>; 6] = [
         opts.refresh
             .iter()
             .map(|&r| Config {
@@ -489,6 +498,10 @@ fn search_once(
             .iter()
             .map(|&r| Config { ratio: r, ..start })
             .collect(),
+        opts.slopes
+            .iter()
+            .map(|&e| Config { slope: e, ..start })
+            .collect(),
     ];
     for (k, stage) in stages.iter().enumerate() {
         // apply only this stage's setting on top of the incumbent
@@ -516,8 +529,12 @@ fn search_once(
                     bases: cand.bases,
                     ..inc
                 },
-                _ => Config {
+                4 => Config {
                     ratio: cand.ratio,
+                    ..inc
+                },
+                _ => Config {
+                    slope: cand.slope,
                     ..inc
                 },
             };
