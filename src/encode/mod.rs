@@ -59,11 +59,12 @@ pub struct EncoderOptions {
     pub trajectory_step: f64,
     /// Frequency slope of the coefficient steps, in quarters: coefficient k's step is the
     /// function group's step × (1 + k/16)^(slope/4) ([`sac_decoder::reconstruct::frequency_weights`]).
-    /// A positive slope quantizes the high frequencies coarser: on plain encodes 1 (α = 0.25)
-    /// costs 0–9 % fewer bits at equal STED on dance and cow, with 3–11 % lower KG at equal
-    /// rate, but it raises the lowest STED a step reaches and on the benchmark sweep it loses
-    /// KG on cow (BENCHMARKS.md "Improvements beyond the paper"), so the default is 0, which
-    /// writes a header without the slope. Within ±8.
+    /// A positive slope quantizes the high frequencies coarser: on plain encodes of dance and
+    /// cow, 1 (α = 0.25) costs between 5 % fewer and 0.4 % more bits at equal STED and gives
+    /// up to 11 % lower KG at equal rate, but it raises the lowest STED a step reaches and on
+    /// the benchmark sweep's trajectory-layer points it loses KG on cow (BENCHMARKS.md
+    /// "Improvements beyond the paper"). So the default is 0 (a header without the slope)
+    /// and rate control tries 1. Within ±8.
     pub frequency_slope: i8,
 }
 
