@@ -126,7 +126,7 @@ fn main() {
                     Outcome::QualitySaturated => "**quality saturated**",
                 };
                 println!(
-                    "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | l={} rot={:.2e} str={:.2e} refresh={} residual={} trajectory={} | {} | {:.2} |",
+                    "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | l={} rot={:.2e} str={:.2e} slope={} refresh={} residual={} trajectory={} | {} | {:.2} |",
                     e.clip,
                     e.node,
                     e.codec_vertices,
@@ -141,6 +141,7 @@ fn main() {
                     t.bases_used,
                     o.rotation_step,
                     o.stretch_step,
+                    o.frequency_slope as f64 / 4.0,
                     o.refresh_interval,
                     o.max_error.map_or("off".into(), |e| format!("{e:.4}")),
                     if o.trajectory_components == 0 {
