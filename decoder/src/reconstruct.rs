@@ -59,6 +59,12 @@ pub fn frequency_weights(l: usize, e: i8) -> Vec<f64> {
         .collect()
 }
 
+/// (steps[t] · scale) · w_k: what one quantum of coefficient k of function t is worth, in the
+/// one evaluation order the decoder and the encoder's closed loop share.
+fn coefficient_step(quant: &Quantization, scale: f64, weights: &[f64], t: usize, k: usize) -> f64 {
+    quant.steps[t] as f64 * scale * weights[k]
+}
+
 /// Everything one frame transmits, as integers.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FrameData {
@@ -343,7 +349,7 @@ impl Reconstructor {
     /// What one quantum of coefficient k of function t is worth: r = q · this
     /// (`steps[t] · scale · w_k`); the encoder quantizes with the same value.
     pub fn coefficient_step(&self, t: usize, k: usize) -> f64 {
-        self.quant.steps[t] as f64 * self.scale * self.weights[k]
+        coefficient_step(&self.quant, self.scale, &self.weights, t, k)
     }
 
     /// Back to frame 1 (restart, looping).
@@ -376,11 +382,12 @@ impl Reconstructor {
             });
         }
         // only the non-zero coefficients coarse quantization leaves become terms
+        let (quant, scale, weights) = (&self.quant, self.scale, &self.weights);
         for (t, terms) in self.terms.iter_mut().enumerate() {
             terms.clear();
             for (k, &q) in frame.coeffs[t * l..(t + 1) * l].iter().enumerate() {
                 if q != 0 {
-                    let step = self.quant.steps[t] as f64 * self.scale * self.weights[k];
+                    let step = coefficient_step(quant, scale, weights, t, k);
                     terms.push((k as u32, (q as f64 * step) as f32));
                 }
             }
