@@ -1,4 +1,4 @@
-//! Two quantizer ideas of issue #5 item 4, measured (BENCHMARKS.md "Improvements beyond the
+//! Quantizer and coefficient ideas of issue #5 item 4, measured (BENCHMARKS.md "Improvements beyond the
 //! paper"):
 //!
 //!     cargo run --release --example quantizer_probe -- prediction dance 2e-3 200
@@ -24,11 +24,19 @@
 //! frames (not decoded from the bytes: the stream's derived basis is the unscaled one).
 //!
 //!     cargo run --release --example quantizer_probe -- band-steps dance 200 0,0.25,0.5,-0.25 4e-3,2e-3,1e-3
+//!
+//! `refine NAME L MODES STEPS`: full encodes with the analysis-by-synthesis refinement of the
+//! coefficients ([`gltf_sac::encode::refine`]), per-vertex residual layer off so that only
+//! the coefficients differ. MODES: `0` (none), `N` (N updates of all nine functions), `sN`
+//! (N updates of the stretch only). Prints bpvf, KG and STED of the decoded frames, the edge
+//! error the refinement minimises (refined / projected, unquantized) and the encode time.
+//!
+//!     cargo run --release --example quantizer_probe -- refine dance 200 0,1,3,s1,s3 4e-3,2e-3,1e-3
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use gltf_sac::encode::{self, EncoderOptions};
+use gltf_sac::encode::{self, refine::Refinement, EncoderOptions};
 use gltf_sac::input::{self, Sequence};
 use gltf_sac::metrics::{distortion_with, StedTopology};
 use sac_decoder::stream::{coefficient_contexts, default_band_starts, Decoder};
@@ -149,6 +157,54 @@ fn dead_zone(name: &str, l: usize, dzs: &[f64], steps: &[f32]) {
     }
 }
 
+fn refine(name: &str, l: usize, modes: &[String], steps: &[f32]) {
+    let seq = load(name);
+    let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
+    let basis = encode::prepare_basis(&seq, l).expect("basis");
+    let vf = (seq.frames[0].len() * (seq.frames.len() - 1)) as f64;
+    println!("| sequence | l | refinement | step | bpvf | KG % | STED | edge error refined / projected | encode s |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for mode in modes {
+        let (stretch_only, count) = match mode.strip_prefix('s') {
+            Some(c) => (true, c),
+            None => (false, mode.as_str()),
+        };
+        let how = Refinement {
+            iterations: count.parse().expect("MODES: 0, N or sN"),
+            stretch_only,
+        };
+        for &s in steps {
+            let o = EncoderOptions {
+                bases: l,
+                rotation_step: s,
+                stretch_step: s,
+                max_error: None,
+                refinement: how,
+                ..Default::default()
+            };
+            let enc = encode::encode_with_basis(&seq, &o, Some(&basis), |_, _| {}).expect("encode");
+            let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles)
+                .expect("open")
+                .decode_all()
+                .expect("decode");
+            let d = distortion_with(&topo, &seq.frames, &frames);
+            let ratio = if how.iterations > 0 {
+                format!("{:.3}", enc.refinement[1] / enc.refinement[0])
+            } else {
+                "–".into()
+            };
+            println!(
+                "| {name} | {} | {mode} | {s:e} | {:.3} | {:.3} | {:.4} | {ratio} | {:.1} |",
+                enc.bases,
+                enc.bytes.len() as f64 * 8.0 / vf,
+                d.kg,
+                d.sted,
+                enc.timings.total
+            );
+        }
+    }
+}
+
 fn band_steps(name: &str, l: usize, alphas: &[f64], steps: &[f32]) {
     let seq = load(name);
     let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
@@ -204,10 +260,16 @@ fn main() {
         Some("band-steps") if a.len() == 5 => {
             band_steps(&a[1], a[2].parse().expect("l"), &list(&a[3]), &list(&a[4]))
         }
+        Some("refine") if a.len() == 5 => refine(
+            &a[1],
+            a[2].parse().expect("l"),
+            &a[3].split(',').map(str::to_string).collect::<Vec<_>>(),
+            &list(&a[4]),
+        ),
         _ => {
             eprintln!(
                 "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
-                 | band-steps NAME L ALPHAS STEPS"
+                 | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS"
             )
         }
     }

@@ -392,14 +392,18 @@ impl Reconstructor {
                 }
             }
         }
+        self.run_synthesis();
+        Ok(&self.vertex_functions)
+    }
+
+    fn run_synthesis(&mut self) {
         pulp::Arch::new().dispatch(Synthesis {
             g: &mut self.vertex_functions,
             n: self.topology.referenced.len(),
             h: &self.basis_f32,
-            l,
+            l: self.basis.len(),
             terms: &self.terms,
         });
-        Ok(&self.vertex_functions)
     }
 
     /// Per-triangle gradients of `frame` (synthesis only, no solve).
@@ -408,9 +412,15 @@ impl Reconstructor {
         frame: &FrameData,
     ) -> Result<&[Matrix3<f64>], DecodeError> {
         self.synthesize(frame)?;
+        self.triangle_gradients(&frame.rotations);
+        Ok(&self.gradients)
+    }
+
+    /// J̃ of every triangle from the synthesized vertex functions and the components' rigid
+    /// rotations (in quanta of `rotation_step`).
+    fn triangle_gradients(&mut self, rotations: &[[i32; 3]]) {
         let rs = self.quant.rotation_step as f64;
-        let rigid: Vec<Matrix3<f64>> = frame
-            .rotations
+        let rigid: Vec<Matrix3<f64>> = rotations
             .iter()
             .map(|r| {
                 exp_map(Vector3::new(
@@ -439,7 +449,52 @@ impl Reconstructor {
             rigid: &rigid,
             out: &mut self.gradients,
         });
-        Ok(&self.gradients)
+    }
+
+    /// Poisson solve of the current gradients against the next frame's reference, into
+    /// `solved` (anchors at their reference positions, no centroid shift).
+    fn solve_gradients(&mut self) {
+        let reference: &[[f64; 3]] = if self.is_refresh(self.next_frame) {
+            &self.base
+        } else {
+            &self.prev
+        };
+        self.poisson
+            .solve(&self.topology, reference, &self.gradients, &mut self.solved);
+    }
+
+    /// What the next frame would be for continuous coefficient values (function-major,
+    /// `values[t * l + k]` in stream units, i.e. already times [`coefficient_step`](Self::coefficient_step))
+    /// and per-component rigid rotations in quanta: the Poisson solution against
+    /// [`reference`](Self::reference), anchors at their reference positions and no centroid
+    /// shift, so compare it up to a translation per component. The state does not advance.
+    /// The encoder's analysis-by-synthesis refinement evaluates unquantized coefficients
+    /// through the decoder's own synthesis and solve with it.
+    pub fn trial_positions(
+        &mut self,
+        rotations: &[[i32; 3]],
+        values: &[f64],
+    ) -> Result<&[[f64; 3]], DecodeError> {
+        let l = self.basis.len();
+        if values.len() != l * FUNCTIONS || rotations.len() != self.topology.component_count {
+            return Err(DecodeError::BadCount {
+                what: "trial coefficients or rotations",
+                value: values.len() as u64,
+                limit: (l * FUNCTIONS) as u64,
+            });
+        }
+        for (t, terms) in self.terms.iter_mut().enumerate() {
+            terms.clear();
+            for (k, &v) in values[t * l..(t + 1) * l].iter().enumerate() {
+                if v != 0.0 {
+                    terms.push((k as u32, v as f32));
+                }
+            }
+        }
+        self.run_synthesis();
+        self.triangle_gradients(rotations);
+        self.solve_gradients();
+        Ok(&self.solved)
     }
 
     /// Restore the next frame from its transmitted data; returns its positions.
@@ -454,13 +509,7 @@ impl Reconstructor {
             });
         }
         self.synthesize_gradients(frame)?;
-        let reference: &[[f64; 3]] = if self.is_refresh(self.next_frame) {
-            &self.base
-        } else {
-            &self.prev
-        };
-        self.poisson
-            .solve(&self.topology, reference, &self.gradients, &mut self.solved);
+        self.solve_gradients();
         let have = self.topology.centroids(&self.solved);
         let ts = self.quant.translation_step as f64;
         let shift: Vec<[f64; 3]> = have
@@ -540,5 +589,51 @@ mod tests {
         // a negative slope is the reciprocal of the positive one, bit for bit
         let (up, down) = (frequency_weights(64, 5), frequency_weights(64, -5));
         assert!(up.iter().zip(&down).all(|(u, d)| *d == 1.0 / *u));
+    }
+
+    #[test]
+    fn trial_positions_are_the_step_before_its_centroid_shift_and_keep_the_state() {
+        let (p, t) = crate::laplacian::tests::grid(6);
+        let topology = Topology::new(p.len(), &t).unwrap();
+        let basis = Basis::derive(&p, &t, 12).unwrap();
+        let l = basis.len();
+        let quant = Quantization {
+            steps: [2e-3; FUNCTIONS],
+            translation_step: 1e-4,
+            rotation_step: 1e-3,
+            correction_step: 1e-4,
+            refresh_interval: 0,
+            frequency_slope: 2,
+        };
+        let mut recon = Reconstructor::new(topology, p.clone(), basis, quant).unwrap();
+        let frame = FrameData {
+            rotations: vec![[40, -25, 7]],
+            centroids: vec![[5000, 4000, 300]],
+            coeffs: (0..l * FUNCTIONS).map(|i| (i as i32 % 7) - 3).collect(),
+            corrections: Vec::new(),
+        };
+        let values: Vec<f64> = (0..l * FUNCTIONS)
+            .map(|i| frame.coeffs[i] as f64 * recon.coefficient_step(i / l, i % l))
+            .collect();
+        let trial = recon
+            .trial_positions(&frame.rotations, &values)
+            .unwrap()
+            .to_vec();
+        assert_eq!(recon.next_frame(), 1, "a trial does not advance");
+        assert_eq!(recon.current(), &p[..], "nor change the restored frame");
+        let stepped = recon.step(&frame).unwrap().to_vec();
+        // one component: the step is the trial moved by one translation (the centroid shift)
+        let d: Vec<f64> = (0..3).map(|c| stepped[0][c] - trial[0][c]).collect();
+        let moved = trial
+            .iter()
+            .zip(&stepped)
+            .all(|(a, b)| (0..3).all(|c| (b[c] - a[c] - d[c]).abs() <= 1e-12));
+        assert!(moved, "trial and step differ by more than a translation");
+        assert!(
+            trial.iter().zip(&p).any(|(a, b)| a != b),
+            "the frame deforms"
+        );
+        let short = recon.trial_positions(&frame.rotations, &values[1..]);
+        assert!(matches!(short, Err(DecodeError::BadCount { .. })));
     }
 }

@@ -13,6 +13,7 @@ pub mod pca;
 pub mod polar;
 pub mod projection;
 pub mod rate;
+pub mod refine;
 
 use std::time::Instant;
 
@@ -66,6 +67,11 @@ pub struct EncoderOptions {
     /// "Improvements beyond the paper"). So the default is 0 (a header without the slope)
     /// and rate control tries 1. Within ±8.
     pub frequency_slope: i8,
+    /// Analysis-by-synthesis updates of each frame's coefficients before quantization
+    /// ([`refine`]; default: none, the projection as it is). Measured on dance and cow it does
+    /// not lower STED at equal rate (BENCHMARKS.md "Improvements beyond the paper"), so
+    /// neither the CLI nor rate control uses it.
+    pub refinement: refine::Refinement,
 }
 
 impl Default for EncoderOptions {
@@ -83,6 +89,7 @@ impl Default for EncoderOptions {
             trajectory_components: 0,
             trajectory_step: 1e-3,
             frequency_slope: 0,
+            refinement: refine::Refinement::default(),
         }
     }
 }
@@ -95,6 +102,8 @@ pub struct Timings {
     pub gradients: f64,
     pub projection: f64,
     pub reconstruction: f64,
+    /// Analysis-by-synthesis refinement ([`refine`]).
+    pub refinement: f64,
     pub coding: f64,
     pub total: f64,
 }
@@ -114,6 +123,9 @@ pub struct Encoded {
     pub corrected_vertices: usize,
     /// What each frame 1.. transmits (for inspection and tests).
     pub frames: Vec<FrameData>,
+    /// Edge error ([`refine::edge_error`]) of the unquantized coefficients summed over the
+    /// frames, as projected and as refined (zeros without refinement).
+    pub refinement: [f64; 2],
 }
 
 /// Largest rotation angle (radians) the log map is trusted with; beyond it the triangle's
@@ -318,6 +330,12 @@ pub fn encode_with_basis(
         ..Default::default()
     };
     let mut replaced = 0usize;
+    let mut refined = (0.0f64, 0.0f64);
+    let edge_weights = if opts.refinement.iterations > 0 {
+        sac_decoder::poisson::triangle_weights(recon.base(), &seq.triangles)
+    } else {
+        Vec::new()
+    };
     let mut corrected = 0usize;
     for i in 1..nframes {
         let tg = Instant::now();
@@ -363,6 +381,32 @@ pub fn encode_with_basis(
 
         let tp = Instant::now();
         projector.project(f.as_ref(), &mut r);
+        timings.projection += tp.elapsed().as_secs_f64();
+        if opts.refinement.iterations > 0 {
+            let tf = Instant::now();
+            let reference = recon.reference().to_vec();
+            let problem = refine::Problem {
+                reference: &reference,
+                target: &target,
+                unrotate: &rigid_t,
+                rotations: &rot_q,
+                triangles: &seq.triangles,
+                weights: &edge_weights,
+                functions: f.as_ref(),
+            };
+            let o = refine::refine(
+                &mut recon,
+                &mut projector,
+                &problem,
+                &mut r,
+                opts.refinement,
+            )
+            .map_err(|e| format!("{}: frame {i}: refinement: {e}", seq.name))?;
+            refined.0 += o.error_before;
+            refined.1 += o.error_after;
+            timings.refinement += tf.elapsed().as_secs_f64();
+        }
+        let tp = Instant::now();
         let mut coeffs = Vec::with_capacity(l * FUNCTIONS);
         for t in 0..FUNCTIONS {
             for k in 0..l {
@@ -432,6 +476,7 @@ pub fn encode_with_basis(
         replaced_triangles: replaced,
         corrected_vertices: corrected,
         frames: frames_out,
+        refinement: [refined.0, refined.1],
     })
 }
 
