@@ -157,6 +157,88 @@ fn dead_zone(name: &str, l: usize, dzs: &[f64], steps: &[f32]) {
     }
 }
 
+/// Σ over contexts of (empirical entropy + 10 bits per occupied symbol, the coder's estimate
+/// of a transmitted table entry), bits.
+fn entropy_with_tables(symbols: &[(u32, i64)]) -> (f64, f64) {
+    let mut count: HashMap<(u32, i64), u64> = HashMap::new();
+    let mut total: HashMap<u32, u64> = HashMap::new();
+    for &(c, s) in symbols {
+        *count.entry((c, s)).or_default() += 1;
+        *total.entry(c).or_default() += 1;
+    }
+    let h: f64 = count
+        .iter()
+        .map(|(&(c, _), &k)| k as f64 * (total[&c] as f64 / k as f64).log2())
+        .sum();
+    (h, h + 10.0 * count.len() as f64)
+}
+
+fn contexts(name: &str, step: f32, l: usize) {
+    let seq = load(name);
+    let o = EncoderOptions {
+        bases: l,
+        rotation_step: step,
+        stretch_step: step,
+        ..Default::default()
+    };
+    let enc = encode::encode(&seq, &o, |_, _| {}).expect("encode");
+    let ctx = coefficient_contexts(enc.bases, &default_band_starts(enc.bases));
+    let l = enc.bases;
+    let k = o.refresh_interval as usize;
+    let refresh = |i: usize| k > 0 && i.is_multiple_of(k);
+    // class of a magnitude: 0, 1, 2+ (and 3: nothing known)
+    let class = |q: Option<i32>| q.map_or(3u32, |q| q.unsigned_abs().min(2));
+    let symbols = |temporal: bool, intra: bool| -> Vec<(u32, i64)> {
+        let mut out = Vec::new();
+        for (j, fd) in enc.frames.iter().enumerate() {
+            let i = j + 1;
+            let prev =
+                (i >= 2 && !refresh(i) && !refresh(i - 1)).then(|| &enc.frames[j - 1].coeffs);
+            for (p, &q) in fd.coeffs.iter().enumerate() {
+                let mut c = ctx[p] as u32 * 16;
+                if temporal {
+                    c += class(prev.map(|pv| pv[p]));
+                }
+                if intra {
+                    // the two coefficients decoded just before in the same function
+                    let kk = p % l;
+                    let left = (kk >= 2).then(|| {
+                        (fd.coeffs[p - 1].unsigned_abs() + fd.coeffs[p - 2].unsigned_abs()).min(2)
+                            as i32
+                    });
+                    c += 4 * class(left);
+                }
+                out.push((c, q as i64));
+            }
+        }
+        out
+    };
+    let (h0, t0) = entropy_with_tables(&symbols(false, false));
+    println!(
+        "{name}, l = {l}, step {step:e}: coded coefficient bits {}, tables {} bits",
+        enc.stats.coefficient_bits, enc.stats.table_bits
+    );
+    println!("| contexts | entropy bits | + table estimate | against function × band |");
+    println!("|---|---|---|---|");
+    println!("| function × band | {h0:.0} | {t0:.0} | – |");
+    for (label, t, i) in [
+        ("× previous frame's |q| (0, 1, 2+, none)", true, false),
+        (
+            "× |q| of the two coefficients before (0, 1, 2+, none)",
+            false,
+            true,
+        ),
+        ("× both", true, true),
+    ] {
+        let (h, tt) = entropy_with_tables(&symbols(t, i));
+        println!(
+            "| {label} | {h:.0} | {tt:.0} | {:+.1} % / {:+.1} % |",
+            100.0 * (h / h0 - 1.0),
+            100.0 * (tt / t0 - 1.0)
+        );
+    }
+}
+
 fn refine(name: &str, l: usize, modes: &[String], steps: &[f32]) {
     let seq = load(name);
     let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
@@ -260,6 +342,9 @@ fn main() {
         Some("band-steps") if a.len() == 5 => {
             band_steps(&a[1], a[2].parse().expect("l"), &list(&a[3]), &list(&a[4]))
         }
+        Some("contexts") if a.len() == 4 => {
+            contexts(&a[1], a[2].parse().expect("step"), a[3].parse().expect("l"))
+        }
         Some("refine") if a.len() == 5 => refine(
             &a[1],
             a[2].parse().expect("l"),
@@ -269,7 +354,8 @@ fn main() {
         _ => {
             eprintln!(
                 "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
-                 | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS"
+                 | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS \
+                 | contexts NAME STEP L"
             )
         }
     }
