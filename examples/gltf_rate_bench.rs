@@ -117,7 +117,6 @@ fn main() {
                     exact += 1;
                     continue;
                 }
-                let o = &r.options;
                 let outcome = match r.outcome {
                     Outcome::Met => "met",
                     Outcome::BetterThanRequested => "better",
@@ -126,7 +125,7 @@ fn main() {
                     Outcome::QualitySaturated => "**quality saturated**",
                 };
                 println!(
-                    "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | l={} rot={:.2e} str={:.2e} slope={} refresh={} residual={} trajectory={} | {} | {:.2} |",
+                    "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | {} | {} | {:.2} |",
                     e.clip,
                     e.node,
                     e.codec_vertices,
@@ -138,17 +137,7 @@ fn main() {
                     t.distortion.sted,
                     t.distortion.kg,
                     t.bpvf,
-                    t.bases_used,
-                    o.rotation_step,
-                    o.stretch_step,
-                    o.frequency_slope as f64 / 4.0,
-                    o.refresh_interval,
-                    o.max_error.map_or("off".into(), |e| format!("{e:.4}")),
-                    if o.trajectory_components == 0 {
-                        "off".to_string()
-                    } else {
-                        format!("{}@{:.0e}", o.trajectory_components, o.trajectory_step)
-                    },
+                    t.settings(),
                     r.trials.len(),
                     r.seconds,
                 );

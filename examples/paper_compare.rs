@@ -92,27 +92,17 @@ fn main() {
                 .expect("search");
                 let od = measure(&rc.encoded.bytes);
                 let t = rc.trial();
-                let c = t.config;
                 let st = rc.encoded.stats;
                 let (pb, ob) = (
                     p.bytes.len() as f64 * 8.0 / vf,
                     rc.encoded.bytes.len() as f64 * 8.0 / vf,
                 );
                 println!(
-                "| {name} | {s:e} | {pb:.3} | {:.3} | {:.4} | {} | l={} rot={:.2e} str={:.2e} refresh={} residual={} trajectory={} | {ob:.3} | {:.3} | {:.4} | {:.0} % | {:.4} | {:.4} |",
+                "| {name} | {s:e} | {pb:.3} | {:.3} | {:.4} | {} | {} | {ob:.3} | {:.3} | {:.4} | {:.0} % | {:.4} | {:.4} |",
                 pd.kg,
                 pd.sted,
                 req.name(),
-                t.bases_used,
-                t.step * c.ratio,
-                t.step,
-                c.refresh,
-                c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
-                if c.trajectory == 0 {
-                    "off".to_string()
-                } else {
-                    format!("{}@{:.0e}", c.trajectory, c.trajectory_step)
-                },
+                t.settings(),
                 od.kg,
                 od.sted,
                 100.0 * (1.0 - ob / pb),

@@ -38,7 +38,7 @@ use std::path::PathBuf;
 
 use gltf_sac::encode::{self, refine::Refinement, EncoderOptions};
 use gltf_sac::input::{self, Sequence};
-use gltf_sac::metrics::{distortion_with, StedTopology};
+use gltf_sac::metrics::{distortion_with, Distortion, StedTopology};
 use sac_decoder::stream::{coefficient_contexts, default_band_starts, Decoder};
 
 fn load(name: &str) -> Sequence {
@@ -53,17 +53,8 @@ fn load(name: &str) -> Sequence {
 }
 
 /// Σ −log₂ of each symbol's relative frequency within its context, bits.
-fn entropy(symbols: &[(u16, i64)]) -> f64 {
-    let mut count: HashMap<(u16, i64), u64> = HashMap::new();
-    let mut total: HashMap<u16, u64> = HashMap::new();
-    for &(c, s) in symbols {
-        *count.entry((c, s)).or_default() += 1;
-        *total.entry(c).or_default() += 1;
-    }
-    count
-        .iter()
-        .map(|(&(c, _), &k)| k as f64 * (total[&c] as f64 / k as f64).log2())
-        .sum()
+fn entropy(symbols: &[(u32, i64)]) -> f64 {
+    entropy_with_tables(symbols).0
 }
 
 fn prediction(name: &str, step: f32, l: usize) {
@@ -79,7 +70,7 @@ fn prediction(name: &str, step: f32, l: usize) {
     let k = o.refresh_interval as usize;
     let refresh = |i: usize| k > 0 && i.is_multiple_of(k);
     // frames[j] is frame j + 1; predict from frame j when it is in the same segment
-    let symbols = |rho: f64, only: Option<u16>| -> Vec<(u16, i64)> {
+    let symbols = |rho: f64, only: Option<u16>| -> Vec<(u32, i64)> {
         let mut out = Vec::new();
         for (j, fd) in enc.frames.iter().enumerate() {
             let i = j + 1;
@@ -90,7 +81,7 @@ fn prediction(name: &str, step: f32, l: usize) {
                     continue;
                 }
                 let pred = prev.map_or(0, |pv| (rho * pv[p] as f64).round() as i64);
-                out.push((ctx[p], q as i64 - pred));
+                out.push((ctx[p] as u32, q as i64 - pred));
             }
         }
         out
@@ -124,6 +115,22 @@ fn prediction(name: &str, step: f32, l: usize) {
     );
 }
 
+/// Encode `seq` with `o` on the prepared basis, decode the stream with the decoder and measure it.
+fn encode_and_measure(
+    seq: &Sequence,
+    topo: &StedTopology,
+    basis: &encode::PreparedBasis,
+    o: &EncoderOptions,
+) -> (encode::Encoded, Distortion) {
+    let enc = encode::encode_with_basis(seq, o, Some(basis), |_, _| {}).expect("encode");
+    let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles)
+        .expect("open")
+        .decode_all()
+        .expect("decode");
+    let d = distortion_with(topo, &seq.frames, &frames);
+    (enc, d)
+}
+
 fn dead_zone(name: &str, l: usize, dzs: &[f64], steps: &[f32]) {
     let seq = load(name);
     let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
@@ -140,12 +147,7 @@ fn dead_zone(name: &str, l: usize, dzs: &[f64], steps: &[f32]) {
                 dead_zone: dz,
                 ..Default::default()
             };
-            let enc = encode::encode_with_basis(&seq, &o, Some(&basis), |_, _| {}).expect("encode");
-            let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles)
-                .expect("open")
-                .decode_all()
-                .expect("decode");
-            let d = distortion_with(&topo, &seq.frames, &frames);
+            let (enc, d) = encode_and_measure(&seq, &topo, &basis, &o);
             println!(
                 "| {name} | {} | {dz} | {s:e} | {:.3} | {:.3} | {:.4} |",
                 enc.bases,
@@ -264,12 +266,7 @@ fn refine(name: &str, l: usize, modes: &[String], steps: &[f32]) {
                 refinement: how,
                 ..Default::default()
             };
-            let enc = encode::encode_with_basis(&seq, &o, Some(&basis), |_, _| {}).expect("encode");
-            let frames = Decoder::from_parts(&enc.bytes, &seq.frames[0], &seq.triangles)
-                .expect("open")
-                .decode_all()
-                .expect("decode");
-            let d = distortion_with(&topo, &seq.frames, &frames);
+            let (enc, d) = encode_and_measure(&seq, &topo, &basis, &o);
             let ratio = if how.iterations > 0 {
                 format!("{:.3}", enc.refinement[1] / enc.refinement[0])
             } else {

@@ -87,18 +87,11 @@ fn main() {
                 Outcome::RateTooLow => "**rate too low**",
                 Outcome::QualitySaturated => "**quality saturated**",
             };
-            let c = t.config;
             println!(
-                "| {name} | {} {} | {outcome} | l={} rot={:.2e} str={:.2e} slope={} refresh={} residual={} trajectory={} | {:.3} | {:.3} | {:.4} | {:.4} | {:.1} % | {} | {:.1} | {:.1} |",
+                "| {name} | {} {} | {outcome} | {} | {:.3} | {:.3} | {:.4} | {:.4} | {:.1} % | {} | {:.1} | {:.1} |",
                 req.name(),
                 req.value(),
-                t.bases_used,
-                t.step * c.ratio,
-                t.step,
-                c.slope as f64 / 4.0,
-                c.refresh,
-                c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
-                if c.trajectory == 0 { "off".to_string() } else { format!("{}@{:.0e}", c.trajectory, c.trajectory_step) },
+                t.settings(),
                 t.bpvf,
                 t.distortion.kg,
                 t.distortion.sted,

@@ -135,6 +135,11 @@ struct EncodeArgs {
     /// at the same step.
     #[arg(long, default_value = "0", value_parser = parse_slope)]
     frequency_slope: i8,
+    /// Coarser rigid side information (each component's rotation and centroid per frame):
+    /// their steps may grow to 4^N × the default caps. Pays on assets with many rigid parts at
+    /// coarse settings (at equal STED and KG; the parts' frame-to-frame jitter grows). 0 to 3.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=3))]
+    side_coarseness: u8,
     /// Frames per second stored in the file (default: the cache's rate, else 30). For glTF
     /// input: the sampling rate of clips whose key times are not uniform or sparser than it
     /// (default 30).
@@ -263,6 +268,7 @@ fn encoder_options(a: &EncodeArgs) -> EncoderOptions {
         trajectory_components: a.trajectory_components,
         trajectory_step: a.trajectory_step,
         frequency_slope: a.frequency_slope,
+        side_coarseness: a.side_coarseness,
         ..d
     }
 }
@@ -534,12 +540,13 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
 fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
     let c = &t.config;
     format!(
-        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, frequency slope {}, refresh {}, residual {}, trajectory layer {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
+        "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, frequency slope {}, side coarseness {}, refresh {}, residual {}, trajectory layer {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
         t.bases_used,
         if t.bases_used != c.bases { format!(" (of {})", c.bases) } else { String::new() },
         t.step * c.ratio,
         t.step,
         c.slope as f64 / 4.0,
+        c.side,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
         c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
         if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {:.0e}", c.trajectory, c.trajectory_step) },

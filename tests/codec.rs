@@ -265,6 +265,44 @@ fn several_components_reconstruct_each_in_place() {
 }
 
 #[test]
+fn coarser_side_information_costs_fewer_bits_and_round_trips() {
+    let seq = strips(false);
+    let mut sizes = Vec::new();
+    for c in 0..=3u8 {
+        let enc = encode(
+            &seq,
+            &EncoderOptions {
+                bases: 40,
+                rotation_step: 3.2e-2,
+                stretch_step: 3.2e-2,
+                side_coarseness: c,
+                ..Default::default()
+            },
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(enc.restored, decode(&enc.bytes, &seq), "coarseness {c}");
+        let e = max_rel_error(&seq.frames, &enc.restored);
+        assert!(e < 0.05, "coarseness {c}: max error {e}");
+        sizes.push(enc.stats.side_bits);
+    }
+    // the caps bind at this step (a quarter of it is 8e-3, above 2⁻¹⁰ rad and 2⁻¹² of the
+    // diagonal), so each step of the coarseness (caps × 4) leaves the side information smaller
+    assert!(sizes.windows(2).all(|w| w[0] > w[1]), "{sizes:?}");
+    let e = encode(
+        &seq,
+        &EncoderOptions {
+            side_coarseness: 4,
+            ..Default::default()
+        },
+        |_, _| {},
+    )
+    .err()
+    .expect("coarseness 4 is refused");
+    assert!(e.contains("coarseness"), "{e}");
+}
+
+#[test]
 fn a_degenerate_triangle_gives_finite_output() {
     let seq = strips(true);
     let enc = encode(

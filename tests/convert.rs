@@ -1010,6 +1010,11 @@ fn rate_control_lands_each_stream_in_its_band() {
             assert_eq!(x["request"]["maxSted"], json!(sted), "{x}");
             assert_eq!(x["outcome"], json!("met"));
             assert_eq!(x["achieved"]["sted"].as_f64(), Some(d.sted));
+            assert_eq!(
+                x["settings"]["sideCoarseness"],
+                json!(rate.trial().config.side),
+                "{x}"
+            );
             let o = rate_options_from_extras(&clip.extras, &opts.encoder).expect("settings");
             let again =
                 gltf_sac::encode::encode(&stream_sequence(&c.plan, k), &o, |_, _| {}).unwrap();

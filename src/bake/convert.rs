@@ -530,6 +530,7 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
             "trajectoryComponents": o.trajectory_components,
             "trajectoryStep": o.trajectory_step,
             "frequencySlope": o.frequency_slope as f64 / 4.0,
+            "sideCoarseness": o.side_coarseness,
         },
         "trials": r.trials.len(),
     })
@@ -554,6 +555,11 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
         frequency_slope: match s.get("frequencySlope") {
             None => 0,
             Some(v) => (v.as_f64()? * 4.0).round() as i8,
+        },
+        // absent before session 6: the default caps
+        side_coarseness: match s.get("sideCoarseness") {
+            None => 0,
+            Some(v) => u8::try_from(v.as_u64()?).ok()?,
         },
         ..base.clone()
     })

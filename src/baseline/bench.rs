@@ -9,6 +9,7 @@
 use super::gltfpack::Gltfpack;
 use super::shape_pca::ShapePca;
 use super::trajectory_pca::TrajectoryPca;
+use crate::encode::rate::{self, Request, SearchOptions};
 use crate::encode::{encode, EncoderOptions};
 use crate::input::Sequence;
 use crate::metrics::{self, StedTopology};
@@ -76,6 +77,9 @@ pub struct Grid {
     /// step as a fraction of the diagonal), other options at their defaults; with a trajectory
     /// layer the per-vertex residual layer is off.
     pub sac: Vec<(usize, f32, usize, f64)>,
+    /// SAC again, as a user gets it: what rate control ([`rate::search`], CLI defaults)
+    /// chooses for each of these requests, decoded and measured like every other point.
+    pub sac_requests: Vec<Request>,
     /// PCA component counts (cut to what each layout allows).
     pub shape_k: Vec<usize>,
     pub trajectory_k: Vec<usize>,
@@ -114,6 +118,14 @@ impl Grid {
                 .chain(fine)
                 .chain(trajectory)
                 .collect(),
+            // the issue #5 targets' distortions, and STED 0.05 so that a sequence whose
+            // cheapest point is already below 0.04 still gets a bracket there
+            sac_requests: vec![
+                Request::MaxSted(0.05),
+                Request::MaxSted(0.04),
+                Request::MaxSted(0.02),
+                Request::MaxKg(1.0),
+            ],
             shape_k: vec![4, 8, 16, 32, 64, 128],
             trajectory_k: vec![2, 4, 8, 16, 32, 64, 128],
             pca_steps: vec![4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4, 6e-5],
@@ -129,6 +141,7 @@ impl Grid {
                 (50, 5e-4, 0, 0.0),
                 (50, 2e-3, 4, 1e-3),
             ],
+            sac_requests: Vec::new(),
             shape_k: vec![4, 16],
             trajectory_k: vec![4, 16],
             pca_steps: vec![2e-3, 2.5e-4],
@@ -192,6 +205,34 @@ pub fn sweep(
             },
             bits,
             &enc.restored,
+            t,
+        );
+    }
+    for &req in &grid.sac_requests {
+        let t = Instant::now();
+        let rc = rate::search(
+            seq,
+            req,
+            &EncoderOptions::default(),
+            &SearchOptions::for_request(&req),
+            |_| {},
+        )?;
+        // measured on the decoder's output like the other points (the search's own figures
+        // come from the encoder's restored frames, which rate_bench shows are the same)
+        let decoded =
+            sac_decoder::stream::Decoder::from_parts(&rc.encoded.bytes, &frames[0], &seq.triangles)
+                .and_then(|mut d| d.decode_all())
+                .map_err(|e| format!("{}: rate-controlled stream: {e}", seq.name))?;
+        push(
+            Codec::Sac,
+            format!(
+                "rate control {} {}: {}",
+                req.name(),
+                req.value(),
+                rc.trial().settings()
+            ),
+            rc.encoded.bytes.len() as u64 * 8,
+            &decoded,
             t,
         );
     }

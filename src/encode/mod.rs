@@ -72,6 +72,13 @@ pub struct EncoderOptions {
     /// not lower STED at equal rate (BENCHMARKS.md "Improvements beyond the paper"), so
     /// neither the CLI nor rate control uses it.
     pub refinement: refine::Refinement,
+    /// Coarseness of the rigid side information (per-component rotations and centroids):
+    /// their steps are a quarter of the coefficient steps, capped at 4^c × 2⁻¹⁰ rad and
+    /// 4^c × 2⁻¹² of the diagonal. Many rigid parts (chicken-crossing's 41 components) make
+    /// the side information half the stream at the default caps; c = 1 takes 10 % off
+    /// chicken's stream at step 8e-3 at equal KG and STED (its temporal part STED_t rises,
+    /// 0.20 → 0.25, the parts' jitter). Within [0, 3]; rate control tries 1.
+    pub side_coarseness: u8,
 }
 
 impl Default for EncoderOptions {
@@ -90,6 +97,7 @@ impl Default for EncoderOptions {
             trajectory_step: 1e-3,
             frequency_slope: 0,
             refinement: refine::Refinement::default(),
+            side_coarseness: 0,
         }
     }
 }
@@ -127,6 +135,9 @@ pub struct Encoded {
     /// frames, as projected and as refined (zeros without refinement).
     pub refinement: [f64; 2],
 }
+
+/// Largest [`EncoderOptions::side_coarseness`]: caps up to 2⁻⁴ rad and 2⁻⁶ of the diagonal.
+pub const MAX_SIDE_COARSENESS: u8 = 3;
 
 /// Largest rotation angle (radians) the log map is trusted with; beyond it the triangle's
 /// value is replaced by its neighbours', since near π the log map wraps.
@@ -213,6 +224,12 @@ pub fn encode_with_basis(
             opts.trajectory_step
         ));
     }
+    if opts.side_coarseness > MAX_SIDE_COARSENESS {
+        return Err(format!(
+            "side-information coarseness {} must be at most {MAX_SIDE_COARSENESS}",
+            opts.side_coarseness
+        ));
+    }
     for s in [opts.rotation_step, opts.stretch_step] {
         if !(s.is_finite() && s > 0.0) {
             return Err(format!("quantization step {s} must be positive"));
@@ -265,6 +282,7 @@ pub fn encode_with_basis(
 
     let ts = Instant::now();
     let diag = crate::metrics::bbox_diagonal(&seq.frames[0]);
+    let side_cap = 4f64.powi(opts.side_coarseness as i32);
     let quant = Quantization {
         steps: [
             opts.rotation_step,
@@ -282,10 +300,11 @@ pub fn encode_with_basis(
         // the rotation's up in the next frame, so it needs only a quarter of the coefficients'
         // precision (within 2⁻¹⁶…2⁻¹² of the diagonal, 2⁻¹⁴…2⁻¹⁰ rad): chicken-crossing's 41
         // components cost 1.12 bpvf at the finest steps and 0.81 at these, at equal KG and STED
+        // (upper caps ×4 per step of side_coarseness)
         translation_step: (diag
-            * (opts.stretch_step as f64 / 4.0).clamp(1.0 / 65536.0, 1.0 / 4096.0))
+            * (opts.stretch_step as f64 / 4.0).clamp(1.0 / 65536.0, side_cap / 4096.0))
         .max(f32::MIN_POSITIVE as f64) as f32,
-        rotation_step: (opts.rotation_step / 4.0).clamp(1.0 / 16384.0, 1.0 / 1024.0),
+        rotation_step: (opts.rotation_step / 4.0).clamp(1.0 / 16384.0, side_cap as f32 / 1024.0),
         // fine enough that a corrected vertex lands well inside the bound
         correction_step: (diag * (1.0f64 / 4096.0).min(opts.max_error.unwrap_or(1.0) / 4.0))
             .max(f32::MIN_POSITIVE as f64) as f32,

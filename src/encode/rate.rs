@@ -23,8 +23,8 @@
 //!    ends;
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
 //!    step: refresh interval, trajectory residual components (with the per-vertex residual
-//!    layer off), residual threshold, l, step ratio, frequency slope of the steps. The
-//!    candidates of one stage
+//!    layer off), residual threshold, l, step ratio, frequency slope of the steps,
+//!    coarseness of the rigid side information. The candidates of one stage
 //!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
@@ -123,6 +123,8 @@ pub struct Config {
     /// Frequency slope of the coefficient steps, quarters
     /// ([`EncoderOptions::frequency_slope`]).
     pub slope: i8,
+    /// Coarseness of the rigid side information ([`EncoderOptions::side_coarseness`]).
+    pub side: u8,
 }
 
 /// One trial encode and its measured figures.
@@ -142,6 +144,29 @@ pub struct Trial {
 }
 
 impl Trial {
+    /// Its settings on one line, as the benchmark tables print them:
+    /// `l=… rot=… str=… slope=… side=… refresh=… residual=… trajectory=…` (l as used, the two
+    /// steps, α, the side-information coarseness, the refresh interval, the residual threshold as a fraction of the diagonal, the
+    /// trajectory layer as components@step).
+    pub fn settings(&self) -> String {
+        let c = &self.config;
+        format!(
+            "l={} rot={:.2e} str={:.2e} slope={} side={} refresh={} residual={} trajectory={}",
+            self.bases_used,
+            self.step * c.ratio,
+            self.step,
+            c.slope as f64 / 4.0,
+            c.side,
+            c.refresh,
+            c.max_error.map_or("off".into(), |e| format!("{e:.4}")),
+            if c.trajectory == 0 {
+                "off".to_string()
+            } else {
+                format!("{}@{:.0e}", c.trajectory, c.trajectory_step)
+            }
+        )
+    }
+
     /// The encoder options of this trial on top of `base`.
     pub fn options(&self, base: &EncoderOptions) -> EncoderOptions {
         EncoderOptions {
@@ -153,6 +178,7 @@ impl Trial {
             trajectory_components: self.config.trajectory,
             trajectory_step: self.config.trajectory_step,
             frequency_slope: self.config.slope,
+            side_coarseness: self.config.side,
             ..base.clone()
         }
     }
@@ -205,6 +231,8 @@ pub struct SearchOptions {
     pub trajectory: Vec<(usize, f64)>,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
+    /// Candidate side-information coarsenesses beside the caller's.
+    pub side: Vec<u8>,
     /// Finest residual threshold a quality request may escalate to (fraction of the
     /// diagonal): below it the layer codes nearly every vertex, a position codec, not SAC.
     pub min_residual: f64,
@@ -249,6 +277,7 @@ impl Default for SearchOptions {
             ratios: vec![2.0, 0.5],
             trajectory: vec![(8, 1e-3), (16, 1e-3)],
             slopes: vec![1],
+            side: vec![1],
             min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
             scoring: None,
@@ -460,10 +489,11 @@ fn search_once(
         trajectory: base.trajectory_components,
         trajectory_step: base.trajectory_step,
         slope: base.frequency_slope,
+        side: base.side_coarseness,
     };
     let mut best = s.solve(start, opts.start_step)?;
     // coordinate descent: each setting in turn, the others at the incumbent's
-    let stages: [Vec<Config>; 6] = [
+    let stages: [Vec<Config>; 7] = [
         opts.refresh
             .iter()
             .map(|&r| Config {
@@ -502,6 +532,10 @@ fn search_once(
             .iter()
             .map(|&e| Config { slope: e, ..start })
             .collect(),
+        opts.side
+            .iter()
+            .map(|&c| Config { side: c, ..start })
+            .collect(),
     ];
     for (k, stage) in stages.iter().enumerate() {
         // apply only this stage's setting on top of the incumbent
@@ -533,8 +567,12 @@ fn search_once(
                     ratio: cand.ratio,
                     ..inc
                 },
-                _ => Config {
+                5 => Config {
                     slope: cand.slope,
+                    ..inc
+                },
+                _ => Config {
+                    side: cand.side,
                     ..inc
                 },
             };
