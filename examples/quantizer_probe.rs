@@ -57,25 +57,35 @@ fn entropy(symbols: &[(u32, i64)]) -> f64 {
     entropy_with_tables(symbols).0
 }
 
-fn prediction(name: &str, step: f32, l: usize) {
-    let seq = load(name);
+/// A clip coded at the defaults with l = `l` and both steps `step`, and the coder's context of
+/// each coefficient (function × band).
+fn coded_clip(name: &str, step: f32, l: usize) -> (encode::Encoded, Vec<u16>) {
     let o = EncoderOptions {
         bases: l,
         rotation_step: step,
         stretch_step: step,
         ..Default::default()
     };
-    let enc = encode::encode(&seq, &o, |_, _| {}).expect("encode");
+    let enc = encode::encode(&load(name), &o, |_, _| {}).expect("encode");
     let ctx = coefficient_contexts(enc.bases, &default_band_starts(enc.bases));
-    let k = o.refresh_interval as usize;
+    (enc, ctx)
+}
+
+/// The quantized coefficients of the frame before `frames[j]` (frame j + 1) when both are in
+/// one segment (refresh frames start one), else None.
+fn previous_in_segment(enc: &encode::Encoded, j: usize) -> Option<&[i32]> {
+    let k = EncoderOptions::default().refresh_interval as usize;
     let refresh = |i: usize| k > 0 && i.is_multiple_of(k);
-    // frames[j] is frame j + 1; predict from frame j when it is in the same segment
+    let i = j + 1;
+    (i >= 2 && !refresh(i) && !refresh(i - 1)).then(|| enc.frames[j - 1].coeffs.as_slice())
+}
+
+fn prediction(name: &str, step: f32, l: usize) {
+    let (enc, ctx) = coded_clip(name, step, l);
     let symbols = |rho: f64, only: Option<u16>| -> Vec<(u32, i64)> {
         let mut out = Vec::new();
         for (j, fd) in enc.frames.iter().enumerate() {
-            let i = j + 1;
-            let prev =
-                (i >= 2 && !refresh(i) && !refresh(i - 1)).then(|| &enc.frames[j - 1].coeffs);
+            let prev = previous_in_segment(&enc, j);
             for (p, &q) in fd.coeffs.iter().enumerate() {
                 if only.is_some_and(|c| c != ctx[p]) {
                     continue;
@@ -176,26 +186,14 @@ fn entropy_with_tables(symbols: &[(u32, i64)]) -> (f64, f64) {
 }
 
 fn contexts(name: &str, step: f32, l: usize) {
-    let seq = load(name);
-    let o = EncoderOptions {
-        bases: l,
-        rotation_step: step,
-        stretch_step: step,
-        ..Default::default()
-    };
-    let enc = encode::encode(&seq, &o, |_, _| {}).expect("encode");
-    let ctx = coefficient_contexts(enc.bases, &default_band_starts(enc.bases));
+    let (enc, ctx) = coded_clip(name, step, l);
     let l = enc.bases;
-    let k = o.refresh_interval as usize;
-    let refresh = |i: usize| k > 0 && i.is_multiple_of(k);
     // class of a magnitude: 0, 1, 2+ (and 3: nothing known)
     let class = |q: Option<i32>| q.map_or(3u32, |q| q.unsigned_abs().min(2));
     let symbols = |temporal: bool, intra: bool| -> Vec<(u32, i64)> {
         let mut out = Vec::new();
         for (j, fd) in enc.frames.iter().enumerate() {
-            let i = j + 1;
-            let prev =
-                (i >= 2 && !refresh(i) && !refresh(i - 1)).then(|| &enc.frames[j - 1].coeffs);
+            let prev = previous_in_segment(&enc, j);
             for (p, &q) in fd.coeffs.iter().enumerate() {
                 let mut c = ctx[p] as u32 * 16;
                 if temporal {

@@ -65,6 +65,24 @@ fn coefficient_step(quant: &Quantization, scale: f64, weights: &[f64], t: usize,
     quant.steps[t] as f64 * scale * weights[k]
 }
 
+/// The synthesis terms (k, value) of each function from `value(t, k)` (stream units), k < l:
+/// only the non-zero values coarse quantization leaves become terms, rounded to f32.
+fn fill_terms(
+    terms: &mut [Vec<(u32, f32)>; FUNCTIONS],
+    l: usize,
+    value: impl Fn(usize, usize) -> f64,
+) {
+    for (t, terms) in terms.iter_mut().enumerate() {
+        terms.clear();
+        for k in 0..l {
+            let v = value(t, k);
+            if v != 0.0 {
+                terms.push((k as u32, v as f32));
+            }
+        }
+    }
+}
+
 /// Everything one frame transmits, as integers.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FrameData {
@@ -381,17 +399,12 @@ impl Reconstructor {
                 limit: (l * FUNCTIONS) as u64,
             });
         }
-        // only the non-zero coefficients coarse quantization leaves become terms
         let (quant, scale, weights) = (&self.quant, self.scale, &self.weights);
-        for (t, terms) in self.terms.iter_mut().enumerate() {
-            terms.clear();
-            for (k, &q) in frame.coeffs[t * l..(t + 1) * l].iter().enumerate() {
-                if q != 0 {
-                    let step = coefficient_step(quant, scale, weights, t, k);
-                    terms.push((k as u32, (q as f64 * step) as f32));
-                }
-            }
-        }
+        let coeffs = &frame.coeffs;
+        fill_terms(&mut self.terms, l, |t, k| match coeffs[t * l + k] {
+            0 => 0.0,
+            q => q as f64 * coefficient_step(quant, scale, weights, t, k),
+        });
         self.run_synthesis();
         Ok(&self.vertex_functions)
     }
@@ -483,14 +496,7 @@ impl Reconstructor {
                 limit: (l * FUNCTIONS) as u64,
             });
         }
-        for (t, terms) in self.terms.iter_mut().enumerate() {
-            terms.clear();
-            for (k, &v) in values[t * l..(t + 1) * l].iter().enumerate() {
-                if v != 0.0 {
-                    terms.push((k as u32, v as f32));
-                }
-            }
-        }
+        fill_terms(&mut self.terms, l, |t, k| values[t * l + k]);
         self.run_synthesis();
         self.triangle_gradients(rotations);
         self.solve_gradients();
