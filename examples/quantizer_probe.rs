@@ -319,6 +319,135 @@ fn band_steps(name: &str, l: usize, alphas: &[f64], steps: &[f32]) {
     }
 }
 
+/// `side NAME STEP L SIDE REFRESH`: the rigid side information's entropy as coded (each value
+/// against its temporal prediction) and when each component's temporal residual is further
+/// predicted by another component's of the same frame (the reference chosen per component for
+/// the clip, among the components coded before it), and by the component-wise median of the
+/// ones before it.
+fn side(name: &str, step: f32, l: usize, coarseness: u8, refresh: u32) {
+    let o = EncoderOptions {
+        bases: l,
+        rotation_step: step,
+        stretch_step: step,
+        side_coarseness: coarseness,
+        refresh_interval: refresh,
+        max_error: None,
+        ..Default::default()
+    };
+    let enc = encode::encode(&load(name), &o, |_, _| {}).expect("encode");
+    let starts = sac_decoder::stream::segment_starts(enc.frames.len() + 1, refresh);
+    // per frame: (rotation residuals, centroid residuals), component-major, 3 per component
+    let mut res: Vec<(Vec<i32>, Vec<i32>)> = Vec::new();
+    for (s, &first) in starts.iter().enumerate() {
+        let end = starts.get(s + 1).copied().unwrap_or(enc.frames.len() + 1);
+        let seg = &enc.frames[first - 1..end - 1];
+        for (j, fd) in seg.iter().enumerate() {
+            let last = j.checked_sub(1).map(|k| &seg[k]);
+            let before = j.checked_sub(2).map(|k| &seg[k]);
+            res.push(sac_decoder::stream::temporal_residuals(fd, last, before));
+        }
+    }
+    let comps = enc.frames[0].rotations.len();
+    let pick = |r: &(Vec<i32>, Vec<i32>), g: usize| -> Vec<i32> {
+        if g == 0 {
+            r.0.clone()
+        } else {
+            r.1.clone()
+        }
+    };
+    for (g, what) in ["rotations", "centroids"].iter().enumerate() {
+        let plain: Vec<(u32, i64)> = res
+            .iter()
+            .flat_map(|r| pick(r, g).into_iter().map(|x| (0u32, x as i64)))
+            .collect();
+        // reference of component c: the earlier component whose residuals differ least (L1)
+        let cost = |c: usize, p: Option<usize>| -> i64 {
+            res.iter()
+                .map(|r| {
+                    let v = pick(r, g);
+                    (0..3)
+                        .map(|d| (v[3 * c + d] as i64 - p.map_or(0, |p| v[3 * p + d] as i64)).abs())
+                        .sum::<i64>()
+                })
+                .sum()
+        };
+        let refs: Vec<Option<usize>> = (0..comps)
+            .map(|c| {
+                (0..c)
+                    .map(Some)
+                    .chain([None])
+                    .min_by_key(|&p| cost(c, p))
+                    .unwrap()
+            })
+            .collect();
+        let referenced: Vec<(u32, i64)> = res
+            .iter()
+            .flat_map(|r| {
+                let v = pick(r, g);
+                (0..3 * comps)
+                    .map(|i| {
+                        let p = refs[i / 3].map_or(0, |p| v[3 * p + i % 3]);
+                        (0u32, v[i] as i64 - p as i64)
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let median: Vec<(u32, i64)> = res
+            .iter()
+            .flat_map(|r| {
+                let v = pick(r, g);
+                (0..3 * comps)
+                    .map(|i| {
+                        let (c, d) = (i / 3, i % 3);
+                        let mut before: Vec<i32> = (0..c).map(|p| v[3 * p + d]).collect();
+                        before.sort_unstable();
+                        let m = before.get(before.len() / 2).copied().unwrap_or(0);
+                        (0u32, v[i] as i64 - m as i64)
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        // context: magnitude class of the same value's residual in the frame before (0, 1,
+        // 2–3, 4–7, 8+; 5 for a segment's first frame), with and without the reference
+        let class = |x: i64| (64 - x.unsigned_abs().leading_zeros()).min(4);
+        let with_context = |sym: &[(u32, i64)]| -> Vec<(u32, i64)> {
+            let per = 3 * comps;
+            sym.iter()
+                .enumerate()
+                .map(|(i, &(_, x))| {
+                    let c = if i >= per { class(sym[i - per].1) } else { 5 };
+                    (c, x)
+                })
+                .collect()
+        };
+        let (hc0, hc1) = (
+            entropy_with_tables(&with_context(&plain)),
+            entropy_with_tables(&with_context(&referenced)),
+        );
+        println!(
+            "  with previous-magnitude contexts: {:.2} bits each ({:.2} with tables at 10 bits an entry); with the reference too {:.2} ({:.2})",
+            hc0.0 / plain.len() as f64,
+            hc0.1 / plain.len() as f64,
+            hc1.0 / plain.len() as f64,
+            hc1.1 / plain.len() as f64
+        );
+        let n = plain.len() as f64;
+        let (h0, h1, h2) = (entropy(&plain), entropy(&referenced), entropy(&median));
+        println!(
+            "{name} {what}: {} values, {:.2} bits each as coded; {:.2} with a reference component ({} of {comps} referenced); {:.2} against the median of the earlier ones",
+            plain.len(),
+            h0 / n,
+            h1 / n,
+            refs.iter().filter(|r| r.is_some()).count(),
+            h2 / n
+        );
+    }
+    println!(
+        "side bits coded: {} of {} stream bits",
+        enc.stats.side_bits, enc.stats.stream_bits
+    );
+}
+
 fn list<T: std::str::FromStr>(s: &str) -> Vec<T> {
     s.split(',')
         .map(|x| x.parse().unwrap_or_else(|_| panic!("{x}: not a number")))
@@ -340,6 +469,13 @@ fn main() {
         Some("contexts") if a.len() == 4 => {
             contexts(&a[1], a[2].parse().expect("step"), a[3].parse().expect("l"))
         }
+        Some("side") if a.len() == 6 => side(
+            &a[1],
+            a[2].parse().expect("step"),
+            a[3].parse().expect("l"),
+            a[4].parse().expect("side coarseness"),
+            a[5].parse().expect("refresh interval"),
+        ),
         Some("refine") if a.len() == 5 => refine(
             &a[1],
             a[2].parse().expect("l"),

@@ -276,6 +276,8 @@ fn coarser_side_information_costs_fewer_bits_and_round_trips() {
                 rotation_step: 3.2e-2,
                 stretch_step: 3.2e-2,
                 side_coarseness: c,
+                // the strips move alike: with references their side bits bottom out early
+                rigid_references: false,
                 ..Default::default()
             },
             |_, _| {},
@@ -300,6 +302,58 @@ fn coarser_side_information_costs_fewer_bits_and_round_trips() {
     .err()
     .expect("coarseness 4 is refused");
     assert!(e.contains("coarseness"), "{e}");
+}
+
+#[test]
+fn rigid_references_code_parts_that_move_together_in_fewer_bits_losslessly() {
+    // the two strips bend alike: the second's rigid residuals equal the first's
+    let seq = strips(false);
+    let run = |rigid_references: bool| {
+        encode(
+            &seq,
+            &EncoderOptions {
+                bases: 40,
+                rigid_references,
+                ..Default::default()
+            },
+            |_, _| {},
+        )
+        .unwrap()
+    };
+    let (with, without) = (run(true), run(false));
+    let refs = |bytes: &[u8]| {
+        let mut r = sac_decoder::bitstream::Reader::new(bytes);
+        sac_decoder::stream::StreamHeader::read(&mut r)
+            .unwrap()
+            .rigid_references
+    };
+    assert_eq!(refs(&with.bytes), vec![[0, 0], [1, 1]]);
+    assert!(refs(&without.bytes).is_empty());
+    // lossless: the same frames, decoded from both
+    assert_eq!(with.restored, without.restored);
+    assert_eq!(with.restored, decode(&with.bytes, &seq));
+    assert_eq!(without.restored, decode(&without.bytes, &seq));
+    println!(
+        "two strips: side bits {} with references, {} without",
+        with.stats.side_bits, without.stats.side_bits
+    );
+    assert!(with.stats.side_bits < without.stats.side_bits);
+    // one component: nothing to refer to, the same bytes either way
+    let one = twist();
+    let bytes = |rigid_references: bool| {
+        encode(
+            &one,
+            &EncoderOptions {
+                bases: 40,
+                rigid_references,
+                ..Default::default()
+            },
+            |_, _| {},
+        )
+        .unwrap()
+        .bytes
+    };
+    assert_eq!(bytes(true), bytes(false));
 }
 
 #[test]

@@ -265,10 +265,10 @@ fn wrong_magic_version_and_flags() {
         );
     }
     let mut b = clip(BasisMode::Derived).to_vec();
-    b[6..8].copy_from_slice(&0x8u16.to_le_bytes());
+    b[6..8].copy_from_slice(&0x10u16.to_le_bytes());
     names(
         &assert_kind!(open_err(&b), DecodeError::BadValue { what: "flags", .. }),
-        "0x8",
+        "0x10",
     );
     let mut b = clip(BasisMode::Derived).to_vec();
     b[23] = 8; // function count
@@ -1379,4 +1379,77 @@ fn a_bad_frequency_slope() {
         .expect("opens")
         .decode_all()
         .expect("a different slope is only other frames, not an error");
+}
+
+#[test]
+fn bad_rigid_references() {
+    // the grid is one component: a single "no reference" entry is a valid (useless) header
+    let b = edit_header(BasisMode::Derived, |h| h.rigid_references = vec![[0, 0]]);
+    let flags = u16::from_le_bytes([b[6], b[7]]);
+    assert_eq!(flags & 8, 8, "references set flags bit 3");
+    Decoder::from_parts(&b, &mesh().0, &mesh().1)
+        .expect("opens")
+        .decode_all()
+        .expect("a reference-free entry changes nothing");
+    // one entry per component: two for a one-component mesh is refused at open
+    let b = edit_header(BasisMode::Derived, |h| h.rigid_references = vec![[0, 0]; 2]);
+    names(
+        &assert_kind!(open_err(&b), DecodeError::BadCount { .. }),
+        "rigid references",
+    );
+    // a component may refer only to an earlier one, at most MAX_REFERENCE_DISTANCE back
+    for refs in [vec![[1, 0]], vec![[0, 0], [0, 3]]] {
+        let b = edit_header(BasisMode::Derived, |h| h.rigid_references = refs.clone());
+        names(
+            &assert_kind!(
+                open_err(&b),
+                DecodeError::BadValue {
+                    what: "rigid reference",
+                    ..
+                }
+            ),
+            "component",
+        );
+    }
+    // more components than the grid's vertices: read the header of a larger (claimed) mesh
+    let mut far = vec![[0u32, 0]; 70];
+    far[69] = [1, 0];
+    let b = edit_header(BasisMode::Derived, |h| {
+        h.vertex_count = 100;
+        h.rigid_references = far;
+    });
+    let e = StreamHeader::read(&mut Reader::new(&b)).expect_err("69 components back");
+    names(
+        &assert_kind!(
+            e,
+            DecodeError::BadValue {
+                what: "rigid reference",
+                ..
+            }
+        ),
+        "component 69 refers to 1",
+    );
+    let b = edit_header(BasisMode::Derived, |h| {
+        h.rigid_references = vec![[0, 0]; 21]
+    });
+    assert_kind!(
+        open_err(&b),
+        DecodeError::BadCount {
+            what: "rigid reference count",
+            ..
+        }
+    );
+    // the flag set without the list: the segment count is read as the reference count and
+    // the list runs into the segments, or the count exceeds the vertices
+    let bytes = clip(BasisMode::Derived);
+    let mut b = bytes.to_vec();
+    let flags = u16::from_le_bytes([b[6], b[7]]) | 8;
+    b[6..8].copy_from_slice(&flags.to_le_bytes());
+    Decoder::from_parts(&b, &mesh().0, &mesh().1)
+        .err()
+        .expect("a flag without its list is refused");
+    // truncated inside the list
+    let b = edit_header(BasisMode::Derived, |h| h.rigid_references = vec![[0, 0]]);
+    let (_, end) = header(&b);
+    assert_kind!(open_err(&b[..end - 1]), DecodeError::Truncated { .. });
 }

@@ -18,6 +18,12 @@ const FLAG_TRAJECTORY: u16 = 2;
 /// The header holds a frequency slope of the coefficient steps (an i8 after the correction
 /// step; [`Quantization::frequency_slope`]); without it the slope is 0.
 const FLAG_FREQUENCY_SLOPE: u16 = 4;
+/// Per-component references of the rigid side information follow the tables
+/// ([`StreamHeader::rigid_references`]).
+const FLAG_RIGID_REFERENCES: u16 = 8;
+/// Farthest back (in component index) a rigid reference may point: bounds the encoder's
+/// search, and keeps the references cheap varints.
+pub const MAX_REFERENCE_DISTANCE: usize = 64;
 /// Limits that keep a hostile header from asking for absurd work.
 pub const MAX_BASES: u32 = 4096;
 pub const MAX_FRAMES: u32 = 1 << 20;
@@ -88,6 +94,11 @@ pub struct StreamHeader {
     pub tables: Vec<Vec<u32>>,
     /// A trajectory residual layer (u32 length, then its bytes) follows the segments.
     pub trajectory_residual: bool,
+    /// Empty, or per connected component c its references [rotation, centroid]: 0 for none,
+    /// else p + 1 for an earlier component p (c − [`MAX_REFERENCE_DISTANCE`] ≤ p < c), whose
+    /// temporal residual of the same frame and axis the component's own is coded against
+    /// (parts that move together have nearly equal residuals; [`rigid_residuals`]).
+    pub rigid_references: Vec<[u32; 2]>,
 }
 
 impl StreamHeader {
@@ -116,6 +127,9 @@ impl StreamHeader {
         }
         if self.quant.frequency_slope != 0 {
             flags |= FLAG_FREQUENCY_SLOPE;
+        }
+        if !self.rigid_references.is_empty() {
+            flags |= FLAG_RIGID_REFERENCES;
         }
         w.u16(flags);
         w.u32(self.vertex_count);
@@ -150,6 +164,14 @@ impl StreamHeader {
                 w.varint(c);
             }
         }
+        if !self.rigid_references.is_empty() {
+            w.varint(self.rigid_references.len() as u32);
+            for g in 0..2 {
+                for r in &self.rigid_references {
+                    w.varint(r[g]);
+                }
+            }
+        }
     }
 
     pub fn read(r: &mut Reader) -> Result<StreamHeader, DecodeError> {
@@ -161,7 +183,8 @@ impl StreamHeader {
             return Err(DecodeError::UnsupportedVersion(version));
         }
         let flags = r.u16("flags")?;
-        if flags & !(FLAG_EMBEDDED | FLAG_TRAJECTORY | FLAG_FREQUENCY_SLOPE) != 0 {
+        let known = FLAG_EMBEDDED | FLAG_TRAJECTORY | FLAG_FREQUENCY_SLOPE | FLAG_RIGID_REFERENCES;
+        if flags & !known != 0 {
             return Err(DecodeError::BadValue {
                 what: "flags",
                 detail: format!("unknown bits {flags:#x}"),
@@ -276,6 +299,33 @@ impl StreamHeader {
             }
             tables.push(t);
         }
+        let mut rigid_references = Vec::new();
+        if flags & FLAG_RIGID_REFERENCES != 0 {
+            // each component has at least one vertex, so more components than vertices is bad
+            let c = r.varint("rigid reference count")? as usize;
+            if c == 0 || c > vertex_count as usize {
+                return Err(DecodeError::BadCount {
+                    what: "rigid reference count",
+                    value: c as u64,
+                    limit: vertex_count as u64,
+                });
+            }
+            rigid_references = vec![[0u32; 2]; c];
+            for g in 0..2 {
+                for (i, slot) in rigid_references.iter_mut().enumerate() {
+                    let v = r.varint("rigid reference")?;
+                    if v as usize > i || (v > 0 && i - (v as usize - 1) > MAX_REFERENCE_DISTANCE) {
+                        return Err(DecodeError::BadValue {
+                            what: "rigid reference",
+                            detail: format!(
+                                "component {i} refers to {v} (0, or an earlier component + 1 at most {MAX_REFERENCE_DISTANCE} back)"
+                            ),
+                        });
+                    }
+                    slot[g] = v;
+                }
+            }
+        }
         Ok(StreamHeader {
             vertex_count,
             triangle_count,
@@ -295,6 +345,7 @@ impl StreamHeader {
             embedded_basis,
             trajectory_residual: flags & FLAG_TRAJECTORY != 0,
             tables,
+            rigid_references,
         })
     }
 }
@@ -372,8 +423,33 @@ pub fn rigid_prediction(last: Option<i32>, before: Option<i32>, centroid: bool) 
 }
 
 /// The symbols a frame's rigid side information is coded as: per component c and axis d the
-/// rotation ρ_c minus its prediction, then the same for the centroids.
+/// rotation ρ_c minus its prediction (its temporal residual), less the temporal residual of
+/// its reference component when it has one (`references`, empty for none:
+/// [`StreamHeader::rigid_references`]); then the same for the centroids.
 pub fn rigid_residuals(
+    frame: &FrameData,
+    last: Option<&FrameData>,
+    before: Option<&FrameData>,
+    references: &[[u32; 2]],
+) -> (Vec<i32>, Vec<i32>) {
+    let (mut rot, mut cen) = temporal_residuals(frame, last, before);
+    for (g, v) in [&mut rot, &mut cen].into_iter().enumerate() {
+        // descending, so each reference's residual is still its temporal one
+        for (c, r) in references.iter().enumerate().rev() {
+            if r[g] > 0 {
+                let p = r[g] as usize - 1;
+                for d in 0..3 {
+                    v[3 * c + d] = v[3 * c + d].wrapping_sub(v[3 * p + d]);
+                }
+            }
+        }
+    }
+    (rot, cen)
+}
+
+/// Every rigid value of a frame less its [`rigid_prediction`], component-major (3 per
+/// component): rotations, then centroids.
+pub fn temporal_residuals(
     frame: &FrameData,
     last: Option<&FrameData>,
     before: Option<&FrameData>,
@@ -495,6 +571,14 @@ impl<'a> Decoder<'a> {
             return Err(DecodeError::BadMesh("non-finite base position".into()));
         }
         let topology = Topology::new(base.len(), triangles)?;
+        let refs = header.rigid_references.len();
+        if refs > 0 && refs != topology.component_count {
+            return Err(DecodeError::BadCount {
+                what: "rigid references (one per connected component)",
+                value: refs as u64,
+                limit: topology.component_count as u64,
+            });
+        }
         let ref_pos: Vec<[f64; 3]> = topology
             .referenced
             .iter()
@@ -598,26 +682,34 @@ impl<'a> Decoder<'a> {
         let nb = self.header.band_starts.len() * FUNCTIONS;
         let (rot_model, cen_model) = (&self.models[nb], &self.models[nb + 1]);
         let (last, before) = (self.last.as_ref(), self.before.as_ref());
-        for c in 0..comps {
-            for d in 0..3 {
-                let v = rigid.decode(rot_model)?;
-                let p = rigid_prediction(
-                    last.map(|f| f.rotations[c][d]),
-                    before.map(|f| f.rotations[c][d]),
-                    false,
-                );
-                fd.rotations[c][d] = v.wrapping_add(p);
-            }
-        }
-        for c in 0..comps {
-            for d in 0..3 {
-                let v = rigid.decode(cen_model)?;
-                let p = rigid_prediction(
-                    last.map(|f| f.centroids[c][d]),
-                    before.map(|f| f.centroids[c][d]),
-                    true,
-                );
-                fd.centroids[c][d] = v.wrapping_add(p);
+        let refs = &self.header.rigid_references;
+        // temporal residuals of the components decoded so far (a reference's is needed)
+        let mut residual = vec![[0i32; 3]; comps];
+        for g in 0..2 {
+            let model = if g == 0 { rot_model } else { cen_model };
+            for c in 0..comps {
+                let reference = refs.get(c).map_or(0, |r| r[g] as usize);
+                for d in 0..3 {
+                    let mut e = rigid.decode(model)?;
+                    if reference > 0 {
+                        e = e.wrapping_add(residual[reference - 1][d]);
+                    }
+                    residual[c][d] = e;
+                    let of = |f: &FrameData| {
+                        if g == 0 {
+                            f.rotations[c][d]
+                        } else {
+                            f.centroids[c][d]
+                        }
+                    };
+                    let p = rigid_prediction(last.map(of), before.map(of), g == 1);
+                    let x = if g == 0 {
+                        &mut fd.rotations[c][d]
+                    } else {
+                        &mut fd.centroids[c][d]
+                    };
+                    *x = e.wrapping_add(p);
+                }
             }
         }
         let count = self.side.varint("correction count")? as usize;

@@ -7,7 +7,8 @@ use sac_decoder::entropy::{
 };
 use sac_decoder::reconstruct::FrameData;
 use sac_decoder::stream::{
-    rigid_residuals, segment_starts, write_corrections, StreamHeader, RIGID_CONTEXTS,
+    rigid_residuals, segment_starts, write_corrections, StreamHeader, MAX_REFERENCE_DISTANCE,
+    RIGID_CONTEXTS,
 };
 
 /// Bit accounting of one coded clip.
@@ -76,11 +77,13 @@ pub fn choose_alphabet(hist: &[u64]) -> usize {
 }
 
 /// The rigid side information's symbols of every frame ([`rigid_residuals`]: each value
-/// against its prediction from the frames before it in its segment).
+/// against its prediction from the frames before it in its segment, and against its
+/// reference component's residual where `references` gives one).
 fn rigid_symbols(
     frames: &[FrameData],
     starts: &[usize],
     frame_count: usize,
+    references: &[[u32; 2]],
 ) -> Vec<(Vec<i32>, Vec<i32>)> {
     let mut out = Vec::with_capacity(frames.len());
     for (s, &first) in starts.iter().enumerate() {
@@ -89,10 +92,59 @@ fn rigid_symbols(
         for (j, fd) in seg.iter().enumerate() {
             let last = j.checked_sub(1).map(|k| &seg[k]);
             let before = j.checked_sub(2).map(|k| &seg[k]);
-            out.push(rigid_residuals(fd, last, before));
+            out.push(rigid_residuals(fd, last, before, references));
         }
     }
     out
+}
+
+/// Per component the references [`StreamHeader::rigid_references`] codes the rigid residuals
+/// with: for rotations and centroids separately, the earlier component (at most
+/// [`MAX_REFERENCE_DISTANCE`] back) against whose temporal residuals the component's own
+/// cost least over the clip, when that is less than coding them alone by more than the
+/// reference's own header bits. The cost of a value x stands in for its entropy:
+/// 2·⌊log₂(|x| + 1)⌋ + 1 bits (Elias gamma), which, unlike |x|, does not let a few large
+/// values outweigh many small ones. Empty when no component gains (a one-component mesh).
+pub fn choose_rigid_references(header: &StreamHeader, frames: &[FrameData]) -> Vec<[u32; 2]> {
+    let comps = frames.first().map_or(0, |f| f.rotations.len());
+    if comps < 2 {
+        return Vec::new();
+    }
+    let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
+    let residuals = rigid_symbols(frames, &starts, header.frame_count as usize, &[]);
+    let mut refs = vec![[0u32; 2]; comps];
+    for g in 0..2 {
+        let cost = |c: usize, p: Option<usize>| -> i64 {
+            residuals
+                .iter()
+                .map(|r| {
+                    let v = if g == 0 { &r.0 } else { &r.1 };
+                    (0..3)
+                        .map(|d| {
+                            let x = v[3 * c + d] as i64 - p.map_or(0, |p| v[3 * p + d] as i64);
+                            2 * (63 - (x.unsigned_abs() + 1).leading_zeros() as i64) + 1
+                        })
+                        .sum::<i64>()
+                })
+                .sum()
+        };
+        for (c, r) in refs.iter_mut().enumerate() {
+            // a reference costs about a byte of header
+            let mut best = (cost(c, None) - 8, 0u32);
+            for p in c.saturating_sub(MAX_REFERENCE_DISTANCE)..c {
+                let k = cost(c, Some(p));
+                if k < best.0 {
+                    best = (k, p as u32 + 1);
+                }
+            }
+            r[g] = best.1;
+        }
+    }
+    if refs.iter().all(|r| r == &[0, 0]) {
+        Vec::new()
+    } else {
+        refs
+    }
 }
 
 /// Fill `header.tables` from the frames and write the complete stream.
@@ -111,7 +163,12 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
         h[s] += 1;
     };
     let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
-    let rigid = rigid_symbols(frames, &starts, header.frame_count as usize);
+    let rigid = rigid_symbols(
+        frames,
+        &starts,
+        header.frame_count as usize,
+        &header.rigid_references,
+    );
     for (fd, (rot, cen)) in frames.iter().zip(&rigid) {
         for (q, &c) in fd.coeffs.iter().zip(&contexts) {
             count(c as usize, *q);

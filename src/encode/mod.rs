@@ -79,6 +79,11 @@ pub struct EncoderOptions {
     /// chicken's stream at step 8e-3 at equal KG and STED (its temporal part STED_t rises,
     /// 0.20 → 0.25, the parts' jitter). Within [0, 3]; rate control tries 1.
     pub side_coarseness: u8,
+    /// Code each component's rigid residuals against an earlier component's where that is
+    /// cheaper ([`code::choose_rigid_references`]): lossless, the frames do not change. Parts
+    /// that move together (chicken-crossing's 41) then cost far fewer side bits; one-component
+    /// meshes get no references and the same bytes as without. Off only for comparisons.
+    pub rigid_references: bool,
 }
 
 impl Default for EncoderOptions {
@@ -98,6 +103,7 @@ impl Default for EncoderOptions {
             frequency_slope: 0,
             refinement: refine::Refinement::default(),
             side_coarseness: 0,
+            rigid_references: true,
         }
     }
 }
@@ -323,6 +329,7 @@ pub fn encode_with_basis(
         embedded_basis: embedded,
         tables: Vec::new(),
         trajectory_residual: opts.trajectory_components > 0,
+        rigid_references: Vec::new(),
     };
     let mut projector = projection::Projector::new(
         opts.vertex_conversion,
@@ -469,6 +476,17 @@ pub fn encode_with_basis(
     }
     let tc = Instant::now();
     let (mut bytes, mut stats) = code::write_stream(&mut header, &frames);
+    if opts.rigid_references {
+        // the choice estimates the entropy; keep the references only if the stream shrinks
+        let mut with = header;
+        with.rigid_references = code::choose_rigid_references(&with, &frames);
+        if !with.rigid_references.is_empty() {
+            let (b, s) = code::write_stream(&mut with, &frames);
+            if b.len() < bytes.len() {
+                (bytes, stats) = (b, s);
+            }
+        }
+    }
     if opts.trajectory_components > 0 {
         let layer = trajectory_residual(seq, &restored, opts, diag)?;
         bytes.extend_from_slice(&(layer.len() as u32).to_le_bytes());

@@ -277,7 +277,7 @@ impl Default for SearchOptions {
             ratios: vec![2.0, 0.5],
             // the finer layer step pays for low STED: dance at STED 0.02, l = 100 with 16
             // components at 6e-4 costs 0.774 bpvf where 1e-3 needed 0.972 at l = 200
-            trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4)],
+            trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4), (32, 6e-4)],
             slopes: vec![1],
             side: vec![1],
             min_residual: 0.002,
