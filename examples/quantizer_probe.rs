@@ -32,6 +32,14 @@
 //! error the refinement minimises (refined / projected, unquantized) and the encode time.
 //!
 //!     cargo run --release --example quantizer_probe -- refine dance 200 0,1,3,s1,s3 4e-3,2e-3,1e-3
+//!
+//! `side NAME STEP L SIDE REFRESH`: the rigid side information's empirical entropy per value,
+//! as the temporal prediction leaves it, against an earlier reference component's residual
+//! (what the stream's rigid references code: [`sac_decoder::stream::rigid_residuals`]),
+//! against the median of the earlier components', and with contexts by the magnitude of the
+//! same value's residual in the frame before.
+//!
+//!     cargo run --release --example quantizer_probe -- side chicken-crossing 4.87e-2 100 1 30
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -442,9 +450,114 @@ fn side(name: &str, step: f32, l: usize, coarseness: u8, refresh: u32) {
             h2 / n
         );
     }
+    let plain = encode::encode(
+        &load(name),
+        &EncoderOptions {
+            rigid_references: false,
+            ..o
+        },
+        |_, _| {},
+    )
+    .expect("encode");
+    assert_eq!(plain.restored, enc.restored, "references are lossless");
+    let vf = (enc.restored[0].len() * enc.frames.len()) as f64;
     println!(
-        "side bits coded: {} of {} stream bits",
-        enc.stats.side_bits, enc.stats.stream_bits
+        "stream with rigid references: side {} of {} bits ({:.3} bpvf); without: side {} of {} bits ({:.3} bpvf)",
+        enc.stats.side_bits,
+        enc.stats.stream_bits,
+        enc.stats.stream_bits as f64 / vf,
+        plain.stats.side_bits,
+        plain.stats.stream_bits,
+        plain.stats.stream_bits as f64 / vf
+    );
+}
+
+/// `layer NAME STEP L K Q`: the trajectory layer's coefficient symbols (per vertex its K
+/// integers) as coded, and when each is predicted by the rounded mean of the same component's
+/// integers at the vertex's neighbours with lower indices (those a decoder would have read).
+fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
+    let seq = load(name);
+    let o = EncoderOptions {
+        bases: l,
+        rotation_step: step,
+        stretch_step: step,
+        max_error: None,
+        trajectory_components: k,
+        trajectory_step: q,
+        ..Default::default()
+    };
+    let enc = encode::encode(&seq, &o, |_, _| {}).expect("encode");
+    let len = (enc.stats.trajectory_bits / 8 - 4) as usize;
+    let mut parts = sac_decoder::trajectory::PcaParts::read(&enc.bytes[enc.bytes.len() - len..])
+        .expect("layer parses");
+    let n = parts.samples;
+    let header = sac_decoder::stream::StreamHeader::read(&mut sac_decoder::bitstream::Reader::new(
+        &enc.bytes,
+    ))
+    .expect("header");
+    if header.trajectory_predicted {
+        // the integers as quantized, before the stream's neighbour prediction
+        sac_decoder::trajectory::LowerNeighbours::new(n, &seq.triangles).apply(
+            &mut parts.coefficients,
+            parts.k,
+            true,
+        );
+    }
+    let mut nb: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in &seq.triangles {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            let (a, b) = (a as usize, b as usize);
+            if !nb[a].contains(&b) {
+                nb[a].push(b);
+                nb[b].push(a);
+            }
+        }
+    }
+    let band = sac_decoder::trajectory::band;
+    let coef = |v: usize, j: usize| parts.coefficients[v * parts.k + j] as i64;
+    let plain: Vec<(u32, i64)> = (0..n)
+        .flat_map(|v| (0..parts.k).map(move |j| (band(j) as u32, coef(v, j))))
+        .collect();
+    let predicted: Vec<(u32, i64)> = (0..n)
+        .flat_map(|v| {
+            let before: Vec<usize> = nb[v].iter().copied().filter(|&u| u < v).collect();
+            (0..parts.k)
+                .map(|j| {
+                    let p = if before.is_empty() {
+                        0
+                    } else {
+                        let s: i64 = before.iter().map(|&u| coef(u, j)).sum();
+                        (s as f64 / before.len() as f64).round() as i64
+                    };
+                    (band(j) as u32, coef(v, j) - p)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let previous: Vec<(u32, i64)> = (0..n)
+        .flat_map(|v| {
+            (0..parts.k).map(move |j| {
+                let p = if v == 0 { 0 } else { coef(v - 1, j) };
+                (band(j) as u32, coef(v, j) - p)
+            })
+        })
+        .collect();
+    let hp = entropy_with_tables(&previous);
+    println!(
+        "  against the previous vertex's: {:.0} bits ({:.0} with tables)",
+        hp.0, hp.1
+    );
+    let (h0, h1) = (entropy_with_tables(&plain), entropy_with_tables(&predicted));
+    println!(
+        "{name}: layer {} bits of {} (k = {}), coefficients {} values: {:.0} bits as coded ({:.0} with tables), {:.0} ({:.0}) predicted from decoded neighbours",
+        enc.stats.trajectory_bits,
+        enc.stats.stream_bits,
+        parts.k,
+        plain.len(),
+        h0.0,
+        h0.1,
+        h1.0,
+        h1.1
     );
 }
 
@@ -476,6 +589,13 @@ fn main() {
             a[4].parse().expect("side coarseness"),
             a[5].parse().expect("refresh interval"),
         ),
+        Some("layer") if a.len() == 6 => layer(
+            &a[1],
+            a[2].parse().expect("step"),
+            a[3].parse().expect("l"),
+            a[4].parse().expect("components"),
+            a[5].parse().expect("layer step"),
+        ),
         Some("refine") if a.len() == 5 => refine(
             &a[1],
             a[2].parse().expect("l"),
@@ -486,7 +606,7 @@ fn main() {
             eprintln!(
                 "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
                  | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS \
-                 | contexts NAME STEP L"
+                 | contexts NAME STEP L | side NAME STEP L SIDE REFRESH"
             )
         }
     }

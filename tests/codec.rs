@@ -508,6 +508,10 @@ fn trajectory_residual_layer_round_trips_and_lowers_the_error() {
     );
     let dec = decode(&b.bytes, &seq);
     assert_eq!(dec, b.restored, "decoder output differs from the encoder's");
+    // twist's residual is smooth over the surface: the layer's coefficients are coded
+    // against their mesh neighbours' (flags bit 4), and the decoder undoes it exactly
+    let flags = u16::from_le_bytes([b.bytes[6], b.bytes[7]]);
+    assert_eq!(flags & 0x12, 0x12, "flags {flags:#x}");
     let ka = metrics::kg_error(&seq.frames, &a.restored);
     let kb = metrics::kg_error(&seq.frames, &b.restored);
     println!(

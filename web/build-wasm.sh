@@ -21,10 +21,11 @@ cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unk
   --config 'profile.wasm.panic="abort"'
 RAW="${CARGO_TARGET_DIR:-target}/wasm32-unknown-unknown/wasm/sac_decoder.wasm"
 # Binaryen's optimizer (npm `binaryen`, a devDependency) takes another ~10 % off; without it the
-# raw module works the same, only larger.
+# raw module works the same, only larger. -Os, not -O3: 3.1 KB smaller at the same decode speed
+# (dance in Node, session 7; rustc's own opt-level "s" would be 3.4× slower).
 WASM_OPT=node_modules/.bin/wasm-opt
 if [ -x "$WASM_OPT" ]; then
-  "$WASM_OPT" -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int \
+  "$WASM_OPT" -Os --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int \
     --enable-sign-ext --enable-mutable-globals "$RAW" -o web/sac_decoder.wasm
 else
   echo "note: $WASM_OPT missing (npm ci installs it); copying the unoptimized module" >&2

@@ -6,7 +6,7 @@ use crate::bitstream::{Reader, Writer};
 use crate::entropy::{ContextModel, SymbolDecoder, MAX_ALPHABET};
 use crate::mesh::Topology;
 use crate::reconstruct::{FrameData, Quantization, Reconstructor, FUNCTIONS, MAX_FREQUENCY_SLOPE};
-use crate::trajectory::TrajectoryResidual;
+use crate::trajectory::{LowerNeighbours, TrajectoryResidual};
 use crate::DecodeError;
 
 pub const MAGIC: &[u8; 4] = b"SACS";
@@ -21,6 +21,9 @@ const FLAG_FREQUENCY_SLOPE: u16 = 4;
 /// Per-component references of the rigid side information follow the tables
 /// ([`StreamHeader::rigid_references`]).
 const FLAG_RIGID_REFERENCES: u16 = 8;
+/// The trajectory layer's per-vertex coefficients are coded as residuals against their lower
+/// mesh neighbours' ([`crate::trajectory::LowerNeighbours`]); only with [`FLAG_TRAJECTORY`].
+const FLAG_TRAJECTORY_PREDICTED: u16 = 16;
 /// Farthest back (in component index) a rigid reference may point: bounds the encoder's
 /// search, and keeps the references cheap varints.
 pub const MAX_REFERENCE_DISTANCE: usize = 64;
@@ -94,6 +97,8 @@ pub struct StreamHeader {
     pub tables: Vec<Vec<u32>>,
     /// A trajectory residual layer (u32 length, then its bytes) follows the segments.
     pub trajectory_residual: bool,
+    /// Its coefficients are coded against their mesh neighbours' (needs the layer).
+    pub trajectory_predicted: bool,
     /// Empty, or per connected component c its references [rotation, centroid]: 0 for none,
     /// else p + 1 for an earlier component p (c − [`MAX_REFERENCE_DISTANCE`] ≤ p < c), whose
     /// temporal residual of the same frame and axis the component's own is coded against
@@ -124,6 +129,9 @@ impl StreamHeader {
         }
         if self.trajectory_residual {
             flags |= FLAG_TRAJECTORY;
+        }
+        if self.trajectory_predicted {
+            flags |= FLAG_TRAJECTORY_PREDICTED;
         }
         if self.quant.frequency_slope != 0 {
             flags |= FLAG_FREQUENCY_SLOPE;
@@ -183,11 +191,20 @@ impl StreamHeader {
             return Err(DecodeError::UnsupportedVersion(version));
         }
         let flags = r.u16("flags")?;
-        let known = FLAG_EMBEDDED | FLAG_TRAJECTORY | FLAG_FREQUENCY_SLOPE | FLAG_RIGID_REFERENCES;
-        if flags & !known != 0 {
+        let known = FLAG_EMBEDDED
+            | FLAG_TRAJECTORY
+            | FLAG_FREQUENCY_SLOPE
+            | FLAG_RIGID_REFERENCES
+            | FLAG_TRAJECTORY_PREDICTED;
+        let orphan = flags & FLAG_TRAJECTORY_PREDICTED != 0 && flags & FLAG_TRAJECTORY == 0;
+        if flags & !known != 0 || orphan {
             return Err(DecodeError::BadValue {
                 what: "flags",
-                detail: format!("unknown bits {flags:#x}"),
+                detail: if orphan {
+                    "bit 4 (trajectory prediction) without bit 1 (trajectory layer)".into()
+                } else {
+                    format!("unknown bits {flags:#x}")
+                },
             });
         }
         let vertex_count = r.u32("vertex count")?;
@@ -344,6 +361,7 @@ impl StreamHeader {
             fingerprint,
             embedded_basis,
             trajectory_residual: flags & FLAG_TRAJECTORY != 0,
+            trajectory_predicted: flags & FLAG_TRAJECTORY_PREDICTED != 0,
             tables,
             rigid_references,
         })
@@ -550,14 +568,9 @@ impl<'a> Decoder<'a> {
         for &n in &lens {
             segments.push(r.take(n, "segment")?);
         }
-        let residual = if header.trajectory_residual {
+        let layer = if header.trajectory_residual {
             let len = r.u32("trajectory residual length")? as usize;
-            let bytes = r.take(len, "trajectory residual")?;
-            Some(TrajectoryResidual::parse(
-                bytes,
-                header.vertex_count as usize,
-                header.frame_count as usize,
-            )?)
+            Some(r.take(len, "trajectory residual")?)
         } else {
             None
         };
@@ -571,6 +584,20 @@ impl<'a> Decoder<'a> {
             return Err(DecodeError::BadMesh("non-finite base position".into()));
         }
         let topology = Topology::new(base.len(), triangles)?;
+        let residual = match layer {
+            Some(bytes) => {
+                let nb = header
+                    .trajectory_predicted
+                    .then(|| LowerNeighbours::new(base.len(), &topology.triangles));
+                Some(TrajectoryResidual::parse(
+                    bytes,
+                    header.vertex_count as usize,
+                    header.frame_count as usize,
+                    nb.as_ref(),
+                )?)
+            }
+            None => None,
+        };
         let refs = header.rigid_references.len();
         if refs > 0 && refs != topology.component_count {
             return Err(DecodeError::BadCount {

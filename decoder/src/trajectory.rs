@@ -239,6 +239,86 @@ impl PcaSynthesis {
     }
 }
 
+/// Each vertex's lower neighbours on a mesh, for the layer's coefficient prediction: for every
+/// corner of a triangle that is v, each of the triangle's corners u < v (a vertex sharing two
+/// triangles with v is listed twice; schema/README.md "Trajectory residual layer").
+#[derive(Debug, Clone)]
+pub struct LowerNeighbours {
+    start: Vec<usize>,
+    list: Vec<u32>,
+}
+
+impl LowerNeighbours {
+    /// `triangles` must index below `vertex_count` (a [`crate::mesh::Topology`]'s do).
+    #[inline(never)]
+    pub fn new(vertex_count: usize, triangles: &[[u32; 3]]) -> LowerNeighbours {
+        let mut start = vec![0usize; vertex_count + 1];
+        let mut list = Vec::new();
+        // two passes over the (v, u < v) pairs: count per v, then place
+        for pass in 0..2 {
+            for t in triangles {
+                for &v in t {
+                    for &u in t {
+                        if u < v {
+                            let v = v as usize;
+                            if pass == 0 {
+                                start[v + 1] += 1;
+                            } else {
+                                list[start[v]] = u;
+                                start[v] += 1;
+                            }
+                        }
+                    }
+                }
+            }
+            if pass == 0 {
+                for v in 0..vertex_count {
+                    start[v + 1] += start[v];
+                }
+                list = vec![0u32; start[vertex_count]];
+            }
+        }
+        // placing advanced each start[v] to where v + 1 starts
+        start.rotate_right(1);
+        start[0] = 0;
+        LowerNeighbours { start, list }
+    }
+
+    /// The prediction of coefficient j of vertex v from `a` (per vertex its k values): the
+    /// mean of the lower neighbours' coefficient j rounded half up, ⌊(2Σ + c) / 2c⌋ for c
+    /// neighbours (0 without any).
+    fn predict(&self, a: &[i32], k: usize, v: usize, j: usize) -> i32 {
+        let us = &self.list[self.start[v]..self.start[v + 1]];
+        if us.is_empty() {
+            return 0;
+        }
+        let c = us.len() as i64;
+        let s: i64 = us.iter().map(|&u| a[u as usize * k + j] as i64).sum();
+        (2 * s + c).div_euclid(2 * c) as i32
+    }
+
+    /// Replace per-vertex coefficients `a` (k per vertex) by their residuals against
+    /// [`Self::predict`]ion from the lower neighbours (`undo` false: the encoder, vertices in
+    /// descending order so each prediction still sees the values), or back (`undo` true: the
+    /// decoder, ascending, so the neighbours are restored first). Wrapping i32 arithmetic.
+    #[inline(never)]
+    pub fn apply(&self, a: &mut [i32], k: usize, undo: bool) {
+        let n = self.start.len() - 1;
+        for i in 0..n {
+            let v = if undo { i } else { n - 1 - i };
+            for j in 0..k {
+                let p = self.predict(a, k, v, j);
+                let x = &mut a[v * k + j];
+                *x = if undo {
+                    x.wrapping_add(p)
+                } else {
+                    x.wrapping_sub(p)
+                };
+            }
+        }
+    }
+}
+
 /// Step of the mean entries: each is added to every sample, so its error weighs `samples`
 /// times; q/√samples gives it the same error share as one coefficient.
 pub fn mean_step(q: f64, samples: usize) -> f64 {
@@ -256,10 +336,13 @@ pub struct TrajectoryResidual {
 impl TrajectoryResidual {
     /// Parse the layer of a stream with `vertex_count` vertices and `frame_count` frames
     /// (frame 0 included); the matrix must be 3(F − 1) × n.
+    /// `predicted`: the stream says the coefficients are coded as residuals against
+    /// [`LowerNeighbours`] of its base mesh (flags bit 4), given here.
     pub fn parse(
         bytes: &[u8],
         vertex_count: usize,
         frame_count: usize,
+        predicted: Option<&LowerNeighbours>,
     ) -> Result<TrajectoryResidual, DecodeError> {
         let cf = frame_count.saturating_sub(1);
         // the sizes first: a layer for another clip is refused before its symbols are decoded
@@ -274,7 +357,10 @@ impl TrajectoryResidual {
                 ),
             });
         }
-        let parts = PcaParts::read(bytes)?;
+        let mut parts = PcaParts::read(bytes)?;
+        if let Some(nb) = predicted {
+            nb.apply(&mut parts.coefficients, parts.k, true);
+        }
         if parts.dim != 3 * cf || parts.samples != vertex_count {
             return Err(DecodeError::BadValue {
                 what: "trajectory residual size",
@@ -328,6 +414,31 @@ mod tests {
             (0..9).map(band).collect::<Vec<_>>(),
             [0, 1, 2, 2, 3, 3, 3, 3, 4]
         );
+    }
+
+    #[test]
+    fn neighbour_prediction_by_hand() {
+        // a quad as two triangles: lower neighbours 1: [0]; 2: [0, 1, 1]; 3: [1, 2]
+        let nb = LowerNeighbours::new(4, &[[0, 1, 2], [1, 3, 2]]);
+        let original = [10, 20, 31, 7, -1, -2, 0, -5];
+        // k = 2 (columns 10 20 31 7 and −1 −2 0 −5 interleaved per vertex)
+        let a: Vec<i32> = (0..4)
+            .flat_map(|v| [original[v], original[4 + v]])
+            .collect();
+        let mut r = a.clone();
+        nb.apply(&mut r, 2, false);
+        // column 0: 10, 20 − 10, 31 − ⌊(2·50 + 3)/6⌋ = 31 − 17, 7 − ⌊(2·51 + 2)/4⌋ = 7 − 26
+        // column 1: −1, −2 + 1, 0 − ⌊(2·(−5) + 3)/6⌋ = 0 + 2, −5 − ⌊(2·(−2) + 2)/4⌋ = −5 + 1
+        assert_eq!(r, [10, -1, 10, -1, 14, 2, -19, -4]);
+        nb.apply(&mut r, 2, true);
+        assert_eq!(r, a);
+        // wrapping, never a panic, on extreme values
+        let mut x = vec![i32::MAX, i32::MIN, i32::MAX, i32::MIN];
+        let y = x.clone();
+        let one = LowerNeighbours::new(4, &[[0, 1, 2], [1, 3, 2]]);
+        one.apply(&mut x, 1, false);
+        one.apply(&mut x, 1, true);
+        assert_eq!(x, y);
     }
 
     #[test]

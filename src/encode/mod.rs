@@ -24,6 +24,7 @@ use sac_decoder::mesh::Topology;
 use sac_decoder::reconstruct::{FrameData, Quantization, Reconstructor};
 use sac_decoder::rotation::log_map;
 use sac_decoder::stream::{default_band_starts, BasisMode, StreamHeader};
+use sac_decoder::trajectory::LowerNeighbours;
 
 pub use code::CodeStats;
 pub use projection::VertexConversion;
@@ -329,6 +330,7 @@ pub fn encode_with_basis(
         embedded_basis: embedded,
         tables: Vec::new(),
         trajectory_residual: opts.trajectory_components > 0,
+        trajectory_predicted: false,
         rigid_references: Vec::new(),
     };
     let mut projector = projection::Projector::new(
@@ -475,6 +477,13 @@ pub fn encode_with_basis(
         progress(i, nframes);
     }
     let tc = Instant::now();
+    // the layer before the header is written: the header says how its coefficients are coded
+    let layer = if opts.trajectory_components > 0 {
+        Some(trajectory_residual(seq, &restored, opts, diag)?)
+    } else {
+        None
+    };
+    header.trajectory_predicted = layer.as_ref().is_some_and(|l| l.1);
     let (mut bytes, mut stats) = code::write_stream(&mut header, &frames);
     if opts.rigid_references {
         // the choice estimates the entropy; keep the references only if the stream shrinks
@@ -487,14 +496,14 @@ pub fn encode_with_basis(
             }
         }
     }
-    if opts.trajectory_components > 0 {
-        let layer = trajectory_residual(seq, &restored, opts, diag)?;
+    if let Some((layer, predicted)) = layer {
         bytes.extend_from_slice(&(layer.len() as u32).to_le_bytes());
         bytes.extend_from_slice(&layer);
         stats.trajectory_bits = (layer.len() as u64 + 4) * 8;
         stats.stream_bits = bytes.len() as u64 * 8;
         // the decoder's own layer, so the restored frames stay what the decoder outputs
-        let t = sac_decoder::trajectory::TrajectoryResidual::parse(&layer, n, nframes)
+        let nb = predicted.then(|| LowerNeighbours::new(n, &seq.triangles));
+        let t = sac_decoder::trajectory::TrajectoryResidual::parse(&layer, n, nframes, nb.as_ref())
             .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
         let mut scratch = Vec::new();
         for (i, f) in restored.iter_mut().enumerate().skip(1) {
@@ -518,13 +527,16 @@ pub fn encode_with_basis(
 }
 
 /// The trajectory residual layer's bytes: trajectory PCA of `seq` − `restored` over frames 1..
-/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]).
+/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), and whether its
+/// coefficients are coded against their mesh neighbours' ([`LowerNeighbours`]): the residual
+/// drifts smoothly over the surface, so neighbours' coefficients are alike (cow, 64
+/// components: coefficient entropy −26 %); kept only when the layer gets smaller.
 fn trajectory_residual(
     seq: &Sequence,
     restored: &[Vec<[f32; 3]>],
     opts: &EncoderOptions,
     diag: f64,
-) -> Result<Vec<u8>, String> {
+) -> Result<(Vec<u8>, bool), String> {
     let n = seq.frames[0].len();
     let cf = seq.frames.len() - 1;
     let data = Mat::from_fn(3 * cf, n, |r, v| {
@@ -539,7 +551,14 @@ fn trajectory_residual(
     let coded = model
         .encode(k, opts.trajectory_step * diag)
         .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
-    Ok(coded.bytes)
+    let mut parts = coded.parts;
+    LowerNeighbours::new(n, &seq.triangles).apply(&mut parts.coefficients, k, false);
+    let (predicted, _) = pca::write_parts(&parts);
+    Ok(if predicted.len() < coded.bytes.len() {
+        (predicted, true)
+    } else {
+        (coded.bytes, false)
+    })
 }
 
 /// Residual-layer corrections for the vertices of `restored` farther than `bound` from `target`.

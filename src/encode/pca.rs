@@ -63,6 +63,8 @@ pub struct PcaCoded {
     pub bits: PcaBits,
     /// The decoded matrix, `dim × samples` (identical to [`decode`] of `bytes`).
     pub decoded: Mat<f64>,
+    /// The quantized values `bytes` codes.
+    pub parts: PcaParts,
 }
 
 impl PcaModel {
@@ -192,6 +194,7 @@ impl PcaModel {
             bytes,
             bits,
             decoded,
+            parts,
         })
     }
 }

@@ -229,6 +229,10 @@ pub struct SearchOptions {
     /// Candidate trajectory residual layers beside the caller's: (components, step as a
     /// fraction of the diagonal).
     pub trajectory: Vec<(usize, f64)>,
+    /// Trajectory layers tried after those when a quality request is still out of reach
+    /// (every trial so far above it): many fine components, costly, but they lower the floor
+    /// the spectral code leaves (horse-collapse at STED 0.02).
+    pub trajectory_escalation: Vec<(usize, f64)>,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
     /// Candidate side-information coarsenesses beside the caller's.
@@ -276,8 +280,12 @@ impl Default for SearchOptions {
             max_error: vec![None, Some(0.015)],
             ratios: vec![2.0, 0.5],
             // the finer layer step pays for low STED: dance at STED 0.02, l = 100 with 16
-            // components at 6e-4 costs 0.774 bpvf where 1e-3 needed 0.972 at l = 200
-            trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4), (32, 6e-4)],
+            // components at 6e-4 costs 0.774 bpvf where 1e-3 needed 0.972 at l = 200; more
+            // components pay where the spectral code leaves much: chicken at STED 0.02 1.49
+            // bpvf with 32@6e-4 against 3.26, cow l = 100 step 8e-3 STED 0.041 at 2.59 bpvf
+            // with 64@1e-3 where the search without it chose 6.06 bpvf for STED 0.039
+            trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4), (32, 6e-4), (64, 1e-3)],
+            trajectory_escalation: vec![(64, 3e-4)],
             slopes: vec![1],
             side: vec![1],
             min_residual: 0.002,
@@ -298,6 +306,7 @@ impl SearchOptions {
             // for KG the trajectory layer's components matter, not its step: a coarser step
             // saves a fifth of its bits at the same KG (it costs STED, so not for the others)
             o.trajectory = vec![(8, 2e-3), (16, 2e-3), (32, 2e-3)];
+            o.trajectory_escalation = Vec::new();
         }
         o
     }
@@ -398,6 +407,7 @@ pub fn search(
     }
     let without = SearchOptions {
         trajectory: Vec::new(),
+        trajectory_escalation: Vec::new(),
         ..opts.clone()
     };
     let base0 = EncoderOptions {
@@ -495,7 +505,7 @@ fn search_once(
     };
     let mut best = s.solve(start, opts.start_step)?;
     // coordinate descent: each setting in turn, the others at the incumbent's
-    let stages: [Vec<Config>; 7] = [
+    let stages: Vec<Vec<Config>> = vec![
         opts.refresh
             .iter()
             .map(|&r| Config {
@@ -539,7 +549,26 @@ fn search_once(
             .map(|&c| Config { side: c, ..start })
             .collect(),
     ];
-    for (k, stage) in stages.iter().enumerate() {
+    let escalation: Vec<Config> = opts
+        .trajectory_escalation
+        .iter()
+        .map(|&(t, q)| Config {
+            trajectory: t,
+            trajectory_step: q,
+            ..start
+        })
+        .collect();
+    let mut order: Vec<(usize, &Vec<Config>)> = stages.iter().enumerate().collect();
+    let (mut next, mut escalated) = (0, escalation.is_empty());
+    while next < order.len() {
+        let (k, stage) = order[next];
+        // a quality no trial reached after the trajectory stage: its costlier layers next
+        if k == 2 && !escalated && request.is_quality() && !s.feasible(best) {
+            escalated = true;
+            order.insert(next, (1, &escalation));
+            continue;
+        }
+        next += 1;
         // apply only this stage's setting on top of the incumbent
         let inc = s.trials[best].config;
         let mut cands: Vec<Config> = Vec::new();
