@@ -13,7 +13,8 @@ use gltf_sac::container::{to_glb_bytes, StreamRecord};
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input::Sequence;
 use sac_decoder::gltf::{parse_glb, resolve_buffers};
-use sac_decoder::stream::{BasisMode, Decoder};
+use sac_decoder::bitstream::{Reader, Writer};
+use sac_decoder::stream::{BasisMode, Decoder, StreamHeader};
 use std::path::PathBuf;
 
 /// `frames` frames of the grid bending and twisting about its x axis, with a wave on top.
@@ -112,9 +113,45 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     std::fs::create_dir_all(root.join("stream"))?;
     std::fs::create_dir_all(root.join("glb"))?;
-    for (name, frames, wave, opts) in variants {
+    // (name, frames, wave, options, header edit)
+    type Edit = fn(&mut StreamHeader);
+    let mut variants: Vec<(&str, usize, f32, EncoderOptions, Option<Edit>)> = variants
+        .into_iter()
+        .map(|(n, f, w, o)| (n, f, w, o, None))
+        .collect();
+    // The trajectory clip with the header's other optional parts: a rigid reference list
+    // (flags bit 3; the grid is one component, so its one entry is "none") and the layer's
+    // neighbour prediction (flags bit 4; the encoder leaves it off on so small a layer, so
+    // it decodes to other frames, still a valid stream).
+    variants.push((
+        "flags",
+        7,
+        0.3,
+        EncoderOptions {
+            bases: 6,
+            max_error: None,
+            refresh_interval: 3,
+            trajectory_components: 3,
+            ..Default::default()
+        },
+        Some(|h| {
+            h.rigid_references = vec![[0, 0]];
+            h.trajectory_predicted = true;
+        }),
+    ));
+    for (name, frames, wave, opts, edit) in variants {
         let seq = sequence(frames, wave);
-        let enc = encode(&seq, &opts, |_, _| {})?;
+        let mut enc = encode(&seq, &opts, |_, _| {})?;
+        if let Some(edit) = edit {
+            let mut r = Reader::new(&enc.bytes);
+            let mut h = StreamHeader::read(&mut r)?;
+            let rest = enc.bytes[r.position()..].to_vec();
+            edit(&mut h);
+            let mut w = Writer::default();
+            h.write(&mut w);
+            w.bytes(&rest);
+            enc.bytes = w.bytes;
+        }
         // The seed must decode, or the fixture and this generator disagree.
         let n = Decoder::from_parts(&enc.bytes, &base, &tris)?
             .decode_all()?

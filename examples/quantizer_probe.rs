@@ -40,6 +40,14 @@
 //! same value's residual in the frame before.
 //!
 //!     cargo run --release --example quantizer_probe -- side chicken-crossing 4.87e-2 100 1 30
+//!
+//! `layer NAME STEP L K Q`: the trajectory layer (K components at step Q of the diagonal, on
+//! an encode at l = L and both steps STEP, no per-vertex residual layer): the empirical
+//! entropy of its per-vertex coefficients plain, against the previous vertex's and against
+//! their lower mesh neighbours' mean (the stream's flags bit 4), and its bytes with and
+//! without that prediction.
+//!
+//!     cargo run --release --example quantizer_probe -- layer cow 8e-3 100 64 1e-3
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -473,8 +481,10 @@ fn side(name: &str, step: f32, l: usize, coarseness: u8, refresh: u32) {
 }
 
 /// `layer NAME STEP L K Q`: the trajectory layer's coefficient symbols (per vertex its K
-/// integers) as coded, and when each is predicted by the rounded mean of the same component's
-/// integers at the vertex's neighbours with lower indices (those a decoder would have read).
+/// integers, before the stream's own prediction) plain, against the previous vertex's, and
+/// against the rounded mean of the same component's integers at the vertex's lower mesh
+/// neighbours (what flags bit 4 codes, [`sac_decoder::trajectory::LowerNeighbours`]); and
+/// the layer's bytes with and without that prediction.
 fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
     let seq = load(name);
     let o = EncoderOptions {
@@ -547,6 +557,13 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
         "  against the previous vertex's: {:.0} bits ({:.0} with tables)",
         hp.0, hp.1
     );
+    let unpredicted = gltf_sac::encode::pca::write_parts(&parts).0.len();
+    println!(
+        "  layer bytes: {len} as coded (neighbour prediction {}), {unpredicted} without prediction; stream {:.3} bpvf, {:.3} without",
+        if header.trajectory_predicted { "on" } else { "off" },
+        enc.bytes.len() as f64 * 8.0 / (n * (seq.frames.len() - 1)) as f64,
+        (enc.bytes.len() - len + unpredicted) as f64 * 8.0 / (n * (seq.frames.len() - 1)) as f64
+    );
     let (h0, h1) = (entropy_with_tables(&plain), entropy_with_tables(&predicted));
     println!(
         "{name}: layer {} bits of {} (k = {}), coefficients {} values: {:.0} bits as coded ({:.0} with tables), {:.0} ({:.0}) predicted from decoded neighbours",
@@ -606,7 +623,8 @@ fn main() {
             eprintln!(
                 "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
                  | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS \
-                 | contexts NAME STEP L | side NAME STEP L SIDE REFRESH"
+                 | contexts NAME STEP L | side NAME STEP L SIDE REFRESH \
+                 | layer NAME STEP L K Q"
             )
         }
     }

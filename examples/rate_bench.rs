@@ -82,7 +82,7 @@ fn main() {
             );
             let outcome = match rc.outcome {
                 Outcome::Met => "met",
-                Outcome::BetterThanRequested => "better (coarsest setting)",
+                Outcome::BetterThanRequested => "better than requested",
                 Outcome::Unreachable => "**unreachable**",
                 Outcome::RateTooLow => "**rate too low**",
                 Outcome::QualitySaturated => "**quality saturated**",
