@@ -12,8 +12,8 @@ mod fixture;
 use gltf_sac::container::{to_glb_bytes, StreamRecord};
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input::Sequence;
-use sac_decoder::gltf::{parse_glb, resolve_buffers};
 use sac_decoder::bitstream::{Reader, Writer};
+use sac_decoder::gltf::{parse_glb, resolve_buffers};
 use sac_decoder::stream::{BasisMode, Decoder, StreamHeader};
 use std::path::PathBuf;
 

@@ -416,10 +416,17 @@ pub fn search(
     };
     let second = search_once(seq, request, &base0, &without, &mut on_trial)?;
     let (a, b) = (first.trial(), second.trial());
-    let second_better = second.outcome == Outcome::Met
-        || (first.outcome == Outcome::RateTooLow
-            && second.outcome == Outcome::RateTooLow
-            && b.bpvf < a.bpvf);
+    let second_better = if request.is_quality() {
+        // the first is better than requested: a second that also meets the request wins
+        // only by being smaller (Fox "Run" at STED 0.04: 10.7 bpvf with the layer at its
+        // coarsest steps, 25.0 bpvf in the band without it)
+        request.figure(b) <= request.value() && b.bpvf < a.bpvf
+    } else {
+        second.outcome == Outcome::Met
+            || (first.outcome == Outcome::RateTooLow
+                && second.outcome == Outcome::RateTooLow
+                && b.bpvf < a.bpvf)
+    };
     let (mut win, lose) = if second_better {
         (second, first)
     } else {
