@@ -274,7 +274,9 @@ impl Default for SearchOptions {
             max_step: 0.128,
             start_step: 2e-3,
             trials_per_config: 5,
-            max_trials: 36,
+            // 36 before the two larger trajectory-layer candidates: their trials left the
+            // last stages (side coarseness) out of twist's search, 0.703 → 0.800 bpvf
+            max_trials: 44,
             bases_factors: vec![0.5, 2.0],
             refresh: vec![0, 30],
             max_error: vec![None, Some(0.015)],
