@@ -45,6 +45,13 @@ fn sequence(frames: usize, wave: f32) -> Sequence {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
     let (base, tris) = fixture::base_mesh();
+    let trajectory = EncoderOptions {
+        bases: 6,
+        max_error: None,
+        refresh_interval: 3,
+        trajectory_components: 3,
+        ..Default::default()
+    };
     // (name, frames, wave, options)
     let variants: Vec<(&str, usize, f32, EncoderOptions)> = vec![
         (
@@ -98,18 +105,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             },
         ),
         // A trajectory residual layer after the segments (flags bit 1).
-        (
-            "trajectory",
-            7,
-            0.3,
-            EncoderOptions {
-                bases: 6,
-                max_error: None,
-                refresh_interval: 3,
-                trajectory_components: 3,
-                ..Default::default()
-            },
-        ),
+        ("trajectory", 7, 0.3, trajectory.clone()),
     ];
     std::fs::create_dir_all(root.join("stream"))?;
     std::fs::create_dir_all(root.join("glb"))?;
@@ -127,13 +123,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "flags",
         7,
         0.3,
-        EncoderOptions {
-            bases: 6,
-            max_error: None,
-            refresh_interval: 3,
-            trajectory_components: 3,
-            ..Default::default()
-        },
+        trajectory,
         Some(|h| {
             h.rigid_references = vec![[0, 0]];
             h.trajectory_predicted = true;

@@ -308,9 +308,9 @@ fn coarser_side_information_costs_fewer_bits_and_round_trips() {
 fn rigid_references_code_parts_that_move_together_in_fewer_bits_losslessly() {
     // the two strips bend alike: the second's rigid residuals equal the first's
     let seq = strips(false);
-    let run = |rigid_references: bool| {
+    let run = |seq: &Sequence, rigid_references: bool| {
         encode(
-            &seq,
+            seq,
             &EncoderOptions {
                 bases: 40,
                 rigid_references,
@@ -320,7 +320,7 @@ fn rigid_references_code_parts_that_move_together_in_fewer_bits_losslessly() {
         )
         .unwrap()
     };
-    let (with, without) = (run(true), run(false));
+    let (with, without) = (run(&seq, true), run(&seq, false));
     let refs = |bytes: &[u8]| {
         let mut r = sac_decoder::bitstream::Reader::new(bytes);
         sac_decoder::stream::StreamHeader::read(&mut r)
@@ -340,20 +340,7 @@ fn rigid_references_code_parts_that_move_together_in_fewer_bits_losslessly() {
     assert!(with.stats.side_bits < without.stats.side_bits);
     // one component: nothing to refer to, the same bytes either way
     let one = twist();
-    let bytes = |rigid_references: bool| {
-        encode(
-            &one,
-            &EncoderOptions {
-                bases: 40,
-                rigid_references,
-                ..Default::default()
-            },
-            |_, _| {},
-        )
-        .unwrap()
-        .bytes
-    };
-    assert_eq!(bytes(true), bytes(false));
+    assert_eq!(run(&one, true).bytes, run(&one, false).bytes);
 }
 
 #[test]
