@@ -116,6 +116,21 @@ fn an_unreachable_quality_is_reported_with_the_best_figure() {
 }
 
 #[test]
+fn only_an_out_of_reach_quality_escalates_to_the_larger_trajectory_layer() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let esc = SearchOptions::default().trajectory_escalation[0];
+    let tried = |rc: &RateControlled| {
+        rc.trials
+            .iter()
+            .any(|t| (t.config.trajectory, t.config.trajectory_step) == esc)
+    };
+    // nothing reaches STED 1e-5: after the trajectory stage the search tries the escalation
+    assert!(tried(&run(&twist, Request::MaxSted(1e-5))));
+    // STED 0.04 is reached at the first trials: no escalation
+    assert!(!tried(&run(&twist, Request::MaxSted(0.04))));
+}
+
+#[test]
 fn bad_requests_are_errors() {
     let twist = sample("twist.obj", "twist.pc2");
     for req in [
