@@ -1165,7 +1165,7 @@ fn the_committed_fuzz_seeds_still_decode() {
         assert!(frames.len() > 2);
         seen += 1;
     }
-    assert_eq!(seen, 10, "5 stream and 5 GLB seeds");
+    assert_eq!(seen, 12, "6 stream and 6 GLB seeds");
 }
 
 /// The optional stream property `normals` (schema/README.md, "Normals"): a string, one of
