@@ -250,7 +250,6 @@ pub struct LowerNeighbours {
 
 impl LowerNeighbours {
     /// `triangles` must index below `vertex_count` (a [`crate::mesh::Topology`]'s do).
-    #[inline(never)]
     pub fn new(vertex_count: usize, triangles: &[[u32; 3]]) -> LowerNeighbours {
         let mut start = vec![0usize; vertex_count + 1];
         let mut list = Vec::new();
@@ -301,7 +300,6 @@ impl LowerNeighbours {
     /// [`Self::predict`]ion from the lower neighbours (`undo` false: the encoder, vertices in
     /// descending order so each prediction still sees the values), or back (`undo` true: the
     /// decoder, ascending, so the neighbours are restored first). Wrapping i32 arithmetic.
-    #[inline(never)]
     pub fn apply(&self, a: &mut [i32], k: usize, undo: bool) {
         let n = self.start.len() - 1;
         for i in 0..n {

@@ -483,7 +483,7 @@ pub fn encode_with_basis(
     } else {
         None
     };
-    header.trajectory_predicted = layer.as_ref().is_some_and(|l| l.1);
+    header.trajectory_predicted = layer.as_ref().is_some_and(|l| l.1.is_some());
     let (mut bytes, mut stats) = code::write_stream(&mut header, &frames);
     if opts.rigid_references {
         // the choice estimates the entropy; keep the references only if the stream shrinks
@@ -502,9 +502,13 @@ pub fn encode_with_basis(
         stats.trajectory_bits = (layer.len() as u64 + 4) * 8;
         stats.stream_bits = bytes.len() as u64 * 8;
         // the decoder's own layer, so the restored frames stay what the decoder outputs
-        let nb = predicted.then(|| LowerNeighbours::new(n, &seq.triangles));
-        let t = sac_decoder::trajectory::TrajectoryResidual::parse(&layer, n, nframes, nb.as_ref())
-            .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
+        let t = sac_decoder::trajectory::TrajectoryResidual::parse(
+            &layer,
+            n,
+            nframes,
+            predicted.as_ref(),
+        )
+        .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
         let mut scratch = Vec::new();
         for (i, f) in restored.iter_mut().enumerate().skip(1) {
             t.apply(i, f, &mut scratch).map_err(|e| e.to_string())?;
@@ -527,8 +531,8 @@ pub fn encode_with_basis(
 }
 
 /// The trajectory residual layer's bytes: trajectory PCA of `seq` − `restored` over frames 1..
-/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), and whether its
-/// coefficients are coded against their mesh neighbours' ([`LowerNeighbours`]): the residual
+/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), and, when its
+/// coefficients are coded against their mesh neighbours', those [`LowerNeighbours`]: the residual
 /// drifts smoothly over the surface, so neighbours' coefficients are alike (cow, 64
 /// components: coefficient entropy −26 %); kept only when the layer gets smaller.
 fn trajectory_residual(
@@ -536,7 +540,7 @@ fn trajectory_residual(
     restored: &[Vec<[f32; 3]>],
     opts: &EncoderOptions,
     diag: f64,
-) -> Result<(Vec<u8>, bool), String> {
+) -> Result<(Vec<u8>, Option<LowerNeighbours>), String> {
     let n = seq.frames[0].len();
     let cf = seq.frames.len() - 1;
     let data = Mat::from_fn(3 * cf, n, |r, v| {
@@ -552,12 +556,15 @@ fn trajectory_residual(
         .encode(k, opts.trajectory_step * diag)
         .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
     let mut parts = coded.parts;
-    LowerNeighbours::new(n, &seq.triangles).apply(&mut parts.coefficients, k, false);
+    let nb = LowerNeighbours::new(n, &seq.triangles);
+    nb.apply(&mut parts.coefficients, k, false);
     let (predicted, _) = pca::write_parts(&parts);
+    // the neighbour lists come back with the bytes: the encoder's own decode of the layer
+    // needs them too
     Ok(if predicted.len() < coded.bytes.len() {
-        (predicted, true)
+        (predicted, Some(nb))
     } else {
-        (coded.bytes, false)
+        (coded.bytes, None)
     })
 }
 
