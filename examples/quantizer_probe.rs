@@ -552,6 +552,36 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
             })
         })
         .collect();
+    // the basis columns are error trajectories: 3 coordinate blocks of F−1 frames each
+    let frames = parts.dim / 3;
+    let basis_symbols = |order: usize| -> Vec<(u32, i64)> {
+        let mut out = Vec::new();
+        for j in 0..parts.k {
+            let col = &parts.basis[j * parts.dim..(j + 1) * parts.dim];
+            for c in 0..3 {
+                let b = &col[c * frames..(c + 1) * frames];
+                for f in 0..frames {
+                    let x = b[f] as i64;
+                    let p = match (order, f) {
+                        (0, _) | (_, 0) => 0,
+                        (1, _) | (_, 1) => b[f - 1] as i64,
+                        _ => 2 * b[f - 1] as i64 - b[f - 2] as i64,
+                    };
+                    out.push((band(j) as u32, x - p));
+                }
+            }
+        }
+        out
+    };
+    for order in 0..3 {
+        let h = entropy_with_tables(&basis_symbols(order));
+        println!(
+            "  basis {} values, temporal prediction order {order}: {:.0} bits ({:.0} with tables)",
+            parts.basis.len(),
+            h.0,
+            h.1
+        );
+    }
     let hp = entropy_with_tables(&previous);
     println!(
         "  against the previous vertex's: {:.0} bits ({:.0} with tables)",
@@ -576,6 +606,39 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
         h1.0,
         h1.1
     );
+    // contexts by the lower neighbours' activity: mean |residual| of the same component
+    let resid: Vec<i64> = predicted.iter().map(|&(_, d)| d).collect();
+    for classes in [2u32, 3, 4, 6] {
+        let symbols: Vec<(u32, i64)> = (0..n)
+            .flat_map(|v| {
+                let before: Vec<usize> = nb[v].iter().copied().filter(|&u| u < v).collect();
+                let resid = &resid;
+                (0..parts.k).map(move |j| {
+                    let act = if before.is_empty() {
+                        0.0
+                    } else {
+                        before
+                            .iter()
+                            .map(|&u| resid[u * parts.k + j].unsigned_abs() as f64)
+                            .sum::<f64>()
+                            / before.len() as f64
+                    };
+                    // classes by doubling activity: 0, (0, 1], (1, 2], (2, 4], …
+                    let class = if act == 0.0 {
+                        0
+                    } else {
+                        (1 + (act.log2().ceil().max(0.0) as u32)).min(classes - 1)
+                    };
+                    (band(j) as u32 * 16 + class, resid[v * parts.k + j])
+                })
+            })
+            .collect();
+        let h = entropy_with_tables(&symbols);
+        println!(
+            "  predicted, contexts band × {classes} activity classes: {:.0} bits ({:.0} with tables)",
+            h.0, h.1
+        );
+    }
 }
 
 fn list<T: std::str::FromStr>(s: &str) -> Vec<T> {

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use gltf_sac::container::{self, StreamRecord};
-use gltf_sac::encode::{self, EncoderOptions, VertexConversion};
+use gltf_sac::encode::{self, EncoderOptions, TrajectoryFit, VertexConversion};
 use gltf_sac::input;
 use gltf_sac::verify;
 use sac_decoder::stream::BasisMode;
@@ -80,6 +80,14 @@ enum BasisArg {
     Embedded,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum TrajectoryFitArg {
+    /// The components that remove the most squared displacement (plain trajectory PCA).
+    Displacement,
+    /// The components that remove the most edge-length error relative to the edges.
+    EdgeLength,
+}
+
 #[derive(Args)]
 struct EncodeArgs {
     /// Input: a .glb / .gltf asset, a .pc2 / .mdd point cache (needs --mesh), or an OBJ sequence
@@ -129,6 +137,12 @@ struct EncodeArgs {
     /// Quantization step of the trajectory residual layer, fraction of the bounding-box diagonal.
     #[arg(long, default_value_t = 1e-3)]
     trajectory_step: f64,
+    /// What the trajectory residual layer's components are fitted to: `displacement` (plain
+    /// trajectory PCA: lowest KG) or `edge-length` (the edges' relative errors, what STED
+    /// measures: lower STED at the same size, higher KG). Rate control picks edge-length for
+    /// `--max-sted`, `--bpvf` and the presets, displacement for `--max-kg`.
+    #[arg(long, value_enum, default_value_t = TrajectoryFitArg::Displacement)]
+    trajectory_fit: TrajectoryFitArg,
     /// Frequency slope α of the coefficient steps: basis function k's step is the group's
     /// step × (1 + k/16)^α, so high frequencies are quantized coarser (lower KG, and as few
     /// or fewer bits, at equal STED). A multiple of 0.25 in [-2, 2]; 0: every basis function
@@ -267,6 +281,10 @@ fn encoder_options(a: &EncodeArgs) -> EncoderOptions {
         },
         trajectory_components: a.trajectory_components,
         trajectory_step: a.trajectory_step,
+        trajectory_fit: match a.trajectory_fit {
+            TrajectoryFitArg::Displacement => TrajectoryFit::Displacement,
+            TrajectoryFitArg::EdgeLength => TrajectoryFit::EdgeLength,
+        },
         frequency_slope: a.frequency_slope,
         side_coarseness: a.side_coarseness,
         ..d

@@ -59,6 +59,9 @@ pub struct EncoderOptions {
     pub trajectory_components: usize,
     /// Quantization step of that layer, as a fraction of the bounding-box diagonal of frame 0.
     pub trajectory_step: f64,
+    /// Which error the layer's principal trajectories are chosen to remove
+    /// ([`TrajectoryFit`]); the stream format is the same either way.
+    pub trajectory_fit: TrajectoryFit,
     /// Frequency slope of the coefficient steps, in quarters: coefficient k's step is the
     /// function group's step × (1 + k/16)^(slope/4) ([`sac_decoder::reconstruct::frequency_weights`]).
     /// A positive slope quantizes the high frequencies coarser: on plain encodes of dance and
@@ -101,12 +104,30 @@ impl Default for EncoderOptions {
             dead_zone: 0.0,
             trajectory_components: 0,
             trajectory_step: 1e-3,
+            trajectory_fit: TrajectoryFit::Displacement,
             frequency_slope: 0,
             refinement: refine::Refinement::default(),
             side_coarseness: 0,
             rigid_references: true,
         }
     }
+}
+
+/// What the trajectory residual layer's k principal trajectories are fitted to remove. Either
+/// way each vertex's coefficients are its least-squares fit, so only the choice of the k
+/// temporal directions differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrajectoryFit {
+    /// The most squared displacement (plain trajectory PCA): lowest KG and position error.
+    #[default]
+    Displacement,
+    /// The most squared edge-vector error relative to the edges' lengths, Σ_e |d_s − d_t|² / |e|²
+    /// ([`pca::PcaModel::fit_edge_weighted`]): what STED measures. A rigid or smooth drift of
+    /// the residual weighs nothing, so the components go to the local distortion instead.
+    /// At equal rate STED is 7–20 % lower than with [`Self::Displacement`] and KG higher
+    /// (BENCHMARKS.md "Improvements beyond the paper"); rate control uses it for STED and size
+    /// requests.
+    EdgeLength,
 }
 
 /// Wall-clock seconds spent per stage.
@@ -547,7 +568,14 @@ fn trajectory_residual(
         let (f, c) = (r % cf + 1, r / cf);
         seq.frames[f][v][c] as f64 - restored[f][v][c] as f64
     });
-    let model = pca::PcaModel::fit(data).map_err(|e| format!("{}: {e}", seq.name))?;
+    let model = match opts.trajectory_fit {
+        TrajectoryFit::Displacement => pca::PcaModel::fit(data),
+        TrajectoryFit::EdgeLength => pca::PcaModel::fit_edge_weighted(
+            data,
+            &pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles),
+        ),
+    }
+    .map_err(|e| format!("{}: {e}", seq.name))?;
     let k = opts
         .trajectory_components
         .min(model.max_components())

@@ -93,6 +93,58 @@ impl PcaModel {
         })
     }
 
+    /// Like [`Self::fit`], but the principal directions maximise the centred data's energy
+    /// under the sample-space quadratic form `Σ_{(s,t,w) ∈ edges} w·|x_s − x_t|²` instead of
+    /// `Σ_s |x_s|²`: with samples = mesh vertices and w = 1/|e|², the directions that carry the
+    /// most *edge-length* error (what STED measures) rather than the most displacement (a
+    /// rigid or smooth drift weighs nothing). The coefficients stay the per-sample least-squares
+    /// fit, so the stream format is the same; σ_j is the L2 norm of direction j's coefficients.
+    pub fn fit_edge_weighted(
+        data: Mat<f64>,
+        edges: &[(u32, u32, f64)],
+    ) -> Result<PcaModel, String> {
+        let (dim, samples) = (data.nrows(), data.ncols());
+        if dim == 0 || samples == 0 {
+            return Err(format!("PCA of an empty {dim} × {samples} matrix"));
+        }
+        let mean: Vec<f64> = (0..dim)
+            .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
+            .collect();
+        let centred = Mat::from_fn(dim, samples, |r, s| data[(r, s)] - mean[r]);
+        // X W with W the weighted graph Laplacian, then G = X W Xᵀ (dim × dim)
+        let mut xw = Mat::<f64>::zeros(dim, samples);
+        for &(s, t, w) in edges {
+            let (s, t) = (s as usize, t as usize);
+            for r in 0..dim {
+                let d = w * (centred[(r, s)] - centred[(r, t)]);
+                xw[(r, s)] += d;
+                xw[(r, t)] -= d;
+            }
+        }
+        let g = &xw * centred.transpose();
+        let evd = g
+            .self_adjoint_eigen(faer::Side::Lower)
+            .map_err(|e| format!("PCA: eigen decomposition failed ({e:?})"))?;
+        let kmax = dim.min(samples);
+        // ascending eigenvalues: take them from the top
+        let u = Mat::from_fn(dim, kmax, |r, j| evd.U()[(r, dim - 1 - j)]);
+        let proj = u.transpose() * &centred;
+        let sigma = (0..kmax)
+            .map(|j| {
+                (0..samples)
+                    .map(|s| proj[(j, s)].powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        Ok(PcaModel {
+            data,
+            mean,
+            u,
+            sigma,
+        })
+    }
+
     /// Largest usable number of components.
     pub fn max_components(&self) -> usize {
         self.sigma.len()
@@ -199,6 +251,31 @@ impl PcaModel {
     }
 }
 
+/// Each edge of `triangles` once, as (lower vertex, higher vertex, 1/|e|²) with |e| its length
+/// in `positions`: the weights of [`PcaModel::fit_edge_weighted`] that make it measure edge
+/// errors relative to the edges' lengths. Degenerate (zero-length) edges are left out.
+pub fn inverse_square_edge_weights(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+) -> Vec<(u32, u32, f64)> {
+    let mut edges: Vec<(u32, u32)> = triangles
+        .iter()
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .map(|(a, b)| (a.min(b), a.max(b)))
+        .filter(|(a, b)| a != b)
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    edges
+        .into_iter()
+        .filter_map(|(a, b)| {
+            let (p, q) = (positions[a as usize], positions[b as usize]);
+            let l2: f64 = (0..3).map(|c| (p[c] as f64 - q[c] as f64).powi(2)).sum();
+            (l2 > 0.0).then(|| (a, b, 1.0 / l2))
+        })
+        .collect()
+}
+
 fn column_norms(m: &Mat<f64>) -> Vec<f64> {
     (0..m.ncols())
         .map(|j| {
@@ -298,4 +375,56 @@ pub fn reconstruct(p: &PcaParts) -> Mat<f64> {
 pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, String> {
     let p = PcaParts::read(bytes).map_err(|e| format!("PCA stream: {e}"))?;
     Ok(reconstruct(&p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two rows over a 4-vertex strip: row 0 a smooth ramp (energy 20, edge energy 20), row 1
+    /// a zigzag orthogonal to it (16 and 40; no cross terms either way). One component: plain PCA keeps the ramp, the edge-weighted
+    /// fit the alternation.
+    #[test]
+    fn edge_weighting_prefers_what_changes_along_edges() {
+        let ramp = [-3.0, -1.0, 1.0, 3.0];
+        let alt = [2.0, -2.0, -2.0, 2.0];
+        let data = Mat::from_fn(2, 4, |r, s| if r == 0 { ramp[s] } else { alt[s] });
+        let positions = [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [3.0, 0.0, 0.0],
+        ];
+        // two slivers along the path: edges 0-1, 1-2, 2-3 of length 1 (and 0-2, 1-3 of 2)
+        let edges = inverse_square_edge_weights(&positions, &[[0, 1, 2], [1, 2, 3]]);
+        assert_eq!(
+            edges,
+            [
+                (0, 1, 1.0),
+                (0, 2, 0.25),
+                (1, 2, 1.0),
+                (1, 3, 0.25),
+                (2, 3, 1.0)
+            ]
+        );
+        let row_error = |m: &PcaModel, r: usize| {
+            let d = m.encode(1, 1e-6).unwrap().decoded;
+            (0..4)
+                .map(|s| (d[(r, s)] - data[(r, s)]).abs())
+                .fold(0.0, f64::max)
+        };
+        let plain = PcaModel::fit(data.clone()).unwrap();
+        let edge = PcaModel::fit_edge_weighted(data.clone(), &edges).unwrap();
+        assert!(row_error(&plain, 0) < 1e-4 && row_error(&plain, 1) > 1.0);
+        assert!(row_error(&edge, 1) < 1e-4 && row_error(&edge, 0) > 1.0);
+        // σ_j is the L2 norm of the data along direction j
+        let s = edge.singular_values();
+        assert!(
+            (s[0] - 4.0).abs() < 1e-9 && (s[1] - 20f64.sqrt()).abs() < 1e-9,
+            "{s:?}"
+        );
+        // the edge-weighted code decodes through the same reader
+        let c = edge.encode(2, 1e-4).unwrap();
+        assert_eq!(decode(&c.bytes).unwrap(), c.decoded);
+    }
 }

@@ -47,7 +47,9 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
-use super::{encode_with_basis, prepare_basis, Encoded, EncoderOptions, PreparedBasis};
+use super::{
+    encode_with_basis, prepare_basis, Encoded, EncoderOptions, PreparedBasis, TrajectoryFit,
+};
 use crate::input::Sequence;
 use crate::metrics::{distortion_with, Distortion, StedTopology};
 
@@ -233,6 +235,10 @@ pub struct SearchOptions {
     /// (every trial so far above it): many fine components, costly, but they lower the floor
     /// the spectral code leaves (horse-collapse at STED 0.02).
     pub trajectory_escalation: Vec<(usize, f64)>,
+    /// How every trial's trajectory layer chooses its components (overrides the caller's
+    /// options): [`TrajectoryFit::EdgeLength`] for STED and size requests (size requests
+    /// maximise STED), [`TrajectoryFit::Displacement`] for KG.
+    pub trajectory_fit: TrajectoryFit,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
     /// Candidate side-information coarsenesses beside the caller's.
@@ -288,6 +294,7 @@ impl Default for SearchOptions {
             // with 64@1e-3 where the search without it chose 6.06 bpvf for STED 0.039
             trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4), (32, 6e-4), (64, 1e-3)],
             trajectory_escalation: vec![(64, 3e-4)],
+            trajectory_fit: TrajectoryFit::EdgeLength,
             slopes: vec![1],
             side: vec![1],
             min_residual: 0.002,
@@ -309,6 +316,7 @@ impl SearchOptions {
             // saves a fifth of its bits at the same KG (it costs STED, so not for the others)
             o.trajectory = vec![(8, 2e-3), (16, 2e-3), (32, 2e-3)];
             o.trajectory_escalation = Vec::new();
+            o.trajectory_fit = TrajectoryFit::Displacement;
         }
         o
     }
@@ -448,6 +456,10 @@ fn search_once(
     opts: &SearchOptions,
     on_trial: &mut impl FnMut(&Trial),
 ) -> Result<RateControlled, String> {
+    let base = &EncoderOptions {
+        trajectory_fit: opts.trajectory_fit,
+        ..base.clone()
+    };
     request.validate()?;
     seq.validate().map_err(|e| e.to_string())?;
     if seq.frames.len() < 2 {
