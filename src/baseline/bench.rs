@@ -10,7 +10,7 @@ use super::gltfpack::Gltfpack;
 use super::shape_pca::ShapePca;
 use super::trajectory_pca::TrajectoryPca;
 use crate::encode::rate::{self, Request, SearchOptions};
-use crate::encode::{encode, EncoderOptions};
+use crate::encode::{encode, EncoderOptions, TrajectoryFit};
 use crate::input::Sequence;
 use crate::metrics::{self, StedTopology};
 use serde::{Deserialize, Serialize};
@@ -77,6 +77,9 @@ pub struct Grid {
     /// step as a fraction of the diagonal), other options at their defaults; with a trajectory
     /// layer the per-vertex residual layer is off.
     pub sac: Vec<(usize, f32, usize, f64)>,
+    /// Each point of `sac` with a trajectory layer is encoded once per fit listed here
+    /// (settings of [`TrajectoryFit::EdgeLength`] points end in ` edge`).
+    pub sac_fits: Vec<TrajectoryFit>,
     /// SAC again, as a user gets it: what rate control ([`rate::search`], CLI defaults)
     /// chooses for each of these requests, decoded and measured like every other point.
     pub sac_requests: Vec<Request>,
@@ -118,6 +121,7 @@ impl Grid {
                 .chain(fine)
                 .chain(trajectory)
                 .collect(),
+            sac_fits: vec![TrajectoryFit::Displacement, TrajectoryFit::EdgeLength],
             // the issue #5 targets' distortions, and STED 0.05 so that a sequence whose
             // cheapest point is already below 0.04 still gets a bracket there
             sac_requests: vec![
@@ -141,6 +145,7 @@ impl Grid {
                 (50, 5e-4, 0, 0.0),
                 (50, 2e-3, 4, 1e-3),
             ],
+            sac_fits: vec![TrajectoryFit::Displacement, TrajectoryFit::EdgeLength],
             sac_requests: Vec::new(),
             shape_k: vec![4, 16],
             trajectory_k: vec![4, 16],
@@ -182,31 +187,44 @@ pub fn sweep(
         log(&p);
         points.push(p);
     };
+    let plain = [TrajectoryFit::Displacement];
     for &(l, s, k, q) in &grid.sac {
-        let t = Instant::now();
-        let d = EncoderOptions::default();
-        let o = EncoderOptions {
-            bases: l,
-            rotation_step: s,
-            stretch_step: s,
-            trajectory_components: k,
-            trajectory_step: if k > 0 { q } else { d.trajectory_step },
-            max_error: if k > 0 { None } else { d.max_error },
-            ..d
-        };
-        let enc = encode(seq, &o, |_, _| {})?;
-        let bits = enc.bytes.len() as u64 * 8;
-        push(
-            Codec::Sac,
-            if k > 0 {
-                format!("l={} step={s:e} traj={k}@{q:e}", enc.bases)
+        for &fit in if k > 0 {
+            &grid.sac_fits[..]
+        } else {
+            &plain[..]
+        } {
+            let t = Instant::now();
+            let d = EncoderOptions::default();
+            let o = EncoderOptions {
+                bases: l,
+                rotation_step: s,
+                stretch_step: s,
+                trajectory_components: k,
+                trajectory_step: if k > 0 { q } else { d.trajectory_step },
+                trajectory_fit: fit,
+                max_error: if k > 0 { None } else { d.max_error },
+                ..d
+            };
+            let enc = encode(seq, &o, |_, _| {})?;
+            let bits = enc.bytes.len() as u64 * 8;
+            let edge = if fit == TrajectoryFit::EdgeLength {
+                " edge"
             } else {
-                format!("l={} step={s:e}", enc.bases)
-            },
-            bits,
-            &enc.restored,
-            t,
-        );
+                ""
+            };
+            push(
+                Codec::Sac,
+                if k > 0 {
+                    format!("l={} step={s:e} traj={k}@{q:e}{edge}", enc.bases)
+                } else {
+                    format!("l={} step={s:e}", enc.bases)
+                },
+                bits,
+                &enc.restored,
+                t,
+            );
+        }
     }
     for &req in &grid.sac_requests {
         let t = Instant::now();

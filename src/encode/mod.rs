@@ -122,13 +122,20 @@ pub enum TrajectoryFit {
     #[default]
     Displacement,
     /// The most squared edge-vector error relative to the edges' lengths, Σ_e |d_s − d_t|² / |e|²
-    /// ([`pca::PcaModel::fit_edge_weighted`]): what STED measures. A rigid or smooth drift of
-    /// the residual weighs nothing, so the components go to the local distortion instead.
-    /// At equal rate STED is 7–20 % lower than with [`Self::Displacement`] and KG higher
-    /// (BENCHMARKS.md "Improvements beyond the paper"); rate control uses it for STED and size
-    /// requests.
+    /// (base-mesh edges; [`pca::PcaModel::fit_edge_weighted`]), plus
+    /// [`EDGE_FIT_DISPLACEMENT_SHARE`] of the displacement form: what STED measures. A rigid
+    /// or smooth drift of the residual weighs little, so the components go to the local
+    /// distortion instead. At equal rate STED is lower than with [`Self::Displacement`] and KG
+    /// higher (BENCHMARKS.md "Improvements beyond the paper"); rate control uses it for STED
+    /// and size requests.
     EdgeLength,
 }
+
+/// Share of the plain displacement form in [`TrajectoryFit::EdgeLength`]'s: a tenth keeps most
+/// of the STED gain and halves the KG it costs (cow, 64 components at 1e-3, equal rate: STED
+/// 0.0385 / 0.0309 / 0.0314 and KG 0.55 / 1.17 / 0.80 % for the plain fit, the pure edge form
+/// and this blend; horse-collapse 32 components: STED 0.0337 either way, KG 0.80 → 0.64 %).
+pub const EDGE_FIT_DISPLACEMENT_SHARE: f64 = 0.1;
 
 /// Wall-clock seconds spent per stage.
 #[derive(Debug, Clone, Copy, Default)]
@@ -573,6 +580,7 @@ fn trajectory_residual(
         TrajectoryFit::EdgeLength => pca::PcaModel::fit_edge_weighted(
             data,
             &pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles),
+            EDGE_FIT_DISPLACEMENT_SHARE,
         ),
     }
     .map_err(|e| format!("{}: {e}", seq.name))?;

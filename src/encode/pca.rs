@@ -94,14 +94,16 @@ impl PcaModel {
     }
 
     /// Like [`Self::fit`], but the principal directions maximise the centred data's energy
-    /// under the sample-space quadratic form `Σ_{(s,t,w) ∈ edges} w·|x_s − x_t|²` instead of
-    /// `Σ_s |x_s|²`: with samples = mesh vertices and w = 1/|e|², the directions that carry the
+    /// under the sample-space quadratic form `Σ_{(s,t,w) ∈ edges} w·|x_s − x_t|²` (plus
+    /// `displacement_share` × the plain form `Σ_s |x_s|²`, scaled to the same trace) instead
+    /// of the plain form alone: with samples = mesh vertices and w = 1/|e|², the directions that carry the
     /// most *edge-length* error (what STED measures) rather than the most displacement (a
     /// rigid or smooth drift weighs nothing). The coefficients stay the per-sample least-squares
     /// fit, so the stream format is the same; σ_j is the L2 norm of direction j's coefficients.
     pub fn fit_edge_weighted(
         data: Mat<f64>,
         edges: &[(u32, u32, f64)],
+        displacement_share: f64,
     ) -> Result<PcaModel, String> {
         let (dim, samples) = (data.nrows(), data.ncols());
         if dim == 0 || samples == 0 {
@@ -122,6 +124,17 @@ impl PcaModel {
             }
         }
         let g = &xw * centred.transpose();
+        // blend in a share of the plain form, scaled to the same trace: the pure edge form
+        // leaves drift that KG sees (cow, 64 components: KG 0.55 → 1.17 % for STED 0.0385 →
+        // 0.0309; a tenth of the plain form: KG 0.80 %, STED 0.0314)
+        let xx = &centred * centred.transpose();
+        let trace = |m: &Mat<f64>| (0..dim).map(|i| m[(i, i)]).sum::<f64>();
+        let (tg, tx) = (trace(&g), trace(&xx));
+        let g = if tx > 0.0 {
+            g + faer::Scale(displacement_share * tg / tx) * xx
+        } else {
+            g
+        };
         let evd = g
             .self_adjoint_eigen(faer::Side::Lower)
             .map_err(|e| format!("PCA: eigen decomposition failed ({e:?})"))?;
@@ -414,7 +427,11 @@ mod tests {
                 .fold(0.0, f64::max)
         };
         let plain = PcaModel::fit(data.clone()).unwrap();
-        let edge = PcaModel::fit_edge_weighted(data.clone(), &edges).unwrap();
+        let edge = PcaModel::fit_edge_weighted(data.clone(), &edges, 0.0).unwrap();
+        // a plain share that outweighs the edge form's preference turns it back (edge form
+        // diag(20, 40), plain diag(20, 16) × 5 · 60/36: ramp 187 against zigzag 173)
+        let blend = PcaModel::fit_edge_weighted(data.clone(), &edges, 5.0).unwrap();
+        assert!(row_error(&blend, 0) < 1e-4 && row_error(&blend, 1) > 1.0);
         assert!(row_error(&plain, 0) < 1e-4 && row_error(&plain, 1) > 1.0);
         assert!(row_error(&edge, 1) < 1e-4 && row_error(&edge, 0) > 1.0);
         // σ_j is the L2 norm of the data along direction j

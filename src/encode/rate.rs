@@ -296,7 +296,10 @@ impl Default for SearchOptions {
             trajectory_escalation: vec![(64, 3e-4)],
             trajectory_fit: TrajectoryFit::EdgeLength,
             slopes: vec![1],
-            side: vec![1],
+            // 2 pays with the edge-length layer fit: chicken-crossing l = 100, step 4.87e-2,
+            // 16 components, 0.669 → 0.620 bpvf at STED 0.0375 → 0.0382 (not for KG: the
+            // parts' offsets are KG error)
+            side: vec![1, 2],
             min_residual: 0.002,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
             scoring: None,
@@ -317,6 +320,7 @@ impl SearchOptions {
             o.trajectory = vec![(8, 2e-3), (16, 2e-3), (32, 2e-3)];
             o.trajectory_escalation = Vec::new();
             o.trajectory_fit = TrajectoryFit::Displacement;
+            o.side = vec![1];
         }
         o
     }
