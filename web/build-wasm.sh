@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Build web/sac_decoder.wasm: the sac-decoder crate for wasm32-unknown-unknown as a cdylib with
 # its C-ABI exports (decoder/src/ffi.rs). Native builds are untouched: the crate type and the
-# size-tuned profile are given here, not in Cargo.toml.
+# size-tuned profile are given here, not in Cargo.toml. serde_json only parses the glTF JSON once
+# per file, so it is built for size ("z": 6 KB smaller, session 8); the per-frame code stays at
+# opt-level 3.
 #   web/build-wasm.sh            # release build, copies to web/sac_decoder.wasm
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,7 +20,8 @@ cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unk
   --config 'profile.wasm.codegen-units=1' \
   --config 'profile.wasm.debug=0' \
   --config 'profile.wasm.strip=true' \
-  --config 'profile.wasm.panic="abort"'
+  --config 'profile.wasm.panic="abort"' \
+  --config 'profile.wasm.package.serde_json.opt-level="z"'
 RAW="${CARGO_TARGET_DIR:-target}/wasm32-unknown-unknown/wasm/sac_decoder.wasm"
 # Binaryen's optimizer (npm `binaryen`, a devDependency) takes another ~10 % off; without it the
 # raw module works the same, only larger. -Os, not -O3: 3.1 KB smaller at the same decode speed
