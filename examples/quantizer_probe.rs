@@ -494,24 +494,33 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
         max_error: None,
         trajectory_components: k,
         trajectory_step: q,
+        // PROBE_FIT=edge: the layer fitted to edge lengths (rate control's for STED)
+        trajectory_fit: if std::env::var("PROBE_FIT").is_ok_and(|f| f == "edge") {
+            encode::TrajectoryFit::EdgeLength
+        } else {
+            encode::TrajectoryFit::Displacement
+        },
         ..Default::default()
     };
     let enc = encode::encode(&seq, &o, |_, _| {}).expect("encode");
     let len = (enc.stats.trajectory_bits / 8 - 4) as usize;
-    let mut parts = sac_decoder::trajectory::PcaParts::read(&enc.bytes[enc.bytes.len() - len..])
-        .expect("layer parses");
-    let n = parts.samples;
     let header = sac_decoder::stream::StreamHeader::read(&mut sac_decoder::bitstream::Reader::new(
         &enc.bytes,
     ))
     .expect("header");
+    let n = seq.frames[0].len();
+    let lower = sac_decoder::trajectory::LowerNeighbours::new(n, &seq.triangles);
+    let mut parts = sac_decoder::trajectory::PcaParts::read_coded(
+        &enc.bytes[enc.bytes.len() - len..],
+        header.trajectory_contexts.then_some(&lower),
+    )
+    .expect("layer parses");
+    if header.trajectory_contexts {
+        sac_decoder::trajectory::temporal_differences(&mut parts.basis, parts.dim / 3, true);
+    }
     if header.trajectory_predicted {
         // the integers as quantized, before the stream's neighbour prediction
-        sac_decoder::trajectory::LowerNeighbours::new(n, &seq.triangles).apply(
-            &mut parts.coefficients,
-            parts.k,
-            true,
-        );
+        lower.apply(&mut parts.coefficients, parts.k, true);
     }
     let mut nb: Vec<Vec<usize>> = vec![Vec::new(); n];
     for t in &seq.triangles {
@@ -589,8 +598,9 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
     );
     let unpredicted = gltf_sac::encode::pca::write_parts(&parts).0.len();
     println!(
-        "  layer bytes: {len} as coded (neighbour prediction {}), {unpredicted} without prediction; stream {:.3} bpvf, {:.3} without",
+        "  layer bytes: {len} as coded (neighbour prediction {}, contexts {}), {unpredicted} without either; stream {:.3} bpvf, {:.3} without",
         if header.trajectory_predicted { "on" } else { "off" },
+        if header.trajectory_contexts { "on" } else { "off" },
         enc.bytes.len() as f64 * 8.0 / (n * (seq.frames.len() - 1)) as f64,
         (enc.bytes.len() - len + unpredicted) as f64 * 8.0 / (n * (seq.frames.len() - 1)) as f64
     );

@@ -499,6 +499,24 @@ fn trajectory_residual_layer_round_trips_and_lowers_the_error() {
     // against their mesh neighbours' (flags bit 4), and the decoder undoes it exactly
     let flags = u16::from_le_bytes([b.bytes[6], b.bytes[7]]);
     assert_eq!(flags & 0x12, 0x12, "flags {flags:#x}");
+    // with 12 components the layer is large enough for bit 5 (basis as temporal differences,
+    // activity contexts) to pay for its tables; still the decoder's frames exactly
+    let c = encode(
+        &seq,
+        &EncoderOptions {
+            trajectory_components: 12,
+            ..with.clone()
+        },
+        |_, _| {},
+    )
+    .unwrap();
+    let flags12 = u16::from_le_bytes([c.bytes[6], c.bytes[7]]);
+    assert_eq!(flags12 & 0x32, 0x32, "flags {flags12:#x}");
+    assert_eq!(
+        decode(&c.bytes, &seq),
+        c.restored,
+        "bit 5: decoder output differs"
+    );
     let ka = metrics::kg_error(&seq.frames, &a.restored);
     let kb = metrics::kg_error(&seq.frames, &b.restored);
     println!(

@@ -265,16 +265,22 @@ fn wrong_magic_version_and_flags() {
         );
     }
     let mut b = clip(BasisMode::Derived).to_vec();
-    b[6..8].copy_from_slice(&0x20u16.to_le_bytes());
+    b[6..8].copy_from_slice(&0x40u16.to_le_bytes());
     names(
         &assert_kind!(open_err(&b), DecodeError::BadValue { what: "flags", .. }),
-        "0x20",
+        "0x40",
     );
     // the trajectory prediction flag without a trajectory layer
     b[6..8].copy_from_slice(&0x10u16.to_le_bytes());
     names(
         &assert_kind!(open_err(&b), DecodeError::BadValue { what: "flags", .. }),
         "bit 4",
+    );
+    // the trajectory contexts flag without the prediction
+    b[6..8].copy_from_slice(&0x22u16.to_le_bytes());
+    names(
+        &assert_kind!(open_err(&b), DecodeError::BadValue { what: "flags", .. }),
+        "bit 5",
     );
     let mut b = clip(BasisMode::Derived).to_vec();
     b[23] = 8; // function count
@@ -1278,21 +1284,31 @@ fn a_damaged_trajectory_residual_layer() {
         .expect("genuine layer opens")
         .decode_all()
         .expect("genuine layer decodes");
-    // the neighbour-prediction flag (bit 4) toggled: the coefficients change, so the frames
-    // do, but the layer still decodes to finite frames or fails cleanly
+    // the neighbour-prediction flag (bit 4, with bit 5 cleared: it needs bit 4) and the
+    // contexts flag (bit 5, where bit 4 is set) toggled: the coefficients change, so the
+    // frames do, but the layer still decodes to finite frames or fails cleanly
     let genuine = Decoder::from_parts(good, &mesh().0, &mesh().1)
         .unwrap()
         .decode_all()
         .unwrap();
-    let mut b = good.to_vec();
-    let flags = u16::from_le_bytes([b[6], b[7]]) ^ 16;
-    b[6..8].copy_from_slice(&flags.to_le_bytes());
-    if let Ok(frames) = Decoder::from_parts(&b, &mesh().0, &mesh().1)
-        .expect("the flag alone does not break the header")
-        .decode_all()
-    {
-        assert_ne!(frames, genuine, "the prediction changes the layer");
-        assert!(frames.iter().flatten().flatten().all(|x| x.is_finite()));
+    let flags = u16::from_le_bytes([good[6], good[7]]);
+    let mut toggles = vec![(flags ^ 16) & !32];
+    if flags & 16 != 0 {
+        toggles.push(flags ^ 32);
+    }
+    for f in toggles {
+        let mut b = good.to_vec();
+        b[6..8].copy_from_slice(&f.to_le_bytes());
+        if let Ok(frames) = Decoder::from_parts(&b, &mesh().0, &mesh().1)
+            .expect("the flag alone does not break the header")
+            .decode_all()
+        {
+            assert_ne!(
+                frames, genuine,
+                "flags {flags:#x} → {f:#x} change the layer"
+            );
+            assert!(frames.iter().flatten().flatten().all(|x| x.is_finite()));
+        }
     }
     // where the layer starts: the plain clip's segments end at the same offset when the
     // spectral part is the same (the layer does not change it)

@@ -6,7 +6,7 @@ use crate::bitstream::{Reader, Writer};
 use crate::entropy::{ContextModel, SymbolDecoder, MAX_ALPHABET};
 use crate::mesh::Topology;
 use crate::reconstruct::{FrameData, Quantization, Reconstructor, FUNCTIONS, MAX_FREQUENCY_SLOPE};
-use crate::trajectory::{LowerNeighbours, TrajectoryResidual};
+use crate::trajectory::{LayerCoding, LowerNeighbours, TrajectoryResidual};
 use crate::DecodeError;
 
 pub const MAGIC: &[u8; 4] = b"SACS";
@@ -24,6 +24,10 @@ const FLAG_RIGID_REFERENCES: u16 = 8;
 /// The trajectory layer's per-vertex coefficients are coded as residuals against their lower
 /// mesh neighbours' ([`crate::trajectory::LowerNeighbours`]); only with [`FLAG_TRAJECTORY`].
 const FLAG_TRAJECTORY_PREDICTED: u16 = 16;
+/// The trajectory layer's basis columns are temporal differences and its coefficients have
+/// activity contexts ([`crate::trajectory::LayerCoding::contexts`]); only with
+/// [`FLAG_TRAJECTORY_PREDICTED`].
+const FLAG_TRAJECTORY_CONTEXTS: u16 = 32;
 /// Farthest back (in component index) a rigid reference may point: bounds the encoder's
 /// search, and keeps the references cheap varints.
 pub const MAX_REFERENCE_DISTANCE: usize = 64;
@@ -99,6 +103,9 @@ pub struct StreamHeader {
     pub trajectory_residual: bool,
     /// Its coefficients are coded against their mesh neighbours' (needs the layer).
     pub trajectory_predicted: bool,
+    /// Its basis as temporal differences and its coefficients with activity contexts (needs
+    /// `trajectory_predicted`).
+    pub trajectory_contexts: bool,
     /// Empty, or per connected component c its references [rotation, centroid]: 0 for none,
     /// else p + 1 for an earlier component p (c − [`MAX_REFERENCE_DISTANCE`] ≤ p < c), whose
     /// temporal residual of the same frame and axis the component's own is coded against
@@ -132,6 +139,9 @@ impl StreamHeader {
         }
         if self.trajectory_predicted {
             flags |= FLAG_TRAJECTORY_PREDICTED;
+        }
+        if self.trajectory_contexts {
+            flags |= FLAG_TRAJECTORY_CONTEXTS;
         }
         if self.quant.frequency_slope != 0 {
             flags |= FLAG_FREQUENCY_SLOPE;
@@ -195,15 +205,21 @@ impl StreamHeader {
             | FLAG_TRAJECTORY
             | FLAG_FREQUENCY_SLOPE
             | FLAG_RIGID_REFERENCES
-            | FLAG_TRAJECTORY_PREDICTED;
-        let orphan = flags & FLAG_TRAJECTORY_PREDICTED != 0 && flags & FLAG_TRAJECTORY == 0;
-        if flags & !known != 0 || orphan {
+            | FLAG_TRAJECTORY_PREDICTED
+            | FLAG_TRAJECTORY_CONTEXTS;
+        let orphan = if flags & FLAG_TRAJECTORY_PREDICTED != 0 && flags & FLAG_TRAJECTORY == 0 {
+            Some("bit 4 (trajectory prediction) without bit 1 (trajectory layer)")
+        } else if flags & FLAG_TRAJECTORY_CONTEXTS != 0 && flags & FLAG_TRAJECTORY_PREDICTED == 0 {
+            Some("bit 5 (trajectory contexts) without bit 4 (trajectory prediction)")
+        } else {
+            None
+        };
+        if flags & !known != 0 || orphan.is_some() {
             return Err(DecodeError::BadValue {
                 what: "flags",
-                detail: if orphan {
-                    "bit 4 (trajectory prediction) without bit 1 (trajectory layer)".into()
-                } else {
-                    format!("unknown bits {flags:#x}")
+                detail: match orphan {
+                    Some(o) => o.into(),
+                    None => format!("unknown bits {flags:#x}"),
                 },
             });
         }
@@ -362,6 +378,7 @@ impl StreamHeader {
             embedded_basis,
             trajectory_residual: flags & FLAG_TRAJECTORY != 0,
             trajectory_predicted: flags & FLAG_TRAJECTORY_PREDICTED != 0,
+            trajectory_contexts: flags & FLAG_TRAJECTORY_CONTEXTS != 0,
             tables,
             rigid_references,
         })
@@ -593,7 +610,10 @@ impl<'a> Decoder<'a> {
                     bytes,
                     header.vertex_count as usize,
                     header.frame_count as usize,
-                    nb.as_ref(),
+                    LayerCoding {
+                        neighbours: nb.as_ref(),
+                        contexts: header.trajectory_contexts,
+                    },
                 )?)
             }
             None => None,

@@ -30,6 +30,10 @@ pub const MAX_COMPONENTS: usize = 1024;
 /// less than a bit), so this cap bounds it.
 pub const MAX_ENTRIES: usize = 1 << 25;
 
+/// Activity classes of the coefficient contexts with flags bit 5
+/// ([`LowerNeighbours::activity_class`]).
+pub const ACTIVITY_CLASSES: usize = 4;
+
 /// Band of component j: 0, 1, 2–3, 4–7, … (one entropy context per band for basis and
 /// coefficients: their magnitudes fall with the component index).
 pub fn band(j: usize) -> usize {
@@ -59,20 +63,41 @@ impl PcaParts {
         band(self.k - 1) + 1
     }
 
-    /// Number of entropy contexts: one for the mean, one per band for basis and coefficients.
-    pub fn context_count(&self) -> usize {
-        1 + 2 * self.bands()
+    /// Number of entropy contexts: one for the mean, one per band for the basis, and for the
+    /// coefficients one per band, or [`ACTIVITY_CLASSES`] per band with activity contexts.
+    pub fn context_count(&self, activity: bool) -> usize {
+        let per_band = if activity { ACTIVITY_CLASSES } else { 1 };
+        1 + self.bands() * (1 + per_band)
     }
 
-    /// Context of every symbol, in coding order, per segment (mean, basis, coefficients).
-    pub fn contexts(&self) -> [Vec<usize>; 3] {
-        let nb = self.bands();
+    /// Context of coefficient j of sample v; `coded` holds the coded coefficients in coding
+    /// order, at least those of the samples below v (all an activity context looks at).
+    fn coefficient_context(
+        &self,
+        activity: Option<&LowerNeighbours>,
+        coded: &[i32],
+        v: usize,
+        j: usize,
+    ) -> usize {
+        let first = 1 + self.bands();
+        match activity {
+            None => first + band(j),
+            Some(nb) => first + ACTIVITY_CLASSES * band(j) + nb.activity_class(coded, self.k, v, j),
+        }
+    }
+
+    /// Context of every symbol, in coding order, per segment (mean, basis, coefficients);
+    /// with `activity`, the coefficients' by their lower neighbours' coded values (flags bit 5).
+    pub fn contexts(&self, activity: Option<&LowerNeighbours>) -> [Vec<usize>; 3] {
         let mean = vec![0; self.dim];
         let basis = (0..self.k)
             .flat_map(|j| std::iter::repeat_n(1 + band(j), self.dim))
             .collect();
         let coefficients = (0..self.samples)
-            .flat_map(|_| (0..self.k).map(|j| 1 + nb + band(j)))
+            .flat_map(|v| {
+                (0..self.k)
+                    .map(move |j| self.coefficient_context(activity, &self.coefficients, v, j))
+            })
             .collect();
         [mean, basis, coefficients]
     }
@@ -82,6 +107,15 @@ impl PcaParts {
     /// segments. Sizes beyond [`MAX_COMPONENTS`] / [`MAX_ENTRIES`] are refused before anything
     /// is allocated by them.
     pub fn read(bytes: &[u8]) -> Result<PcaParts, DecodeError> {
+        PcaParts::read_coded(bytes, None)
+    }
+
+    /// [`Self::read`] a matrix whose coefficients are coded with activity contexts over these
+    /// lower neighbours (one list per sample; flags bit 5), or, with None, plainly.
+    pub fn read_coded(
+        bytes: &[u8],
+        activity: Option<&LowerNeighbours>,
+    ) -> Result<PcaParts, DecodeError> {
         let mut r = Reader::new(bytes);
         let dim = r.u32("PCA dim")? as usize;
         let samples = r.u32("PCA samples")? as usize;
@@ -125,8 +159,20 @@ impl PcaParts {
             basis: Vec::new(),
             coefficients: Vec::new(),
         };
-        let mut models = Vec::with_capacity(parts.context_count());
-        for _ in 0..parts.context_count() {
+        if let Some(nb) = activity {
+            if nb.vertex_count() != samples {
+                return Err(DecodeError::BadValue {
+                    what: "PCA samples",
+                    detail: format!(
+                        "{samples} samples, the activity contexts' mesh has {} vertices",
+                        nb.vertex_count()
+                    ),
+                });
+            }
+        }
+        let count = parts.context_count(activity.is_some());
+        let mut models = Vec::with_capacity(count);
+        for _ in 0..count {
             let a = r.varint("PCA alphabet size")? as usize;
             if a == 0 || a > MAX_ALPHABET {
                 return Err(DecodeError::BadCount {
@@ -144,17 +190,24 @@ impl PcaParts {
         for l in &mut lens {
             *l = r.u32("PCA segment length")? as usize;
         }
-        let ctx = parts.contexts();
-        let mut out: [Vec<i32>; 3] = Default::default();
-        for ((len, cs), o) in lens.iter().zip(&ctx).zip(&mut out) {
-            let seg = r.take(*len, "PCA segment")?;
-            let mut dec = SymbolDecoder::new(seg)?;
-            *o = cs
-                .iter()
-                .map(|&c| dec.decode(&models[c]))
-                .collect::<Result<_, _>>()?;
+        let mut mean_dec = SymbolDecoder::new(r.take(lens[0], "PCA segment")?)?;
+        let mut basis_dec = SymbolDecoder::new(r.take(lens[1], "PCA segment")?)?;
+        let mut coefficient_dec = SymbolDecoder::new(r.take(lens[2], "PCA segment")?)?;
+        let mean = (0..dim)
+            .map(|_| mean_dec.decode(&models[0]))
+            .collect::<Result<Vec<_>, _>>()?;
+        let basis = (0..k)
+            .flat_map(|j| std::iter::repeat_n(1 + band(j), dim))
+            .map(|c| basis_dec.decode(&models[c]))
+            .collect::<Result<Vec<_>, _>>()?;
+        // in coding order: an activity context reads the values decoded before it
+        let mut coefficients = Vec::with_capacity(samples * k);
+        for v in 0..samples {
+            for j in 0..k {
+                let c = parts.coefficient_context(activity, &coefficients, v, j);
+                coefficients.push(coefficient_dec.decode(&models[c])?);
+            }
         }
-        let [mean, basis, coefficients] = out;
         parts.mean = mean;
         parts.basis = basis;
         parts.coefficients = coefficients;
@@ -283,6 +336,30 @@ impl LowerNeighbours {
         LowerNeighbours { start, list }
     }
 
+    /// Vertices the lists are for.
+    pub fn vertex_count(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// Activity class of coefficient j of vertex v (flags bit 5): with c lower neighbours and
+    /// s = Σ |d_{u,j}| over them of the coded values `d` (k per vertex), 0 when c = 0 or
+    /// s = 0, 1 when s ≤ c, 2 when s ≤ 2c, else 3. Where the residual is large the
+    /// neighbours' is too, so one table per class fits the magnitudes better.
+    pub fn activity_class(&self, d: &[i32], k: usize, v: usize, j: usize) -> usize {
+        let us = &self.list[self.start[v]..self.start[v + 1]];
+        let c = us.len() as u64;
+        let s: u64 = us
+            .iter()
+            .map(|&u| d[u as usize * k + j].unsigned_abs() as u64)
+            .sum();
+        match s {
+            0 => 0,
+            s if s <= c => 1,
+            s if s <= 2 * c => 2,
+            _ => 3,
+        }
+    }
+
     /// The prediction of coefficient j of vertex v from `a` (per vertex its k values): the
     /// mean of the lower neighbours' coefficient j rounded half up, ⌊(2Σ + c) / 2c⌋ for c
     /// neighbours (0 without any).
@@ -317,6 +394,40 @@ impl LowerNeighbours {
     }
 }
 
+/// Basis columns coded as temporal differences (flags bit 5): each column of a layer holds
+/// three blocks (x, y, z) of `block` = F − 1 frames, and within a block every value after the
+/// first is coded as its difference to the one before (the error trajectories drift, so
+/// neighbouring frames' values are alike). `undo` false: the encoder's forward transform
+/// (descending, so each difference still sees the original); true: the decoder's running sum.
+/// Wrapping i32 arithmetic; a trailing partial block is transformed the same way.
+pub fn temporal_differences(basis: &mut [i32], block: usize, undo: bool) {
+    if block == 0 {
+        return;
+    }
+    for b in basis.chunks_mut(block) {
+        if undo {
+            for f in 1..b.len() {
+                b[f] = b[f].wrapping_add(b[f - 1]);
+            }
+        } else {
+            for f in (1..b.len()).rev() {
+                b[f] = b[f].wrapping_sub(b[f - 1]);
+            }
+        }
+    }
+}
+
+/// How a stream's trajectory layer is coded beyond the plain matrix stream.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LayerCoding<'a> {
+    /// Flags bit 4: the coefficients are residuals against these lower neighbours.
+    pub neighbours: Option<&'a LowerNeighbours>,
+    /// Flags bit 5 (only with bit 4): basis columns as [`temporal_differences`], and the
+    /// coefficients' contexts by their lower neighbours' activity
+    /// ([`LowerNeighbours::activity_class`]).
+    pub contexts: bool,
+}
+
 /// Step of the mean entries: each is added to every sample, so its error weighs `samples`
 /// times; q/√samples gives it the same error share as one coefficient.
 pub fn mean_step(q: f64, samples: usize) -> f64 {
@@ -334,13 +445,13 @@ pub struct TrajectoryResidual {
 impl TrajectoryResidual {
     /// Parse the layer of a stream with `vertex_count` vertices and `frame_count` frames
     /// (frame 0 included); the matrix must be 3(F − 1) × n.
-    /// `predicted`: the stream says the coefficients are coded as residuals against
-    /// [`LowerNeighbours`] of its base mesh (flags bit 4), given here.
+    /// `coding`: what the stream's flags say beyond the plain matrix code (bits 4 and 5),
+    /// with the [`LowerNeighbours`] of its base mesh.
     pub fn parse(
         bytes: &[u8],
         vertex_count: usize,
         frame_count: usize,
-        predicted: Option<&LowerNeighbours>,
+        coding: LayerCoding<'_>,
     ) -> Result<TrajectoryResidual, DecodeError> {
         let cf = frame_count.saturating_sub(1);
         // the sizes first: a layer for another clip is refused before its symbols are decoded
@@ -355,8 +466,22 @@ impl TrajectoryResidual {
                 ),
             });
         }
-        let mut parts = PcaParts::read(bytes)?;
-        if let Some(nb) = predicted {
+        let activity = match (coding.contexts, coding.neighbours) {
+            (false, _) => None,
+            (true, Some(nb)) => Some(nb),
+            (true, None) => {
+                return Err(DecodeError::BadValue {
+                    what: "flags",
+                    detail: "bit 5 (trajectory contexts) without bit 4 (trajectory prediction)"
+                        .into(),
+                })
+            }
+        };
+        let mut parts = PcaParts::read_coded(bytes, activity)?;
+        if activity.is_some() {
+            temporal_differences(&mut parts.basis, cf, true);
+        }
+        if let Some(nb) = coding.neighbours {
             nb.apply(&mut parts.coefficients, parts.k, true);
         }
         if parts.dim != 3 * cf || parts.samples != vertex_count {
@@ -437,6 +562,36 @@ mod tests {
         one.apply(&mut x, 1, false);
         one.apply(&mut x, 1, true);
         assert_eq!(x, y);
+    }
+
+    #[test]
+    fn temporal_differences_by_hand() {
+        // two columns of 3 blocks of 2 frames, and a wrap
+        let original = [5, 7, -1, -4, 0, 0, 9, 9, i32::MAX, i32::MIN, 3, 1];
+        let mut b = original;
+        temporal_differences(&mut b, 2, false);
+        assert_eq!(b, [5, 2, -1, -3, 0, 0, 9, 0, i32::MAX, 1, 3, -2]);
+        temporal_differences(&mut b, 2, true);
+        assert_eq!(b, original);
+    }
+
+    #[test]
+    fn activity_classes_by_hand() {
+        // lower neighbours 1: [0]; 2: [0, 1, 1]; 3: [1, 2]
+        let nb = LowerNeighbours::new(4, &[[0, 1, 2], [1, 3, 2]]);
+        // k = 1, coded values per vertex
+        let d = [3, 0, -2, 7];
+        assert_eq!(nb.activity_class(&d, 1, 0, 0), 0, "no lower neighbours");
+        assert_eq!(nb.activity_class(&d, 1, 1, 0), 3, "|3| > 2·1");
+        // vertex 2: |3| + 0 + 0 = 3 ≤ 3
+        assert_eq!(nb.activity_class(&d, 1, 2, 0), 1);
+        // vertex 3: 0 + |−2| = 2, c = 2: ≤ 2
+        assert_eq!(nb.activity_class(&[3, 0, -2, 7], 1, 3, 0), 1);
+        assert_eq!(nb.activity_class(&[3, 0, -4, 7], 1, 3, 0), 2);
+        assert_eq!(nb.activity_class(&[3, 0, -5, 7], 1, 3, 0), 3);
+        assert_eq!(nb.activity_class(&[3, 0, 0, 7], 1, 3, 0), 0);
+        // no overflow on extreme values
+        assert_eq!(nb.activity_class(&[i32::MIN; 4], 1, 2, 0), 3);
     }
 
     #[test]

@@ -24,7 +24,7 @@ use sac_decoder::mesh::Topology;
 use sac_decoder::reconstruct::{FrameData, Quantization, Reconstructor};
 use sac_decoder::rotation::log_map;
 use sac_decoder::stream::{default_band_starts, BasisMode, StreamHeader};
-use sac_decoder::trajectory::LowerNeighbours;
+use sac_decoder::trajectory::{LayerCoding, LowerNeighbours};
 
 pub use code::CodeStats;
 pub use projection::VertexConversion;
@@ -359,6 +359,7 @@ pub fn encode_with_basis(
         tables: Vec::new(),
         trajectory_residual: opts.trajectory_components > 0,
         trajectory_predicted: false,
+        trajectory_contexts: false,
         rigid_references: Vec::new(),
     };
     let mut projector = projection::Projector::new(
@@ -511,7 +512,12 @@ pub fn encode_with_basis(
     } else {
         None
     };
-    header.trajectory_predicted = layer.as_ref().is_some_and(|l| l.1.is_some());
+    header.trajectory_predicted = layer
+        .as_ref()
+        .is_some_and(|l| !matches!(l.1, LayerFlags::Plain));
+    header.trajectory_contexts = layer
+        .as_ref()
+        .is_some_and(|l| matches!(l.1, LayerFlags::Contexts(_)));
     let (mut bytes, mut stats) = code::write_stream(&mut header, &frames);
     if opts.rigid_references {
         // the choice estimates the entropy; keep the references only if the stream shrinks
@@ -524,19 +530,15 @@ pub fn encode_with_basis(
             }
         }
     }
-    if let Some((layer, predicted)) = layer {
+    if let Some((layer, flags)) = layer {
         bytes.extend_from_slice(&(layer.len() as u32).to_le_bytes());
         bytes.extend_from_slice(&layer);
         stats.trajectory_bits = (layer.len() as u64 + 4) * 8;
         stats.stream_bits = bytes.len() as u64 * 8;
         // the decoder's own layer, so the restored frames stay what the decoder outputs
-        let t = sac_decoder::trajectory::TrajectoryResidual::parse(
-            &layer,
-            n,
-            nframes,
-            predicted.as_ref(),
-        )
-        .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
+        let t =
+            sac_decoder::trajectory::TrajectoryResidual::parse(&layer, n, nframes, flags.coding())
+                .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
         let mut scratch = Vec::new();
         for (i, f) in restored.iter_mut().enumerate().skip(1) {
             t.apply(i, f, &mut scratch).map_err(|e| e.to_string())?;
@@ -558,17 +560,44 @@ pub fn encode_with_basis(
     })
 }
 
+/// How [`trajectory_residual`] coded the layer: the stream flags' bits 4 and 5.
+enum LayerFlags {
+    Plain,
+    /// Bit 4, with the lists it used.
+    Predicted(LowerNeighbours),
+    /// Bits 4 and 5.
+    Contexts(LowerNeighbours),
+}
+
+impl LayerFlags {
+    fn coding(&self) -> LayerCoding<'_> {
+        match self {
+            LayerFlags::Plain => LayerCoding::default(),
+            LayerFlags::Predicted(nb) => LayerCoding {
+                neighbours: Some(nb),
+                contexts: false,
+            },
+            LayerFlags::Contexts(nb) => LayerCoding {
+                neighbours: Some(nb),
+                contexts: true,
+            },
+        }
+    }
+}
+
 /// The trajectory residual layer's bytes: trajectory PCA of `seq` − `restored` over frames 1..
-/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), and, when its
-/// coefficients are coded against their mesh neighbours', those [`LowerNeighbours`]: the residual
-/// drifts smoothly over the surface, so neighbours' coefficients are alike (cow, 64
-/// components: coefficient entropy −26 %); kept only when the layer gets smaller.
+/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), coded the
+/// smallest of three lossless ways: plainly; with the coefficients against their mesh
+/// neighbours' (bit 4: the residual drifts smoothly over the surface, so neighbours'
+/// coefficients are alike; cow, 64 components: coefficient entropy −26 %); and on top of that
+/// the basis as temporal differences with the coefficients' contexts by their neighbours'
+/// activity (bit 5).
 fn trajectory_residual(
     seq: &Sequence,
     restored: &[Vec<[f32; 3]>],
     opts: &EncoderOptions,
     diag: f64,
-) -> Result<(Vec<u8>, Option<LowerNeighbours>), String> {
+) -> Result<(Vec<u8>, LayerFlags), String> {
     let n = seq.frames[0].len();
     let cf = seq.frames.len() - 1;
     let data = Mat::from_fn(3 * cf, n, |r, v| {
@@ -595,12 +624,16 @@ fn trajectory_residual(
     let nb = LowerNeighbours::new(n, &seq.triangles);
     nb.apply(&mut parts.coefficients, k, false);
     let (predicted, _) = pca::write_parts(&parts);
+    sac_decoder::trajectory::temporal_differences(&mut parts.basis, cf, false);
+    let (contexts, _) = pca::write_parts_coded(&parts, Some(&nb));
     // the neighbour lists come back with the bytes: the encoder's own decode of the layer
     // needs them too
-    Ok(if predicted.len() < coded.bytes.len() {
-        (predicted, Some(nb))
+    Ok(if contexts.len() < predicted.len().min(coded.bytes.len()) {
+        (contexts, LayerFlags::Contexts(nb))
+    } else if predicted.len() < coded.bytes.len() {
+        (predicted, LayerFlags::Predicted(nb))
     } else {
-        (coded.bytes, None)
+        (coded.bytes, LayerFlags::Plain)
     })
 }
 

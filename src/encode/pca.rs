@@ -27,7 +27,7 @@ use faer::linalg::solvers::Solve;
 use faer::Mat;
 use sac_decoder::bitstream::Writer;
 use sac_decoder::entropy::{table_from_histogram, zigzag, ContextModel, SymbolEncoder};
-pub use sac_decoder::trajectory::{mean_step, PcaParts, PcaSynthesis};
+pub use sac_decoder::trajectory::{mean_step, LowerNeighbours, PcaParts, PcaSynthesis};
 
 /// Principal components of one data matrix, computed once and reused for every (k, q).
 pub struct PcaModel {
@@ -302,9 +302,15 @@ fn column_norms(m: &Mat<f64>) -> Vec<f64> {
 
 /// Write the stream of `p` (layout: [`PcaParts::read`]).
 pub fn write_parts(p: &PcaParts) -> (Vec<u8>, PcaBits) {
-    let ctx = p.contexts();
+    write_parts_coded(p, None)
+}
+
+/// Write the stream of `p`, its coefficients with activity contexts over these lower
+/// neighbours (flags bit 5; [`PcaParts::read_coded`]) or, with None, plainly.
+pub fn write_parts_coded(p: &PcaParts, activity: Option<&LowerNeighbours>) -> (Vec<u8>, PcaBits) {
+    let ctx = p.contexts(activity);
     let values = [&p.mean, &p.basis, &p.coefficients];
-    let nctx = p.context_count();
+    let nctx = p.context_count(activity.is_some());
     let mut hist = vec![Vec::<u64>::new(); nctx];
     for (vals, cs) in values.iter().zip(&ctx) {
         for (&v, &c) in vals.iter().zip(cs) {
@@ -443,5 +449,44 @@ mod tests {
         // the edge-weighted code decodes through the same reader
         let c = edge.encode(2, 1e-4).unwrap();
         assert_eq!(decode(&c.bytes).unwrap(), c.decoded);
+    }
+
+    /// Flags bit 5's coding is lossless: a layer's parts through the neighbour prediction,
+    /// the temporal differences and the activity contexts come back as they were.
+    #[test]
+    fn activity_contexts_and_temporal_differences_round_trip() {
+        // a 6 × 5 grid of vertices, 2·5·4 triangles; a smooth residual with a sharp patch
+        let (w, h) = (6u32, 5u32);
+        let tris: Vec<[u32; 3]> = (0..h - 1)
+            .flat_map(|y| (0..w - 1).map(move |x| (x, y)))
+            .flat_map(|(x, y)| {
+                let v = y * w + x;
+                [[v, v + 1, v + w], [v + 1, v + w + 1, v + w]]
+            })
+            .collect();
+        let n = (w * h) as usize;
+        let frames = 7;
+        let data = Mat::from_fn(3 * frames, n, |r, v| {
+            let (f, c) = ((r % frames) as f64, (r / frames) as f64);
+            let sharp = if v % 7 == 3 { 0.5 } else { 0.0 };
+            (0.3 * f + c).sin() * (v as f64 * 0.2).cos() + sharp * f
+        });
+        let model = PcaModel::fit(data).unwrap();
+        let coded = model.encode(4, 1e-3).unwrap();
+        let nb = LowerNeighbours::new(n, &tris);
+        let mut parts = coded.parts.clone();
+        nb.apply(&mut parts.coefficients, parts.k, false);
+        sac_decoder::trajectory::temporal_differences(&mut parts.basis, frames, false);
+        let (bytes, bits) = write_parts_coded(&parts, Some(&nb));
+        assert_eq!(bits.total(), bytes.len() as u64 * 8);
+        let mut back = PcaParts::read_coded(&bytes, Some(&nb)).unwrap();
+        assert_eq!(back, parts);
+        sac_decoder::trajectory::temporal_differences(&mut back.basis, frames, true);
+        nb.apply(&mut back.coefficients, back.k, true);
+        assert_eq!(back, coded.parts);
+        // read plainly, or with another mesh's lists, it is not the same matrix (or an error)
+        assert_ne!(PcaParts::read(&bytes).ok(), Some(parts.clone()));
+        let other = LowerNeighbours::new(n - 1, &tris[..4]);
+        assert!(PcaParts::read_coded(&bytes, Some(&other)).is_err());
     }
 }
