@@ -10,11 +10,13 @@
 mod fixture;
 
 use gltf_sac::container::{to_glb_bytes, StreamRecord};
+use gltf_sac::encode::pca::write_parts_coded;
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input::Sequence;
 use sac_decoder::bitstream::{Reader, Writer};
 use sac_decoder::gltf::{parse_glb, resolve_buffers};
 use sac_decoder::stream::{BasisMode, Decoder, StreamHeader};
+use sac_decoder::trajectory::{temporal_differences, LowerNeighbours, PcaParts};
 use std::path::PathBuf;
 
 /// `frames` frames of the grid bending and twisting about its x axis, with a wave on top.
@@ -116,9 +118,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|(n, f, w, o)| (n, f, w, o, None))
         .collect();
     // The trajectory clip with the header's other optional parts: a rigid reference list
-    // (flags bit 3; the grid is one component, so its one entry is "none") and the layer's
-    // neighbour prediction (flags bit 4; the encoder leaves it off on so small a layer, so
-    // it decodes to other frames, still a valid stream).
+    // (flags bit 3; the grid is one component, so its one entry is "none") and the layer
+    // coded with its neighbour prediction and activity contexts (flags bits 4 and 5; the
+    // encoder leaves them off on so small a layer, so the layer is re-coded below: the same
+    // frames, in the other coding).
     variants.push((
         "flags",
         7,
@@ -127,20 +130,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(|h| {
             h.rigid_references = vec![[0, 0]];
             h.trajectory_predicted = true;
+            h.trajectory_contexts = true;
         }),
     ));
     for (name, frames, wave, opts, edit) in variants {
         let seq = sequence(frames, wave);
         let mut enc = encode(&seq, &opts, |_, _| {})?;
+        let plain_frames = Decoder::from_parts(&enc.bytes, &base, &tris)?.decode_all()?;
         if let Some(edit) = edit {
             let mut r = Reader::new(&enc.bytes);
             let mut h = StreamHeader::read(&mut r)?;
-            let rest = enc.bytes[r.position()..].to_vec();
+            let mut rest = enc.bytes[r.position()..].to_vec();
             edit(&mut h);
+            if h.trajectory_contexts {
+                let len = (enc.stats.trajectory_bits / 8 - 4) as usize;
+                let mut parts = PcaParts::read(&rest[rest.len() - len..])?;
+                let nb = LowerNeighbours::new(base.len(), &tris);
+                nb.apply(&mut parts.coefficients, parts.k, false);
+                temporal_differences(&mut parts.basis, frames - 1, false);
+                let (layer, _) = write_parts_coded(&parts, Some(&nb));
+                rest.truncate(rest.len() - len - 4);
+                rest.extend_from_slice(&(layer.len() as u32).to_le_bytes());
+                rest.extend_from_slice(&layer);
+            }
             let mut w = Writer::default();
             h.write(&mut w);
             w.bytes(&rest);
             enc.bytes = w.bytes;
+            if h.trajectory_contexts {
+                // re-coded losslessly: the same frames
+                let frames = Decoder::from_parts(&enc.bytes, &base, &tris)?.decode_all()?;
+                assert_eq!(frames, plain_frames, "{name}: the re-coded layer differs");
+            }
         }
         // The seed must decode, or the fixture and this generator disagree.
         let n = Decoder::from_parts(&enc.bytes, &base, &tris)?
