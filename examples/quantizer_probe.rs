@@ -651,6 +651,64 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
     }
 }
 
+/// Trajectory PCA of the whole motion (the baseline's layout) coded plainly, and coded the way
+/// the SAC layer is (neighbour prediction, basis temporal differences, activity contexts):
+/// how much of SAC's lead over the baseline those lossless codings alone would give it.
+fn trajpca_plus(name: &str, ks: &[usize], qs: &[f64]) {
+    use gltf_sac::encode::pca::{self, PcaModel};
+    use sac_decoder::trajectory::{temporal_differences, LowerNeighbours};
+    let seq = load(name);
+    let (n, cf) = (seq.frames[0].len(), seq.frames.len() - 1);
+    let diag = gltf_sac::metrics::bbox_diagonal(&seq.frames[0]);
+    let data = faer::Mat::from_fn(3 * cf, n, |r, v| {
+        let (f, c) = (r % cf + 1, r / cf);
+        seq.frames[f][v][c] as f64 - seq.frames[0][v][c] as f64
+    });
+    let model = PcaModel::fit(data).expect("fit");
+    let topo = StedTopology::new(n, &seq.triangles);
+    let nb = LowerNeighbours::new(n, &seq.triangles);
+    println!("| sequence | k | q | bpvf plain | bpvf with the layer's coding | KG % | STED |");
+    println!("|---|---|---|---|---|---|---|");
+    for &k in ks {
+        for &q in qs {
+            let c = model
+                .encode(k.min(model.max_components()), q * diag)
+                .expect("encode");
+            let mut parts = c.parts.clone();
+            nb.apply(&mut parts.coefficients, parts.k, false);
+            let predicted = pca::write_parts(&parts).0.len();
+            temporal_differences(&mut parts.basis, cf, false);
+            let contexts = pca::write_parts_coded(&parts, Some(&nb)).0.len();
+            let best = c.bytes.len().min(predicted).min(contexts);
+            let frames: Vec<Vec<[f32; 3]>> = (0..=cf)
+                .map(|f| {
+                    (0..n)
+                        .map(|v| {
+                            std::array::from_fn(|d| {
+                                if f == 0 {
+                                    seq.frames[0][v][d]
+                                } else {
+                                    (seq.frames[0][v][d] as f64 + c.decoded[(d * cf + f - 1, v)])
+                                        as f32
+                                }
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            let m = distortion_with(&topo, &seq.frames, &frames);
+            let bpvf = |b: usize| b as f64 * 8.0 / (n * cf) as f64;
+            println!(
+                "| {name} | {k} | {q:e} | {:.3} | {:.3} | {:.3} | {:.4} |",
+                bpvf(c.bytes.len()),
+                bpvf(best),
+                m.kg,
+                m.sted
+            );
+        }
+    }
+}
+
 fn list<T: std::str::FromStr>(s: &str) -> Vec<T> {
     s.split(',')
         .map(|x| x.parse().unwrap_or_else(|_| panic!("{x}: not a number")))
@@ -686,6 +744,7 @@ fn main() {
             a[4].parse().expect("components"),
             a[5].parse().expect("layer step"),
         ),
+        Some("trajpca-plus") if a.len() == 4 => trajpca_plus(&a[1], &list(&a[2]), &list(&a[3])),
         Some("refine") if a.len() == 5 => refine(
             &a[1],
             a[2].parse().expect("l"),
@@ -697,7 +756,7 @@ fn main() {
                 "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
                  | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS \
                  | contexts NAME STEP L | side NAME STEP L SIDE REFRESH \
-                 | layer NAME STEP L K Q"
+                 | layer NAME STEP L K Q | trajpca-plus NAME KS QS"
             )
         }
     }

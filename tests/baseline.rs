@@ -120,6 +120,13 @@ fn sweep_on_the_wave_sample() {
     assert_eq!(count(Codec::Sac), 2);
     assert_eq!(count(Codec::ShapePca), 4);
     assert_eq!(count(Codec::TrajectoryPca), 4);
+    assert_eq!(count(Codec::TrajectoryPcaPredicted), 4);
+    // the same frames as trajectory PCA's, in at most as many bits
+    let of = |c| r.points.iter().filter(move |p| p.codec == c);
+    for (a, b) in of(Codec::TrajectoryPca).zip(of(Codec::TrajectoryPcaPredicted)) {
+        assert_eq!((a.kg, a.sted, &a.setting), (b.kg, b.sted, &b.setting));
+        assert!(b.bpvf <= a.bpvf, "{b:?} against {a:?}");
+    }
     assert_eq!(count(Codec::Gltfpack), if gp.is_some() { 2 } else { 0 });
     for p in &r.points {
         assert!(

@@ -13,6 +13,7 @@ use crate::encode::rate::{self, Request, SearchOptions};
 use crate::encode::{encode, EncoderOptions, TrajectoryFit};
 use crate::input::Sequence;
 use crate::metrics::{self, StedTopology};
+use sac_decoder::trajectory::LowerNeighbours;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -24,14 +25,18 @@ pub enum Codec {
     ShapePca,
     TrajectoryPca,
     Gltfpack,
+    /// Trajectory PCA coded like SAC's trajectory layer ([`TrajectoryPca::code_predicted`]):
+    /// not one of the issue's baselines, shown beside them.
+    TrajectoryPcaPredicted,
 }
 
 impl Codec {
-    pub const ALL: [Codec; 4] = [
+    pub const ALL: [Codec; 5] = [
         Codec::Sac,
         Codec::ShapePca,
         Codec::TrajectoryPca,
         Codec::Gltfpack,
+        Codec::TrajectoryPcaPredicted,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -39,6 +44,7 @@ impl Codec {
             Codec::ShapePca => "shape PCA",
             Codec::TrajectoryPca => "trajectory PCA",
             Codec::Gltfpack => "gltfpack -cc",
+            Codec::TrajectoryPcaPredicted => "trajectory PCA + layer coding",
         }
     }
 }
@@ -86,6 +92,8 @@ pub struct Grid {
     /// PCA component counts (cut to what each layout allows).
     pub shape_k: Vec<usize>,
     pub trajectory_k: Vec<usize>,
+    /// [`Codec::TrajectoryPcaPredicted`]'s component counts (same steps).
+    pub trajectory_predicted_k: Vec<usize>,
     /// PCA quantization steps, fractions of the bounding-box diagonal of frame 0.
     pub pca_steps: Vec<f64>,
     /// gltfpack -vp values.
@@ -132,6 +140,7 @@ impl Grid {
             ],
             shape_k: vec![4, 8, 16, 32, 64, 128],
             trajectory_k: vec![2, 4, 8, 16, 32, 64, 128],
+            trajectory_predicted_k: vec![2, 4, 8, 16, 32, 64, 128],
             pca_steps: vec![4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4, 6e-5],
             gltfpack_vp: (8..=16).collect(),
         }
@@ -149,6 +158,7 @@ impl Grid {
             sac_requests: Vec::new(),
             shape_k: vec![4, 16],
             trajectory_k: vec![4, 16],
+            trajectory_predicted_k: vec![4, 16],
             pca_steps: vec![2e-3, 2.5e-4],
             gltfpack_vp: vec![8, 12, 16],
         }
@@ -270,23 +280,23 @@ pub fn sweep(
             }
         }
     }
-    if !grid.trajectory_k.is_empty() {
+    if !grid.trajectory_k.is_empty() || !grid.trajectory_predicted_k.is_empty() {
         let pca = TrajectoryPca::fit(frames)?;
-        for &k in grid
-            .trajectory_k
-            .iter()
-            .filter(|&&k| k <= pca.max_components())
-        {
-            for &q in &grid.pca_steps {
-                let t = Instant::now();
-                let (c, _) = pca.code(k, q * diag)?;
-                push(
-                    Codec::TrajectoryPca,
-                    format!("k={k} q={q:e}"),
-                    c.bits,
-                    &c.frames,
-                    t,
-                );
+        let neighbours = LowerNeighbours::new(frames[0].len(), &seq.triangles);
+        for (codec, ks) in [
+            (Codec::TrajectoryPca, &grid.trajectory_k),
+            (Codec::TrajectoryPcaPredicted, &grid.trajectory_predicted_k),
+        ] {
+            for &k in ks.iter().filter(|&&k| k <= pca.max_components()) {
+                for &q in &grid.pca_steps {
+                    let t = Instant::now();
+                    let c = if codec == Codec::TrajectoryPca {
+                        pca.code(k, q * diag)?.0
+                    } else {
+                        pca.code_predicted(k, q * diag, &neighbours)?
+                    };
+                    push(codec, format!("k={k} q={q:e}"), c.bits, &c.frames, t);
+                }
             }
         }
     }
@@ -472,10 +482,11 @@ pub fn target_rows(r: &SequenceResult) -> String {
             verdict(mine, (0.5 * lo, 0.5 * hi))
         };
         s += &format!(
-            "| {} | STED {target}: ≤ 0.5 × lowest baseline | {} | {} | {verdict} |\n",
+            "| {} | STED {target}: ≤ 0.5 × lowest baseline | {} | {} | {verdict} | {} |\n",
             r.name,
             mine.map_or("—".into(), |m| m.show()),
-            shown.join("; ")
+            shown.join("; "),
+            against_layer_coding(r, mine, Measure::Sted, target)
         );
     }
     let mine = rate_at(&sac(Measure::Kg), 1.0);
@@ -485,12 +496,37 @@ pub fn target_rows(r: &SequenceResult) -> String {
         _ => "trajectory PCA does not reach it".into(),
     };
     s += &format!(
-        "| {} | KG 1 %: ≤ trajectory PCA | {} | trajectory PCA {} | {verdict} |\n",
+        "| {} | KG 1 %: ≤ trajectory PCA | {} | trajectory PCA {} | {verdict} | {} |\n",
         r.name,
         mine.map_or("—".into(), |m| m.show()),
-        traj.map_or("—".into(), |t| t.show())
+        traj.map_or("—".into(), |t| t.show()),
+        against_layer_coding(r, mine, Measure::Kg, 1.0)
     );
     s
+}
+
+/// The last column of [`target_rows`]: [`Codec::TrajectoryPcaPredicted`]'s rate at the same
+/// distortion and SAC's as a multiple of it ("—" when either is unknown).
+fn against_layer_coding(
+    r: &SequenceResult,
+    mine: Option<RateAt>,
+    m: Measure,
+    target: f64,
+) -> String {
+    let Some(theirs) = rate_at(&front(&r.points, Codec::TrajectoryPcaPredicted, m), target) else {
+        return "—".into();
+    };
+    let ratio = match (mine.map(bounds), bounds(theirs)) {
+        (Some((ml, mh)), (tl, th)) if mh.is_finite() && th.is_finite() => {
+            if (ml, tl) == (mh, th) {
+                format!(": SAC {:.2} ×", mh / th)
+            } else {
+                String::new()
+            }
+        }
+        _ => String::new(),
+    };
+    format!("{}{ratio}", theirs.show())
 }
 
 /// (lower, upper) bound of a rate read off a front.
@@ -520,8 +556,8 @@ fn verdict(mine: Option<RateAt>, (lo, hi): (f64, f64)) -> String {
 /// of [`markdown_table`] (`all_points`: every point).
 pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
     let mut s = String::from("#### Targets (issue #5)\n\n");
-    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | |\n";
-    s += "|---|---|---|---|---|\n";
+    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | | trajectory PCA + layer coding (not an issue baseline) |\n";
+    s += "|---|---|---|---|---|---|\n";
     for r in results {
         s += &target_rows(r);
     }
@@ -590,7 +626,7 @@ pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, Stri
                     ))
                     .map_err(|x| e(&x))?;
             }
-            let colours = [RED, BLUE, GREEN, MAGENTA];
+            let colours = [RED, BLUE, GREEN, MAGENTA, CYAN];
             for (c, colour) in Codec::ALL.into_iter().zip(colours) {
                 let f = front(&r.points, c, m);
                 if f.is_empty() {

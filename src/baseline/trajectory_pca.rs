@@ -2,11 +2,14 @@
 //! the base mesh over frames 1..F−1 is a 3(F−1)-vector [x₁…x_{F−1}, y₁…, z₁…] (a sample); the
 //! codec sends the mean trajectory, k principal trajectories and k coefficients per vertex
 //! ([`super::pca`]). CoDDyaC's connectivity-driven prediction of the coefficients is not part
-//! of this baseline (it codes them directly).
+//! of this baseline (it codes them directly); [`TrajectoryPca::code_predicted`] codes the same
+//! quantized values the way SAC's trajectory layer does (neighbour prediction, temporal
+//! differences of the basis, activity contexts), for the benchmark's stronger variant.
 
-use super::pca::{PcaBits, PcaModel};
+use super::pca::{write_parts, write_parts_coded, PcaBits, PcaModel};
 use super::{check, displacements, frames_from, Coded};
 use faer::Mat;
+use sac_decoder::trajectory::{temporal_differences, LowerNeighbours};
 
 /// A fitted trajectory PCA of one sequence (fit once, code at many (k, q)).
 pub struct TrajectoryPca {
@@ -46,5 +49,30 @@ impl TrajectoryPca {
             },
             c.bits,
         ))
+    }
+
+    /// [`Self::code`], but the same quantized values coded the smallest of the ways SAC's
+    /// trajectory layer may code them (stream flags bits 4 and 5: coefficients against their
+    /// lower mesh neighbours' with `neighbours`, then basis columns as temporal differences
+    /// and activity contexts): the frames are those of [`Self::code`], only the bits differ.
+    pub fn code_predicted(
+        &self,
+        k: usize,
+        q: f64,
+        neighbours: &LowerNeighbours,
+    ) -> Result<Coded, String> {
+        let c = self.model.encode(k, q)?;
+        let mut parts = c.parts.clone();
+        neighbours.apply(&mut parts.coefficients, parts.k, false);
+        let predicted = write_parts(&parts).0.len();
+        temporal_differences(&mut parts.basis, self.coded_frames, false);
+        let contexts = write_parts_coded(&parts, Some(neighbours)).0.len();
+        let bytes = c.bytes.len().min(predicted).min(contexts);
+        let x = &c.decoded;
+        let cf = self.coded_frames;
+        Ok(Coded {
+            bits: bytes as u64 * 8,
+            frames: frames_from(&self.base, cf, |f, v, k| x[(k * cf + f, v)]),
+        })
     }
 }

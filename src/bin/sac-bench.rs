@@ -2,18 +2,19 @@
 //! same frames, with the same metrics (src/baseline/bench.rs).
 //!
 //!     sac-bench [--data DIR] [--only NAME]... [--out DIR] [--quick] [--frames N]
-//!               [--no-gltfpack] [--from-json] [--sac-only]
+//!               [--no-gltfpack] [--from-json] [--sac-only | --layer-coding-only]
 //!
 //! Sequences: `DIR/<name>/<name>.ref.obj` + `<name>.pc2` for the names given with --only
 //! (default: chicken-crossing, dance, cow, horse-collapse), or the bundled `samples/` when
 //! --data is `samples`. Writes `OUT/rd.md` (targets and each codec's bpvf–STED front), `OUT/rd-all.md` (every point), `OUT/<name>-kg.svg`,
 //! `OUT/<name>-sted.svg` and `OUT/<name>.json` (the measured points; --from-json redraws the
 //! report from them without measuring again; --sac-only measures SAC again and keeps the other
-//! codecs' points from the JSON). With `SAC_BENCH_KEEP` set, gltfpack's files stay
+//! codecs' points from the JSON, --layer-coding-only the same for trajectory PCA coded like
+//! SAC's layer). With `SAC_BENCH_KEEP` set, gltfpack's files stay
 //! in `OUT/gltfpack-<name>/` (`all-N.glb` plain, `all-N-cc.glb` with -cc, for
 //! tools/gltfpack_cc_check.mjs).
 
-use gltf_sac::baseline::bench::{self, Grid, SequenceResult};
+use gltf_sac::baseline::bench::{self, Codec, Grid, SequenceResult};
 use gltf_sac::baseline::gltfpack;
 use gltf_sac::input::{self, Sequence};
 use std::path::{Path, PathBuf};
@@ -29,7 +30,9 @@ struct Args {
     frames: Option<usize>,
     gltfpack: bool,
     from_json: bool,
-    sac_only: bool,
+    /// Measure only this codec and keep every other codec's points from the JSON
+    /// (--sac-only, --layer-coding-only).
+    only_codec: Option<Codec>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -42,7 +45,7 @@ fn parse() -> Result<Args, String> {
         frames: None,
         gltfpack: true,
         from_json: false,
-        sac_only: false,
+        only_codec: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(x) = it.next() {
@@ -61,9 +64,10 @@ fn parse() -> Result<Args, String> {
             "--quick" => a.quick = true,
             "--no-gltfpack" => a.gltfpack = false,
             "--from-json" => a.from_json = true,
-            "--sac-only" => a.sac_only = true,
+            "--sac-only" => a.only_codec = Some(Codec::Sac),
+            "--layer-coding-only" => a.only_codec = Some(Codec::TrajectoryPcaPredicted),
             "-h" | "--help" => {
-                println!("sac-bench [--data DIR|samples] [--only NAME]... [--out DIR] [--quick] [--frames N] [--no-gltfpack] [--from-json] [--sac-only]");
+                println!("sac-bench [--data DIR|samples] [--only NAME]... [--out DIR] [--quick] [--frames N] [--no-gltfpack] [--from-json] [--sac-only | --layer-coding-only]");
                 std::process::exit(0);
             }
             _ => return Err(format!("unknown argument {x} (see --help)")),
@@ -142,10 +146,17 @@ fn run(a: &Args) -> Result<(), String> {
         None
     };
     let mut grid = if a.quick { Grid::quick() } else { Grid::full() };
-    if a.sac_only {
+    if let Some(only) = a.only_codec {
+        if only != Codec::Sac {
+            grid.sac.clear();
+            grid.sac_requests.clear();
+        }
         grid.shape_k.clear();
         grid.trajectory_k.clear();
         grid.gltfpack_vp.clear();
+        if only != Codec::TrajectoryPcaPredicted {
+            grid.trajectory_predicted_k.clear();
+        }
     }
     let mut results = Vec::new();
     for (name, load) in sequences(a)? {
@@ -176,21 +187,18 @@ fn run(a: &Args) -> Result<(), String> {
                     p.seconds
                 )
             })?;
-            if a.sac_only {
+            if let Some(only) = a.only_codec {
                 // the other codecs' points from the last full run
                 let t = std::fs::read_to_string(&json).map_err(|e| {
                     format!(
-                        "{} (--sac-only needs a full run's points): {e}",
+                        "{} (--sac-only and --layer-coding-only need a full run's points): {e}",
                         json.display()
                     )
                 })?;
                 let old: SequenceResult =
                     serde_json::from_str(&t).map_err(|e| format!("{}: {e}", json.display()))?;
-                r.points.extend(
-                    old.points
-                        .into_iter()
-                        .filter(|p| p.codec != bench::Codec::Sac),
-                );
+                r.points
+                    .extend(old.points.into_iter().filter(|p| p.codec != only));
             }
             let t = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
             std::fs::write(&json, t).map_err(|e| format!("{}: {e}", json.display()))?;
