@@ -540,24 +540,31 @@ fn a_basis_fingerprint_that_does_not_match() {
         &assert_kind!(e, DecodeError::BasisMismatch { .. }),
         "re-encode with --basis embedded",
     );
-    // One stored eigenvalue altered.
-    // (λ_3, not λ_0: λ_0 is the kernel, ~0, within the absolute tolerance.)
+    // The stored eigenvalue sum altered (SAF2: an f64 at bytes 16..24).
     let e = open_err(&edit_header(BasisMode::Derived, |h| {
-        h.fingerprint[16 + 4 * 3 + 2] ^= 0x40
+        h.fingerprint[16 + 6] ^= 0x40
     }));
     names(
         &assert_kind!(e, DecodeError::BasisMismatch { .. }),
-        "eigenvalue",
+        "eigenvalue sum",
     );
     // The last probe projection off by 0.5 (the basis vector differs: a flipped sign or a
-    // rotated cluster moves it by order 1; the tolerance is 1e-2).
+    // rotated cluster moves it by order 1; the tolerance is 1e-2; stored in 1/1024).
     let e = open_err(&edit_header(BasisMode::Derived, |h| {
         let n = h.fingerprint.len();
-        let b = &mut h.fingerprint[n - 4..];
-        let s = f32::from_le_bytes([b[0], b[1], b[2], b[3]]) + 0.5;
+        let b = &mut h.fingerprint[n - 2..];
+        let s = i16::from_le_bytes([b[0], b[1]]).wrapping_add(512);
         b.copy_from_slice(&s.to_le_bytes());
     }));
     names(&assert_kind!(e, DecodeError::BasisMismatch { .. }), "H_");
+    // An unknown fingerprint magic.
+    let e = open_err(&edit_header(BasisMode::Derived, |h| {
+        h.fingerprint[3] = b'9'
+    }));
+    names(
+        &assert_kind!(e, DecodeError::BasisMismatch { .. }),
+        "neither SAF1 nor SAF2",
+    );
     // A fingerprint of the wrong size is rejected before the eigen-solve.
     let e = open_err(&edit_header(BasisMode::Derived, |h| {
         h.fingerprint.truncate(20)

@@ -39,6 +39,9 @@ use faer::Mat;
 pub const CLUSTER_RELATIVE_GAP: f64 = 1e-3;
 /// Seed of the canonicalization probes.
 pub const PROBE_SEED: u64 = 0x5AC0_0001;
+/// Units of the stored probe projections in a `SAF2` fingerprint: 1/1024.
+const PROJECTION_UNITS: f64 = 1024.0;
+
 /// Seed of the fingerprint probe (independent of the canonicalization probes).
 pub const FINGERPRINT_SEED: u64 = 0x5AC0_F1F1;
 /// A probe is accepted for a cluster when this fraction of its projection is new.
@@ -57,12 +60,17 @@ pub struct Basis {
 
 /// A compact summary of a basis, stored by the encoder and checked by the decoder.
 ///
-/// Layout (little-endian), 16 + 8·l bytes:
-/// - `b"SAF1"`;
+/// Layout (little-endian), `SAF2` (what the encoder writes), 24 + 2·l bytes:
+/// - `b"SAF2"`;
 /// - u32 n (vertices), u32 l (basis size), f32 total surface area (Σ mass);
-/// - l × f32 eigenvalues λ_k;
-/// - l × f32 s_k = √n · ⟨H_k, q⟩_M / ‖q‖_M, q the white-noise probe with
-///   [`FINGERPRINT_SEED`] (q(v) = det_random(FINGERPRINT_SEED, v)).
+/// - f64 Σ_k λ_k (the eigenvalues' sum);
+/// - l × i16 round(1024 · s_k), clamped to ±32767, with s_k = √n · ⟨H_k, q⟩_M / ‖q‖_M and q
+///   the white-noise probe with [`FINGERPRINT_SEED`] (q(v) = det_random(FINGERPRINT_SEED, v)).
+///
+/// `SAF1` (earlier encoders; still read), 16 + 8·l bytes: magic, n, l, area as above, then
+/// l × f32 λ_k and l × f32 s_k. SAF2 is a quarter of the size (each of RobotExpressive's 70
+/// streams repeats its fingerprint) and checks as much: a different basis vector moves its
+/// s_k by order 1, far beyond the 1/2048 rounding.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fingerprint {
     pub bytes: Vec<u8>,
@@ -205,28 +213,28 @@ impl Basis {
     pub fn fingerprint(&self) -> Fingerprint {
         let n = self.vectors.nrows();
         let l = self.len();
-        let mut b = Vec::with_capacity(16 + 8 * l);
-        b.extend_from_slice(b"SAF1");
+        let mut b = Vec::with_capacity(Fingerprint::len_for(b"SAF2", l));
+        b.extend_from_slice(b"SAF2");
         b.extend_from_slice(&(n as u32).to_le_bytes());
         b.extend_from_slice(&(l as u32).to_le_bytes());
         b.extend_from_slice(&(self.mass.iter().sum::<f64>() as f32).to_le_bytes());
-        for &x in &self.eigenvalues {
-            b.extend_from_slice(&(x as f32).to_le_bytes());
-        }
+        b.extend_from_slice(&self.eigenvalues.iter().sum::<f64>().to_le_bytes());
         for x in self.fingerprint_projections() {
-            b.extend_from_slice(&(x as f32).to_le_bytes());
+            b.extend_from_slice(&stored_projection(x).to_le_bytes());
         }
         Fingerprint { bytes: b }
     }
 
     /// Ok if `stored` matches this basis within the tolerance cross-platform rounding allows:
-    /// n and l equal; area and eigenvalues to 1e-5 relative (+1e-9 · 4π/area absolute);
-    /// every projection s_k to 1e-2 absolute (s_k is of order 1; a flipped sign, a rotated
-    /// cluster or a permuted vertex order changes it by order 1).
+    /// n and l equal; area to 1e-5 relative; eigenvalues (each in SAF1, their sum in SAF2) to
+    /// 1e-5 relative (+1e-9 · 4π/area absolute per eigenvalue); every projection s_k to 1e-2
+    /// absolute (s_k is of order 1; a flipped sign, a rotated cluster or a permuted vertex
+    /// order changes it by order 1).
     pub fn check_fingerprint(&self, stored: &Fingerprint) -> Result<(), DecodeError> {
         let b = &stored.bytes;
         let mismatch = |detail: String| Err(DecodeError::BasisMismatch { detail });
-        if b.len() < 16 || &b[0..4] != b"SAF1" {
+        let saf2 = b.get(0..4) == Some(b"SAF2");
+        if b.len() < 16 || !(saf2 || &b[0..4] == b"SAF1") {
             return mismatch("stored fingerprint is malformed (bad magic or too short)".into());
         }
         let n = read_u32(b, 4).unwrap_or(0) as usize;
@@ -241,11 +249,11 @@ impl Basis {
         if l != self.len() {
             return mismatch(format!("basis size l: stored {l}, derived {}", self.len()));
         }
-        if (b.len() as u64) != 16 + 8 * l as u64 {
+        let expected = Fingerprint::len_for(&b[0..4], l);
+        if b.len() != expected {
             return mismatch(format!(
-                "stored fingerprint has {} bytes, expected {}",
-                b.len(),
-                16 + 8 * l
+                "stored fingerprint has {} bytes, expected {expected}",
+                b.len()
             ));
         }
         let my_area: f64 = self.mass.iter().sum();
@@ -253,24 +261,50 @@ impl Basis {
             return mismatch(format!("surface area: stored {area}, derived {my_area}"));
         }
         let abs_tol = 1e-9 * 4.0 * std::f64::consts::PI / my_area.max(f64::MIN_POSITIVE);
-        let mut bad = Vec::new();
-        for k in 0..l {
-            let a = read_f32(b, 16 + 4 * k).unwrap_or(f32::NAN) as f64;
-            let d = self.eigenvalues[k];
-            if (a - d).abs().is_nan() || (a - d).abs() > 1e-5 * d.abs() + abs_tol {
-                bad.push((k, a, d));
+        let differs = |a: f64, d: f64, abs: f64| {
+            (a - d).abs().is_nan() || (a - d).abs() > 1e-5 * d.abs() + abs
+        };
+        if saf2 {
+            let a = b.get(16..24).map_or(f64::NAN, |s| {
+                f64::from_le_bytes([s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]])
+            });
+            let d: f64 = self.eigenvalues.iter().sum();
+            if differs(a, d, abs_tol * l as f64) {
+                return mismatch(format!(
+                    "eigenvalue sum: stored {a:.9e}, derived {d:.9e} (different mesh?)"
+                ));
             }
-        }
-        if let Some(&(k, a, d)) = bad.first() {
-            return mismatch(format!(
-                "{} eigenvalue(s) differ, first λ_{k}: stored {a:.7e}, derived {d:.7e} (different mesh?)",
-                bad.len()
-            ));
+        } else {
+            let mut bad = Vec::new();
+            for k in 0..l {
+                let a = read_f32(b, 16 + 4 * k).unwrap_or(f32::NAN) as f64;
+                let d = self.eigenvalues[k];
+                if differs(a, d, abs_tol) {
+                    bad.push((k, a, d));
+                }
+            }
+            if let Some(&(k, a, d)) = bad.first() {
+                return mismatch(format!(
+                    "{} eigenvalue(s) differ, first λ_{k}: stored {a:.7e}, derived {d:.7e} (different mesh?)",
+                    bad.len()
+                ));
+            }
         }
         let proj = self.fingerprint_projections();
         let mut bad = Vec::new();
         for (k, &d) in proj.iter().enumerate() {
-            let a = read_f32(b, 16 + 4 * l + 4 * k).unwrap_or(f32::NAN) as f64;
+            let (a, d) = if saf2 {
+                let at = 24 + 2 * k;
+                let a = i16::from_le_bytes([b[at], b[at + 1]]) as f64 / PROJECTION_UNITS;
+                // stored values are clamped: compare with the clamped derived value
+                let lim = 32767.0 / PROJECTION_UNITS;
+                (a, d.clamp(-lim, lim))
+            } else {
+                (
+                    read_f32(b, 16 + 4 * l + 4 * k).unwrap_or(f32::NAN) as f64,
+                    d,
+                )
+            };
             if (a - d).abs().is_nan() || (a - d).abs() > 1e-2 {
                 bad.push((k, a, d));
             }
@@ -283,6 +317,27 @@ impl Basis {
             ));
         }
         Ok(())
+    }
+}
+
+/// A probe projection as a `SAF2` fingerprint stores it (a derived basis never gives a
+/// non-finite one; 0 then).
+fn stored_projection(s: f64) -> i16 {
+    if s.is_finite() {
+        (s * PROJECTION_UNITS).round().clamp(-32767.0, 32767.0) as i16
+    } else {
+        0
+    }
+}
+
+impl Fingerprint {
+    /// Byte length of a fingerprint with this magic for l bases (0 for an unknown magic).
+    pub fn len_for(magic: &[u8], l: usize) -> usize {
+        match magic {
+            b"SAF2" => 24 + 2 * l,
+            b"SAF1" => 16 + 8 * l,
+            _ => 0,
+        }
     }
 }
 
@@ -645,6 +700,52 @@ mod tests {
         let mut f = a.fingerprint();
         f.bytes.pop();
         assert!(a.check_fingerprint(&f).is_err());
+        // SAF2 is 24 + 2·l bytes; a rounding of the projections' last bit still matches, a
+        // change of 0.02 does not
+        let mut f = a.fingerprint();
+        assert_eq!(f.bytes.len(), 24 + 2 * a.len());
+        let last = f.bytes.len() - 2;
+        let s = i16::from_le_bytes([f.bytes[last], f.bytes[last + 1]]);
+        f.bytes[last..].copy_from_slice(&(s + 1).to_le_bytes());
+        a.check_fingerprint(&f).unwrap();
+        f.bytes[last..].copy_from_slice(&(s + 21).to_le_bytes());
+        let e = a.check_fingerprint(&f).unwrap_err();
+        assert!(
+            format!("{e}").contains(&format!("H_{}", a.len() - 1)),
+            "{e}"
+        );
+        // the eigenvalue sum off by 1e-4 relative
+        let mut f = a.fingerprint();
+        let sum: f64 = a.eigenvalues.iter().sum();
+        f.bytes[16..24].copy_from_slice(&(sum * (1.0 + 1e-4)).to_le_bytes());
+        let e = a.check_fingerprint(&f).unwrap_err();
+        assert!(format!("{e}").contains("eigenvalue sum"), "{e}");
+    }
+
+    /// Fingerprints of earlier encoders (SAF1: every eigenvalue and projection as f32) still
+    /// check, with their per-eigenvalue test.
+    #[test]
+    fn saf1_fingerprints_still_check() {
+        let (p, t) = bumpy_sphere(3);
+        let a = Basis::derive(&p, &t, 40).unwrap();
+        let saf1 = |lambda_scale: f64| {
+            let mut b = b"SAF1".to_vec();
+            b.extend_from_slice(&(a.vectors.nrows() as u32).to_le_bytes());
+            b.extend_from_slice(&(a.len() as u32).to_le_bytes());
+            b.extend_from_slice(&(a.mass.iter().sum::<f64>() as f32).to_le_bytes());
+            for (k, &x) in a.eigenvalues.iter().enumerate() {
+                let x = if k == 5 { x * lambda_scale } else { x };
+                b.extend_from_slice(&(x as f32).to_le_bytes());
+            }
+            for x in a.fingerprint_projections() {
+                b.extend_from_slice(&(x as f32).to_le_bytes());
+            }
+            Fingerprint { bytes: b }
+        };
+        assert_eq!(saf1(1.0).bytes.len(), 16 + 8 * a.len());
+        a.check_fingerprint(&saf1(1.0)).unwrap();
+        let e = a.check_fingerprint(&saf1(1.001)).unwrap_err();
+        assert!(format!("{e}").contains("λ_5"), "{e}");
     }
 
     #[test]

@@ -641,13 +641,18 @@ impl<'a> Decoder<'a> {
             None => {
                 // A fingerprint of the wrong size can never match: say so before the
                 // eigen-solve, the costliest step of opening a stream (layout: Basis::fingerprint).
-                let expected = 16 + 8 * l;
-                if header.fingerprint.len() != expected {
+                let magic = header.fingerprint.get(0..4).unwrap_or(&[]);
+                let expected = Fingerprint::len_for(magic, l);
+                if expected == 0 || header.fingerprint.len() != expected {
                     return Err(DecodeError::BasisMismatch {
-                        detail: format!(
-                            "stored fingerprint has {} bytes, expected {expected} for {l} bases",
-                            header.fingerprint.len()
-                        ),
+                        detail: if expected == 0 {
+                            "stored fingerprint is malformed (magic neither SAF1 nor SAF2)".into()
+                        } else {
+                            format!(
+                                "stored fingerprint has {} bytes, expected {expected} for {l} bases",
+                                header.fingerprint.len()
+                            )
+                        },
                     });
                 }
                 let b = Basis::derive(&ref_pos, &ref_tris, header.basis_request as usize)?;
