@@ -72,13 +72,7 @@ impl PcaModel {
     /// a failed SVD.
     pub fn fit(data: Mat<f64>) -> Result<PcaModel, String> {
         let (dim, samples) = (data.nrows(), data.ncols());
-        if dim == 0 || samples == 0 {
-            return Err(format!("PCA of an empty {dim} × {samples} matrix"));
-        }
-        let mean: Vec<f64> = (0..dim)
-            .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
-            .collect();
-        let centred = Mat::from_fn(dim, samples, |r, s| data[(r, s)] - mean[r]);
+        let (mean, centred) = centre(&data)?;
         let svd = centred
             .thin_svd()
             .map_err(|e| format!("PCA: SVD failed ({e:?})"))?;
@@ -96,23 +90,18 @@ impl PcaModel {
     /// Like [`Self::fit`], but the principal directions maximise the centred data's energy
     /// under the sample-space quadratic form `Σ_{(s,t,w) ∈ edges} w·|x_s − x_t|²` (plus
     /// `displacement_share` × the plain form `Σ_s |x_s|²`, scaled to the same trace) instead
-    /// of the plain form alone: with samples = mesh vertices and w = 1/|e|², the directions that carry the
-    /// most *edge-length* error (what STED measures) rather than the most displacement (a
-    /// rigid or smooth drift weighs nothing). The coefficients stay the per-sample least-squares
-    /// fit, so the stream format is the same; σ_j is the L2 norm of direction j's coefficients.
+    /// of the plain form alone: with samples = mesh vertices and w = 1/|e|², the directions that
+    /// carry the most *edge-length* error (what STED measures) rather than the most
+    /// displacement (a rigid or smooth drift weighs nothing in the edge form). The coefficients
+    /// stay the per-sample least-squares fit, so the stream format is the same; σ_j is the L2
+    /// norm of direction j's coefficients.
     pub fn fit_edge_weighted(
         data: Mat<f64>,
         edges: &[(u32, u32, f64)],
         displacement_share: f64,
     ) -> Result<PcaModel, String> {
         let (dim, samples) = (data.nrows(), data.ncols());
-        if dim == 0 || samples == 0 {
-            return Err(format!("PCA of an empty {dim} × {samples} matrix"));
-        }
-        let mean: Vec<f64> = (0..dim)
-            .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
-            .collect();
-        let centred = Mat::from_fn(dim, samples, |r, s| data[(r, s)] - mean[r]);
+        let (mean, centred) = centre(&data)?;
         // X W with W the weighted graph Laplacian, then G = X W Xᵀ (dim × dim)
         let mut xw = Mat::<f64>::zeros(dim, samples);
         for &(s, t, w) in edges {
@@ -287,6 +276,19 @@ pub fn inverse_square_edge_weights(
             (l2 > 0.0).then(|| (a, b, 1.0 / l2))
         })
         .collect()
+}
+
+/// The mean over samples (columns) of `data` and `data` less it; an error for an empty matrix.
+fn centre(data: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>), String> {
+    let (dim, samples) = (data.nrows(), data.ncols());
+    if dim == 0 || samples == 0 {
+        return Err(format!("PCA of an empty {dim} × {samples} matrix"));
+    }
+    let mean: Vec<f64> = (0..dim)
+        .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
+        .collect();
+    let centred = Mat::from_fn(dim, samples, |r, s| data[(r, s)] - mean[r]);
+    Ok((mean, centred))
 }
 
 fn column_norms(m: &Mat<f64>) -> Vec<f64> {
