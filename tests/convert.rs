@@ -1015,6 +1015,8 @@ fn rate_control_lands_each_stream_in_its_band() {
                 json!(rate.trial().config.side),
                 "{x}"
             );
+            // a STED request fits the trajectory layer to edge lengths; the record says so
+            assert_eq!(x["settings"]["trajectoryFit"], json!("edgeLength"), "{x}");
             let o = rate_options_from_extras(&clip.extras, &opts.encoder).expect("settings");
             let again =
                 gltf_sac::encode::encode(&stream_sequence(&c.plan, k), &o, |_, _| {}).unwrap();

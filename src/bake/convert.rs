@@ -51,7 +51,7 @@ use super::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamS
 use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
 use crate::container::{add_streams, StreamRecord, StreamTarget};
 use crate::encode::rate::{self, Expansion, Request, SearchOptions, Trial};
-use crate::encode::{self, EncoderOptions};
+use crate::encode::{self, EncoderOptions, TrajectoryFit};
 use crate::input::Sequence;
 use sac_decoder::normals::vertex_normals;
 use serde_json::{json, Value};
@@ -529,6 +529,10 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
             "maxError": o.max_error,
             "trajectoryComponents": o.trajectory_components,
             "trajectoryStep": o.trajectory_step,
+            "trajectoryFit": match o.trajectory_fit {
+                TrajectoryFit::Displacement => "displacement",
+                TrajectoryFit::EdgeLength => "edgeLength",
+            },
             "frequencySlope": o.frequency_slope as f64 / 4.0,
             "sideCoarseness": o.side_coarseness,
         },
@@ -551,6 +555,13 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
         },
         trajectory_components: s.get("trajectoryComponents")?.as_u64()? as usize,
         trajectory_step: s.get("trajectoryStep")?.as_f64()?,
+        // absent before session 8: the displacement fit
+        trajectory_fit: match s.get("trajectoryFit").map(|v| v.as_str()) {
+            None => TrajectoryFit::Displacement,
+            Some(Some("displacement")) => TrajectoryFit::Displacement,
+            Some(Some("edgeLength")) => TrajectoryFit::EdgeLength,
+            Some(_) => return None,
+        },
         // absent in files written before the slope existed: their streams have none
         frequency_slope: match s.get("frequencySlope") {
             None => 0,
