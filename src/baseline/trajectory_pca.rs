@@ -6,10 +6,11 @@
 //! quantized values the way SAC's trajectory layer does (neighbour prediction, temporal
 //! differences of the basis, activity contexts), for the benchmark's stronger variant.
 
-use super::pca::{write_parts, write_parts_coded, PcaBits, PcaModel};
+use super::pca::{PcaBits, PcaModel};
 use super::{check, displacements, frames_from, Coded};
+use crate::encode::pca::code_layer;
 use faer::Mat;
-use sac_decoder::trajectory::{temporal_differences, LowerNeighbours};
+use sac_decoder::trajectory::LowerNeighbours;
 
 /// A fitted trajectory PCA of one sequence (fit once, code at many (k, q)).
 pub struct TrajectoryPca {
@@ -62,16 +63,11 @@ impl TrajectoryPca {
         neighbours: &LowerNeighbours,
     ) -> Result<Coded, String> {
         let c = self.model.encode(k, q)?;
-        let mut parts = c.parts.clone();
-        neighbours.apply(&mut parts.coefficients, parts.k, false);
-        let predicted = write_parts(&parts).0.len();
-        temporal_differences(&mut parts.basis, self.coded_frames, false);
-        let contexts = write_parts_coded(&parts, Some(neighbours)).0.len();
-        let bytes = c.bytes.len().min(predicted).min(contexts);
+        let (bytes, _) = code_layer(&c, neighbours, self.coded_frames);
         let x = &c.decoded;
         let cf = self.coded_frames;
         Ok(Coded {
-            bits: bytes as u64 * 8,
+            bits: bytes.len() as u64 * 8,
             frames: frames_from(&self.base, cf, |f, v, k| x[(k * cf + f, v)]),
         })
     }

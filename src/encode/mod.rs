@@ -620,21 +620,18 @@ fn trajectory_residual(
     let coded = model
         .encode(k, opts.trajectory_step * diag)
         .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
-    let mut parts = coded.parts;
     let nb = LowerNeighbours::new(n, &seq.triangles);
-    nb.apply(&mut parts.coefficients, k, false);
-    let (predicted, _) = pca::write_parts(&parts);
-    sac_decoder::trajectory::temporal_differences(&mut parts.basis, cf, false);
-    let (contexts, _) = pca::write_parts_coded(&parts, Some(&nb));
+    let (bytes, choice) = pca::code_layer(&coded, &nb, cf);
     // the neighbour lists come back with the bytes: the encoder's own decode of the layer
     // needs them too
-    Ok(if contexts.len() < predicted.len().min(coded.bytes.len()) {
-        (contexts, LayerFlags::Contexts(nb))
-    } else if predicted.len() < coded.bytes.len() {
-        (predicted, LayerFlags::Predicted(nb))
-    } else {
-        (coded.bytes, LayerFlags::Plain)
-    })
+    Ok((
+        bytes,
+        match choice {
+            pca::LayerCodingChoice::Plain => LayerFlags::Plain,
+            pca::LayerCodingChoice::Predicted => LayerFlags::Predicted(nb),
+            pca::LayerCodingChoice::Contexts => LayerFlags::Contexts(nb),
+        },
+    ))
 }
 
 /// Residual-layer corrections for the vertices of `restored` farther than `bound` from `target`.

@@ -302,6 +302,41 @@ fn column_norms(m: &Mat<f64>) -> Vec<f64> {
         .collect()
 }
 
+/// Which lossless coding [`code_layer`] chose for a trajectory layer (stream flags bits 4, 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LayerCodingChoice {
+    /// Neither bit.
+    Plain,
+    /// Bit 4: coefficients against their lower mesh neighbours'.
+    Predicted,
+    /// Bits 4 and 5: also the basis as temporal differences and activity contexts.
+    Contexts,
+}
+
+/// The smallest of the ways a trajectory layer's matrix code may be written: `coded` as
+/// [`PcaModel::encode`] wrote it (plainly), with the coefficients against their lower mesh
+/// `neighbours`' (bit 4), and on top of that the basis columns as temporal differences in
+/// blocks of `block` = F − 1 frames with activity contexts (bit 5). The frames are the same
+/// whichever wins; SAC's layer and the benchmark's stronger trajectory PCA both use it.
+pub fn code_layer(
+    coded: &PcaCoded,
+    neighbours: &LowerNeighbours,
+    block: usize,
+) -> (Vec<u8>, LayerCodingChoice) {
+    let mut parts = coded.parts.clone();
+    neighbours.apply(&mut parts.coefficients, parts.k, false);
+    let (predicted, _) = write_parts(&parts);
+    sac_decoder::trajectory::temporal_differences(&mut parts.basis, block, false);
+    let (contexts, _) = write_parts_coded(&parts, Some(neighbours));
+    if contexts.len() < predicted.len().min(coded.bytes.len()) {
+        (contexts, LayerCodingChoice::Contexts)
+    } else if predicted.len() < coded.bytes.len() {
+        (predicted, LayerCodingChoice::Predicted)
+    } else {
+        (coded.bytes.clone(), LayerCodingChoice::Plain)
+    }
+}
+
 /// Write the stream of `p` (layout: [`PcaParts::read`]).
 pub fn write_parts(p: &PcaParts) -> (Vec<u8>, PcaBits) {
     write_parts_coded(p, None)
