@@ -25,7 +25,7 @@ const FLAG_RIGID_REFERENCES: u16 = 8;
 /// mesh neighbours' ([`crate::trajectory::LowerNeighbours`]); only with [`FLAG_TRAJECTORY`].
 const FLAG_TRAJECTORY_PREDICTED: u16 = 16;
 /// The trajectory layer's basis columns are temporal differences and its coefficients have
-/// activity contexts ([`crate::trajectory::LayerCoding::contexts`]); only with
+/// activity contexts ([`crate::trajectory::LayerCoding::Contexts`]); only with
 /// [`FLAG_TRAJECTORY_PREDICTED`].
 const FLAG_TRAJECTORY_CONTEXTS: u16 = 32;
 /// Farthest back (in component index) a rigid reference may point: bounds the encoder's
@@ -610,9 +610,10 @@ impl<'a> Decoder<'a> {
                     bytes,
                     header.vertex_count as usize,
                     header.frame_count as usize,
-                    LayerCoding {
-                        neighbours: nb.as_ref(),
-                        contexts: header.trajectory_contexts,
+                    match (&nb, header.trajectory_contexts) {
+                        (None, _) => LayerCoding::Plain,
+                        (Some(nb), false) => LayerCoding::Predicted(nb),
+                        (Some(nb), true) => LayerCoding::Contexts(nb),
                     },
                 )?)
             }

@@ -417,15 +417,27 @@ pub fn temporal_differences(basis: &mut [i32], block: usize, undo: bool) {
     }
 }
 
-/// How a stream's trajectory layer is coded beyond the plain matrix stream.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct LayerCoding<'a> {
-    /// Flags bit 4: the coefficients are residuals against these lower neighbours.
-    pub neighbours: Option<&'a LowerNeighbours>,
-    /// Flags bit 5 (only with bit 4): basis columns as [`temporal_differences`], and the
-    /// coefficients' contexts by their lower neighbours' activity
-    /// ([`LowerNeighbours::activity_class`]).
-    pub contexts: bool,
+/// How a stream's trajectory layer is coded beyond the plain matrix stream (flags bits 4, 5).
+#[derive(Debug, Clone, Copy)]
+pub enum LayerCoding<'a> {
+    /// Neither bit.
+    Plain,
+    /// Bit 4: the coefficients are residuals against these lower neighbours.
+    Predicted(&'a LowerNeighbours),
+    /// Bits 4 and 5: as [`Self::Predicted`], and the basis columns as
+    /// [`temporal_differences`] and the coefficients' contexts by their lower neighbours'
+    /// activity ([`LowerNeighbours::activity_class`]).
+    Contexts(&'a LowerNeighbours),
+}
+
+impl<'a> LayerCoding<'a> {
+    /// The lists of bit 4, if set.
+    pub fn neighbours(self) -> Option<&'a LowerNeighbours> {
+        match self {
+            LayerCoding::Plain => None,
+            LayerCoding::Predicted(nb) | LayerCoding::Contexts(nb) => Some(nb),
+        }
+    }
 }
 
 /// Step of the mean entries: each is added to every sample, so its error weighs `samples`
@@ -466,22 +478,15 @@ impl TrajectoryResidual {
                 ),
             });
         }
-        let activity = match (coding.contexts, coding.neighbours) {
-            (false, _) => None,
-            (true, Some(nb)) => Some(nb),
-            (true, None) => {
-                return Err(DecodeError::BadValue {
-                    what: "flags",
-                    detail: "bit 5 (trajectory contexts) without bit 4 (trajectory prediction)"
-                        .into(),
-                })
-            }
+        let activity = match coding {
+            LayerCoding::Contexts(nb) => Some(nb),
+            _ => None,
         };
         let mut parts = PcaParts::read_coded(bytes, activity)?;
         if activity.is_some() {
             temporal_differences(&mut parts.basis, cf, true);
         }
-        if let Some(nb) = coding.neighbours {
+        if let Some(nb) = coding.neighbours() {
             nb.apply(&mut parts.coefficients, parts.k, true);
         }
         if parts.dim != 3 * cf || parts.samples != vertex_count {

@@ -24,7 +24,7 @@ use sac_decoder::mesh::Topology;
 use sac_decoder::reconstruct::{FrameData, Quantization, Reconstructor};
 use sac_decoder::rotation::log_map;
 use sac_decoder::stream::{default_band_starts, BasisMode, StreamHeader};
-use sac_decoder::trajectory::{LayerCoding, LowerNeighbours};
+use sac_decoder::trajectory::LowerNeighbours;
 
 pub use code::CodeStats;
 pub use projection::VertexConversion;
@@ -512,12 +512,9 @@ pub fn encode_with_basis(
     } else {
         None
     };
-    header.trajectory_predicted = layer
-        .as_ref()
-        .is_some_and(|l| !matches!(l.1, LayerFlags::Plain));
-    header.trajectory_contexts = layer
-        .as_ref()
-        .is_some_and(|l| matches!(l.1, LayerFlags::Contexts(_)));
+    let choice = layer.as_ref().map(|l| l.1);
+    header.trajectory_predicted = choice.is_some_and(|c| c != pca::LayerCodingChoice::Plain);
+    header.trajectory_contexts = choice == Some(pca::LayerCodingChoice::Contexts);
     let (mut bytes, mut stats) = code::write_stream(&mut header, &frames);
     if opts.rigid_references {
         // the choice estimates the entropy; keep the references only if the stream shrinks
@@ -530,15 +527,19 @@ pub fn encode_with_basis(
             }
         }
     }
-    if let Some((layer, flags)) = layer {
+    if let Some((layer, choice, nb)) = layer {
         bytes.extend_from_slice(&(layer.len() as u32).to_le_bytes());
         bytes.extend_from_slice(&layer);
         stats.trajectory_bits = (layer.len() as u64 + 4) * 8;
         stats.stream_bits = bytes.len() as u64 * 8;
         // the decoder's own layer, so the restored frames stay what the decoder outputs
-        let t =
-            sac_decoder::trajectory::TrajectoryResidual::parse(&layer, n, nframes, flags.coding())
-                .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
+        let t = sac_decoder::trajectory::TrajectoryResidual::parse(
+            &layer,
+            n,
+            nframes,
+            choice.with(&nb),
+        )
+        .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
         let mut scratch = Vec::new();
         for (i, f) in restored.iter_mut().enumerate().skip(1) {
             t.apply(i, f, &mut scratch).map_err(|e| e.to_string())?;
@@ -560,31 +561,6 @@ pub fn encode_with_basis(
     })
 }
 
-/// How [`trajectory_residual`] coded the layer: the stream flags' bits 4 and 5.
-enum LayerFlags {
-    Plain,
-    /// Bit 4, with the lists it used.
-    Predicted(LowerNeighbours),
-    /// Bits 4 and 5.
-    Contexts(LowerNeighbours),
-}
-
-impl LayerFlags {
-    fn coding(&self) -> LayerCoding<'_> {
-        match self {
-            LayerFlags::Plain => LayerCoding::default(),
-            LayerFlags::Predicted(nb) => LayerCoding {
-                neighbours: Some(nb),
-                contexts: false,
-            },
-            LayerFlags::Contexts(nb) => LayerCoding {
-                neighbours: Some(nb),
-                contexts: true,
-            },
-        }
-    }
-}
-
 /// The trajectory residual layer's bytes: trajectory PCA of `seq` − `restored` over frames 1..
 /// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), coded the
 /// smallest of three lossless ways: plainly; with the coefficients against their mesh
@@ -597,7 +573,7 @@ fn trajectory_residual(
     restored: &[Vec<[f32; 3]>],
     opts: &EncoderOptions,
     diag: f64,
-) -> Result<(Vec<u8>, LayerFlags), String> {
+) -> Result<(Vec<u8>, pca::LayerCodingChoice, LowerNeighbours), String> {
     let n = seq.frames[0].len();
     let cf = seq.frames.len() - 1;
     let data = Mat::from_fn(3 * cf, n, |r, v| {
@@ -624,14 +600,7 @@ fn trajectory_residual(
     let (bytes, choice) = pca::code_layer(&coded, &nb, cf);
     // the neighbour lists come back with the bytes: the encoder's own decode of the layer
     // needs them too
-    Ok((
-        bytes,
-        match choice {
-            pca::LayerCodingChoice::Plain => LayerFlags::Plain,
-            pca::LayerCodingChoice::Predicted => LayerFlags::Predicted(nb),
-            pca::LayerCodingChoice::Contexts => LayerFlags::Contexts(nb),
-        },
-    ))
+    Ok((bytes, choice, nb))
 }
 
 /// Residual-layer corrections for the vertices of `restored` farther than `bound` from `target`.

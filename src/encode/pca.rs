@@ -27,7 +27,9 @@ use faer::linalg::solvers::Solve;
 use faer::Mat;
 use sac_decoder::bitstream::Writer;
 use sac_decoder::entropy::{table_from_histogram, zigzag, ContextModel, SymbolEncoder};
-pub use sac_decoder::trajectory::{mean_step, LowerNeighbours, PcaParts, PcaSynthesis};
+pub use sac_decoder::trajectory::{
+    mean_step, LayerCoding, LowerNeighbours, PcaParts, PcaSynthesis,
+};
 
 /// Principal components of one data matrix, computed once and reused for every (k, q).
 pub struct PcaModel {
@@ -311,6 +313,17 @@ pub enum LayerCodingChoice {
     Predicted,
     /// Bits 4 and 5: also the basis as temporal differences and activity contexts.
     Contexts,
+}
+
+impl LayerCodingChoice {
+    /// The decoder's description of this coding over the lists `neighbours` it used.
+    pub fn with(self, neighbours: &LowerNeighbours) -> LayerCoding<'_> {
+        match self {
+            LayerCodingChoice::Plain => LayerCoding::Plain,
+            LayerCodingChoice::Predicted => LayerCoding::Predicted(neighbours),
+            LayerCodingChoice::Contexts => LayerCoding::Contexts(neighbours),
+        }
+    }
 }
 
 /// The smallest of the ways a trajectory layer's matrix code may be written: `coded` as
