@@ -709,6 +709,50 @@ fn trajpca_plus(name: &str, ks: &[usize], qs: &[f64]) {
     }
 }
 
+/// `layer-steps NAME ROT STR SIDE REFRESH L K QS`: full encodes (edge-length layer fit, no
+/// per-vertex residual layer) at each of the layer's steps QS; bpvf (all and the layer's), KG
+/// and STED of the decoded frames. How much the layer's step moves STED against the base's.
+#[allow(clippy::too_many_arguments)]
+fn layer_steps(
+    name: &str,
+    rot: f32,
+    stretch: f32,
+    side: u8,
+    refresh: u32,
+    l: usize,
+    k: usize,
+    qs: &[f64],
+) {
+    let seq = load(name);
+    let topo = StedTopology::new(seq.frames[0].len(), &seq.triangles);
+    let basis = encode::prepare_basis(&seq, l).expect("basis");
+    let vf = (seq.frames[0].len() * (seq.frames.len() - 1)) as f64;
+    println!("| sequence | layer | bpvf | layer bpvf | KG % | STED |");
+    println!("|---|---|---|---|---|---|");
+    for &q in qs {
+        let o = EncoderOptions {
+            bases: l,
+            rotation_step: rot,
+            stretch_step: stretch,
+            side_coarseness: side,
+            refresh_interval: refresh,
+            max_error: None,
+            trajectory_components: k,
+            trajectory_step: q,
+            trajectory_fit: encode::TrajectoryFit::EdgeLength,
+            ..Default::default()
+        };
+        let (enc, d) = encode_and_measure(&seq, &topo, &basis, &o);
+        println!(
+            "| {name} | {k}@{q:e} | {:.4} | {:.4} | {:.3} | {:.4} |",
+            enc.bytes.len() as f64 * 8.0 / vf,
+            enc.stats.trajectory_bits as f64 / vf,
+            d.kg,
+            d.sted
+        );
+    }
+}
+
 fn list<T: std::str::FromStr>(s: &str) -> Vec<T> {
     s.split(',')
         .map(|x| x.parse().unwrap_or_else(|_| panic!("{x}: not a number")))
@@ -744,6 +788,16 @@ fn main() {
             a[4].parse().expect("components"),
             a[5].parse().expect("layer step"),
         ),
+        Some("layer-steps") if a.len() == 9 => layer_steps(
+            &a[1],
+            a[2].parse().expect("rotation step"),
+            a[3].parse().expect("stretch step"),
+            a[4].parse().expect("side coarseness"),
+            a[5].parse().expect("refresh"),
+            a[6].parse().expect("l"),
+            a[7].parse().expect("components"),
+            &list(&a[8]),
+        ),
         Some("trajpca-plus") if a.len() == 4 => trajpca_plus(&a[1], &list(&a[2]), &list(&a[3])),
         Some("refine") if a.len() == 5 => refine(
             &a[1],
@@ -756,7 +810,8 @@ fn main() {
                 "usage: quantizer_probe prediction NAME STEP L | dead-zone NAME L DZS STEPS \
                  | band-steps NAME L ALPHAS STEPS | refine NAME L MODES STEPS \
                  | contexts NAME STEP L | side NAME STEP L SIDE REFRESH \
-                 | layer NAME STEP L K Q | trajpca-plus NAME KS QS"
+                 | layer NAME STEP L K Q | trajpca-plus NAME KS QS \
+                 | layer-steps NAME ROT STR SIDE REFRESH L K QS"
             )
         }
     }

@@ -61,9 +61,12 @@ fn main() {
                 |t| {
                     if verbose {
                         eprintln!(
-                            "  {name} {req:?}: l={} rot={:.2e} str={:.2e} refresh={} residual={:?}: {:.3} bpvf KG {:.3} STED {:.4} ({:.1} s)",
-                            t.bases_used, t.step * t.config.ratio, t.step, t.config.refresh,
-                            t.config.max_error, t.bpvf, t.distortion.kg, t.distortion.sted, t.seconds
+                            "  {name} {req:?}: {}: {:.3} bpvf KG {:.3} STED {:.4} ({:.1} s)",
+                            t.settings(),
+                            t.bpvf,
+                            t.distortion.kg,
+                            t.distortion.sted,
+                            t.seconds
                         );
                     }
                 },

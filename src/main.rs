@@ -567,7 +567,7 @@ fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
         c.side,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
         c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
-        if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {:.0e}", c.trajectory, c.trajectory_step) },
+        if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {}", c.trajectory, gltf_sac::encode::rate::layer_step_text(c.trajectory_step)) },
         t.bpvf,
         t.distortion.kg,
         t.distortion.sted,

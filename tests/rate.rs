@@ -204,3 +204,65 @@ fn the_choice_does_not_depend_on_the_thread_count() {
         assert_eq!((x.config, x.step, x.bpvf), (y.config, y.step, y.bpvf));
     }
 }
+
+/// The last stage tries the incumbent's base step at other factors under its trajectory layer,
+/// the layer's step solved back to the request; it only adds candidates after the descent, so
+/// it can only make the chosen stream cheaper, and it runs only when the incumbent has a layer.
+#[test]
+fn the_layer_step_stage_refines_a_layered_incumbent() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let go = |req: Request, factors: Vec<f64>| {
+        let o = SearchOptions {
+            layer_step_factors: factors,
+            ..SearchOptions::for_request(&req)
+        };
+        search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
+    };
+    // the layer steps the search tries without the stage
+    let listed = |req: &Request| -> Vec<f64> {
+        let o = SearchOptions::for_request(req);
+        o.trajectory
+            .iter()
+            .chain(&o.trajectory_escalation)
+            .map(|t| t.1)
+            .chain([EncoderOptions::default().trajectory_step])
+            .collect()
+    };
+    let solved = |rc: &RateControlled, listed: &[f64]| {
+        rc.trials.iter().any(|t| {
+            t.config.trajectory > 0 && !listed.iter().any(|&q| q == t.config.trajectory_step)
+        })
+    };
+    // KG 0.2 %: twist's choice has an 8-component layer
+    let req = Request::MaxKg(0.2);
+    let (with, without) = (go(req, vec![0.7, 2.0]), go(req, Vec::new()));
+    assert!(
+        without.trial().config.trajectory > 0,
+        "{}",
+        without.trial().settings()
+    );
+    assert!(
+        !solved(&without, &listed(&req)),
+        "no stage, no solved layer steps"
+    );
+    assert!(
+        solved(&with, &listed(&req)),
+        "a layered incumbent gets its layer step solved"
+    );
+    assert_eq!(
+        (with.outcome, without.outcome),
+        (Outcome::Met, Outcome::Met)
+    );
+    assert!(
+        with.trial().bpvf <= without.trial().bpvf,
+        "{} > {}",
+        with.trial().bpvf,
+        without.trial().bpvf
+    );
+    // STED 0.02: no layer in the choice, so no stage and the very same trials
+    let req = Request::MaxSted(0.02);
+    let (with, without) = (go(req, vec![0.7, 2.0]), go(req, Vec::new()));
+    assert_eq!(without.trial().config.trajectory, 0);
+    assert_eq!(with.trials.len(), without.trials.len());
+    assert_eq!(with.encoded.bytes, without.encoded.bytes);
+}

@@ -107,6 +107,25 @@ impl Request {
     }
 }
 
+/// A trajectory layer's step as the settings print it: one digit (`1e-3`) when that is the
+/// value, three (`2.83e-3`) for the steps the layer-step solve finds.
+pub fn layer_step_text(step: f64) -> String {
+    let short = format!("{step:.0e}");
+    if short
+        .parse::<f64>()
+        .is_ok_and(|v| (v / step - 1.0).abs() < 1e-3)
+    {
+        short
+    } else {
+        format!("{step:.2e}")
+    }
+}
+
+/// Range of the trajectory layer's step (fraction of the diagonal) the layer-step solve keeps
+/// to.
+const MIN_LAYER_STEP: f64 = 1e-4;
+const MAX_LAYER_STEP: f64 = 3.2e-2;
+
 /// The settings the search varies (everything else comes from the caller's options).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Config {
@@ -164,7 +183,7 @@ impl Trial {
             if c.trajectory == 0 {
                 "off".to_string()
             } else {
-                format!("{}@{:.0e}", c.trajectory, c.trajectory_step)
+                format!("{}@{}", c.trajectory, layer_step_text(c.trajectory_step))
             }
         )
     }
@@ -239,6 +258,10 @@ pub struct SearchOptions {
     /// options): [`TrajectoryFit::EdgeLength`] for STED and size requests (size requests
     /// maximise STED), [`TrajectoryFit::Displacement`] for KG.
     pub trajectory_fit: TrajectoryFit,
+    /// Factors of the base step tried, after the coordinate descent, under the incumbent's
+    /// trajectory layer, each with the layer's step solved back to the request (empty: no
+    /// such stage; skipped without a layer).
+    pub layer_step_factors: Vec<f64>,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
     /// Candidate side-information coarsenesses beside the caller's.
@@ -295,6 +318,7 @@ impl Default for SearchOptions {
             trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4), (32, 6e-4), (64, 1e-3)],
             trajectory_escalation: vec![(64, 3e-4)],
             trajectory_fit: TrajectoryFit::EdgeLength,
+            layer_step_factors: vec![0.7, 2.0],
             slopes: vec![1],
             // 2 pays with the edge-length layer fit: chicken-crossing l = 100, step 4.87e-2,
             // 16 components, 0.669 → 0.620 bpvf at STED 0.0375 → 0.0382 (not for KG: the
@@ -660,6 +684,30 @@ fn search_once(
             }
         }
     }
+    // the layer's step against the base's: the incumbent at each factor of its step, the
+    // layer's step solved back to the request (a finer base under a coarser layer is cheaper
+    // where the layer's components set the quality, not its step: chicken-crossing l = 100,
+    // 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
+    // the layer's 2e-3 → 4e-3; where the layer's step sets it, the solve finds it directly:
+    // horse-collapse, whose base step barely moves STED)
+    let inc = s.trials[best].clone();
+    if inc.config.trajectory > 0
+        && !opts.layer_step_factors.is_empty()
+        && s.trials.len() + opts.layer_step_factors.len() <= s.limit
+    {
+        let jobs: Vec<(Config, f64)> = opts
+            .layer_step_factors
+            .iter()
+            .map(|&f| (inc.config, inc.step * f))
+            .collect();
+        let firsts = s.trials_batch(&jobs)?;
+        for first in firsts {
+            let b = s.solve_knob(inc.config, first, None, Knob::LayerStep)?;
+            if s.better(b, best) {
+                best = b;
+            }
+        }
+    }
     // a quality request still outside its band: the residual threshold is the setting that
     // moves the figures most at a given step (it bounds every vertex), solve on it
     s.limit = opts.max_trials;
@@ -742,12 +790,14 @@ fn run_trial(
 }
 
 /// The setting a one-dimensional solve moves.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Knob {
     /// The stretch step (the rotation step follows at the configuration's ratio).
     Step,
     /// The residual layer's threshold.
     Residual,
+    /// The trajectory residual layer's step.
+    LayerStep,
 }
 
 struct Searcher<'a, F: FnMut(&Trial)> {
@@ -782,6 +832,14 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         } else {
             (v - r).abs() <= self.tol() * r
         }
+    }
+
+    /// Whether trial `i` is in the band's upper half (a quality request: the cheaper one), or
+    /// in the band (a size request).
+    fn upper_half(&self, i: usize) -> bool {
+        let v = self.request.figure(&self.trials[i]);
+        let r = self.request.value();
+        self.in_band(i) && (!self.request.is_quality() || v >= (1.0 - 0.5 * self.tol()) * r)
     }
 
     /// The value the solve aims at: inside the band, near its costly-side edge for quality
@@ -1093,7 +1151,8 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     }
 
     /// The one-dimensional solve on log(knob) from trial `first` (of configuration `c`):
-    /// the step at `c`, or the residual threshold at `first`'s step.
+    /// the step at `c`, or the residual threshold or the trajectory layer's step at `first`'s
+    /// step.
     fn solve_knob(
         &mut self,
         c: Config,
@@ -1104,11 +1163,13 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         let (xmin, xmax) = match knob {
             Knob::Step => (self.opts.min_step.ln(), self.opts.max_step.ln()),
             Knob::Residual => (self.opts.min_residual.ln(), 0.05f64.ln()),
+            Knob::LayerStep => (MIN_LAYER_STEP.ln(), MAX_LAYER_STEP.ln()),
         };
         let fixed_step = self.trials[first].step;
         let x_of = |t: &Trial| match knob {
             Knob::Step => t.step.ln(),
             Knob::Residual => t.config.max_error.unwrap_or(0.05).ln(),
+            Knob::LayerStep => t.config.trajectory_step.ln(),
         };
         // typical |d log(figure) / d log(knob)| for the first extrapolation: the distortions
         // are flat in the step (they approach a floor), the rate is steeper; the residual
@@ -1119,11 +1180,23 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             (Knob::Step, Request::Bpvf(_)) => 0.6,
             (Knob::Residual, Request::MaxSted(_)) => 0.3,
             (Knob::Residual, _) => 0.6,
+            // horse-collapse l = 99, 16 components: STED 0.040 → 0.053 for twice the step
+            (Knob::LayerStep, Request::MaxSted(_)) => 0.3,
+            (Knob::LayerStep, Request::MaxKg(_)) => 0.2,
+            (Knob::LayerStep, Request::Bpvf(_)) => 0.4,
         };
         let mut mine = vec![first];
         let mut cur = first;
-        while mine.len() < self.opts.trials_per_config && self.trials.len() < self.limit {
-            if self.in_band(cur) {
+        // the layer's step moves STED little and then steeply (its small components drop
+        // out): the secant needs more trials there
+        let trials = match knob {
+            Knob::LayerStep => self.opts.trials_per_config + 2,
+            _ => self.opts.trials_per_config,
+        };
+        while mine.len() < trials && self.trials.len() < self.limit {
+            // the layer-step solve, last of the stages, also leaves the band's costly lower
+            // half: there the layer's step moves the rate much and the quality little
+            if self.in_band(cur) && (knob != Knob::LayerStep || self.upper_half(cur)) {
                 break;
             }
             // a quality request already met, where a coarser setting of this solve cost more
@@ -1204,6 +1277,13 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                 Knob::Residual => self.trial(
                     Config {
                         max_error: Some(x.exp()),
+                        ..c
+                    },
+                    fixed_step,
+                )?,
+                Knob::LayerStep => self.trial(
+                    Config {
+                        trajectory_step: x.exp(),
                         ..c
                     },
                     fixed_step,
