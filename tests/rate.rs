@@ -229,9 +229,9 @@ fn the_layer_step_stage_refines_a_layered_incumbent() {
             .collect()
     };
     let solved = |rc: &RateControlled, listed: &[f64]| {
-        rc.trials.iter().any(|t| {
-            t.config.trajectory > 0 && !listed.iter().any(|&q| q == t.config.trajectory_step)
-        })
+        rc.trials
+            .iter()
+            .any(|t| t.config.trajectory > 0 && !listed.contains(&t.config.trajectory_step))
     };
     // KG 0.2 %: twist's choice has an 8-component layer
     let req = Request::MaxKg(0.2);
