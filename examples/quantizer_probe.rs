@@ -739,7 +739,13 @@ fn layer_steps(
             max_error: None,
             trajectory_components: k,
             trajectory_step: q,
-            trajectory_fit: encode::TrajectoryFit::EdgeLength,
+            trajectory_fit: if std::env::var("PROBE_FIT").is_ok_and(|f| f == "displacement") {
+                encode::TrajectoryFit::Displacement
+            } else {
+                encode::TrajectoryFit::EdgeLength
+            },
+            // PROBE_SHAPING=off: the layer's coefficients rounded to their nearest levels
+            trajectory_shaping: !std::env::var("PROBE_SHAPING").is_ok_and(|f| f == "off"),
             ..Default::default()
         };
         let (enc, d) = encode_and_measure(&seq, &topo, &basis, &o);

@@ -62,6 +62,11 @@ pub struct EncoderOptions {
     /// Which error the layer's principal trajectories are chosen to remove
     /// ([`TrajectoryFit`]); the stream format is the same either way.
     pub trajectory_fit: TrajectoryFit,
+    /// Round the layer's coefficients so that their errors differ little across the mesh's
+    /// edges ([`pca::shaped_rounding`], μ = [`SHAPING_MU`]) instead of each to its nearest
+    /// level: the same format, a lower STED and a slightly smaller layer at the same KG
+    /// (BENCHMARKS.md "Improvements beyond the paper"). Off only for comparisons.
+    pub trajectory_shaping: bool,
     /// Frequency slope of the coefficient steps, in quarters: coefficient k's step is the
     /// function group's step × (1 + k/16)^(slope/4) ([`sac_decoder::reconstruct::frequency_weights`]).
     /// A positive slope quantizes the high frequencies coarser: on plain encodes of dance and
@@ -105,6 +110,7 @@ impl Default for EncoderOptions {
             trajectory_components: 0,
             trajectory_step: 1e-3,
             trajectory_fit: TrajectoryFit::Displacement,
+            trajectory_shaping: true,
             frequency_slope: 0,
             refinement: refine::Refinement::default(),
             side_coarseness: 0,
@@ -130,6 +136,12 @@ pub enum TrajectoryFit {
     /// and size requests.
     EdgeLength,
 }
+
+/// μ of the layer's edge-shaped rounding ([`EncoderOptions::trajectory_shaping`]): how much a
+/// coefficient's own error weighs against its differences to its neighbours', relative to a
+/// mean edge. Horse-collapse, 16 components at 1e-3: STED 0.0401 rounded to the nearest,
+/// 0.0385–0.0386 shaped at μ = 0, 0.1, 0.25 and 0.5; without the sweeps 0.0389–0.0392.
+pub const SHAPING_MU: f64 = 0.25;
 
 /// Share of the plain displacement form in [`TrajectoryFit::EdgeLength`]'s: a tenth keeps most
 /// of the STED gain and halves the KG it costs (cow, 64 components at 1e-3, equal rate: STED
@@ -580,13 +592,12 @@ fn trajectory_residual(
         let (f, c) = (r % cf + 1, r / cf);
         seq.frames[f][v][c] as f64 - restored[f][v][c] as f64
     });
+    let edges = pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles);
     let model = match opts.trajectory_fit {
         TrajectoryFit::Displacement => pca::PcaModel::fit(data),
-        TrajectoryFit::EdgeLength => pca::PcaModel::fit_edge_weighted(
-            data,
-            &pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles),
-            EDGE_FIT_DISPLACEMENT_SHARE,
-        ),
+        TrajectoryFit::EdgeLength => {
+            pca::PcaModel::fit_edge_weighted(data, &edges, EDGE_FIT_DISPLACEMENT_SHARE)
+        }
     }
     .map_err(|e| format!("{}: {e}", seq.name))?;
     let k = opts
@@ -594,7 +605,11 @@ fn trajectory_residual(
         .min(model.max_components())
         .min(sac_decoder::trajectory::MAX_COMPONENTS);
     let coded = model
-        .encode(k, opts.trajectory_step * diag)
+        .encode_with(
+            k,
+            opts.trajectory_step * diag,
+            opts.trajectory_shaping.then_some((&edges[..], SHAPING_MU)),
+        )
         .map_err(|e| format!("{}: trajectory residual layer: {e}", seq.name))?;
     let nb = LowerNeighbours::new(n, &seq.triangles);
     let (bytes, choice) = pca::code_layer(&coded, &nb, cf);

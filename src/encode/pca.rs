@@ -162,6 +162,18 @@ impl PcaModel {
     /// Code with `k` components and quantization step `q` (data units). Errors when k is out of
     /// range, q is not positive, or q is so small that a quantized value leaves i32.
     pub fn encode(&self, k: usize, q: f64) -> Result<PcaCoded, String> {
+        self.encode_with(k, q, None)
+    }
+
+    /// [`Self::encode`] with each coefficient rounded up or down by [`shaped_rounding`] over
+    /// `shaping` = (weighted edges between samples, μ) instead of to its nearest level: the
+    /// same format, errors that differ less across the edges.
+    pub fn encode_with(
+        &self,
+        k: usize,
+        q: f64,
+        shaping: Option<(&[(u32, u32, f64)], f64)>,
+    ) -> Result<PcaCoded, String> {
         let (dim, samples) = (self.data.nrows(), self.data.ncols());
         if k == 0 || k > self.max_components() {
             return Err(format!(
@@ -224,7 +236,7 @@ impl PcaModel {
             .llt(faer::Side::Lower)
             .map_err(|e| format!("PCA: decoded basis is singular ({e:?})"))?;
         llt.solve_in_place(rhs.as_mut());
-        let mut coeff_q = Vec::with_capacity(k * samples);
+        let mut coeff_x = Vec::with_capacity(k * samples);
         for s in 0..samples {
             for j in 0..k {
                 let c = if norms[j] == 0.0 {
@@ -232,9 +244,14 @@ impl PcaModel {
                 } else {
                     rhs[(j, s)] * norms[j] / q
                 };
-                coeff_q.push(qi(c, "coefficients")?);
+                qi(c, "coefficients")?; // and its neighbour levels: |c| < i32::MAX − 1
+                coeff_x.push(c);
             }
         }
+        let coeff_q = match shaping {
+            Some((edges, mu)) => shaped_rounding(&coeff_x, k, edges, mu)?,
+            None => coeff_x.iter().map(|c| c.round() as i32).collect(),
+        };
         let parts = PcaParts {
             dim,
             samples,
@@ -253,6 +270,66 @@ impl PcaModel {
             parts,
         })
     }
+}
+
+/// Sweeps of [`shaped_rounding`] over all neighbours after its first, over the lower ones.
+pub const SHAPING_SWEEPS: usize = 3;
+
+/// Coefficients `x` (k per sample, in steps) rounded so that their errors e = level − x differ
+/// little across `edges` (a, b, w): sample by sample in ascending order, each coefficient takes
+/// ⌊x⌋ or ⌈x⌉, whichever makes Σ_u w_u (e − e_u)² + μ w̄ e² smaller over its already rounded
+/// neighbours u (w̄ the mean edge weight); then [`SHAPING_SWEEPS`] sweeps make the same choice
+/// over all its neighbours (iterated conditional modes; each sweep can only lower the sum).
+/// With the edge weights 1/|e|² the edge-length error STED measures falls (a chain of such
+/// choices keeps |e_v − e_u| ≤ ½ where rounding to the nearest gives differences up to 1),
+/// for a larger displacement error (|e| < 1, not ½); μ bounds that, and μ → ∞ is rounding to
+/// the nearest level. The neighbours' prediction residuals (flags bit 4) are smoother too, so
+/// the layer also gets a little cheaper. Errors when an edge names a sample beyond x.
+pub fn shaped_rounding(
+    x: &[f64],
+    k: usize,
+    edges: &[(u32, u32, f64)],
+    mu: f64,
+) -> Result<Vec<i32>, String> {
+    let n = x.len() / k.max(1);
+    let mut lower: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    for &(a, b, w) in edges {
+        let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+        if b >= n {
+            return Err(format!("PCA: edge ({a}, {b}) beyond {n} samples"));
+        }
+        lower[b].push((a, w));
+    }
+    let wbar = edges.iter().map(|e| e.2).sum::<f64>() / edges.len().max(1) as f64;
+    let mut all: Vec<Vec<(usize, f64)>> = lower.clone();
+    for &(a, b, w) in edges {
+        let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+        all[a].push((b, w));
+    }
+    let mut err = vec![0f64; x.len()];
+    for pass in 0..=SHAPING_SWEEPS {
+        let nb = if pass == 0 { &lower } else { &all };
+        for v in 0..n {
+            let wsum: f64 = nb[v].iter().map(|u| u.1).sum();
+            for j in 0..k {
+                let i = v * k + j;
+                let f = x[i].floor();
+                // Σ w_u (e − e_u)² + μ w̄ e² is a parabola in e with its minimum at t
+                let t = nb[v].iter().map(|&(u, w)| w * err[u * k + j]).sum::<f64>()
+                    / (wsum + mu * wbar).max(f64::MIN_POSITIVE);
+                let (lo, hi) = (f - x[i], f + 1.0 - x[i]);
+                err[i] = if (lo - t).abs() <= (hi - t).abs() {
+                    lo
+                } else {
+                    hi
+                };
+            }
+        }
+    }
+    Ok(x.iter()
+        .zip(&err)
+        .map(|(x, e)| (x + e).round() as i32)
+        .collect())
 }
 
 /// Each edge of `triangles` once, as (lower vertex, higher vertex, 1/|e|²) with |e| its length

@@ -237,7 +237,7 @@ pub struct SearchOptions {
     pub start_step: f64,
     /// Trials per configuration at most.
     pub trials_per_config: usize,
-    /// Trials in all at most.
+    /// Trials in all at most, besides the layer-step stage's [`Self::layer_step_trials`].
     pub max_trials: usize,
     /// Candidate l beside the caller's (multiples of it; cut to the vertex count).
     pub bases_factors: Vec<f64>,
@@ -262,6 +262,8 @@ pub struct SearchOptions {
     /// trajectory layer, each with the layer's step solved back to the request (empty: no
     /// such stage; skipped without a layer).
     pub layer_step_factors: Vec<f64>,
+    /// Trials that stage may run, beyond [`Self::max_trials`].
+    pub layer_step_trials: usize,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
     /// Candidate side-information coarsenesses beside the caller's.
@@ -319,6 +321,8 @@ impl Default for SearchOptions {
             trajectory_escalation: vec![(64, 3e-4)],
             trajectory_fit: TrajectoryFit::EdgeLength,
             layer_step_factors: vec![0.7, 2.0],
+            // two solves of [`Self::trials_per_config`] + 2 (the stage's knob needs more)
+            layer_step_trials: 14,
             slopes: vec![1],
             // 2 pays with the edge-length layer fit: chicken-crossing l = 100, step 4.87e-2,
             // 16 components, 0.669 → 0.620 bpvf at STED 0.0375 → 0.0382 (not for KG: the
@@ -436,10 +440,11 @@ pub fn search(
     // with the layer, 0.504 without; horse-collapse at KG 2 %: 1.10 % even at the coarsest
     // step). Then search again without it and keep the better. (An unreachable quality is a
     // floor the layer lowers: searching without it cannot help.)
-    let retry = matches!(
-        first.outcome,
-        Outcome::RateTooLow | Outcome::QualitySaturated | Outcome::BetterThanRequested
-    );
+    // A request the layered search met is searched again too: the layer-step stage can
+    // land a layered trial in the band where the layer-less line of the descent would have
+    // been cheaper (chicken-crossing at STED 0.05: 0.328 bpvf with an 8-component layer,
+    // 0.240 without).
+    let retry = first.outcome != Outcome::Unreachable;
     if !retry || opts.trajectory.is_empty() || first.trial().config.trajectory == 0 {
         return Ok(first);
     }
@@ -459,11 +464,13 @@ pub fn search(
         // only by being smaller (Fox "Run" at STED 0.04: 10.7 bpvf with the layer at its
         // coarsest steps, 25.0 bpvf in the band without it)
         request.figure(b) <= request.value() && b.bpvf < a.bpvf
+    } else if second.outcome == Outcome::Met {
+        // both in the band: the lower STED
+        first.outcome != Outcome::Met || b.distortion.sted < a.distortion.sted
     } else {
-        second.outcome == Outcome::Met
-            || (first.outcome == Outcome::RateTooLow
-                && second.outcome == Outcome::RateTooLow
-                && b.bpvf < a.bpvf)
+        first.outcome == Outcome::RateTooLow
+            && second.outcome == Outcome::RateTooLow
+            && b.bpvf < a.bpvf
     };
     let (mut win, lose) = if second_better {
         (second, first)
@@ -536,6 +543,7 @@ fn search_once(
         on_trial,
         basis_seconds: 0.0,
         limit: opts.max_trials,
+        stage_trials: 0,
     };
     // a quality request keeps trials for the residual-threshold solve after the stages
     let reserve = if request.is_quality() { 5 } else { 0 };
@@ -683,35 +691,16 @@ fn search_once(
                 best = b;
             }
         }
-    }
-    // the layer's step against the base's: the incumbent at each factor of its step, the
-    // layer's step solved back to the request (a finer base under a coarser layer is cheaper
-    // where the layer's components set the quality, not its step: chicken-crossing l = 100,
-    // 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
-    // the layer's 2e-3 → 4e-3; where the layer's step sets it, the solve finds it directly:
-    // horse-collapse, whose base step barely moves STED)
-    let inc = s.trials[best].clone();
-    if inc.config.trajectory > 0
-        && !opts.layer_step_factors.is_empty()
-        && s.trials.len() + opts.layer_step_factors.len() <= s.limit
-    {
-        let jobs: Vec<(Config, f64)> = opts
-            .layer_step_factors
-            .iter()
-            .map(|&f| (inc.config, inc.step * f))
-            .collect();
-        let firsts = s.trials_batch(&jobs)?;
-        for first in firsts {
-            let b = s.solve_knob(inc.config, first, None, Knob::LayerStep)?;
-            if s.better(b, best) {
-                best = b;
-            }
+        if k == 1 {
+            best = s.layer_step_stage(best)?;
         }
     }
+    // the layer's step once more, under the settings the later stages chose
+    best = s.layer_step_stage(best)?;
     // a quality request still outside its band: the residual threshold is the setting that
     // moves the figures most at a given step (it bounds every vertex), solve on it
-    s.limit = opts.max_trials;
-    if request.is_quality() && !s.in_band(best) && s.trials.len() < opts.max_trials {
+    s.limit = opts.max_trials + s.stage_trials;
+    if request.is_quality() && !s.in_band(best) && s.trials.len() < s.limit {
         let b = s.solve_knob(s.trials[best].config, best, None, Knob::Residual)?;
         if s.better(b, best) {
             best = b;
@@ -816,6 +805,8 @@ struct Searcher<'a, F: FnMut(&Trial)> {
     basis_seconds: f64,
     /// Trials the current phase may run up to (the stages leave some for the last solves).
     limit: usize,
+    /// Trials the layer-step stages ran (beyond `max_trials`).
+    stage_trials: usize,
 }
 
 impl<F: FnMut(&Trial)> Searcher<'_, F> {
@@ -834,12 +825,46 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
     }
 
-    /// Whether trial `i` is in the band's upper half (a quality request: the cheaper one), or
-    /// in the band (a size request).
-    fn upper_half(&self, i: usize) -> bool {
+    /// The layer's step against the base's, for an incumbent `best` with a trajectory layer:
+    /// its configuration at each [`SearchOptions::layer_step_factors`] of its step, the
+    /// layer's step solved back to the request. A finer base under a coarser layer is cheaper
+    /// where the layer's components set the quality, not its step (chicken-crossing l = 100,
+    /// 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
+    /// the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it directly
+    /// (horse-collapse, whose base step barely moves STED). Runs after the trajectory stage
+    /// and again after the last; its trials, at most [`SearchOptions::layer_step_trials`]
+    /// each time, do not count against the stages' share of `max_trials`. Returns the best.
+    fn layer_step_stage(&mut self, best: usize) -> Result<usize, String> {
+        let inc = self.trials[best].clone();
+        let factors = &self.opts.layer_step_factors;
+        if inc.config.trajectory == 0 || factors.is_empty() {
+            return Ok(best);
+        }
+        let (saved, before) = (self.limit, self.trials.len());
+        self.limit = before + self.opts.layer_step_trials.max(factors.len());
+        let jobs: Vec<(Config, f64)> = factors
+            .iter()
+            .map(|&f| (inc.config, inc.step * f))
+            .collect();
+        let mut best = best;
+        for first in self.trials_batch(&jobs)? {
+            let b = self.solve_knob(inc.config, first, None, Knob::LayerStep)?;
+            if self.better(b, best) {
+                best = b;
+            }
+        }
+        let used = self.trials.len() - before;
+        self.stage_trials += used;
+        self.limit = saved + used;
+        Ok(best)
+    }
+
+    /// Whether trial `i` is in the band's top fifth (a quality request: the cheapest), or in
+    /// the band (a size request).
+    fn near_top(&self, i: usize) -> bool {
         let v = self.request.figure(&self.trials[i]);
         let r = self.request.value();
-        self.in_band(i) && (!self.request.is_quality() || v >= (1.0 - 0.5 * self.tol()) * r)
+        self.in_band(i) && (!self.request.is_quality() || v >= (1.0 - 0.2 * self.tol()) * r)
     }
 
     /// The value the solve aims at: inside the band, near its costly-side edge for quality
@@ -1185,6 +1210,13 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             (Knob::LayerStep, Request::MaxKg(_)) => 0.2,
             (Knob::LayerStep, Request::Bpvf(_)) => 0.4,
         };
+        // the layer-step solve aims at the band's top (see `near_top`), the others at `aim`
+        let shift = match knob {
+            Knob::LayerStep if self.request.is_quality() => {
+                (self.aim() / ((1.0 - 0.1 * self.tol()) * self.request.value())).ln()
+            }
+            _ => 0.0,
+        };
         let mut mine = vec![first];
         let mut cur = first;
         // the layer's step moves STED little and then steeply (its small components drop
@@ -1194,9 +1226,9 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             _ => self.opts.trials_per_config,
         };
         while mine.len() < trials && self.trials.len() < self.limit {
-            // the layer-step solve, last of the stages, also leaves the band's costly lower
-            // half: there the layer's step moves the rate much and the quality little
-            if self.in_band(cur) && (knob != Knob::LayerStep || self.upper_half(cur)) {
+            // the layer-step solve, last of the stages, goes on to the top of the band: there
+            // the layer's step moves the rate much and the quality little
+            if self.in_band(cur) && (knob != Knob::LayerStep || self.near_top(cur)) {
                 break;
             }
             // a quality request already met, where a coarser setting of this solve cost more
@@ -1213,7 +1245,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             }
             let pts: Vec<(f64, f64)> = mine
                 .iter()
-                .map(|&i| (x_of(&self.trials[i]), self.h(i)))
+                .map(|&i| (x_of(&self.trials[i]), self.h(i) + shift))
                 .collect();
             let lo = pts
                 .iter()
@@ -1236,7 +1268,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                 }
                 _ => {
                     // one side only: extrapolate with the slope of the two nearest points
-                    let (x0, h0) = (x_of(&self.trials[cur]), self.h(cur));
+                    let (x0, h0) = (x_of(&self.trials[cur]), self.h(cur) + shift);
                     let slope = if pts.len() >= 2 {
                         let mut by = pts.clone();
                         by.sort_by(|a, b| (a.0 - x0).abs().total_cmp(&(b.0 - x0).abs()));
