@@ -527,6 +527,75 @@ pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, String> {
 mod tests {
     use super::*;
 
+    /// A chain 0 – 1 – 2 at x = 0.4, 0.6, 0.4 (unit weights): the nearest levels 0, 1, 0 leave
+    /// errors −0.4, 0.4, −0.4 that differ by 0.8 across both edges. Shaped, sample 1 follows
+    /// sample 0's error (t = −0.4 / 1.25 picks ⌊0.6⌋, error −0.6) and sample 2 follows it: levels
+    /// 0, 0, 0, differences 0.2, and the sweeps keep them (sample 1's t = −0.8 / 2.25).
+    #[test]
+    fn shaped_rounding_by_hand() {
+        let x = [0.4, 0.6, 0.4];
+        let edges = [(0, 1, 1.0), (1, 2, 1.0)];
+        assert_eq!(shaped_rounding(&x, 1, &edges, 0.25).unwrap(), vec![0, 0, 0]);
+        // no edges, or a huge μ: the nearest levels
+        assert_eq!(shaped_rounding(&x, 1, &[], 0.25).unwrap(), vec![0, 1, 0]);
+        assert_eq!(shaped_rounding(&x, 1, &edges, 1e9).unwrap(), vec![0, 1, 0]);
+        // two coefficients per sample are shaped independently
+        let x2 = [0.4, -0.4, 0.6, -0.6, 0.4, -0.4];
+        assert_eq!(shaped_rounding(&x2, 2, &edges, 0.25).unwrap(), vec![0; 6]);
+        assert!(shaped_rounding(&x, 1, &[(0, 3, 1.0)], 0.25).is_err());
+    }
+
+    /// On a 30 × 30 grid with pseudo-random coefficients: every level is ⌊x⌋ or ⌈x⌉, and the
+    /// errors' squared differences across the edges fall below the nearest levels' (by about a fifth).
+    #[test]
+    fn shaped_rounding_lowers_edge_differences() {
+        let side = 30u32;
+        let mut edges = Vec::new();
+        for r in 0..side {
+            for c in 0..side {
+                let v = r * side + c;
+                if c + 1 < side {
+                    edges.push((v, v + 1, 1.0));
+                }
+                if r + 1 < side {
+                    edges.push((v, v + side, 1.0));
+                }
+                if c + 1 < side && r + 1 < side {
+                    edges.push((v, v + side + 1, 1.0));
+                }
+            }
+        }
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let x: Vec<f64> = (0..side * side * 3)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 40.0
+            })
+            .collect();
+        let shaped = shaped_rounding(&x, 3, &edges, 0.25).unwrap();
+        let energy = |levels: &[i32]| -> f64 {
+            edges
+                .iter()
+                .flat_map(|&(a, b, _)| {
+                    let (a, b) = (a as usize * 3, b as usize * 3);
+                    (0..3).map(move |j| (a + j, b + j))
+                })
+                .map(|(i, l)| ((levels[i] as f64 - x[i]) - (levels[l] as f64 - x[l])).powi(2))
+                .sum()
+        };
+        let nearest: Vec<i32> = x.iter().map(|v| v.round() as i32).collect();
+        for (l, v) in shaped.iter().zip(&x) {
+            assert!((*l as f64 - v).abs() < 1.0, "{l} for {v}");
+        }
+        let (e_shaped, e_nearest) = (energy(&shaped), energy(&nearest));
+        assert!(
+            e_shaped < 0.85 * e_nearest,
+            "{e_shaped} against {e_nearest}"
+        );
+    }
+
     /// Two rows over a 4-vertex strip: row 0 a smooth ramp (energy 20, edge energy 20), row 1
     /// a zigzag orthogonal to it (16 and 40; no cross terms either way). One component: plain PCA keeps the ramp, the edge-weighted
     /// fit the alternation.
