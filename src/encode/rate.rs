@@ -832,12 +832,15 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
     /// the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it directly
     /// (horse-collapse, whose base step barely moves STED). Runs after the trajectory stage
-    /// and again after the last; its trials, at most [`SearchOptions::layer_step_trials`]
+    /// and again after the last, for an incumbent that meets a quality request or any size; its trials, at most [`SearchOptions::layer_step_trials`]
     /// each time, do not count against the stages' share of `max_trials`. Returns the best.
     fn layer_step_stage(&mut self, best: usize) -> Result<usize, String> {
         let inc = self.trials[best].clone();
         let factors = &self.opts.layer_step_factors;
-        if inc.config.trajectory == 0 || factors.is_empty() {
+        // a refinement of cost: a quality no trial reached is the other stages' (and the
+        // escalation's) to reach
+        let unmet = self.request.is_quality() && !self.feasible(best);
+        if inc.config.trajectory == 0 || factors.is_empty() || unmet {
             return Ok(best);
         }
         let (saved, before) = (self.limit, self.trials.len());
