@@ -24,7 +24,9 @@
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
 //!    step: refresh interval, trajectory residual components (with the per-vertex residual
 //!    layer off), residual threshold, l, step ratio, frequency slope of the steps,
-//!    coarseness of the rigid side information. The candidates of one stage
+//!    coarseness of the rigid side information; after the trajectory stage and after the
+//!    last, the incumbent's trajectory layer gets its step solved at other base steps
+//!    ([`SearchOptions::layer_step_factors`]). The candidates of one stage
 //!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
@@ -36,7 +38,10 @@
 //!    spectral part has a floor; the CLI says how many vertex-frames it corrects);
 //! 4. a quality request that is still out of reach: coarser steps of the best configuration
 //!    while the figure stays within 2 % of the best reached (the file it gets is near the best
-//!    figure, not at any rate).
+//!    figure, not at any rate);
+//! 5. when the choice has a trajectory layer and the request is not out of reach: the whole
+//!    search again without the layer (the descent is local, and the layer is a discrete
+//!    switch), keeping the better of the two.
 //!
 //! A quality request is met when the achieved figure is ≤ the request and ≥ (1 − tolerance) ×
 //! the request (not wastefully better); a size request when the rate is within ± tolerance.
@@ -258,9 +263,9 @@ pub struct SearchOptions {
     /// options): [`TrajectoryFit::EdgeLength`] for STED and size requests (size requests
     /// maximise STED), [`TrajectoryFit::Displacement`] for KG.
     pub trajectory_fit: TrajectoryFit,
-    /// Factors of the base step tried, after the coordinate descent, under the incumbent's
-    /// trajectory layer, each with the layer's step solved back to the request (empty: no
-    /// such stage; skipped without a layer).
+    /// Factors of the base step tried under the incumbent's trajectory layer, each with the
+    /// layer's step solved back to the request, after the trajectory stage and after the last
+    /// (empty: no such stage; skipped without a layer).
     pub layer_step_factors: Vec<f64>,
     /// Trials that stage may run, beyond [`Self::max_trials`].
     pub layer_step_trials: usize,
@@ -832,8 +837,9 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
     /// the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it directly
     /// (horse-collapse, whose base step barely moves STED). Runs after the trajectory stage
-    /// and again after the last, for an incumbent that meets a quality request or any size; its trials, at most [`SearchOptions::layer_step_trials`]
-    /// each time, do not count against the stages' share of `max_trials`. Returns the best.
+    /// and again after the last, for an incumbent that meets a quality request (or any, for a
+    /// size); its trials, at most [`SearchOptions::layer_step_trials`] each time, do not count
+    /// against the stages' share of `max_trials`. Returns the best.
     fn layer_step_stage(&mut self, best: usize) -> Result<usize, String> {
         let inc = self.trials[best].clone();
         let factors = &self.opts.layer_step_factors;
@@ -1229,8 +1235,8 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             _ => self.opts.trials_per_config,
         };
         while mine.len() < trials && self.trials.len() < self.limit {
-            // the layer-step solve, last of the stages, goes on to the top of the band: there
-            // the layer's step moves the rate much and the quality little
+            // the layer-step solve goes on to the top of the band: there the layer's step
+            // moves the rate much and the quality little
             if self.in_band(cur) && (knob != Knob::LayerStep || self.near_top(cur)) {
                 break;
             }
