@@ -172,7 +172,7 @@ impl PcaModel {
         &self,
         k: usize,
         q: f64,
-        shaping: Option<(&[(u32, u32, f64)], f64)>,
+        shaping: Option<(&[WeightedEdge], f64)>,
     ) -> Result<PcaCoded, String> {
         let (dim, samples) = (self.data.nrows(), self.data.ncols());
         if k == 0 || k > self.max_components() {
@@ -272,6 +272,9 @@ impl PcaModel {
     }
 }
 
+/// An edge between two samples (vertices) and its weight: (a, b, w).
+pub type WeightedEdge = (u32, u32, f64);
+
 /// Sweeps of [`shaped_rounding`] over all neighbours after its first, over the lower ones.
 pub const SHAPING_SWEEPS: usize = 3;
 
@@ -309,13 +312,13 @@ pub fn shaped_rounding(
     let mut err = vec![0f64; x.len()];
     for pass in 0..=SHAPING_SWEEPS {
         let nb = if pass == 0 { &lower } else { &all };
-        for v in 0..n {
-            let wsum: f64 = nb[v].iter().map(|u| u.1).sum();
+        for (v, around) in nb.iter().enumerate() {
+            let wsum: f64 = around.iter().map(|u| u.1).sum();
             for j in 0..k {
                 let i = v * k + j;
                 let f = x[i].floor();
                 // Σ w_u (e − e_u)² + μ w̄ e² is a parabola in e with its minimum at t
-                let t = nb[v].iter().map(|&(u, w)| w * err[u * k + j]).sum::<f64>()
+                let t = around.iter().map(|&(u, w)| w * err[u * k + j]).sum::<f64>()
                     / (wsum + mu * wbar).max(f64::MIN_POSITIVE);
                 let (lo, hi) = (f - x[i], f + 1.0 - x[i]);
                 err[i] = if (lo - t).abs() <= (hi - t).abs() {
