@@ -244,7 +244,9 @@ impl PcaModel {
                 } else {
                     rhs[(j, s)] * norms[j] / q
                 };
-                qi(c, "coefficients")?; // and its neighbour levels: |c| < i32::MAX − 1
+                // both levels the rounding may pick must fit i32
+                qi(c.floor(), "coefficients")?;
+                qi(c.ceil(), "coefficients")?;
                 coeff_x.push(c);
             }
         }
@@ -291,7 +293,7 @@ pub const SHAPING_SWEEPS: usize = 3;
 pub fn shaped_rounding(
     x: &[f64],
     k: usize,
-    edges: &[(u32, u32, f64)],
+    edges: &[WeightedEdge],
     mu: f64,
 ) -> Result<Vec<i32>, String> {
     let n = x.len() / k.max(1);
