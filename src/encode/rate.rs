@@ -837,7 +837,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
     /// the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it directly
     /// (horse-collapse, whose base step barely moves STED). Runs after the trajectory stage
-    /// and again after the last, for an incumbent that meets a quality request (or any, for a
+    /// (and after its escalation, which is that stage again) and after the last, for an incumbent that meets a quality request (or any, for a
     /// size); its trials, at most [`SearchOptions::layer_step_trials`] each time, do not count
     /// against the stages' share of `max_trials`. Returns the best.
     fn layer_step_stage(&mut self, best: usize) -> Result<usize, String> {
@@ -868,29 +868,47 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         Ok(best)
     }
 
-    /// Whether trial `i` is in the band's top fifth (a quality request: the cheapest), or in
-    /// the band (a size request).
-    fn near_top(&self, i: usize) -> bool {
-        let v = self.request.figure(&self.trials[i]);
-        let r = self.request.value();
-        self.in_band(i) && (!self.request.is_quality() || v >= (1.0 - 0.2 * self.tol()) * r)
+    /// Where a solve on `knob` aims and where it stops, for a quality request: (aim, stop) as
+    /// fractions of the band below the request. The step and the residual threshold aim at
+    /// 30 % into the band and stop anywhere in it; the layer's step moves the rate much and
+    /// the quality little, so its solve aims at 10 % and goes on while in the band's costly
+    /// lower 80 %.
+    fn band_shares(knob: Knob) -> (f64, f64) {
+        match knob {
+            Knob::Step | Knob::Residual => (0.3, 1.0),
+            Knob::LayerStep => (0.1, 0.2),
+        }
     }
 
-    /// The value the solve aims at: inside the band, near its costly-side edge for quality
-    /// (every bit below the request's figure is wasted) and at the request for a size.
-    fn aim(&self) -> f64 {
+    /// Whether a solve on `knob` stops at trial `i`: inside the band, and for a quality
+    /// request inside the share of it [`Self::band_shares`] gives the knob.
+    fn settled(&self, i: usize, knob: Knob) -> bool {
+        let v = self.request.figure(&self.trials[i]);
+        let r = self.request.value();
+        let stop = Self::band_shares(knob).1;
+        self.in_band(i) && (!self.request.is_quality() || v >= (1.0 - stop * self.tol()) * r)
+    }
+
+    /// The value a solve on `knob` aims at: inside the band, near its costly-side edge for
+    /// quality (every bit below the request's figure is wasted) and at the request for a size.
+    fn aim(&self, knob: Knob) -> f64 {
         let r = self.request.value();
         if self.request.is_quality() {
-            r * (1.0 - 0.3 * self.tol())
+            r * (1.0 - Self::band_shares(knob).0 * self.tol())
         } else {
             r
         }
     }
 
-    /// log(figure / aim), signed so that it grows with log(step).
+    /// log(figure / aim) of a solve on the step, signed so that it grows with log(step).
     fn h(&self, i: usize) -> f64 {
+        self.h_for(i, Knob::Step)
+    }
+
+    /// log(figure / aim) of a solve on `knob`, signed so that it grows with log(knob).
+    fn h_for(&self, i: usize, knob: Knob) -> f64 {
         let v = self.request.figure(&self.trials[i]).max(1e-300);
-        let d = (v / self.aim()).ln();
+        let d = (v / self.aim(knob)).ln();
         if self.request.is_quality() {
             d
         } else {
@@ -1219,13 +1237,6 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             (Knob::LayerStep, Request::MaxKg(_)) => 0.2,
             (Knob::LayerStep, Request::Bpvf(_)) => 0.4,
         };
-        // the layer-step solve aims at the band's top (see `near_top`), the others at `aim`
-        let shift = match knob {
-            Knob::LayerStep if self.request.is_quality() => {
-                (self.aim() / ((1.0 - 0.1 * self.tol()) * self.request.value())).ln()
-            }
-            _ => 0.0,
-        };
         let mut mine = vec![first];
         let mut cur = first;
         // the layer's step moves STED little and then steeply (its small components drop
@@ -1235,9 +1246,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             _ => self.opts.trials_per_config,
         };
         while mine.len() < trials && self.trials.len() < self.limit {
-            // the layer-step solve goes on to the top of the band: there the layer's step
-            // moves the rate much and the quality little
-            if self.in_band(cur) && (knob != Knob::LayerStep || self.near_top(cur)) {
+            if self.settled(cur, knob) {
                 break;
             }
             // a quality request already met, where a coarser setting of this solve cost more
@@ -1254,7 +1263,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             }
             let pts: Vec<(f64, f64)> = mine
                 .iter()
-                .map(|&i| (x_of(&self.trials[i]), self.h(i) + shift))
+                .map(|&i| (x_of(&self.trials[i]), self.h_for(i, knob)))
                 .collect();
             let lo = pts
                 .iter()
@@ -1277,7 +1286,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                 }
                 _ => {
                     // one side only: extrapolate with the slope of the two nearest points
-                    let (x0, h0) = (x_of(&self.trials[cur]), self.h(cur) + shift);
+                    let (x0, h0) = (x_of(&self.trials[cur]), self.h_for(cur, knob));
                     let slope = if pts.len() >= 2 {
                         let mut by = pts.clone();
                         by.sort_by(|a, b| (a.0 - x0).abs().total_cmp(&(b.0 - x0).abs()));
