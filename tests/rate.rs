@@ -111,8 +111,9 @@ fn an_unreachable_quality_is_reported_with_the_best_figure() {
         .map(|t| t.distortion.sted)
         .fold(f64::INFINITY, f64::min);
     assert!(got <= 1.02 * best, "chose STED {got}, best trial {best}");
-    // found out quickly, not by trying everything
-    assert!(rc.trials.len() <= 20, "{} trials", rc.trials.len());
+    // found out quickly, not by trying everything (each escalation layer gets its trial)
+    let bound = 19 + SearchOptions::default().trajectory_escalation.len();
+    assert!(rc.trials.len() <= bound, "{} trials", rc.trials.len());
 }
 
 #[test]
@@ -205,15 +206,16 @@ fn the_choice_does_not_depend_on_the_thread_count() {
     }
 }
 
-/// The last stage tries the incumbent's base step at other factors under its trajectory layer,
-/// the layer's step solved back to the request; it only adds candidates after the descent, so
-/// it can only make the chosen stream cheaper, and it runs only when the incumbent has a layer.
+/// The layer stage tries the incumbent's neighbours under its trajectory layer (other base
+/// steps, refresh intervals, component counts), the layer's step solved back to the request;
+/// it only adds candidates to the descent, so it can only make the chosen stream cheaper, and
+/// it runs only when the incumbent has a layer.
 #[test]
-fn the_layer_step_stage_refines_a_layered_incumbent() {
+fn the_layer_stage_refines_a_layered_incumbent() {
     let twist = sample("twist.obj", "twist.pc2");
-    let go = |req: Request, factors: Vec<f64>| {
+    let go = |req: Request, per_candidate: usize| {
         let o = SearchOptions {
-            layer_step_factors: factors,
+            layer_trials_per_candidate: per_candidate,
             ..SearchOptions::for_request(&req)
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
@@ -235,7 +237,7 @@ fn the_layer_step_stage_refines_a_layered_incumbent() {
     };
     // KG 0.2 %: twist's choice has an 8-component layer
     let req = Request::MaxKg(0.2);
-    let (with, without) = (go(req, vec![0.7, 2.0]), go(req, Vec::new()));
+    let (with, without) = (go(req, 7), go(req, 0));
     assert!(
         without.trial().config.trajectory > 0,
         "{}",
@@ -261,7 +263,7 @@ fn the_layer_step_stage_refines_a_layered_incumbent() {
     );
     // STED 0.02: no layer in the choice, so no stage and the very same trials
     let req = Request::MaxSted(0.02);
-    let (with, without) = (go(req, vec![0.7, 2.0]), go(req, Vec::new()));
+    let (with, without) = (go(req, 7), go(req, 0));
     assert_eq!(without.trial().config.trajectory, 0);
     assert_eq!(with.trials.len(), without.trials.len());
     assert_eq!(with.encoded.bytes, without.encoded.bytes);

@@ -24,9 +24,11 @@
 //! 2. coordinate descent over the other settings, each solve warm-started at the incumbent's
 //!    step: refresh interval, trajectory residual components (with the per-vertex residual
 //!    layer off), residual threshold, l, step ratio, frequency slope of the steps,
-//!    coarseness of the rigid side information; after the trajectory stage and after the
-//!    last, the incumbent's trajectory layer gets its step solved at other base steps
-//!    ([`SearchOptions::layer_step_factors`]). The candidates of one stage
+//!    coarseness of the rigid side information; after the trajectory stage the incumbent's
+//!    trajectory layer gets its step solved at other base steps
+//!    ([`SearchOptions::layer_step_factors`]), other refresh intervals and other component
+//!    counts ([`SearchOptions::layer_component_factors`]), and again after the last stage.
+//!    The candidates of one stage
 //!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
@@ -242,7 +244,7 @@ pub struct SearchOptions {
     pub start_step: f64,
     /// Trials per configuration at most.
     pub trials_per_config: usize,
-    /// Trials in all at most, besides the layer-step stage's [`Self::layer_step_trials`].
+    /// Trials in all at most, besides the layer stage's (see [`Self::layer_trials_per_candidate`]).
     pub max_trials: usize,
     /// Candidate l beside the caller's (multiples of it; cut to the vertex count).
     pub bases_factors: Vec<f64>,
@@ -265,10 +267,14 @@ pub struct SearchOptions {
     pub trajectory_fit: TrajectoryFit,
     /// Factors of the base step tried under the incumbent's trajectory layer, each with the
     /// layer's step solved back to the request, after the trajectory stage and after the last
-    /// (empty: no such stage; skipped without a layer).
+    /// (skipped without a layer).
     pub layer_step_factors: Vec<f64>,
-    /// Trials that stage may run, beyond [`Self::max_trials`].
-    pub layer_step_trials: usize,
+    /// Factors of the incumbent's trajectory component count that stage also tries, the
+    /// layer's step solved likewise (besides its other refresh intervals).
+    pub layer_component_factors: Vec<f64>,
+    /// Trials that stage may run per candidate, beyond [`Self::max_trials`] (0: no such
+    /// stage).
+    pub layer_trials_per_candidate: usize,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
     /// Candidate side-information coarsenesses beside the caller's.
@@ -323,11 +329,12 @@ impl Default for SearchOptions {
             // bpvf with 32@6e-4 against 3.26, cow l = 100 step 8e-3 STED 0.041 at 2.59 bpvf
             // with 64@1e-3 where the search without it chose 6.06 bpvf for STED 0.039
             trajectory: vec![(8, 1e-3), (16, 1e-3), (16, 6e-4), (32, 6e-4), (64, 1e-3)],
-            trajectory_escalation: vec![(64, 3e-4)],
+            trajectory_escalation: vec![(64, 3e-4), (128, 1e-3)],
             trajectory_fit: TrajectoryFit::EdgeLength,
             layer_step_factors: vec![0.7, 2.0],
-            // two solves of [`Self::trials_per_config`] + 2 (the stage's knob needs more)
-            layer_step_trials: 14,
+            layer_component_factors: vec![0.75, 1.5],
+            // a solve of [`Self::trials_per_config`] + 2 (the stage's knob needs more)
+            layer_trials_per_candidate: 7,
             slopes: vec![1],
             // 2 pays with the edge-length layer fit: chicken-crossing l = 100, step 4.87e-2,
             // 16 components, 0.669 → 0.620 bpvf at STED 0.0375 → 0.0382 (not for KG: the
@@ -697,11 +704,11 @@ fn search_once(
             }
         }
         if k == 1 {
-            best = s.layer_step_stage(best)?;
+            best = s.layer_stage(best)?;
         }
     }
     // the layer's step once more, under the settings the later stages chose
-    best = s.layer_step_stage(best)?;
+    best = s.layer_stage(best)?;
     // a quality request still outside its band: the residual threshold is the setting that
     // moves the figures most at a given step (it bounds every vertex), solve on it
     s.limit = opts.max_trials + s.stage_trials;
@@ -830,34 +837,76 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
     }
 
-    /// The layer's step against the base's, for an incumbent `best` with a trajectory layer:
-    /// its configuration at each [`SearchOptions::layer_step_factors`] of its step, the
-    /// layer's step solved back to the request. A finer base under a coarser layer is cheaper
-    /// where the layer's components set the quality, not its step (chicken-crossing l = 100,
-    /// 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and
-    /// the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it directly
-    /// (horse-collapse, whose base step barely moves STED). Runs after the trajectory stage
-    /// (and after its escalation, which is that stage again) and after the last, for an incumbent that meets a quality request (or any, for a
-    /// size); its trials, at most [`SearchOptions::layer_step_trials`] each time, do not count
-    /// against the stages' share of `max_trials`. Returns the best.
-    fn layer_step_stage(&mut self, best: usize) -> Result<usize, String> {
+    /// The trajectory layer's neighbourhood, for an incumbent `best` with a layer: its
+    /// configuration at each [`SearchOptions::layer_step_factors`] of its base step, at the
+    /// other refresh intervals ([`SearchOptions::refresh`] and the caller's)
+    /// and at [`SearchOptions::layer_component_factors`] of its component count, each with
+    /// the layer's step solved back to the request. A finer base under a coarser layer is
+    /// cheaper where the layer's components set the quality, not its step (chicken-crossing
+    /// l = 100, 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷
+    /// 1.4 and the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it
+    /// directly (horse-collapse, whose base step barely moves STED). The refresh stage ran
+    /// before any layer, and refresh frames pay for the drift a layer removes anyway
+    /// (horse-collapse l = 99, 12@1e-3: refresh 10 / 30 / 0 at STED 0.0380 / 0.0370 for
+    /// 1.05 bpvf against 1.149 at 0.0401 with refresh 10 and 12@8e-4); the trajectory stage's
+    /// component counts are a coarse grid (horse-collapse: 12 components 1.149 bpvf where
+    /// 16 need 1.259 at STED 0.04). Runs after the trajectory stage (and after its
+    /// escalation, which is that stage again) and after the last, for an incumbent
+    /// that meets a quality request (or any, for a size); a candidate is not solved when its
+    /// first trial is worse on both rate and quality than the incumbent. Its trials, at most
+    /// [`SearchOptions::layer_trials_per_candidate`] per candidate, do not count against the
+    /// stages' share of `max_trials`. Returns the best.
+    fn layer_stage(&mut self, best: usize) -> Result<usize, String> {
         let inc = self.trials[best].clone();
-        let factors = &self.opts.layer_step_factors;
+        let c = inc.config;
         // a refinement of cost: a quality no trial reached is the other stages' (and the
         // escalation's) to reach
         let unmet = self.request.is_quality() && !self.feasible(best);
-        if inc.config.trajectory == 0 || factors.is_empty() || unmet {
+        let per = self.opts.layer_trials_per_candidate;
+        if c.trajectory == 0 || unmet || per == 0 {
+            return Ok(best);
+        }
+        let mut jobs: Vec<(Config, f64)> = self
+            .opts
+            .layer_step_factors
+            .iter()
+            .map(|&f| (c, inc.step * f))
+            .collect();
+        for &r in self
+            .opts
+            .refresh
+            .iter()
+            .chain([&self.base.refresh_interval])
+        {
+            jobs.push((Config { refresh: r, ..c }, inc.step));
+        }
+        for &f in &self.opts.layer_component_factors {
+            let k = ((c.trajectory as f64 * f).round() as usize).max(1);
+            jobs.push((Config { trajectory: k, ..c }, inc.step));
+        }
+        let mut seen: Vec<(Config, f64)> = Vec::new();
+        jobs.retain(|j| {
+            let new = (j.0 != c || j.1 != inc.step) && !seen.contains(j);
+            seen.push(*j);
+            new
+        });
+        if jobs.is_empty() {
             return Ok(best);
         }
         let (saved, before) = (self.limit, self.trials.len());
-        self.limit = before + self.opts.layer_step_trials.max(factors.len());
-        let jobs: Vec<(Config, f64)> = factors
-            .iter()
-            .map(|&f| (inc.config, inc.step * f))
-            .collect();
+        self.limit = before + per * jobs.len();
         let mut best = best;
-        for first in self.trials_batch(&jobs)? {
-            let b = self.solve_knob(inc.config, first, None, Knob::LayerStep)?;
+        let firsts = self.trials_batch(&jobs)?;
+        for (&(cand, _), &first) in jobs.iter().zip(&firsts) {
+            let (a, b) = (&self.trials[first], &self.trials[best]);
+            let quality = |t: &Trial| match self.request {
+                Request::MaxKg(_) => t.distortion.kg,
+                _ => t.distortion.sted,
+            };
+            if cand != c && a.bpvf >= b.bpvf && quality(a) >= quality(b) {
+                continue;
+            }
+            let b = self.solve_knob(cand, first, None, Knob::LayerStep)?;
             if self.better(b, best) {
                 best = b;
             }
