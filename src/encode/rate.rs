@@ -275,6 +275,10 @@ pub struct SearchOptions {
     /// Trials that stage may run per candidate, beyond [`Self::max_trials`] (0: no such
     /// stage).
     pub layer_trials_per_candidate: usize,
+    /// Rounds of that stage after the last stage at most: another while the previous moved
+    /// the incumbent's refresh interval or component count (a move in one makes the other's
+    /// neighbours worth another look).
+    pub layer_stage_rounds: usize,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
     /// Candidate side-information coarsenesses beside the caller's.
@@ -335,6 +339,7 @@ impl Default for SearchOptions {
             layer_component_factors: vec![0.75, 1.5],
             // a solve of [`Self::trials_per_config`] + 2 (the stage's knob needs more)
             layer_trials_per_candidate: 7,
+            layer_stage_rounds: 3,
             slopes: vec![1],
             // 2 pays with the edge-length layer fit: chicken-crossing l = 100, step 4.87e-2,
             // 16 components, 0.669 → 0.620 bpvf at STED 0.0375 → 0.0382 (not for KG: the
@@ -704,11 +709,12 @@ fn search_once(
             }
         }
         if k == 1 {
-            best = s.layer_stage(best)?;
+            best = s.layer_stage(best, 1)?;
         }
     }
-    // the layer's step once more, under the settings the later stages chose
-    best = s.layer_stage(best)?;
+    // the layer's neighbourhood once more, under the settings the later stages chose, again
+    // while it moves the incumbent's refresh or components (one at a time per round)
+    best = s.layer_stage(best, s.opts.layer_stage_rounds)?;
     // a quality request still outside its band: the residual threshold is the setting that
     // moves the figures most at a given step (it bounds every vertex), solve on it
     s.limit = opts.max_trials + s.stage_trials;
@@ -856,7 +862,22 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// first trial is worse on both rate and quality than the incumbent. Its trials, at most
     /// [`SearchOptions::layer_trials_per_candidate`] per candidate, do not count against the
     /// stages' share of `max_trials`. Returns the best.
-    fn layer_stage(&mut self, best: usize) -> Result<usize, String> {
+    fn layer_stage(&mut self, best: usize, rounds: usize) -> Result<usize, String> {
+        let mut best = best;
+        for _ in 0..rounds {
+            let before = self.trials[best].config;
+            best = self.layer_round(best)?;
+            let after = self.trials[best].config;
+            let moved = (after.refresh, after.trajectory) != (before.refresh, before.trajectory);
+            if !moved {
+                break;
+            }
+        }
+        Ok(best)
+    }
+
+    /// One round of [`Self::layer_stage`].
+    fn layer_round(&mut self, best: usize) -> Result<usize, String> {
         let inc = self.trials[best].clone();
         let c = inc.config;
         // a refinement of cost: a quality no trial reached is the other stages' (and the
