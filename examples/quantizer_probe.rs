@@ -616,6 +616,81 @@ fn layer(name: &str, step: f32, l: usize, k: usize, q: f64) {
         h1.0,
         h1.1
     );
+    // other predictors from the decoded (lower) vertices: the median of the neighbours, and
+    // the parallelogram rule a + b − c over each triangle (v, a, b) whose opposite triangle
+    // across (a, b) has its third vertex c below v (the mean where there is none)
+    let mut across: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
+    for t in &seq.triangles {
+        for (a, b, c) in [(t[0], t[1], t[2]), (t[1], t[2], t[0]), (t[2], t[0], t[1])] {
+            across.entry((a.min(b), a.max(b))).or_default().push(c);
+        }
+    }
+    let mut tri_of: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (i, t) in seq.triangles.iter().enumerate() {
+        for &v in t {
+            tri_of[v as usize].push(i);
+        }
+    }
+    let mut para_count = 0usize;
+    let alt = |mode: u8, para_count: &mut usize| -> Vec<(u32, i64)> {
+        let mut out = Vec::with_capacity(n * parts.k);
+        for v in 0..n {
+            let before: Vec<usize> = nb[v].iter().copied().filter(|&u| u < v).collect();
+            let mut rules: Vec<(usize, usize, usize)> = Vec::new();
+            if mode == 1 {
+                for &ti in &tri_of[v] {
+                    let t = seq.triangles[ti];
+                    let o: Vec<u32> = t.iter().copied().filter(|&x| x as usize != v).collect();
+                    let (a, b) = (o[0], o[1]);
+                    if a as usize >= v || b as usize >= v {
+                        continue;
+                    }
+                    if let Some(cs) = across.get(&(a.min(b), a.max(b))) {
+                        if let Some(&c) = cs.iter().find(|&&c| (c as usize) < v) {
+                            rules.push((a as usize, b as usize, c as usize));
+                        }
+                    }
+                }
+                if !rules.is_empty() {
+                    *para_count += 1;
+                }
+            }
+            for j in 0..parts.k {
+                let p = if before.is_empty() {
+                    0
+                } else if mode == 0 {
+                    let mut xs: Vec<i64> = before.iter().map(|&u| coef(u, j)).collect();
+                    xs.sort();
+                    xs[xs.len() / 2]
+                } else if !rules.is_empty() {
+                    let s: i64 = rules
+                        .iter()
+                        .map(|&(a, b, c)| coef(a, j) + coef(b, j) - coef(c, j))
+                        .sum();
+                    let para = s as f64 / rules.len() as f64;
+                    let mean = before.iter().map(|&u| coef(u, j)).sum::<i64>() as f64
+                        / before.len() as f64;
+                    // PROBE_W: the parallelogram's weight against the mean (0.5 unless said)
+                    let w: f64 = std::env::var("PROBE_W")
+                        .ok()
+                        .and_then(|w| w.parse().ok())
+                        .unwrap_or(0.5);
+                    (w * para + (1.0 - w) * mean).round() as i64
+                } else {
+                    (before.iter().map(|&u| coef(u, j)).sum::<i64>() as f64 / before.len() as f64)
+                        .round() as i64
+                };
+                out.push((band(j) as u32, coef(v, j) - p));
+            }
+        }
+        out
+    };
+    let hm = entropy_with_tables(&alt(0, &mut para_count));
+    let hq = entropy_with_tables(&alt(1, &mut para_count));
+    println!(
+        "  median of decoded neighbours: {:.0} bits ({:.0}); parallelogram blended with the mean (PROBE_W): {:.0} ({:.0}), {para_count} of {n} vertices with a parallelogram",
+        hm.0, hm.1, hq.0, hq.1
+    );
     // contexts by the lower neighbours' activity: mean |residual| of the same component
     let resid: Vec<i64> = predicted.iter().map(|&(_, d)| d).collect();
     for classes in [2u32, 3, 4, 6] {

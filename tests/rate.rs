@@ -251,6 +251,38 @@ fn the_layer_stage_refines_a_layered_incumbent() {
         solved(&with, &listed(&req)),
         "a layered incumbent gets its layer step solved"
     );
+    // and its neighbours in component count and refresh interval under the layer
+    let counts = |rc: &RateControlled| -> Vec<usize> {
+        let mut v: Vec<usize> = rc.trials.iter().map(|t| t.config.trajectory).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let listed_counts: Vec<usize> = SearchOptions::for_request(&req)
+        .trajectory
+        .iter()
+        .map(|t| t.0)
+        .chain([0, EncoderOptions::default().trajectory_components])
+        .collect();
+    assert!(
+        counts(&without).iter().all(|k| listed_counts.contains(k)),
+        "{:?}",
+        counts(&without)
+    );
+    assert!(
+        counts(&with).iter().any(|k| !listed_counts.contains(k)),
+        "component counts beside the listed ones: {:?}",
+        counts(&with)
+    );
+    let refreshes = |rc: &RateControlled| -> Vec<u32> {
+        let layered = rc.trials.iter().filter(|t| t.config.trajectory > 0);
+        let mut v: Vec<u32> = layered.map(|t| t.config.refresh).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    assert_eq!(refreshes(&without).len(), 1, "{:?}", refreshes(&without));
+    assert!(refreshes(&with).len() > 1, "{:?}", refreshes(&with));
     assert_eq!(
         (with.outcome, without.outcome),
         (Outcome::Met, Outcome::Met)
