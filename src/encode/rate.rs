@@ -457,7 +457,7 @@ pub fn search(
     // with the layer, 0.504 without; horse-collapse at KG 2 %: 1.10 % even at the coarsest
     // step). Then search again without it and keep the better. (An unreachable quality is a
     // floor the layer lowers: searching without it cannot help.)
-    // A request the layered search met is searched again too: the layer-step stage can
+    // A request the layered search met is searched again too: the layer stage can
     // land a layered trial in the band where the layer-less line of the descent would have
     // been cheaper (chicken-crossing at STED 0.05: 0.328 bpvf with an 8-component layer,
     // 0.240 without).
@@ -823,7 +823,7 @@ struct Searcher<'a, F: FnMut(&Trial)> {
     basis_seconds: f64,
     /// Trials the current phase may run up to (the stages leave some for the last solves).
     limit: usize,
-    /// Trials the layer-step stages ran (beyond `max_trials`).
+    /// Trials the layer stages ran (beyond `max_trials`).
     stage_trials: usize,
 }
 
