@@ -27,9 +27,9 @@
 //!    coarseness of the rigid side information; after the trajectory stage the incumbent's
 //!    trajectory layer gets its step solved at other base steps
 //!    ([`SearchOptions::layer_step_factors`]), other refresh intervals and other component
-//!    counts ([`SearchOptions::layer_component_factors`]), and again after the last stage.
-//!    The candidates of one stage
-//!    get their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
+//!    counts ([`SearchOptions::layer_component_factors`]), and again after the last stage
+//!    (up to [`SearchOptions::layer_stage_rounds`] rounds). The candidates of one stage get
+//!    their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
 //!    after that first trial when it is worse on both rate and quality than the incumbent, or
 //!    when the incumbent configuration's local slopes predict it cannot beat the incumbent
@@ -853,10 +853,10 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// 1.4 and the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it
     /// directly (horse-collapse, whose base step barely moves STED). The refresh stage ran
     /// before any layer, and refresh frames pay for the drift a layer removes anyway
-    /// (horse-collapse l = 99, 12@1e-3: refresh 10 / 30 / 0 at STED 0.0380 / 0.0370 for
-    /// 1.05 bpvf against 1.149 at 0.0401 with refresh 10 and 12@8e-4); the trajectory stage's
-    /// component counts are a coarse grid (horse-collapse: 12 components 1.149 bpvf where
-    /// 16 need 1.259 at STED 0.04). Runs after the trajectory stage (and after its
+    /// (horse-collapse l = 99, 9.36e-3 / 4.68e-3, 12@8e-4: 1.149 bpvf at STED 0.0401 with
+    /// refresh 10, 1.121 at 0.0353 with refresh 0); the trajectory stage's component counts
+    /// are a coarse grid (horse-collapse at STED 0.04: 12 components 0.913 bpvf where the
+    /// grid's 16 ended at 1.259). Runs after the trajectory stage (and after its
     /// escalation, which is that stage again) and after the last, for an incumbent
     /// that meets a quality request (or any, for a size); a candidate is not solved when its
     /// first trial is worse on both rate and quality than the incumbent. Its trials, at most
@@ -919,12 +919,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         let mut best = best;
         let firsts = self.trials_batch(&jobs)?;
         for (&(cand, _), &first) in jobs.iter().zip(&firsts) {
-            let (a, b) = (&self.trials[first], &self.trials[best]);
-            let quality = |t: &Trial| match self.request {
-                Request::MaxKg(_) => t.distortion.kg,
-                _ => t.distortion.sted,
-            };
-            if cand != c && a.bpvf >= b.bpvf && quality(a) >= quality(b) {
+            if cand != c && self.dominated(first, best) {
                 continue;
             }
             let b = self.solve_knob(cand, first, None, Knob::LayerStep)?;
@@ -1166,6 +1161,20 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
     }
 
+    /// The distortion a request weighs candidates by: KG for a KG request, else STED.
+    fn quality(&self, t: &Trial) -> f64 {
+        match self.request {
+            Request::MaxKg(_) => t.distortion.kg,
+            _ => t.distortion.sted,
+        }
+    }
+
+    /// Is trial `a` worse than trial `b` on both rate and [`Self::quality`]?
+    fn dominated(&self, a: usize, b: usize) -> bool {
+        let (ta, tb) = (&self.trials[a], &self.trials[b]);
+        ta.bpvf >= tb.bpvf && self.quality(ta) >= self.quality(tb)
+    }
+
     /// Solve configuration `c` starting from the incumbent's step; give up after one trial
     /// when that trial is worse than the incumbent on both rate and quality.
     fn solve_against(
@@ -1174,12 +1183,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         incumbent: usize,
         first: usize,
     ) -> Result<usize, String> {
-        let (a, b) = (&self.trials[first], &self.trials[incumbent]);
-        let quality = |t: &Trial| match self.request {
-            Request::MaxKg(_) => t.distortion.kg,
-            _ => t.distortion.sted,
-        };
-        if a.bpvf >= b.bpvf && quality(a) >= quality(b) {
+        if self.dominated(first, incumbent) {
             return Ok(first);
         }
         // predict where `c` lands at the request with the incumbent configuration's local
@@ -1187,7 +1191,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         if self.in_band(incumbent) && !self.in_band(first) {
             let (rs, qs) = self.slopes(incumbent);
             let (a, b) = (&self.trials[first], &self.trials[incumbent]);
-            let ln_q = |t: &Trial| quality(t).max(1e-300).ln();
+            let ln_q = |t: &Trial| self.quality(t).max(1e-300).ln();
             let promising = if self.request.is_quality() {
                 // step change that brings a's figure to the aim, and a's rate there
                 let dx = -self.h(first) / qs;
@@ -1208,10 +1212,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// trial `i`, from the two trials of its configuration nearest in step, or typical values.
     fn slopes(&self, i: usize) -> (f64, f64) {
         let t = &self.trials[i];
-        let quality = |t: &Trial| match self.request {
-            Request::MaxKg(_) => t.distortion.kg,
-            _ => t.distortion.sted,
-        };
+        let quality = |t: &Trial| self.quality(t);
         let other = self
             .trials
             .iter()
