@@ -1212,7 +1212,6 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// trial `i`, from the two trials of its configuration nearest in step, or typical values.
     fn slopes(&self, i: usize) -> (f64, f64) {
         let t = &self.trials[i];
-        let quality = |t: &Trial| self.quality(t);
         let other = self
             .trials
             .iter()
@@ -1230,7 +1229,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         if let Some(u) = other {
             let dx = (u.step / t.step).ln();
             let r = (u.bpvf / t.bpvf).ln() / dx;
-            let q = (quality(u).max(1e-300) / quality(t).max(1e-300)).ln() / dx;
+            let q = (self.quality(u).max(1e-300) / self.quality(t).max(1e-300)).ln() / dx;
             if r.is_finite() && r < -0.05 {
                 rs = r;
             }
