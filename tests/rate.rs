@@ -300,3 +300,51 @@ fn the_layer_stage_refines_a_layered_incumbent() {
     assert_eq!(with.trials.len(), without.trials.len());
     assert_eq!(with.encoded.bytes, without.encoded.bytes);
 }
+
+/// The layer stage's diagonal neighbours move the base step and the component count at once
+/// (a coarser base under more components), which one knob at a time cannot reach from an
+/// incumbent where either move alone costs more.
+#[test]
+fn the_layer_stage_tries_base_step_and_component_count_together() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let req = Request::MaxKg(0.2);
+    let go = |diagonal: Vec<(f64, f64)>| {
+        let o = SearchOptions {
+            layer_step_factors: vec![],
+            layer_component_factors: vec![],
+            layer_diagonal_factors: diagonal,
+            ..SearchOptions::for_request(&req)
+        };
+        search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
+    };
+    let listed: Vec<usize> = SearchOptions::for_request(&req)
+        .trajectory
+        .iter()
+        .map(|t| t.0)
+        .chain([0, EncoderOptions::default().trajectory_components])
+        .collect();
+    // (component count, base step) of trials whose count no candidate list has
+    let unlisted = |rc: &RateControlled| -> Vec<(usize, f64)> {
+        let t = rc.trials.iter();
+        let t = t.filter(|t| !listed.contains(&t.config.trajectory));
+        t.map(|t| (t.config.trajectory, t.step)).collect()
+    };
+    let without = go(vec![]);
+    assert!(unlisted(&without).is_empty(), "{:?}", unlisted(&without));
+    let with = go(vec![(2.0, 1.5)]);
+    let new = unlisted(&with);
+    assert!(!new.is_empty(), "no diagonal neighbour was tried");
+    // each sits at twice the base step of a layered trial with 1.5 × fewer components
+    for &(k, step) in &new {
+        let origin = with.trials.iter().any(|t| {
+            t.config.trajectory > 0
+                && ((t.config.trajectory as f64 * 1.5).round() as usize) == k
+                && t.step * 2.0 == step
+        });
+        assert!(
+            origin,
+            "{k} components at base step {step:e}: not a diagonal move"
+        );
+    }
+    assert_eq!(with.outcome, Outcome::Met);
+}

@@ -27,7 +27,9 @@
 //!    coarseness of the rigid side information; after the trajectory stage the incumbent's
 //!    trajectory layer gets its step solved at other base steps
 //!    ([`SearchOptions::layer_step_factors`]), other refresh intervals and other component
-//!    counts ([`SearchOptions::layer_component_factors`]), and again after the last stage
+//!    counts ([`SearchOptions::layer_component_factors`]), both together
+//!    ([`SearchOptions::layer_diagonal_factors`]) and other l
+//!    ([`SearchOptions::layer_bases_factors`]), and again after the last stage
 //!    (up to [`SearchOptions::layer_stage_rounds`] rounds). The candidates of one stage get
 //!    their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
@@ -272,12 +274,21 @@ pub struct SearchOptions {
     /// Factors of the incumbent's trajectory component count that stage also tries, the
     /// layer's step solved likewise (besides its other refresh intervals).
     pub layer_component_factors: Vec<f64>,
+    /// (base step factor, component count factor) pairs that stage also tries together, the
+    /// layer's step solved likewise: one knob at a time misses a coarser base under more
+    /// components (dance at STED 0.025).
+    pub layer_diagonal_factors: Vec<(f64, f64)>,
+    /// Factors of the incumbent's l that stage also tries, the layer's step solved likewise:
+    /// under a layer fewer bases can pay (horse-collapse at STED 0.02: l = 25 with 24
+    /// components at 4.5e-4, 2.181 bpvf at STED 0.0198, where l = 99 needed 2.306).
+    pub layer_bases_factors: Vec<f64>,
     /// Trials that stage may run per candidate, beyond [`Self::max_trials`] (0: no such
     /// stage).
     pub layer_trials_per_candidate: usize,
     /// Rounds of that stage after the last stage at most: another while the previous moved
-    /// the incumbent's refresh interval or component count (a move in one makes the other's
-    /// neighbours worth another look).
+    /// the incumbent's refresh interval, component count or l (a move in one makes the
+    /// others' neighbours worth another look; horse-collapse at STED 0.02 takes 5 rounds to
+    /// go l = 99 → 25).
     pub layer_stage_rounds: usize,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
@@ -337,9 +348,11 @@ impl Default for SearchOptions {
             trajectory_fit: TrajectoryFit::EdgeLength,
             layer_step_factors: vec![0.7, 2.0],
             layer_component_factors: vec![0.75, 1.5],
+            layer_diagonal_factors: vec![(2.0, 1.5), (0.7, 0.75)],
+            layer_bases_factors: vec![0.5, 2.0],
             // a solve of [`Self::trials_per_config`] + 2 (the stage's knob needs more)
             layer_trials_per_candidate: 7,
-            layer_stage_rounds: 3,
+            layer_stage_rounds: 6,
             slopes: vec![1],
             // 2 pays with the edge-length layer fit: chicken-crossing l = 100, step 4.87e-2,
             // 16 components, 0.669 → 0.620 bpvf at STED 0.0375 → 0.0382 (not for KG: the
@@ -846,8 +859,9 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// The trajectory layer's neighbourhood, for an incumbent `best` with a layer: its
     /// configuration at each [`SearchOptions::layer_step_factors`] of its base step, at the
     /// other refresh intervals ([`SearchOptions::refresh`] and the caller's)
-    /// and at [`SearchOptions::layer_component_factors`] of its component count, each with
-    /// the layer's step solved back to the request. A finer base under a coarser layer is
+    /// at [`SearchOptions::layer_component_factors`] of its component count, at both together
+    /// ([`SearchOptions::layer_diagonal_factors`]) and at [`SearchOptions::layer_bases_factors`]
+    /// of its l, each with the layer's step solved back to the request. A finer base under a coarser layer is
     /// cheaper where the layer's components set the quality, not its step (chicken-crossing
     /// l = 100, 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷
     /// 1.4 and the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it
@@ -868,7 +882,8 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             let before = self.trials[best].config;
             best = self.layer_round(best)?;
             let after = self.trials[best].config;
-            let moved = (after.refresh, after.trajectory) != (before.refresh, before.trajectory);
+            let moved = (after.refresh, after.trajectory, after.bases)
+                != (before.refresh, before.trajectory, before.bases);
             if !moved {
                 break;
             }
@@ -901,9 +916,29 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         {
             jobs.push((Config { refresh: r, ..c }, inc.step));
         }
+        let components = |f: f64| ((c.trajectory as f64 * f).round() as usize).max(1);
         for &f in &self.opts.layer_component_factors {
-            let k = ((c.trajectory as f64 * f).round() as usize).max(1);
-            jobs.push((Config { trajectory: k, ..c }, inc.step));
+            jobs.push((
+                Config {
+                    trajectory: components(f),
+                    ..c
+                },
+                inc.step,
+            ));
+        }
+        for &(fs, fc) in &self.opts.layer_diagonal_factors {
+            jobs.push((
+                Config {
+                    trajectory: components(fc),
+                    ..c
+                },
+                inc.step * fs,
+            ));
+        }
+        let n = self.seq.frames[0].len();
+        for &f in &self.opts.layer_bases_factors {
+            let l = ((c.bases as f64 * f).round() as usize).clamp(1, (n / 2).max(c.bases));
+            jobs.push((Config { bases: l, ..c }, inc.step));
         }
         let mut seen: Vec<(Config, f64)> = Vec::new();
         jobs.retain(|j| {
