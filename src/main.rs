@@ -187,10 +187,10 @@ struct EncodeArgs {
     bpvf: Option<f64>,
     /// Rate control preset: low = STED 0.06, medium = STED 0.04, high = STED 0.025. A preset is
     /// best effort: where SAC cannot reach its STED the best file reached is written, exit
-    /// status 0. On dance (201 frames, 7061 vertices) they give 0.009 / 0.091 / 0.335 bpvf at
-    /// STED 0.045 / 0.039 / 0.025 (KG 17.4 / 1.95 / 0.88 %); on the sample twist 0.38 / 0.45 /
+    /// status 0. On dance (201 frames, 7061 vertices) they give 0.009 / 0.091 / 0.222 bpvf at
+    /// STED 0.045 / 0.039 / 0.025 (KG 17.4 / 1.95 / 1.64 %); on the sample twist 0.38 / 0.45 /
     /// 0.50 bpvf at STED 0.049 / 0.023 / 0.023 (a 354-vertex mesh: side information sets the
-    /// rate); on the Khronos Fox (3 clips, 290 codec vertices) -q medium writes 95 KB (source
+    /// rate); on the Khronos Fox (3 clips, 290 codec vertices) -q medium writes 91 KB (source
     /// 163 KB). README.md, "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
