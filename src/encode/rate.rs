@@ -287,8 +287,8 @@ pub struct SearchOptions {
     pub layer_trials_per_candidate: usize,
     /// Rounds of that stage after the last stage at most: another while the previous moved
     /// the incumbent's refresh interval, component count or l (a move in one makes the
-    /// others' neighbours worth another look; horse-collapse at STED 0.02 takes 5 rounds to
-    /// go l = 99 → 25).
+    /// others' neighbours worth another look; horse-collapse at STED 0.02 needs more than 3
+    /// to go l = 99 → 25).
     pub layer_stage_rounds: usize,
     /// Candidate frequency slopes (quarters) beside the caller's.
     pub slopes: Vec<i8>,
