@@ -206,6 +206,17 @@ fn the_choice_does_not_depend_on_the_thread_count() {
     }
 }
 
+/// Trajectory component counts a search for `req` tries without the layer stage: its
+/// candidates', none, and the encoder default.
+fn listed_component_counts(req: &Request) -> Vec<usize> {
+    SearchOptions::for_request(req)
+        .trajectory
+        .iter()
+        .map(|t| t.0)
+        .chain([0, EncoderOptions::default().trajectory_components])
+        .collect()
+}
+
 /// The layer stage tries the incumbent's neighbours under its trajectory layer (other base
 /// steps, refresh intervals, component counts), the layer's step solved back to the request;
 /// it only adds candidates to the descent, so it can only make the chosen stream cheaper, and
@@ -258,12 +269,7 @@ fn the_layer_stage_refines_a_layered_incumbent() {
         v.dedup();
         v
     };
-    let listed_counts: Vec<usize> = SearchOptions::for_request(&req)
-        .trajectory
-        .iter()
-        .map(|t| t.0)
-        .chain([0, EncoderOptions::default().trajectory_components])
-        .collect();
+    let listed_counts = listed_component_counts(&req);
     assert!(
         counts(&without).iter().all(|k| listed_counts.contains(k)),
         "{:?}",
@@ -317,12 +323,7 @@ fn the_layer_stage_tries_base_step_and_component_count_together() {
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
     };
-    let listed: Vec<usize> = SearchOptions::for_request(&req)
-        .trajectory
-        .iter()
-        .map(|t| t.0)
-        .chain([0, EncoderOptions::default().trajectory_components])
-        .collect();
+    let listed = listed_component_counts(&req);
     // (component count, base step) of trials whose count no candidate list has
     let unlisted = |rc: &RateControlled| -> Vec<(usize, f64)> {
         let t = rc.trials.iter();
