@@ -858,11 +858,11 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
 
     /// The trajectory layer's neighbourhood, for an incumbent `best` with a layer: its
     /// configuration at each [`SearchOptions::layer_step_factors`] of its base step, at the
-    /// other refresh intervals ([`SearchOptions::refresh`] and the caller's)
-    /// at [`SearchOptions::layer_component_factors`] of its component count, at both together
-    /// ([`SearchOptions::layer_diagonal_factors`]) and at [`SearchOptions::layer_bases_factors`]
-    /// of its l, each with the layer's step solved back to the request. A finer base under a coarser layer is
-    /// cheaper where the layer's components set the quality, not its step (chicken-crossing
+    /// other refresh intervals ([`SearchOptions::refresh`] and the caller's), at
+    /// [`SearchOptions::layer_component_factors`] of its component count, at both together
+    /// ([`SearchOptions::layer_diagonal_factors`]) and at
+    /// [`SearchOptions::layer_bases_factors`] of its l, each with the layer's step solved
+    /// back to the request. A finer base under a coarser layer is cheaper where the layer's components set the quality, not its step (chicken-crossing
     /// l = 100, 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷
     /// 1.4 and the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it
     /// directly (horse-collapse, whose base step barely moves STED). The refresh stage ran
