@@ -862,9 +862,10 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// [`SearchOptions::layer_component_factors`] of its component count, at both together
     /// ([`SearchOptions::layer_diagonal_factors`]) and at
     /// [`SearchOptions::layer_bases_factors`] of its l, each with the layer's step solved
-    /// back to the request. A finer base under a coarser layer is cheaper where the layer's components set the quality, not its step (chicken-crossing
-    /// l = 100, 16 components, 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷
-    /// 1.4 and the layer's 2e-3 → 4e-3); where the layer's step sets it, the solve finds it
+    /// back to the request. A finer base under a coarser layer is cheaper where the layer's
+    /// components set the quality, not its step (chicken-crossing l = 100, 16 components,
+    /// 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and the layer's 2e-3
+    /// → 4e-3); where the layer's step sets it, the solve finds it
     /// directly (horse-collapse, whose base step barely moves STED). The refresh stage ran
     /// before any layer, and refresh frames pay for the drift a layer removes anyway
     /// (horse-collapse l = 99, 9.36e-3 / 4.68e-3, 12@8e-4: 1.149 bpvf at STED 0.0401 with
