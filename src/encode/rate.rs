@@ -323,6 +323,12 @@ impl Expansion {
     }
 }
 
+/// `f` × l, at least 1 and at most n/2 (or l, if larger): l near n costs rate for nothing,
+/// the bases beyond n/2 are the noise band. Used by the l stage and the layer stage alike.
+fn scaled_bases(l: usize, f: f64, n: usize) -> usize {
+    ((l as f64 * f).round() as usize).clamp(1, (n / 2).max(l))
+}
+
 impl Default for SearchOptions {
     fn default() -> Self {
         SearchOptions {
@@ -618,8 +624,7 @@ fn search_once(
         opts.bases_factors
             .iter()
             .map(|&f| Config {
-                // l near n costs rate for nothing: the bases beyond n/2 are the noise band
-                bases: ((l0 as f64 * f).round() as usize).clamp(1, (n / 2).max(l0)),
+                bases: scaled_bases(l0, f, n),
                 ..start
             })
             .collect(),
@@ -938,7 +943,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
         let n = self.seq.frames[0].len();
         for &f in &self.opts.layer_bases_factors {
-            let l = ((c.bases as f64 * f).round() as usize).clamp(1, (n / 2).max(c.bases));
+            let l = scaled_bases(c.bases, f, n);
             jobs.push((Config { bases: l, ..c }, inc.step));
         }
         let mut seen: Vec<(Config, f64)> = Vec::new();
