@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use gltf_sac::encode::rate::{search, Outcome, RateControlled, Request, SearchOptions};
+use gltf_sac::encode::rate::{search, Outcome, RateControlled, Request, SearchOptions, Trial};
 use gltf_sac::encode::EncoderOptions;
 use gltf_sac::input::{self, Sequence};
 use gltf_sac::metrics;
@@ -348,4 +348,80 @@ fn the_layer_stage_tries_base_step_and_component_count_together() {
         );
     }
     assert_eq!(with.outcome, Outcome::Met);
+}
+
+/// The layer stage also tries the l of [`SearchOptions::layer_bases`] (l = 1: the layer
+/// carries all but each frame's mean rotation and stretch), which no factor of a larger l
+/// gives; each such neighbour is a layered trial's configuration at that l.
+#[test]
+fn the_layer_stage_tries_the_listed_l() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let req = Request::MaxKg(0.2);
+    let go = |bases: Vec<usize>| {
+        let o = SearchOptions {
+            layer_bases: bases,
+            ..SearchOptions::for_request(&req)
+        };
+        search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
+    };
+    let at_one = |rc: &RateControlled| -> Vec<usize> {
+        let t = rc.trials.iter().enumerate();
+        let t = t.filter(|(_, t)| t.config.trajectory > 0 && t.config.bases == 1);
+        t.map(|(i, _)| i).collect()
+    };
+    let without = go(vec![]);
+    assert!(at_one(&without).is_empty(), "l = 1 without the list");
+    let with = go(vec![1]);
+    let first = *at_one(&with).first().expect("no layered trial at l = 1");
+    let c = with.trials[first].config;
+    let origin = with.trials[..first].iter().any(|t| {
+        t.config.bases > 1 && t.config.trajectory > 0 && {
+            let mut o = t.config;
+            o.bases = 1;
+            o == c
+        }
+    });
+    assert!(
+        origin,
+        "{}: not a move of l alone",
+        with.trials[first].settings()
+    );
+    assert_eq!(with.outcome, Outcome::Met);
+}
+
+/// For a size, a solve on the layer's step goes on from a trial inside the ±10 % band until
+/// one lands within 2 % of the size (a trial anywhere in the band is compared at its own
+/// rate): some solve has a trial in the band followed by another.
+#[test]
+fn a_size_request_solves_the_layer_step_close_to_the_size() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let req = Request::Bpvf(2.0);
+    // twist's size choices have no layer; start from one, so that the layer stage runs
+    let base = EncoderOptions {
+        trajectory_components: 8,
+        ..EncoderOptions::default()
+    };
+    let o = SearchOptions {
+        trajectory: vec![],
+        ..SearchOptions::for_request(&req)
+    };
+    let rc = search(&twist, req, &base, &o, |_| {}).unwrap();
+    assert_eq!(rc.outcome, Outcome::Met);
+    let in_band = |t: &Trial| (t.bpvf / 2.0 - 1.0).abs() <= 0.1;
+    let off = |t: &Trial| (t.bpvf / 2.0 - 1.0).abs() > 0.02;
+    // a solve's trials after its first follow each other; its knob is all that moves
+    let fixed = |t: &Trial| {
+        let mut c = t.config;
+        c.trajectory_step = 0.0;
+        (c, t.step)
+    };
+    let went_on = rc.trials.windows(2).any(|w| {
+        let (a, b) = (&w[0], &w[1]);
+        a.config.trajectory > 0
+            && in_band(a)
+            && off(a)
+            && fixed(a) == fixed(b)
+            && a.config.trajectory_step != b.config.trajectory_step
+    });
+    assert!(went_on, "no layer-step solve went on inside the band");
 }

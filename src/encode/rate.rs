@@ -29,7 +29,8 @@
 //!    ([`SearchOptions::layer_step_factors`]), other refresh intervals and other component
 //!    counts ([`SearchOptions::layer_component_factors`]), both together
 //!    ([`SearchOptions::layer_diagonal_factors`]) and other l
-//!    ([`SearchOptions::layer_bases_factors`]), and again after the last stage
+//!    ([`SearchOptions::layer_bases_factors`], [`SearchOptions::layer_bases`]), and again
+//!    after the last stage
 //!    (up to [`SearchOptions::layer_stage_rounds`] rounds). The candidates of one stage get
 //!    their first trial at once, on [`SearchOptions::threads`] threads (recorded in a
 //!    fixed order: the result does not depend on the thread count). A candidate is dropped
@@ -272,7 +273,9 @@ pub struct SearchOptions {
     /// (skipped without a layer).
     pub layer_step_factors: Vec<f64>,
     /// Factors of the incumbent's trajectory component count that stage also tries, the
-    /// layer's step solved likewise (besides its other refresh intervals).
+    /// layer's step solved likewise (besides its other refresh intervals). 0.875 and 1.125
+    /// reach between the coarse factors' counts: cow at STED 0.02, l = 1, 84 components
+    /// 2.109 bpvf where 72 (from 96 × 0.75) needed 2.136.
     pub layer_component_factors: Vec<f64>,
     /// (base step factor, component count factor) pairs that stage also tries together, the
     /// layer's step solved likewise: one knob at a time misses a coarser base under more
@@ -282,6 +285,12 @@ pub struct SearchOptions {
     /// under a layer fewer bases can pay (horse-collapse at STED 0.02: l = 25 with 24
     /// components at 4.5e-4, 2.181 bpvf at STED 0.0198, where l = 99 needed 2.306).
     pub layer_bases_factors: Vec<f64>,
+    /// Values of l that stage also tries whatever the incumbent's, the layer's step solved
+    /// likewise. l = 1 leaves the spectral code only each frame's mean rotation and stretch
+    /// (the constant basis) and the layer the rest, which a factor of a larger l does not
+    /// reach: cow at STED 0.02, l = 1 with 80 components at 1.3e-3 is 2.10 bpvf at STED
+    /// 0.0199, where l = 4 with 96 components needed 2.38 (and l = 2, 2.42 at 0.0192).
+    pub layer_bases: Vec<usize>,
     /// Trials that stage may run per candidate, beyond [`Self::max_trials`] (0: no such
     /// stage).
     pub layer_trials_per_candidate: usize,
@@ -353,9 +362,10 @@ impl Default for SearchOptions {
             trajectory_escalation: vec![(64, 3e-4), (128, 1e-3)],
             trajectory_fit: TrajectoryFit::EdgeLength,
             layer_step_factors: vec![0.7, 2.0],
-            layer_component_factors: vec![0.75, 1.5],
+            layer_component_factors: vec![0.75, 0.875, 1.125, 1.5],
             layer_diagonal_factors: vec![(2.0, 1.5), (0.7, 0.75)],
             layer_bases_factors: vec![0.5, 2.0],
+            layer_bases: vec![1],
             // a solve of [`Self::trials_per_config`] + 2 (the stage's knob needs more)
             layer_trials_per_candidate: 7,
             layer_stage_rounds: 6,
@@ -866,7 +876,8 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// other refresh intervals ([`SearchOptions::refresh`] and the caller's), at
     /// [`SearchOptions::layer_component_factors`] of its component count, at both together
     /// ([`SearchOptions::layer_diagonal_factors`]) and at
-    /// [`SearchOptions::layer_bases_factors`] of its l, each with the layer's step solved
+    /// [`SearchOptions::layer_bases_factors`] of its l and at [`SearchOptions::layer_bases`],
+    /// each with the layer's step solved
     /// back to the request. A finer base under a coarser layer is cheaper where the layer's
     /// components set the quality, not its step (chicken-crossing l = 100, 16 components,
     /// 0.494 → 0.460 bpvf at STED 0.0398 → 0.0388 for base steps ÷ 1.4 and the layer's 2e-3
@@ -942,8 +953,12 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             ));
         }
         let n = self.seq.frames[0].len();
-        for &f in &self.opts.layer_bases_factors {
-            let l = scaled_bases(c.bases, f, n);
+        let factored = self
+            .opts
+            .layer_bases_factors
+            .iter()
+            .map(|&f| scaled_bases(c.bases, f, n));
+        for l in factored.chain(self.opts.layer_bases.iter().map(|&l| l.clamp(1, n))) {
             jobs.push((Config { bases: l, ..c }, inc.step));
         }
         let mut seen: Vec<(Config, f64)> = Vec::new();
@@ -978,7 +993,8 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// fractions of the band below the request. The step and the residual threshold aim at
     /// 30 % into the band and stop anywhere in it; the layer's step moves the rate much and
     /// the quality little, so its solve aims at 10 % and goes on while in the band's costly
-    /// lower 80 %.
+    /// lower 80 %. For a size request [`Self::settled`] reads the stop share as one of the
+    /// band around the size.
     fn band_shares(knob: Knob) -> (f64, f64) {
         match knob {
             Knob::Step | Knob::Residual => (0.3, 1.0),
@@ -987,12 +1003,21 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     }
 
     /// Whether a solve on `knob` stops at trial `i`: inside the band, and for a quality
-    /// request inside the share of it [`Self::band_shares`] gives the knob.
+    /// request inside the share of it [`Self::band_shares`] gives the knob. For a size, a
+    /// solve on the layer's step stops only within that share of the band around the size:
+    /// a trial anywhere in the band is compared at its own rate, so stopping at its edge
+    /// leaves quality unbought (cow at 1 bpvf kept STED 0.0491 from a trial at the band's
+    /// lower edge, where its STED 0.04 search reaches 1.005 bpvf).
     fn settled(&self, i: usize, knob: Knob) -> bool {
         let v = self.request.figure(&self.trials[i]);
         let r = self.request.value();
         let stop = Self::band_shares(knob).1;
-        self.in_band(i) && (!self.request.is_quality() || v >= (1.0 - stop * self.tol()) * r)
+        self.in_band(i)
+            && if self.request.is_quality() {
+                v >= (1.0 - stop * self.tol()) * r
+            } else {
+                knob != Knob::LayerStep || (v - r).abs() <= stop * self.tol() * r
+            }
     }
 
     /// The value a solve on `knob` aims at: inside the band, near its costly-side edge for
