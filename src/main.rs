@@ -190,7 +190,7 @@ struct EncodeArgs {
     /// status 0. On dance (201 frames, 7061 vertices) they give 0.009 / 0.091 / 0.222 bpvf at
     /// STED 0.045 / 0.039 / 0.025 (KG 17.4 / 1.95 / 1.64 %); on the sample twist 0.38 / 0.45 /
     /// 0.50 bpvf at STED 0.049 / 0.023 / 0.023 (a 354-vertex mesh: side information sets the
-    /// rate); on the Khronos Fox (3 clips, 290 codec vertices) -q medium writes 91 KB (source
+    /// rate); on the Khronos Fox (3 clips, 290 codec vertices) -q medium writes 90 KB (source
     /// 163 KB). README.md, "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
