@@ -351,8 +351,8 @@ fn the_layer_stage_tries_base_step_and_component_count_together() {
 }
 
 /// The layer stage also tries the l of [`SearchOptions::layer_bases`] (l = 1: the layer
-/// carries all but each frame's mean rotation and stretch), which no factor of a larger l
-/// gives; each such neighbour is a layered trial's configuration at that l.
+/// carries all but each frame's rigid motion and mean rotation and stretch), which no factor
+/// of a larger l gives; each such neighbour is a layered trial's configuration at that l.
 #[test]
 fn the_layer_stage_tries_the_listed_l() {
     let twist = sample("twist.obj", "twist.pc2");

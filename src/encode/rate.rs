@@ -286,10 +286,11 @@ pub struct SearchOptions {
     /// components at 4.5e-4, 2.181 bpvf at STED 0.0198, where l = 99 needed 2.306).
     pub layer_bases_factors: Vec<f64>,
     /// Values of l that stage also tries whatever the incumbent's, the layer's step solved
-    /// likewise. l = 1 leaves the spectral code only each frame's mean rotation and stretch
-    /// (the constant basis) and the layer the rest, which a factor of a larger l does not
-    /// reach: cow at STED 0.02, l = 1 with 80 components at 1.3e-3 is 2.10 bpvf at STED
-    /// 0.0199, where l = 4 with 96 components needed 2.38 (and l = 2, 2.42 at 0.0192).
+    /// likewise. l = 1 leaves the spectral code only each frame's rigid side information and
+    /// mean rotation and stretch (the constant basis), and the layer the rest, which a factor
+    /// of a larger l does not reach: cow at STED 0.02, l = 1 with 80 components at 1.3e-3 is
+    /// 2.10 bpvf at STED 0.0199, where l = 4 with 96 components needed 2.38 (and l = 2, 2.42
+    /// at 0.0192).
     pub layer_bases: Vec<usize>,
     /// Trials that stage may run per candidate, beyond [`Self::max_trials`] (0: no such
     /// stage).
