@@ -512,13 +512,10 @@ pub fn search(
         // coarsest steps, 25.0 bpvf in the band without it)
         request.figure(b) <= request.value() && b.bpvf < a.bpvf
     } else if second.outcome == Outcome::Met {
-        // both in the band: the lower STED. A first below the band with a lower STED stays, as
-        // `better` ranks trials (dance at 2 bpvf: l = 1 under 48 components, 1.774 bpvf at
-        // STED 0.0017, quality saturated, against 2.043 at 0.0198 without the layer)
-        let saturated_better =
-            first.outcome == Outcome::QualitySaturated && a.distortion.sted <= b.distortion.sted;
-        (first.outcome != Outcome::Met && !saturated_better)
-            || b.distortion.sted < a.distortion.sted
+        // as `better` ranks trials: a first over the size loses, else the lower STED wins,
+        // also against a first below the band (dance at 2 bpvf: l = 1 under 48 components,
+        // 1.774 bpvf at STED 0.0017, quality saturated, against 2.043 at 0.0198 without it)
+        first.outcome == Outcome::RateTooLow || b.distortion.sted < a.distortion.sted
     } else {
         first.outcome == Outcome::RateTooLow
             && second.outcome == Outcome::RateTooLow
