@@ -425,3 +425,47 @@ fn a_size_request_solves_the_layer_step_close_to_the_size() {
     });
     assert!(went_on, "no layer-step solve went on inside the band");
 }
+
+/// For a size that every listed trajectory layer overshoots even at the coarsest base step,
+/// the trajectory stage solves each one's layer step to the size (`layers_to_size`), so a
+/// layer can still enter the search: horse-collapse at 0.5 bpvf.
+#[test]
+fn a_size_the_listed_layers_overshoot_gets_their_steps_solved_to_it() {
+    let twist = sample("twist.obj", "twist.pc2");
+    let req = Request::Bpvf(4.0);
+    let listed = (8, 1e-5);
+    let go = |per: usize| {
+        let o = SearchOptions {
+            trajectory: vec![listed],
+            layer_trials_per_candidate: per,
+            ..SearchOptions::for_request(&req)
+        };
+        search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
+    };
+    let layered = |rc: &RateControlled| -> Vec<Trial> {
+        let t = rc.trials.iter().filter(|t| t.config.trajectory == listed.0);
+        t.cloned().collect()
+    };
+    // the premise: at the listed step the layer alone is over the size
+    let without = go(0);
+    let listed_trials = layered(&without);
+    assert!(!listed_trials.is_empty(), "the listed layer was not tried");
+    for t in &listed_trials {
+        assert_eq!(t.config.trajectory_step, listed.1, "{}", t.settings());
+        assert!(t.bpvf > 4.4, "{}: fits the size", t.settings());
+    }
+    let with = go(7);
+    let solved: Vec<Trial> = layered(&with)
+        .into_iter()
+        .filter(|t| t.config.trajectory_step > listed.1)
+        .collect();
+    assert!(!solved.is_empty(), "no layer step was solved");
+    assert!(
+        solved.iter().any(|t| t.bpvf <= 4.4),
+        "no solved layer fits the size: {:?}",
+        with.trials
+            .iter()
+            .map(|t| format!("{} {:.3}", t.settings(), t.bpvf))
+            .collect::<Vec<_>>()
+    );
+}

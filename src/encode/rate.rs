@@ -132,8 +132,10 @@ pub fn layer_step_text(step: f64) -> String {
 }
 
 /// Range of the trajectory layer's step (fraction of the diagonal) the layer-step solve keeps
-/// to.
-const MIN_LAYER_STEP: f64 = 1e-4;
+/// to. The finest is for large sizes on clips the layer nearly reproduces: dance at 2 bpvf,
+/// l = 1 under 48 components, is 1.771 bpvf at STED 0.0017 with the step at 1e-4 and lands
+/// on the size at 6.6e-5.
+const MIN_LAYER_STEP: f64 = 1e-5;
 const MAX_LAYER_STEP: f64 = 3.2e-2;
 
 /// The settings the search varies (everything else comes from the caller's options).
@@ -505,22 +507,11 @@ pub fn search(
         ..base.clone()
     };
     let second = search_once(seq, request, &base0, &without, &mut on_trial)?;
-    let (a, b) = (first.trial(), second.trial());
-    let second_better = if request.is_quality() {
-        // the first is better than requested: a second that also meets the request wins
-        // only by being smaller (Fox "Run" at STED 0.04: 10.7 bpvf with the layer at its
-        // coarsest steps, 25.0 bpvf in the band without it)
-        request.figure(b) <= request.value() && b.bpvf < a.bpvf
-    } else if second.outcome == Outcome::Met {
-        // as `better` ranks trials: a first over the size loses, else the lower STED wins,
-        // also against a first below the band (dance at 2 bpvf: l = 1 under 48 components,
-        // 1.774 bpvf at STED 0.0017, quality saturated, against 2.043 at 0.0198 without it)
-        first.outcome == Outcome::RateTooLow || b.distortion.sted < a.distortion.sted
-    } else {
-        first.outcome == Outcome::RateTooLow
-            && second.outcome == Outcome::RateTooLow
-            && b.bpvf < a.bpvf
-    };
+    let second_better = retry_wins(
+        request,
+        (first.trial(), first.outcome),
+        (second.trial(), second.outcome),
+    );
     let (mut win, lose) = if second_better {
         (second, first)
     } else {
@@ -531,6 +522,25 @@ pub fn search(
     win.basis_seconds += lose.basis_seconds;
     win.seconds += lose.seconds;
     Ok(win)
+}
+
+/// Whether the layer-less retry's choice `second` replaces the first search's `first` (each a
+/// chosen trial with its outcome) in [`search`].
+fn retry_wins(request: Request, first: (&Trial, Outcome), second: (&Trial, Outcome)) -> bool {
+    let ((a, first), (b, second)) = (first, second);
+    if request.is_quality() {
+        // the first is better than requested: a second that also meets the request wins
+        // only by being smaller (Fox "Run" at STED 0.04: 10.7 bpvf with the layer at its
+        // coarsest steps, 25.0 bpvf in the band without it)
+        request.figure(b) <= request.value() && b.bpvf < a.bpvf
+    } else if second == Outcome::Met {
+        // as `better` ranks trials: a first over the size loses, else the lower STED wins,
+        // also against a first below the band (dance at 2 bpvf: l = 1 under 48 components,
+        // 1.774 bpvf at STED 0.0017, quality saturated, against 2.043 at 0.0198 without it)
+        first == Outcome::RateTooLow || b.distortion.sted < a.distortion.sted
+    } else {
+        first == Outcome::RateTooLow && second == Outcome::RateTooLow && b.bpvf < a.bpvf
+    }
 }
 
 fn search_once(
@@ -733,13 +743,16 @@ fn search_once(
         let jobs: Vec<(Config, f64)> = cands.iter().map(|&c| (c, step)).collect();
         let firsts = s.trials_batch(&jobs)?;
         let incumbent = best;
+        let mut solved = Vec::new();
         for (&c, &first) in cands.iter().zip(&firsts) {
             let b = s.solve_against(c, incumbent, first)?;
+            solved.push(b);
             if s.better(b, best) {
                 best = b;
             }
         }
         if k == 1 {
+            best = s.layers_to_size(best, &solved)?;
             best = s.layer_stage(best, 1)?;
         }
     }
@@ -908,6 +921,43 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                 break;
             }
         }
+        Ok(best)
+    }
+
+    /// For a size request whose layered candidates `solved` (each one's best trial after the
+    /// trajectory stage's step solve) all cost more than the band even at the coarsest base
+    /// step: each one's layer step solved to the size at that trial's base step, so a layer
+    /// can enter the incumbent and [`Self::layer_stage`] refine it. The stage's listed layer
+    /// steps are set for quality, and the layer alone can cost more than a small size
+    /// (horse-collapse at 0.5 bpvf: 8 components at 1e-3 cost 0.756 bpvf at a base step of
+    /// 6.9e-2, where the layer-less incumbent reads STED 0.0885). Its trials, at most
+    /// [`SearchOptions::layer_trials_per_candidate`] per candidate, count as the layer stage's.
+    /// Returns the best.
+    fn layers_to_size(&mut self, best: usize, solved: &[usize]) -> Result<usize, String> {
+        let per = self.opts.layer_trials_per_candidate;
+        if self.request.is_quality() || per == 0 || solved.iter().any(|&b| self.feasible(b)) {
+            return Ok(best);
+        }
+        let mut starts: Vec<usize> = Vec::new();
+        for &b in solved {
+            let c = self.trials[b].config;
+            if c.trajectory > 0 && !starts.iter().any(|&u| self.trials[u].config == c) {
+                starts.push(b);
+            }
+        }
+        let (saved, before) = (self.limit, self.trials.len());
+        self.limit = before + per * starts.len();
+        let mut best = best;
+        for &b in &starts {
+            let c = self.trials[b].config;
+            let t = self.solve_knob(c, b, None, Knob::LayerStep)?;
+            if self.better(t, best) {
+                best = t;
+            }
+        }
+        let used = self.trials.len() - before;
+        self.stage_trials += used;
+        self.limit = saved + used;
         Ok(best)
     }
 
@@ -1488,5 +1538,98 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             .copied()
             .reduce(|a, b| if self.better(b, a) { b } else { a })
             .unwrap_or(first))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trial(bpvf: f64, sted: f64, kg: f64) -> Trial {
+        Trial {
+            config: Config {
+                bases: 1,
+                refresh: 10,
+                max_error: None,
+                ratio: 1.0,
+                trajectory: 0,
+                trajectory_step: 1e-3,
+                slope: 0,
+                side: 0,
+            },
+            step: 1e-3,
+            bases_used: 1,
+            bpvf,
+            distortion: Distortion {
+                kg,
+                sted,
+                sted_s: sted,
+                sted_t: 0.0,
+                max_error: 0.0,
+                rms_error: 0.0,
+            },
+            corrected: 0,
+            seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_size_retry_in_the_band_wins_by_lower_sted_or_over_a_first_above_the_size() {
+        use Outcome::*;
+        let r = Request::Bpvf(2.0);
+        let retry = trial(2.04, 0.0198, 0.6);
+        // dance at 2 bpvf: a first below the band with a lower STED stays
+        let saturated = trial(1.77, 0.0017, 0.007);
+        assert!(!retry_wins(
+            r,
+            (&saturated, QualitySaturated),
+            (&retry, Met)
+        ));
+        // a first below the band with a higher STED loses
+        let poor = trial(1.5, 0.03, 1.0);
+        assert!(retry_wins(r, (&poor, QualitySaturated), (&retry, Met)));
+        // two in the band: the lower STED wins, either way round
+        let met = trial(1.95, 0.0100, 0.3);
+        assert!(!retry_wins(r, (&met, Met), (&retry, Met)));
+        assert!(retry_wins(r, (&retry, Met), (&met, Met)));
+        // a first over the size loses to a retry in the band whatever its STED
+        let over = trial(2.6, 0.0010, 0.01);
+        assert!(retry_wins(r, (&over, RateTooLow), (&retry, Met)));
+    }
+
+    #[test]
+    fn a_size_retry_outside_the_band_wins_only_as_the_smaller_of_two_over_the_size() {
+        use Outcome::*;
+        let r = Request::Bpvf(0.5);
+        let (a, b) = (trial(0.7, 0.05, 2.0), trial(0.6, 0.06, 2.5));
+        assert!(retry_wins(r, (&a, RateTooLow), (&b, RateTooLow)));
+        assert!(!retry_wins(r, (&b, RateTooLow), (&a, RateTooLow)));
+        let below = trial(0.3, 0.08, 3.0);
+        assert!(!retry_wins(r, (&below, QualitySaturated), (&b, RateTooLow)));
+        assert!(!retry_wins(r, (&a, RateTooLow), (&below, QualitySaturated)));
+    }
+
+    #[test]
+    fn a_quality_retry_wins_only_by_meeting_the_request_smaller() {
+        use Outcome::*;
+        let r = Request::MaxSted(0.04);
+        let first = trial(10.7, 0.030, 1.0);
+        assert!(retry_wins(
+            r,
+            (&first, BetterThanRequested),
+            (&trial(9.0, 0.039, 1.2), Met)
+        ));
+        // smaller but over the request
+        assert!(!retry_wins(
+            r,
+            (&first, BetterThanRequested),
+            (&trial(5.0, 0.041, 1.5), Unreachable)
+        ));
+        // meets it but larger
+        assert!(!retry_wins(
+            r,
+            (&first, BetterThanRequested),
+            (&trial(25.0, 0.038, 0.9), Met)
+        ));
     }
 }
