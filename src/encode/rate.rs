@@ -945,20 +945,32 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
                 starts.push(b);
             }
         }
-        let (saved, before) = (self.limit, self.trials.len());
-        self.limit = before + per * starts.len();
-        let mut best = best;
-        for &b in &starts {
-            let c = self.trials[b].config;
-            let t = self.solve_knob(c, b, None, Knob::LayerStep)?;
-            if self.better(t, best) {
-                best = t;
+        self.beyond_limit(per * starts.len(), |s| {
+            let mut best = best;
+            for &b in &starts {
+                let t = s.solve_knob(s.trials[b].config, b, None, Knob::LayerStep)?;
+                if s.better(t, best) {
+                    best = t;
+                }
             }
-        }
+            Ok(best)
+        })
+    }
+
+    /// Run `f` with `extra` trials beyond the current limit, counted as the layer stage's
+    /// ([`SearchOptions::layer_trials_per_candidate`] does not take from `max_trials`).
+    fn beyond_limit(
+        &mut self,
+        extra: usize,
+        f: impl FnOnce(&mut Self) -> Result<usize, String>,
+    ) -> Result<usize, String> {
+        let (saved, before) = (self.limit, self.trials.len());
+        self.limit = before + extra;
+        let out = f(self);
         let used = self.trials.len() - before;
         self.stage_trials += used;
         self.limit = saved + used;
-        Ok(best)
+        out
     }
 
     /// One round of [`Self::layer_stage`].
@@ -1023,23 +1035,20 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         if jobs.is_empty() {
             return Ok(best);
         }
-        let (saved, before) = (self.limit, self.trials.len());
-        self.limit = before + per * jobs.len();
-        let mut best = best;
-        let firsts = self.trials_batch(&jobs)?;
-        for (&(cand, _), &first) in jobs.iter().zip(&firsts) {
-            if cand != c && self.dominated(first, best) {
-                continue;
+        self.beyond_limit(per * jobs.len(), |s| {
+            let mut best = best;
+            let firsts = s.trials_batch(&jobs)?;
+            for (&(cand, _), &first) in jobs.iter().zip(&firsts) {
+                if cand != c && s.dominated(first, best) {
+                    continue;
+                }
+                let b = s.solve_knob(cand, first, None, Knob::LayerStep)?;
+                if s.better(b, best) {
+                    best = b;
+                }
             }
-            let b = self.solve_knob(cand, first, None, Knob::LayerStep)?;
-            if self.better(b, best) {
-                best = b;
-            }
-        }
-        let used = self.trials.len() - before;
-        self.stage_trials += used;
-        self.limit = saved + used;
-        Ok(best)
+            Ok(best)
+        })
     }
 
     /// Where a solve on `knob` aims and where it stops, for a quality request: (aim, stop) as
