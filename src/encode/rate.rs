@@ -925,8 +925,8 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     }
 
     /// For a size request whose layered candidates `solved` (each one's best trial after the
-    /// trajectory stage's step solve) all cost more than the band even at the coarsest base
-    /// step: each one's layer step solved to the size at that trial's base step, so a layer
+    /// trajectory stage's step solve) all still cost more than the band: each one's layer
+    /// step solved to the size at that trial's base step, so a layer
     /// can enter the incumbent and [`Self::layer_stage`] refine it. The stage's listed layer
     /// steps are set for quality, and the layer alone can cost more than a small size
     /// (horse-collapse at 0.5 bpvf: 8 components at 1e-3 cost 0.756 bpvf at a base step of
