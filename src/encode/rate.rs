@@ -938,13 +938,12 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         if self.request.is_quality() || per == 0 || solved.iter().any(|&b| self.feasible(b)) {
             return Ok(best);
         }
-        let mut starts: Vec<usize> = Vec::new();
-        for &b in solved {
-            let c = self.trials[b].config;
-            if c.trajectory > 0 && !starts.iter().any(|&u| self.trials[u].config == c) {
-                starts.push(b);
-            }
-        }
+        // the stage's candidates are distinct configurations, and each solve keeps its own
+        let starts: Vec<usize> = solved
+            .iter()
+            .copied()
+            .filter(|&b| self.trials[b].config.trajectory > 0)
+            .collect();
         self.beyond_limit(per * starts.len(), |s| {
             let mut best = best;
             for &b in &starts {
