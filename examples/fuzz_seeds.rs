@@ -180,7 +180,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let glb = to_glb_bytes(&base, &tris, &[record])?;
         let (json, bin) = parse_glb(&glb)?;
-        let bufs = resolve_buffers(&json, bin, |_| unreachable!("no external buffers"))?;
+        let bufs = resolve_buffers(&json, bin, |_, _| unreachable!("no external buffers"))?;
         let slices: Vec<&[u8]> = bufs.iter().map(|b| b.as_slice()).collect();
         assert_eq!(
             Decoder::open(&json, &slices, 0)?.decode_all()?.len(),

@@ -8,6 +8,7 @@ pub mod bake;
 pub mod baseline;
 pub mod container;
 pub mod encode;
+pub mod gltf;
 pub mod input;
 pub mod metrics;
 pub mod verify;

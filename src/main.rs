@@ -713,14 +713,8 @@ fn run_decode(
     output: &std::path::Path,
     stream: usize,
 ) -> Result<ExitCode, String> {
-    let file = verify::decode_file(input)?;
-    let clip = file.clips.get(stream).ok_or_else(|| {
-        format!(
-            "{}: has {} streams, no stream {stream}",
-            input.display(),
-            file.clips.len()
-        )
-    })?;
+    let file = verify::decode_streams(input, Some(stream))?;
+    let clip = &file.clips[0];
     ensure_parent(output)?;
     // frames before firstFrame (a converted asset's rest pose) are not part of the clip
     container::write_morph_animation(

@@ -42,12 +42,27 @@ pub struct DecodedClip {
 
 /// Decode every `EXT_spectral_animation` stream of `path`.
 pub fn decode_file(path: &Path) -> Result<DecodedFile, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    decode_streams(path, None)
+}
+
+/// Decode stream `only` of `path` (every stream with `None`); `clips` holds the decoded ones.
+pub fn decode_streams(path: &Path, only: Option<usize>) -> Result<DecodedFile, String> {
+    let bytes = crate::gltf::read_asset_file(path)?;
     let file = SacFile::from_bytes(&bytes, path.parent())
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let buffers: Vec<&[u8]> = file.buffers.iter().map(|b| b.as_slice()).collect();
     let mut clips = Vec::new();
+    if let Some(k) = only.filter(|&k| k >= file.streams.len()) {
+        return Err(format!(
+            "{}: has {} streams, no stream {k}",
+            path.display(),
+            file.streams.len()
+        ));
+    }
     for (i, d) in file.streams.iter().enumerate() {
+        if only.is_some_and(|k| k != i) {
+            continue;
+        }
         let t0 = Instant::now();
         let mut dec = Decoder::open(&file.json, &buffers, i)
             .map_err(|e| format!("{}: stream {i} ({}): {e}", path.display(), d.name))?;

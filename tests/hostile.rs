@@ -956,7 +956,7 @@ fn a_buffer_view_past_its_buffer() {
     // A buffer that declares more bytes than the BIN chunk holds.
     let (mut json, bin) = doc();
     json["buffers"][0]["byteLength"] = json!(bin.len() + 4);
-    match resolve_buffers(&json, Some(&bin), |_| unreachable!()) {
+    match resolve_buffers(&json, Some(&bin), |_, _| unreachable!()) {
         Err(e) => {
             assert_kind!(
                 e,

@@ -99,11 +99,7 @@ impl<'a> Asset<'a> {
     /// refers to an external file is an error (use [`Asset::from_gltf`] and load it yourself).
     pub fn from_glb(bytes: &'a [u8]) -> Result<Asset<'a>, DecodeError> {
         let (json, bin) = gltf::parse_glb(bytes)?;
-        let buffers = gltf::resolve_buffers(&json, bin, |uri| {
-            Err(DecodeError::Json(format!(
-                "external buffer \"{uri}\" in a GLB (open it with Asset::from_gltf)"
-            )))
-        })?;
+        let buffers = gltf::resolve_buffers_in(&json, bin, None)?;
         Asset::with_buffers(json, buffers)
     }
 

@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use sac_decoder::gltf::{parse_glb, read_base_mesh, resolve_buffers, stream_descriptors};
+use sac_decoder::gltf::{parse_glb, read_base_mesh, resolve_buffers_in, stream_descriptors};
 use sac_decoder::stream::Decoder;
 use sac_decoder::DecodeError;
 use sac_decoder_fuzz::MAX_FRAMES_PER_INPUT;
@@ -20,12 +20,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     // External files are never loaded by the fuzzer.
-    let Ok(buffers) = resolve_buffers(&json, bin, |uri| {
-        Err(DecodeError::BadValue {
-            what: "buffer uri",
-            detail: format!("external {uri:?} not loaded"),
-        })
-    }) else {
+    let Ok(buffers) = resolve_buffers_in(&json, bin, None) else {
         return;
     };
     let slices: Vec<&[u8]> = buffers.iter().map(|b| b.as_slice()).collect();

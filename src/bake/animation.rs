@@ -272,7 +272,11 @@ impl Hierarchy {
             stack.extend(children[i].iter().rev());
         }
         if order.len() != n {
-            let first = (0..n).find(|i| !order.contains(i)).unwrap_or(0);
+            let mut seen = vec![false; n];
+            for &i in &order {
+                seen[i] = true;
+            }
+            let first = seen.iter().position(|s| !s).unwrap_or(0);
             return err(format!(
                 "node {first}: part of a cycle in the node hierarchy"
             ));
@@ -284,6 +288,23 @@ impl Hierarchy {
             rest_matrix,
             node_weights,
         })
+    }
+
+    /// For every node, whether one of `moved` is the node or one of its ancestors: one pass in
+    /// hierarchy order, so asking it for many (node, channel) pairs stays linear.
+    pub fn moved_subtrees(&self, moved: impl IntoIterator<Item = usize>) -> Vec<bool> {
+        let mut out = vec![false; self.parent.len()];
+        for m in moved {
+            if let Some(o) = out.get_mut(m) {
+                *o = true;
+            }
+        }
+        for &i in &self.order {
+            if let Some(p) = self.parent[i] {
+                out[i] |= out[p];
+            }
+        }
+        out
     }
 
     /// Whether `ancestor` is `node` or one of its ancestors.

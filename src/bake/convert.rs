@@ -152,8 +152,8 @@ impl Default for ConvertOptions {
 pub fn conversion_bake_options(fps: f64) -> BakeOptions {
     BakeOptions {
         fps,
-        include_rigid: false,
         resample_sparse_keys: true,
+        ..BakeOptions::default()
     }
 }
 
@@ -1170,9 +1170,9 @@ fn write_output(
                 continue;
             }
             let Some(dir) = source_dir else { continue };
-            let path = dir.join(crate::container::sac::percent_decode(&uri));
-            let bytes =
-                std::fs::read(&path).map_err(|e| format!("image {i}: {}: {e}", path.display()))?;
+            let bytes = sac_decoder::gltf::AssetFolder::new(dir)
+                .and_then(|f| f.read(&uri, sac_decoder::gltf::MAX_IMAGE_BYTES, false))
+                .map_err(|e| format!("image {i}: {e}"))?;
             let Some(mime) = img
                 .get("mimeType")
                 .and_then(Value::as_str)

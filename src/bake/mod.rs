@@ -56,6 +56,8 @@ pub use read::{BakeError, Document};
 use animation::{Hierarchy, Pose};
 use nalgebra::Matrix4;
 use read::{err, Path};
+use std::collections::{HashMap, HashSet};
+use std::rc::Rc;
 
 /// Options of [`bake_with`].
 #[derive(Debug, Clone, Copy)]
@@ -68,6 +70,9 @@ pub struct BakeOptions {
     /// Resample clips whose uniform keys are sparser than `fps` (e.g. RiggedFigure: two keys
     /// 1.25 s apart) at `fps`. Off: the key times are used as the issue specifies.
     pub resample_sparse_keys: bool,
+    /// Vertex-frames one clip may bake (capped at [`MAX_CLIP_VERTEX_FRAMES`]); lower it to bound
+    /// the work a hostile file can ask for more tightly (a fuzzer, a service).
+    pub max_vertex_frames: usize,
 }
 
 impl Default for BakeOptions {
@@ -76,6 +81,7 @@ impl Default for BakeOptions {
             fps: 30.0,
             include_rigid: false,
             resample_sparse_keys: false,
+            max_vertex_frames: MAX_CLIP_VERTEX_FRAMES,
         }
     }
 }
@@ -222,16 +228,6 @@ pub fn frame_times_with(
     (fps, times)
 }
 
-/// A primitive instance and what deforms it.
-struct Candidate {
-    node: usize,
-    mesh: usize,
-    primitive: usize,
-    data: read::PrimitiveData,
-    skin: Option<skin::Skin>,
-    default_weights: Vec<f64>,
-}
-
 /// Bake every animation of `doc`.
 pub fn bake_with(doc: &Document, opts: &BakeOptions) -> Result<Vec<BakedClip>, BakeError> {
     bake_impl(doc, opts, false, &[])
@@ -258,6 +254,28 @@ pub fn bake_rest(doc: &Document, opts: &BakeOptions) -> Result<BakedClip, BakeEr
     Ok(bake_impl(doc, opts, true, &[])?.remove(0))
 }
 
+/// Budgets checked before baking allocates, so that a small hostile file cannot exhaust memory
+/// or time: primitive instances a document may bake, vertex-frames (glTF vertices × frames,
+/// summed over the streams) one clip and all clips together may produce (2²⁴ vertex-frames are
+/// 200 MB of positions and as much of normals), and node-frames (world matrices evaluated).
+pub const MAX_INSTANCES: usize = 1 << 14;
+pub const MAX_CLIP_VERTEX_FRAMES: usize = 1 << 24;
+pub const MAX_TOTAL_VERTEX_FRAMES: usize = 1 << 25;
+pub const MAX_NODE_FRAMES: usize = 1 << 26;
+/// Largest baked coordinate magnitude accepted: far beyond any real asset, and small enough
+/// that squared distances and differences in the codec stay finite in `f32`.
+pub const MAX_COORDINATE: f64 = 1e15;
+
+/// A primitive instance and what deforms it. Instances of one mesh share its data.
+struct Candidate {
+    node: usize,
+    mesh: usize,
+    primitive: usize,
+    data: Rc<read::PrimitiveData>,
+    skin: Option<Rc<skin::Skin>>,
+    default_weights: Vec<f64>,
+}
+
 fn bake_impl(
     doc: &Document,
     opts: &BakeOptions,
@@ -278,67 +296,10 @@ fn bake_impl(
             .map(|a| doc.animation(a))
             .collect::<Result<_, _>>()?
     };
-    // Read every mesh primitive instance once (only if some clip could deform it).
-    let mut candidates = Vec::new();
-    let mut skins: Vec<Option<skin::Skin>> = vec![None; doc.count("skins")];
-    for node in 0..doc.count("nodes") {
-        let ndef = doc.get("nodes", node).unwrap();
-        let what = || format!("node {node}");
-        let Some(mesh) = read::get_ref(&doc.json, ndef, "mesh", "meshes", &what)? else {
-            continue;
-        };
-        let skin_index = read::get_ref(&doc.json, ndef, "skin", "skins", &what)?;
-        let mdef = doc.get("meshes", mesh).unwrap();
-        let nprims = mdef
-            .get("primitives")
-            .and_then(|p| p.as_array())
-            .map(|p| p.len())
-            .unwrap_or(0);
-        for primitive in 0..nprims {
-            let data = doc.primitive(mesh, primitive)?;
-            if data.triangles.is_empty() {
-                continue; // points / lines: not baked
-            }
-            let skin = match skin_index {
-                Some(s) if !data.skin_sets.is_empty() => {
-                    if skins[s].is_none() {
-                        skins[s] = Some(skin::Skin::read(doc, s)?);
-                    }
-                    let sk = skins[s].clone().unwrap();
-                    sk.check_primitive(&data, mesh, primitive)?;
-                    Some(sk)
-                }
-                _ => None,
-            };
-            let ntargets = data.targets.len();
-            let mut default_weights = vec![0.0; ntargets];
-            let mw = mdef.get("weights").and_then(|w| w.as_array());
-            let nw = h.node_weights[node].as_ref();
-            let src: Option<Vec<f64>> = match (nw, mw) {
-                (Some(w), _) => Some(w.clone()),
-                (None, Some(w)) => Some(w.iter().filter_map(|x| x.as_f64()).collect()),
-                _ => None,
-            };
-            if let Some(w) = src {
-                for (k, d) in default_weights.iter_mut().enumerate() {
-                    *d = w.get(k).copied().unwrap_or(0.0);
-                }
-            }
-            if skin.is_none() && ntargets == 0 && !opts.include_rigid {
-                continue; // can only move rigidly
-            }
-            candidates.push(Candidate {
-                node,
-                mesh,
-                primitive,
-                data,
-                skin,
-                default_weights,
-            });
-        }
-    }
-
+    let candidates = read_candidates(doc, &h, opts)?;
+    let always: HashSet<Instance> = always.iter().copied().collect();
     let mut clips = Vec::with_capacity(anims.len());
+    let mut total_vertex_frames = 0usize;
     for (ai, anim) in anims.iter().enumerate() {
         let (fps, times) = frame_times_with(anim, opts.fps, opts.resample_sparse_keys);
         if times.len() >= MAX_FRAMES {
@@ -347,171 +308,35 @@ fn bake_impl(
                 times.len()
             ));
         }
-        // Which candidates does this clip deform?
-        let mut chosen = Vec::new();
-        for (ci, c) in candidates.iter().enumerate() {
-            let morphs = !c.data.targets.is_empty()
-                && anim
-                    .channels
-                    .iter()
-                    .any(|ch| ch.node == c.node && ch.path == Path::Weights);
-            if let Some(w) = anim
-                .channels
-                .iter()
-                .find(|ch| ch.node == c.node && ch.path == Path::Weights)
-            {
-                if w.sampler.components != c.data.targets.len() && !c.data.targets.is_empty() {
-                    return err(format!(
-                        "animation {ai}: weights channel on node {} has {} weights, mesh {} primitive {} has {} morph targets",
-                        c.node,
-                        w.sampler.components,
-                        c.mesh,
-                        c.primitive,
-                        c.data.targets.len()
-                    ));
-                }
-            }
-            let skins_move = c.skin.as_ref().is_some_and(|s| {
-                anim.channels.iter().any(|ch| {
-                    ch.path != Path::Weights
-                        && s.joints.iter().any(|&j| h.is_ancestor_or_self(ch.node, j))
-                })
-            });
-            let moves = opts.include_rigid
-                && anim
-                    .channels
-                    .iter()
-                    .any(|ch| ch.path != Path::Weights && h.is_ancestor_or_self(ch.node, c.node));
-            let forced = always.contains(&(c.node, c.mesh, c.primitive))
-                && anim.channels.iter().any(|ch| {
-                    (ch.path == Path::Weights && ch.node == c.node)
-                        || (ch.path != Path::Weights
-                            && (h.is_ancestor_or_self(ch.node, c.node)
-                                || c.skin.as_ref().is_some_and(|s| {
-                                    s.joints.iter().any(|&j| h.is_ancestor_or_self(ch.node, j))
-                                })))
-                });
-            if morphs || skins_move || moves || rest || forced {
-                chosen.push((ci, morphs || forced));
-            }
-        }
-        let mut streams: Vec<BakedStream> = chosen
+        let chosen = choose(ai, anim, &candidates, &h, opts, rest, &always)?;
+        let vertices: usize = chosen
             .iter()
-            .map(|&(ci, _)| {
-                let c = &candidates[ci];
-                BakedStream {
-                    node: c.node,
-                    mesh: c.mesh,
-                    primitive: c.primitive,
-                    space: StreamSpace::Node,
-                    frames: Vec::with_capacity(times.len()),
-                    node_world: Vec::with_capacity(times.len()),
-                    triangles: c.data.triangles.clone(),
-                    normals: Vec::new(),
-                }
-            })
-            .collect();
-        let mut joint_mats: Vec<Vec<Matrix4<f64>>> = vec![Vec::new(); chosen.len()];
-        let mut first_mats: Vec<Vec<Matrix4<f64>>> = vec![Vec::new(); chosen.len()];
-        let mut rigid: Vec<bool> = chosen.iter().map(|&(_, morphs)| !morphs).collect();
-        for &t in &times {
-            let pose = Pose::at(&h, anim, t);
-            let world = h.world(&pose);
-            for (si, &(ci, morphs)) in chosen.iter().enumerate() {
-                let c = &candidates[ci];
-                let weights = pose.weights[c.node]
-                    .as_deref()
-                    .unwrap_or(&c.default_weights);
-                let local = morph::apply(&c.data, weights);
-                let local_normals = morph::apply_normals(&c.data, weights);
-                let s = &mut streams[si];
-                let positions = match &c.skin {
-                    Some(sk) => {
-                        joint_mats[si] = sk.joint_matrices(&world);
-                        if first_mats[si].is_empty() {
-                            first_mats[si] = joint_mats[si].clone();
-                        } else if rigid[si] && !morphs {
-                            rigid[si] = skin::moves_rigidly(
-                                &first_mats[si],
-                                &joint_mats[si],
-                                &sk.used_joints(&c.data),
-                            );
-                        }
-                        let skinned = skin::apply(&c.data, &local, &joint_mats[si]);
-                        let skinned_normals =
-                            skin::apply_normals(&c.data, &local_normals, &joint_mats[si]);
-                        // into the node's space (see the module docs); World if singular
-                        match world[c.node].try_inverse() {
-                            Some(inv) if s.space == StreamSpace::Node => {
-                                s.node_world.push(to16(&world[c.node]));
-                                // three.js: object normal = inverse(node world) · skinned
-                                // normal, shaded with the node's normal matrix
-                                let lin = inv.fixed_view::<3, 3>(0, 0).into_owned();
-                                if !skinned_normals.is_empty() {
-                                    s.normals.push(
-                                        skinned_normals
-                                            .iter()
-                                            .map(|n| {
-                                                unit(lin * nalgebra::Vector3::new(n[0], n[1], n[2]))
-                                            })
-                                            .collect(),
-                                    );
-                                }
-                                skinned
-                                    .iter()
-                                    .map(|p| {
-                                        let v = inv * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
-                                        [v.x, v.y, v.z]
-                                    })
-                                    .collect()
-                            }
-                            _ => {
-                                if s.space == StreamSpace::Node {
-                                    s.make_world();
-                                }
-                                s.node_world.push(identity16());
-                                if !skinned_normals.is_empty() {
-                                    s.normals.push(
-                                        skinned_normals
-                                            .iter()
-                                            .map(|n| unit(nalgebra::Vector3::new(n[0], n[1], n[2])))
-                                            .collect(),
-                                    );
-                                }
-                                skinned
-                            }
-                        }
-                    }
-                    None => {
-                        rigid[si] = false;
-                        s.node_world.push(to16(&world[c.node]));
-                        if !local_normals.is_empty() {
-                            s.normals.push(
-                                local_normals
-                                    .iter()
-                                    .map(|n| unit(nalgebra::Vector3::new(n[0], n[1], n[2])))
-                                    .collect(),
-                            );
-                        }
-                        local
-                    }
-                };
-                s.frames.push(
-                    positions
-                        .iter()
-                        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
-                        .collect(),
-                );
-            }
+            .map(|&(ci, _)| candidates[ci].data.positions.len())
+            .sum();
+        let vertex_frames = vertices.saturating_mul(times.len());
+        total_vertex_frames = total_vertex_frames.saturating_add(vertex_frames);
+        let clip_limit = opts.max_vertex_frames.min(MAX_CLIP_VERTEX_FRAMES);
+        if vertex_frames > clip_limit || total_vertex_frames > MAX_TOTAL_VERTEX_FRAMES {
+            return err(format!(
+                "animation {ai}: {} frames of {vertices} vertices ({total_vertex_frames} \
+                 vertex-frames with the clips before it) exceed the limit of {clip_limit} per \
+                 clip and {MAX_TOTAL_VERTEX_FRAMES} in all",
+                times.len(),
+            ));
         }
-        // A skinned primitive whose joints all moved as one rigid body is not deformed
-        // (a single-frame clip cannot show deformation either way: keep it).
-        let streams = streams
-            .drain(..)
-            .zip(rigid)
-            .filter(|(_, r)| !*r || times.len() == 1 || opts.include_rigid || rest)
-            .map(|(s, _)| s)
-            .collect();
+        if !chosen.is_empty() && doc.count("nodes").saturating_mul(times.len()) > MAX_NODE_FRAMES {
+            return err(format!(
+                "animation {ai}: {} frames of {} nodes exceed the limit of {MAX_NODE_FRAMES} node-frames",
+                times.len(),
+                doc.count("nodes")
+            ));
+        }
+        let streams = bake_clip(&h, anim, &candidates, &chosen, &times, opts, rest)
+            .map_err(|(frame, node)| {
+                BakeError(format!(
+                    "animation {ai} frame {frame}: node {node}'s baked positions are not finite or                      exceed {MAX_COORDINATE:e} in magnitude (check its weights, transforms and                      inverse bind matrices)"
+                ))
+            })?;
         clips.push(BakedClip {
             name: if anim.name.is_empty() {
                 format!("animation_{ai}")
@@ -525,6 +350,295 @@ fn bake_impl(
         });
     }
     Ok(clips)
+}
+
+/// Every mesh primitive instance some clip could deform (skinned, morphed, or any with
+/// `include_rigid`), each primitive and skin read once however many nodes instance it.
+fn read_candidates(
+    doc: &Document,
+    h: &Hierarchy,
+    opts: &BakeOptions,
+) -> Result<Vec<Candidate>, BakeError> {
+    let mut candidates = Vec::new();
+    let mut skins: Vec<Option<Rc<skin::Skin>>> = vec![None; doc.count("skins")];
+    let mut prims: HashMap<(usize, usize), Rc<read::PrimitiveData>> = HashMap::new();
+    for node in 0..doc.count("nodes") {
+        let ndef = doc.get("nodes", node).unwrap();
+        let what = || format!("node {node}");
+        if !ndef.is_object() {
+            return err(format!("node {node} is not an object"));
+        }
+        let Some(mesh) = read::get_ref(&doc.json, ndef, "mesh", "meshes", &what)? else {
+            continue;
+        };
+        let skin_index = read::get_ref(&doc.json, ndef, "skin", "skins", &what)?;
+        let mdef = doc.get("meshes", mesh).unwrap();
+        let nprims = mdef
+            .get("primitives")
+            .and_then(|p| p.as_array())
+            .map(|p| p.len())
+            .unwrap_or(0);
+        for primitive in 0..nprims {
+            let data = match prims.get(&(mesh, primitive)) {
+                Some(d) => d.clone(),
+                None => {
+                    let d = Rc::new(doc.primitive(mesh, primitive)?);
+                    prims.insert((mesh, primitive), d.clone());
+                    d
+                }
+            };
+            if data.triangles.is_empty() {
+                continue; // points / lines: not baked
+            }
+            let skin = match skin_index {
+                Some(s) if !data.skin_sets.is_empty() => {
+                    if skins[s].is_none() {
+                        skins[s] = Some(Rc::new(skin::Skin::read(doc, s)?));
+                    }
+                    let sk = skins[s].clone().unwrap();
+                    sk.check_primitive(&data, mesh, primitive)?;
+                    Some(sk)
+                }
+                _ => None,
+            };
+            let ntargets = data.targets.len();
+            if skin.is_none() && ntargets == 0 && !opts.include_rigid {
+                continue; // can only move rigidly
+            }
+            if candidates.len() == MAX_INSTANCES {
+                return err(format!(
+                    "node {node}: more than {MAX_INSTANCES} deformable primitive instances (the limit)"
+                ));
+            }
+            let default_weights = default_weights(h, node, mdef, ntargets);
+            candidates.push(Candidate {
+                node,
+                mesh,
+                primitive,
+                data,
+                skin,
+                default_weights,
+            });
+        }
+    }
+    Ok(candidates)
+}
+
+/// The morph weights of `node`'s mesh when no clip drives them: the node's, else the mesh's,
+/// else zero; padded or cut to the primitive's target count.
+fn default_weights(
+    h: &Hierarchy,
+    node: usize,
+    mdef: &serde_json::Value,
+    ntargets: usize,
+) -> Vec<f64> {
+    let mut default_weights = vec![0.0; ntargets];
+    let mw = mdef.get("weights").and_then(|w| w.as_array());
+    let nw = h.node_weights[node].as_ref();
+    let src: Option<Vec<f64>> = match (nw, mw) {
+        (Some(w), _) => Some(w.clone()),
+        (None, Some(w)) => Some(w.iter().filter_map(|x| x.as_f64()).collect()),
+        _ => None,
+    };
+    if let Some(w) = src {
+        for (k, d) in default_weights.iter_mut().enumerate() {
+            *d = w.get(k).copied().unwrap_or(0.0);
+        }
+    }
+    default_weights
+}
+
+/// The candidates clip `anim` deforms, with whether each is morphed (or forced by `always`),
+/// i.e. cannot be dropped later for moving rigidly.
+fn choose(
+    ai: usize,
+    anim: &read::Animation,
+    candidates: &[Candidate],
+    h: &Hierarchy,
+    opts: &BakeOptions,
+    rest: bool,
+    always: &HashSet<Instance>,
+) -> Result<Vec<(usize, bool)>, BakeError> {
+    let n = h.parent.len();
+    // first weights channel of each node, and the nodes under a TRS channel
+    let mut weights_channel: Vec<Option<usize>> = vec![None; n];
+    for (k, ch) in anim.channels.iter().enumerate().rev() {
+        if ch.path == Path::Weights && ch.node < n {
+            weights_channel[ch.node] = Some(k);
+        }
+    }
+    let moved = h.moved_subtrees(
+        anim.channels
+            .iter()
+            .filter(|ch| ch.path != Path::Weights)
+            .map(|ch| ch.node),
+    );
+    let mut chosen = Vec::new();
+    for (ci, c) in candidates.iter().enumerate() {
+        let weights = weights_channel[c.node].map(|k| &anim.channels[k]);
+        let morphs = !c.data.targets.is_empty() && weights.is_some();
+        if let Some(w) = weights {
+            if w.sampler.components != c.data.targets.len() && !c.data.targets.is_empty() {
+                return err(format!(
+                    "animation {ai}: weights channel on node {} has {} weights, mesh {} primitive {} has {} morph targets",
+                    c.node,
+                    w.sampler.components,
+                    c.mesh,
+                    c.primitive,
+                    c.data.targets.len()
+                ));
+            }
+        }
+        let joints_move = c
+            .skin
+            .as_ref()
+            .is_some_and(|s| s.joints.iter().any(|&j| moved[j]));
+        let moves = opts.include_rigid && moved[c.node];
+        let forced = always.contains(&(c.node, c.mesh, c.primitive))
+            && (weights.is_some() || moved[c.node] || joints_move);
+        if morphs || joints_move || moves || rest || forced {
+            chosen.push((ci, morphs || forced));
+        }
+    }
+    Ok(chosen)
+}
+
+/// The frames of the `chosen` candidates at `times`; skinned ones whose joints all moved as one
+/// rigid body are dropped (a single-frame clip cannot show deformation either way: kept).
+fn bake_clip(
+    h: &Hierarchy,
+    anim: &read::Animation,
+    candidates: &[Candidate],
+    chosen: &[(usize, bool)],
+    times: &[f64],
+    opts: &BakeOptions,
+    rest: bool,
+) -> Result<Vec<BakedStream>, (usize, usize)> {
+    let mut streams: Vec<BakedStream> = chosen
+        .iter()
+        .map(|&(ci, _)| {
+            let c = &candidates[ci];
+            BakedStream {
+                node: c.node,
+                mesh: c.mesh,
+                primitive: c.primitive,
+                space: StreamSpace::Node,
+                frames: Vec::with_capacity(times.len()),
+                node_world: Vec::with_capacity(times.len()),
+                triangles: c.data.triangles.clone(),
+                normals: Vec::new(),
+            }
+        })
+        .collect();
+    let mut first_mats: Vec<Vec<Matrix4<f64>>> = vec![Vec::new(); chosen.len()];
+    let mut rigid: Vec<bool> = chosen.iter().map(|&(_, morphs)| !morphs).collect();
+    for (f, &t) in times.iter().enumerate() {
+        let pose = Pose::at(h, anim, t);
+        let world = h.world(&pose);
+        for (si, &(ci, morphs)) in chosen.iter().enumerate() {
+            let c = &candidates[ci];
+            let weights = pose.weights[c.node]
+                .as_deref()
+                .unwrap_or(&c.default_weights);
+            let local = morph::apply(&c.data, weights);
+            let local_normals = morph::apply_normals(&c.data, weights);
+            let s = &mut streams[si];
+            let positions = match &c.skin {
+                Some(sk) => {
+                    let joint_mats = sk.joint_matrices(&world);
+                    if first_mats[si].is_empty() {
+                        first_mats[si] = joint_mats.clone();
+                    } else if rigid[si] && !morphs {
+                        rigid[si] = skin::moves_rigidly(
+                            &first_mats[si],
+                            &joint_mats,
+                            &sk.used_joints(&c.data),
+                        );
+                    }
+                    let skinned = skin::apply(&c.data, &local, &joint_mats);
+                    let skinned_normals = skin::apply_normals(&c.data, &local_normals, &joint_mats);
+                    push_skinned(s, &world[c.node], skinned, skinned_normals)
+                }
+                None => {
+                    rigid[si] = false;
+                    s.node_world.push(to16(&world[c.node]));
+                    if !local_normals.is_empty() {
+                        s.normals
+                            .push(local_normals.iter().map(|n| unit(vec3(n))).collect());
+                    }
+                    local
+                }
+            };
+            if positions
+                .iter()
+                .flatten()
+                .any(|x| !(x.abs() <= MAX_COORDINATE))
+            {
+                return Err((f, c.node));
+            }
+            s.frames.push(
+                positions
+                    .iter()
+                    .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+                    .collect(),
+            );
+        }
+    }
+    Ok(streams
+        .drain(..)
+        .zip(rigid)
+        .filter(|(_, r)| !*r || times.len() == 1 || opts.include_rigid || rest)
+        .map(|(s, _)| s)
+        .collect())
+}
+
+fn vec3(n: &[f64; 3]) -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(n[0], n[1], n[2])
+}
+
+/// Take one skinned frame (world space, as the spec defines skinning) into the node's space
+/// (see the module docs), or keep the stream in world space once the node's matrix is
+/// singular; records the frame's node matrix and normals. Returns the positions to store.
+fn push_skinned(
+    s: &mut BakedStream,
+    node_world: &Matrix4<f64>,
+    skinned: Vec<[f64; 3]>,
+    skinned_normals: Vec<[f64; 3]>,
+) -> Vec<[f64; 3]> {
+    match node_world.try_inverse() {
+        Some(inv) if s.space == StreamSpace::Node => {
+            s.node_world.push(to16(node_world));
+            // three.js: object normal = inverse(node world) · skinned normal, shaded with the
+            // node's normal matrix
+            let lin = inv.fixed_view::<3, 3>(0, 0).into_owned();
+            if !skinned_normals.is_empty() {
+                s.normals.push(
+                    skinned_normals
+                        .iter()
+                        .map(|n| unit(lin * vec3(n)))
+                        .collect(),
+                );
+            }
+            skinned
+                .iter()
+                .map(|p| {
+                    let v = inv * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
+                    [v.x, v.y, v.z]
+                })
+                .collect()
+        }
+        _ => {
+            if s.space == StreamSpace::Node {
+                s.make_world();
+            }
+            s.node_world.push(identity16());
+            if !skinned_normals.is_empty() {
+                s.normals
+                    .push(skinned_normals.iter().map(|n| unit(vec3(n))).collect());
+            }
+            skinned
+        }
+    }
 }
 
 /// The normal matrix of `m`: the inverse transpose of its linear part (identity if singular).

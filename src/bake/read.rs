@@ -9,6 +9,7 @@
 //! Every index, offset and count is checked; a broken file gives a [`BakeError`] naming the
 //! object ("accessor 7: ..."), never a panic.
 
+use sac_decoder::gltf::AssetFolder;
 use serde_json::Value;
 use std::fmt;
 
@@ -264,30 +265,10 @@ fn element_layout(cols: usize, rows: usize, csize: usize) -> (Vec<usize>, usize)
     (offs, cols * col_stride)
 }
 
-fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' && i + 2 < b.len() {
-            let hex = |c: u8| (c as char).to_digit(16);
-            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
-                out.push((h * 16 + l) as u8);
-                i += 3;
-                continue;
-            }
-        }
-        out.push(b[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
 impl Document {
     /// Read a `.glb` or `.gltf` file; external buffers are looked up beside it.
     pub fn open(path: &std::path::Path) -> Result<Document, BakeError> {
-        let bytes =
-            std::fs::read(path).map_err(|e| BakeError(format!("{}: {e}", path.display())))?;
+        let bytes = crate::gltf::read_asset_file(path).map_err(BakeError)?;
         Document::from_bytes(&bytes, path.parent())
             .map_err(|e| BakeError(format!("{}: {e}", path.display())))
     }
@@ -309,21 +290,12 @@ impl Document {
             (json, None)
         };
         check_extensions(&json)?;
-        let buffers = sac_decoder::gltf::resolve_buffers(&json, bin, |uri| {
-            let Some(dir) = base_dir else {
-                return Err(sac_decoder::DecodeError::BadValue {
-                    what: "buffer uri",
-                    detail: format!("external file {uri:?} but no folder to read it from"),
-                });
-            };
-            let p = dir.join(percent_decode(uri));
-            std::fs::read(&p).map_err(|e| sac_decoder::DecodeError::BadValue {
-                what: "buffer uri",
-                detail: format!("{}: {e}", p.display()),
-            })
-        })
-        .map_err(|e| BakeError(format!("buffers: {e}")))?;
-        let buffers = buffers.into_iter().map(|b| b.as_slice().to_vec()).collect();
+        let folder = base_dir.map(AssetFolder::new).transpose()?;
+        let buffers = sac_decoder::gltf::resolve_buffers_in(&json, bin, folder.as_ref())
+            .map_err(|e| BakeError(format!("buffers: {e}")))?;
+        let buffers: Vec<Vec<u8>> = buffers.into_iter().map(|b| b.as_slice().to_vec()).collect();
+        let bytes = buffers.iter().map(|b| b.len() as u64).sum();
+        crate::gltf::validate::check(&json, bytes).map_err(|e| BakeError(e.0))?;
         Ok(Document { json, buffers })
     }
 

@@ -316,21 +316,11 @@ impl SacFile {
             })?;
             (v, None)
         };
-        let buffers = dgltf::resolve_buffers(&json, bin, |uri| {
-            let bad = |d: String| sac_decoder::DecodeError::BadValue {
-                what: "buffer uri",
-                detail: d,
-            };
-            let dir = dir.ok_or_else(|| bad(format!("external buffer {uri:?} not allowed")))?;
-            if uri.contains("://") || uri.starts_with('/') {
-                return Err(bad(format!("{uri:?} is not a relative path")));
-            }
-            let decoded = percent_decode(uri);
-            std::fs::read(dir.join(&decoded)).map_err(|e| bad(format!("{decoded}: {e}")))
-        })?
-        .into_iter()
-        .map(|b| b.as_slice().to_vec())
-        .collect();
+        let folder = dir.map(dgltf::AssetFolder::new).transpose()?;
+        let buffers = dgltf::resolve_buffers_in(&json, bin, folder.as_ref())?
+            .into_iter()
+            .map(|b| b.as_slice().to_vec())
+            .collect();
         let streams = dgltf::stream_descriptors(&json)?;
         Ok(SacFile {
             json,
@@ -372,31 +362,9 @@ impl SacFile {
     }
 }
 
-pub(crate) fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    let hex = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
-    while i < b.len() {
-        if b[i] == b'%' && i + 2 < b.len() {
-            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
-                out.push(h << 4 | l);
-                i += 3;
-                continue;
-            }
-        }
-        out.push(b[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
 /// Read a SAC container (GLB or .gltf) from disk.
 pub fn read_sac(path: &Path) -> Result<SacFile, ContainerError> {
-    let bytes = std::fs::read(path).map_err(|source| ContainerError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::gltf::read_asset_file(path).map_err(ContainerError::InvalidInput)?;
     SacFile::from_bytes(&bytes, Some(path.parent().unwrap_or(Path::new("."))))
 }
 
@@ -455,12 +423,5 @@ mod tests {
             assert_eq!(off % 4, 0);
         }
         assert_eq!(f.base_mesh(0, 0).unwrap(), (p, t));
-    }
-
-    #[test]
-    fn percent() {
-        assert_eq!(percent_decode("a%20b.bin"), "a b.bin");
-        assert_eq!(percent_decode("a%2"), "a%2");
-        assert_eq!(percent_decode("%zz"), "%zz");
     }
 }

@@ -1,0 +1,41 @@
+//! The converter's glTF layer. Reading a document's bytes (GLB framing, buffers under the one
+//! URI policy, accessors) is the decoder crate's [`sac_decoder::gltf`], shared with `verify`,
+//! `decode` and the engine API; here are the checks that make a whole document safe to bake and
+//! copy ([`validate`]).
+
+pub mod validate;
+
+pub use validate::InvalidDocument;
+
+use std::io::Read;
+use std::path::Path;
+
+/// Largest glTF / GLB file read (1 GiB); external buffers have their own caps
+/// ([`sac_decoder::gltf::MAX_TOTAL_BUFFER_BYTES`]).
+pub const MAX_ASSET_FILE_BYTES: u64 = 1 << 30;
+
+/// Read the asset file `path` named on the command line or by the API: a regular file (not a
+/// FIFO, device or folder, which could block or never end) of at most
+/// [`MAX_ASSET_FILE_BYTES`]. The message names the path.
+pub fn read_asset_file(path: &Path) -> Result<Vec<u8>, String> {
+    let shown = path.display();
+    let meta = std::fs::metadata(path).map_err(|e| format!("{shown}: {e}"))?;
+    if !meta.is_file() {
+        return Err(format!("{shown}: not a regular file"));
+    }
+    if meta.len() > MAX_ASSET_FILE_BYTES {
+        return Err(format!(
+            "{shown}: {} bytes, more than the limit of {MAX_ASSET_FILE_BYTES}",
+            meta.len()
+        ));
+    }
+    let file = std::fs::File::open(path).map_err(|e| format!("{shown}: {e}"))?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_ASSET_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("{shown}: {e}"))?;
+    if bytes.len() as u64 > MAX_ASSET_FILE_BYTES {
+        return Err(format!("{shown}: more than {MAX_ASSET_FILE_BYTES} bytes"));
+    }
+    Ok(bytes)
+}
