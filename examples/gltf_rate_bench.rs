@@ -16,8 +16,8 @@ mod requests;
 use requests::parse_requests;
 use std::path::PathBuf;
 
-use gltf_sac::bake::convert::{self, ConvertOptions, RateOptions};
 use gltf_sac::bake::Document;
+use gltf_sac::convert::{self, ConvertOptions, RateOptions};
 use gltf_sac::encode::rate::{Outcome, Request};
 use gltf_sac::verify;
 

@@ -14,8 +14,8 @@
 //!
 //!   cargo run --release --example normal_error -- in.glb out.glb [in2.glb out2.glb ...]
 
-use gltf_sac::bake::convert::conversion_bake_options;
 use gltf_sac::bake::{bake_instances, Document};
+use gltf_sac::convert::conversion_bake_options;
 use gltf_sac::verify::decode_file;
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use sac_decoder::gltf::NormalSource;

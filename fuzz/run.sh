@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# Bounded cargo-fuzz run of every target (issue #4): installs cargo-fuzz if missing, builds
+# Bounded cargo-fuzz run of every target: installs cargo-fuzz if missing, builds
 # the targets, fuzzes each for FUZZ_SECONDS (default 60) from the committed seed corpus, and
 # fails on any crash, timeout or out-of-memory (libFuzzer exits non-zero and leaves the input
 # in fuzz/artifacts/<target>/). New corpus entries go to target/fuzz-corpus/, not the repo.
 #
-#   fuzz/run.sh                     # what .ci/run does: both targets at once, 60 s each
+#   fuzz/run.sh                     # what .ci/run does: every target at once, 60 s each
 #   FUZZ_SECONDS=600 fuzz/run.sh stream
 #
 # cargo-fuzz needs nightly-only flags; RUSTC_BOOTSTRAP=1 lets the machine's stable toolchain
@@ -18,7 +18,7 @@ cd "$(dirname "$0")"
 export RUSTC_BOOTSTRAP=1
 SECONDS_PER_TARGET="${FUZZ_SECONDS:-60}"
 TARGETS=("$@")
-[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(stream glb)
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(stream glb convert)
 FLAGS=(-s none --no-trace-compares)
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
@@ -33,6 +33,7 @@ for t in "${TARGETS[@]}"; do
   case "$t" in
     stream) max_len=4096 ;;
     glb) max_len=8192 ;;
+    convert) max_len=16384 ;;
     *) echo "unknown target $t"; exit 2 ;;
   esac
   work="target/fuzz-corpus/$t"

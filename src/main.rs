@@ -325,7 +325,7 @@ fn run_convert_gltf(
     input: &std::path::Path,
     output: &std::path::Path,
 ) -> Result<ExitCode, String> {
-    use gltf_sac::bake::convert::{self, ConvertOptions, Progress, RateOptions};
+    use gltf_sac::convert::{self, ConvertOptions, Progress, RateOptions};
     let fps = a.fps.unwrap_or(30.0) as f64;
     let doc = gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?;
     let request = a.request();

@@ -116,7 +116,7 @@ pub fn gltf_originals(
     file: &DecodedFile,
 ) -> Result<Vec<Vec<Vec<[f32; 3]>>>, String> {
     let doc = crate::bake::Document::open(source).map_err(|e| e.to_string())?;
-    let mut planned: Vec<(f64, bool, Vec<crate::bake::convert::PlannedStream>)> = Vec::new();
+    let mut planned: Vec<(f64, bool, Vec<crate::convert::PlannedStream>)> = Vec::new();
     let mut out = Vec::with_capacity(file.clips.len());
     for (i, clip) in file.clips.iter().enumerate() {
         let src = &clip.extras["source"];
@@ -136,7 +136,7 @@ pub fn gltf_originals(
         let k = match planned.iter().position(|p| p.0 == fps && p.1 == keep) {
             Some(k) => k,
             None => {
-                let streams = crate::bake::convert::source_frames(&doc, fps, keep)
+                let streams = crate::convert::source_frames(&doc, fps, keep)
                     .map_err(|e| format!("{}: {e}", source.display()))?;
                 planned.push((fps, keep, streams));
                 planned.len() - 1

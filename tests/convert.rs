@@ -5,8 +5,8 @@
 //! (`--max-sted`, `-q`, …) searches each stream's settings, records them, and reports unmet
 //! requests.
 
-use gltf_sac::bake::convert::{convert, ConvertOptions, Converted};
 use gltf_sac::bake::{bake_with, BakeOptions, Document};
+use gltf_sac::convert::{convert, ConvertOptions, Converted};
 
 use gltf_sac::container::{encode_glb, SacFile};
 use gltf_sac::verify;
@@ -124,11 +124,7 @@ fn frames_are_in_node_space_and_agree_with_the_bake() {
     // wave: node rotated 45° about y; frames are in the node's space
     let doc = sample("morph_wave.glb");
     let c = run(&doc, false);
-    let baked = bake_with(
-        &doc,
-        &gltf_sac::bake::convert::conversion_bake_options(30.0),
-    )
-    .unwrap();
+    let baked = bake_with(&doc, &gltf_sac::convert::conversion_bake_options(30.0)).unwrap();
     let s = &c.plan.streams[0];
     assert_eq!(s.frames.len(), baked[0].streams[0].frames.len() + 1);
     // tube: skinned; base = rest pose in the node's space (the node has no transform here)
@@ -950,7 +946,7 @@ fn keep_source_moves_a_transformed_skinned_node_with_world_frames() {
         "{:?}",
         c.notices
     );
-    let opts = gltf_sac::bake::convert::conversion_bake_options(30.0);
+    let opts = gltf_sac::convert::conversion_bake_options(30.0);
     let baked = bake_with(&doc, &opts).unwrap();
     let world = baked[0].streams[0].world_frames();
     let s = &c.plan.streams[0];
@@ -975,7 +971,7 @@ fn keep_source_moves_a_transformed_skinned_node_with_world_frames() {
 /// stream's bytes exactly.
 #[test]
 fn rate_control_lands_each_stream_in_its_band() {
-    use gltf_sac::bake::convert::{rate_options_from_extras, stream_sequence, RateOptions};
+    use gltf_sac::convert::{rate_options_from_extras, stream_sequence, RateOptions};
     use gltf_sac::encode::rate::{Outcome, Request};
     for (name, sted) in [("skinned_tube.glb", 0.005), ("morph_wave.glb", 0.005)] {
         let doc = sample(name);

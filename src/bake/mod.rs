@@ -36,15 +36,14 @@
 //! The clip's key times (union over its channels) when they are uniformly spaced; otherwise
 //! `fps` (default 30) frames per second from the first to the last key, the last frame clamped
 //! to the last key so the whole duration is covered. With `resample_sparse_keys` (on for
-//! conversion, [`convert::conversion_bake_options`]) uniform keys sparser than `fps` are
+//! conversion, [`crate::convert::conversion_bake_options`]) uniform keys sparser than `fps` are
 //! resampled at `fps` too.
 //!
 //! # Conversion
-//! [`weld`] merges the glTF vertices the source moves as one point; [`convert`] bakes, welds,
-//! encodes and writes a glTF asset with everything not baked passed through.
+//! [`weld`] merges the glTF vertices the source moves as one point; [`crate::convert`] bakes,
+//! welds, encodes and writes a glTF asset with everything not baked passed through.
 
 pub mod animation;
-pub mod convert;
 pub mod morph;
 pub mod read;
 pub mod repair;

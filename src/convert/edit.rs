@@ -1,0 +1,275 @@
+//! Edits of a glTF document's JSON: every place an accessor or bufferView index lives, removing
+//! entries with renumbering, and appending views and accessors.
+
+use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
+use serde_json::{json, Value};
+use std::collections::BTreeSet;
+
+/// Calls `f` on every JSON value of a document that holds an index of one kind.
+pub(super) type RefVisitor = fn(&mut Value, &mut dyn FnMut(&mut Value));
+
+/// Extensions known not to name accessors or bufferViews (or, EXT_mesh_gpu_instancing, whose
+/// references are renumbered here): with only these, unused accessors / bufferViews are pruned.
+pub(super) fn prune_safe(ext: &str) -> bool {
+    ext.starts_with("KHR_materials_")
+        || matches!(
+            ext,
+            "KHR_texture_transform"
+                | "KHR_lights_punctual"
+                | "KHR_mesh_quantization"
+                | "KHR_texture_basisu"
+                | "EXT_texture_webp"
+                | "EXT_texture_avif"
+                | "KHR_xmp_json_ld"
+                | "KHR_animation_pointer"
+                | "KHR_node_visibility"
+                | "EXT_mesh_gpu_instancing"
+                | "EXT_spectral_animation"
+        )
+}
+
+/// Call `f` on every JSON value that holds an accessor index.
+pub(super) fn accessor_refs(json: &mut Value, f: &mut dyn FnMut(&mut Value)) {
+    if let Some(meshes) = json.get_mut("meshes").and_then(Value::as_array_mut) {
+        for m in meshes {
+            for p in m
+                .get_mut("primitives")
+                .and_then(Value::as_array_mut)
+                .into_iter()
+                .flatten()
+            {
+                if let Some(a) = p.get_mut("attributes").and_then(Value::as_object_mut) {
+                    a.values_mut().for_each(&mut *f);
+                }
+                if let Some(i) = p.get_mut("indices") {
+                    f(i);
+                }
+                for t in p
+                    .get_mut("targets")
+                    .and_then(Value::as_array_mut)
+                    .into_iter()
+                    .flatten()
+                {
+                    if let Some(t) = t.as_object_mut() {
+                        t.values_mut().for_each(&mut *f);
+                    }
+                }
+            }
+        }
+    }
+    for s in json
+        .get_mut("skins")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        if let Some(i) = s.get_mut("inverseBindMatrices") {
+            f(i);
+        }
+    }
+    for a in json
+        .get_mut("animations")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        for s in a
+            .get_mut("samplers")
+            .and_then(Value::as_array_mut)
+            .into_iter()
+            .flatten()
+        {
+            for k in ["input", "output"] {
+                if let Some(i) = s.get_mut(k) {
+                    f(i);
+                }
+            }
+        }
+    }
+    for n in json
+        .get_mut("nodes")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        if let Some(a) = n
+            .pointer_mut("/extensions/EXT_mesh_gpu_instancing/attributes")
+            .and_then(Value::as_object_mut)
+        {
+            a.values_mut().for_each(&mut *f);
+        }
+    }
+}
+
+/// Call `f` on every JSON value that holds a bufferView index.
+pub(super) fn view_refs(json: &mut Value, f: &mut dyn FnMut(&mut Value)) {
+    for a in json
+        .get_mut("accessors")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        if let Some(v) = a.get_mut("bufferView") {
+            f(v);
+        }
+        for k in ["/sparse/indices/bufferView", "/sparse/values/bufferView"] {
+            if let Some(v) = a.pointer_mut(k) {
+                f(v);
+            }
+        }
+    }
+    for i in json
+        .get_mut("images")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        if let Some(v) = i.get_mut("bufferView") {
+            f(v);
+        }
+    }
+}
+
+pub(super) fn collect(json: &mut Value, refs: RefVisitor) -> BTreeSet<u64> {
+    let mut set = BTreeSet::new();
+    refs(json, &mut |v| {
+        if let Some(i) = v.as_u64() {
+            set.insert(i);
+        }
+    });
+    set
+}
+
+/// Remove entries `remove` of the top-level array `key` and renumber the references.
+pub(super) fn remove_entries(
+    json: &mut Value,
+    key: &str,
+    remove: &BTreeSet<u64>,
+    refs: RefVisitor,
+) {
+    if remove.is_empty() {
+        return;
+    }
+    let Some(arr) = json.get_mut(key).and_then(Value::as_array_mut) else {
+        return;
+    };
+    let n = arr.len();
+    let mut new_index = vec![u64::MAX; n];
+    let mut next = 0u64;
+    for (i, ni) in new_index.iter_mut().enumerate() {
+        if !remove.contains(&(i as u64)) {
+            *ni = next;
+            next += 1;
+        }
+    }
+    let old = std::mem::take(arr);
+    *arr = old
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| !remove.contains(&(*i as u64)))
+        .map(|(_, v)| v)
+        .collect();
+    refs(json, &mut |v| {
+        if let Some(i) = v.as_u64() {
+            if let Some(&ni) = new_index.get(i as usize) {
+                if ni != u64::MAX {
+                    *v = json!(ni);
+                }
+            }
+        }
+    });
+}
+
+pub(super) fn mime_of(uri: &str, bytes: &[u8]) -> Option<&'static str> {
+    let lower = uri.to_ascii_lowercase();
+    if bytes.starts_with(b"\x89PNG") || lower.ends_with(".png") {
+        Some("image/png")
+    } else if bytes.starts_with(&[0xff, 0xd8])
+        || lower.ends_with(".jpg")
+        || lower.ends_with(".jpeg")
+    {
+        Some("image/jpeg")
+    } else if bytes.get(8..12) == Some(b"WEBP") || lower.ends_with(".webp") {
+        Some("image/webp")
+    } else if bytes.starts_with(b"\xabKTX 20") || lower.ends_with(".ktx2") {
+        Some("image/ktx2")
+    } else {
+        None
+    }
+}
+
+pub(super) fn push_view(
+    bin: &mut Vec<u8>,
+    views: &mut Vec<Value>,
+    bytes: &[u8],
+    align_mod: usize,
+) -> usize {
+    while bin.len() % 4 != align_mod % 4 {
+        bin.push(0);
+    }
+    let off = bin.len();
+    bin.extend_from_slice(bytes);
+    views.push(json!({"buffer": 0, "byteOffset": off, "byteLength": bytes.len()}));
+    views.len() - 1
+}
+
+pub(super) fn f64s(v: &[f32]) -> Value {
+    Value::Array(v.iter().map(|&x| json!(x as f64)).collect())
+}
+
+pub(super) fn push_accessor(json: &mut Value, acc: Value) -> usize {
+    let arr = json["accessors"].as_array_mut().expect("accessors array");
+    arr.push(acc);
+    arr.len() - 1
+}
+
+pub(super) fn push_vec3(
+    json: &mut Value,
+    bin: &mut Vec<u8>,
+    data: &[[f32; 3]],
+    min_max: bool,
+) -> usize {
+    let (bytes, lo, hi) = vec3_bytes(data);
+    let views = json["bufferViews"]
+        .as_array_mut()
+        .expect("bufferViews array");
+    let v = push_view(bin, views, &bytes, 0);
+    views[v]["target"] = json!(ARRAY_BUFFER);
+    let mut acc =
+        json!({"bufferView": v, "componentType": 5126, "count": data.len(), "type": "VEC3"});
+    if min_max {
+        acc["min"] = f64s(&lo);
+        acc["max"] = f64s(&hi);
+    }
+    push_accessor(json, acc)
+}
+
+pub(super) fn push_map(json: &mut Value, bin: &mut Vec<u8>, map: &[u32], codec: usize) -> usize {
+    let small = codec <= 65536;
+    let mut bytes = Vec::with_capacity(map.len() * 4);
+    for &c in map {
+        if small {
+            bytes.extend_from_slice(&(c as u16).to_le_bytes());
+        } else {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let views = json["bufferViews"]
+        .as_array_mut()
+        .expect("bufferViews array");
+    let v = push_view(bin, views, &bytes, 0);
+    let ct = if small { UNSIGNED_SHORT } else { UNSIGNED_INT };
+    push_accessor(
+        json,
+        json!({"bufferView": v, "componentType": ct, "count": map.len(), "type": "SCALAR"}),
+    )
+}
+
+pub(super) fn strip_skin_and_targets(prim: &mut Value) {
+    if let Some(a) = prim.get_mut("attributes").and_then(Value::as_object_mut) {
+        a.retain(|k, _| !(k.starts_with("JOINTS_") || k.starts_with("WEIGHTS_")));
+    }
+    if let Some(p) = prim.as_object_mut() {
+        p.remove("targets");
+    }
+}

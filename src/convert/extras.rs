@@ -1,0 +1,87 @@
+//! The settings rate control chose, as a stream's `extras.rateControl`, and back.
+
+use crate::encode::rate::{self, Request};
+use crate::encode::{EncoderOptions, TrajectoryFit};
+use serde_json::{json, Value};
+
+/// A stream's `extras.rateControl`: the request, what the chosen setting achieved, and the
+/// settings it chose, which [`rate_options_from_extras`] turns back into the encoder options
+/// that reproduce the stream's bytes (with the conversion's other options).
+pub fn rate_extras(r: &rate::Summary) -> Value {
+    let t = r.trial();
+    let o = &r.options;
+    let key = match r.request {
+        Request::MaxSted(_) => "maxSted",
+        Request::MaxKg(_) => "maxKg",
+        Request::Bpvf(_) => "bpvf",
+    };
+    json!({
+        "request": { key: r.request.value() },
+        "outcome": match r.outcome {
+            rate::Outcome::Met => "met",
+            rate::Outcome::BetterThanRequested => "betterThanRequested",
+            rate::Outcome::Unreachable => "unreachable",
+            rate::Outcome::RateTooLow => "rateTooLow",
+            rate::Outcome::QualitySaturated => "qualitySaturated",
+        },
+        "achieved": {
+            "bpvf": t.bpvf,
+            "kg": t.distortion.kg,
+            "sted": t.distortion.sted,
+            "maxError": t.distortion.max_error,
+        },
+        "settings": {
+            "bases": o.bases,
+            "basesUsed": t.bases_used,
+            "rotationStep": o.rotation_step,
+            "stretchStep": o.stretch_step,
+            "refresh": o.refresh_interval,
+            "maxError": o.max_error,
+            "trajectoryComponents": o.trajectory_components,
+            "trajectoryStep": o.trajectory_step,
+            "trajectoryFit": match o.trajectory_fit {
+                TrajectoryFit::Displacement => "displacement",
+                TrajectoryFit::EdgeLength => "edgeLength",
+            },
+            "frequencySlope": o.frequency_slope as f64 / 4.0,
+            "sideCoarseness": o.side_coarseness,
+        },
+        "trials": r.trials.len(),
+    })
+}
+
+/// The encoder options recorded in a stream's `extras.rateControl.settings` on top of `base`
+/// (the conversion's options the search did not vary), or None without them.
+pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option<EncoderOptions> {
+    let s = extras.get("rateControl")?.get("settings")?;
+    Some(EncoderOptions {
+        bases: s.get("bases")?.as_u64()? as usize,
+        rotation_step: s.get("rotationStep")?.as_f64()? as f32,
+        stretch_step: s.get("stretchStep")?.as_f64()? as f32,
+        refresh_interval: s.get("refresh")?.as_u64()? as u32,
+        max_error: match s.get("maxError")? {
+            Value::Null => None,
+            v => Some(v.as_f64()?),
+        },
+        trajectory_components: s.get("trajectoryComponents")?.as_u64()? as usize,
+        trajectory_step: s.get("trajectoryStep")?.as_f64()?,
+        // absent before session 8: the displacement fit
+        trajectory_fit: match s.get("trajectoryFit").map(|v| v.as_str()) {
+            None => TrajectoryFit::Displacement,
+            Some(Some("displacement")) => TrajectoryFit::Displacement,
+            Some(Some("edgeLength")) => TrajectoryFit::EdgeLength,
+            Some(_) => return None,
+        },
+        // absent in files written before the slope existed: their streams have none
+        frequency_slope: match s.get("frequencySlope") {
+            None => 0,
+            Some(v) => (v.as_f64()? * 4.0).round() as i8,
+        },
+        // absent before session 6: the default caps
+        side_coarseness: match s.get("sideCoarseness") {
+            None => 0,
+            Some(v) => u8::try_from(v.as_u64()?).ok()?,
+        },
+        ..base.clone()
+    })
+}

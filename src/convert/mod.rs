@@ -1,0 +1,326 @@
+//! `gltf-sac in.glb out.glb`: bake every clip of a glTF asset, weld, encode each deformed
+//! primitive instance per clip as one `EXT_spectral_animation` stream, and write the asset with
+//! everything not baked passed through.
+//!
+//! # What the output holds
+//! * The source JSON, copied; only what was baked is edited. Buffers are re-packed into one
+//!   (the GLB BIN chunk): every bufferView that is still used keeps its bytes (and its
+//!   `byteOffset` modulo 4); external images are embedded as bufferViews with their bytes
+//!   unchanged. Accessors and bufferViews that only baked data used are removed and the rest
+//!   renumbered — unless the asset uses an extension this module does not know (which might
+//!   name accessors), then nothing is removed.
+//! * A baked primitive gets a new f32 POSITION: the **rest pose in the node's space** (node
+//!   transforms and default morph weights, no animation; for skins, the skinned rest pose taken
+//!   into the node's space), so a viewer without the extension shows it where the source stood.
+//!   Its JOINTS_n / WEIGHTS_n and morph targets are removed (mesh / node `weights` and
+//!   `extras.targetNames` when no target is left), the node's `skin` too, and every animation
+//!   channel that only drove baked primitives: `weights` of baked nodes, and joint channels
+//!   whose node's whole subtree is joints of removed skins with nothing else to show (no mesh,
+//!   camera or extension). Animations left without channels are removed. NORMAL is recomputed
+//!   from the rest pose when the rest pose is not the bind pose; otherwise kept.
+//! * TANGENT of a baked primitive is removed: the stream deforms the primitive and the tangents
+//!   would not follow (the decoder computes normals per frame, not tangents); glTF clients
+//!   generate tangents when a material needs them (three.js: per-pixel from screen-space
+//!   derivatives). Kept only when the material has a normal texture, where the validator
+//!   requires a tangent space (MESH_PRIMITIVE_GENERATED_TANGENT_SPACE), as the rest pose's.
+//! * NORMAL morph targets (`normal_targets`, default on): a morph-only primitive (no skin) whose
+//!   every target has NORMAL keeps its targets as NORMAL-only targets, with the source NORMAL
+//!   as their base, the mesh / node weights and the weights channels; its streams say
+//!   `normals: "morphTargets"` (schema/README.md, "Normals"), so clients shade the decoded
+//!   frames with the source's own morphed normals. Positions come from the stream only.
+//! * Source data the validator rejects and that can be repaired without changing what is shown
+//!   ([`crate::bake::repair`]): non-normalized WEIGHTS of primitives that keep their skin, skinned
+//!   nodes with a parent or a transform. Each repair is a line of [`Converted::notices`].
+//! * `keep_source`: nothing is removed (the extension is additive); the new POSITION holds the
+//!   bind pose (the source's POSITION as f32), which the source skin / targets still deform in
+//!   viewers without the extension.
+//! * Several nodes instancing one mesh: each baked instance shows its own rest pose, so every
+//!   baked instance but the first gets its own copy of the mesh (appended to `meshes`; the
+//!   copy shares every accessor except POSITION).
+//!
+//! # Streams
+//! One per clip and deformed primitive instance, named after the clip: frame 0 is the base
+//! POSITION (the rest pose), frames 1… the clip's samples in the node's space (`firstFrame`
+//! 1), welded ([`crate::bake::weld`]) through a `vertexMap`. Once an instance is baked, every clip
+//! that moves it at all (even rigidly) gets a stream for it, since its skin is gone.
+
+mod edit;
+mod extras;
+mod output;
+mod plan;
+
+pub use extras::{rate_extras, rate_options_from_extras};
+use output::write_output;
+pub use plan::{plan, source_frames, stream_sequence, Plan, PlannedStream, PrimitiveWeld};
+
+use crate::bake::read::Document;
+use crate::bake::BakeOptions;
+use crate::container::StreamRecord;
+use crate::encode::rate::{self, Expansion, Request, SearchOptions, Trial};
+use crate::encode::{self, EncoderOptions};
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// Options of [`convert`].
+#[derive(Debug, Clone)]
+pub struct ConvertOptions {
+    pub bake: BakeOptions,
+    pub encoder: EncoderOptions,
+    /// Keep skins, morph targets and channels of baked primitives (the extension is additive).
+    pub keep_source: bool,
+    /// Morph-only primitives whose every target has NORMAL keep those NORMAL displacements
+    /// (as NORMAL-only targets, with the weights and their channels) and their streams say
+    /// `normals: "morphTargets"`, so clients shade with the source's morphed normals rather
+    /// than normals computed from the decoded positions. Off: every baked primitive's targets
+    /// are removed (smaller; normals computed).
+    pub normal_targets: bool,
+    /// Rate control: each stream's settings are searched for ([`encode::rate::search`]) on
+    /// top of `encoder`, instead of `encoder` as it is.
+    pub rate: Option<RateOptions>,
+}
+
+/// Rate control of a conversion: one search per stream, each scored where `verify` measures
+/// it (the glTF vertices and triangles the welded stream expands to).
+#[derive(Debug, Clone)]
+pub struct RateOptions {
+    pub request: Request,
+    /// Limits and candidates of each stream's search (its `scoring` is set per stream).
+    pub search: SearchOptions,
+}
+
+impl RateOptions {
+    /// `request` with the search options the CLI uses for it.
+    pub fn new(request: Request) -> Self {
+        RateOptions {
+            request,
+            search: SearchOptions::for_request(&request),
+        }
+    }
+}
+
+/// What [`convert_with`] reports while it works.
+#[derive(Debug)]
+pub enum Progress<'a> {
+    /// Stream `stream` of `streams` (without rate control): `frame` of `frames` encoded.
+    Frame {
+        stream: usize,
+        streams: usize,
+        frame: usize,
+        frames: usize,
+    },
+    /// Stream `stream` of `streams` (rate control): the search starts on it.
+    Search {
+        stream: usize,
+        streams: usize,
+        clip: &'a str,
+        node: usize,
+        /// Codec vertices × (frames − 1).
+        vertex_frames: usize,
+    },
+    /// Rate control on stream `stream`: one trial encode finished.
+    Trial {
+        stream: usize,
+        streams: usize,
+        trial: &'a Trial,
+    },
+    /// Rate control on stream `stream`: the search chose this.
+    Chosen {
+        stream: usize,
+        streams: usize,
+        clip: &'a str,
+        node: usize,
+        rate: &'a rate::Summary,
+    },
+}
+
+impl Default for ConvertOptions {
+    fn default() -> Self {
+        ConvertOptions {
+            bake: conversion_bake_options(30.0),
+            encoder: EncoderOptions::default(),
+            keep_source: false,
+            normal_targets: true,
+            rate: None,
+        }
+    }
+}
+
+/// The bake options conversion uses at `fps`.
+///
+/// `resample_sparse_keys` is on: uniform key times are used as they are only when they are not
+/// sparser than `fps`. Skinned in-between poses are not linear in vertex positions (joints
+/// rotate), so a clip keyed every 1.25 s (RiggedFigure) played back by linear interpolation of
+/// its key frames would cut corners that engines, which interpolate the joint rotations, do
+/// not; sampling at `fps` keeps what engines show.
+pub fn conversion_bake_options(fps: f64) -> BakeOptions {
+    BakeOptions {
+        fps,
+        resample_sparse_keys: true,
+        ..BakeOptions::default()
+    }
+}
+
+/// What [`convert`] produced.
+pub struct Converted {
+    pub json: Value,
+    pub bin: Vec<u8>,
+    pub plan: Plan,
+    /// Per stream: the encoder's result summary.
+    pub encoded: Vec<EncodedSummary>,
+    /// Repairs made to passed-through source data ([`super::repair`]), one line each.
+    pub notices: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+pub struct EncodedSummary {
+    pub clip: String,
+    pub node: usize,
+    pub frames: usize,
+    pub gltf_vertices: usize,
+    pub codec_vertices: usize,
+    pub bytes: usize,
+    /// Encode seconds (with rate control: the whole search, every trial and basis).
+    pub seconds: f64,
+    /// With rate control: what the search chose for this stream and how.
+    pub rate: Option<rate::Summary>,
+}
+
+/// Convert `doc` (read from a file in `source_dir`, for external images). `progress` gets
+/// (stream, stream count, frame, frame count) of streams encoded without rate control.
+pub fn convert(
+    doc: &Document,
+    source_dir: Option<&Path>,
+    opts: &ConvertOptions,
+    mut progress: impl FnMut(usize, usize, usize, usize),
+) -> Result<Converted, String> {
+    convert_with(doc, source_dir, opts, |p| {
+        if let Progress::Frame {
+            stream,
+            streams,
+            frame,
+            frames,
+        } = p
+        {
+            progress(stream, streams, frame, frames)
+        }
+    })
+}
+
+/// [`convert`], reporting every [`Progress`] event (rate-control trials too).
+pub fn convert_with(
+    doc: &Document,
+    source_dir: Option<&Path>,
+    opts: &ConvertOptions,
+    mut progress: impl FnMut(Progress),
+) -> Result<Converted, String> {
+    let plan = plan(doc, &opts.bake, opts.keep_source).map_err(|e| e.to_string())?;
+    if plan.streams.is_empty() {
+        return Err(
+            "nothing to bake: no animation deforms a mesh (skins with moving joints, animated \
+             morph weights); rigid node animation is kept as it is, so there is nothing to compress"
+                .into(),
+        );
+    }
+    let mut records = Vec::with_capacity(plan.streams.len());
+    let mut summary = Vec::new();
+    let total = plan.streams.len();
+    for (k, s) in plan.streams.iter().enumerate() {
+        let (_, w, tris) = &plan.welds[s.weld];
+        let seq = stream_sequence(&plan, k);
+        let in_stream = |e: String| format!("clip {:?} node {}: {e}", s.clip, s.instance.0);
+        let (enc, options, rate) = match &opts.rate {
+            None => {
+                let enc = encode::encode(&seq, &opts.encoder, |i, n| {
+                    progress(Progress::Frame {
+                        stream: k,
+                        streams: total,
+                        frame: i,
+                        frames: n,
+                    })
+                })
+                .map_err(in_stream)?;
+                (enc, opts.encoder.clone(), None)
+            }
+            Some(r) => {
+                let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+                progress(Progress::Search {
+                    stream: k,
+                    streams: total,
+                    clip: &s.clip,
+                    node: s.instance.0,
+                    vertex_frames: vf,
+                });
+                // scored on the glTF vertices, as `verify` measures the file
+                let search = SearchOptions {
+                    scoring: (!w.is_identity()).then(|| Expansion {
+                        vertex_map: w.map.clone(),
+                        triangles: tris.clone(),
+                    }),
+                    ..r.search.clone()
+                };
+                let rc = rate::search(&seq, r.request, &opts.encoder, &search, |t| {
+                    progress(Progress::Trial {
+                        stream: k,
+                        streams: total,
+                        trial: t,
+                    })
+                })
+                .map_err(in_stream)?;
+                let summary = rc.summary(r.request, vf);
+                progress(Progress::Chosen {
+                    stream: k,
+                    streams: total,
+                    clip: &s.clip,
+                    node: s.instance.0,
+                    rate: &summary,
+                });
+                (rc.encoded, rc.options, Some(summary))
+            }
+        };
+        // what the stream cost to make: with rate control, the whole search
+        let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
+        let mut extras = json!({
+            "encoder": "gltf-sac",
+            "encodeSeconds": seconds,
+            "bases": enc.bases,
+            "source": {
+                "animation": s.animation,
+                "node": s.instance.0,
+                "mesh": s.instance.1,
+                "primitive": s.instance.2,
+                "fps": opts.bake.fps,
+                "keepSource": opts.keep_source,
+            },
+        });
+        if let Some(r) = &rate {
+            extras["rateControl"] = rate_extras(r);
+        }
+        summary.push(EncodedSummary {
+            clip: s.clip.clone(),
+            node: s.instance.0,
+            frames: seq.frames.len(),
+            gltf_vertices: s.frames[0].len(),
+            codec_vertices: w.codec_count(),
+            bytes: enc.bytes.len(),
+            seconds,
+            rate,
+        });
+        records.push(StreamRecord {
+            name: s.clip.clone(),
+            bytes: enc.bytes,
+            frame_count: seq.frames.len(),
+            frame_rate: s.fps as f32,
+            vertex_count: w.codec_count(),
+            basis: options.basis,
+            extras: Some(extras),
+        });
+    }
+    let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts)?;
+    Ok(Converted {
+        json,
+        bin,
+        plan,
+        encoded: summary,
+        notices,
+    })
+}

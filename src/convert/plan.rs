@@ -1,0 +1,189 @@
+//! What a conversion bakes and welds, before anything is encoded.
+
+use super::conversion_bake_options;
+use crate::bake::read::{BakeError, Document, PrimitiveData};
+use crate::bake::repair;
+use crate::bake::weld::{weld, Weld};
+use crate::bake::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamSpace};
+use crate::input::Sequence;
+use std::collections::{BTreeSet, HashMap};
+
+/// One stream to write: a clip's frames of one primitive instance.
+#[derive(Debug, Clone)]
+pub struct PlannedStream {
+    pub clip: String,
+    /// Index in the source's `animations`.
+    pub animation: usize,
+    pub fps: f64,
+    pub instance: Instance,
+    /// Frame 0 the base (rest pose, or bind pose with `keep_source`), then the clip's samples;
+    /// glTF vertex order, node space.
+    pub frames: Vec<Vec<[f32; 3]>>,
+    /// Index into [`Plan::welds`].
+    pub weld: usize,
+}
+
+/// A baked primitive's weld: its (mesh, primitive), the weld, and its glTF triangles.
+pub type PrimitiveWeld = ((usize, usize), Weld, Vec<[u32; 3]>);
+
+/// Everything baked for a conversion, before encoding.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub streams: Vec<PlannedStream>,
+    /// Baked instances, with their base POSITION (node space).
+    pub instances: Vec<(Instance, Vec<[f32; 3]>)>,
+    /// One weld per baked (mesh, primitive), with that primitive's triangles.
+    pub welds: Vec<PrimitiveWeld>,
+    /// Nodes whose streams are in world space: with `keep_source`, skinned nodes the output
+    /// moves to the scene root without a transform ([`repair::movable_skinned_nodes`]).
+    pub world_nodes: BTreeSet<usize>,
+}
+
+/// Bake and weld what a conversion writes (deterministic: `verify` re-plans the source to
+/// compare).
+pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Plan, BakeError> {
+    let first = bake_with(doc, bake)?;
+    let mut set: BTreeSet<Instance> = BTreeSet::new();
+    for c in &first {
+        for s in &c.streams {
+            set.insert((s.node, s.mesh, s.primitive));
+        }
+    }
+    if set.is_empty() {
+        return Ok(Plan {
+            streams: Vec::new(),
+            instances: Vec::new(),
+            welds: Vec::new(),
+            world_nodes: BTreeSet::new(),
+        });
+    }
+    // A skinned node loses its skin only whole: bake all its skinned primitives.
+    let nodes: BTreeSet<usize> = set.iter().map(|i| i.0).collect();
+    for &node in &nodes {
+        let ndef = &doc.json["nodes"][node];
+        if ndef.get("skin").is_none() {
+            continue;
+        }
+        let mesh = ndef["mesh"].as_u64().unwrap_or(0) as usize;
+        let np = doc.json["meshes"][mesh]["primitives"]
+            .as_array()
+            .map_or(0, Vec::len);
+        for p in 0..np {
+            let d = doc.primitive(mesh, p)?;
+            if !d.skin_sets.is_empty() && !d.triangles.is_empty() {
+                set.insert((node, mesh, p));
+            }
+        }
+    }
+    let always: Vec<Instance> = set.iter().copied().collect();
+    let clips = bake_instances(doc, bake, &always)?;
+    let rest = bake_rest(doc, bake)?;
+
+    let mut welds: Vec<PrimitiveWeld> = Vec::new();
+    let mut data: HashMap<(usize, usize), PrimitiveData> = HashMap::new();
+    for &(_, m, p) in &always {
+        if let std::collections::hash_map::Entry::Vacant(e) = data.entry((m, p)) {
+            let d = doc.primitive(m, p)?;
+            welds.push(((m, p), weld(&d), d.triangles.clone()));
+            e.insert(d);
+        }
+    }
+    let weld_of = |m: usize, p: usize| welds.iter().position(|w| w.0 == (m, p)).unwrap();
+
+    let mut instances = Vec::new();
+    let mut base_of: HashMap<Instance, Vec<[f32; 3]>> = HashMap::new();
+    for &inst in &always {
+        let base: Vec<[f32; 3]> = if keep_source {
+            data[&(inst.1, inst.2)]
+                .positions
+                .iter()
+                .map(|p| p.map(|x| x as f32))
+                .collect()
+        } else {
+            let s = rest
+                .streams
+                .iter()
+                .find(|s| (s.node, s.mesh, s.primitive) == inst)
+                .ok_or_else(|| BakeError(format!("node {}: no rest pose baked", inst.0)))?;
+            if s.space != StreamSpace::Node {
+                return Err(singular(inst));
+            }
+            s.frames[0].clone()
+        };
+        base_of.insert(inst, base.clone());
+        instances.push((inst, base));
+    }
+    let world_nodes: BTreeSet<usize> = if keep_source {
+        repair::movable_skinned_nodes(&doc.json)
+    } else {
+        BTreeSet::new()
+    };
+    let mut streams = Vec::new();
+    for c in clips {
+        let Some(animation) = c.animation else {
+            continue;
+        };
+        for s in c.streams {
+            let inst = (s.node, s.mesh, s.primitive);
+            let Some(base) = base_of.get(&inst) else {
+                continue;
+            };
+            if s.space != StreamSpace::Node {
+                return Err(singular(inst));
+            }
+            let mut frames = Vec::with_capacity(s.frames.len() + 1);
+            frames.push(base.clone());
+            if world_nodes.contains(&inst.0) {
+                frames.extend(s.world_frames());
+            } else {
+                frames.extend(s.frames);
+            }
+            streams.push(PlannedStream {
+                clip: c.name.clone(),
+                animation,
+                fps: c.fps,
+                instance: inst,
+                frames,
+                weld: weld_of(inst.1, inst.2),
+            });
+        }
+    }
+    Ok(Plan {
+        streams,
+        instances,
+        welds,
+        world_nodes,
+    })
+}
+
+/// What stream `k` of `plan` encodes: its frames and triangles on the codec (welded)
+/// vertices, named after its clip.
+pub fn stream_sequence(plan: &Plan, k: usize) -> Sequence {
+    let s = &plan.streams[k];
+    let (_, w, tris) = &plan.welds[s.weld];
+    Sequence {
+        name: s.clip.clone(),
+        triangles: w.codec_triangles(tris),
+        frames: s.frames.iter().map(|f| w.codec_frame(f)).collect(),
+        fps: Some(s.fps as f32),
+    }
+}
+
+pub(super) fn singular(inst: Instance) -> BakeError {
+    BakeError(format!(
+        "node {}: its world matrix is singular at some frame (a zero scale), so its skinned \
+         frames cannot be expressed in its space; remove the zero scale or keep this mesh skinned",
+        inst.0
+    ))
+}
+
+/// The baked frames a conversion of `doc` wrote as its streams, in stream order (frame 0 the
+/// base), for `verify` against a glTF original. `fps` is the rate the conversion used for
+/// non-uniform clips.
+pub fn source_frames(
+    doc: &Document,
+    fps: f64,
+    keep_source: bool,
+) -> Result<Vec<PlannedStream>, BakeError> {
+    Ok(plan(doc, &conversion_bake_options(fps), keep_source)?.streams)
+}
