@@ -2,8 +2,7 @@
 # Build web/sac_decoder.wasm: the sac-decoder crate for wasm32-unknown-unknown as a cdylib with
 # its C-ABI exports (decoder/src/ffi.rs). Native builds are untouched: the crate type and the
 # size-tuned profile are given here, not in Cargo.toml. serde_json only parses the glTF JSON once
-# per file, so it is built for size ("z": 6 KB smaller, session 8); the per-frame code stays at
-# opt-level 3.
+# per file, so it is built for size ("z": 6 KB smaller); the per-frame code stays at opt-level 3.
 #   web/build-wasm.sh            # release build, copies to web/sac_decoder.wasm
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,7 +24,7 @@ cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unk
 RAW="${CARGO_TARGET_DIR:-target}/wasm32-unknown-unknown/wasm/sac_decoder.wasm"
 # Binaryen's optimizer (npm `binaryen`, a devDependency) takes another ~10 % off; without it the
 # raw module works the same, only larger. -Os, not -O3: 3.1 KB smaller at the same decode speed
-# (dance in Node, session 7; rustc's own opt-level "s" would be 3.4× slower).
+# (dance in Node; rustc's own opt-level "s" would be 3.4× slower).
 WASM_OPT=node_modules/.bin/wasm-opt
 if [ -x "$WASM_OPT" ]; then
   "$WASM_OPT" -Os --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int \
