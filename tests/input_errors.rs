@@ -1,6 +1,8 @@
 //! Bad inputs give clear errors naming the file and the position; writers round-trip.
 
-use gltf_sac::input::{self, load, write_mdd, write_obj, write_pc2, Sequence};
+use gltf_sac::input::{
+    self, load, load_with, write_mdd, write_obj, write_pc2, InputErrorKind, Limits, Sequence,
+};
 use std::path::{Path, PathBuf};
 
 /// A fresh, empty temp folder unique to this test process and `name`.
@@ -456,10 +458,17 @@ fn obj_sequence_round_trip() {
     std::fs::create_dir_all(&frames).unwrap();
     let seq = quad_sequence(4);
     write_obj_frames(&frames, &seq, 7);
-    // An unrelated file and a gap after the run: the run 7..=10 is what loads.
-    write(&frames, "mesh_0012.obj", QUAD_OBJ);
+    // An unrelated file does not count; a file after a gap is an error naming the gap.
     write(&frames, "notes.txt", "x");
+    write(&frames, "mesh_0012.obj", QUAD_OBJ);
     let pattern = format!("{}/mesh_%04d.obj", frames.display());
+    let e = load(None, &pattern).unwrap_err();
+    assert_eq!(e.kind(), InputErrorKind::Sequence);
+    assert!(
+        e.to_string().contains("mesh_0011.obj") && e.to_string().contains("missing frame 11"),
+        "{e}"
+    );
+    std::fs::remove_file(frames.join("mesh_0012.obj")).unwrap();
     let back = load(None, &pattern).unwrap();
     assert_eq!(back.frames, seq.frames);
     assert_eq!(back.triangles, seq.triangles);
@@ -679,3 +688,7 @@ fn sequence_validate() {
         .to_string()
         .contains("zero frames"));
 }
+
+// Sizes, limits, special files and coordinates out of range.
+#[path = "input_errors/hostile.rs"]
+mod hostile;

@@ -5,6 +5,7 @@
 //! exactly the stored floats (the validator compares them bit for bit).
 
 use super::{ContainerError, EXTENSION_NAME};
+use crate::output::{self, OutputError};
 use serde_json::{json, Map, Value};
 use std::path::{Path, PathBuf};
 
@@ -262,63 +263,65 @@ fn base64(bytes: &[u8]) -> String {
     s
 }
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ContainerError + '_ {
-    move |source| ContainerError::Io {
-        path: path.to_path_buf(),
-        source,
+/// An output error as the container layer reports it: I/O on the output path.
+fn output_err(e: OutputError) -> ContainerError {
+    ContainerError::Io {
+        path: e.path().to_path_buf(),
+        source: std::io::Error::new(e.io_kind(), e.detail()),
     }
 }
 
 /// Write a document (JSON root + buffer 0 bytes) to `path` in `format`. For
-/// [`OutputFormat::GltfExternalBin`] the buffer goes to `<stem>.bin` beside `path`. The file is
-/// written to a temporary name first and renamed, so a failed run leaves no partial output.
+/// [`OutputFormat::GltfExternalBin`] the buffer goes to `<stem>.bin` beside `path`. Files are
+/// written by [`crate::output`]: each to an exclusively created temporary, then renamed, the
+/// `.bin` before the `.gltf`; a failed run leaves existing files as they were and no partial
+/// output. Whether a target is one of the inputs is the caller's check
+/// ([`crate::output::check_distinct`]).
 pub fn write_document(
     path: &Path,
     json: &Value,
     bin: &[u8],
     format: OutputFormat,
 ) -> Result<(), ContainerError> {
-    let tmp = |p: &Path| -> PathBuf {
-        let mut s = p.as_os_str().to_owned();
-        s.push(".tmp");
-        PathBuf::from(s)
-    };
-    let write_atomic = |p: &Path, bytes: &[u8]| -> Result<(), ContainerError> {
-        let t = tmp(p);
-        std::fs::write(&t, bytes).map_err(io_err(&t))?;
-        std::fs::rename(&t, p).map_err(io_err(p))
-    };
-    match format {
-        OutputFormat::Glb => write_atomic(path, &encode_glb(json, bin)?),
-        OutputFormat::GltfExternalBin | OutputFormat::GltfDataUri => {
-            let mut json = json.clone();
-            if !bin.is_empty() {
-                let uri = if format == OutputFormat::GltfDataUri {
-                    format!("data:application/octet-stream;base64,{}", base64(bin))
-                } else {
-                    let stem = path.file_stem().and_then(|s| s.to_str()).ok_or_else(|| {
-                        ContainerError::InvalidInput(format!(
-                            "cannot derive a .bin name from {}",
-                            path.display()
-                        ))
-                    })?;
-                    let bin_name = format!("{stem}.bin");
-                    write_atomic(&path.with_file_name(&bin_name), bin)?;
-                    bin_name
-                };
-                let b0 = json
-                    .get_mut("buffers")
-                    .and_then(|b| b.get_mut(0))
-                    .ok_or_else(|| {
-                        ContainerError::InvalidInput("document has bytes but no buffers[0]".into())
-                    })?;
-                b0["uri"] = json!(uri);
-            }
-            let text = serde_json::to_vec_pretty(&json)
-                .map_err(|e| ContainerError::Json(e.to_string()))?;
-            write_atomic(path, &text)
-        }
+    if format == OutputFormat::Glb {
+        return output::write_atomic(path, &encode_glb(json, bin)?).map_err(output_err);
     }
+    let mut json = json.clone();
+    let mut sidecar: Option<PathBuf> = None;
+    if !bin.is_empty() {
+        let uri = if format == OutputFormat::GltfDataUri {
+            format!("data:application/octet-stream;base64,{}", base64(bin))
+        } else {
+            let bin_path = output::bin_sidecar(path)
+                .filter(|b| b != path)
+                .ok_or_else(|| {
+                    ContainerError::InvalidInput(format!(
+                        "cannot derive a .bin name distinct from {}",
+                        path.display()
+                    ))
+                })?;
+            let name = bin_path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or_default()
+                .to_string();
+            sidecar = Some(bin_path);
+            name
+        };
+        let b0 = json
+            .get_mut("buffers")
+            .and_then(|b| b.get_mut(0))
+            .ok_or_else(|| {
+                ContainerError::InvalidInput("document has bytes but no buffers[0]".into())
+            })?;
+        b0["uri"] = json!(uri);
+    }
+    let text = serde_json::to_vec_pretty(&json).map_err(|e| ContainerError::Json(e.to_string()))?;
+    match &sidecar {
+        Some(b) => output::write_files(&[(b, bin), (path, &text)]),
+        None => output::write_atomic(path, &text),
+    }
+    .map_err(output_err)
 }
 
 #[cfg(test)]

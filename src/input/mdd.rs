@@ -6,33 +6,83 @@
 //! The frame rate is derived from the times when they increase strictly.
 
 use super::{
-    check_finite, check_writable, read_file, write_file, InputError, PointCache, Sequence,
+    check_budget, check_writable, open_regular, read_frames, write_file, InputError,
+    InputErrorKind, Limits, PointCache, Sequence,
 };
+use std::io::Read;
 use std::path::Path;
 
-/// Read an MDD file.
+/// Read an MDD file: a regular file whose length matches its header, at most
+/// [`MAX_COORDINATES`](super::MAX_COORDINATES) coordinates, read as a stream.
 pub fn read_mdd(path: &Path) -> Result<PointCache, InputError> {
-    let bytes = read_file(path)?;
-    parse_mdd(path, &bytes)
+    read_mdd_with(path, &Limits::default())
 }
 
-fn be_f32(p: &[u8]) -> f32 {
-    f32::from_be_bytes([p[0], p[1], p[2], p[3]])
+/// [`read_mdd`] under the given limits.
+pub fn read_mdd_with(path: &Path, limits: &Limits) -> Result<PointCache, InputError> {
+    let (mut r, len) = open_regular(path, u64::MAX, "an MDD file")?;
+    parse_mdd_from(path, &mut r, len, limits)
 }
 
 /// Parse MDD bytes; `path` only names the source in error messages.
 pub fn parse_mdd(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
-    if bytes.len() < 8 {
+    parse_mdd_from(path, &mut &bytes[..], bytes.len() as u64, &Limits::default())
+}
+
+/// Parse an MDD stream of `len` bytes: the counts are checked against `len` and the budget
+/// before the time table or any frame is allocated.
+fn parse_mdd_from(
+    path: &Path,
+    r: &mut impl Read,
+    len: u64,
+    limits: &Limits,
+) -> Result<PointCache, InputError> {
+    if len < 8 {
         return Err(InputError::at(
             path,
-            format!(
-                "truncated MDD header: expected 8 bytes, file has {}",
-                bytes.len()
-            ),
+            format!("truncated MDD header: expected 8 bytes, file has {len}"),
         ));
     }
-    let num_frames = i32::from_be_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
-    let num_points = i32::from_be_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
+    let io = |what: &str, e: std::io::Error| {
+        InputError::new(InputErrorKind::Io, path, format!("cannot read {what}: {e}"))
+    };
+    let mut head = [0u8; 8];
+    r.read_exact(&mut head).map_err(|e| io("the MDD header", e))?;
+    let num_frames = i32::from_be_bytes([head[0], head[1], head[2], head[3]]);
+    let num_points = i32::from_be_bytes([head[4], head[5], head[6], head[7]]);
+    let (n, frames, skip) = check_counts(path, num_frames, num_points, len)?;
+    check_budget(path, frames as u64, n as u64, "MDD file declares", limits)?;
+    let mut table = vec![0u8; 4 * frames];
+    r.read_exact(&mut table).map_err(|e| io("the MDD frame times", e))?;
+    let times: Vec<f32> = table
+        .chunks_exact(4)
+        .map(|t| f32::from_be_bytes([t[0], t[1], t[2], t[3]]))
+        .collect();
+    if skip {
+        let rest = n as u64 * 12;
+        let skipped = std::io::copy(&mut r.by_ref().take(rest), &mut std::io::sink())
+            .map_err(|e| io("the MDD rest frame", e))?;
+        if skipped != rest {
+            return Err(InputError::new(
+                InputErrorKind::Io,
+                path,
+                "cannot read the MDD rest frame: the file shrank while being read",
+            ));
+        }
+    }
+    let frames = read_frames(path, r, frames, n, f32::from_be_bytes)?;
+    let fps = fps_from_times(&times);
+    Ok(PointCache { frames, fps })
+}
+
+/// Checks the declared counts against the file length; returns (points, frames, whether a
+/// leading rest frame is to be skipped).
+fn check_counts(
+    path: &Path,
+    num_frames: i32,
+    num_points: i32,
+    len: u64,
+) -> Result<(usize, usize, bool), InputError> {
     if num_frames == 0 {
         return Err(InputError::at(
             path,
@@ -55,7 +105,7 @@ pub fn parse_mdd(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
     let frame_bytes = n as u128 * 12;
     let header = 8 + 4 * frames as u128;
     let expected = header + frames as u128 * frame_bytes;
-    let actual = bytes.len() as u128;
+    let actual = len as u128;
     if actual < expected {
         let msg = if actual < header {
             format!(
@@ -69,35 +119,19 @@ pub fn parse_mdd(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
         };
         return Err(InputError::at(path, msg));
     }
-    let skip = if actual == expected {
-        0
+    if actual == expected {
+        Ok((n, frames, false))
     } else if actual == expected + frame_bytes {
-        1 // Blender's rest frame
+        Ok((n, frames, true)) // Blender's rest frame
     } else {
-        return Err(InputError::at(
+        Err(InputError::at(
             path,
             format!(
                 "MDD file has {} bytes after the {frames} declared frames × {n} points (expected {expected} bytes, found {actual})",
                 actual - expected
             ),
-        ));
-    };
-    let times: Vec<f32> = bytes[8..header as usize]
-        .chunks_exact(4)
-        .map(be_f32)
-        .collect();
-    let data = &bytes[header as usize + skip * n * 12..];
-    let frames: Vec<Vec<[f32; 3]>> = data
-        .chunks_exact(n * 12)
-        .map(|fr| {
-            fr.chunks_exact(12)
-                .map(|p| [be_f32(&p[0..4]), be_f32(&p[4..8]), be_f32(&p[8..12])])
-                .collect()
-        })
-        .collect();
-    check_finite(path, &frames)?;
-    let fps = fps_from_times(&times);
-    Ok(PointCache { frames, fps })
+        ))
+    }
 }
 
 fn fps_from_times(times: &[f32]) -> Option<f32> {

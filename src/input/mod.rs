@@ -17,11 +17,18 @@ pub mod mdd;
 pub mod obj;
 pub mod objseq;
 pub mod pc2;
+mod source;
 
-pub use mdd::{read_mdd, write_mdd};
-pub use obj::{read_obj, write_obj, ObjMesh};
-pub use objseq::read_obj_sequence;
-pub use pc2::{read_pc2, write_pc2};
+pub use mdd::{read_mdd, read_mdd_with, write_mdd};
+pub use obj::{read_obj, read_obj_with, write_obj, ObjMesh};
+pub use objseq::{read_obj_sequence, read_obj_sequence_with};
+pub use pc2::{read_pc2, read_pc2_with, write_pc2};
+pub use source::{
+    Limits, MAX_ABS_COORDINATE, MAX_COORDINATES, MAX_LINE_BYTES, MAX_OBJ_BYTES, MAX_TRIANGLES,
+};
+pub(crate) use source::{
+    check_budget, check_coordinates, coordinate_problem, open_regular, read_frames,
+};
 
 /// A deforming triangle mesh with fixed connectivity, positions in the source's units.
 #[derive(Debug, Clone)]
@@ -50,11 +57,12 @@ impl Sequence {
     }
 
     /// Checks what every reader guarantees, for sequences built elsewhere (baking): at least
-    /// one frame, equal vertex counts, finite coordinates, triangle indices in range.
+    /// one frame, equal vertex counts, finite coordinates within ±[`MAX_ABS_COORDINATE`],
+    /// triangle indices in range.
     pub fn validate(&self) -> Result<(), InputError> {
         let name = Path::new(&self.name);
         check_writable(name, self)?;
-        check_finite(name, &self.frames)?;
+        check_coordinates(name, &self.frames)?;
         let n = self.vertex_count();
         if let Some((j, t)) = self
             .triangles
@@ -71,21 +79,60 @@ impl Sequence {
     }
 }
 
-/// Any input problem, with the file and position it concerns.
+/// What an [`InputError`] is about, for callers and tests that branch on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputErrorKind {
+    /// The file could not be opened, listed or read (missing, permissions, I/O failure).
+    Io,
+    /// The path exists but is not a regular file (a folder, FIFO, device or socket).
+    NotAFile,
+    /// The content breaks the format: syntax, signature, declared counts against the length.
+    Format,
+    /// A coordinate is NaN, infinite, or beyond ±[`MAX_ABS_COORDINATE`].
+    Coordinate,
+    /// The input exceeds a resource limit ([`MAX_COORDINATES`], [`MAX_TRIANGLES`],
+    /// [`MAX_OBJ_BYTES`], [`MAX_LINE_BYTES`]).
+    Limit,
+    /// Two files of one input disagree (vertex counts, faces, mesh against cache).
+    Mismatch,
+    /// An OBJ sequence pattern is malformed, matches nothing, or its numbers have a gap.
+    Sequence,
+}
+
+/// Any input problem. The message names the file and the position (line, frame, vertex,
+/// byte count) it concerns.
 #[derive(Debug)]
-pub struct InputError(pub String);
+pub struct InputError {
+    kind: InputErrorKind,
+    message: String,
+}
 
 impl std::fmt::Display for InputError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        f.write_str(&self.message)
     }
 }
 impl std::error::Error for InputError {}
 
 impl InputError {
-    /// `"<path>: <msg>"`.
+    /// What the problem is about.
+    pub fn kind(&self) -> InputErrorKind {
+        self.kind
+    }
+
+    /// A [`InputErrorKind::Format`] error `"<path>: <msg>"`.
     pub(crate) fn at(path: &Path, msg: impl std::fmt::Display) -> Self {
-        InputError(format!("{}: {}", path.display(), msg))
+        Self::new(InputErrorKind::Format, path, msg)
+    }
+
+    /// `"<path>: <msg>"` of the given kind.
+    pub(crate) fn new(kind: InputErrorKind, path: &Path, msg: impl std::fmt::Display) -> Self {
+        Self::plain(kind, format!("{}: {}", path.display(), msg))
+    }
+
+    /// A message that names its files itself.
+    pub(crate) fn plain(kind: InputErrorKind, message: String) -> Self {
+        InputError { kind, message }
     }
 }
 
@@ -96,30 +143,9 @@ pub struct PointCache {
     pub fps: Option<f32>,
 }
 
-pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, InputError> {
-    std::fs::read(path).map_err(|e| InputError::at(path, format!("cannot read file: {e}")))
-}
-
 pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), InputError> {
-    std::fs::write(path, bytes).map_err(|e| InputError::at(path, format!("cannot write file: {e}")))
-}
-
-/// First non-finite coordinate, as (frame, vertex).
-pub(crate) fn check_finite(path: &Path, frames: &[Vec<[f32; 3]>]) -> Result<(), InputError> {
-    for (f, frame) in frames.iter().enumerate() {
-        for (v, p) in frame.iter().enumerate() {
-            if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
-                return Err(InputError::at(
-                    path,
-                    format!(
-                        "non-finite coordinate (NaN or Inf) at frame {f}, vertex {v} (0-based): ({}, {}, {})",
-                        p[0], p[1], p[2]
-                    ),
-                ));
-            }
-        }
-    }
-    Ok(())
+    crate::output::write_atomic(path, bytes)
+        .map_err(|e| InputError::plain(InputErrorKind::Io, format!("cannot write file: {e}")))
 }
 
 /// Checks the sequence a writer is given: at least one frame, equal vertex counts.
@@ -171,11 +197,21 @@ fn extension_lower(s: &str) -> String {
 /// with a printf-style `%04d` (then `mesh` is optional: the first frame gives connectivity).
 /// A single `.obj` without a pattern loads as a one-frame sequence.
 pub fn load(mesh: Option<&Path>, input: &str) -> Result<Sequence, InputError> {
+    load_with(mesh, input, &Limits::default())
+}
+
+/// [`load`] under the given limits.
+pub fn load_with(
+    mesh: Option<&Path>,
+    input: &str,
+    limits: &Limits,
+) -> Result<Sequence, InputError> {
     let input_path = Path::new(input);
     let ext = extension_lower(input);
     if input.contains('%') {
-        return read_obj_sequence(input, mesh);
+        return read_obj_sequence_with(input, mesh, limits);
     }
+    let read_obj = |p: &Path| read_obj_with(p, limits);
     match ext.as_str() {
         "pc2" | "mdd" => {
             let mesh = mesh.ok_or_else(|| {
@@ -185,10 +221,14 @@ pub fn load(mesh: Option<&Path>, input: &str) -> Result<Sequence, InputError> {
                 )
             })?;
             let obj = read_obj(mesh)?;
-            let cache = if ext == "pc2" { read_pc2(input_path)? } else { read_mdd(input_path)? };
+            let cache = if ext == "pc2" {
+                read_pc2_with(input_path, limits)?
+            } else {
+                read_mdd_with(input_path, limits)?
+            };
             let n_cache = cache.frames[0].len();
             if n_cache != obj.positions.len() {
-                return Err(InputError(format!(
+                return Err(InputError::plain(InputErrorKind::Mismatch, format!(
                     "vertex count mismatch: mesh {} has {} vertices but cache {} has {} points per frame",
                     mesh.display(),
                     obj.positions.len(),
@@ -212,7 +252,7 @@ pub fn load(mesh: Option<&Path>, input: &str) -> Result<Sequence, InputError> {
                 Some(m) => {
                     let ref_mesh = read_obj(m)?;
                     if ref_mesh.positions.len() != obj.positions.len() {
-                        return Err(InputError(format!(
+                        return Err(InputError::plain(InputErrorKind::Mismatch, format!(
                             "vertex count mismatch: mesh {} has {} vertices but {} has {}",
                             m.display(),
                             ref_mesh.positions.len(),

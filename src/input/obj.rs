@@ -5,8 +5,11 @@
 //! `vt`, `vn`, `vp`, `o`, `g`, `s`, `usemtl`, `mtllib`, `l`, `p` and comments are ignored.
 //! Faces with other than three corners are an error (no silent triangulation).
 
-use super::{read_file, write_file, InputError};
+use super::{
+    coordinate_problem, open_regular, write_file, InputError, InputErrorKind, Limits,
+};
 use std::fmt::Write as _;
+use std::io::{BufRead, Read};
 use std::path::Path;
 
 /// Positions and triangles of one OBJ file.
@@ -17,121 +20,165 @@ pub struct ObjMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
-/// Read an OBJ file from disk.
+/// Read an OBJ file from disk: a regular file of at most
+/// [`MAX_OBJ_BYTES`](super::MAX_OBJ_BYTES), read line by line.
 pub fn read_obj(path: &Path) -> Result<ObjMesh, InputError> {
-    let bytes = read_file(path)?;
-    parse_obj(path, &bytes)
+    read_obj_with(path, &Limits::default())
+}
+
+/// [`read_obj`] under the given limits.
+pub fn read_obj_with(path: &Path, limits: &Limits) -> Result<ObjMesh, InputError> {
+    let (mut r, _) = open_regular(path, limits.max_obj_bytes, "an OBJ file")?;
+    parse_obj_from(path, &mut r, limits)
 }
 
 /// Parse OBJ text; `path` only names the source in error messages.
 pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<ObjMesh, InputError> {
-    let text = String::from_utf8_lossy(bytes);
-    let mut positions: Vec<[f32; 3]> = Vec::new();
-    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    parse_obj_from(path, &mut &bytes[..], &Limits::default())
+}
+
+/// Parse OBJ text line by line under `limits` (line length, vertex and triangle counts).
+fn parse_obj_from(
+    path: &Path,
+    r: &mut impl BufRead,
+    limits: &Limits,
+) -> Result<ObjMesh, InputError> {
+    let max_line = limits.max_line_bytes;
+    let mut mesh = ObjMesh::default();
     // Line of every face whose indices could not be checked yet (forward references).
     let mut pending: Vec<(usize, usize)> = Vec::new();
-    let err = |line: usize, msg: String| InputError::at(path, format!("line {line}: {msg}"));
-
-    for (i, raw) in text.lines().enumerate() {
-        let line_no = i + 1;
-        let line = raw.split('#').next().unwrap_or("");
-        let mut tokens = line.split_ascii_whitespace();
-        let Some(keyword) = tokens.next() else {
-            continue;
-        };
-        match keyword {
-            "v" => {
-                let mut p = [0f32; 3];
-                for (k, c) in p.iter_mut().enumerate() {
-                    let t = tokens.next().ok_or_else(|| {
-                        err(line_no, format!("vertex has {k} coordinates, expected 3"))
-                    })?;
-                    let x: f32 = t
-                        .parse()
-                        .map_err(|_| err(line_no, format!("bad vertex coordinate {t:?}")))?;
-                    if !x.is_finite() {
-                        return Err(err(
-                            line_no,
-                            format!(
-                                "non-finite vertex coordinate {t:?} (NaN or Inf) in vertex {}",
-                                positions.len() + 1
-                            ),
-                        ));
-                    }
-                    *c = x;
-                }
-                positions.push(p);
-            }
-            "f" => {
-                let corners: Vec<&str> = tokens.collect();
-                if corners.len() != 3 {
-                    return Err(err(
-                        line_no,
-                        format!(
-                            "face has {} vertices; only triangles are supported (triangulate the mesh before export)",
-                            corners.len()
-                        ),
-                    ));
-                }
-                let mut tri = [0u32; 3];
-                let mut forward = false;
-                for (k, c) in corners.iter().enumerate() {
-                    let idx_str = c.split('/').next().unwrap_or("");
-                    let idx: i64 = idx_str
-                        .parse()
-                        .map_err(|_| err(line_no, format!("bad face index {c:?}")))?;
-                    let n = positions.len() as i64;
-                    let zero_based = if idx > 0 {
-                        if idx > n {
-                            forward = true;
-                        }
-                        idx - 1
-                    } else if idx < 0 {
-                        let z = n + idx;
-                        if z < 0 {
-                            return Err(err(
-                                line_no,
-                                format!(
-                                    "face index {idx} out of range: only {n} vertices defined before this line"
-                                ),
-                            ));
-                        }
-                        z
-                    } else {
-                        return Err(err(
-                            line_no,
-                            "face index 0 is invalid (OBJ indices start at 1)".into(),
-                        ));
-                    };
-                    if zero_based > u32::MAX as i64 {
-                        return Err(err(line_no, format!("face index {idx} out of range")));
-                    }
-                    tri[k] = zero_based as u32;
-                }
-                if forward {
-                    pending.push((triangles.len(), line_no));
-                }
-                triangles.push(tri);
-            }
-            _ => {}
+    let mut raw = Vec::new();
+    for line_no in 1.. {
+        raw.clear();
+        let got = r
+            .by_ref()
+            .take(max_line.saturating_add(1))
+            .read_until(b'\n', &mut raw)
+            .map_err(|e| {
+                InputError::new(InputErrorKind::Io, path, format!("cannot read line {line_no}: {e}"))
+            })?;
+        if got == 0 {
+            break;
         }
+        if raw.len() as u64 > max_line {
+            return Err(InputError::new(
+                InputErrorKind::Limit,
+                path,
+                format!("line {line_no}: longer than the limit of {max_line} bytes"),
+            ));
+        }
+        let text = String::from_utf8_lossy(&raw);
+        let line = text.split('#').next().unwrap_or("");
+        parse_line(path, line_no, line, limits, &mut mesh, &mut pending)?;
     }
-    let n = positions.len();
+    let n = mesh.positions.len();
     for &(t, line_no) in &pending {
-        if let Some(&bad) = triangles[t].iter().find(|&&i| i as usize >= n) {
-            return Err(err(
-                line_no,
+        if let Some(&bad) = mesh.triangles[t].iter().find(|&&i| i as usize >= n) {
+            return Err(InputError::at(
+                path,
                 format!(
-                    "face index {} out of range: the file has {n} vertices",
+                    "line {line_no}: face index {} out of range: the file has {n} vertices",
                     bad as u64 + 1
                 ),
             ));
         }
     }
-    Ok(ObjMesh {
-        positions,
-        triangles,
-    })
+    Ok(mesh)
+}
+
+/// One line without its comment: `v` and `f` update `mesh`, everything else is ignored.
+fn parse_line(
+    path: &Path,
+    line_no: usize,
+    line: &str,
+    limits: &Limits,
+    mesh: &mut ObjMesh,
+    pending: &mut Vec<(usize, usize)>,
+) -> Result<(), InputError> {
+    let err = |msg: String| InputError::at(path, format!("line {line_no}: {msg}"));
+    let limit = |msg: String| {
+        InputError::new(InputErrorKind::Limit, path, format!("line {line_no}: {msg}"))
+    };
+    let mut tokens = line.split_ascii_whitespace();
+    match tokens.next() {
+        Some("v") => {
+            let vertex = mesh.positions.len() + 1;
+            if vertex as u64 * 3 > limits.max_coordinates {
+                return Err(limit(format!(
+                    "vertex {vertex} is beyond the limit of {} coordinates",
+                    limits.max_coordinates
+                )));
+            }
+            let mut p = [0f32; 3];
+            for (k, c) in p.iter_mut().enumerate() {
+                let t = tokens
+                    .next()
+                    .ok_or_else(|| err(format!("vertex has {k} coordinates, expected 3")))?;
+                let x: f32 = t
+                    .parse()
+                    .map_err(|_| err(format!("bad vertex coordinate {t:?}")))?;
+                if let Some(why) = coordinate_problem(x) {
+                    return Err(InputError::new(
+                        InputErrorKind::Coordinate,
+                        path,
+                        format!("line {line_no}: {why} {t:?} in vertex {vertex}"),
+                    ));
+                }
+                *c = x;
+            }
+            mesh.positions.push(p);
+        }
+        Some("f") => {
+            if mesh.triangles.len() as u64 >= limits.max_triangles {
+                return Err(limit(format!(
+                    "more than the limit of {} triangles",
+                    limits.max_triangles
+                )));
+            }
+            let corners: Vec<&str> = tokens.collect();
+            if corners.len() != 3 {
+                return Err(err(format!(
+                    "face has {} vertices; only triangles are supported (triangulate the mesh before export)",
+                    corners.len()
+                )));
+            }
+            let n = mesh.positions.len() as i64;
+            let mut tri = [0u32; 3];
+            let mut forward = false;
+            for (k, c) in corners.iter().enumerate() {
+                let idx_str = c.split('/').next().unwrap_or("");
+                let idx: i64 = idx_str
+                    .parse()
+                    .map_err(|_| err(format!("bad face index {c:?}")))?;
+                let zero_based = if idx > 0 {
+                    forward |= idx > n;
+                    idx - 1
+                } else if idx < 0 {
+                    let z = n + idx;
+                    if z < 0 {
+                        return Err(err(format!(
+                            "face index {idx} out of range: only {n} vertices defined before this line"
+                        )));
+                    }
+                    z
+                } else {
+                    return Err(err(
+                        "face index 0 is invalid (OBJ indices start at 1)".into()
+                    ));
+                };
+                if zero_based > u32::MAX as i64 {
+                    return Err(err(format!("face index {idx} out of range")));
+                }
+                tri[k] = zero_based as u32;
+            }
+            if forward {
+                pending.push((mesh.triangles.len(), line_no));
+            }
+            mesh.triangles.push(tri);
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 /// OBJ text of positions and triangles (`v` and `f` lines, 1-based). Coordinates are

@@ -6,34 +6,62 @@
 //! file states no frame rate: [`PointCache::fps`] is None.
 
 use super::{
-    check_finite, check_writable, read_file, write_file, InputError, PointCache, Sequence,
+    check_budget, check_writable, open_regular, read_frames, write_file, InputError,
+    InputErrorKind, Limits, PointCache, Sequence,
 };
+use std::io::Read;
 use std::path::Path;
 
 pub const PC2_MAGIC: &[u8; 12] = b"POINTCACHE2\0";
 pub const PC2_HEADER_BYTES: usize = 32;
 
-/// Read a PC2 file.
+/// Read a PC2 file: a regular file whose length matches its header, at most
+/// [`MAX_COORDINATES`](super::MAX_COORDINATES) coordinates, read as a stream.
 pub fn read_pc2(path: &Path) -> Result<PointCache, InputError> {
-    let bytes = read_file(path)?;
-    parse_pc2(path, &bytes)
+    read_pc2_with(path, &Limits::default())
+}
+
+/// [`read_pc2`] under the given limits.
+pub fn read_pc2_with(path: &Path, limits: &Limits) -> Result<PointCache, InputError> {
+    let (mut r, len) = open_regular(path, u64::MAX, "a PC2 file")?;
+    parse_pc2_from(path, &mut r, len, limits)
+}
+
+/// Parse PC2 bytes; `path` only names the source in error messages.
+pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
+    parse_pc2_from(path, &mut &bytes[..], bytes.len() as u64, &Limits::default())
 }
 
 fn le_i32(b: &[u8], at: usize) -> i32 {
     i32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// Parse PC2 bytes; `path` only names the source in error messages.
-pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
-    if bytes.len() < PC2_HEADER_BYTES {
+/// Parse a PC2 stream of `len` bytes: the header is checked against `len` and the budget
+/// before any frame is allocated.
+fn parse_pc2_from(
+    path: &Path,
+    r: &mut impl Read,
+    len: u64,
+    limits: &Limits,
+) -> Result<PointCache, InputError> {
+    if len < PC2_HEADER_BYTES as u64 {
         return Err(InputError::at(
             path,
-            format!(
-                "truncated PC2 header: expected {PC2_HEADER_BYTES} bytes, file has {}",
-                bytes.len()
-            ),
+            format!("truncated PC2 header: expected {PC2_HEADER_BYTES} bytes, file has {len}"),
         ));
     }
+    let mut head = [0u8; PC2_HEADER_BYTES];
+    r.read_exact(&mut head).map_err(|e| {
+        InputError::new(InputErrorKind::Io, path, format!("cannot read the PC2 header: {e}"))
+    })?;
+    let (n, frames) = parse_header(path, &head, len)?;
+    check_budget(path, frames as u64, n as u64, "PC2 file declares", limits)?;
+    let frames = read_frames(path, r, frames, n, f32::from_le_bytes)?;
+    Ok(PointCache { frames, fps: None })
+}
+
+/// Checks the 32-byte header against the file length; returns (points, frames).
+fn parse_header(path: &Path, bytes: &[u8], len: u64) -> Result<(usize, usize), InputError> {
     if &bytes[..12] != PC2_MAGIC {
         return Err(InputError::at(
             path,
@@ -73,7 +101,7 @@ pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
     let (n, frames) = (num_points as usize, num_samples as usize);
     let frame_bytes = n as u128 * 12;
     let expected = PC2_HEADER_BYTES as u128 + frames as u128 * frame_bytes;
-    let actual = bytes.len() as u128;
+    let actual = len as u128;
     if actual < expected {
         let complete = (actual - PC2_HEADER_BYTES as u128) / frame_bytes;
         return Err(InputError::at(
@@ -92,23 +120,7 @@ pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
             ),
         ));
     }
-    let data = &bytes[PC2_HEADER_BYTES..];
-    let frames: Vec<Vec<[f32; 3]>> = data
-        .chunks_exact(n * 12)
-        .map(|fr| {
-            fr.chunks_exact(12)
-                .map(|p| {
-                    [
-                        f32::from_le_bytes([p[0], p[1], p[2], p[3]]),
-                        f32::from_le_bytes([p[4], p[5], p[6], p[7]]),
-                        f32::from_le_bytes([p[8], p[9], p[10], p[11]]),
-                    ]
-                })
-                .collect()
-        })
-        .collect();
-    check_finite(path, &frames)?;
-    Ok(PointCache { frames, fps: None })
+    Ok((n, frames))
 }
 
 /// PC2 bytes of a sequence (startFrame 0, sampleRate 1).
