@@ -165,6 +165,16 @@ pub fn check_distinct(out: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
     Ok(())
 }
 
+/// Everything checkable before a conversion starts: [`check_target`] for `out` (and the `.bin`
+/// of a `.gltf`), then [`check_distinct`] against `inputs`. Writing checks the targets again.
+pub fn check_output(out: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
+    check_target(out)?;
+    if let Some(bin) = gltf_sidecar(out) {
+        check_target(&bin)?;
+    }
+    check_distinct(out, inputs)
+}
+
 fn same_file(a: &Path, b: &Path) -> bool {
     if let (Ok(x), Ok(y)) = (fs::metadata(a), fs::metadata(b)) {
         if let Some(same) = same_inode(&x, &y) {

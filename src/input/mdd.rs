@@ -26,7 +26,12 @@ pub fn read_mdd_with(path: &Path, limits: &Limits) -> Result<PointCache, InputEr
 
 /// Parse MDD bytes; `path` only names the source in error messages.
 pub fn parse_mdd(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
-    parse_mdd_from(path, &mut &bytes[..], bytes.len() as u64, &Limits::default())
+    parse_mdd_from(
+        path,
+        &mut &bytes[..],
+        bytes.len() as u64,
+        &Limits::default(),
+    )
 }
 
 /// Parse an MDD stream of `len` bytes: the counts are checked against `len` and the budget
@@ -47,13 +52,15 @@ fn parse_mdd_from(
         InputError::new(InputErrorKind::Io, path, format!("cannot read {what}: {e}"))
     };
     let mut head = [0u8; 8];
-    r.read_exact(&mut head).map_err(|e| io("the MDD header", e))?;
+    r.read_exact(&mut head)
+        .map_err(|e| io("the MDD header", e))?;
     let num_frames = i32::from_be_bytes([head[0], head[1], head[2], head[3]]);
     let num_points = i32::from_be_bytes([head[4], head[5], head[6], head[7]]);
     let (n, frames, skip) = check_counts(path, num_frames, num_points, len)?;
     check_budget(path, frames as u64, n as u64, "MDD file declares", limits)?;
     let mut table = vec![0u8; 4 * frames];
-    r.read_exact(&mut table).map_err(|e| io("the MDD frame times", e))?;
+    r.read_exact(&mut table)
+        .map_err(|e| io("the MDD frame times", e))?;
     let times: Vec<f32> = table
         .chunks_exact(4)
         .map(|t| f32::from_be_bytes([t[0], t[1], t[2], t[3]]))

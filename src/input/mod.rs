@@ -11,7 +11,7 @@
 //! - [`mdd`]: `read_mdd` / [`write_mdd`] (big-endian, frame times in seconds).
 //! - [`objseq`]: `read_obj_sequence` (printf pattern such as `frames/mesh_%04d.obj`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub mod mdd;
 pub mod obj;
@@ -23,11 +23,11 @@ pub use mdd::{read_mdd, read_mdd_with, write_mdd};
 pub use obj::{read_obj, read_obj_with, write_obj, ObjMesh};
 pub use objseq::{read_obj_sequence, read_obj_sequence_with};
 pub use pc2::{read_pc2, read_pc2_with, write_pc2};
-pub use source::{
-    Limits, MAX_ABS_COORDINATE, MAX_COORDINATES, MAX_LINE_BYTES, MAX_OBJ_BYTES, MAX_TRIANGLES,
-};
 pub(crate) use source::{
     check_budget, check_coordinates, coordinate_problem, open_regular, read_frames,
+};
+pub use source::{
+    Limits, MAX_ABS_COORDINATE, MAX_COORDINATES, MAX_LINE_BYTES, MAX_OBJ_BYTES, MAX_TRIANGLES,
 };
 
 /// A deforming triangle mesh with fixed connectivity, positions in the source's units.
@@ -191,6 +191,20 @@ fn extension_lower(s: &str) -> String {
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default()
+}
+
+/// The files [`load`] reads for `mesh` and `input`: the mesh, then the point cache, the single
+/// OBJ, or every frame file an OBJ pattern matches (ascending). For
+/// [`crate::output::check_distinct`], so that no output replaces one of them.
+pub fn input_files(mesh: Option<&Path>, input: &str) -> Result<Vec<PathBuf>, InputError> {
+    let mut files: Vec<PathBuf> = mesh.map(Path::to_path_buf).into_iter().collect();
+    if input.contains('%') {
+        let pat = objseq::FramePattern::parse(input)?;
+        files.extend(pat.existing_numbers()?.into_iter().map(|n| pat.path(n)));
+    } else {
+        files.push(PathBuf::from(input));
+    }
+    Ok(files)
 }
 
 /// Load a sequence: `input` is a .pc2 or .mdd file (then `mesh` is required) or an OBJ pattern

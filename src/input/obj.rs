@@ -5,9 +5,7 @@
 //! `vt`, `vn`, `vp`, `o`, `g`, `s`, `usemtl`, `mtllib`, `l`, `p` and comments are ignored.
 //! Faces with other than three corners are an error (no silent triangulation).
 
-use super::{
-    coordinate_problem, open_regular, write_file, InputError, InputErrorKind, Limits,
-};
+use super::{coordinate_problem, open_regular, write_file, InputError, InputErrorKind, Limits};
 use std::fmt::Write as _;
 use std::io::{BufRead, Read};
 use std::path::Path;
@@ -55,7 +53,11 @@ fn parse_obj_from(
             .take(max_line.saturating_add(1))
             .read_until(b'\n', &mut raw)
             .map_err(|e| {
-                InputError::new(InputErrorKind::Io, path, format!("cannot read line {line_no}: {e}"))
+                InputError::new(
+                    InputErrorKind::Io,
+                    path,
+                    format!("cannot read line {line_no}: {e}"),
+                )
             })?;
         if got == 0 {
             break;
@@ -97,7 +99,11 @@ fn parse_line(
 ) -> Result<(), InputError> {
     let err = |msg: String| InputError::at(path, format!("line {line_no}: {msg}"));
     let limit = |msg: String| {
-        InputError::new(InputErrorKind::Limit, path, format!("line {line_no}: {msg}"))
+        InputError::new(
+            InputErrorKind::Limit,
+            path,
+            format!("line {line_no}: {msg}"),
+        )
     };
     let mut tokens = line.split_ascii_whitespace();
     match tokens.next() {
@@ -216,11 +222,24 @@ mod tests {
     }
 
     #[test]
+    fn crlf_comments_and_last_line_without_break() {
+        let src = b"v 0 0 0\r\nv 1 0 0 # x\r\nv 1 1 0\r\n\r\nf 1 2 3";
+        let m = parse_obj(Path::new("t.obj"), src).unwrap();
+        assert_eq!(
+            m.positions,
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]
+        );
+        assert_eq!(m.triangles, vec![[0, 1, 2]]);
+        let e = parse_obj(Path::new("t.obj"), b"v 0 0 0\r\n\xff\r\nv 1 x 0\r\n").unwrap_err();
+        assert!(e.to_string().contains("line 3"), "{e}");
+    }
+
+    #[test]
     fn round_trip_text() {
         let pos = vec![
             [0.1f32, -2.5e-7, 3.0],
             [1.0, 2.0, 3.0],
-            [f32::MAX, f32::MIN_POSITIVE, 0.0],
+            [1e15, f32::MIN_POSITIVE, -1e15],
         ];
         let tris = vec![[0u32, 1, 2]];
         let t = obj_text(&pos, &tris);

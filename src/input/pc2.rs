@@ -29,7 +29,12 @@ pub fn read_pc2_with(path: &Path, limits: &Limits) -> Result<PointCache, InputEr
 
 /// Parse PC2 bytes; `path` only names the source in error messages.
 pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, InputError> {
-    parse_pc2_from(path, &mut &bytes[..], bytes.len() as u64, &Limits::default())
+    parse_pc2_from(
+        path,
+        &mut &bytes[..],
+        bytes.len() as u64,
+        &Limits::default(),
+    )
 }
 
 fn le_i32(b: &[u8], at: usize) -> i32 {
@@ -52,7 +57,11 @@ fn parse_pc2_from(
     }
     let mut head = [0u8; PC2_HEADER_BYTES];
     r.read_exact(&mut head).map_err(|e| {
-        InputError::new(InputErrorKind::Io, path, format!("cannot read the PC2 header: {e}"))
+        InputError::new(
+            InputErrorKind::Io,
+            path,
+            format!("cannot read the PC2 header: {e}"),
+        )
     })?;
     let (n, frames) = parse_header(path, &head, len)?;
     check_budget(path, frames as u64, n as u64, "PC2 file declares", limits)?;

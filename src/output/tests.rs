@@ -176,3 +176,46 @@ fn gltf_sidecar_that_is_an_input_is_refused() {
     assert_eq!(gltf_sidecar(Path::new("a.b.gltf")), Some("a.b.bin".into()));
     assert_eq!(gltf_sidecar(Path::new("a.glb")), None);
 }
+
+#[test]
+fn gltf_document_writes_both_files_or_neither() {
+    use crate::container::{write_document, GltfBuilder, OutputFormat};
+    let d = temp_dir("document");
+    let mut b = GltfBuilder::new();
+    b.push_view(b"abcd", None);
+    let (json, bin) = b.finish();
+    let out = d.join("scene.gltf");
+    write_document(&out, &json, &bin, OutputFormat::GltfExternalBin).unwrap();
+    assert_eq!(names(&d), ["scene.bin", "scene.gltf"]);
+    assert_eq!(fs::read(d.join("scene.bin")).unwrap(), b"abcd");
+    let text = fs::read_to_string(&out).unwrap();
+    assert!(text.contains("\"uri\": \"scene.bin\""), "{text}");
+    // the .gltf is a folder: refused before the .bin is touched
+    let folder = d.join("other.gltf");
+    fs::create_dir(&folder).unwrap();
+    fs::write(d.join("other.bin"), b"old").unwrap();
+    let e = write_document(&folder, &json, &bin, OutputFormat::GltfExternalBin).unwrap_err();
+    assert!(
+        e.to_string().contains("other.gltf") && e.to_string().contains("is a folder"),
+        "{e}"
+    );
+    assert_eq!(fs::read(d.join("other.bin")).unwrap(), b"old");
+    assert_eq!(
+        names(&d),
+        ["other.bin", "other.gltf", "scene.bin", "scene.gltf"]
+    );
+    // a sidecar that would be the output itself
+    let e =
+        write_document(&d.join("x.bin"), &json, &bin, OutputFormat::GltfExternalBin).unwrap_err();
+    assert!(e.to_string().contains("distinct"), "{e}");
+    // GLB to a FIFO is refused, nothing created
+    let fifo = d.join("pipe.glb");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let e = write_document(&fifo, &json, &bin, OutputFormat::Glb).unwrap_err();
+    assert!(e.to_string().contains("not a regular file"), "{e}");
+    assert_eq!(names(&d).len(), 5);
+}

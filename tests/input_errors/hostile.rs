@@ -42,8 +42,15 @@ fn obj_sequence_absurd_width_and_gaps() {
     let d = temp_dir("seqwidth");
     let e = load(None, &format!("{}/m_%070000d.obj", d.display())).unwrap_err();
     assert_eq!(e.kind(), InputErrorKind::Sequence);
-    assert!(e.to_string().contains("field width 70000 is too large"), "{e}");
-    let e = load(None, &format!("{}/m_%99999999999999999999999d.obj", d.display())).unwrap_err();
+    assert!(
+        e.to_string().contains("field width 70000 is too large"),
+        "{e}"
+    );
+    let e = load(
+        None,
+        &format!("{}/m_%99999999999999999999999d.obj", d.display()),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("bad field width"), "{e}");
     // frames 1, 2, 4: the missing 3 is named, the later frame is not silently dropped
     let seq = quad_sequence(4);
@@ -208,7 +215,11 @@ fn absurd_coordinates() {
         &["line 2", "beyond ±1e15", "vertex 2"],
     );
     // the limit itself is accepted
-    let edge = write(&d, "edge.obj", "v 0 0 0\nv 1e15 0 0\nv 1 -1e15 0\nf 1 2 3\n");
+    let edge = write(
+        &d,
+        "edge.obj",
+        "v 0 0 0\nv 1e15 0 0\nv 1 -1e15 0\nf 1 2 3\n",
+    );
     assert!(load(None, edge.to_str().unwrap()).is_ok());
     // sequences built elsewhere are held to the same rule
     let mut s = quad_sequence(2);
@@ -251,7 +262,11 @@ fn obj_limits() {
         "quad.obj",
         &["file is 48 bytes", "limit of 20 bytes"],
     );
-    let long = write(&d, "long.obj", format!("v 0 0 0\n# {}\n", "x".repeat(3 << 20)));
+    let long = write(
+        &d,
+        "long.obj",
+        format!("v 0 0 0\n# {}\n", "x".repeat(3 << 20)),
+    );
     load_kind(
         None,
         &long,
@@ -317,7 +332,14 @@ fn special_files_are_refused_without_reading() {
         "pipe.obj",
         &["FIFO"],
     );
-    load_kind(None, &fifo_obj, &lim, InputErrorKind::NotAFile, "pipe.obj", &["FIFO"]);
+    load_kind(
+        None,
+        &fifo_obj,
+        &lim,
+        InputErrorKind::NotAFile,
+        "pipe.obj",
+        &["FIFO"],
+    );
     // endless devices, directly and through a symlink
     let zero = d.join("zero.mdd");
     std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
@@ -372,5 +394,45 @@ fn special_files_are_refused_without_reading() {
         InputErrorKind::Io,
         "nothere.pc2",
         &["cannot read file"],
+    );
+}
+
+#[test]
+fn input_files_and_output_checks() {
+    use gltf_sac::output::{check_output, OutputError};
+    let d = temp_dir("inputfiles");
+    let seq = quad_sequence(3);
+    write_obj_frames(&d, &seq, 1);
+    let obj = write(&d, "quad.obj", QUAD_OBJ);
+    let pattern = format!("{}/mesh_%04d.obj", d.display());
+    let files = input::input_files(Some(&obj), &pattern).unwrap();
+    let want: Vec<PathBuf> = [
+        "quad.obj",
+        "mesh_0001.obj",
+        "mesh_0002.obj",
+        "mesh_0003.obj",
+    ]
+    .iter()
+    .map(|f| d.join(f))
+    .collect();
+    assert_eq!(files, want);
+    let inputs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+    // an output over a frame file, through a symlink, is refused
+    let link = d.join("out.glb");
+    std::os::unix::fs::symlink(d.join("mesh_0002.obj"), &link).unwrap();
+    match check_output(&link, &inputs) {
+        Err(OutputError::SameAsInput { input, .. }) => assert_eq!(input, d.join("mesh_0002.obj")),
+        r => panic!("{r:?}"),
+    }
+    // a .gltf whose .bin is a folder is refused before any work
+    std::fs::create_dir(d.join("scene.bin")).unwrap();
+    let e = check_output(&d.join("scene.gltf"), &inputs).unwrap_err();
+    assert!(matches!(e, OutputError::IsDirectory { .. }), "{e}");
+    assert!(e.to_string().contains("scene.bin"), "{e}");
+    assert!(check_output(&d.join("fresh.glb"), &inputs).is_ok());
+    let cache = d.join("c.pc2");
+    assert_eq!(
+        input::input_files(None, cache.to_str().unwrap()).unwrap(),
+        [cache.clone()]
     );
 }
