@@ -433,6 +433,6 @@ fn input_files_and_output_checks() {
     let cache = d.join("c.pc2");
     assert_eq!(
         input::input_files(None, cache.to_str().unwrap()).unwrap(),
-        [cache.clone()]
+        vec![cache]
     );
 }
