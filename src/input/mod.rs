@@ -2,8 +2,15 @@
 //! sequence. OWNER: input helper.
 //!
 //! Every reader returns an [`InputError`] naming the file and the position (line, frame,
-//! vertex, byte count) of the problem; nothing here panics on bad input, and declared counts
-//! are checked against the file size before anything is allocated.
+//! vertex, byte count) of the problem; nothing here panics on bad input. Inputs are meant to be
+//! safe to take from untrusted uploads:
+//! - only regular files are opened (a folder, FIFO or device is refused before opening), and
+//!   reading stops at the length the file had when opened;
+//! - declared counts are checked against the file length, then against [`Limits`] (by default
+//!   [`MAX_COORDINATES`], [`MAX_TRIANGLES`], [`MAX_OBJ_BYTES`], [`MAX_LINE_BYTES`]), before
+//!   anything is allocated; files are read as streams, not whole;
+//! - coordinates must be finite and within ±[`MAX_ABS_COORDINATE`];
+//! - a numbered OBJ sequence with a gap is an error naming the missing file.
 //!
 //! - [`obj`]: `read_obj` / `write_obj` (positions + triangles, 1-based, negative relative
 //!   indices, `a/b/c` and `a//c` forms; non-triangle faces are an error).
