@@ -12,4 +12,5 @@ pub mod encode;
 pub mod gltf;
 pub mod input;
 pub mod metrics;
+pub mod output;
 pub mod verify;
