@@ -233,6 +233,13 @@ impl EncodeArgs {
 }
 
 /// Create the folder an output file goes into, so `out/x.glb` works in a fresh checkout.
+/// Refuse, before any work, an output that is one of the files the run reads or that cannot be
+/// replaced (a folder, a device).
+fn check_output(output: &std::path::Path, inputs: &[std::path::PathBuf]) -> Result<(), String> {
+    let refs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
+    gltf_sac::output::check_output(output, &refs).map_err(|e| e.to_string())
+}
+
 fn ensure_parent(path: &std::path::Path) -> Result<(), String> {
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir)
@@ -327,6 +334,7 @@ fn run_convert_gltf(
 ) -> Result<ExitCode, String> {
     use gltf_sac::convert::{self, ConvertOptions, Progress, RateOptions};
     let fps = a.fps.unwrap_or(30.0) as f64;
+    check_output(output, &gltf_sac::gltf::asset_files(input)?)?;
     let doc = gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?;
     let request = a.request();
     let opts = ConvertOptions {
@@ -383,7 +391,8 @@ fn run_convert_gltf(
             let name = format!("clip {clip:?} node {node}");
             report_rate(Some(&name), &name, rate, best_effort, a.verbose);
         }
-    })?;
+    })
+    .map_err(|e| format!("{}: {e}", input.display()))?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -466,6 +475,10 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     if a.keep_source || a.computed_normals {
         return Err("--keep-source and --computed-normals apply to glTF input only".into());
     }
+    check_output(
+        output,
+        &input::input_files(a.mesh.as_deref(), input).map_err(|e| e.to_string())?,
+    )?;
     let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
     let mut opts = encoder_options(a);
     let mut status = ExitCode::SUCCESS;
@@ -713,6 +726,7 @@ fn run_decode(
     output: &std::path::Path,
     stream: usize,
 ) -> Result<ExitCode, String> {
+    check_output(output, &gltf_sac::gltf::asset_files(input)?)?;
     let file = verify::decode_streams(input, Some(stream))?;
     let clip = &file.clips[0];
     ensure_parent(output)?;

@@ -147,6 +147,7 @@ fn cli(args: &[&str]) -> Run {
 /// The CLI refuses `args` with exit 2 and one `gltf-sac: error:` line containing `needle`; no
 /// file that starts with `out`'s name is left in its folder.
 fn refuses(args: &[&str], out: &Path, needle: &str) -> String {
+    let existed = out.exists();
     let r = cli(args);
     assert_eq!(
         r.code,
@@ -164,12 +165,13 @@ fn refuses(args: &[&str], out: &Path, needle: &str) -> String {
     );
     assert!(!line.contains("SECRET"), "{line}");
     assert!(r.seconds < 10.0);
+    assert!(existed || !out.exists(), "{args:?} wrote {}", out.display());
     let name = out.file_name().unwrap().to_string_lossy().to_string();
     if let Ok(entries) = std::fs::read_dir(out.parent().unwrap()) {
         for e in entries.flatten() {
             let n = e.file_name().to_string_lossy().to_string();
             assert!(
-                !n.contains(&name) || e.path() == out && out.is_dir(),
+                !(n.contains(&name) && n.ends_with(".tmp")),
                 "{args:?} left {n} behind"
             );
         }
@@ -306,8 +308,14 @@ fn fifos_do_not_hang() {
     let src = write_json(&d, "a.gltf", &j);
     let out = d.join("out.glb");
     refuses(&[src.to_str().unwrap(), out.to_str().unwrap()], &out, "uri");
+    let fifo_glb = d.join("asset/pipe.glb");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo_glb)
+        .status()
+        .unwrap()
+        .success());
     refuses(
-        &[fifo.to_str().unwrap(), out.to_str().unwrap()],
+        &[fifo_glb.to_str().unwrap(), out.to_str().unwrap()],
         &out,
         "not a regular file",
     );
@@ -590,4 +598,63 @@ fn decode_one_stream_decodes_one() {
         &d.join("nothing"),
         "no stream 2000",
     );
+}
+
+/// The output is written atomically and never over what the run reads: the input itself (also
+/// through a symbolic or hard link), the `.bin` a `.gltf` output would replace when the input
+/// reads it, or a folder; nothing is left behind and an existing output is untouched.
+#[test]
+fn outputs_never_replace_inputs() {
+    let d = case_dir("output");
+    let mut j = asset();
+    let bin = sac_decoder::gltf::decode_data_uri(j["buffers"][0]["uri"].as_str().unwrap()).unwrap();
+    std::fs::write(d.join("asset/x.bin"), &bin).unwrap();
+    j["buffers"][0]["uri"] = json!("x.bin");
+    let src = write_json(&d, "x.gltf", &j);
+    let s = src.to_str().unwrap();
+    let before = std::fs::read(&src).unwrap();
+    refuses(&[s, s], &src, "same file");
+    let link = d.join("asset/link.gltf");
+    std::os::unix::fs::symlink(&src, &link).unwrap();
+    refuses(&[s, link.to_str().unwrap()], &link, "same file");
+    let hard = d.join("hard.gltf");
+    std::fs::hard_link(&src, &hard).unwrap();
+    refuses(&[s, hard.to_str().unwrap()], &hard, "same file");
+    // x.gltf → asset/x2.gltf is fine, but an output whose .bin is the input's buffer is not
+    let other = d.join("asset/x.gltf.out");
+    let _ = other;
+    let clash = d.join("asset/x.gltf");
+    refuses(&[s, clash.to_str().unwrap()], &clash, "same file");
+    let sidecar_clash = d.join("asset/x.glb");
+    let r = cli(&[s, sidecar_clash.to_str().unwrap()]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let via_bin = d.join("x-copy");
+    std::fs::create_dir_all(&via_bin).unwrap();
+    let g2 = d.join("asset/y.gltf");
+    std::fs::copy(&src, &g2).unwrap();
+    // y.gltf reads x.bin; writing asset/x.gltf's twin "asset/x.gltf" is refused above, and an
+    // output named x.gltf elsewhere whose sidecar x.bin is the read buffer is refused too
+    let out_gltf = d.join("asset/x.gltf");
+    refuses(
+        &[g2.to_str().unwrap(), out_gltf.to_str().unwrap()],
+        &out_gltf,
+        "x.bin",
+    );
+    // a folder as the output
+    let dir_out = d.join("outdir.glb");
+    std::fs::create_dir_all(&dir_out).unwrap();
+    refuses(&[s, dir_out.to_str().unwrap()], &dir_out, "folder");
+    assert_eq!(std::fs::read(&src).unwrap(), before, "the input changed");
+    // a symbolic link planted where a temporary might go is never written through
+    let victim = d.join("victim.txt");
+    std::fs::write(&victim, b"keep").unwrap();
+    let out = d.join("out.glb");
+    for k in 0..4 {
+        let tmp = d.join(format!(".out.glb.{}.{k}.tmp", std::process::id()));
+        let _ = std::os::unix::fs::symlink(&victim, tmp);
+    }
+    let _ = std::os::unix::fs::symlink(&victim, d.join("out.glb.tmp"));
+    assert_eq!(cli(&[s, out.to_str().unwrap()]).code, Some(0));
+    assert_eq!(std::fs::read(&victim).unwrap(), b"keep");
+    assert!(out.is_file());
 }

@@ -333,7 +333,7 @@ fn bake_impl(
         let streams = bake_clip(&h, anim, &candidates, &chosen, &times, opts, rest)
             .map_err(|(frame, node)| {
                 BakeError(format!(
-                    "animation {ai} frame {frame}: node {node}'s baked positions are not finite or                      exceed {MAX_COORDINATE:e} in magnitude (check its weights, transforms and                      inverse bind matrices)"
+                    "animation {ai} frame {frame}: node {node}'s baked positions are not finite or exceed {MAX_COORDINATE:e} in magnitude (check its weights, transforms and inverse bind matrices)"
                 ))
             })?;
         clips.push(BakedClip {

@@ -39,3 +39,31 @@ pub fn read_asset_file(path: &Path) -> Result<Vec<u8>, String> {
     }
     Ok(bytes)
 }
+
+/// The files a conversion of the asset `path` reads: the asset itself and every external buffer
+/// and image its JSON names that the URI policy lets through (the others are refused when they
+/// are read). An output must be none of them.
+pub fn asset_files(path: &Path) -> Result<Vec<std::path::PathBuf>, String> {
+    let bytes = read_asset_file(path)?;
+    let json = if bytes.starts_with(b"glTF") {
+        sac_decoder::gltf::parse_glb(&bytes)
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .0
+    } else {
+        serde_json::from_slice(&bytes).map_err(|e| format!("{}: glTF JSON: {e}", path.display()))?
+    };
+    let mut files = vec![path.to_path_buf()];
+    let Ok(folder) = sac_decoder::gltf::AssetFolder::of_file(path) else {
+        return Ok(files);
+    };
+    for key in ["buffers", "images"] {
+        let entries = json.get(key).and_then(serde_json::Value::as_array);
+        for e in entries.into_iter().flatten() {
+            let uri = e.get("uri").and_then(serde_json::Value::as_str);
+            if let Some(p) = uri.and_then(|u| folder.path_of(u).ok()) {
+                files.push(p);
+            }
+        }
+    }
+    Ok(files)
+}
