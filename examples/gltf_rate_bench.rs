@@ -18,7 +18,7 @@ use std::path::PathBuf;
 
 use gltf_sac::bake::convert::{self, ConvertOptions, RateOptions};
 use gltf_sac::bake::Document;
-use gltf_sac::encode::rate::{Outcome, Request};
+use gltf_sac::rate::{Outcome, Request};
 use gltf_sac::verify;
 
 /// The preset a request is, if any (src/main.rs `Preset::sted`).

@@ -14,10 +14,10 @@
 
 use std::path::PathBuf;
 
-use gltf_sac::encode::rate::{search, Request, SearchOptions};
 use gltf_sac::encode::{encode, EncoderOptions, VertexConversion};
 use gltf_sac::input;
 use gltf_sac::metrics;
+use gltf_sac::rate::{search, Request, SearchOptions};
 use sac_decoder::stream::Decoder;
 
 fn main() {

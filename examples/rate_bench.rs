@@ -14,10 +14,10 @@ mod requests;
 use requests::parse_requests;
 use std::path::PathBuf;
 
-use gltf_sac::encode::rate::{search, Outcome, SearchOptions};
 use gltf_sac::encode::EncoderOptions;
 use gltf_sac::input;
 use gltf_sac::metrics;
+use gltf_sac::rate::{search, Outcome, SearchOptions};
 use sac_decoder::stream::Decoder;
 
 fn main() {

@@ -10,4 +10,5 @@ pub mod container;
 pub mod encode;
 pub mod input;
 pub mod metrics;
+pub mod rate;
 pub mod verify;

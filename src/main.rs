@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use gltf_sac::container::{self, StreamRecord};
 use gltf_sac::encode::{self, EncoderOptions, TrajectoryFit, VertexConversion};
 use gltf_sac::input;
+use gltf_sac::rate;
 use gltf_sac::verify;
 use sac_decoder::stream::BasisMode;
 
@@ -218,8 +219,8 @@ impl Preset {
 
 impl EncodeArgs {
     /// The rate-control request, if any, and whether it is a best-effort preset.
-    fn request(&self) -> Option<(encode::rate::Request, bool)> {
-        use encode::rate::Request;
+    fn request(&self) -> Option<(rate::Request, bool)> {
+        use rate::Request;
         if let Some(x) = self.max_sted {
             Some((Request::MaxSted(x), false))
         } else if let Some(x) = self.max_kg {
@@ -555,7 +556,7 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
 }
 
 /// Describe one trial's settings and figures on one line.
-fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
+fn trial_line(t: &rate::Trial, vertex_frames: usize) -> String {
     let c = &t.config;
     format!(
         "l = {}{}, steps rotation {:.3e} / stretch {:.3e}, frequency slope {}, side coarseness {}, refresh {}, residual {}, trajectory layer {}: {:.3} bpvf, KG {:.3} %, STED {:.4}, max error {:.4}, {:.1} % of vertex-frames corrected, {:.2} s",
@@ -567,7 +568,7 @@ fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
         c.side,
         if c.refresh == 0 { "off".to_string() } else { format!("every {}", c.refresh) },
         c.max_error.map_or("off".to_string(), |e| format!("{:.2} %", e * 100.0)),
-        if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {}", c.trajectory, gltf_sac::encode::rate::layer_step_text(c.trajectory_step)) },
+        if c.trajectory == 0 { "off".to_string() } else { format!("{} components at {}", c.trajectory, gltf_sac::rate::layer_step_text(c.trajectory_step)) },
         t.bpvf,
         t.distortion.kg,
         t.distortion.sted,
@@ -579,8 +580,8 @@ fn trial_line(t: &encode::rate::Trial, vertex_frames: usize) -> String {
 
 /// Whether an outcome counts as meeting the request (a quality met more cheaply than its band
 /// allows does).
-fn request_met(o: encode::rate::Outcome) -> bool {
-    use encode::rate::Outcome;
+fn request_met(o: rate::Outcome) -> bool {
+    use rate::Outcome;
     matches!(o, Outcome::Met | Outcome::BetterThanRequested)
 }
 
@@ -589,12 +590,12 @@ fn request_met(o: encode::rate::Outcome) -> bool {
 /// exits with status 1).
 fn rate_controlled(
     seq: &input::Sequence,
-    request: encode::rate::Request,
+    request: rate::Request,
     best_effort: bool,
     base: &EncoderOptions,
     verbose: bool,
-) -> Result<(encode::rate::RateControlled, bool), String> {
-    use encode::rate::{search, SearchOptions};
+) -> Result<(rate::RateControlled, bool), String> {
+    use rate::{search, SearchOptions};
     let mut k = 0;
     let vf = seq.frames[0].len() * (seq.frames.len() - 1);
     let rc = search(
@@ -627,11 +628,11 @@ fn rate_controlled(
 fn report_rate(
     stream: Option<&str>,
     on: &str,
-    r: &encode::rate::Summary,
+    r: &rate::Summary,
     best_effort: bool,
     verbose: bool,
 ) -> bool {
-    use encode::rate::Outcome;
+    use rate::Outcome;
     let t = r.trial();
     let request = r.request;
     let got = r.achieved();

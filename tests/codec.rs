@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use gltf_sac::encode::{encode, refine::Refinement, EncoderOptions, VertexConversion};
+use gltf_sac::encode::{encode, EncoderOptions, VertexConversion};
 use gltf_sac::input::{self, Sequence};
 use gltf_sac::metrics;
 use sac_decoder::stream::{BasisMode, Decoder};
@@ -87,37 +87,9 @@ fn every_frequency_slope_round_trips_bit_for_bit_and_coarser_costs_fewer_bits() 
         |_, _| {},
     )
     .err()
-    .expect("slope 9 is refused");
+    .expect("slope 9 is refused")
+    .to_string();
     assert!(e.contains("frequency slope"), "{e}");
-}
-
-#[test]
-fn refinement_lowers_the_edge_error_and_the_stream_still_decodes_to_the_restored_frames() {
-    let seq = twist();
-    let opts = |iterations, stretch_only| EncoderOptions {
-        bases: 60,
-        refinement: Refinement {
-            iterations,
-            stretch_only,
-        },
-        ..Default::default()
-    };
-    let plain = encode(&seq, &opts(0, false), |_, _| {}).unwrap();
-    assert_eq!(plain.refinement, [0.0, 0.0]);
-    for stretch_only in [false, true] {
-        let enc = encode(&seq, &opts(2, stretch_only), |_, _| {}).unwrap();
-        assert_eq!(
-            enc.restored,
-            decode(&enc.bytes, &seq),
-            "stretch only {stretch_only}"
-        );
-        let [projected, refined] = enc.refinement;
-        assert!(
-            refined < projected && refined > 0.0,
-            "stretch only {stretch_only}: edge error {projected} → {refined}"
-        );
-        assert_ne!(enc.bytes, plain.bytes, "the coefficients changed");
-    }
 }
 
 #[test]
@@ -300,7 +272,8 @@ fn coarser_side_information_costs_fewer_bits_and_round_trips() {
         |_, _| {},
     )
     .err()
-    .expect("coarseness 4 is refused");
+    .expect("coarseness 4 is refused")
+    .to_string();
     assert!(e.contains("coarseness"), "{e}");
 }
 

@@ -976,7 +976,7 @@ fn keep_source_moves_a_transformed_skinned_node_with_world_frames() {
 #[test]
 fn rate_control_lands_each_stream_in_its_band() {
     use gltf_sac::bake::convert::{rate_options_from_extras, stream_sequence, RateOptions};
-    use gltf_sac::encode::rate::{Outcome, Request};
+    use gltf_sac::rate::{Outcome, Request};
     for (name, sted) in [("skinned_tube.glb", 0.005), ("morph_wave.glb", 0.005)] {
         let doc = sample(name);
         let req = Request::MaxSted(sted);

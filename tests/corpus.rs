@@ -1,7 +1,5 @@
-//! Every classic sequence in ../shared/data/sequences stays bounded at the default settings
-//! (skipped, with a message, where the data is absent).
-
-use std::path::PathBuf;
+//! Every classic sequence of the third-party data (SAC_DATA) stays bounded at the default
+//! settings.
 
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input;
@@ -9,22 +7,12 @@ use gltf_sac::metrics;
 use sac_decoder::stream::Decoder;
 
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn every_sequence_stays_bounded_at_default_settings() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/sequences");
-    if !dir.exists() {
-        println!("SKIPPED: {} not found", dir.display());
-        return;
-    }
-    let mut seen = 0;
     for name in ["chicken-crossing", "dance", "cow", "horse-collapse"] {
-        let d = dir.join(name);
+        let d = sac_testdata::require(format!("sequences/{name}"));
         let obj = d.join(format!("{name}.ref.obj"));
         let pc2 = d.join(format!("{name}.pc2"));
-        if !pc2.exists() {
-            println!("SKIPPED: {} not found", pc2.display());
-            continue;
-        }
-        seen += 1;
         let seq = input::load(Some(&obj), pc2.to_str().unwrap()).unwrap();
         let opts = EncoderOptions::default();
         let enc = encode(&seq, &opts, |_, _| {}).unwrap();
@@ -50,8 +38,5 @@ fn every_sequence_stays_bounded_at_default_settings() {
             "{name}: KG {}",
             dist.kg
         );
-    }
-    if seen == 0 {
-        println!("SKIPPED: no sequence found under {}", dir.display());
     }
 }

@@ -3,28 +3,14 @@
 
 use gltf_sac::input;
 use gltf_sac::metrics::{self, distortion};
-use std::path::PathBuf;
 use std::time::Instant;
 
-fn data_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        println!("SKIPPED: {} is absent", d.display());
-        None
-    }
-}
-
-fn load_sequence(name: &str) -> Option<input::Sequence> {
-    let dir = data_dir()?.join("sequences").join(name);
+/// A classic sequence from the third-party data (SAC_DATA).
+fn load_sequence(name: &str) -> input::Sequence {
+    let dir = sac_testdata::require(format!("sequences/{name}"));
     let mesh = dir.join(format!("{name}.ref.obj"));
     let pc2 = dir.join(format!("{name}.pc2"));
-    if !pc2.is_file() {
-        println!("SKIPPED: {} is absent", pc2.display());
-        return None;
-    }
-    Some(input::load(Some(&mesh), pc2.to_str().unwrap()).expect("load"))
+    input::load(Some(&mesh), pc2.to_str().unwrap()).expect("load")
 }
 
 /// splitmix64 + Box–Muller: deterministic standard normal samples.
@@ -121,10 +107,9 @@ fn identical_sequences_give_zero() {
 }
 
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn identical_cow_gives_zero() {
-    let Some(seq) = load_sequence("cow") else {
-        return;
-    };
+    let seq = load_sequence("cow");
     let r = distortion(&seq.frames, &seq.frames, &seq.triangles);
     assert_eq!(
         r,
@@ -140,10 +125,9 @@ fn identical_cow_gives_zero() {
 }
 
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn cow_gaussian_noise_calibration() {
-    let Some(seq) = load_sequence("cow") else {
-        return;
-    };
+    let seq = load_sequence("cow");
     let diag = metrics::bbox_diagonal(&seq.frames[0]);
     let noisy = add_noise(&seq.frames, 1e-4 * diag, 20240613);
     let t = Instant::now();
@@ -177,11 +161,10 @@ fn cow_gaussian_noise_calibration() {
 }
 
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn dance_load_and_sted_timing() {
     let t = Instant::now();
-    let Some(seq) = load_sequence("dance") else {
-        return;
-    };
+    let seq = load_sequence("dance");
     let load = t.elapsed();
     assert_eq!(
         (seq.frames.len(), seq.frames[0].len(), seq.triangles.len()),

@@ -1,15 +1,14 @@
-//! Rate control (src/encode/rate.rs) on the generated samples: each request lands inside its
+//! Rate control (src/rate/) on the generated samples: each request lands inside its
 //! tolerance band, the chosen stream decodes to exactly the figures the search measured, and a
-//! request below what SAC reaches is reported as such, quickly. On the classic sequences (when
-//! ../shared/data is present; `--ignored`, it takes minutes) one request per kind on the two
-//! cheapest clips.
+//! request below what SAC reaches is reported as such, quickly. On the classic sequences
+//! (`--ignored`, needs SAC_DATA, takes minutes) one request per kind on the two cheapest clips.
 
 use std::path::PathBuf;
 
-use gltf_sac::encode::rate::{search, Outcome, RateControlled, Request, SearchOptions, Trial};
 use gltf_sac::encode::EncoderOptions;
 use gltf_sac::input::{self, Sequence};
 use gltf_sac::metrics;
+use gltf_sac::rate::{search, Outcome, RateControlled, Request, SearchOptions, Trial};
 use sac_decoder::stream::Decoder;
 
 fn sample(obj: &str, cache: &str) -> Sequence {
@@ -147,7 +146,8 @@ fn bad_requests_are_errors() {
             |_| {},
         )
         .err()
-        .expect("an error");
+        .expect("an error")
+        .to_string();
         assert!(e.contains("positive"), "{e}");
     }
 }
@@ -156,21 +156,16 @@ fn bad_requests_are_errors() {
 /// not part of the default run: `cargo test --release --test rate -- --ignored`. The whole
 /// corpus table is `cargo run --release --example rate_bench` (BENCHMARKS.md).
 #[test]
-#[ignore]
+#[ignore = "needs SAC_DATA"]
 fn classic_sequences_meet_a_request_of_each_kind() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/sequences");
     // horse-collapse (53 frames) and cow (204 frames, 2904 vertices) are the cheapest to encode
     for (name, req) in [
         ("horse-collapse", Request::Bpvf(0.5)),
         ("cow", Request::MaxKg(2.0)),
         ("horse-collapse", Request::MaxKg(4.0)),
     ] {
-        let d = dir.join(name);
+        let d = sac_testdata::require(format!("sequences/{name}"));
         let pc2 = d.join(format!("{name}.pc2"));
-        if !pc2.exists() {
-            println!("SKIPPED: {} not found", pc2.display());
-            continue;
-        }
         let seq = input::load(
             Some(&d.join(format!("{name}.ref.obj"))),
             pc2.to_str().unwrap(),

@@ -538,32 +538,13 @@ fn krylov_schur(
             // further full pass only if that one still removed more than half of the norm
             // ("twice is enough"). Coefficients of all passes add up in `c`.
             let lo = if k == restart_k { 0 } else { k - b };
-            let basis = v.as_ref().subcols(0, k + b);
-            let mut cc = c.as_mut().subrows_mut(0, k + b);
-            cc.fill(0.0);
-            let mut before = 0.0;
-            for pass in 0..3 {
-                if pass == 1 {
-                    before = w.as_ref().norm_l2();
-                }
-                if pass == 2 && w.as_ref().norm_l2() > 0.5 * before {
-                    break;
-                }
-                let from = if pass == 0 { lo } else { 0 };
-                let part = basis.subcols(from, k + b - from);
-                let mut cc2 = c2.as_mut().subrows_mut(0, k + b - from);
-                matmul(
-                    cc2.rb_mut(),
-                    Accum::Replace,
-                    part.transpose(),
-                    w.as_ref(),
-                    1.0,
-                    Par::Seq,
-                );
-                matmul(w.as_mut(), Accum::Add, part, cc2.rb(), -1.0, Par::Seq);
-                let mut dst = c.as_mut().subrows_mut(from, k + b - from);
-                dst += cc2.rb();
-            }
+            orthogonalize(
+                w.as_mut(),
+                v.as_ref().subcols(0, k + b),
+                lo,
+                c.as_mut().subrows_mut(0, k + b),
+                c2.as_mut(),
+            );
             let cc = c.as_ref().subrows(0, k + b);
             t.as_mut().submatrix_mut(0, k, k + b, b).copy_from(cc);
             v.as_mut().subcols_mut(k + b, b).copy_from(&w);
@@ -572,31 +553,7 @@ fn krylov_schur(
             t.as_mut().submatrix_mut(k + b, k, b, b).copy_from(&rblk);
             k += b;
         }
-        // Rayleigh–Ritz on S = sym(upper(T[0..k, 0..k])).
-        let mut s = Mat::<f64>::zeros(k, k);
-        for jj in 0..k {
-            for ii in 0..=jj {
-                s[(ii, jj)] = t[(ii, jj)];
-                s[(jj, ii)] = t[(ii, jj)];
-            }
-        }
-        let (theta_asc, u) = sym_evd(&s)?;
-        // Descending order.
-        let theta: Vec<f64> = theta_asc.iter().rev().copied().collect();
-        let mut z = Mat::<f64>::zeros(k, k);
-        for jj in 0..k {
-            z.as_mut().col_mut(jj).copy_from(u.as_ref().col(k - 1 - jj));
-        }
-        // Residuals ‖E z_j‖, E = T[k..k+b, 0..k].
-        let mut ez = Mat::<f64>::zeros(b, k);
-        matmul(
-            ez.as_mut(),
-            Accum::Replace,
-            t.as_ref().submatrix(k, 0, b, k),
-            z.as_ref(),
-            1.0,
-            Par::Seq,
-        );
+        let (theta, z, ez) = rayleigh_ritz(t.as_ref(), k, b)?;
         let theta_want = theta[want - 1];
         if !(theta_want > 0.0 && theta_want.is_finite()) {
             return Err(DecodeError::Numerical(format!(
@@ -622,22 +579,7 @@ fn krylov_schur(
         }
         // Thick restart: keep p Ritz vectors plus the residual block.
         let p = (want + (m_max - want) / 2).min(m_max - b).max(want);
-        // V[:, 0..p] ← V[:, 0..k] Z[:, 0..p], in row chunks (bounded temporary memory).
-        let mut r0 = 0;
-        while r0 < n {
-            let rows = RESTART_CHUNK.min(n - r0);
-            let mut tp = tmp.as_mut().submatrix_mut(0, 0, rows, p);
-            matmul(
-                tp.rb_mut(),
-                Accum::Replace,
-                v.as_ref().submatrix(r0, 0, rows, k),
-                z.as_ref().subcols(0, p),
-                1.0,
-                Par::Seq,
-            );
-            v.as_mut().submatrix_mut(r0, 0, rows, p).copy_from(tp.rb());
-            r0 += rows;
-        }
+        rotate_basis(v.as_mut(), tmp.as_mut(), z.as_ref(), k, p);
         let resid = v.as_ref().subcols(k, b).to_owned();
         v.as_mut().subcols_mut(p, b).copy_from(&resid);
         t.fill(0.0);
@@ -655,186 +597,105 @@ fn krylov_schur(
     )))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::laplacian::tests::{grid, icosphere};
-    use crate::laplacian::{cotangent_laplacian, lumped_mass};
-
-    fn check_pairs(
-        l: &SparseColMat<usize, f64>,
-        m: &[f64],
-        lam: &[f64],
-        h: &Mat<f64>,
-    ) -> (f64, f64) {
-        let n = m.len();
-        let k = lam.len();
-        let mut lh = Mat::<f64>::zeros(n, k);
-        sparse_dense_matmul(
-            lh.as_mut(),
+/// Orthogonalize the block `w` against `basis` (the columns 0..k + b), accumulating the
+/// coefficients of all passes in `c` (k + b rows; `c2` is scratch of at least as many):
+/// a local pass against the columns from `lo` on (those the recurrence couples to: the
+/// previous and the current block; after a restart all kept Ritz vectors), then one full
+/// pass; a further full pass only if that one still removed more than half of the norm
+/// ("twice is enough").
+fn orthogonalize(
+    mut w: MatMut<'_, f64>,
+    basis: MatRef<'_, f64>,
+    lo: usize,
+    mut c: MatMut<'_, f64>,
+    mut c2: MatMut<'_, f64>,
+) {
+    let kb = basis.ncols();
+    c.fill(0.0);
+    let mut before = 0.0;
+    for pass in 0..3 {
+        if pass == 1 {
+            before = w.as_ref().norm_l2();
+        }
+        if pass == 2 && w.as_ref().norm_l2() > 0.5 * before {
+            break;
+        }
+        let from = if pass == 0 { lo } else { 0 };
+        let part = basis.subcols(from, kb - from);
+        let mut cc2 = c2.rb_mut().subrows_mut(0, kb - from);
+        matmul(
+            cc2.rb_mut(),
             Accum::Replace,
-            l.as_ref(),
-            h.as_ref(),
+            part.transpose(),
+            w.as_ref(),
             1.0,
             Par::Seq,
         );
-        let mut res: f64 = 0.0;
-        for j in 0..k {
-            let mut r2 = 0.0;
-            for i in 0..n {
-                let r = lh[(i, j)] - lam[j] * m[i] * h[(i, j)];
-                r2 += r * r / m[i];
-            }
-            res = res.max(r2.sqrt() / lam[j].abs().max(1.0));
-        }
-        let mut orth: f64 = 0.0;
-        for a in 0..k {
-            for bb in 0..k {
-                let d: f64 = (0..n).map(|i| h[(i, a)] * m[i] * h[(i, bb)]).sum();
-                orth = orth.max((d - if a == bb { 1.0 } else { 0.0 }).abs());
-            }
-        }
-        (res, orth)
-    }
-
-    #[test]
-    fn grid_neumann_eigenvalues() {
-        // Unit square, free boundary: λ = π²(i² + j²): 0, π², π², 2π², 4π², 4π², 5π², 5π² ...
-        let mut exact: Vec<f64> = Vec::new();
-        for i in 0..6 {
-            for j in 0..6 {
-                exact.push(std::f64::consts::PI.powi(2) * (i * i + j * j) as f64);
-            }
-        }
-        exact.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        let mut prev_err = f64::INFINITY;
-        for &k in &[16usize, 32, 48] {
-            let (p, t) = grid(k);
-            let l = cotangent_laplacian(&p, &t);
-            let m = lumped_mass(&p, &t);
-            let (lam, h) = smallest_eigenpairs(&l, &m, 10).unwrap();
-            let (res, orth) = check_pairs(&l, &m, &lam, &h);
-            assert!(res < 1e-8 && orth < 1e-10, "k={k} res {res} orth {orth}");
-            assert!(lam[0].abs() < 1e-10);
-            let err = (1..10)
-                .map(|i| ((lam[i] - exact[i]) / exact[i]).abs())
-                .fold(0.0, f64::max);
-            assert!(err < prev_err, "no convergence: {err} after {prev_err}");
-            prev_err = err;
-            if k == 48 {
-                assert!(err < 0.02, "relative error {err}: {lam:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn sphere_eigenvalues_and_multiplicities() {
-        let (p, t) = icosphere(4); // 2562 vertices: sparse path
-        let l = cotangent_laplacian(&p, &t);
-        let m = lumped_mass(&p, &t);
-        let (lam, h, stats) = smallest_eigenpairs_with_stats(&l, &m, 16).unwrap();
-        assert!(!stats.dense);
-        let (res, orth) = check_pairs(&l, &m, &lam, &h);
-        assert!(res < 1e-8 && orth < 1e-10, "res {res} orth {orth}");
-        let mut idx = 0;
-        for deg in 0..4usize {
-            let exact = (deg * (deg + 1)) as f64;
-            for _ in 0..(2 * deg + 1) {
-                assert!(
-                    (lam[idx] - exact).abs() < 0.01 * exact.max(1.0),
-                    "λ_{idx} = {} vs {exact}",
-                    lam[idx]
-                );
-                idx += 1;
-            }
-        }
-    }
-
-    #[test]
-    fn sparse_matches_dense() {
-        let (p, t) = icosphere(3); // 642 vertices
-        let mut p = p;
-        for (i, q) in p.iter_mut().enumerate() {
-            // break the symmetry a little so the spectrum is simple
-            let s = 1.0 + 0.05 * det_random(7, i as u64);
-            *q = [q[0] * s * 1.3, q[1] * s, q[2] * s * 0.8];
-        }
-        let l = cotangent_laplacian(&p, &t);
-        let m = lumped_mass(&p, &t);
-        let count = 40;
-        let (ls, hs, st) = smallest_eigenpairs_with_stats(&l, &m, count).unwrap();
-        assert!(!st.dense);
-        let y0 = {
-            let n = m.len();
-            let a: f64 = m.iter().sum();
-            Mat::<f64>::from_fn(n, 1, |i, _| (m[i] / a).sqrt())
-        };
-        let yd = dense_path(&l, &m, y0.as_ref(), count - 1).unwrap();
-        let mut hd = Mat::<f64>::zeros(m.len(), count);
-        hd.as_mut().subcols_mut(0, 1).copy_from(&y0);
-        hd.as_mut().subcols_mut(1, count - 1).copy_from(&yd);
-        for j in 0..count {
-            for i in 0..m.len() {
-                hd[(i, j)] /= m[i].sqrt();
-            }
-        }
-        for j in 1..count {
-            let hj = hd.as_ref().col(j);
-            let mut lh = Mat::<f64>::zeros(m.len(), 1);
-            sparse_dense_matmul(
-                lh.as_mut(),
-                Accum::Replace,
-                l.as_ref(),
-                hj.as_mat(),
-                1.0,
-                Par::Seq,
-            );
-            let ld: f64 = (0..m.len()).map(|i| hj[i] * lh[(i, 0)]).sum();
-            assert!(
-                ((ls[j] - ld) / ld).abs() < 1e-8,
-                "λ_{j}: sparse {} dense {}",
-                ls[j],
-                ld
-            );
-        }
-        let (res, orth) = check_pairs(&l, &m, &ls, &hs);
-        assert!(res < 1e-8 && orth < 1e-10, "res {res} orth {orth}");
-    }
-
-    #[test]
-    fn two_components_two_zero_eigenvalues() {
-        let (mut p, mut t) = grid(20);
-        let off = p.len() as u32;
-        let (p2, t2) = grid(25);
-        p.extend(p2.iter().map(|q| [q[0] * 0.5 + 3.0, q[1] * 0.5, q[2]]));
-        t.extend(t2.iter().map(|x| [x[0] + off, x[1] + off, x[2] + off]));
-        let l = cotangent_laplacian(&p, &t);
-        let m = lumped_mass(&p, &t);
-        let (lam, h, st) = smallest_eigenpairs_with_stats(&l, &m, 12).unwrap();
-        assert_eq!(st.components, 2);
-        assert!(!st.dense);
-        assert_eq!(lam[0], 0.0);
-        assert_eq!(lam[1], 0.0);
-        assert!(lam[2] > 1.0);
-        let (res, orth) = check_pairs(&l, &m, &lam, &h);
-        assert!(res < 1e-8 && orth < 1e-10, "res {res} orth {orth}");
-        // the unit square's first nonzero is π², the half square's 4π²
-        assert!((lam[2] / std::f64::consts::PI.powi(2) - 1.0).abs() < 0.02);
-    }
-
-    #[test]
-    fn errors_not_panics() {
-        let (p, t) = grid(4);
-        let l = cotangent_laplacian(&p, &t);
-        let mut m = lumped_mass(&p, &t);
-        assert!(matches!(
-            smallest_eigenpairs(&l, &m, 26),
-            Err(DecodeError::BadCount { .. })
-        ));
-        m[3] = 0.0;
-        assert!(smallest_eigenpairs(&l, &m, 3).is_err());
-        m[3] = f64::NAN;
-        assert!(smallest_eigenpairs(&l, &m, 3).is_err());
-        assert!(smallest_eigenpairs(&l, &m[..5], 3).is_err());
+        matmul(w.rb_mut(), Accum::Add, part, cc2.rb(), -1.0, Par::Seq);
+        let mut dst = c.rb_mut().subrows_mut(from, kb - from);
+        dst += cc2.rb();
     }
 }
+
+/// Rayleigh–Ritz on S = sym(upper(T[0..k, 0..k])): the Ritz values in descending order, their
+/// vectors Z (k × k, same order) and the residual block E Z, E = T[k..k+b, 0..k].
+#[allow(clippy::type_complexity)]
+fn rayleigh_ritz(
+    t: MatRef<'_, f64>,
+    k: usize,
+    b: usize,
+) -> Result<(Vec<f64>, Mat<f64>, Mat<f64>), DecodeError> {
+    let mut s = Mat::<f64>::zeros(k, k);
+    for jj in 0..k {
+        for ii in 0..=jj {
+            s[(ii, jj)] = t[(ii, jj)];
+            s[(jj, ii)] = t[(ii, jj)];
+        }
+    }
+    let (theta_asc, u) = sym_evd(&s)?;
+    let theta: Vec<f64> = theta_asc.iter().rev().copied().collect();
+    let mut z = Mat::<f64>::zeros(k, k);
+    for jj in 0..k {
+        z.as_mut().col_mut(jj).copy_from(u.as_ref().col(k - 1 - jj));
+    }
+    let mut ez = Mat::<f64>::zeros(b, k);
+    matmul(
+        ez.as_mut(),
+        Accum::Replace,
+        t.submatrix(k, 0, b, k),
+        z.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    Ok((theta, z, ez))
+}
+
+/// V[:, 0..p] ← V[:, 0..k] Z[:, 0..p], in row chunks of [`RESTART_CHUNK`] through `tmp`
+/// (bounded temporary memory).
+fn rotate_basis(
+    mut v: MatMut<'_, f64>,
+    mut tmp: MatMut<'_, f64>,
+    z: MatRef<'_, f64>,
+    k: usize,
+    p: usize,
+) {
+    let n = v.nrows();
+    let mut r0 = 0;
+    while r0 < n {
+        let rows = RESTART_CHUNK.min(n - r0);
+        let mut tp = tmp.rb_mut().submatrix_mut(0, 0, rows, p);
+        matmul(
+            tp.rb_mut(),
+            Accum::Replace,
+            v.rb().submatrix(r0, 0, rows, k),
+            z.subcols(0, p),
+            1.0,
+            Par::Seq,
+        );
+        v.rb_mut().submatrix_mut(r0, 0, rows, p).copy_from(tp.rb());
+        r0 += rows;
+    }
+}
+
+#[cfg(test)]
+mod tests;

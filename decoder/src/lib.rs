@@ -19,6 +19,7 @@ pub mod error;
 #[cfg(any(feature = "ffi", target_arch = "wasm32"))]
 pub mod ffi;
 pub mod gltf;
+mod header;
 pub mod laplacian;
 pub mod mesh;
 pub mod normals;

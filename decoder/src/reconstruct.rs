@@ -97,11 +97,6 @@ pub struct FrameData {
     pub corrections: Vec<(u32, [i32; 3])>,
 }
 
-/// Stretch entries of P − I in the order the stream uses: xx, yy, zz, xy, xz, yz.
-pub fn stretch_matrix(s: &[f64]) -> Matrix3<f64> {
-    Matrix3::new(s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2])
-}
-
 /// g_t = Σ_k r_{k,t} H_k in f32, in row blocks. Per block (its slice of the basis, ≤ l × 1 KiB,
 /// stays in L2 while the nine functions use it) each output element is loaded once per group
 /// of eight terms and kept in a register while they are added, so loads and stores do not
@@ -476,33 +471,6 @@ impl Reconstructor {
             .solve(&self.topology, reference, &self.gradients, &mut self.solved);
     }
 
-    /// What the next frame would be for continuous coefficient values (function-major,
-    /// `values[t * l + k]` in stream units, i.e. already times [`coefficient_step`](Self::coefficient_step))
-    /// and per-component rigid rotations in quanta: the Poisson solution against
-    /// [`reference`](Self::reference), anchors at their reference positions and no centroid
-    /// shift, so compare it up to a translation per component. The state does not advance.
-    /// The encoder's analysis-by-synthesis refinement evaluates unquantized coefficients
-    /// through the decoder's own synthesis and solve with it.
-    pub fn trial_positions(
-        &mut self,
-        rotations: &[[i32; 3]],
-        values: &[f64],
-    ) -> Result<&[[f64; 3]], DecodeError> {
-        let l = self.basis.len();
-        if values.len() != l * FUNCTIONS || rotations.len() != self.topology.component_count {
-            return Err(DecodeError::BadCount {
-                what: "trial coefficients or rotations",
-                value: values.len() as u64,
-                limit: (l * FUNCTIONS) as u64,
-            });
-        }
-        fill_terms(&mut self.terms, l, |t, k| values[t * l + k]);
-        self.run_synthesis();
-        self.triangle_gradients(rotations);
-        self.solve_gradients();
-        Ok(&self.solved)
-    }
-
     /// Restore the next frame from its transmitted data; returns its positions.
     pub fn step(&mut self, frame: &FrameData) -> Result<&[[f64; 3]], DecodeError> {
         if frame.centroids.len() != self.topology.component_count
@@ -595,51 +563,5 @@ mod tests {
         // a negative slope is the reciprocal of the positive one, bit for bit
         let (up, down) = (frequency_weights(64, 5), frequency_weights(64, -5));
         assert!(up.iter().zip(&down).all(|(u, d)| *d == 1.0 / *u));
-    }
-
-    #[test]
-    fn trial_positions_are_the_step_before_its_centroid_shift_and_keep_the_state() {
-        let (p, t) = crate::laplacian::tests::grid(6);
-        let topology = Topology::new(p.len(), &t).unwrap();
-        let basis = Basis::derive(&p, &t, 12).unwrap();
-        let l = basis.len();
-        let quant = Quantization {
-            steps: [2e-3; FUNCTIONS],
-            translation_step: 1e-4,
-            rotation_step: 1e-3,
-            correction_step: 1e-4,
-            refresh_interval: 0,
-            frequency_slope: 2,
-        };
-        let mut recon = Reconstructor::new(topology, p.clone(), basis, quant).unwrap();
-        let frame = FrameData {
-            rotations: vec![[40, -25, 7]],
-            centroids: vec![[5000, 4000, 300]],
-            coeffs: (0..l * FUNCTIONS).map(|i| (i as i32 % 7) - 3).collect(),
-            corrections: Vec::new(),
-        };
-        let values: Vec<f64> = (0..l * FUNCTIONS)
-            .map(|i| frame.coeffs[i] as f64 * recon.coefficient_step(i / l, i % l))
-            .collect();
-        let trial = recon
-            .trial_positions(&frame.rotations, &values)
-            .unwrap()
-            .to_vec();
-        assert_eq!(recon.next_frame(), 1, "a trial does not advance");
-        assert_eq!(recon.current(), &p[..], "nor change the restored frame");
-        let stepped = recon.step(&frame).unwrap().to_vec();
-        // one component: the step is the trial moved by one translation (the centroid shift)
-        let d: Vec<f64> = (0..3).map(|c| stepped[0][c] - trial[0][c]).collect();
-        let moved = trial
-            .iter()
-            .zip(&stepped)
-            .all(|(a, b)| (0..3).all(|c| (b[c] - a[c] - d[c]).abs() <= 1e-12));
-        assert!(moved, "trial and step differ by more than a translation");
-        assert!(
-            trial.iter().zip(&p).any(|(a, b)| a != b),
-            "the frame deforms"
-        );
-        let short = recon.trial_positions(&frame.rotations, &values[1..]);
-        assert!(matches!(short, Err(DecodeError::BadCount { .. })));
     }
 }

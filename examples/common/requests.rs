@@ -1,6 +1,6 @@
 //! The `--requests` list of the rate-control benchmarks.
 
-use gltf_sac::encode::rate::Request;
+use gltf_sac::rate::Request;
 
 /// Parse `sted=0.04,kg=1,bpvf=0.5` into requests; panics on anything else (a benchmark's
 /// command line, not user input).

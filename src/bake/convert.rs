@@ -50,9 +50,9 @@ use super::weld::{weld, Weld};
 use super::{bake_instances, bake_rest, bake_with, BakeOptions, Instance, StreamSpace};
 use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
 use crate::container::{add_streams, StreamRecord, StreamTarget};
-use crate::encode::rate::{self, Expansion, Request, SearchOptions, Trial};
 use crate::encode::{self, EncoderOptions, TrajectoryFit};
 use crate::input::Sequence;
+use crate::rate::{self, Expansion, Request, SearchOptions, Trial};
 use sac_decoder::normals::vertex_normals;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -71,7 +71,7 @@ pub struct ConvertOptions {
     /// than normals computed from the decoded positions. Off: every baked primitive's targets
     /// are removed (smaller; normals computed).
     pub normal_targets: bool,
-    /// Rate control: each stream's settings are searched for ([`encode::rate::search`]) on
+    /// Rate control: each stream's settings are searched for ([`crate::rate::search`]) on
     /// top of `encoder`, instead of `encoder` as it is.
     pub rate: Option<RateOptions>,
 }
@@ -407,7 +407,7 @@ pub fn convert_with(
                         frames: n,
                     })
                 })
-                .map_err(in_stream)?;
+                .map_err(|e| in_stream(e.to_string()))?;
                 (enc, opts.encoder.clone(), None)
             }
             Some(r) => {
@@ -434,7 +434,7 @@ pub fn convert_with(
                         trial: t,
                     })
                 })
-                .map_err(in_stream)?;
+                .map_err(|e| in_stream(e.to_string()))?;
                 let summary = rc.summary(r.request, vf);
                 progress(Progress::Chosen {
                     stream: k,

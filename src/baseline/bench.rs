@@ -9,10 +9,10 @@
 use super::gltfpack::Gltfpack;
 use super::shape_pca::ShapePca;
 use super::trajectory_pca::TrajectoryPca;
-use crate::encode::rate::{self, Request, SearchOptions};
 use crate::encode::{encode, EncoderOptions, TrajectoryFit};
 use crate::input::Sequence;
 use crate::metrics::{self, StedTopology};
+use crate::rate::{self, Request, SearchOptions};
 use sac_decoder::trajectory::LowerNeighbours;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -147,39 +147,94 @@ pub fn choose_rigid_references(header: &StreamHeader, frames: &[FrameData]) -> V
     }
 }
 
-/// Fill `header.tables` from the frames and write the complete stream.
-pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>, CodeStats) {
-    let contexts = header.contexts();
-    let nctx = header.band_starts.len() * sac_decoder::reconstruct::FUNCTIONS;
-    // histograms of zigzag symbols; the tail above the largest alphabet is lumped
-    let cap = 1 << 16;
-    let mut hist = vec![vec![0u64; 0]; nctx + RIGID_CONTEXTS];
-    let mut count = |c: usize, q: i32| {
-        let s = (zigzag(q) as usize).min(cap - 1);
-        let h = &mut hist[c];
-        if h.len() <= s {
-            h.resize(s + 1, 0);
-        }
-        h[s] += 1;
-    };
-    let starts = segment_starts(header.frame_count as usize, header.quant.refresh_interval);
-    let rigid = rigid_symbols(
-        frames,
-        &starts,
-        header.frame_count as usize,
-        &header.rigid_references,
-    );
-    for (fd, (rot, cen)) in frames.iter().zip(&rigid) {
-        for (q, &c) in fd.coeffs.iter().zip(&contexts) {
-            count(c as usize, *q);
-        }
-        for &q in rot {
-            count(nctx, q);
-        }
-        for &q in cen {
-            count(nctx + 1, q);
+/// Count the zigzag symbol of `q` in histogram `h`, symbols above `max_symbol` lumped into it
+/// (they all escape: the alphabet is at most [`MAX_ALPHABET`]).
+pub fn count_symbol(h: &mut Vec<u64>, q: i32, max_symbol: usize) {
+    let s = (zigzag(q) as usize).min(max_symbol);
+    if h.len() <= s {
+        h.resize(s + 1, 0);
+    }
+    h[s] += 1;
+}
+
+/// A context's transmitted frequency table from its histogram of zigzag symbols: the alphabet
+/// [`choose_alphabet`] picks, every symbol from the escape on folded into the escape. Returns
+/// the folded histogram and the table. The SAC stream and the PCA layer build theirs so.
+pub fn table_for(h: &[u64]) -> (Vec<u64>, Vec<u32>) {
+    let a = choose_alphabet(h).max(1);
+    let mut folded = vec![0u64; a];
+    for (s, &x) in h.iter().enumerate() {
+        folded[s.min(a - 1)] += x;
+    }
+    let table = table_from_histogram(&folded);
+    (folded, table)
+}
+
+/// Write `tables` as they are transmitted: each one's length, then its entries (varints).
+pub fn write_tables(w: &mut Writer, tables: &[Vec<u32>]) {
+    for t in tables {
+        w.varint(t.len() as u32);
+        for &c in t {
+            w.varint(c);
         }
     }
+}
+
+/// The complete stream of `header` and `frames`; with `rigid_references`, also coded with the
+/// rigid references [`choose_rigid_references`] picks, and that stream kept if it is smaller
+/// (the choice only estimates the entropy).
+pub fn write_clip(
+    mut header: StreamHeader,
+    frames: &[FrameData],
+    rigid_references: bool,
+) -> (Vec<u8>, CodeStats) {
+    let (bytes, stats) = write_stream(&mut header, frames);
+    if rigid_references {
+        header.rigid_references = choose_rigid_references(&header, frames);
+        if !header.rigid_references.is_empty() {
+            let (b, s) = write_stream(&mut header, frames);
+            if b.len() < bytes.len() {
+                return (b, s);
+            }
+        }
+    }
+    (bytes, stats)
+}
+
+/// Per context, the histogram of its zigzag symbols over the clip: the coefficient contexts,
+/// then [`RIGID_CONTEXTS`] for the rigid rotations and centroids (`rigid`: their symbols).
+fn histograms(
+    header: &StreamHeader,
+    frames: &[FrameData],
+    rigid: &[(Vec<i32>, Vec<i32>)],
+) -> Vec<Vec<u64>> {
+    let contexts = header.contexts();
+    let nctx = header.band_starts.len() * sac_decoder::reconstruct::FUNCTIONS;
+    // the tail above the largest alphabet is lumped
+    let max_symbol = (1 << 16) - 1;
+    let mut hist = vec![vec![0u64; 0]; nctx + RIGID_CONTEXTS];
+    for (fd, (rot, cen)) in frames.iter().zip(rigid) {
+        for (q, &c) in fd.coeffs.iter().zip(&contexts) {
+            count_symbol(&mut hist[c as usize], *q, max_symbol);
+        }
+        for &q in rot {
+            count_symbol(&mut hist[nctx], q, max_symbol);
+        }
+        for &q in cen {
+            count_symbol(&mut hist[nctx + 1], q, max_symbol);
+        }
+    }
+    hist
+}
+
+/// Fill `header.tables` from the histograms `hist` (the first `nctx` the coefficients'); the
+/// context models they give, and the empirical entropy of the coefficient symbols in bits
+/// ([`CodeStats::entropy_bits`]).
+fn build_models(
+    header: &mut StreamHeader,
+    hist: &[Vec<u64>],
+    nctx: usize,
+) -> (Vec<ContextModel>, f64) {
     let mut entropy_bits = 0.0;
     // escape lengths k are symbols the coder codes too (with one fixed model): their empirical
     // entropy is part of the ideal cost, as are the k raw bits that follow each
@@ -187,11 +242,8 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
     let mut models = Vec::with_capacity(nctx);
     header.tables.clear();
     for (ci, h) in hist.iter().enumerate() {
-        let a = choose_alphabet(h).max(1);
-        let mut folded = vec![0u64; a];
-        for (s, &x) in h.iter().enumerate() {
-            folded[s.min(a - 1)] += x;
-        }
+        let (folded, table) = table_for(h);
+        let a = folded.len();
         let total: u64 = folded.iter().sum();
         // the coded/entropy ratio is the coefficients' (the rigid symbols have their own coder)
         for (s, &x) in folded.iter().enumerate().filter(|_| ci < nctx) {
@@ -207,65 +259,85 @@ pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>
                 }
             }
         }
-        let table = table_from_histogram(&folded);
         models.push(ContextModel::from_counts(&table).expect("encoder tables are valid"));
         header.tables.push(table);
     }
-
     let escapes: u64 = k_hist.iter().sum();
     for &c in &k_hist {
         if c > 0 {
             entropy_bits += c as f64 * (escapes as f64 / c as f64).log2();
         }
     }
+    (models, entropy_bits)
+}
+
+/// One segment of the stream: frames `frames` (with their rigid symbols `rigid`) coded with
+/// `models`. Returns its bytes, its coefficient bits and its side-information bits.
+fn write_segment(
+    frames: &[FrameData],
+    rigid: &[(Vec<i32>, Vec<i32>)],
+    contexts: &[u16],
+    models: &[ContextModel],
+    nctx: usize,
+) -> (Vec<u8>, u64, u64) {
+    let mut side = Writer::default();
+    let mut rigid_enc = SymbolEncoder::new();
+    let mut enc = SymbolEncoder::new();
+    for (fd, (rot, cen)) in frames.iter().zip(rigid) {
+        for &q in rot {
+            rigid_enc.encode(q, &models[nctx]);
+        }
+        for &q in cen {
+            rigid_enc.encode(q, &models[nctx + 1]);
+        }
+        write_corrections(&mut side, fd);
+        for (q, &c) in fd.coeffs.iter().zip(contexts) {
+            enc.encode(*q, &models[c as usize]);
+        }
+    }
+    let coded = enc.finish();
+    let rigid_bytes = rigid_enc.finish();
+    let mut seg = Writer::default();
+    seg.varint(side.bytes.len() as u32);
+    seg.bytes(&side.bytes);
+    seg.varint(rigid_bytes.len() as u32);
+    seg.bytes(&rigid_bytes);
+    let side_bits = (seg.bytes.len() * 8) as u64;
+    seg.bytes(&coded);
+    (seg.bytes, coded.len() as u64 * 8, side_bits)
+}
+
+/// Fill `header.tables` from the frames and write the complete stream.
+pub fn write_stream(header: &mut StreamHeader, frames: &[FrameData]) -> (Vec<u8>, CodeStats) {
+    let nctx = header.band_starts.len() * sac_decoder::reconstruct::FUNCTIONS;
+    let frame_count = header.frame_count as usize;
+    let starts = segment_starts(frame_count, header.quant.refresh_interval);
+    let rigid = rigid_symbols(frames, &starts, frame_count, &header.rigid_references);
+    let hist = histograms(header, frames, &rigid);
+    let (models, entropy_bits) = build_models(header, &hist, nctx);
 
     let mut hw = Writer::default();
     header.write(&mut hw);
     let mut tw = Writer::default();
-    for t in &header.tables {
-        tw.varint(t.len() as u32);
-        for &c in t {
-            tw.varint(c);
-        }
-    }
+    write_tables(&mut tw, &header.tables);
     let table_bits = tw.bytes.len() as u64 * 8;
 
+    let contexts = header.contexts();
     let mut segments = Vec::with_capacity(starts.len());
     let (mut coefficient_bits, mut side_bits) = (0u64, 0u64);
     for (s, &first) in starts.iter().enumerate() {
-        let end = starts
-            .get(s + 1)
-            .copied()
-            .unwrap_or(header.frame_count as usize);
-        let mut side = Writer::default();
-        let mut rigid_enc = SymbolEncoder::new();
-        let mut enc = SymbolEncoder::new();
-        for (fd, (rot, cen)) in frames[first - 1..end - 1]
-            .iter()
-            .zip(&rigid[first - 1..end - 1])
-        {
-            for &q in rot {
-                rigid_enc.encode(q, &models[nctx]);
-            }
-            for &q in cen {
-                rigid_enc.encode(q, &models[nctx + 1]);
-            }
-            write_corrections(&mut side, fd);
-            for (q, &c) in fd.coeffs.iter().zip(&contexts) {
-                enc.encode(*q, &models[c as usize]);
-            }
-        }
-        let coded = enc.finish();
-        coefficient_bits += coded.len() as u64 * 8;
-        let rigid_bytes = rigid_enc.finish();
-        let mut seg = Writer::default();
-        seg.varint(side.bytes.len() as u32);
-        seg.bytes(&side.bytes);
-        seg.varint(rigid_bytes.len() as u32);
-        seg.bytes(&rigid_bytes);
-        side_bits += (seg.bytes.len() * 8) as u64;
-        seg.bytes(&coded);
-        segments.push(seg.bytes);
+        let end = starts.get(s + 1).copied().unwrap_or(frame_count);
+        let range = first - 1..end - 1;
+        let (seg, coef, side) = write_segment(
+            &frames[range.clone()],
+            &rigid[range],
+            &contexts,
+            &models,
+            nctx,
+        );
+        coefficient_bits += coef;
+        side_bits += side;
+        segments.push(seg);
     }
     hw.u32(segments.len() as u32);
     for s in &segments {

@@ -26,10 +26,71 @@
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use sac_decoder::bitstream::Writer;
-use sac_decoder::entropy::{table_from_histogram, zigzag, ContextModel, SymbolEncoder};
+use sac_decoder::entropy::{ContextModel, SymbolEncoder};
+
+use super::code::{count_symbol, table_for, write_tables};
 pub use sac_decoder::trajectory::{
     mean_step, LayerCoding, LowerNeighbours, PcaParts, PcaSynthesis,
 };
+
+/// Why a PCA fit, code or decode failed.
+#[derive(Debug)]
+pub enum PcaError {
+    /// A matrix without rows or columns.
+    Empty { dim: usize, samples: usize },
+    /// A decomposition failed (its message says which).
+    Numerical(String),
+    /// More (or no) components than the fit has.
+    Components { requested: usize, possible: usize },
+    /// A quantization step that is not a positive number.
+    Step(f64),
+    /// A step so small that a quantized value leaves i32.
+    StepTooSmall {
+        step: f64,
+        what: &'static str,
+        steps: f64,
+    },
+    /// A shaping edge beyond the samples.
+    Edge { a: usize, b: usize, samples: usize },
+    /// The stream to decode is malformed.
+    Stream(sac_decoder::DecodeError),
+}
+
+impl std::fmt::Display for PcaError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PcaError::Empty { dim, samples } => {
+                write!(f, "PCA of an empty {dim} × {samples} matrix")
+            }
+            PcaError::Numerical(m) => write!(f, "PCA: {m}"),
+            PcaError::Components {
+                requested,
+                possible,
+            } => write!(
+                f,
+                "PCA: {requested} components requested, 1..={possible} possible"
+            ),
+            PcaError::Step(q) => write!(f, "PCA: quantization step {q} must be positive"),
+            PcaError::StepTooSmall { step, what, steps } => write!(
+                f,
+                "PCA: step {step} too small for the {what} ({steps:.3e} steps)"
+            ),
+            PcaError::Edge { a, b, samples } => {
+                write!(f, "PCA: edge ({a}, {b}) beyond {samples} samples")
+            }
+            PcaError::Stream(e) => write!(f, "PCA stream: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for PcaError {}
+
+/// Callers that report errors as text (the baselines) keep using `?`.
+impl From<PcaError> for String {
+    fn from(e: PcaError) -> Self {
+        e.to_string()
+    }
+}
 
 /// Principal components of one data matrix, computed once and reused for every (k, q).
 pub struct PcaModel {
@@ -72,12 +133,12 @@ pub struct PcaCoded {
 impl PcaModel {
     /// Fit the principal components of `data` (`dim × samples`). Errors on an empty matrix or
     /// a failed SVD.
-    pub fn fit(data: Mat<f64>) -> Result<PcaModel, String> {
+    pub fn fit(data: Mat<f64>) -> Result<PcaModel, PcaError> {
         let (dim, samples) = (data.nrows(), data.ncols());
         let (mean, centred) = centre(&data)?;
         let svd = centred
             .thin_svd()
-            .map_err(|e| format!("PCA: SVD failed ({e:?})"))?;
+            .map_err(|e| PcaError::Numerical(format!("SVD failed ({e:?})")))?;
         let kmax = dim.min(samples);
         let u = svd.U().subcols(0, kmax).to_owned();
         let sigma = (0..kmax).map(|j| svd.S()[j]).collect();
@@ -101,7 +162,7 @@ impl PcaModel {
         data: Mat<f64>,
         edges: &[(u32, u32, f64)],
         displacement_share: f64,
-    ) -> Result<PcaModel, String> {
+    ) -> Result<PcaModel, PcaError> {
         let (dim, samples) = (data.nrows(), data.ncols());
         let (mean, centred) = centre(&data)?;
         // X W with W the weighted graph Laplacian, then G = X W Xᵀ (dim × dim)
@@ -116,8 +177,7 @@ impl PcaModel {
         }
         let g = &xw * centred.transpose();
         // blend in a share of the plain form, scaled to the same trace: the pure edge form
-        // leaves drift that KG sees (cow, 64 components: KG 0.55 → 1.17 % for STED 0.0385 →
-        // 0.0309; a tenth of the plain form: KG 0.80 %, STED 0.0314)
+        // leaves drift that KG sees (EDGE_FIT_DISPLACEMENT_SHARE is how much of the plain form)
         let xx = &centred * centred.transpose();
         let trace = |m: &Mat<f64>| (0..dim).map(|i| m[(i, i)]).sum::<f64>();
         let (tg, tx) = (trace(&g), trace(&xx));
@@ -128,7 +188,7 @@ impl PcaModel {
         };
         let evd = g
             .self_adjoint_eigen(faer::Side::Lower)
-            .map_err(|e| format!("PCA: eigen decomposition failed ({e:?})"))?;
+            .map_err(|e| PcaError::Numerical(format!("eigen decomposition failed ({e:?})")))?;
         let kmax = dim.min(samples);
         // ascending eigenvalues: take them from the top
         let u = Mat::from_fn(dim, kmax, |r, j| evd.U()[(r, dim - 1 - j)]);
@@ -161,7 +221,7 @@ impl PcaModel {
 
     /// Code with `k` components and quantization step `q` (data units). Errors when k is out of
     /// range, q is not positive, or q is so small that a quantized value leaves i32.
-    pub fn encode(&self, k: usize, q: f64) -> Result<PcaCoded, String> {
+    pub fn encode(&self, k: usize, q: f64) -> Result<PcaCoded, PcaError> {
         self.encode_with(k, q, None)
     }
 
@@ -173,26 +233,28 @@ impl PcaModel {
         k: usize,
         q: f64,
         shaping: Option<(&[WeightedEdge], f64)>,
-    ) -> Result<PcaCoded, String> {
+    ) -> Result<PcaCoded, PcaError> {
         let (dim, samples) = (self.data.nrows(), self.data.ncols());
         if k == 0 || k > self.max_components() {
-            return Err(format!(
-                "PCA: {k} components requested, 1..={} possible",
-                self.max_components()
-            ));
+            return Err(PcaError::Components {
+                requested: k,
+                possible: self.max_components(),
+            });
         }
         if !(q.is_finite() && q > 0.0) {
-            return Err(format!("PCA: quantization step {q} must be positive"));
+            return Err(PcaError::Step(q));
         }
         let q = q as f32 as f64; // the decoder sees the f32
-        let qi = |x: f64, what: &str| -> Result<i32, String> {
+        let qi = |x: f64, what: &'static str| -> Result<i32, PcaError> {
             let r = x.round();
             if r.abs() < i32::MAX as f64 {
                 Ok(r as i32)
             } else {
-                Err(format!(
-                    "PCA: step {q} too small for the {what} ({x:.3e} steps)"
-                ))
+                Err(PcaError::StepTooSmall {
+                    step: q,
+                    what,
+                    steps: x,
+                })
             }
         };
         let mean_q: Vec<i32> = self
@@ -234,7 +296,7 @@ impl PcaModel {
         let mut rhs = basis.transpose() * &centred;
         let llt = gram
             .llt(faer::Side::Lower)
-            .map_err(|e| format!("PCA: decoded basis is singular ({e:?})"))?;
+            .map_err(|e| PcaError::Numerical(format!("decoded basis is singular ({e:?})")))?;
         llt.solve_in_place(rhs.as_mut());
         let mut coeff_x = Vec::with_capacity(k * samples);
         for s in 0..samples {
@@ -295,13 +357,13 @@ pub fn shaped_rounding(
     k: usize,
     edges: &[WeightedEdge],
     mu: f64,
-) -> Result<Vec<i32>, String> {
+) -> Result<Vec<i32>, PcaError> {
     let n = x.len() / k.max(1);
     let mut lower: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
     for &(a, b, w) in edges {
         let (a, b) = (a.min(b) as usize, a.max(b) as usize);
         if b >= n {
-            return Err(format!("PCA: edge ({a}, {b}) beyond {n} samples"));
+            return Err(PcaError::Edge { a, b, samples: n });
         }
         lower[b].push((a, w));
     }
@@ -363,10 +425,10 @@ pub fn inverse_square_edge_weights(
 }
 
 /// The mean over samples (columns) of `data` and `data` less it; an error for an empty matrix.
-fn centre(data: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>), String> {
+fn centre(data: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>), PcaError> {
     let (dim, samples) = (data.nrows(), data.ncols());
     if dim == 0 || samples == 0 {
-        return Err(format!("PCA of an empty {dim} × {samples} matrix"));
+        return Err(PcaError::Empty { dim, samples });
     }
     let mean: Vec<f64> = (0..dim)
         .map(|r| (0..samples).map(|s| data[(r, s)]).sum::<f64>() / samples as f64)
@@ -446,25 +508,10 @@ pub fn write_parts_coded(p: &PcaParts, activity: Option<&LowerNeighbours>) -> (V
     let mut hist = vec![Vec::<u64>::new(); nctx];
     for (vals, cs) in values.iter().zip(&ctx) {
         for (&v, &c) in vals.iter().zip(cs) {
-            let s = (zigzag(v) as usize).min(1 << 16);
-            let h = &mut hist[c];
-            if h.len() <= s {
-                h.resize(s + 1, 0);
-            }
-            h[s] += 1;
+            count_symbol(&mut hist[c], v, 1 << 16);
         }
     }
-    let tables: Vec<Vec<u32>> = hist
-        .iter()
-        .map(|h| {
-            let a = crate::encode::code::choose_alphabet(h);
-            let mut folded = vec![0u64; a];
-            for (s, &x) in h.iter().enumerate() {
-                folded[s.min(a - 1)] += x;
-            }
-            table_from_histogram(&folded)
-        })
-        .collect();
+    let tables: Vec<Vec<u32>> = hist.iter().map(|h| table_for(h).1).collect();
     let models: Vec<ContextModel> = tables
         .iter()
         .map(|t| ContextModel::from_counts(t).expect("tables from histograms are valid"))
@@ -485,12 +532,7 @@ pub fn write_parts_coded(p: &PcaParts, activity: Option<&LowerNeighbours>) -> (V
     w.u32(p.samples as u32);
     w.u32(p.k as u32);
     w.f32(p.q);
-    for t in &tables {
-        w.varint(t.len() as u32);
-        for &c in t {
-            w.varint(c);
-        }
-    }
+    write_tables(&mut w, &tables);
     for s in &segments {
         w.u32(s.len() as u32);
     }
@@ -523,8 +565,8 @@ pub fn reconstruct(p: &PcaParts) -> Mat<f64> {
 }
 
 /// Decode a stream written by [`PcaModel::encode`] to the `dim × samples` matrix.
-pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, String> {
-    let p = PcaParts::read(bytes).map_err(|e| format!("PCA stream: {e}"))?;
+pub fn decode(bytes: &[u8]) -> Result<Mat<f64>, PcaError> {
+    let p = PcaParts::read(bytes).map_err(PcaError::Stream)?;
     Ok(reconstruct(&p))
 }
 
