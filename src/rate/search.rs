@@ -149,6 +149,9 @@ fn layers(list: &[(usize, f64)], start: Config) -> Vec<Config> {
         .collect()
 }
 
+/// Frames of vertex positions.
+type Frames = Vec<Vec<[f32; 3]>>;
+
 /// The state of one search: its trials, their encodes while they may be chosen, and the bases
 /// derived so far.
 pub(super) struct Searcher<'a, F: FnMut(&Trial)> {
@@ -158,7 +161,7 @@ pub(super) struct Searcher<'a, F: FnMut(&Trial)> {
     pub(super) opts: &'a SearchOptions,
     pub(super) topo: StedTopology,
     /// With [`SearchOptions::scoring`]: the sequence's frames expanded through it.
-    pub(super) expanded: Option<Vec<Vec<[f32; 3]>>>,
+    pub(super) expanded: Option<Frames>,
     pub(super) bases: HashMap<usize, PreparedBasis>,
     pub(super) trials: Vec<Trial>,
     /// The encode of each trial while it may still be chosen (None once it cannot).
@@ -176,7 +179,7 @@ pub(super) struct Searcher<'a, F: FnMut(&Trial)> {
 fn scoring_topology(
     seq: &Sequence,
     opts: &SearchOptions,
-) -> Result<(StedTopology, Option<Vec<Vec<[f32; 3]>>>), RateError> {
+) -> Result<(StedTopology, Option<Frames>), RateError> {
     let n = seq.frames[0].len();
     let Some(x) = &opts.scoring else {
         return Ok((StedTopology::new(n, &seq.triangles), None));
