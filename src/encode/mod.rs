@@ -235,8 +235,7 @@ pub fn encode_with_basis(
         &mesh.ref_tris,
         basis.vectors.as_ref(),
         &basis.mass,
-    )
-    .map_err(EncodeError::Projection)?;
+    )?;
     let neighbours = frame_loop::triangle_neighbours(&seq.triangles, seq.frames[0].len());
     let recon =
         Reconstructor::new(mesh.topology, mesh.base, basis, quant).map_err(EncodeError::decoder)?;

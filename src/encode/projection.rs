@@ -16,7 +16,7 @@ use nalgebra::Vector3;
 use sac_decoder::cholesky::SparseCholesky;
 
 use super::gradient::quality;
-use super::FUNCTIONS;
+use super::{EncodeError, FUNCTIONS};
 
 /// The basis rounded to f32 in row blocks of [`BLOCK`]: block b holds, for k = 0..l, rows
 /// b·BLOCK.. of basis vector k (the last block zero-padded), so [`TransposeProduct`] reads it
@@ -138,7 +138,7 @@ impl Projector {
         triangles: &[[u32; 3]],
         h: faer::MatRef<'_, f64>,
         mass: &[f64],
-    ) -> Result<Projector, String> {
+    ) -> Result<Projector, EncodeError> {
         let n = positions.len();
         let pts = |t: &[u32; 3]| t.map(|v| Vector3::from(positions[v as usize]));
         let areas: Vec<f64> = triangles
@@ -169,7 +169,7 @@ impl Projector {
                 }
                 Method::Seed(Box::new(
                     SparseCholesky::from_lower_triplets(n, &trip)
-                        .map_err(|e| format!("CᵀC: {e}"))?,
+                        .map_err(|e| EncodeError::Projection(format!("CᵀC: {e}")))?,
                 ))
             }
             VertexConversion::Lsq => {
@@ -205,9 +205,9 @@ impl Projector {
                 for k in 0..l {
                     g[(k, k)] += 1e-12 * tr;
                 }
-                let llt = g
-                    .llt(Side::Lower)
-                    .map_err(|e| format!("least-squares normal matrix: {e:?}"))?;
+                let llt = g.llt(Side::Lower).map_err(|e| {
+                    EncodeError::Projection(format!("least-squares normal matrix: {e:?}"))
+                })?;
                 return Ok(Projector {
                     method: Method::Lsq(llt),
                     triangles: triangles.to_vec(),
