@@ -13,4 +13,5 @@ pub mod gltf;
 pub mod input;
 pub mod metrics;
 pub mod output;
+pub mod rate;
 pub mod verify;

@@ -1,6 +1,6 @@
 //! The settings rate control chose, as a stream's `extras.rateControl`, and back.
 
-use crate::encode::rate::{self, Request};
+use crate::rate::{self, Request};
 use crate::encode::{EncoderOptions, TrajectoryFit};
 use serde_json::{json, Value};
 

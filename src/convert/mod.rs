@@ -56,7 +56,7 @@ pub use plan::{plan, source_frames, stream_sequence, Plan, PlannedStream, Primit
 use crate::bake::read::Document;
 use crate::bake::BakeOptions;
 use crate::container::StreamRecord;
-use crate::encode::rate::{self, Expansion, Request, SearchOptions, Trial};
+use crate::rate::{self, Expansion, Request, SearchOptions, Trial};
 use crate::encode::{self, EncoderOptions};
 use serde_json::{json, Value};
 use std::path::Path;
@@ -74,7 +74,7 @@ pub struct ConvertOptions {
     /// than normals computed from the decoded positions. Off: every baked primitive's targets
     /// are removed (smaller; normals computed).
     pub normal_targets: bool,
-    /// Rate control: each stream's settings are searched for ([`encode::rate::search`]) on
+    /// Rate control: each stream's settings are searched for ([`crate::rate::search`]) on
     /// top of `encoder`, instead of `encoder` as it is.
     pub rate: Option<RateOptions>,
 }
@@ -238,7 +238,7 @@ pub fn convert_with(
                         frames: n,
                     })
                 })
-                .map_err(in_stream)?;
+                .map_err(|e| in_stream(e.to_string()))?;
                 (enc, opts.encoder.clone(), None)
             }
             Some(r) => {
@@ -265,7 +265,7 @@ pub fn convert_with(
                         trial: t,
                     })
                 })
-                .map_err(in_stream)?;
+                .map_err(|e| in_stream(e.to_string()))?;
                 let summary = rc.summary(r.request, vf);
                 progress(Progress::Chosen {
                     stream: k,
