@@ -5,7 +5,6 @@
 //! quantize, code) → [`container`] (write). [`metrics`] compares decoded frames with the source.
 
 pub mod bake;
-pub mod baseline;
 pub mod container;
 pub mod encode;
 pub mod input;

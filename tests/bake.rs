@@ -1,6 +1,6 @@
 //! Baking glTF animations: reader edge cases on small generated documents, and agreement with
 //! three.js (GLTFLoader + AnimationMixer, CPU skinning/morphing, tools/three_eval.mjs) on the
-//! Khronos and three.js samples in ../shared/data.
+//! Khronos and three.js samples of the data set (`SAC_DATA`, see the sac-testdata crate).
 
 use gltf_sac::bake::{self, read::Document, BakedClip, StreamSpace};
 use serde_json::{json, Value};
@@ -484,35 +484,50 @@ fn broken_animations_name_the_object() {
 }
 
 /// Random corruption of indices, counts and offsets in the JSON gives errors, never panics.
-#[test]
-fn mutated_documents_never_panic() {
-    fn numbers(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
-        match v {
-            Value::Number(_) => out.push(path.clone()),
-            Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| {
-                path.push(i.to_string());
-                numbers(x, path, out);
-                path.pop();
-            }),
-            Value::Object(o) => o.iter().for_each(|(k, x)| {
-                path.push(k.clone());
-                numbers(x, path, out);
-                path.pop();
-            }),
-            _ => {}
-        }
+/// The paths (object keys and array indices) of every number in `v`.
+fn numbers(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Number(_) => out.push(path.clone()),
+        Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| {
+            path.push(i.to_string());
+            numbers(x, path, out);
+            path.pop();
+        }),
+        Value::Object(o) => o.iter().for_each(|(k, x)| {
+            path.push(k.clone());
+            numbers(x, path, out);
+            path.pop();
+        }),
+        _ => {}
     }
-    let (j, bin) = skin_fixture();
-    let mut paths = Vec::new();
-    numbers(&j, &mut Vec::new(), &mut paths);
-    let mut seed = 0x2545_f491_4f6c_dd1du64;
-    let mut next = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    };
-    let values = [
+}
+
+/// The value at `path` (from [`numbers`]) in `v`.
+fn at<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
+    path.iter().fold(v, |x, k| {
+        if x.is_array() {
+            &mut x[k.parse::<usize>().unwrap()]
+        } else {
+            &mut x[k.as_str()]
+        }
+    })
+}
+
+/// xorshift64: a fixed sequence, so a failing mutation is found again.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+}
+
+/// Numbers a mutation writes: boundaries of the component types, counts and indices, and the
+/// accessor component-type codes themselves.
+fn mutation_values() -> [Value; 12] {
+    [
         json!(0),
         json!(1),
         json!(3),
@@ -525,21 +540,22 @@ fn mutated_documents_never_panic() {
         json!(0.5),
         json!(5126),
         json!(5120),
-    ];
+    ]
+}
+
+#[test]
+fn mutated_documents_never_panic() {
+    let (j, bin) = skin_fixture();
+    let mut paths = Vec::new();
+    numbers(&j, &mut Vec::new(), &mut paths);
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let values = mutation_values();
     let (mut ok, mut errs) = (0, 0);
     for _ in 0..1500 {
         let mut m = j.clone();
-        for _ in 0..1 + next() % 3 {
-            let p = &paths[(next() % paths.len() as u64) as usize];
-            let mut x = &mut m;
-            for k in p {
-                x = if x.is_array() {
-                    &mut x[k.parse::<usize>().unwrap()]
-                } else {
-                    &mut x[k.as_str()]
-                };
-            }
-            *x = values[(next() % values.len() as u64) as usize].clone();
+        for _ in 0..1 + rng.next() % 3 {
+            let p = &paths[(rng.next() % paths.len() as u64) as usize];
+            *at(&mut m, p) = values[(rng.next() % values.len() as u64) as usize].clone();
         }
         let r = std::panic::catch_unwind(|| doc(m.clone(), &bin).and_then(|d| bake::bake(&d)));
         match r {
@@ -553,38 +569,33 @@ fn mutated_documents_never_panic() {
     }
     println!("mutated documents: {ok} baked, {errs} rejected with an error");
     assert!(errs > 100);
+}
 
-    // The same on real assets (when present): numbers in the JSON and bytes of the buffers.
+/// The same on real assets: numbers in the JSON and bytes of the buffers.
+#[test]
+#[ignore = "needs SAC_DATA"]
+fn mutated_assets_never_panic() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let values = mutation_values();
     for rel in [
         "khronos/rigged-simple/RiggedSimple.glb",
         "khronos/animated-morph-cube/AnimatedMorphCube.glb",
         "khronos/simple-skin/SimpleSkin.gltf",
     ] {
-        let path = repo().join("../shared/data").join(rel);
-        let Ok(d0) = Document::open(&path) else {
-            println!("SKIPPED: {rel} not found");
-            continue;
-        };
+        let path = sac_testdata::require(rel);
+        let d0 = Document::open(&path).unwrap_or_else(|e| panic!("{rel}: {e}"));
         let mut paths = Vec::new();
         numbers(&d0.json, &mut Vec::new(), &mut paths);
         let (mut ok, mut errs) = (0, 0);
         for i in 0..400 {
             let mut d = d0.clone();
             if i % 2 == 0 {
-                let p = &paths[(next() % paths.len() as u64) as usize];
-                let mut x = &mut d.json;
-                for k in p {
-                    x = if x.is_array() {
-                        &mut x[k.parse::<usize>().unwrap()]
-                    } else {
-                        &mut x[k.as_str()]
-                    };
-                }
-                *x = values[(next() % values.len() as u64) as usize].clone();
+                let p = &paths[(rng.next() % paths.len() as u64) as usize];
+                *at(&mut d.json, p) = values[(rng.next() % values.len() as u64) as usize].clone();
             } else if let Some(b) = d.buffers.first_mut().filter(|b| !b.is_empty()) {
                 for _ in 0..8 {
-                    let at = (next() % b.len() as u64) as usize;
-                    b[at] = next() as u8;
+                    let at = (rng.next() % b.len() as u64) as usize;
+                    b[at] = rng.next() as u8;
                 }
             }
             match std::panic::catch_unwind(|| bake::bake(&d)) {
@@ -594,6 +605,7 @@ fn mutated_documents_never_panic() {
             }
         }
         println!("mutated {rel}: {ok} baked, {errs} rejected with an error");
+        assert!(ok + errs == 400);
     }
 }
 
@@ -604,13 +616,13 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Every .glb / .gltf one folder below `khronos/` and `threejs/` of the data set; panics when
+/// either is absent.
 fn assets() -> Vec<PathBuf> {
-    let data = repo().join("../shared/data");
     let mut out = Vec::new();
     for set in ["khronos", "threejs"] {
-        let Ok(dirs) = std::fs::read_dir(data.join(set)) else {
-            continue;
-        };
+        let dir = sac_testdata::require(set);
+        let dirs = std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
         let mut dirs: Vec<_> = dirs.filter_map(|e| e.ok()).map(|e| e.path()).collect();
         dirs.sort();
         for d in dirs {
@@ -829,59 +841,51 @@ const MAX_NORMAL_ANGLE: f64 = 1e-4;
 const KNOWN_MISMATCH: &[(&str, &str)] = &[];
 
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn agrees_with_three_js() {
     let assets = assets();
-    if assets.is_empty() {
-        println!("SKIPPED: ../shared/data/khronos and ../shared/data/threejs not found");
-        return;
-    }
-    if Command::new("node").arg("--version").output().is_err() {
-        println!("SKIPPED: node not found");
-        return;
-    }
-    if !repo().join("node_modules/three/package.json").exists() {
-        println!("SKIPPED: node_modules/three missing (run `npm ci`)");
-        return;
-    }
+    assert!(!assets.is_empty(), "no .glb / .gltf under khronos/ and threejs/ of the data");
+    assert!(
+        Command::new("node").arg("--version").output().is_ok(),
+        "node not found (the three.js side runs in Node)"
+    );
+    assert!(
+        repo().join("node_modules/three/package.json").exists(),
+        "node_modules/three missing (run `npm ci`)"
+    );
     let tmp = std::env::temp_dir().join(format!("gltf-sac-bake-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
     let mut failures = Vec::new();
     let mut inputs = assets.clone();
     // The same assets through gltfpack (KHR_mesh_quantization: integer positions, normalized
-    // rotations and weights, resampled animation), when gltfpack can be found; its meshopt
+    // rotations and weights, resampled animation); its meshopt
     // output (-c) must be rejected with a clear message.
-    match gltfpack() {
-        None => println!(
-            "SKIPPED: gltfpack variants (set GLTFPACK or install the npm package gltfpack)"
-        ),
-        Some(gp) => {
-            for a in &assets {
-                let stem = a.file_stem().unwrap().to_string_lossy().into_owned();
-                let q = tmp.join(format!("{stem}.gltfpack.glb"));
-                let c = tmp.join(format!("{stem}.gltfpack-c.glb"));
-                let run = |out: &Path, extra: &[&str]| {
-                    Command::new(&gp)
-                        .arg("-i")
-                        .arg(a)
-                        .arg("-o")
-                        .arg(out)
-                        .args(extra)
-                        .output()
-                        .is_ok_and(|o| o.status.success())
-                };
-                if run(&q, &[]) {
-                    inputs.push(q);
-                } else {
-                    failures.push(format!("gltfpack failed on {}", a.display()));
-                }
-                if run(&c, &["-c"]) {
-                    let e = Document::open(&c).map(|_| ()).unwrap_err().to_string();
-                    assert!(
-                        e.contains("EXT_meshopt_compression") && e.contains("uncompressed"),
-                        "{e}"
-                    );
-                }
-            }
+    let gp = gltfpack().expect("gltfpack not found (set GLTFPACK, or `npm ci` installs it)");
+    for a in &assets {
+        let stem = a.file_stem().unwrap().to_string_lossy().into_owned();
+        let q = tmp.join(format!("{stem}.gltfpack.glb"));
+        let c = tmp.join(format!("{stem}.gltfpack-c.glb"));
+        let run = |out: &Path, extra: &[&str]| {
+            Command::new(&gp)
+                .arg("-i")
+                .arg(a)
+                .arg("-o")
+                .arg(out)
+                .args(extra)
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if run(&q, &[]) {
+            inputs.push(q);
+        } else {
+            failures.push(format!("gltfpack failed on {}", a.display()));
+        }
+        if run(&c, &["-c"]) {
+            let e = Document::open(&c).map(|_| ()).unwrap_err().to_string();
+            assert!(
+                e.contains("EXT_meshopt_compression") && e.contains("uncompressed"),
+                "{e}"
+            );
         }
     }
     for path in inputs {

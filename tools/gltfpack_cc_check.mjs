@@ -4,7 +4,7 @@
 // gltfpack's vertex order (which differs between the two modes), the same bytes in every
 // accessor that is not a vertex attribute or index, and the same nodes. Normals are not
 // compared (see below).
-// Used for the gltfpack baseline's rate (src/baseline/gltfpack.rs): the rate is the -cc file,
+// Used for the gltfpack baseline's rate (bench/src/gltfpack.rs): the rate is the -cc file,
 // the distortion is measured on the plain one.
 //
 //     node tools/gltfpack_cc_check.mjs plain.glb cc.glb [more pairs...]

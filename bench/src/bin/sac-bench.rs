@@ -1,5 +1,5 @@
 //! Rate–distortion benchmark: SAC against shape-space PCA, trajectory PCA and gltfpack on the
-//! same frames, with the same metrics (src/baseline/bench.rs).
+//! same frames, with the same metrics (bench/src/bench.rs).
 //!
 //!     sac-bench [--data DIR] [--only NAME]... [--out DIR] [--quick] [--frames N]
 //!               [--no-gltfpack] [--from-json] [--sac-only | --layer-coding-only]
@@ -14,9 +14,9 @@
 //! in `OUT/gltfpack-<name>/` (`all-N.glb` plain, `all-N-cc.glb` with -cc, for
 //! tools/gltfpack_cc_check.mjs).
 
-use gltf_sac::baseline::bench::{self, Codec, Grid, SequenceResult};
-use gltf_sac::baseline::gltfpack;
 use gltf_sac::input::{self, Sequence};
+use sac_bench::bench::{self, Codec, Grid, SequenceResult};
+use sac_bench::{gltfpack, workspace_root};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -36,9 +36,8 @@ struct Args {
 }
 
 fn parse() -> Result<Args, String> {
-    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut a = Args {
-        data: repo.join("../shared/data/sequences"),
+        data: sac_testdata::root().join("sequences"),
         only: Vec::new(),
         out: PathBuf::from("rd-out"),
         quick: false,
@@ -81,7 +80,7 @@ type Loader = Box<dyn Fn() -> Result<Sequence, String>>;
 
 /// The sequences to measure: (name, loader).
 fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
-    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let repo = workspace_root();
     if a.data.as_os_str() == "samples" {
         let names: Vec<String> = if a.only.is_empty() {
             vec!["twist".into(), "wave".into()]
@@ -135,7 +134,7 @@ fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
 
 fn run(a: &Args) -> Result<(), String> {
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let repo = workspace_root();
     let gp = if a.gltfpack && !a.from_json {
         let g = gltfpack::find(&repo);
         if g.is_none() {

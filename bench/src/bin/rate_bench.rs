@@ -1,17 +1,14 @@
 //! Rate control over the classic sequences: for every sequence and request, what the search
 //! chose, the figures it achieved and how long it took (BENCHMARKS.md, "Rate control").
 //!
-//!     cargo run --release --example rate_bench -- [--data ../shared/data/sequences] [--only dance]
+//!     cargo run --release -p sac-bench --bin rate_bench -- [--data DIR] [--only dance]
 //!         [--requests sted=0.04,kg=1,bpvf=0.5] [--verbose]
 //!
 //! Every chosen stream is decoded again with the decoder and measured: the figures must equal
 //! the trial's (the encoder's restored frames are the decoder's output), else it panics.
 
-#[path = "common/process.rs"]
-mod process;
-#[path = "common/requests.rs"]
-mod requests;
-use requests::parse_requests;
+use sac_bench::process;
+use sac_bench::requests::parse_requests;
 use std::path::PathBuf;
 
 use gltf_sac::encode::rate::{search, Outcome, SearchOptions};
@@ -21,7 +18,7 @@ use gltf_sac::metrics;
 use sac_decoder::stream::Decoder;
 
 fn main() {
-    let mut data = PathBuf::from("../shared/data/sequences");
+    let mut data = sac_testdata::root().join("sequences");
     let mut only: Option<String> = None;
     let mut requests = parse_requests("sted=0.04,sted=0.02,kg=2,kg=1,bpvf=0.5,bpvf=1,bpvf=2");
     let mut verbose = false;

@@ -1,5 +1,9 @@
-//! Baseline codecs for the rate–distortion benchmark (not part of the file format): what a
-//! user would pick instead of SAC, measured on the same frames with the same metrics.
+//! The lab beside the gltf-sac product: the rate–distortion sweep, the baseline codecs it
+//! compares SAC with, and the shared helpers of the timing and rate-control programs
+//! (`src/bin/`). Nothing here is part of the file format or the converter.
+//!
+//! Baseline codecs, measured on the same frames with the same metrics as SAC: what a user
+//! would pick instead of it.
 //!
 //! - [`shape_pca`]: shape-space PCA (Alexa & Müller 2000): frames as 3n-vectors.
 //! - [`trajectory_pca`]: trajectory PCA, the core of CoDDyaC (Váša & Skala 2007): vertex
@@ -12,11 +16,19 @@
 
 pub mod bench;
 pub mod gltfpack;
-pub use crate::encode::pca;
+pub use gltf_sac::encode::pca;
+pub mod process;
+pub mod requests;
 pub mod shape_pca;
 pub mod trajectory_pca;
 
 pub use pca::PcaBits;
+
+/// The workspace root (the gltf-sac checkout): `samples/`, `fuzz/` and `node_modules/` live there.
+pub fn workspace_root() -> std::path::PathBuf {
+    let bench = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    bench.parent().unwrap_or(bench).to_path_buf()
+}
 
 /// A baseline's coded clip.
 #[derive(Debug, Clone)]

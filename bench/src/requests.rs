@@ -1,4 +1,4 @@
-//! The `--requests` list of the rate-control benchmarks.
+//! The `--requests` list of the rate-control benchmarks (`rate_bench`, `gltf_rate_bench`).
 
 use gltf_sac::encode::rate::Request;
 

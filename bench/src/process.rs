@@ -1,7 +1,6 @@
-//! Process measurements shared by the benchmark examples.
+//! Process measurements shared by the timing programs.
 
 /// Peak resident memory of this process (VmHWM), MiB; NaN where /proc is unavailable.
-#[allow(dead_code)] // each example includes this file and uses what it needs
 pub fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -15,7 +14,6 @@ pub fn peak_rss_mib() -> f64 {
 
 /// CPU seconds of the calling thread (what the speed targets mean: a busy machine inflates
 /// wall time, not CPU time).
-#[allow(dead_code)] // each example includes this file and uses what it needs
 pub fn thread_cpu_seconds() -> f64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
@@ -27,7 +25,6 @@ pub fn thread_cpu_seconds() -> f64 {
 }
 
 /// CPU seconds of this process so far, all threads (rate control runs trials concurrently).
-#[allow(dead_code)] // each example includes this file and uses what it needs
 pub fn process_cpu_seconds() -> f64 {
     // SAFETY: getrusage writes into the struct we pass and reads nothing else
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };

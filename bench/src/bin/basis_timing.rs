@@ -1,6 +1,6 @@
 //! Time the Manifold Harmonics Basis of an OBJ mesh on one thread.
 //!
-//! `cargo run --release -p sac-decoder --example basis_timing -- mesh.obj 200`
+//! `cargo run --release -p sac-bench --bin basis_timing -- mesh.obj 200`
 //!
 //! Reads `v x y z` and `f a b c ...` lines (1-based; `a/b/c` forms and polygons fanned).
 

@@ -6,7 +6,7 @@
 //! - `wave.obj` + `wave.mdd`: a cloth grid pinned along one side, waving like a flag over
 //!   48 frames; the MDD frame times state 24 fps.
 //!
-//! Run with `cargo run --example make_samples`. Output is deterministic.
+//! Run with `cargo run -p sac-bench --bin make_samples`. Output is deterministic.
 
 use gltf_sac::input::{write_mdd, write_obj, write_pc2, Sequence};
 use std::f64::consts::PI;
@@ -196,7 +196,7 @@ fn wave_sequence() -> Sequence {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let dir = sac_bench::workspace_root().join("samples");
     std::fs::create_dir_all(&dir)?;
 
     let (rest, triangles, tube_vertices) = twist_rest();

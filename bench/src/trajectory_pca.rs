@@ -1,14 +1,14 @@
 //! Trajectory PCA, the core of CoDDyaC (Váša & Skala 2007): each vertex's displacement from
 //! the base mesh over frames 1..F−1 is a 3(F−1)-vector [x₁…x_{F−1}, y₁…, z₁…] (a sample); the
 //! codec sends the mean trajectory, k principal trajectories and k coefficients per vertex
-//! ([`super::pca`]). CoDDyaC's connectivity-driven prediction of the coefficients is not part
+//! ([`crate::pca`]). CoDDyaC's connectivity-driven prediction of the coefficients is not part
 //! of this baseline (it codes them directly); [`TrajectoryPca::code_predicted`] codes the same
 //! quantized values the way SAC's trajectory layer does (neighbour prediction, temporal
 //! differences of the basis, activity contexts), for the benchmark's stronger variant.
 
-use super::pca::{PcaBits, PcaModel};
-use super::{check, displacements, frames_from, Coded};
-use crate::encode::pca::code_layer;
+use crate::pca::{PcaBits, PcaModel};
+use crate::{check, displacements, frames_from, Coded};
+use gltf_sac::encode::pca::code_layer;
 use faer::Mat;
 use sac_decoder::trajectory::LowerNeighbours;
 

@@ -1,18 +1,18 @@
 //! The rate–distortion sweep behind `sac-bench`: every codec over a grid of settings on one
-//! sequence, measured with [`crate::metrics`], then Markdown tables, the issue #5 target
+//! sequence, measured with [`gltf_sac::metrics`], then Markdown tables, the rate–distortion target
 //! comparisons and SVG charts.
 //!
 //! Rate: bpvf = payload bits / (n·(F−1)) for every codec (SAC: the whole stream; PCA: the
-//! whole baseline stream; gltfpack: see [`super::gltfpack`]). Distortion: KG %, STED (with
+//! whole baseline stream; gltfpack: see [`crate::gltfpack`]). Distortion: KG %, STED (with
 //! STED_s, STED_t) and the largest vertex error over the bounding-box diagonal of frame 0.
 
-use super::gltfpack::Gltfpack;
-use super::shape_pca::ShapePca;
-use super::trajectory_pca::TrajectoryPca;
-use crate::encode::rate::{self, Request, SearchOptions};
-use crate::encode::{encode, EncoderOptions, TrajectoryFit};
-use crate::input::Sequence;
-use crate::metrics::{self, StedTopology};
+use crate::gltfpack::Gltfpack;
+use crate::shape_pca::ShapePca;
+use crate::trajectory_pca::TrajectoryPca;
+use gltf_sac::encode::rate::{self, Request, SearchOptions};
+use gltf_sac::encode::{encode, EncoderOptions, TrajectoryFit};
+use gltf_sac::input::Sequence;
+use gltf_sac::metrics::{self, StedTopology};
 use sac_decoder::trajectory::LowerNeighbours;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -26,7 +26,7 @@ pub enum Codec {
     TrajectoryPca,
     Gltfpack,
     /// Trajectory PCA coded like SAC's trajectory layer ([`TrajectoryPca::code_predicted`]):
-    /// not one of the issue's baselines, shown beside them.
+    /// not one of the compared baselines, shown beside them.
     TrajectoryPcaPredicted,
 }
 
@@ -106,7 +106,7 @@ impl Grid {
         let steps = [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
         // l = 400 for the low-STED end (more bases lower SAC's distortion floor)
         let fine = [(400, 4e-3, 0, 0.0), (400, 1e-3, 0, 0.0)];
-        // the trajectory residual layer (issue #5 improvements): l = 200 at three steps, and
+        // the trajectory residual layer (the improvements over the baselines): l = 200 at three steps, and
         // l = 100 for the cheap end
         let trajectory = [8, 16, 32]
             .into_iter()
@@ -130,7 +130,7 @@ impl Grid {
                 .chain(trajectory)
                 .collect(),
             sac_fits: vec![TrajectoryFit::Displacement, TrajectoryFit::EdgeLength],
-            // the issue #5 targets' distortions, and STED 0.05 so that a sequence whose
+            // the targets' distortions, and STED 0.05 so that a sequence whose
             // cheapest point is already below 0.04 still gets a bracket there
             sac_requests: vec![
                 Request::MaxSted(0.05),
@@ -176,7 +176,7 @@ pub fn sweep(
 ) -> Result<SequenceResult, String> {
     seq.validate().map_err(|e| e.to_string())?;
     let frames = &seq.frames;
-    let (n, cf) = super::check(frames)?;
+    let (n, cf) = crate::check(frames)?;
     let topo = StedTopology::new(n, &seq.triangles);
     let diag = metrics::bbox_diagonal(&frames[0]);
     let vf = (n * cf) as f64;
@@ -456,7 +456,7 @@ pub fn markdown_table(r: &SequenceResult, all: bool) -> String {
     s
 }
 
-/// The issue #5 targets on one sequence: at STED 0.04 and 0.02 SAC ≤ 0.5 × the lowest
+/// The rate–distortion targets on one sequence: at STED 0.04 and 0.02 SAC ≤ 0.5 × the lowest
 /// baseline; at KG 1 % SAC ≤ trajectory PCA. Markdown rows
 /// `| sequence | target | SAC | reference | met |`.
 pub fn target_rows(r: &SequenceResult) -> String {
@@ -555,8 +555,8 @@ fn verdict(mine: Option<RateAt>, (lo, hi): (f64, f64)) -> String {
 /// The Markdown report of several sequences: the targets, then per sequence the short table
 /// of [`markdown_table`] (`all_points`: every point).
 pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
-    let mut s = String::from("#### Targets (issue #5)\n\n");
-    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | | trajectory PCA + layer coding (not an issue baseline) |\n";
+    let mut s = String::from("#### Targets\n\n");
+    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | | trajectory PCA + layer coding (not a compared baseline) |\n";
     s += "|---|---|---|---|---|---|\n";
     for r in results {
         s += &target_rows(r);
@@ -611,7 +611,7 @@ pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, Stri
                 .y_desc(m.label())
                 .draw()
                 .map_err(|x| e(&x))?;
-            // the issue #5 target levels, where they fall inside the plot
+            // the target levels, where they fall inside the plot
             let levels: &[f64] = match m {
                 Measure::Kg => &[1.0],
                 Measure::Sted => &[0.02, 0.04],

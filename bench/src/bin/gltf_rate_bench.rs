@@ -1,7 +1,7 @@
 //! Rate control on glTF assets: for every asset, request and stream, what the search chose,
 //! the figures it achieved and how long it took (BENCHMARKS.md, "Rate control for glTF input").
 //!
-//!     cargo run --release --example gltf_rate_bench -- [--data ../shared/data]
+//!     cargo run --release -p sac-bench --bin gltf_rate_bench -- [--data DIR]
 //!         [--assets khronos/fox/Fox.glb,...] [--requests sted=0.06,sted=0.04,sted=0.025,sted=0.01]
 //!
 //! Each conversion is written, decoded again and measured the way `gltf-sac verify` does (the
@@ -9,11 +9,8 @@
 //! chosen trial's, else it panics. Streams coded nearly exactly (STED below 1/1000 of the
 //! request: every part moves rigidly) are counted per asset, not listed.
 
-#[path = "common/process.rs"]
-mod process;
-#[path = "common/requests.rs"]
-mod requests;
-use requests::parse_requests;
+use sac_bench::process;
+use sac_bench::requests::parse_requests;
 use std::path::PathBuf;
 
 use gltf_sac::bake::convert::{self, ConvertOptions, RateOptions};
@@ -35,7 +32,7 @@ fn preset(r: Request) -> &'static str {
 }
 
 fn main() {
-    let mut data = PathBuf::from("../shared/data");
+    let mut data = sac_testdata::root();
     let mut assets: Vec<String> = [
         "khronos/cesium-man/CesiumMan.glb",
         "khronos/fox/Fox.glb",

@@ -1,11 +1,10 @@
-//! PCA baselines and the rate–distortion sweep (src/baseline).
+//! PCA baselines and the rate–distortion sweep (bench/src).
 
-use gltf_sac::baseline::bench::{self, Codec, Grid};
-use gltf_sac::baseline::pca::{self, PcaModel};
-use gltf_sac::baseline::shape_pca::ShapePca;
-use gltf_sac::baseline::trajectory_pca::TrajectoryPca;
 use gltf_sac::input::{self, Sequence};
-use std::path::PathBuf;
+use sac_bench::bench::{self, Codec, Grid};
+use sac_bench::pca::{self, PcaModel};
+use sac_bench::shape_pca::ShapePca;
+use sac_bench::trajectory_pca::TrajectoryPca;
 
 /// Frames whose displacements from frame 0 have exact rank `k` (plus the mean).
 fn rank_k_frames(n: usize, frames: usize, k: usize) -> Vec<Vec<[f32; 3]>> {
@@ -92,7 +91,7 @@ fn bits_are_the_stream_and_it_decodes_to_the_encoders_frames() {
 }
 
 fn sample(name: &str) -> Sequence {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let dir = sac_bench::workspace_root().join("samples");
     input::load(
         Some(&dir.join(format!("{name}.obj"))),
         &dir.join(format!("{name}.mdd")).to_string_lossy(),
@@ -109,8 +108,7 @@ fn sweep_on_the_wave_sample() {
         gltfpack_vp: vec![10, 14],
         ..Grid::quick()
     };
-    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let gp = gltf_sac::baseline::gltfpack::find(&repo);
+    let gp = sac_bench::gltfpack::find(&sac_bench::workspace_root());
     if gp.is_none() {
         println!("SKIPPED: the gltfpack part (set GLTFPACK or npm ci)");
     }

@@ -1,9 +1,9 @@
 //! Shape-space PCA (Alexa & Müller 2000): each frame's displacement from the base mesh is a
 //! 3n-vector (a sample); the codec sends their mean, k principal shapes and k coefficients per
-//! frame ([`super::pca`]).
+//! frame ([`crate::pca`]).
 
-use super::pca::{PcaBits, PcaModel};
-use super::{check, displacements, frames_from, Coded};
+use crate::pca::{PcaBits, PcaModel};
+use crate::{check, displacements, frames_from, Coded};
 use faer::Mat;
 
 /// A fitted shape-space PCA of one sequence (fit once, code at many (k, q)).

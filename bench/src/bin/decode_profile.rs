@@ -1,26 +1,16 @@
 //! Per-stage decode timings of stream 0 of a file, one thread:
 //!
-//!     cargo run --release -p sac-decoder --example decode_profile -- out/dance.glb
+//!     cargo run --release -p sac-bench --bin decode_profile -- out/dance.glb
 //!
 //! Prints CPU ms per frame (thread CPU time, so a busy machine does not inflate them) for entropy decoding, synthesis (coefficients → per-triangle
 //! gradients), the Poisson solve and the whole `next_frame`, each over all frames.
 
+use sac_bench::process::thread_cpu_seconds as cpu_seconds;
 use sac_decoder::gltf::parse_glb;
 use sac_decoder::poisson::PoissonSolver;
 use sac_decoder::reconstruct::Reconstructor;
 use sac_decoder::stream::Decoder;
 
-/// CPU time of this thread, seconds: unlike wall time it does not count the time other
-/// processes on a shared machine hold the core.
-fn cpu_seconds() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
 
 struct Instant(f64);
 impl Instant {

@@ -1,17 +1,15 @@
-//! Speed of the SAC codec at the default settings, one thread (issue #2's targets):
+//! Speed of the SAC codec at the default settings, one thread (the speed targets):
 //!
-//!     cargo run --release --example speed -- [MESH.obj CACHE.pc2] [--repeat N]
+//!     cargo run --release -p sac-bench --bin speed -- [MESH.obj CACHE.pc2] [--repeat N]
 //!
-//! Default input: ../shared/data/sequences/dance. Prints, per run, the basis derivation
+//! Default input: sequences/dance of the data set (`SAC_DATA`). Prints, per run, the basis derivation
 //! (l = 200), encode ms per frame without the basis, open (basis + factorization) and decode ms
 //! per frame, both as this thread's CPU time (what the targets mean: a busy machine inflates
 //! wall time, not CPU time) and as wall time; and the peak resident memory of the process.
 
-#[path = "common/process.rs"]
-mod process;
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input;
-use process::{peak_rss_mib, thread_cpu_seconds as cpu};
+use sac_bench::process::{peak_rss_mib, thread_cpu_seconds as cpu};
 use sac_decoder::basis::Basis;
 use sac_decoder::mesh::Topology;
 use sac_decoder::stream::Decoder;
@@ -35,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mesh, cache) = match args.as_slice() {
         [m, c] => (PathBuf::from(m), PathBuf::from(c)),
         [] => {
-            let d = PathBuf::from("../shared/data/sequences/dance");
+            let d = sac_testdata::root().join("sequences/dance");
             (d.join("dance.ref.obj"), d.join("dance.pc2"))
         }
         _ => return Err("usage: speed [MESH.obj CACHE.pc2] [--repeat N]".into()),

@@ -9,7 +9,7 @@
 //!   (the middle column is duplicated).
 //!
 //! Both have a material, a camera node and extras, which conversion must pass through.
-//! Run with `cargo run --example make_gltf_samples`. Output is deterministic.
+//! Run with `cargo run -p sac-bench --bin make_gltf_samples`. Output is deterministic.
 
 use gltf_sac::container::{encode_glb, GltfBuilder};
 use serde_json::json;
@@ -61,6 +61,7 @@ fn common(b: &mut GltfBuilder, name: &str) {
     );
     b.root.insert(
         "extras".into(),
+        // the committed samples carry this string: changing it changes their bytes
         json!({"generator": "examples/make_gltf_samples.rs"}),
     );
 }
@@ -328,7 +329,7 @@ fn morph_wave() -> (serde_json::Value, Vec<u8>) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let dir = sac_bench::workspace_root().join("samples");
     std::fs::create_dir_all(&dir)?;
     for (name, (json, bin)) in [
         ("skinned_tube.glb", skinned_tube()),

@@ -3,9 +3,9 @@
 //! fuzz/src/lib.rs (included below, so seeds and target agree); each is checked to decode
 //! before it is written.
 //!
-//!     cargo run --release --example fuzz_seeds            (writes into fuzz/corpus)
+//!     cargo run --release -p sac-bench --bin fuzz_seeds            (writes into fuzz/corpus)
 
-#[path = "../fuzz/src/lib.rs"]
+#[path = "../../../fuzz/src/lib.rs"]
 #[allow(dead_code)]
 mod fixture;
 
@@ -45,7 +45,7 @@ fn sequence(frames: usize, wave: f32) -> Sequence {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
+    let root = sac_bench::workspace_root().join("fuzz/corpus");
     let (base, tris) = fixture::base_mesh();
     let trajectory = EncoderOptions {
         bases: 6,

@@ -1,5 +1,5 @@
 //! gltfpack baseline: the frames as one morph target per frame (the project's morph export,
-//! [`crate::container::morph`], positions only) through `gltfpack -af 0 -vp N`.
+//! [`gltf_sac::container::morph`], positions only) through `gltfpack -af 0 -vp N`.
 //!
 //! Rate: gltfpack is run twice on the same input, with `-cc` (the file a user ships) and
 //! without (uncompressed buffers this project's glTF reader can decode; `-cc` only adds
@@ -10,13 +10,13 @@
 //! positions and indices do not.
 //!
 //! Distortion: the uncompressed output is baked back to per-frame positions
-//! ([`crate::bake`]). gltfpack reorders (and may merge) vertices, so each original vertex is
+//! ([`gltf_sac::bake`]). gltfpack reorders (and may merge) vertices, so each original vertex is
 //! matched to the output vertex with the nearest whole trajectory among those nearest to it in
 //! frame 0.
 
-use super::{check, Coded};
-use crate::bake::{self, Document};
-use crate::container::morph::{morph_animation_glb_bytes, MorphOptions};
+use crate::{check, Coded};
+use gltf_sac::bake::{self, Document};
+use gltf_sac::container::morph::{morph_animation_glb_bytes, MorphOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -156,7 +156,7 @@ fn match_vertices(
     if m == 0 {
         return Err("gltfpack output has no vertices".into());
     }
-    let diag = crate::metrics::bbox_diagonal(&original[0]);
+    let diag = gltf_sac::metrics::bbox_diagonal(&original[0]);
     let d2 = |a: &[f32; 3], b: &[f32; 3]| -> f64 {
         (0..3).map(|c| (a[c] as f64 - b[c] as f64).powi(2)).sum()
     };
