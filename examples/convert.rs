@@ -55,7 +55,12 @@ fn main() -> Result<(), Box<dyn Error>> {
 fn convert_gltf(src: &Path, dst: &Path) -> Result<usize, Box<dyn Error>> {
     let doc = Document::open(src)?;
     // the progress callback gets (stream, streams, frame, frames)
-    let out = convert::convert(&doc, src.parent(), &ConvertOptions::default(), |_, _, _, _| {})?;
+    let out = convert::convert(
+        &doc,
+        src.parent(),
+        &ConvertOptions::default(),
+        |_, _, _, _| {},
+    )?;
     let format = container::OutputFormat::from_path(dst);
     container::write_document(dst, &out.json, &out.bin, format)?;
     for e in &out.encoded {
@@ -81,7 +86,10 @@ fn convert_point_cache(
         name: seq.name.clone(),
         bytes: enc.bytes.clone(),
         frame_count: seq.frames.len(),
-        frame_rate: seq.fps.filter(|f| f.is_finite() && *f > 0.0).unwrap_or(DEFAULT_FPS),
+        frame_rate: seq
+            .fps
+            .filter(|f| f.is_finite() && *f > 0.0)
+            .unwrap_or(DEFAULT_FPS),
         vertex_count: seq.frames[0].len(),
         basis: opts.basis,
         extras: None,

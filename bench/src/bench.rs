@@ -9,6 +9,7 @@
 use crate::gltfpack::Gltfpack;
 use crate::shape_pca::ShapePca;
 use crate::trajectory_pca::TrajectoryPca;
+use crate::BenchError;
 use gltf_sac::encode::rate::{self, Request, SearchOptions};
 use gltf_sac::encode::{encode, EncoderOptions, TrajectoryFit};
 use gltf_sac::input::Sequence;
@@ -173,8 +174,11 @@ pub fn sweep(
     gltfpack: Option<&Path>,
     work: &Path,
     mut log: impl FnMut(&Point),
-) -> Result<SequenceResult, String> {
-    seq.validate().map_err(|e| e.to_string())?;
+) -> Result<SequenceResult, BenchError> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        BenchError::Codec(format!("{}: {what}: {e}", seq.name))
+    };
+    seq.validate().map_err(|e| fail("input", &e))?;
     let frames = &seq.frames;
     let (n, cf) = crate::check(frames)?;
     let topo = StedTopology::new(n, &seq.triangles);
@@ -197,6 +201,29 @@ pub fn sweep(
         log(&p);
         points.push(p);
     };
+    sac_points(seq, grid, &mut push)?;
+    pca_points(seq, grid, diag, &mut push)?;
+    if let Some(exe) = gltfpack.filter(|_| !grid.gltfpack_vp.is_empty()) {
+        gltfpack_points(seq, grid, exe, work, &mut push)?;
+    }
+    Ok(SequenceResult {
+        name: seq.name.clone(),
+        frames: frames.len(),
+        vertices: n,
+        triangles: seq.triangles.len(),
+        points,
+    })
+}
+
+/// Records one measured point: codec, setting, payload bits, decoded frames, start time.
+type Push<'a> = dyn FnMut(Codec, String, u64, &[Vec<[f32; 3]>], Instant) + 'a;
+
+/// SAC at the grid's fixed settings, then rate-controlled at its requests.
+fn sac_points(seq: &Sequence, grid: &Grid, push: &mut Push) -> Result<(), BenchError> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        BenchError::Codec(format!("{}: {what}: {e}", seq.name))
+    };
+    let frames = &seq.frames;
     let plain = [TrajectoryFit::Displacement];
     for &(l, s, k, q) in &grid.sac {
         for &fit in if k > 0 {
@@ -216,7 +243,7 @@ pub fn sweep(
                 max_error: if k > 0 { None } else { d.max_error },
                 ..d
             };
-            let enc = encode(seq, &o, |_, _| {})?;
+            let enc = encode(seq, &o, |_, _| {}).map_err(|e| fail("SAC encoder", &e))?;
             let bits = enc.bytes.len() as u64 * 8;
             let edge = if fit == TrajectoryFit::EdgeLength {
                 " edge"
@@ -244,13 +271,14 @@ pub fn sweep(
             &EncoderOptions::default(),
             &SearchOptions::for_request(&req),
             |_| {},
-        )?;
+        )
+        .map_err(|e| fail("rate control", &e))?;
         // measured on the decoder's output like the other points (the search's own figures
         // come from the encoder's restored frames, which rate_bench shows are the same)
         let decoded =
             sac_decoder::stream::Decoder::from_parts(&rc.encoded.bytes, &frames[0], &seq.triangles)
                 .and_then(|mut d| d.decode_all())
-                .map_err(|e| format!("{}: rate-controlled stream: {e}", seq.name))?;
+                .map_err(|e| fail("rate-controlled stream", &e))?;
         push(
             Codec::Sac,
             format!(
@@ -264,6 +292,12 @@ pub fn sweep(
             t,
         );
     }
+    Ok(())
+}
+
+/// Shape-space PCA, trajectory PCA, and trajectory PCA with SAC's layer coding.
+fn pca_points(seq: &Sequence, grid: &Grid, diag: f64, push: &mut Push) -> Result<(), BenchError> {
+    let frames = &seq.frames;
     if !grid.shape_k.is_empty() {
         let pca = ShapePca::fit(frames)?;
         for &k in grid.shape_k.iter().filter(|&&k| k <= pca.max_components()) {
@@ -300,32 +334,36 @@ pub fn sweep(
             }
         }
     }
-    if let Some(exe) = gltfpack.filter(|_| !grid.gltfpack_vp.is_empty()) {
-        let dir = work.join(format!("gltfpack-{}", seq.name));
-        let g = Gltfpack::new(exe, &dir, frames, &seq.triangles, seq.fps.unwrap_or(30.0))?;
-        for &vp in &grid.gltfpack_vp {
-            let t = Instant::now();
-            let c = g.code(vp)?;
-            push(
-                Codec::Gltfpack,
-                format!("-vp {vp} ({} B − {} B base)", c.file_bytes, c.base_bytes),
-                c.coded.bits,
-                &c.coded.frames,
-                t,
-            );
-        }
-        // kept for inspection (tools/gltfpack_cc_check.mjs) when asked
-        if std::env::var_os("SAC_BENCH_KEEP").is_none() {
-            let _ = std::fs::remove_dir_all(&dir);
-        }
+    Ok(())
+}
+
+/// gltfpack at the grid's `-vp` settings, its files under `work`.
+fn gltfpack_points(
+    seq: &Sequence,
+    grid: &Grid,
+    exe: &Path,
+    work: &Path,
+    push: &mut Push,
+) -> Result<(), BenchError> {
+    let frames = &seq.frames;
+    let dir = work.join(format!("gltfpack-{}", seq.name));
+    let g = Gltfpack::new(exe, &dir, frames, &seq.triangles, seq.fps.unwrap_or(30.0))?;
+    for &vp in &grid.gltfpack_vp {
+        let t = Instant::now();
+        let c = g.code(vp)?;
+        push(
+            Codec::Gltfpack,
+            format!("-vp {vp} ({} B − {} B base)", c.file_bytes, c.base_bytes),
+            c.coded.bits,
+            &c.coded.frames,
+            t,
+        );
     }
-    Ok(SequenceResult {
-        name: seq.name.clone(),
-        frames: frames.len(),
-        vertices: n,
-        triangles: seq.triangles.len(),
-        points,
-    })
+    // kept for inspection (tools/gltfpack_cc_check.mjs) when asked
+    if std::env::var_os("SAC_BENCH_KEEP").is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(())
 }
 
 /// Which distortion a curve plots.
@@ -575,9 +613,9 @@ pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
 
 /// Write `<out>/<name>-<kg|sted>.svg`: every codec's points and front on log–log axes, dashed
 /// lines at the target levels (KG 1 %; STED 0.02 and 0.04).
-pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, BenchError> {
     use plotters::prelude::*;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(BenchError::io(out))?;
     let mut written = Vec::new();
     for (m, tag) in [(Measure::Kg, "kg"), (Measure::Sted, "sted")] {
         let path = out.join(format!("{}-{tag}.svg", r.name));
@@ -591,7 +629,7 @@ pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, Stri
         }
         let (x0, x1) = range(pts.iter().map(|p| p.bpvf));
         let (y0, y1) = range(pts.iter().map(|p| m.of(p)));
-        let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        let e = |e: &dyn std::fmt::Display| BenchError::Chart(format!("{}: {e}", path.display()));
         {
             let root = SVGBackend::new(&path, (720, 480)).into_drawing_area();
             root.fill(&WHITE).map_err(|x| e(&x))?;

@@ -14,7 +14,7 @@
 //! matched to the output vertex with the nearest whole trajectory among those nearest to it in
 //! frame 0.
 
-use crate::{check, Coded};
+use crate::{check, BenchError, Coded};
 use gltf_sac::bake::{self, Document};
 use gltf_sac::container::morph::{morph_animation_glb_bytes, MorphOptions};
 use std::path::{Path, PathBuf};
@@ -60,15 +60,15 @@ impl Gltfpack {
         frames: &[Vec<[f32; 3]>],
         triangles: &[[u32; 3]],
         fps: f32,
-    ) -> Result<Gltfpack, String> {
+    ) -> Result<Gltfpack, BenchError> {
         check(frames)?;
-        std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
+        std::fs::create_dir_all(work).map_err(BenchError::io(work))?;
         let opts = MorphOptions { normals: false };
         for (name, fr) in [("all", frames), ("base", &frames[..1])] {
             let glb = morph_animation_glb_bytes(&frames[0], triangles, fr, fps, "clip", &opts)
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| BenchError::Codec(format!("morph export: {e}")))?;
             let p = work.join(format!("{name}.glb"));
-            std::fs::write(&p, glb).map_err(|e| format!("{}: {e}", p.display()))?;
+            std::fs::write(&p, glb).map_err(BenchError::io(&p))?;
         }
         Ok(Gltfpack {
             exe: exe.to_path_buf(),
@@ -77,7 +77,7 @@ impl Gltfpack {
         })
     }
 
-    fn run(&self, input: &str, output: &str, vp: u32, cc: bool) -> Result<PathBuf, String> {
+    fn run(&self, input: &str, output: &str, vp: u32, cc: bool) -> Result<PathBuf, BenchError> {
         let out = self.work.join(output);
         let mut cmd = Command::new(&self.exe);
         cmd.arg("-i")
@@ -88,28 +88,28 @@ impl Gltfpack {
         if cc {
             cmd.arg("-cc");
         }
-        let o = cmd
-            .output()
-            .map_err(|e| format!("{}: {e}", self.exe.display()))?;
+        let o = cmd.output().map_err(BenchError::io(&self.exe))?;
         if !o.status.success() {
-            return Err(format!(
+            return Err(BenchError::Gltfpack(format!(
                 "gltfpack -vp {vp}{} failed: {}",
                 if cc { " -cc" } else { "" },
                 String::from_utf8_lossy(&o.stderr)
-            ));
+            )));
         }
         Ok(out)
     }
 
     /// Run with `-vp vp` (1..=16 bits per position coordinate).
-    pub fn code(&self, vp: u32) -> Result<GltfpackCoded, String> {
+    pub fn code(&self, vp: u32) -> Result<GltfpackCoded, BenchError> {
         if !(1..=16).contains(&vp) {
-            return Err(format!("gltfpack -vp {vp}: must be 1..=16"));
+            return Err(BenchError::Gltfpack(format!(
+                "gltfpack -vp {vp}: must be 1..=16"
+            )));
         }
         let size = |p: &Path| {
             std::fs::metadata(p)
                 .map(|m| m.len())
-                .map_err(|e| format!("{}: {e}", p.display()))
+                .map_err(BenchError::io(p))
         };
         let file_bytes = size(&self.run("all.glb", &format!("all-{vp}-cc.glb"), vp, true)?)?;
         let base_bytes = size(&self.run("base.glb", &format!("base-{vp}-cc.glb"), vp, true)?)?;
@@ -128,13 +128,14 @@ impl Gltfpack {
 }
 
 /// Bake a (non-meshopt) gltfpack output back to world-space frames of its one primitive.
-fn read_frames(path: &Path) -> Result<Vec<Vec<[f32; 3]>>, String> {
-    let doc = Document::open(path).map_err(|e| e.to_string())?;
-    let clips = bake::bake(&doc).map_err(|e| format!("{}: {e}", path.display()))?;
+fn read_frames(path: &Path) -> Result<Vec<Vec<[f32; 3]>>, BenchError> {
+    let fail = |e: &dyn std::fmt::Display| BenchError::Gltfpack(format!("{}: {e}", path.display()));
+    let doc = Document::open(path).map_err(|e| fail(&e))?;
+    let clips = bake::bake(&doc).map_err(|e| fail(&e))?;
     let stream = clips
         .first()
         .and_then(|c| c.streams.first())
-        .ok_or_else(|| format!("{}: no deforming primitive baked", path.display()))?;
+        .ok_or_else(|| fail(&"no deforming primitive baked"))?;
     Ok(stream.world_frames())
 }
 
@@ -144,17 +145,19 @@ fn read_frames(path: &Path) -> Result<Vec<Vec<[f32; 3]>>, String> {
 fn match_vertices(
     original: &[Vec<[f32; 3]>],
     decoded: &[Vec<[f32; 3]>],
-) -> Result<Vec<Vec<[f32; 3]>>, String> {
+) -> Result<Vec<Vec<[f32; 3]>>, BenchError> {
     if decoded.len() != original.len() {
-        return Err(format!(
+        return Err(BenchError::Gltfpack(format!(
             "gltfpack output has {} frames, the input {}",
             decoded.len(),
             original.len()
-        ));
+        )));
     }
     let m = decoded[0].len();
     if m == 0 {
-        return Err("gltfpack output has no vertices".into());
+        return Err(BenchError::Gltfpack(
+            "gltfpack output has no vertices".into(),
+        ));
     }
     let diag = gltf_sac::metrics::bbox_diagonal(&original[0]);
     let d2 = |a: &[f32; 3], b: &[f32; 3]| -> f64 {

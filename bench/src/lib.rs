@@ -24,6 +24,55 @@ pub mod trajectory_pca;
 
 pub use pca::PcaBits;
 
+use std::path::PathBuf;
+
+/// What can go wrong in the sweep and the baselines.
+#[derive(Debug)]
+pub enum BenchError {
+    /// Frames a baseline cannot code: fewer than 2, no vertices, or unequal vertex counts.
+    Frames(String),
+    /// Reading or writing a file.
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// gltfpack did not run, failed, or wrote something unusable.
+    Gltfpack(String),
+    /// A gltf-sac stage (input, encoder, rate control, PCA coding, baking, container) failed.
+    Codec(String),
+    /// Drawing a chart failed.
+    Chart(String),
+}
+
+impl BenchError {
+    /// `Io` for `path`.
+    pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> BenchError {
+        let path = path.into();
+        move |source| BenchError::Io { path, source }
+    }
+}
+
+impl std::fmt::Display for BenchError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BenchError::Frames(m) | BenchError::Gltfpack(m) | BenchError::Codec(m) => {
+                f.write_str(m)
+            }
+            BenchError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            BenchError::Chart(m) => write!(f, "chart: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for BenchError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            BenchError::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
 /// The workspace root (the gltf-sac checkout): `samples/`, `fuzz/` and `node_modules/` live there.
 pub fn workspace_root() -> std::path::PathBuf {
     let bench = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -64,19 +113,19 @@ pub(crate) fn frames_from(
 }
 
 /// The checks every baseline needs: ≥ 2 frames of equal, non-zero vertex counts.
-pub(crate) fn check(frames: &[Vec<[f32; 3]>]) -> Result<(usize, usize), String> {
+pub(crate) fn check(frames: &[Vec<[f32; 3]>]) -> Result<(usize, usize), BenchError> {
     let n = frames.first().map_or(0, |f| f.len());
     if frames.len() < 2 || n == 0 {
-        return Err(format!(
+        return Err(BenchError::Frames(format!(
             "baseline needs ≥ 2 frames of ≥ 1 vertex, got {} frames of {n}",
             frames.len()
-        ));
+        )));
     }
     if let Some(f) = frames.iter().position(|f| f.len() != n) {
-        return Err(format!(
+        return Err(BenchError::Frames(format!(
             "frame {f} has {} vertices, frame 0 {n}",
             frames[f].len()
-        ));
+        )));
     }
     Ok((n, frames.len() - 1))
 }

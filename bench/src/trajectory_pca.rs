@@ -7,9 +7,9 @@
 //! differences of the basis, activity contexts), for the benchmark's stronger variant.
 
 use crate::pca::{PcaBits, PcaModel};
-use crate::{check, displacements, frames_from, Coded};
-use gltf_sac::encode::pca::code_layer;
+use crate::{check, displacements, frames_from, BenchError, Coded};
 use faer::Mat;
+use gltf_sac::encode::pca::code_layer;
 use sac_decoder::trajectory::LowerNeighbours;
 
 /// A fitted trajectory PCA of one sequence (fit once, code at many (k, q)).
@@ -21,12 +21,12 @@ pub struct TrajectoryPca {
 
 impl TrajectoryPca {
     /// Fit on all frames (frame 0 is the base mesh the decoder already has).
-    pub fn fit(frames: &[Vec<[f32; 3]>]) -> Result<TrajectoryPca, String> {
+    pub fn fit(frames: &[Vec<[f32; 3]>]) -> Result<TrajectoryPca, BenchError> {
         let (n, cf) = check(frames)?;
         let d = displacements(frames);
         let data = Mat::from_fn(3 * cf, n, |r, v| d(r % cf, v, r / cf));
         Ok(TrajectoryPca {
-            model: PcaModel::fit(data)?,
+            model: PcaModel::fit(data).map_err(|e| BenchError::Codec(format!("PCA fit: {e}")))?,
             base: frames[0].clone(),
             coded_frames: cf,
         })
@@ -38,8 +38,11 @@ impl TrajectoryPca {
     }
 
     /// Code with k components and step `q` in the positions' units.
-    pub fn code(&self, k: usize, q: f64) -> Result<(Coded, PcaBits), String> {
-        let c = self.model.encode(k, q)?;
+    pub fn code(&self, k: usize, q: f64) -> Result<(Coded, PcaBits), BenchError> {
+        let c = self
+            .model
+            .encode(k, q)
+            .map_err(|e| BenchError::Codec(format!("PCA k = {k}: {e}")))?;
         let x = &c.decoded;
         let cf = self.coded_frames;
         let frames = frames_from(&self.base, cf, |f, v, k| x[(k * cf + f, v)]);
@@ -61,8 +64,11 @@ impl TrajectoryPca {
         k: usize,
         q: f64,
         neighbours: &LowerNeighbours,
-    ) -> Result<Coded, String> {
-        let c = self.model.encode(k, q)?;
+    ) -> Result<Coded, BenchError> {
+        let c = self
+            .model
+            .encode(k, q)
+            .map_err(|e| BenchError::Codec(format!("PCA k = {k}: {e}")))?;
         let (bytes, _) = code_layer(&c, neighbours, self.coded_frames);
         let x = &c.decoded;
         let cf = self.coded_frames;

@@ -5,6 +5,7 @@
 //! Reads `v x y z` and `f a b c ...` lines (1-based; `a/b/c` forms and polygons fanned).
 
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
+use faer::sparse::SparseColMat;
 use faer::{Accum, Mat, Par};
 use sac_decoder::basis::Basis;
 use sac_decoder::eigen::{smallest_eigenpairs_with_stats, ShiftInvert};
@@ -36,6 +37,85 @@ fn read_obj(path: &str) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     (v, f)
 }
 
+/// Largest residual ‖Lh − λMh‖ of the raw eigenpairs, the largest relative one (among
+/// λ > 0) and its index.
+fn residuals(
+    lap: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    lam: &[f64],
+    h: &Mat<f64>,
+) -> (f64, f64, usize) {
+    let (n, k) = (h.nrows(), lam.len());
+    let mut lh = Mat::<f64>::zeros(n, k);
+    sparse_dense_matmul(
+        lh.as_mut(),
+        Accum::Replace,
+        lap.as_ref(),
+        h.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    let (mut res_abs, mut res_rel) = (0.0f64, 0.0f64);
+    let mut worst_k = 0;
+    for j in 0..k {
+        let mut r2 = 0.0;
+        let mut n2 = 0.0;
+        for i in 0..n {
+            let r = lh[(i, j)] - lam[j] * mass[i] * h[(i, j)];
+            r2 += r * r;
+            n2 += (lam[j] * mass[i] * h[(i, j)]).powi(2);
+        }
+        res_abs = res_abs.max(r2.sqrt());
+        if lam[j] > 0.0 && (r2 / n2).sqrt() > res_rel {
+            res_rel = (r2 / n2).sqrt();
+            worst_k = j;
+        }
+    }
+    (res_abs, res_rel, worst_k)
+}
+
+/// ‖HᵀMH − I‖_max: how far the eigenvectors are from M-orthonormal.
+fn orthonormality(mass: &[f64], h: &Mat<f64>) -> f64 {
+    let (n, k) = (h.nrows(), h.ncols());
+    let mut mh = h.clone();
+    for j in 0..k {
+        for i in 0..n {
+            mh[(i, j)] *= mass[i];
+        }
+    }
+    let mut g = Mat::<f64>::zeros(k, k);
+    faer::linalg::matmul::matmul(
+        g.as_mut(),
+        Accum::Replace,
+        h.transpose(),
+        mh.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    let mut orth = 0.0f64;
+    for a in 0..k {
+        for b in 0..k {
+            orth = orth.max((g[(a, b)] - if a == b { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    orth
+}
+
+/// The largest M-norm ‖a_k − b_k‖_M over the first `count` columns, and its column.
+fn largest_difference(mass: &[f64], a: &Mat<f64>, b: &Mat<f64>, count: usize) -> (f64, usize) {
+    let mut worst = (0.0f64, 0);
+    for k in 0..count {
+        let d: f64 = (0..mass.len())
+            .map(|v| mass[v] * (a[(v, k)] - b[(v, k)]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if d > worst.0 {
+            worst = (d, k);
+        }
+    }
+    worst
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).expect("usage: basis_timing MESH.obj [l]");
@@ -62,54 +142,9 @@ fn main() {
         t0.elapsed().as_secs_f64()
     };
 
-    // Residuals of the raw eigenpairs.
     let k = lam.len();
-    let mut lh = Mat::<f64>::zeros(n, k);
-    sparse_dense_matmul(
-        lh.as_mut(),
-        Accum::Replace,
-        lap.as_ref(),
-        h.as_ref(),
-        1.0,
-        Par::Seq,
-    );
-    let (mut res_abs, mut res_rel) = (0.0f64, 0.0f64);
-    let mut worst_k = 0;
-    for j in 0..k {
-        let mut r2 = 0.0;
-        let mut n2 = 0.0;
-        for i in 0..n {
-            let r = lh[(i, j)] - lam[j] * mass[i] * h[(i, j)];
-            r2 += r * r;
-            n2 += (lam[j] * mass[i] * h[(i, j)]).powi(2);
-        }
-        res_abs = res_abs.max(r2.sqrt());
-        if lam[j] > 0.0 && (r2 / n2).sqrt() > res_rel {
-            res_rel = (r2 / n2).sqrt();
-            worst_k = j;
-        }
-    }
-    let mut mh = h.clone();
-    for j in 0..k {
-        for i in 0..n {
-            mh[(i, j)] *= mass[i];
-        }
-    }
-    let mut g = Mat::<f64>::zeros(k, k);
-    faer::linalg::matmul::matmul(
-        g.as_mut(),
-        Accum::Replace,
-        h.transpose(),
-        mh.as_ref(),
-        1.0,
-        Par::Seq,
-    );
-    let mut orth = 0.0f64;
-    for a in 0..k {
-        for b in 0..k {
-            orth = orth.max((g[(a, b)] - if a == b { 1.0 } else { 0.0 }).abs());
-        }
-    }
+    let (res_abs, res_rel, worst_k) = residuals(&lap, &mass, &lam, &h);
+    let orth = orthonormality(&mass, &h);
     println!("laplacian+mass      {t_lap:.3} s");
     println!(
         "factorization       {t_fact:.3} s (factor nnz {})",
@@ -145,14 +180,7 @@ fn main() {
     let t0 = Instant::now();
     let eb = Basis::from_embedded_bytes(&bytes, n, mass.clone()).expect("embedded");
     let t_emb = t0.elapsed().as_secs_f64();
-    let mut qerr = 0.0f64;
-    for k in 0..eb.len() {
-        let d: f64 = (0..n)
-            .map(|v| mass[v] * (basis.vectors[(v, k)] - eb.vectors[(v, k)]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        qerr = qerr.max(d);
-    }
+    let (qerr, _) = largest_difference(&mass, &basis.vectors, &eb.vectors, eb.len());
     println!(
         "embedded: {} bytes ({:.1} bits per vertex per basis vector), parse {t_emb:.4} s, max ‖ΔH_k‖_M = {qerr:.2e}",
         bytes.len(),
@@ -173,20 +201,11 @@ fn main() {
         })
         .collect();
     let b2 = Basis::derive(&pp, &t, l).expect("basis");
-    let mut maxd = 0.0f64;
-    let mut worst = 0;
-    if b2.len() == basis.len() {
-        for k in 0..basis.len() {
-            let d: f64 = (0..n)
-                .map(|v| basis.mass[v] * (basis.vectors[(v, k)] - b2.vectors[(v, k)]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            if d > maxd {
-                maxd = d;
-                worst = k;
-            }
-        }
-    }
+    let (maxd, worst) = if b2.len() == basis.len() {
+        largest_difference(&basis.mass, &basis.vectors, &b2.vectors, basis.len())
+    } else {
+        (0.0, 0)
+    };
     println!(
         "perturbed by {eps:e}: l = {}, max ‖ΔH_k‖_M = {maxd:.3e} (k = {worst}), fingerprint check: {:?}",
         b2.len(),
@@ -199,14 +218,8 @@ fn main() {
             sac_decoder::eigen::smallest_eigenpairs_dense(&lap, &mass, l + 1).expect("dense");
         let t_dense = t0.elapsed().as_secs_f64();
         let bd = Basis::from_eigenpairs(&ld, hd, mass.clone(), ncomp, l).expect("canonicalize");
-        let mut maxd = 0.0f64;
-        for k in 0..basis.len().min(bd.len()) {
-            let d: f64 = (0..n)
-                .map(|v| mass[v] * (basis.vectors[(v, k)] - bd.vectors[(v, k)]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            maxd = maxd.max(d);
-        }
+        let k = basis.len().min(bd.len());
+        let (maxd, _) = largest_difference(&mass, &basis.vectors, &bd.vectors, k);
         println!(
             "dense solver ({t_dense:.1} s): l = {}, max ‖ΔH_k‖_M vs sparse = {maxd:.3e}, fingerprint check: {:?}",
             bd.len(),

@@ -11,7 +11,6 @@ use sac_decoder::poisson::PoissonSolver;
 use sac_decoder::reconstruct::Reconstructor;
 use sac_decoder::stream::Decoder;
 
-
 struct Instant(f64);
 impl Instant {
     fn now() -> Instant {

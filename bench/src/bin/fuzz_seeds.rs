@@ -17,7 +17,6 @@ use sac_decoder::bitstream::{Reader, Writer};
 use sac_decoder::gltf::{parse_glb, resolve_buffers};
 use sac_decoder::stream::{BasisMode, Decoder, StreamHeader};
 use sac_decoder::trajectory::{temporal_differences, LowerNeighbours, PcaParts};
-use std::path::PathBuf;
 
 /// `frames` frames of the grid bending and twisting about its x axis, with a wave on top.
 fn sequence(frames: usize, wave: f32) -> Sequence {
@@ -44,9 +43,11 @@ fn sequence(frames: usize, wave: f32) -> Sequence {
     }
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let root = sac_bench::workspace_root().join("fuzz/corpus");
-    let (base, tris) = fixture::base_mesh();
+/// A header edit applied to a variant's stream after encoding.
+type Edit = fn(&mut StreamHeader);
+
+/// The seeds: (name, frames, wave, options, header edit).
+fn variants() -> Vec<(&'static str, usize, f32, EncoderOptions, Option<Edit>)> {
     let trajectory = EncoderOptions {
         bases: 6,
         max_error: None,
@@ -109,10 +110,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // A trajectory residual layer after the segments (flags bit 1).
         ("trajectory", 7, 0.3, trajectory.clone()),
     ];
-    std::fs::create_dir_all(root.join("stream"))?;
-    std::fs::create_dir_all(root.join("glb"))?;
-    // (name, frames, wave, options, header edit)
-    type Edit = fn(&mut StreamHeader);
     let mut variants: Vec<(&str, usize, f32, EncoderOptions, Option<Edit>)> = variants
         .into_iter()
         .map(|(n, f, w, o)| (n, f, w, o, None))
@@ -133,7 +130,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             h.trajectory_contexts = true;
         }),
     ));
-    for (name, frames, wave, opts, edit) in variants {
+    variants
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let root = sac_bench::workspace_root().join("fuzz/corpus");
+    let (base, tris) = fixture::base_mesh();
+    std::fs::create_dir_all(root.join("stream"))?;
+    std::fs::create_dir_all(root.join("glb"))?;
+    for (name, frames, wave, opts, edit) in variants() {
         let seq = sequence(frames, wave);
         let mut enc = encode(&seq, &opts, |_, _| {})?;
         let plain_frames = Decoder::from_parts(&enc.bytes, &base, &tris)?.decode_all()?;

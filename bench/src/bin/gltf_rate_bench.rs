@@ -31,7 +31,8 @@ fn preset(r: Request) -> &'static str {
     .map_or("", |p| p.1)
 }
 
-fn main() {
+/// The command line: data root, assets under it, requests.
+fn args() -> (PathBuf, Vec<String>, Vec<Request>) {
     let mut data = sac_testdata::root();
     let mut assets: Vec<String> = [
         "khronos/cesium-man/CesiumMan.glb",
@@ -63,6 +64,11 @@ fn main() {
             _ => panic!("unknown argument {a}"),
         }
     }
+    (data, assets, requests)
+}
+
+fn main() {
+    let (data, assets, requests) = args();
     let out_dir = std::env::temp_dir().join(format!("gltf-rate-bench-{}", std::process::id()));
     std::fs::create_dir_all(&out_dir).expect("temp dir");
     let mut totals = Vec::new();

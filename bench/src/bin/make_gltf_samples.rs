@@ -14,7 +14,6 @@
 use gltf_sac::container::{encode_glb, GltfBuilder};
 use serde_json::json;
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
 const KEYS: usize = 48;
 const FPS: f64 = 24.0;
@@ -74,7 +73,10 @@ const RADIUS: f64 = 0.2;
 const LENGTH: f64 = 2.0;
 const JOINTS: usize = 3;
 
-fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
+/// The tube's mesh: positions, normals, UVs and triangles of the side (with its UV seam) and
+/// the two flat caps.
+#[allow(clippy::type_complexity)]
+fn tube_mesh() -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 2]>, Vec<[u32; 3]>) {
     let mut pos: Vec<[f64; 3]> = Vec::new();
     let mut nrm: Vec<[f64; 3]> = Vec::new();
     let mut uv: Vec<[f64; 2]> = Vec::new();
@@ -129,11 +131,16 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
             });
         }
     }
-    // weights: linear between the two nearest joints along y (joint k at y = k·L/3)
+    (pos, nrm, uv, tris)
+}
+
+/// JOINTS_0 and WEIGHTS_0 of each position: linear between the two nearest joints along y
+/// (joint k at y = k·L/3).
+fn tube_skin_weights(pos: &[[f64; 3]]) -> (Vec<u8>, Vec<f32>) {
     let seg = LENGTH / JOINTS as f64;
     let mut joints: Vec<u8> = Vec::new();
     let mut weights: Vec<f32> = Vec::new();
-    for p in &pos {
+    for p in pos {
         let x = (p[1] / seg - 0.5).clamp(0.0, (JOINTS - 1) as f64);
         let k = (x.floor() as usize).min(JOINTS - 2);
         let f = (x - k as f64) as f32;
@@ -146,6 +153,13 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
         weights.extend_from_slice(&[1.0 - f, f, 0.0, 0.0]);
     }
 
+    (joints, weights)
+}
+
+fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
+    let (pos, nrm, uv, tris) = tube_mesh();
+    let (joints, weights) = tube_skin_weights(&pos);
+    let seg = LENGTH / JOINTS as f64;
     let mut b = GltfBuilder::new();
     common(&mut b, "tube");
     let p32: Vec<[f32; 3]> = pos.iter().map(|p| p.map(|x| x as f32)).collect();

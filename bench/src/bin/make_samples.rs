@@ -10,7 +10,6 @@
 
 use gltf_sac::input::{write_mdd, write_obj, write_pc2, Sequence};
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
 const FRAMES: usize = 48;
 const FPS: f32 = 24.0;

@@ -9,7 +9,6 @@
 
 use sac_bench::process;
 use sac_bench::requests::parse_requests;
-use std::path::PathBuf;
 
 use gltf_sac::encode::rate::{search, Outcome, SearchOptions};
 use gltf_sac::encode::EncoderOptions;

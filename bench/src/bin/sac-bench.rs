@@ -16,7 +16,8 @@
 
 use gltf_sac::input::{self, Sequence};
 use sac_bench::bench::{self, Codec, Grid, SequenceResult};
-use sac_bench::{gltfpack, workspace_root};
+use sac_bench::{gltfpack, workspace_root, BenchError};
+use std::error::Error;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -76,10 +77,10 @@ fn parse() -> Result<Args, String> {
 }
 
 /// Loads one sequence when called (so only one is in memory at a time).
-type Loader = Box<dyn Fn() -> Result<Sequence, String>>;
+type Loader = Box<dyn Fn() -> Result<Sequence, Box<dyn Error>>>;
 
 /// The sequences to measure: (name, loader).
-fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
+fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, Box<dyn Error>> {
     let repo = workspace_root();
     if a.data.as_os_str() == "samples" {
         let names: Vec<String> = if a.only.is_empty() {
@@ -95,9 +96,8 @@ fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
                     "twist" => (dir.join("twist.obj"), dir.join("twist.pc2")),
                     _ => (dir.join(format!("{n}.obj")), dir.join(format!("{n}.mdd"))),
                 };
-                let f: Loader = Box::new(move || {
-                    input::load(Some(&mesh), &cache.to_string_lossy()).map_err(|e| e.to_string())
-                });
+                let f: Loader =
+                    Box::new(move || Ok(input::load(Some(&mesh), &cache.to_string_lossy())?));
                 (n, f)
             })
             .collect());
@@ -106,7 +106,8 @@ fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
         return Err(format!(
             "{} not found (give --data DIR, or --data samples for the bundled samples)",
             a.data.display()
-        ));
+        )
+        .into());
     }
     let names: Vec<String> = if a.only.is_empty() {
         DEFAULT.iter().map(|s| s.to_string()).collect()
@@ -122,8 +123,7 @@ fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
                 let mut s = input::load(
                     Some(&dir.join(format!("{nn}.ref.obj"))),
                     &dir.join(format!("{nn}.pc2")).to_string_lossy(),
-                )
-                .map_err(|e| e.to_string())?;
+                )?;
                 s.name = nn.clone();
                 Ok(s)
             });
@@ -132,8 +132,8 @@ fn sequences(a: &Args) -> Result<Vec<(String, Loader)>, String> {
         .collect())
 }
 
-fn run(a: &Args) -> Result<(), String> {
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+fn run(a: &Args) -> Result<(), Box<dyn Error>> {
+    std::fs::create_dir_all(&a.out).map_err(BenchError::io(&a.out))?;
     let repo = workspace_root();
     let gp = if a.gltfpack && !a.from_json {
         let g = gltfpack::find(&repo);
@@ -161,8 +161,7 @@ fn run(a: &Args) -> Result<(), String> {
     for (name, load) in sequences(a)? {
         let json = a.out.join(format!("{name}.json"));
         let r: SequenceResult = if a.from_json {
-            let t =
-                std::fs::read_to_string(&json).map_err(|e| format!("{}: {e}", json.display()))?;
+            let t = std::fs::read_to_string(&json).map_err(BenchError::io(&json))?;
             serde_json::from_str(&t).map_err(|e| format!("{}: {e}", json.display()))?
         } else {
             let mut seq = load()?;
@@ -199,8 +198,8 @@ fn run(a: &Args) -> Result<(), String> {
                 r.points
                     .extend(old.points.into_iter().filter(|p| p.codec != only));
             }
-            let t = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
-            std::fs::write(&json, t).map_err(|e| format!("{}: {e}", json.display()))?;
+            let t = serde_json::to_string_pretty(&r)?;
+            std::fs::write(&json, t).map_err(BenchError::io(&json))?;
             r
         };
         for p in bench::write_charts(&r, &a.out)? {
@@ -216,12 +215,12 @@ fn run(a: &Args) -> Result<(), String> {
     Ok(())
 }
 
-fn write(p: &Path, s: &str) -> Result<(), String> {
-    std::fs::write(p, s).map_err(|e| format!("{}: {e}", p.display()))
+fn write(p: &Path, s: &str) -> Result<(), BenchError> {
+    std::fs::write(p, s).map_err(BenchError::io(p))
 }
 
 fn main() -> ExitCode {
-    match parse().and_then(|a| run(&a)) {
+    match parse().map_err(Into::into).and_then(|a| run(&a)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("sac-bench: {e}");
