@@ -2,10 +2,8 @@
 //! three.js (GLTFLoader + AnimationMixer, CPU skinning/morphing, tools/three_eval.mjs) on the
 //! Khronos and three.js samples of the data set (`SAC_DATA`, see the sac-testdata crate).
 
-use gltf_sac::bake::{self, read::Document, BakedClip, StreamSpace};
+use gltf_sac::bake::{self, read::Document, StreamSpace};
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
-use std::process::Command;
 
 // ---------------------------------------------------------------------------------------------
 // Small generated documents.
@@ -609,5 +607,6 @@ fn mutated_assets_never_panic() {
     }
 }
 
-// The three.js comparison on the data set (tests/bake/three_js.rs).
+// The three.js comparison on the data set (a module, not a test binary of its own).
+#[path = "bake/three_js.rs"]
 mod three_js;

@@ -1,7 +1,8 @@
 //! Agreement with three.js (GLTFLoader + AnimationMixer, CPU skinning/morphing,
 //! tools/three_eval.mjs) on the Khronos and three.js samples of the data set.
 
-use gltf_sac::bake::{self, read::Document, BakedClip, StreamSpace};
+use gltf_sac::bake::{self, read::Document, BakedClip};
+use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
