@@ -1,18 +1,19 @@
 //! The rate–distortion sweep behind `sac-bench`: every codec over a grid of settings on one
-//! sequence, measured with [`crate::metrics`], then Markdown tables, the issue #5 target
+//! sequence, measured with [`gltf_sac::metrics`], then Markdown tables, the rate–distortion target
 //! comparisons and SVG charts.
 //!
 //! Rate: bpvf = payload bits / (n·(F−1)) for every codec (SAC: the whole stream; PCA: the
-//! whole baseline stream; gltfpack: see [`super::gltfpack`]). Distortion: KG %, STED (with
+//! whole baseline stream; gltfpack: see [`crate::gltfpack`]). Distortion: KG %, STED (with
 //! STED_s, STED_t) and the largest vertex error over the bounding-box diagonal of frame 0.
 
-use super::gltfpack::Gltfpack;
-use super::shape_pca::ShapePca;
-use super::trajectory_pca::TrajectoryPca;
-use crate::encode::{encode, EncoderOptions, TrajectoryFit};
-use crate::input::Sequence;
-use crate::metrics::{self, StedTopology};
-use crate::rate::{self, Request, SearchOptions};
+use crate::gltfpack::Gltfpack;
+use crate::shape_pca::ShapePca;
+use crate::trajectory_pca::TrajectoryPca;
+use crate::BenchError;
+use gltf_sac::rate::{self, Request, SearchOptions};
+use gltf_sac::encode::{encode, EncoderOptions, TrajectoryFit};
+use gltf_sac::input::Sequence;
+use gltf_sac::metrics::{self, StedTopology};
 use sac_decoder::trajectory::LowerNeighbours;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -26,7 +27,7 @@ pub enum Codec {
     TrajectoryPca,
     Gltfpack,
     /// Trajectory PCA coded like SAC's trajectory layer ([`TrajectoryPca::code_predicted`]):
-    /// not one of the issue's baselines, shown beside them.
+    /// not one of the compared baselines, shown beside them.
     TrajectoryPcaPredicted,
 }
 
@@ -106,7 +107,7 @@ impl Grid {
         let steps = [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4];
         // l = 400 for the low-STED end (more bases lower SAC's distortion floor)
         let fine = [(400, 4e-3, 0, 0.0), (400, 1e-3, 0, 0.0)];
-        // the trajectory residual layer (issue #5 improvements): l = 200 at three steps, and
+        // the trajectory residual layer (the improvements over the baselines): l = 200 at three steps, and
         // l = 100 for the cheap end
         let trajectory = [8, 16, 32]
             .into_iter()
@@ -130,7 +131,7 @@ impl Grid {
                 .chain(trajectory)
                 .collect(),
             sac_fits: vec![TrajectoryFit::Displacement, TrajectoryFit::EdgeLength],
-            // the issue #5 targets' distortions, and STED 0.05 so that a sequence whose
+            // the targets' distortions, and STED 0.05 so that a sequence whose
             // cheapest point is already below 0.04 still gets a bracket there
             sac_requests: vec![
                 Request::MaxSted(0.05),
@@ -173,10 +174,13 @@ pub fn sweep(
     gltfpack: Option<&Path>,
     work: &Path,
     mut log: impl FnMut(&Point),
-) -> Result<SequenceResult, String> {
-    seq.validate().map_err(|e| e.to_string())?;
+) -> Result<SequenceResult, BenchError> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        BenchError::Codec(format!("{}: {what}: {e}", seq.name))
+    };
+    seq.validate().map_err(|e| fail("input", &e))?;
     let frames = &seq.frames;
-    let (n, cf) = super::check(frames)?;
+    let (n, cf) = crate::check(frames)?;
     let topo = StedTopology::new(n, &seq.triangles);
     let diag = metrics::bbox_diagonal(&frames[0]);
     let vf = (n * cf) as f64;
@@ -197,6 +201,29 @@ pub fn sweep(
         log(&p);
         points.push(p);
     };
+    sac_points(seq, grid, &mut push)?;
+    pca_points(seq, grid, diag, &mut push)?;
+    if let Some(exe) = gltfpack.filter(|_| !grid.gltfpack_vp.is_empty()) {
+        gltfpack_points(seq, grid, exe, work, &mut push)?;
+    }
+    Ok(SequenceResult {
+        name: seq.name.clone(),
+        frames: frames.len(),
+        vertices: n,
+        triangles: seq.triangles.len(),
+        points,
+    })
+}
+
+/// Records one measured point: codec, setting, payload bits, decoded frames, start time.
+type Push<'a> = dyn FnMut(Codec, String, u64, &[Vec<[f32; 3]>], Instant) + 'a;
+
+/// SAC at the grid's fixed settings, then rate-controlled at its requests.
+fn sac_points(seq: &Sequence, grid: &Grid, push: &mut Push) -> Result<(), BenchError> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        BenchError::Codec(format!("{}: {what}: {e}", seq.name))
+    };
+    let frames = &seq.frames;
     let plain = [TrajectoryFit::Displacement];
     for &(l, s, k, q) in &grid.sac {
         for &fit in if k > 0 {
@@ -216,7 +243,7 @@ pub fn sweep(
                 max_error: if k > 0 { None } else { d.max_error },
                 ..d
             };
-            let enc = encode(seq, &o, |_, _| {})?;
+            let enc = encode(seq, &o, |_, _| {}).map_err(|e| fail("SAC encoder", &e))?;
             let bits = enc.bytes.len() as u64 * 8;
             let edge = if fit == TrajectoryFit::EdgeLength {
                 " edge"
@@ -244,13 +271,14 @@ pub fn sweep(
             &EncoderOptions::default(),
             &SearchOptions::for_request(&req),
             |_| {},
-        )?;
+        )
+        .map_err(|e| fail("rate control", &e))?;
         // measured on the decoder's output like the other points (the search's own figures
         // come from the encoder's restored frames, which rate_bench shows are the same)
         let decoded =
             sac_decoder::stream::Decoder::from_parts(&rc.encoded.bytes, &frames[0], &seq.triangles)
                 .and_then(|mut d| d.decode_all())
-                .map_err(|e| format!("{}: rate-controlled stream: {e}", seq.name))?;
+                .map_err(|e| fail("rate-controlled stream", &e))?;
         push(
             Codec::Sac,
             format!(
@@ -264,6 +292,12 @@ pub fn sweep(
             t,
         );
     }
+    Ok(())
+}
+
+/// Shape-space PCA, trajectory PCA, and trajectory PCA with SAC's layer coding.
+fn pca_points(seq: &Sequence, grid: &Grid, diag: f64, push: &mut Push) -> Result<(), BenchError> {
+    let frames = &seq.frames;
     if !grid.shape_k.is_empty() {
         let pca = ShapePca::fit(frames)?;
         for &k in grid.shape_k.iter().filter(|&&k| k <= pca.max_components()) {
@@ -300,32 +334,36 @@ pub fn sweep(
             }
         }
     }
-    if let Some(exe) = gltfpack.filter(|_| !grid.gltfpack_vp.is_empty()) {
-        let dir = work.join(format!("gltfpack-{}", seq.name));
-        let g = Gltfpack::new(exe, &dir, frames, &seq.triangles, seq.fps.unwrap_or(30.0))?;
-        for &vp in &grid.gltfpack_vp {
-            let t = Instant::now();
-            let c = g.code(vp)?;
-            push(
-                Codec::Gltfpack,
-                format!("-vp {vp} ({} B − {} B base)", c.file_bytes, c.base_bytes),
-                c.coded.bits,
-                &c.coded.frames,
-                t,
-            );
-        }
-        // kept for inspection (tools/gltfpack_cc_check.mjs) when asked
-        if std::env::var_os("SAC_BENCH_KEEP").is_none() {
-            let _ = std::fs::remove_dir_all(&dir);
-        }
+    Ok(())
+}
+
+/// gltfpack at the grid's `-vp` settings, its files under `work`.
+fn gltfpack_points(
+    seq: &Sequence,
+    grid: &Grid,
+    exe: &Path,
+    work: &Path,
+    push: &mut Push,
+) -> Result<(), BenchError> {
+    let frames = &seq.frames;
+    let dir = work.join(format!("gltfpack-{}", seq.name));
+    let g = Gltfpack::new(exe, &dir, frames, &seq.triangles, seq.fps.unwrap_or(30.0))?;
+    for &vp in &grid.gltfpack_vp {
+        let t = Instant::now();
+        let c = g.code(vp)?;
+        push(
+            Codec::Gltfpack,
+            format!("-vp {vp} ({} B − {} B base)", c.file_bytes, c.base_bytes),
+            c.coded.bits,
+            &c.coded.frames,
+            t,
+        );
     }
-    Ok(SequenceResult {
-        name: seq.name.clone(),
-        frames: frames.len(),
-        vertices: n,
-        triangles: seq.triangles.len(),
-        points,
-    })
+    // kept for inspection (tools/gltfpack_cc_check.mjs) when asked
+    if std::env::var_os("SAC_BENCH_KEEP").is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(())
 }
 
 /// Which distortion a curve plots.
@@ -456,7 +494,7 @@ pub fn markdown_table(r: &SequenceResult, all: bool) -> String {
     s
 }
 
-/// The issue #5 targets on one sequence: at STED 0.04 and 0.02 SAC ≤ 0.5 × the lowest
+/// The rate–distortion targets on one sequence: at STED 0.04 and 0.02 SAC ≤ 0.5 × the lowest
 /// baseline; at KG 1 % SAC ≤ trajectory PCA. Markdown rows
 /// `| sequence | target | SAC | reference | met |`.
 pub fn target_rows(r: &SequenceResult) -> String {
@@ -555,8 +593,8 @@ fn verdict(mine: Option<RateAt>, (lo, hi): (f64, f64)) -> String {
 /// The Markdown report of several sequences: the targets, then per sequence the short table
 /// of [`markdown_table`] (`all_points`: every point).
 pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
-    let mut s = String::from("#### Targets (issue #5)\n\n");
-    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | | trajectory PCA + layer coding (not an issue baseline) |\n";
+    let mut s = String::from("#### Targets\n\n");
+    s += "| sequence | target | SAC bpvf | baselines' bpvf at the same distortion | | trajectory PCA + layer coding (not a compared baseline) |\n";
     s += "|---|---|---|---|---|---|\n";
     for r in results {
         s += &target_rows(r);
@@ -575,9 +613,9 @@ pub fn markdown(results: &[SequenceResult], all_points: bool) -> String {
 
 /// Write `<out>/<name>-<kg|sted>.svg`: every codec's points and front on log–log axes, dashed
 /// lines at the target levels (KG 1 %; STED 0.02 and 0.04).
-pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, BenchError> {
     use plotters::prelude::*;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(BenchError::io(out))?;
     let mut written = Vec::new();
     for (m, tag) in [(Measure::Kg, "kg"), (Measure::Sted, "sted")] {
         let path = out.join(format!("{}-{tag}.svg", r.name));
@@ -591,7 +629,7 @@ pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, Stri
         }
         let (x0, x1) = range(pts.iter().map(|p| p.bpvf));
         let (y0, y1) = range(pts.iter().map(|p| m.of(p)));
-        let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        let e = |e: &dyn std::fmt::Display| BenchError::Chart(format!("{}: {e}", path.display()));
         {
             let root = SVGBackend::new(&path, (720, 480)).into_drawing_area();
             root.fill(&WHITE).map_err(|x| e(&x))?;
@@ -611,7 +649,7 @@ pub fn write_charts(r: &SequenceResult, out: &Path) -> Result<Vec<PathBuf>, Stri
                 .y_desc(m.label())
                 .draw()
                 .map_err(|x| e(&x))?;
-            // the issue #5 target levels, where they fall inside the plot
+            // the target levels, where they fall inside the plot
             let levels: &[f64] = match m {
                 Measure::Kg => &[1.0],
                 Measure::Sted => &[0.02, 0.04],

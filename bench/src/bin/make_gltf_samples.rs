@@ -9,12 +9,11 @@
 //!   (the middle column is duplicated).
 //!
 //! Both have a material, a camera node and extras, which conversion must pass through.
-//! Run with `cargo run --example make_gltf_samples`. Output is deterministic.
+//! Run with `cargo run -p sac-bench --bin make_gltf_samples`. Output is deterministic.
 
 use gltf_sac::container::{encode_glb, GltfBuilder};
 use serde_json::json;
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
 const KEYS: usize = 48;
 const FPS: f64 = 24.0;
@@ -61,6 +60,7 @@ fn common(b: &mut GltfBuilder, name: &str) {
     );
     b.root.insert(
         "extras".into(),
+        // the committed samples carry this string: changing it changes their bytes
         json!({"generator": "examples/make_gltf_samples.rs"}),
     );
 }
@@ -73,7 +73,10 @@ const RADIUS: f64 = 0.2;
 const LENGTH: f64 = 2.0;
 const JOINTS: usize = 3;
 
-fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
+/// The tube's mesh: positions, normals, UVs and triangles of the side (with its UV seam) and
+/// the two flat caps.
+#[allow(clippy::type_complexity)]
+fn tube_mesh() -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 2]>, Vec<[u32; 3]>) {
     let mut pos: Vec<[f64; 3]> = Vec::new();
     let mut nrm: Vec<[f64; 3]> = Vec::new();
     let mut uv: Vec<[f64; 2]> = Vec::new();
@@ -128,11 +131,16 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
             });
         }
     }
-    // weights: linear between the two nearest joints along y (joint k at y = k·L/3)
+    (pos, nrm, uv, tris)
+}
+
+/// JOINTS_0 and WEIGHTS_0 of each position: linear between the two nearest joints along y
+/// (joint k at y = k·L/3).
+fn tube_skin_weights(pos: &[[f64; 3]]) -> (Vec<u8>, Vec<f32>) {
     let seg = LENGTH / JOINTS as f64;
     let mut joints: Vec<u8> = Vec::new();
     let mut weights: Vec<f32> = Vec::new();
-    for p in &pos {
+    for p in pos {
         let x = (p[1] / seg - 0.5).clamp(0.0, (JOINTS - 1) as f64);
         let k = (x.floor() as usize).min(JOINTS - 2);
         let f = (x - k as f64) as f32;
@@ -145,6 +153,13 @@ fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
         weights.extend_from_slice(&[1.0 - f, f, 0.0, 0.0]);
     }
 
+    (joints, weights)
+}
+
+fn skinned_tube() -> (serde_json::Value, Vec<u8>) {
+    let (pos, nrm, uv, tris) = tube_mesh();
+    let (joints, weights) = tube_skin_weights(&pos);
+    let seg = LENGTH / JOINTS as f64;
     let mut b = GltfBuilder::new();
     common(&mut b, "tube");
     let p32: Vec<[f32; 3]> = pos.iter().map(|p| p.map(|x| x as f32)).collect();
@@ -328,7 +343,7 @@ fn morph_wave() -> (serde_json::Value, Vec<u8>) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let dir = sac_bench::workspace_root().join("samples");
     std::fs::create_dir_all(&dir)?;
     for (name, (json, bin)) in [
         ("skinned_tube.glb", skinned_tube()),
