@@ -8,9 +8,9 @@
 //! the OBJ that gives its triangles) is coded as one stream ([`encode::encode`]) and written as
 //! a new glTF ([`container::write_sac`]). Both use the default settings. Prints the sizes.
 
-use gltf_sac::convert::{self, ConvertOptions};
 use gltf_sac::bake::Document;
 use gltf_sac::container::{self, StreamRecord};
+use gltf_sac::convert::{self, ConvertOptions};
 use gltf_sac::encode::{self, EncoderOptions};
 use gltf_sac::input;
 use std::error::Error;

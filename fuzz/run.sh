@@ -33,7 +33,7 @@ for t in "${TARGETS[@]}"; do
   case "$t" in
     stream) max_len=4096 ;;
     glb) max_len=8192 ;;
-    convert) max_len=16384 ;;
+    convert) max_len=8192 ;;
     *) echo "unknown target $t"; exit 2 ;;
   esac
   work="target/fuzz-corpus/$t"

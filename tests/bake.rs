@@ -118,7 +118,7 @@ fn broken_files_name_the_object() {
         "bufferViews": [{"buffer": 0, "byteLength": 36}],
         "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
                       {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3"},
-                      {"bufferView": 7, "componentType": 5126, "count": 1, "type": "VEC3"},
+                      {"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC3"},
                       {"bufferView": 0, "componentType": 5121, "count": 6, "type": "SCALAR"}],
         "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 3}]}],
         "nodes": [{"mesh": 0}]
@@ -129,7 +129,10 @@ fn broken_files_name_the_object() {
         e.starts_with("accessor 1:") && e.contains("past the end"),
         "{e}"
     );
-    let e = d.accessor(2).unwrap_err().to_string();
+    // a dangling index is refused when the document is opened, naming the object
+    let mut j = base.clone();
+    j["accessors"][2]["bufferView"] = json!(7);
+    let e = doc(j, &bin).unwrap_err().to_string();
     assert!(
         e.contains("accessor 2") && e.contains("bufferView 7"),
         "{e}"
@@ -449,7 +452,10 @@ fn broken_animations_name_the_object() {
             json!({"input": 0, "output": 1, "interpolation": "SMOOTH"}),
             "unknown interpolation",
         ),
-        (json!({"input": 9, "output": 1}), "input 9 out of range"),
+        (
+            json!({"input": 9, "output": 1}),
+            "animation 0 sampler 0 input",
+        ),
         (
             json!({"input": 1, "output": 1}),
             "accessor 1 (sampler input)",
@@ -458,19 +464,23 @@ fn broken_animations_name_the_object() {
     for (sampler, expect) in cases {
         let mut j = base.clone();
         j["animations"][0]["samplers"][0] = sampler;
-        let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+        // dangling indices fail when the document opens, the rest when it is baked
+        let e = match doc(j, &bin) {
+            Err(e) => e.to_string(),
+            Ok(d) => bake::bake(&d).unwrap_err().to_string(),
+        };
         assert!(e.contains(expect), "{e} / {expect}");
     }
     let mut j = base.clone();
     j["animations"][0]["channels"][0]["sampler"] = json!(3);
-    let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+    let e = doc(j, &bin).unwrap_err().to_string();
     assert!(
         e.contains("animation 0 channel 0") && e.contains("sampler 3"),
         "{e}"
     );
     let mut j = base.clone();
     j["animations"][0]["channels"][0]["target"]["node"] = json!(4);
-    let e = bake::bake(&doc(j, &bin).unwrap()).unwrap_err().to_string();
+    let e = doc(j, &bin).unwrap_err().to_string();
     assert!(
         e.contains("animation 0 channel 0") && e.contains("node 4"),
         "{e}"

@@ -350,12 +350,9 @@ fn instances_get_one_stream_and_mesh_each() {
 }
 
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn recursive_skeletons_one_stream_per_instance() {
-    let path = repo().join("../shared/data/khronos/recursive-skeletons/RecursiveSkeletons.glb");
-    if !path.exists() {
-        println!("SKIPPED: {} not found", path.display());
-        return;
-    }
+    let path = sac_testdata::require("khronos/recursive-skeletons/RecursiveSkeletons.glb");
     let doc = Document::open(&path).unwrap();
     let t = std::time::Instant::now();
     let c = run(&doc, false);
@@ -702,12 +699,9 @@ fn passed_through_skin_is_repaired_for_the_validator() {
 /// RobotExpressive's hand Hand.L keeps its skin (its joints move rigidly): the repaired output
 /// (normalized weights, node at the root) plays in three.js exactly as the source does.
 #[test]
+#[ignore = "needs SAC_DATA"]
 fn robot_expressive_hand_plays_the_same_in_three_js() {
-    let src = repo().join("../shared/data/threejs/robot-expressive/RobotExpressive.glb");
-    if !src.exists() {
-        println!("SKIPPED: {} not found", src.display());
-        return;
-    }
+    let src = sac_testdata::require("threejs/robot-expressive/RobotExpressive.glb");
     if !repo().join("node_modules/three/package.json").exists() {
         println!("SKIPPED: node_modules/three missing (run `npm ci`)");
         return;

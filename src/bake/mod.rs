@@ -25,7 +25,7 @@
 //!
 //! # Agreement with engines
 //! `tests/bake.rs` compares every frame with three.js (tools/three_eval.mjs) on the Khronos and
-//! three.js samples in `../shared/data`, and on their gltfpack (KHR_mesh_quantization) variants
+//! three.js samples of the data set (`SAC_DATA`), and on their gltfpack (KHR_mesh_quantization) variants
 //! when gltfpack is available. Where the spec leaves room, three.js's choice is followed:
 //! rotation keys and node rotations that are not exactly unit (rounded or quantized) are used as
 //! given (only nearly equal LINEAR keys are renormalized, CUBICSPLINE results always are), and
@@ -571,7 +571,7 @@ fn bake_clip(
             if positions
                 .iter()
                 .flatten()
-                .any(|x| !(x.abs() <= MAX_COORDINATE))
+                .any(|x| !x.is_finite() || x.abs() > MAX_COORDINATE)
             {
                 return Err((f, c.node));
             }

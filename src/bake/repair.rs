@@ -1,6 +1,6 @@
 //! Repairs of source data a conversion passes through, where the source breaks a glTF rule the
-//! Khronos validator checks and the repair does not change what engines show (issue #3: every
-//! output validates with 0 errors and 0 warnings). Each repair is reported as a notice (one
+//! Khronos validator checks and the repair does not change what engines show (every output
+//! validates with 0 errors and 0 warnings). Each repair is reported as a notice (one
 //! line for the user, on stderr from the CLI); everything else stays byte-identical.
 //!
 //! * [`normalize_weights`]: WEIGHTS_n of a primitive that keeps them (not baked, or

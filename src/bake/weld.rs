@@ -1,4 +1,4 @@
-//! Welding (issue #3 point 4): the codec vertices of a primitive are the classes of glTF
+//! Welding: the codec vertices of a primitive are the classes of glTF
 //! vertices the source moves as one point — equal bind-pose POSITION, equal skin influences and
 //! equal morph-target POSITION deltas. glTF splits vertices along UV seams and hard edges; coding
 //! the copies as separate vertices would let lossy reconstruction pull them apart (cracks).

@@ -1,5 +1,5 @@
 //! glTF output: GLB writing with the `EXT_spectral_animation` extension, reading it back,
-//! and the morph-target export of decoded frames. OWNER: container helper.
+//! and the morph-target export of decoded frames.
 //!
 //! The container layout is specified in `schema/README.md`:
 //! - one buffer (the GLB BIN chunk, or an external `.bin` / data URI for `.gltf` output);

@@ -1,7 +1,7 @@
 //! The settings rate control chose, as a stream's `extras.rateControl`, and back.
 
-use crate::rate::{self, Request};
 use crate::encode::{EncoderOptions, TrajectoryFit};
+use crate::rate::{self, Request};
 use serde_json::{json, Value};
 
 /// A stream's `extras.rateControl`: the request, what the chosen setting achieved, and the
@@ -65,7 +65,7 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
         },
         trajectory_components: s.get("trajectoryComponents")?.as_u64()? as usize,
         trajectory_step: s.get("trajectoryStep")?.as_f64()?,
-        // absent before session 8: the displacement fit
+        // absent in files written before the fit was recorded: the displacement fit
         trajectory_fit: match s.get("trajectoryFit").map(|v| v.as_str()) {
             None => TrajectoryFit::Displacement,
             Some(Some("displacement")) => TrajectoryFit::Displacement,
@@ -77,7 +77,7 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
             None => 0,
             Some(v) => (v.as_f64()? * 4.0).round() as i8,
         },
-        // absent before session 6: the default caps
+        // absent in files written before side coarseness existed: the default caps
         side_coarseness: match s.get("sideCoarseness") {
             None => 0,
             Some(v) => u8::try_from(v.as_u64()?).ok()?,

@@ -56,8 +56,8 @@ pub use plan::{plan, source_frames, stream_sequence, Plan, PlannedStream, Primit
 use crate::bake::read::Document;
 use crate::bake::BakeOptions;
 use crate::container::StreamRecord;
-use crate::rate::{self, Expansion, Request, SearchOptions, Trial};
 use crate::encode::{self, EncoderOptions};
+use crate::rate::{self, Expansion, Request, SearchOptions, Trial};
 use serde_json::{json, Value};
 use std::path::Path;
 

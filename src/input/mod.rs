@@ -1,5 +1,5 @@
 //! Readers for point-cache inputs: OBJ reference mesh + PC2 / MDD cache, or a numbered OBJ
-//! sequence. OWNER: input helper.
+//! sequence.
 //!
 //! Every reader returns an [`InputError`] naming the file and the position (line, frame,
 //! vertex, byte count) of the problem; nothing here panics on bad input. Inputs are meant to be

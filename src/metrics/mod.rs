@@ -1,5 +1,5 @@
-//! Distortion metrics between an original and a decoded sequence. OWNER: input helper.
-//! Definitions: ../shared/DESIGN.md §2 (KG error, STED as Váša & Skala's tool computes it).
+//! Distortion metrics between an original and a decoded sequence. Definitions: README.md
+//! "Metrics" and docs/DESIGN.md (KG error; STED as Váša & Skala's tool computes it).
 //!
 //! - [`distortion`]: every figure `verify` prints, in one call.
 //! - [`kg::kg_error`], [`kg::vertex_errors`], [`kg::bbox_diagonal`].
