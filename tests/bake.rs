@@ -178,10 +178,14 @@ fn broken_files_name_the_object() {
         e.contains("buffer 1") && e.contains("EXT_meshopt_compression"),
         "{e}"
     );
-    // KHR_mesh_quantization and unknown required extensions are accepted
+    // KHR_mesh_quantization is accepted; an unknown required extension is refused (glTF: a
+    // loader must not load the file)
     let mut j = base.clone();
+    j["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
+    assert!(doc(j.clone(), &bin).is_ok());
     j["extensionsRequired"] = json!(["KHR_mesh_quantization", "EXT_unknown_thing"]);
-    assert!(doc(j, &bin).is_ok());
+    let e = doc(j, &bin).unwrap_err().to_string();
+    assert!(e.contains("EXT_unknown_thing"), "{e}");
     // garbage never panics
     for bytes in [&b"glTF\x02\0\0\0\x0c\0\0\0"[..], b"{", b"[]", b"glTF"] {
         assert!(Document::from_bytes(bytes, None).is_err());

@@ -6,7 +6,6 @@
 use libfuzzer_sys::fuzz_target;
 use sac_decoder::gltf::{parse_glb, read_base_mesh, resolve_buffers_in, stream_descriptors};
 use sac_decoder::stream::Decoder;
-use sac_decoder::DecodeError;
 use sac_decoder_fuzz::MAX_FRAMES_PER_INPUT;
 
 /// Streams opened per input (each open may derive a basis).
