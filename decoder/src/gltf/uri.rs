@@ -12,8 +12,11 @@
 use super::get_u64;
 use crate::DecodeError;
 use serde_json::Value;
+#[cfg(not(target_arch = "wasm32"))]
 use std::io::Read;
-use std::path::{Component, Path, PathBuf};
+#[cfg(not(target_arch = "wasm32"))]
+use std::path::Component;
+use std::path::{Path, PathBuf};
 
 /// Upper bound on decoded data-URI size (256 MiB), so a hostile URI cannot exhaust memory.
 pub const MAX_DATA_URI_BYTES: usize = 256 << 20;
@@ -81,7 +84,6 @@ pub fn decode_data_uri(uri: &str) -> Result<Vec<u8>, DecodeError> {
 }
 
 /// Owned or borrowed bytes for each entry of `buffers` of a document.
-#[derive(Debug)]
 pub enum BufferData<'a> {
     Borrowed(&'a [u8]),
     Owned(Vec<u8>),
@@ -211,6 +213,7 @@ fn refused(uri: &str, why: &str) -> DecodeError {
 
 /// The one message for every refusal that depends on the file system, so that it reveals
 /// nothing about files outside the folder (existence, kind or size).
+#[cfg(not(target_arch = "wasm32"))]
 const NOT_READABLE: &str = "not a readable regular file inside the asset's folder";
 
 /// Strict percent-decoding of a URI path (RFC 3986): `%` must be followed by two hex digits and
@@ -245,6 +248,7 @@ pub fn percent_decode(uri: &str) -> Result<String, DecodeError> {
 }
 
 /// True if `uri` starts with a URI scheme (`http:`, `file:`, `C:` …).
+#[cfg(not(target_arch = "wasm32"))]
 fn has_scheme(uri: &str) -> bool {
     let Some(colon) = uri.find(':') else {
         return false;
@@ -261,6 +265,41 @@ pub struct AssetFolder {
     root: PathBuf,
 }
 
+// The file system exists only natively: in WebAssembly every external reference is refused,
+// and the policy's code stays out of the module.
+#[cfg(target_arch = "wasm32")]
+impl AssetFolder {
+    /// The folder `dir` (not checked: there is no file system).
+    pub fn new(dir: &Path) -> Result<AssetFolder, DecodeError> {
+        Ok(AssetFolder {
+            root: dir.to_path_buf(),
+        })
+    }
+
+    /// Always an error: there is no file system.
+    pub fn path_of(&self, uri: &str) -> Result<PathBuf, DecodeError> {
+        Err(refused(uri, "external files cannot be read in WebAssembly"))
+    }
+
+    /// Always an error: there is no file system.
+    pub fn read(&self, uri: &str, _cap: u64, _exact: bool) -> Result<Vec<u8>, DecodeError> {
+        self.path_of(uri).map(|_| Vec::new())
+    }
+}
+
+impl AssetFolder {
+    /// The folder of the asset file `file`.
+    pub fn of_file(file: &Path) -> Result<AssetFolder, DecodeError> {
+        AssetFolder::new(file.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// The canonical folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+}
+
+#[cfg(not(target_arch = "wasm32"))]
 impl AssetFolder {
     /// The folder `dir` (an empty path means the current folder).
     pub fn new(dir: &Path) -> Result<AssetFolder, DecodeError> {
@@ -274,16 +313,6 @@ impl AssetFolder {
             detail: format!("{}: {e}", dir.display()),
         })?;
         Ok(AssetFolder { root })
-    }
-
-    /// The folder of the asset file `file`.
-    pub fn of_file(file: &Path) -> Result<AssetFolder, DecodeError> {
-        AssetFolder::new(file.parent().unwrap_or(Path::new(".")))
-    }
-
-    /// The canonical folder.
-    pub fn root(&self) -> &Path {
-        &self.root
     }
 
     /// The file `uri` names, after the syntactic checks (no scheme, not absolute, `..` never
