@@ -4,8 +4,8 @@
 //! the expected outcome for almost every input.
 #![no_main]
 
-use gltf_sac::convert::{conversion_bake_options, plan};
 use gltf_sac::bake::Document;
+use gltf_sac::convert::{conversion_bake_options, plan};
 use libfuzzer_sys::fuzz_target;
 
 /// Vertex-frames one clip may bake here: the converter's own budget is meant for real assets
