@@ -335,8 +335,8 @@ fn run_convert_gltf(
 ) -> Result<ExitCode, String> {
     use gltf_sac::convert::{self, ConvertOptions, Progress, RateOptions};
     let fps = a.fps.unwrap_or(30.0) as f64;
-    check_output(output, &gltf_sac::gltf::asset_files(input)?)?;
     let doc = gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?;
+    check_output(output, &gltf_sac::gltf::referenced_files(input, &doc.json))?;
     let request = a.request();
     let opts = ConvertOptions {
         bake: convert::conversion_bake_options(fps),

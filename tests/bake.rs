@@ -3,33 +3,16 @@
 //! Khronos and three.js samples of the data set (`SAC_DATA`, see the sac-testdata crate).
 
 use gltf_sac::bake::{self, read::Document, StreamSpace};
+use gltf_sac::container::document::data_uri;
 use serde_json::{json, Value};
 
 // ---------------------------------------------------------------------------------------------
 // Small generated documents.
 
-fn b64(bytes: &[u8]) -> String {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::new();
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(T[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
-}
-
 fn doc(mut json: Value, bin: &[u8]) -> Result<Document, bake::BakeError> {
     json["asset"] = json!({"version": "2.0"});
     json["buffers"] = json!([{"byteLength": bin.len(),
-        "uri": format!("data:application/octet-stream;base64,{}", b64(bin))}]);
+        "uri": data_uri(bin)}]);
     Document::from_bytes(serde_json::to_string(&json).unwrap().as_bytes(), None)
 }
 

@@ -5,6 +5,7 @@
 //! Each case is a small glTF made here from one valid asset (a morphed triangle pair with an
 //! animated weight), damaged in one way.
 
+use gltf_sac::container::document::data_uri;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -12,24 +13,6 @@ use std::time::{Duration, Instant};
 
 /// Bytes that mark the "secret" file outside each case's asset folder.
 const SECRET: &[u8] = b"SECRET-OUTSIDE-THE-ASSET-FOLDER-4f1c";
-
-fn b64(bytes: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::new();
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
-}
 
 fn f32s(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
@@ -64,7 +47,7 @@ fn asset() -> Value {
             {"buffer": 0, "byteOffset": 108, "byteLength": 20},
             {"buffer": 0, "byteOffset": 128, "byteLength": 20}
         ],
-        "buffers": [{"byteLength": bin.len(), "uri": format!("data:application/octet-stream;base64,{}", b64(&bin))}],
+        "buffers": [{"byteLength": bin.len(), "uri": data_uri(&bin)}],
         "animations": [{"channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
                         "samplers": [{"input": 3, "output": 4, "interpolation": "LINEAR"}]}]
     })
@@ -83,28 +66,7 @@ fn case_dir(name: &str) -> PathBuf {
 }
 
 fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
-    let mut j = serde_json::to_vec(json).unwrap();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while !b.len().is_multiple_of(4) {
-        b.push(0);
-    }
-    let total = 12 + 8 + j.len() + if b.is_empty() { 0 } else { 8 + b.len() };
-    let mut out = Vec::new();
-    out.extend(b"glTF");
-    out.extend(2u32.to_le_bytes());
-    out.extend((total as u32).to_le_bytes());
-    out.extend((j.len() as u32).to_le_bytes());
-    out.extend(b"JSON");
-    out.extend(&j);
-    if !b.is_empty() {
-        out.extend((b.len() as u32).to_le_bytes());
-        out.extend(b"BIN\0");
-        out.extend(&b);
-    }
-    out
+    gltf_sac::container::encode_glb(json, bin).unwrap()
 }
 
 struct Run {
@@ -361,7 +323,7 @@ fn resource_bombs_are_refused_by_a_named_limit() {
     bin.extend(f32s(&[0., 34_000.]));
     let weights = bin.len();
     bin.extend(f32s(&[0., 1.]));
-    j["buffers"][0] = json!({"byteLength": bin.len(), "uri": format!("data:application/octet-stream;base64,{}", b64(&bin))});
+    j["buffers"][0] = json!({"byteLength": bin.len(), "uri": data_uri(&bin)});
     j["bufferViews"] = json!([
         {"buffer": 0, "byteOffset": 0, "byteLength": pos},
         {"buffer": 0, "byteOffset": pos, "byteLength": pos},
@@ -424,7 +386,7 @@ fn large_hierarchies_stay_linear() {
         .as_array_mut()
         .unwrap()
         .push(json!({"byteLength": skin_bin.len(),
-        "uri": format!("data:application/octet-stream;base64,{}", b64(&skin_bin))}));
+        "uri": data_uri(&skin_bin)}));
     let views = j["bufferViews"].as_array_mut().unwrap();
     views.push(json!({"buffer": 1, "byteOffset": 0, "byteLength": 16}));
     views.push(json!({"buffer": 1, "byteOffset": 16, "byteLength": 64}));
@@ -534,10 +496,7 @@ fn malformed_documents_are_refused() {
                 let b = sac_decoder::gltf::decode_data_uri(&old).unwrap();
                 bin.extend(&b[..128]);
                 bin.extend(w);
-                j["buffers"][0]["uri"] = json!(format!(
-                    "data:application/octet-stream;base64,{}",
-                    b64(&bin)
-                ));
+                j["buffers"][0]["uri"] = json!(data_uri(&bin));
             },
             "not finite or exceed",
         ),

@@ -241,6 +241,11 @@ pub fn encode_glb(json: &Value, bin: &[u8]) -> Result<Vec<u8>, ContainerError> {
     Ok(out)
 }
 
+/// `bytes` as a glTF buffer `data:` URI (`application/octet-stream`, base64).
+pub fn data_uri(bytes: &[u8]) -> String {
+    format!("data:application/octet-stream;base64,{}", base64(bytes))
+}
+
 fn base64(bytes: &[u8]) -> String {
     const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
@@ -290,7 +295,7 @@ pub fn write_document(
     let mut sidecar: Option<PathBuf> = None;
     if !bin.is_empty() {
         let uri = if format == OutputFormat::GltfDataUri {
-            format!("data:application/octet-stream;base64,{}", base64(bin))
+            data_uri(bin)
         } else {
             let bin_path = output::bin_sidecar(path)
                 .filter(|b| b != path)

@@ -52,9 +52,14 @@ pub fn asset_files(path: &Path) -> Result<Vec<std::path::PathBuf>, String> {
     } else {
         serde_json::from_slice(&bytes).map_err(|e| format!("{}: glTF JSON: {e}", path.display()))?
     };
+    Ok(referenced_files(path, &json))
+}
+
+/// [`asset_files`] for a document already read from `path`.
+pub fn referenced_files(path: &Path, json: &serde_json::Value) -> Vec<std::path::PathBuf> {
     let mut files = vec![path.to_path_buf()];
     let Ok(folder) = sac_decoder::gltf::AssetFolder::of_file(path) else {
-        return Ok(files);
+        return files;
     };
     for key in ["buffers", "images"] {
         let entries = json.get(key).and_then(serde_json::Value::as_array);
@@ -65,5 +70,5 @@ pub fn asset_files(path: &Path) -> Result<Vec<std::path::PathBuf>, String> {
             }
         }
     }
-    Ok(files)
+    files
 }
