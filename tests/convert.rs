@@ -1,4 +1,4 @@
-//! `gltf-sac in.glb out.glb` end to end (issue #3 points 4–6): welding keeps seams closed and
+//! `gltf-sac in.glb out.glb` end to end: welding keeps seams closed and
 //! maps back exactly, untouched objects pass through byte for byte, `--keep-source` is
 //! additive, instanced meshes get one stream per instance, frames agree with the bake, and
 //! hostile `vertexMap` values in a converted file get clean decoder errors; rate control

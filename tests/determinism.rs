@@ -1,4 +1,4 @@
-//! Determinism (issue #4, point 5): the same input encodes to the same bytes — twice in a row,
+//! Determinism: the same input encodes to the same bytes — twice in a row,
 //! and on one thread or two at once — and the same file decodes to bit-identical frames.
 //! (Native vs WebAssembly agreement is tested on the `web` side.)
 //!

@@ -1,4 +1,4 @@
-//! A corpus of hand-made hostile files (issue #4, point 4), generated here from one real clip:
+//! A corpus of hand-made hostile files, generated here from one real clip:
 //! each kind of damage must give its own clean `DecodeError` — the variant and the object the
 //! message names are asserted — never a panic, a NaN frame or silent garbage.
 //!
@@ -1156,13 +1156,13 @@ fn bad_data_uris() {
 #[test]
 fn the_committed_fuzz_seeds_still_decode() {
     // The seeds (fuzz/corpus) are real streams for the fixture mesh; if a format change makes
-    // them stale, regenerate them: `cargo run --release --example fuzz_seeds`.
+    // them stale, regenerate them: `cargo run --release -p sac-bench --bin fuzz_seeds`.
     let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
     let mut seen = 0;
     for entry in std::fs::read_dir(dir.join("stream")).unwrap() {
         let bytes = std::fs::read(entry.unwrap().path()).unwrap();
         let frames = Decoder::from_parts(&bytes, &mesh().0, &mesh().1)
-            .expect("seed stream opens (regenerate: cargo run --release --example fuzz_seeds)")
+            .expect("seed stream opens (regenerate: cargo run --release -p sac-bench --bin fuzz_seeds)")
             .decode_all()
             .expect("seed stream decodes");
         assert!(frames.len() > 2);
@@ -1172,7 +1172,7 @@ fn the_committed_fuzz_seeds_still_decode() {
         let bytes = std::fs::read(entry.unwrap().path()).unwrap();
         let (json, bin) = parse_glb(&bytes).unwrap();
         let frames = Decoder::open(&json, &[bin.unwrap()], 0)
-            .expect("seed GLB opens (regenerate: cargo run --release --example fuzz_seeds)")
+            .expect("seed GLB opens (regenerate: cargo run --release -p sac-bench --bin fuzz_seeds)")
             .decode_all()
             .expect("seed GLB decodes");
         assert!(frames.len() > 2);

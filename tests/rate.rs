@@ -154,7 +154,7 @@ fn bad_requests_are_errors() {
 
 /// Minutes on the shared machine (each search is 10–25 trial encodes of a full sequence), so
 /// not part of the default run: `cargo test --release --test rate -- --ignored`. The whole
-/// corpus table is `cargo run --release --example rate_bench` (BENCHMARKS.md).
+/// corpus table is `cargo run --release -p sac-bench --bin rate_bench` (BENCHMARKS.md).
 #[test]
 #[ignore = "needs SAC_DATA"]
 fn classic_sequences_meet_a_request_of_each_kind() {

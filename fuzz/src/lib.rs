@@ -1,5 +1,5 @@
 //! Fixtures shared by the fuzz targets and by the seed-corpus generator
-//! (`cargo run --release --example fuzz_seeds`, which includes this file with `#[path]`, so the
+//! (`cargo run --release -p sac-bench --bin fuzz_seeds`, which includes this file with `#[path]`, so the
 //! seeds are streams for exactly this mesh). Dependency-free on purpose.
 
 /// Grid width and height in vertices: 5 × 4 = 20 vertices, 24 triangles. Small so that the

@@ -3,8 +3,8 @@
 //! range-coded with the project's entropy coder ([`sac_decoder::entropy`]). The encoder's
 //! trajectory residual layer codes the closed loop's residual with it (the decoder side:
 //! [`sac_decoder::trajectory`]); the benchmark's shape-space and trajectory PCA baselines
-//! code the frames with it, laid out differently ([`crate::baseline::shape_pca`],
-//! [`crate::baseline::trajectory_pca`]).
+//! code the frames with it, laid out differently (the `sac-bench` crate's `shape_pca` and
+//! `trajectory_pca`).
 //!
 //! One step q (in the data's units) sets every quantizer, chosen so that each quantized value's
 //! contribution to the squared reconstruction error is q²/12 times its weight:
