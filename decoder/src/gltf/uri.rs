@@ -84,6 +84,7 @@ pub fn decode_data_uri(uri: &str) -> Result<Vec<u8>, DecodeError> {
 }
 
 /// Owned or borrowed bytes for each entry of `buffers` of a document.
+#[derive(Debug)]
 pub enum BufferData<'a> {
     Borrowed(&'a [u8]),
     Owned(Vec<u8>),
