@@ -1162,7 +1162,9 @@ fn the_committed_fuzz_seeds_still_decode() {
     for entry in std::fs::read_dir(dir.join("stream")).unwrap() {
         let bytes = std::fs::read(entry.unwrap().path()).unwrap();
         let frames = Decoder::from_parts(&bytes, &mesh().0, &mesh().1)
-            .expect("seed stream opens (regenerate: cargo run --release -p sac-bench --bin fuzz_seeds)")
+            .expect(
+                "seed stream opens (regenerate: cargo run --release -p sac-bench --bin fuzz_seeds)",
+            )
             .decode_all()
             .expect("seed stream decodes");
         assert!(frames.len() > 2);
@@ -1172,7 +1174,9 @@ fn the_committed_fuzz_seeds_still_decode() {
         let bytes = std::fs::read(entry.unwrap().path()).unwrap();
         let (json, bin) = parse_glb(&bytes).unwrap();
         let frames = Decoder::open(&json, &[bin.unwrap()], 0)
-            .expect("seed GLB opens (regenerate: cargo run --release -p sac-bench --bin fuzz_seeds)")
+            .expect(
+                "seed GLB opens (regenerate: cargo run --release -p sac-bench --bin fuzz_seeds)",
+            )
             .decode_all()
             .expect("seed GLB decodes");
         assert!(frames.len() > 2);

@@ -248,6 +248,55 @@ fn read_component(b: &[u8], ctype: u64, normalized: bool) -> f64 {
     }
 }
 
+/// The triangles of a primitive of `mode` (TRIANGLES, TRIANGLE_STRIP with alternating
+/// winding, TRIANGLE_FAN) over `indices`; points and lines have none.
+fn triangles_of(
+    mode: u64,
+    indices: &[u32],
+    what: &dyn Fn() -> String,
+) -> Result<Vec<[u32; 3]>, BakeError> {
+    Ok(match mode {
+        4 => {
+            if !indices.len().is_multiple_of(3) {
+                return err(format!(
+                    "{}: {} indices is not a multiple of 3",
+                    what(),
+                    indices.len()
+                ));
+            }
+            indices
+                .chunks_exact(3)
+                .map(|t| [t[0], t[1], t[2]])
+                .collect()
+        }
+        5 => (2..indices.len())
+            .map(|i| {
+                if i % 2 == 0 {
+                    [indices[i - 2], indices[i - 1], indices[i]]
+                } else {
+                    [indices[i - 1], indices[i - 2], indices[i]]
+                }
+            })
+            .collect(),
+        6 => (2..indices.len())
+            .map(|i| [indices[0], indices[i - 1], indices[i]])
+            .collect(),
+        0..=3 => Vec::new(),
+        m => return err(format!("{}: invalid mode {m}", what())),
+    })
+}
+
+/// How an accessor's elements sit in memory: component type, normalization, count,
+/// components per element, each component's byte offset in the element, element size.
+struct Elements {
+    ctype: u64,
+    normalized: bool,
+    count: usize,
+    components: usize,
+    offsets: Vec<usize>,
+    size: usize,
+}
+
 /// Byte layout of one element: offsets of its components, and its total size.
 fn element_layout(cols: usize, rows: usize, csize: usize) -> (Vec<usize>, usize) {
     // Matrix columns start on 4-byte boundaries (glTF 2.0 §3.6.2.4).
@@ -353,105 +402,21 @@ impl Document {
         if count > MAX_ELEMENTS || count * comps > MAX_VALUES {
             return err(format!("{}: count {count} is too large", what()));
         }
-        let (offs, elem_size) = element_layout(cols, rows, csize);
+        let (offsets, size) = element_layout(cols, rows, csize);
+        let layout = Elements {
+            ctype,
+            normalized,
+            count,
+            components: comps,
+            offsets,
+            size,
+        };
         let mut values = vec![0.0f64; count * comps];
         if let Some(view) = get_ref(&self.json, acc, "bufferView", "bufferViews", &what)? {
-            let (bytes, stride) = self.view_bytes(view, &what)?;
-            let stride = stride.unwrap_or(elem_size);
-            if stride < elem_size {
-                return err(format!(
-                    "{}: bufferView {view} byteStride {stride} is smaller than the element size {elem_size}",
-                    what()
-                ));
-            }
-            let offset = to_usize(get_uint(acc, "byteOffset", &what)?.unwrap_or(0), &what)?;
-            if count > 0 {
-                let need = (count - 1)
-                    .checked_mul(stride)
-                    .and_then(|x| x.checked_add(offset))
-                    .and_then(|x| x.checked_add(elem_size));
-                match need {
-                    Some(n) if n <= bytes.len() => {}
-                    _ => {
-                        return err(format!(
-                            "{}: {count} elements of {elem_size} bytes (stride {stride}, offset {offset}) run past the end of bufferView {view} ({} bytes)",
-                            what(),
-                            bytes.len()
-                        ))
-                    }
-                }
-            }
-            for i in 0..count {
-                let base = offset + i * stride;
-                for (k, &o) in offs.iter().enumerate() {
-                    values[i * comps + k] = read_component(&bytes[base + o..], ctype, normalized);
-                }
-            }
+            self.read_dense(acc, view, &layout, &mut values, &what)?;
         }
         if let Some(sparse) = acc.get("sparse") {
-            let swhat = || format!("accessor {index} sparse");
-            let n = to_usize(
-                get_uint(sparse, "count", &swhat)?
-                    .ok_or_else(|| BakeError(format!("{}: no count", swhat())))?,
-                &swhat,
-            )?;
-            if n > count {
-                return err(format!(
-                    "{}: count {n} exceeds the accessor count {count}",
-                    swhat()
-                ));
-            }
-            let idx = sparse
-                .get("indices")
-                .ok_or_else(|| BakeError(format!("{}: no indices", swhat())))?;
-            let iwhat = || format!("accessor {index} sparse indices");
-            let ictype = get_uint(idx, "componentType", &iwhat)?.unwrap_or(0);
-            let isize = match ictype {
-                5121 => 1,
-                5123 => 2,
-                5125 => 4,
-                _ => return err(format!("{}: invalid componentType {ictype}", iwhat())),
-            };
-            let iview = get_ref(&self.json, idx, "bufferView", "bufferViews", &iwhat)?
-                .ok_or_else(|| BakeError(format!("{}: no bufferView", iwhat())))?;
-            let (ibytes, _) = self.view_bytes(iview, &iwhat)?;
-            let ioff = to_usize(get_uint(idx, "byteOffset", &iwhat)?.unwrap_or(0), &iwhat)?;
-            if ioff.checked_add(n * isize).is_none_or(|e| e > ibytes.len()) {
-                return err(format!(
-                    "{}: {n} indices run past the end of bufferView {iview}",
-                    iwhat()
-                ));
-            }
-            let vals = sparse
-                .get("values")
-                .ok_or_else(|| BakeError(format!("{}: no values", swhat())))?;
-            let vwhat = || format!("accessor {index} sparse values");
-            let vview = get_ref(&self.json, vals, "bufferView", "bufferViews", &vwhat)?
-                .ok_or_else(|| BakeError(format!("{}: no bufferView", vwhat())))?;
-            let (vbytes, _) = self.view_bytes(vview, &vwhat)?;
-            let voff = to_usize(get_uint(vals, "byteOffset", &vwhat)?.unwrap_or(0), &vwhat)?;
-            if voff
-                .checked_add(n * elem_size)
-                .is_none_or(|e| e > vbytes.len())
-            {
-                return err(format!(
-                    "{}: {n} values run past the end of bufferView {vview}",
-                    vwhat()
-                ));
-            }
-            for s in 0..n {
-                let target = read_component(&ibytes[ioff + s * isize..], ictype, false) as usize;
-                if target >= count {
-                    return err(format!(
-                        "{}: index {target} (entry {s}) out of range (count {count})",
-                        iwhat()
-                    ));
-                }
-                for (k, &o) in offs.iter().enumerate() {
-                    values[target * comps + k] =
-                        read_component(&vbytes[voff + s * elem_size + o..], ctype, normalized);
-                }
-            }
+            self.apply_sparse(index, sparse, &layout, &mut values)?;
         }
         if ctype == 5126 && values.iter().any(|v| !v.is_finite()) {
             return err(format!("{}: contains NaN or infinite values", what()));
@@ -461,6 +426,139 @@ impl Document {
             components: comps,
             values,
         })
+    }
+
+    /// Fill `values` from the accessor's buffer view (stride and bounds checked).
+    fn read_dense(
+        &self,
+        acc: &Value,
+        view: usize,
+        layout: &Elements,
+        values: &mut [f64],
+        what: &dyn Fn() -> String,
+    ) -> Result<(), BakeError> {
+        let &Elements {
+            ctype,
+            normalized,
+            count,
+            components: comps,
+            offsets: ref offs,
+            size: elem_size,
+        } = layout;
+        let (bytes, stride) = self.view_bytes(view, what)?;
+        let stride = stride.unwrap_or(elem_size);
+        if stride < elem_size {
+            return err(format!(
+                "{}: bufferView {view} byteStride {stride} is smaller than the element size {elem_size}",
+                what()
+            ));
+        }
+        let offset = to_usize(get_uint(acc, "byteOffset", what)?.unwrap_or(0), what)?;
+        if count > 0 {
+            let need = (count - 1)
+                .checked_mul(stride)
+                .and_then(|x| x.checked_add(offset))
+                .and_then(|x| x.checked_add(elem_size));
+            match need {
+                Some(n) if n <= bytes.len() => {}
+                _ => {
+                    return err(format!(
+                        "{}: {count} elements of {elem_size} bytes (stride {stride}, offset {offset}) run past the end of bufferView {view} ({} bytes)",
+                        what(),
+                        bytes.len()
+                    ))
+                }
+            }
+        }
+        for i in 0..count {
+            let base = offset + i * stride;
+            for (k, &o) in offs.iter().enumerate() {
+                values[i * comps + k] = read_component(&bytes[base + o..], ctype, normalized);
+            }
+        }
+        Ok(())
+    }
+
+    /// Overwrite the elements a sparse accessor names (indices and values bounds checked).
+    fn apply_sparse(
+        &self,
+        index: usize,
+        sparse: &Value,
+        layout: &Elements,
+        values: &mut [f64],
+    ) -> Result<(), BakeError> {
+        let &Elements {
+            ctype,
+            normalized,
+            count,
+            components: comps,
+            offsets: ref offs,
+            size: elem_size,
+        } = layout;
+        let swhat = || format!("accessor {index} sparse");
+        let n = to_usize(
+            get_uint(sparse, "count", &swhat)?
+                .ok_or_else(|| BakeError(format!("{}: no count", swhat())))?,
+            &swhat,
+        )?;
+        if n > count {
+            return err(format!(
+                "{}: count {n} exceeds the accessor count {count}",
+                swhat()
+            ));
+        }
+        let idx = sparse
+            .get("indices")
+            .ok_or_else(|| BakeError(format!("{}: no indices", swhat())))?;
+        let iwhat = || format!("accessor {index} sparse indices");
+        let ictype = get_uint(idx, "componentType", &iwhat)?.unwrap_or(0);
+        let isize = match ictype {
+            5121 => 1,
+            5123 => 2,
+            5125 => 4,
+            _ => return err(format!("{}: invalid componentType {ictype}", iwhat())),
+        };
+        let iview = get_ref(&self.json, idx, "bufferView", "bufferViews", &iwhat)?
+            .ok_or_else(|| BakeError(format!("{}: no bufferView", iwhat())))?;
+        let (ibytes, _) = self.view_bytes(iview, &iwhat)?;
+        let ioff = to_usize(get_uint(idx, "byteOffset", &iwhat)?.unwrap_or(0), &iwhat)?;
+        if ioff.checked_add(n * isize).is_none_or(|e| e > ibytes.len()) {
+            return err(format!(
+                "{}: {n} indices run past the end of bufferView {iview}",
+                iwhat()
+            ));
+        }
+        let vals = sparse
+            .get("values")
+            .ok_or_else(|| BakeError(format!("{}: no values", swhat())))?;
+        let vwhat = || format!("accessor {index} sparse values");
+        let vview = get_ref(&self.json, vals, "bufferView", "bufferViews", &vwhat)?
+            .ok_or_else(|| BakeError(format!("{}: no bufferView", vwhat())))?;
+        let (vbytes, _) = self.view_bytes(vview, &vwhat)?;
+        let voff = to_usize(get_uint(vals, "byteOffset", &vwhat)?.unwrap_or(0), &vwhat)?;
+        if voff
+            .checked_add(n * elem_size)
+            .is_none_or(|e| e > vbytes.len())
+        {
+            return err(format!(
+                "{}: {n} values run past the end of bufferView {vview}",
+                vwhat()
+            ));
+        }
+        for s in 0..n {
+            let target = read_component(&ibytes[ioff + s * isize..], ictype, false) as usize;
+            if target >= count {
+                return err(format!(
+                    "{}: index {target} (entry {s}) out of range (count {count})",
+                    iwhat()
+                ));
+            }
+            for (k, &o) in offs.iter().enumerate() {
+                values[target * comps + k] =
+                    read_component(&vbytes[voff + s * elem_size + o..], ctype, normalized);
+            }
+        }
+        Ok(())
     }
 
     /// Read an accessor and check its element width (`components`) and, if given, its count.
@@ -528,61 +626,8 @@ impl Document {
             }
             None => (0..n as u32).collect(),
         };
-        let triangles = match mode {
-            4 => {
-                if !indices.len().is_multiple_of(3) {
-                    return err(format!(
-                        "{}: {} indices is not a multiple of 3",
-                        what(),
-                        indices.len()
-                    ));
-                }
-                indices
-                    .chunks_exact(3)
-                    .map(|t| [t[0], t[1], t[2]])
-                    .collect()
-            }
-            5 => (2..indices.len())
-                .map(|i| {
-                    if i % 2 == 0 {
-                        [indices[i - 2], indices[i - 1], indices[i]]
-                    } else {
-                        [indices[i - 1], indices[i - 2], indices[i]]
-                    }
-                })
-                .collect(),
-            6 => (2..indices.len())
-                .map(|i| [indices[0], indices[i - 1], indices[i]])
-                .collect(),
-            0..=3 => Vec::new(),
-            m => return err(format!("{}: invalid mode {m}", what())),
-        };
-        let mut skin_sets = Vec::new();
-        for set in 0.. {
-            let jk = format!("JOINTS_{set}");
-            let wk = format!("WEIGHTS_{set}");
-            let j = get_ref(&self.json, attrs, &jk, "accessors", &what)?;
-            let w = get_ref(&self.json, attrs, &wk, "accessors", &what)?;
-            match (j, w) {
-                (None, None) => break,
-                (Some(j), Some(w)) => {
-                    let ja = self.accessor_checked(j, 4, Some(n), &jk)?;
-                    let wa = self.accessor_checked(w, 4, Some(n), &wk)?;
-                    let joints = ja
-                        .values
-                        .chunks_exact(4)
-                        .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32, c[3] as u32])
-                        .collect();
-                    let weights = wa
-                        .values
-                        .chunks_exact(4)
-                        .map(|c| [c[0], c[1], c[2], c[3]])
-                        .collect();
-                    skin_sets.push((joints, weights));
-                }
-                _ => return err(format!("{}: {jk} and {wk} must come together", what())),
-            }
-        }
+        let triangles = triangles_of(mode, &indices, &what)?;
+        let skin_sets = self.skin_sets(attrs, n, &what)?;
         let vec3s = |a: usize, role: String| -> Result<Vec<[f64; 3]>, BakeError> {
             let d = self.accessor_checked(a, 3, Some(n), &role)?;
             Ok(d.values
@@ -620,6 +665,43 @@ impl Document {
             normals,
             normal_targets,
         })
+    }
+
+    /// The primitive's JOINTS_n / WEIGHTS_n pairs, each of `n` elements, until the first
+    /// missing pair.
+    fn skin_sets(
+        &self,
+        attrs: &Value,
+        n: usize,
+        what: &dyn Fn() -> String,
+    ) -> Result<Vec<SkinSet>, BakeError> {
+        let mut skin_sets = Vec::new();
+        for set in 0.. {
+            let jk = format!("JOINTS_{set}");
+            let wk = format!("WEIGHTS_{set}");
+            let j = get_ref(&self.json, attrs, &jk, "accessors", what)?;
+            let w = get_ref(&self.json, attrs, &wk, "accessors", what)?;
+            match (j, w) {
+                (None, None) => break,
+                (Some(j), Some(w)) => {
+                    let ja = self.accessor_checked(j, 4, Some(n), &jk)?;
+                    let wa = self.accessor_checked(w, 4, Some(n), &wk)?;
+                    let joints = ja
+                        .values
+                        .chunks_exact(4)
+                        .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32, c[3] as u32])
+                        .collect();
+                    let weights = wa
+                        .values
+                        .chunks_exact(4)
+                        .map(|c| [c[0], c[1], c[2], c[3]])
+                        .collect();
+                    skin_sets.push((joints, weights));
+                }
+                _ => return err(format!("{}: {jk} and {wk} must come together", what())),
+            }
+        }
+        Ok(skin_sets)
     }
 
     /// Read and validate animation `index`.

@@ -119,70 +119,7 @@ pub fn add_streams(
     // Validate first, so a failure leaves the document untouched.
     for (i, (s, t)) in streams.iter().enumerate() {
         check_record(i, s)?;
-        let prim = json
-            .get("meshes")
-            .and_then(|m| m.get(t.mesh))
-            .and_then(|m| m.get("primitives"))
-            .and_then(|p| p.get(t.primitive))
-            .ok_or_else(|| {
-                invalid(format!(
-                    "stream {i}: mesh {} primitive {} does not exist",
-                    t.mesh, t.primitive
-                ))
-            })?;
-        if let Some(node) = t.node {
-            let m = json
-                .get("nodes")
-                .and_then(|n| n.get(node))
-                .and_then(|n| n.get("mesh"))
-                .and_then(Value::as_u64);
-            if m != Some(t.mesh as u64) {
-                return Err(invalid(format!(
-                    "stream {i}: node {node} does not instantiate mesh {}",
-                    t.mesh
-                )));
-            }
-        }
-        let count = prim
-            .get("attributes")
-            .and_then(|a| a.get("POSITION"))
-            .and_then(Value::as_u64)
-            .and_then(|a| {
-                json.get("accessors")?
-                    .get(a as usize)?
-                    .get("count")?
-                    .as_u64()
-            });
-        match t.vertex_map {
-            None if count != Some(s.vertex_count as u64) => {
-                return Err(invalid(format!(
-                    "stream {i}: vertexCount {} but the primitive's POSITION count is {:?}",
-                    s.vertex_count, count
-                )));
-            }
-            None => {}
-            Some(a) => {
-                let acc = json.get("accessors").and_then(|x| x.get(a));
-                let map_count = acc.and_then(|x| x.get("count")).and_then(Value::as_u64);
-                if map_count.is_none() || map_count != count {
-                    return Err(invalid(format!(
-                        "stream {i}: vertexMap accessor {a} has count {map_count:?}, the primitive's POSITION count is {count:?}"
-                    )));
-                }
-                if s.vertex_count as u64 > map_count.unwrap_or(0) {
-                    return Err(invalid(format!(
-                        "stream {i}: vertexCount {} codec vertices for {map_count:?} glTF vertices",
-                        s.vertex_count
-                    )));
-                }
-            }
-        }
-        if t.first_frame >= s.frame_count {
-            return Err(invalid(format!(
-                "stream {i}: firstFrame {} not below frameCount {}",
-                t.first_frame, s.frame_count
-            )));
-        }
+        check_target(json, i, s, t)?;
     }
     match json.get("buffers").and_then(|b| b.get(0)) {
         None => {}
@@ -209,32 +146,7 @@ pub fn add_streams(
             .ok_or_else(|| invalid("bufferViews is not an array"))?;
         views.push(json!({"buffer": 0, "byteOffset": offset, "byteLength": s.bytes.len()}));
         let view = views.len() - 1;
-        let mut d = json!({
-            "name": s.name,
-            "mesh": t.mesh,
-            "primitive": t.primitive,
-            "bufferView": view,
-            "frameCount": s.frame_count,
-            "frameRate": s.frame_rate as f64,
-            "vertexCount": s.vertex_count,
-            "basis": s.basis.as_str(),
-        });
-        if let Some(n) = t.node {
-            d["node"] = json!(n);
-        }
-        if let Some(a) = t.vertex_map {
-            d["vertexMap"] = json!(a);
-        }
-        if t.first_frame > 0 {
-            d["firstFrame"] = json!(t.first_frame);
-        }
-        if t.normals == dgltf::NormalSource::MorphTargets {
-            d["normals"] = json!("morphTargets");
-        }
-        if let Some(x) = &s.extras {
-            d["extras"] = x.clone();
-        }
-        descs.push(d);
+        descs.push(descriptor(s, t, view));
     }
     while !bin.len().is_multiple_of(4) {
         bin.push(0);
@@ -259,6 +171,111 @@ pub fn add_streams(
         .ok_or_else(|| invalid("existing EXT_spectral_animation has no streams array"))?;
     list.extend(descs);
     mark_extension_used(json)
+}
+
+/// Stream `i`'s target exists in `json` and agrees with the record: the node instantiates the
+/// mesh, `vertex_count` is the primitive's POSITION count (or fits the vertex map), and
+/// `first_frame` is below the frame count.
+fn check_target(
+    json: &Value,
+    i: usize,
+    s: &StreamRecord,
+    t: &StreamTarget,
+) -> Result<(), ContainerError> {
+    let prim = json
+        .get("meshes")
+        .and_then(|m| m.get(t.mesh))
+        .and_then(|m| m.get("primitives"))
+        .and_then(|p| p.get(t.primitive))
+        .ok_or_else(|| {
+            invalid(format!(
+                "stream {i}: mesh {} primitive {} does not exist",
+                t.mesh, t.primitive
+            ))
+        })?;
+    if let Some(node) = t.node {
+        let m = json
+            .get("nodes")
+            .and_then(|n| n.get(node))
+            .and_then(|n| n.get("mesh"))
+            .and_then(Value::as_u64);
+        if m != Some(t.mesh as u64) {
+            return Err(invalid(format!(
+                "stream {i}: node {node} does not instantiate mesh {}",
+                t.mesh
+            )));
+        }
+    }
+    let count = prim
+        .get("attributes")
+        .and_then(|a| a.get("POSITION"))
+        .and_then(Value::as_u64)
+        .and_then(|a| {
+            json.get("accessors")?
+                .get(a as usize)?
+                .get("count")?
+                .as_u64()
+        });
+    match t.vertex_map {
+        None if count != Some(s.vertex_count as u64) => {
+            return Err(invalid(format!(
+                "stream {i}: vertexCount {} but the primitive's POSITION count is {:?}",
+                s.vertex_count, count
+            )));
+        }
+        None => {}
+        Some(a) => {
+            let acc = json.get("accessors").and_then(|x| x.get(a));
+            let map_count = acc.and_then(|x| x.get("count")).and_then(Value::as_u64);
+            if map_count.is_none() || map_count != count {
+                return Err(invalid(format!(
+                    "stream {i}: vertexMap accessor {a} has count {map_count:?}, the primitive's POSITION count is {count:?}"
+                )));
+            }
+            if s.vertex_count as u64 > map_count.unwrap_or(0) {
+                return Err(invalid(format!(
+                    "stream {i}: vertexCount {} codec vertices for {map_count:?} glTF vertices",
+                    s.vertex_count
+                )));
+            }
+        }
+    }
+    if t.first_frame >= s.frame_count {
+        return Err(invalid(format!(
+            "stream {i}: firstFrame {} not below frameCount {}",
+            t.first_frame, s.frame_count
+        )));
+    }
+    Ok(())
+}
+/// The extension's descriptor of record `s` at `t`, its bytes in buffer view `view`.
+fn descriptor(s: &StreamRecord, t: &StreamTarget, view: usize) -> Value {
+    let mut d = json!({
+        "name": s.name,
+        "mesh": t.mesh,
+        "primitive": t.primitive,
+        "bufferView": view,
+        "frameCount": s.frame_count,
+        "frameRate": s.frame_rate as f64,
+        "vertexCount": s.vertex_count,
+        "basis": s.basis.as_str(),
+    });
+    if let Some(n) = t.node {
+        d["node"] = json!(n);
+    }
+    if let Some(a) = t.vertex_map {
+        d["vertexMap"] = json!(a);
+    }
+    if t.first_frame > 0 {
+        d["firstFrame"] = json!(t.first_frame);
+    }
+    if t.normals == dgltf::NormalSource::MorphTargets {
+        d["normals"] = json!("morphTargets");
+    }
+    if let Some(x) = &s.extras {
+        d["extras"] = x.clone();
+    }
+    d
 }
 
 fn sac_document(
