@@ -314,8 +314,36 @@ fn non_uniform_keys_sample_at_fps() {
     sparse.channels[0].sampler.values = vec![0.0, 1.0];
     let (fps, times) = bake::frame_times(&sparse, 30.0);
     assert_eq!((fps, times), (0.8, vec![0.0, 1.25]));
+    // resampled: 38 intervals (the rate at or just above 30 that lands on the last key)
     let (fps, times) = bake::frame_times_with(&sparse, 30.0, true);
-    assert_eq!((fps, times.len(), *times.last().unwrap()), (30.0, 39, 1.25));
+    assert_eq!((fps, times.len(), *times.last().unwrap()), (30.4, 39, 1.25));
+    assert!(times
+        .windows(2)
+        .all(|w| (w[1] - w[0] - 1.0 / 30.4).abs() < 1e-9));
+    // a later first key: the first pose is held from 0, in whole key intervals
+    let mut late = sparse.clone();
+    late.channels[0].sampler.times = vec![0.5, 1.0, 1.5];
+    late.channels[0].sampler.values = vec![0.0, 1.0, 0.0];
+    assert_eq!(
+        bake::frame_times(&late, 30.0),
+        (2.0, vec![0.0, 0.5, 1.0, 1.5])
+    );
+    // ... or from 0 at about fps when the first key is not on the keys' grid
+    late.channels[0].sampler.times = vec![0.3, 1.0, 1.7];
+    let (fps, times) = bake::frame_times(&late, 30.0);
+    assert_eq!(
+        (fps, times.len(), times[0], *times.last().unwrap()),
+        (30.0, 52, 0.0, 1.7)
+    );
+    // a weights-only clip plays at its keys with its samplers' interpolation
+    use bake::FrameInterpolation::{Linear, Step};
+    assert_eq!(bake::key_playback(&a), Some(Linear));
+    let mut step = a.clone();
+    step.channels[0].sampler.interpolation = bake::read::Interpolation::Step;
+    assert_eq!(bake::key_playback(&step), Some(Step));
+    let mut moved = a.clone();
+    moved.channels[0].path = bake::read::Path::Translation;
+    assert_eq!(bake::key_playback(&moved), None);
     let (fps, times) = bake::frame_times(&a, 30.0);
     assert_eq!(fps, 30.0);
     assert_eq!(times.len(), 31);

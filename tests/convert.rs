@@ -119,6 +119,45 @@ fn weld_keeps_seams_closed_and_maps_back_exactly() {
     }
 }
 
+/// A LINEAR morph-weights clip keeps its keys (morph_wave: 48 keys at 24 fps) and says
+/// LINEAR; a skinned clip is sampled and stays STEP. Both cover the source's whole timeline.
+#[test]
+fn morph_clips_play_at_their_keys_and_timelines_match_the_source() {
+    use sac_decoder::gltf::FrameInterpolation;
+    for (name, interpolation) in [
+        ("morph_wave.glb", FrameInterpolation::Linear),
+        ("skinned_tube.glb", FrameInterpolation::Step),
+    ] {
+        let doc = sample(name);
+        let anim = doc.animation(0).unwrap();
+        let keys: Vec<f64> = anim
+            .channels
+            .iter()
+            .flat_map(|c| c.sampler.times.iter().copied())
+            .collect();
+        let last = keys.iter().copied().fold(f64::MIN, f64::max);
+        let c = run(&doc, false);
+        let d = stream_descriptors(&c.json).unwrap().remove(0);
+        assert_eq!(d.interpolation, interpolation, "{name}");
+        // frame firstFrame plays at 0, the last frame at the source's last key
+        let duration = (d.frame_count - 1 - d.first_frame) as f64 / d.frame_rate as f64;
+        assert!(
+            (duration - last).abs() < 1e-4,
+            "{name}: {duration} s, source {last} s"
+        );
+        if interpolation == FrameInterpolation::Linear {
+            let mut k = keys.clone();
+            k.sort_by(f64::total_cmp);
+            k.dedup();
+            assert_eq!(
+                d.frame_count - d.first_frame,
+                k.len(),
+                "{name}: one frame per key"
+            );
+        }
+    }
+}
+
 #[test]
 fn frames_are_in_node_space_and_agree_with_the_bake() {
     // wave: node rotated 45° about y; frames are in the node's space

@@ -304,7 +304,7 @@ fn resource_bombs_are_refused_by_a_named_limit() {
         "sparse": {"count": 1, "indices": {"bufferView": 2, "componentType": 5123},
                    "values": {"bufferView": 0}}});
     run("sparse.gltf", &j, "limit");
-    // a 34 000 s clip on a 100-vertex mesh (two keys; resampled at 30 fps)
+    // a 34 000 s clip on a 100-vertex mesh (non-uniform keys: sampled at 30 fps)
     let mut j = asset();
     let n = 100;
     let mut bin = Vec::new();
@@ -320,24 +320,25 @@ fn resource_bombs_are_refused_by_a_named_limit() {
         bin.extend([i, i + 1, i + 2].iter().flat_map(|x| x.to_le_bytes()));
     }
     let times = bin.len();
-    bin.extend(f32s(&[0., 34_000.]));
+    // non-uniform keys, so the clip is sampled (a morph clip with uniform keys plays at them)
+    bin.extend(f32s(&[0., 1., 34_000.]));
     let weights = bin.len();
-    bin.extend(f32s(&[0., 1.]));
+    bin.extend(f32s(&[0., 1., 0.]));
     j["buffers"][0] = json!({"byteLength": bin.len(), "uri": data_uri(&bin)});
     j["bufferViews"] = json!([
         {"buffer": 0, "byteOffset": 0, "byteLength": pos},
         {"buffer": 0, "byteOffset": pos, "byteLength": pos},
         {"buffer": 0, "byteOffset": idx, "byteLength": times - idx},
-        {"buffer": 0, "byteOffset": times, "byteLength": 8},
-        {"buffer": 0, "byteOffset": weights, "byteLength": 8}]);
+        {"buffer": 0, "byteOffset": times, "byteLength": 12},
+        {"buffer": 0, "byteOffset": weights, "byteLength": 12}]);
     j["accessors"][0]["count"] = json!(n);
     j["accessors"][0]["max"] = json!([n - 1, 1, 0]);
     j["accessors"][1]["count"] = json!(n);
     j["accessors"][1]["max"] = json!([0, 0, 1]);
     j["accessors"][2]["count"] = json!(3 * (n - 2));
-    j["accessors"][3]["count"] = json!(2);
+    j["accessors"][3]["count"] = json!(3);
     j["accessors"][3]["max"] = json!([34_000]);
-    j["accessors"][4]["count"] = json!(2);
+    j["accessors"][4]["count"] = json!(3);
     run("long.gltf", &j, "limit");
     // 100 000 instances of the morphed mesh
     let mut j = asset();

@@ -15,7 +15,8 @@ import { existsSync, mkdirSync, readdirSync, statSync } from "node:fs";
 import path from "node:path";
 
 const root = path.resolve(path.dirname(new URL(import.meta.url).pathname), "..");
-const bin = path.join(root, "target/release/gltf-sac");
+// GLTF_SAC: another build of the converter (the bytes are the same in every profile)
+const bin = process.env.GLTF_SAC ?? path.join(root, "target/release/gltf-sac");
 const pack = path.join(root, "node_modules/.bin/gltfpack");
 const out = path.join(root, "target/gltf-bench/sac");
 const packed_dir = path.join(root, "target/gltf-bench/gltfpack");

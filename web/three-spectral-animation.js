@@ -18,8 +18,9 @@
 // GPU sees plain positions (no morph-target limits, memory of two frames per clip), and the
 // frames are the decoder's own: this file never reconstructs anything itself.
 //
-// Options: `decoder` (a SacDecoder or a promise of one, required), `interpolation` ('step',
-// the default, shows the decoded frames exactly; or 'linear'), `normals` (default true:
+// Options: `decoder` (a SacDecoder or a promise of one, required), `interpolation` ('auto',
+// the default: each stream's own `interpolation`, STEP unless the file says LINEAR; 'step'
+// shows the decoded frames exactly; 'linear' blends every stream), `normals` (default true:
 // the decoder's normals, computed on the glTF triangles, replace the NORMAL attribute each
 // frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none; a stream with
 // `normals: "morphTargets"` keeps the primitive's own morphed normals, and the clip also
@@ -32,10 +33,10 @@ export class SpectralAnimationPlugin {
   constructor(parser, options = {}) {
     this.name = EXTENSION_NAME;
     this.parser = parser;
-    this.options = { interpolation: 'step', normals: true, ...options };
+    this.options = { interpolation: 'auto', normals: true, ...options };
     if (!this.options.decoder) throw new Error('SpectralAnimationPlugin: options.decoder is required');
-    if (!['step', 'linear'].includes(this.options.interpolation)) {
-      throw new Error(`SpectralAnimationPlugin: interpolation "${this.options.interpolation}" is not step or linear`);
+    if (!['auto', 'step', 'linear'].includes(this.options.interpolation)) {
+      throw new Error(`SpectralAnimationPlugin: interpolation "${this.options.interpolation}" is not auto, step or linear`);
     }
   }
 
@@ -115,6 +116,9 @@ export class ClipPlayer {
     this.info = info;
     this.options = options;
     this.property = `spectralFrame${clip}`;
+    this.linear =
+      options.interpolation === 'linear' ||
+      (options.interpolation === 'auto' && info.interpolation === 'LINEAR');
     this.n = 3 * info.vertexCount;
     this.cache = new Map(); // frame -> { positions, normals }, the last two decoded
     this.objects = [];
@@ -168,7 +172,7 @@ export class ClipPlayer {
     const last = this.info.frameCount - 1;
     const x = Math.min(Math.max(Number.isFinite(t) ? t : 0, 0), last);
     const i0 = Math.floor(x + 1e-6);
-    const w = this.options.interpolation === 'linear' ? x - i0 : 0;
+    const w = this.linear ? x - i0 : 0;
     const geom = obj.geometry;
     const pa = geom.getAttribute('position');
     const na = this.options.normals ? geom.getAttribute('normal') : null;
@@ -208,7 +212,7 @@ export class ClipPlayer {
     const { frameCount, frameRate } = this.info;
     const first = this.info.firstFrame ?? 0;
     const name = `${obj.uuid}.${this.property}`;
-    if (this.options.interpolation === 'linear') {
+    if (this.linear) {
       const end = (frameCount - 1 - first) / frameRate;
       return new THREE.NumberKeyframeTrack(name, [0, end], [first, frameCount - 1], THREE.InterpolateLinear);
     }

@@ -68,6 +68,9 @@ pub struct ClipInfo {
     /// primitive's own NORMAL morph targets (played by the asset's weights animation) shade
     /// the frames, and an engine keeps them rather than uploading the player's normals.
     pub normals: gltf::NormalSource,
+    /// How to show the time between two frames: STEP (each frame until the next; what
+    /// [`ClipInfo::frame_at`] gives) or LINEAR (blend the two frames around the time).
+    pub interpolation: gltf::FrameInterpolation,
 }
 
 impl ClipInfo {
@@ -148,6 +151,7 @@ impl<'a> Asset<'a> {
                         detail: d.basis.clone(),
                     })?,
                     normals: d.normals,
+                    interpolation: d.interpolation,
                 })
             })
             .collect::<Result<Vec<_>, DecodeError>>()?;

@@ -116,6 +116,10 @@ fn clips_json(asset: &Asset<'_>) -> String {
                     crate::gltf::NormalSource::Computed => "computed",
                     crate::gltf::NormalSource::MorphTargets => "morphTargets",
                 },
+                "interpolation": match c.interpolation {
+                    crate::gltf::FrameInterpolation::Step => "STEP",
+                    crate::gltf::FrameInterpolation::Linear => "LINEAR",
+                },
                 "duration": c.duration(),
             })
         })
@@ -239,7 +243,8 @@ pub unsafe extern "C" fn sac_close(asset: *mut SacAsset) {
 
 /// The clips as a JSON array (`name`, `mesh`, `primitive`, `node`, `frameCount`, `firstFrame`,
 /// `frameRate`, `vertexCount` (glTF vertices), `codecVertexCount`, `basis`, `normals`
-/// (`"computed"` or `"morphTargets"`), `duration` in seconds); pointer to UTF-8 bytes owned by the asset.
+/// (`"computed"` or `"morphTargets"`), `interpolation` (`"STEP"` or `"LINEAR"`), `duration` in
+/// seconds); pointer to UTF-8 bytes owned by the asset.
 ///
 /// # Safety
 /// `asset` must be a live handle.

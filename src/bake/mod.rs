@@ -34,14 +34,19 @@
 //!
 //! # Frames
 //! The clip's key times (union over its channels) when they are uniformly spaced; otherwise
-//! `fps` (default 30) frames per second from the first to the last key, the last frame clamped
-//! to the last key so the whole duration is covered. With `resample_sparse_keys` (on for
-//! conversion, [`crate::convert::conversion_bake_options`]) uniform keys sparser than `fps` are
-//! resampled at `fps` too.
+//! about `fps` (default 30) frames per second, spaced so that the last frame is the last key.
+//! Frames start at time 0 as a glTF player's clip does (it holds the first pose until a later
+//! first key). With `resample_sparse_keys` (on for conversion,
+//! [`crate::convert::conversion_bake_options`]) uniform keys sparser than `fps` are resampled
+//! too, except in morph-weights clips under LINEAR or STEP samplers, whose positions are linear
+//! in the weights: they keep their keys and play with the samplers' interpolation
+//! ([`key_playback`]).
 //!
 //! # Conversion
 //! [`weld`] merges the glTF vertices the source moves as one point; [`crate::convert`] bakes,
 //! welds, encodes and writes a glTF asset with everything not baked passed through.
+
+pub use sac_decoder::gltf::FrameInterpolation;
 
 pub mod animation;
 pub mod morph;
@@ -179,8 +184,11 @@ pub struct BakedClip {
     pub animation: Option<usize>,
     /// Frame rate: 1 / key interval for uniform keys, else the requested rate.
     pub fps: f64,
-    /// Time of each frame in seconds (glTF time, not shifted to start at 0).
+    /// Time of each frame in seconds (glTF time: frame 0 at 0, or at a negative first key).
     pub times: Vec<f64>,
+    /// How a player shows the time between frames: `Linear` only where that reproduces the
+    /// source exactly (a LINEAR morph-weights clip at its keys), else `Step`.
+    pub interpolation: FrameInterpolation,
     pub streams: Vec<BakedStream>,
 }
 
@@ -196,6 +204,12 @@ pub fn frame_times(anim: &read::Animation, fps: f64) -> (f64, Vec<f64>) {
 
 /// [`frame_times`]; with `resample_sparse`, uniform keys further apart than `1 / fps` are
 /// resampled at `fps` too (in-between poses of skins are not linear in vertex positions).
+///
+/// The frames follow the clip's own timeline as glTF players show it: a clip plays from time
+/// 0 and holds its first key's pose until that key, so the frames start at 0 (whole key
+/// intervals of the first pose before a first key at `t0 > 0`), are uniformly spaced, and the
+/// last is the last key. Resampled clips take the rate at or just above `fps` that lands a
+/// frame on the last key. Returns (frames per second, frame times in seconds).
 pub fn frame_times_with(
     anim: &read::Animation,
     fps: f64,
@@ -219,12 +233,73 @@ pub fn frame_times_with(
     let uniform = keys
         .windows(2)
         .all(|w| ((w[1] - w[0]) - dt).abs() <= (1e-3 * dt).max(2e-6));
-    if uniform && !(resample_sparse && dt > 1.0 / fps * (1.0 + 1e-6)) {
-        return (1.0 / dt, keys);
+    // the pose is held from 0 to a positive first key; negative key times start the clip
+    let start = t0.min(0.0);
+    let lead = (t0 - start) / dt;
+    let lead_whole = lead.round();
+    let aligned = (lead - lead_whole).abs() <= 1e-3 && lead_whole < MAX_FRAMES as f64;
+    if uniform && aligned && !(resample_sparse && dt > 1.0 / fps * (1.0 + 1e-6)) {
+        let mut times: Vec<f64> = (0..lead_whole as usize)
+            .map(|i| start + i as f64 * dt)
+            .collect();
+        times.extend(keys);
+        return (1.0 / dt, times);
     }
-    let n = (((t1 - t0) * fps - 1e-9).ceil().max(0.0) as usize).min(MAX_FRAMES - 1) + 1;
-    let times = (0..n).map(|i| (t0 + i as f64 / fps).min(t1)).collect();
-    (fps, times)
+    let intervals = ((t1 - start) * fps - 1e-6)
+        .ceil()
+        .clamp(1.0, (MAX_FRAMES - 1) as f64);
+    let rate = intervals / (t1 - start);
+    let n = intervals as usize + 1;
+    let times = (0..n)
+        .map(|i| {
+            if i + 1 == n {
+                t1
+            } else {
+                (start + i as f64 / rate).min(t1)
+            }
+        })
+        .collect();
+    (rate, times)
+}
+
+/// How a player shows a clip's frames between their times, when the frames are the clip's
+/// own keys: `Linear` when every channel animates morph weights with LINEAR samplers (the
+/// positions are then linear in time between keys, so blending frames is exact), `Step` when
+/// every channel is a STEP weights channel. `None`: the clip must be sampled (skins, node
+/// transforms, CUBICSPLINE, mixed interpolations).
+pub fn key_playback(anim: &read::Animation) -> Option<FrameInterpolation> {
+    let first = anim.channels.first()?.sampler.interpolation;
+    let morph_only = anim
+        .channels
+        .iter()
+        .all(|c| c.path == read::Path::Weights && c.sampler.interpolation == first);
+    match first {
+        _ if !morph_only => None,
+        read::Interpolation::Linear => Some(FrameInterpolation::Linear),
+        read::Interpolation::Step => Some(FrameInterpolation::Step),
+        read::Interpolation::CubicSpline => None,
+    }
+}
+
+/// Whether `times` (from [`frame_times_with`]) are the clip's keys, after the frames that
+/// hold the first pose before a positive first key.
+fn frames_are_keys(anim: &read::Animation, times: &[f64]) -> bool {
+    let mut keys: Vec<f64> = anim
+        .channels
+        .iter()
+        .flat_map(|c| c.sampler.times.iter().copied())
+        .collect();
+    keys.sort_by(f64::total_cmp);
+    keys.dedup_by(|a, b| (*a - *b).abs() <= 1e-6);
+    let Some(&t0) = keys.first() else {
+        return false;
+    };
+    let at_keys: Vec<f64> = times.iter().copied().filter(|&t| t >= t0 - 1e-6).collect();
+    at_keys.len() == keys.len()
+        && at_keys
+            .iter()
+            .zip(&keys)
+            .all(|(a, b)| (a - b).abs() <= 1e-6)
 }
 
 /// Bake every animation of `doc`.
@@ -300,7 +375,14 @@ fn bake_impl(
     let mut clips = Vec::with_capacity(anims.len());
     let mut total_vertex_frames = 0usize;
     for (ai, anim) in anims.iter().enumerate() {
-        let (fps, times) = frame_times_with(anim, opts.fps, opts.resample_sparse_keys);
+        // morph clips at their keys: positions are linear in the weights
+        let keyed = key_playback(anim);
+        let resample = opts.resample_sparse_keys && keyed.is_none();
+        let (fps, times) = frame_times_with(anim, opts.fps, resample);
+        let interpolation = match keyed {
+            Some(i) if frames_are_keys(anim, &times) => i,
+            _ => FrameInterpolation::Step,
+        };
         if times.len() >= MAX_FRAMES {
             return err(format!(
                 "animation {ai}: {} frames or more (limit {MAX_FRAMES}); check its key times",
@@ -345,6 +427,7 @@ fn bake_impl(
             animation: if rest { None } else { Some(ai) },
             fps,
             times,
+            interpolation,
             streams,
         });
     }

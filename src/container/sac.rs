@@ -26,6 +26,8 @@ pub struct StreamTarget {
     pub first_frame: usize,
     /// The stream's `normals` (written when not the default, computed).
     pub normals: dgltf::NormalSource,
+    /// The stream's `interpolation` (written when not the default, STEP).
+    pub interpolation: dgltf::FrameInterpolation,
 }
 
 impl Default for StreamTarget {
@@ -38,6 +40,7 @@ impl Default for StreamTarget {
             vertex_map: None,
             first_frame: 0,
             normals: dgltf::NormalSource::Computed,
+            interpolation: dgltf::FrameInterpolation::Step,
         }
     }
 }
@@ -271,6 +274,9 @@ fn descriptor(s: &StreamRecord, t: &StreamTarget, view: usize) -> Value {
     }
     if t.normals == dgltf::NormalSource::MorphTargets {
         d["normals"] = json!("morphTargets");
+    }
+    if t.interpolation == dgltf::FrameInterpolation::Linear {
+        d["interpolation"] = json!("LINEAR");
     }
     if let Some(x) = &s.extras {
         d["extras"] = x.clone();

@@ -538,6 +538,7 @@ fn place_streams(
             } else {
                 sac_decoder::gltf::NormalSource::Computed
             },
+            interpolation: s.interpolation,
         };
         placed.push((r, target));
     }

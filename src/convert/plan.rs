@@ -15,6 +15,8 @@ pub struct PlannedStream {
     /// Index in the source's `animations`.
     pub animation: usize,
     pub fps: f64,
+    /// How players show the time between frames (the clip's, [`crate::bake::BakedClip`]).
+    pub interpolation: crate::bake::FrameInterpolation,
     pub instance: Instance,
     /// Frame 0 the base (rest pose, or bind pose with `keep_source`), then the clip's samples;
     /// glTF vertex order, node space.
@@ -142,6 +144,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
                 clip: c.name.clone(),
                 animation,
                 fps: c.fps,
+                interpolation: c.interpolation,
                 instance: inst,
                 frames,
                 weld: weld_of(inst.1, inst.2),

@@ -45,6 +45,20 @@ pub struct StreamDesc {
     /// Optional `normals` (default [`NormalSource::Computed`]): where a client takes the
     /// shading normals of the animated primitive from.
     pub normals: NormalSource,
+    /// Optional `interpolation` (default [`FrameInterpolation::Step`]): how a client shows the
+    /// time between two frames.
+    pub interpolation: FrameInterpolation,
+}
+
+/// A stream's `interpolation` property (schema/README.md, "Playback").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrameInterpolation {
+    /// `"STEP"` (the default): frame `f` is shown from its time until the next frame's.
+    #[default]
+    Step,
+    /// `"LINEAR"`: between two frames' times the positions are blended linearly (the frames
+    /// are the keys of a source whose positions move linearly between them).
+    Linear,
 }
 
 /// A stream's `normals` property (schema/README.md, "Normals").
@@ -183,6 +197,17 @@ fn stream_descriptor(
     })?;
     let gltf_vertex_count = check_vertex_map(json, i, vertex_map, vertex_count, gltf_vertex_count)?;
     let normals = normals_field(s, prim, i)?;
+    let interpolation = match s.get("interpolation") {
+        None => FrameInterpolation::Step,
+        Some(Value::String(v)) if v == "STEP" => FrameInterpolation::Step,
+        Some(Value::String(v)) if v == "LINEAR" => FrameInterpolation::Linear,
+        Some(other) => {
+            return Err(DecodeError::BadValue {
+                what: "interpolation",
+                detail: format!("stream {i}: {other} (expected \"STEP\" or \"LINEAR\")"),
+            })
+        }
+    };
     Ok(StreamDesc {
         name,
         mesh,
@@ -197,6 +222,7 @@ fn stream_descriptor(
         gltf_vertex_count,
         first_frame,
         normals,
+        interpolation,
     })
 }
 

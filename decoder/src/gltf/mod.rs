@@ -30,7 +30,9 @@ mod uri;
 mod vertex_map;
 
 pub use accessor::{buffer_view_bytes, read_base_mesh};
-pub use extension::{stream_descriptors, NormalSource, StreamDesc, EXTENSION_NAME};
+pub use extension::{
+    stream_descriptors, FrameInterpolation, NormalSource, StreamDesc, EXTENSION_NAME,
+};
 pub use glb::parse_glb;
 pub use uri::{
     decode_data_uri, percent_decode, resolve_buffers, resolve_buffers_in, AssetFolder, BufferData,
