@@ -200,6 +200,10 @@ struct EncodeArgs {
     /// Print timings and bit accounting (with rate control: every trial).
     #[arg(short, long)]
     verbose: bool,
+    /// Alembic input: refuse meshes whose topology changes over time (by default they are
+    /// named in a notice and written as their first sample).
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -350,6 +354,8 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
     // one list of original frames per stream
     let originals: Vec<Vec<Vec<[f32; 3]>>> = if a.mesh.is_none() && is_gltf(&a.original) {
         verify::gltf_originals(std::path::Path::new(&a.original), &file)?
+    } else if a.mesh.is_none() && input::alembic::is_alembic(&a.original) {
+        input::alembic::originals(std::path::Path::new(&a.original), &file)?
     } else {
         let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
         vec![o.frames; file.clips.len()]

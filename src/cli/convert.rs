@@ -17,8 +17,17 @@ use crate::{check_output, encoder_options, ensure_parent, is_gltf, EncodeArgs};
 fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitCode, String> {
     use gltf_sac::convert::{self, ConvertOptions, RateOptions};
     let fps = a.fps.unwrap_or(30.0) as f64;
-    let doc = gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?;
-    check_output(output, &gltf_sac::gltf::referenced_files(input, &doc.json))?;
+    // an Alembic archive (input::alembic) goes the same way, without a glTF document
+    let abc = input::alembic::is_alembic(&input.to_string_lossy());
+    let doc = match abc {
+        true => None,
+        false => Some(gltf_sac::bake::Document::open(input).map_err(|e| e.to_string())?),
+    };
+    let files = doc.as_ref().map_or_else(
+        || vec![input.to_path_buf()],
+        |d| gltf_sac::gltf::referenced_files(input, &d.json),
+    );
+    check_output(output, &files)?;
     let request = a.request();
     let opts = ConvertOptions {
         bake: convert::conversion_bake_options(fps),
@@ -30,8 +39,19 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
     let best_effort = request.is_some_and(|r| r.1);
     let t0 = std::time::Instant::now();
     let mut shown = ProgressShown::new(a.verbose, best_effort);
-    let out = convert::convert_with(&doc, input.parent(), &opts, |p| shown.show(p))
-        .map_err(|e| format!("{}: {e}", input.display()))?;
+    let out = match &doc {
+        None => {
+            let o = input::alembic::AlembicOptions {
+                encoder: opts.encoder.clone(),
+                rate: opts.rate.clone(),
+                strict: a.strict,
+                fps: a.fps.map(f64::from),
+            };
+            input::alembic::convert_with(input, &o, |p| shown.show(p))?
+        }
+        Some(doc) => convert::convert_with(doc, input.parent(), &opts, |p| shown.show(p))
+            .map_err(|e| format!("{}: {e}", input.display()))?,
+    };
     shown.finish();
     for n in &out.notices {
         eprintln!("gltf-sac: notice: {n}");
@@ -190,7 +210,7 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     {
         return Err("rate control (--max-sted, --max-kg, --bpvf, -q) chooses the steps itself: drop --step, --rotation-step and --stretch-step".into());
     }
-    if a.mesh.is_none() && is_gltf(input) {
+    if a.mesh.is_none() && (is_gltf(input) || input::alembic::is_alembic(input)) {
         return run_convert_gltf(a, Path::new(input), output);
     }
     if a.keep_source || a.computed_normals {

@@ -17,9 +17,11 @@
 //! - [`pc2`]: `read_pc2` / [`write_pc2`] (little-endian `POINTCACHE2`).
 //! - [`mdd`]: `read_mdd` / [`write_mdd`] (big-endian, frame times in seconds).
 //! - [`objseq`]: `read_obj_sequence` (printf pattern such as `frames/mesh_%04d.obj`).
+//! - [`alembic`]: Alembic (`.abc`, Ogawa) archives: meshes, transforms, UVs, normals.
 
 use std::path::{Path, PathBuf};
 
+pub mod alembic;
 pub mod mdd;
 pub mod obj;
 pub mod objseq;

@@ -1,0 +1,396 @@
+//! Alembic (`.abc`, Ogawa container) vertex caches as input.
+//!
+//! [`read_alembic`] turns an archive into a [`Scene`]: one [`Node`] per object (Xforms with
+//! their local matrices per sample, PolyMeshes with their triangulated glTF vertices and
+//! point frames); [`convert_with`] writes it as a glTF document with one
+//! `EXT_spectral_animation` stream per deforming mesh, and [`originals`] gives `verify` the
+//! frames to compare.
+//!
+//! - **Winding.** Alembic polygons are clockwise seen from the front; glTF's are
+//!   counter-clockwise. A polygon `i₀ … i_{k−1}` becomes the fan `(i₀, i_{j+1}, i_j)`,
+//!   `j = 1 … k−2`. Faces with fewer than three corners are skipped (counted in a notice).
+//! - **Attributes.** UVs (`uv`, V flipped to glTF's top-left origin) and normals (`N`) of any
+//!   scope; face-varying or per-face values split points into several glTF vertices, which the
+//!   stream's vertex map joins again (codec vertex = Alembic point), so seams cannot crack.
+//! - **Frames.** A mesh is a stream when its topology (point count, `.faceCounts`,
+//!   `.faceIndices`) is constant and `P` differs between samples; frame *i* is sample *i*
+//!   (frame 0, the base mesh, the first sample), at the rate of `P`'s time sampling (uniform
+//!   or listed; listed times that are not uniform play at their mean rate, with a notice).
+//!   A mesh whose topology changes is named in a notice and written as its first sample.
+//! - **Transforms.** Xforms become glTF nodes with translation / rotation / scale; animated
+//!   ones become node animation (LINEAR, keyed at the samples' times). An Xform that does not
+//!   inherit its parent's transform becomes a scene root.
+//! - **Untrusted input.** The file is checked whole ([`check`]) before `ogawa-rs` parses it;
+//!   counts are checked against the bytes before anything is sized by them, and all meshes'
+//!   samples together may hold at most [`Limits::max_coordinates`] coordinates.
+//!
+//! [`write`] is a small hand-written Ogawa writer (no crate writes Ogawa) for tests and the
+//! generated samples.
+
+pub mod check;
+mod gltf;
+mod read;
+pub mod write;
+
+pub use gltf::{convert_with, originals, AlembicOptions};
+pub use read::{compose, mul, IDENTITY};
+
+use super::source::open_regular;
+use super::{InputError, InputErrorKind, Limits};
+use crate::bake::weld::Weld;
+use std::io::Read;
+use std::path::Path;
+
+/// Largest Alembic file read: 2 GiB (it is read whole).
+pub const MAX_ABC_BYTES: u64 = 1 << 31;
+
+/// An Alembic archive as glTF will show it.
+#[derive(Debug, Default, Clone)]
+pub struct Scene {
+    /// Objects in depth-first order (a parent before its children).
+    pub nodes: Vec<Node>,
+    /// What was skipped or changed on the way, one line each.
+    pub notices: Vec<String>,
+}
+
+/// One Alembic object.
+#[derive(Debug, Clone)]
+pub struct Node {
+    pub name: String,
+    /// Full Alembic path, `/parent/name`.
+    pub path: String,
+    /// Index of the parent object in [`Scene::nodes`] (None: a child of the archive's root).
+    pub parent: Option<usize>,
+    /// Local matrix (column-major, column vectors, the source's units) per sample; empty for
+    /// the identity.
+    pub xform: Vec<[f64; 16]>,
+    /// Time of each entry of `xform`, in seconds.
+    pub xform_times: Vec<f64>,
+    /// False when the object ignores its parent's transform.
+    pub inherits: bool,
+    pub mesh: Option<Mesh>,
+}
+
+impl Default for Node {
+    fn default() -> Self {
+        Node {
+            name: String::new(),
+            path: String::new(),
+            parent: None,
+            xform: Vec::new(),
+            xform_times: Vec::new(),
+            inherits: true,
+            mesh: None,
+        }
+    }
+}
+
+/// A PolyMesh, triangulated and split for glTF.
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    /// `points[v]`: the Alembic point of glTF vertex `v`.
+    pub points: Vec<u32>,
+    /// Counter-clockwise triangles of glTF vertices.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per glTF vertex, glTF's convention (V down from the top).
+    pub uvs: Option<Vec<[f32; 2]>>,
+    /// Per glTF vertex, unit length (None when the source has none or a zero normal).
+    pub normals: Option<Vec<[f32; 3]>>,
+    /// `frames[f][p]`: point `p` in sample `f`; one frame unless the mesh deforms.
+    pub frames: Vec<Vec<[f32; 3]>>,
+    /// Time of each frame, in seconds.
+    pub times: Vec<f64>,
+    /// First sample whose topology differs from sample 0's, if any.
+    pub topology_change: Option<u32>,
+    /// Samples of `P` in the source.
+    pub samples: u32,
+    /// Faces with fewer than three corners, skipped.
+    pub skipped_faces: usize,
+}
+
+impl Mesh {
+    /// Whether this mesh becomes a stream.
+    pub fn deforms(&self) -> bool {
+        self.frames.len() > 1 && !self.triangles.is_empty()
+    }
+
+    /// Frame `f` per glTF vertex.
+    pub fn gltf_frame(&self, f: usize) -> Vec<[f32; 3]> {
+        self.points
+            .iter()
+            .map(|&p| self.frames[f][p as usize])
+            .collect()
+    }
+
+    /// Codec vertices = Alembic points, numbered by their first glTF vertex.
+    pub fn weld(&self) -> Weld {
+        let n = self.frames.first().map_or(0, Vec::len);
+        let mut codec = vec![u32::MAX; n];
+        let mut representative = Vec::new();
+        let map = self
+            .points
+            .iter()
+            .enumerate()
+            .map(|(v, &p)| {
+                let c = &mut codec[p as usize];
+                if *c == u32::MAX {
+                    *c = representative.len() as u32;
+                    representative.push(v as u32);
+                }
+                *c
+            })
+            .collect();
+        Weld {
+            map,
+            representative,
+        }
+    }
+}
+
+/// A geometry parameter with indices resolved: `items[k]` is the value of item `k` (a point,
+/// face or corner as `scope` says), `values` holds `width` floats per value.
+#[derive(Debug, Clone)]
+pub(crate) struct Param {
+    pub scope: String,
+    pub width: usize,
+    pub values: Vec<f32>,
+    pub items: Vec<u32>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Scope {
+    Constant,
+    Face,
+    Point,
+    Corner,
+}
+
+impl Param {
+    fn scope(&self, points: usize, faces: usize, corners: usize) -> Result<Scope, String> {
+        let n = self.items.len();
+        let s = match self.scope.as_str() {
+            "con" => Scope::Constant,
+            "uni" => Scope::Face,
+            "var" | "vtx" => Scope::Point,
+            "fvr" => Scope::Corner,
+            _ if n == corners => Scope::Corner,
+            _ if n == points => Scope::Point,
+            _ if n == faces => Scope::Face,
+            _ if n == 1 => Scope::Constant,
+            other => return Err(format!("unknown geometry scope {other:?}")),
+        };
+        let need = match s {
+            Scope::Constant => 1,
+            Scope::Face => faces,
+            Scope::Point => points,
+            Scope::Corner => corners,
+        };
+        if n < need {
+            return Err(format!("{n} values where the scope needs {need}"));
+        }
+        Ok(s)
+    }
+
+    fn value(&self, s: Scope, face: usize, point: usize, corner: usize) -> &[f32] {
+        let item = match s {
+            Scope::Constant => 0,
+            Scope::Face => face,
+            Scope::Point => point,
+            Scope::Corner => corner,
+        };
+        let k = self.items[item] as usize * self.width;
+        &self.values[k..k + self.width]
+    }
+}
+
+/// Triangulates and splits one PolyMesh (see the module documentation). `frames` are the
+/// point frames read; `change` the first sample with another topology.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn build_mesh(
+    npoints: usize,
+    counts: &[i32],
+    indices: &[i32],
+    uv: Option<Param>,
+    normals: Option<Param>,
+    frames: Vec<Vec<[f32; 3]>>,
+    times: Vec<f64>,
+    change: Option<u32>,
+    samples: u32,
+) -> Result<Mesh, String> {
+    let mut total: u64 = 0;
+    for (f, &c) in counts.iter().enumerate() {
+        if c < 0 {
+            return Err(format!("face {f} has {c} corners"));
+        }
+        total += c as u64;
+    }
+    if total != indices.len() as u64 {
+        return Err(format!(
+            ".faceCounts add up to {total} corners, .faceIndices holds {}",
+            indices.len()
+        ));
+    }
+    if let Some((k, &i)) = indices
+        .iter()
+        .enumerate()
+        .find(|(_, &i)| i < 0 || i as usize >= npoints)
+    {
+        return Err(format!(
+            ".faceIndices[{k}] = {i}, not a point (0 … {})",
+            npoints as i64 - 1
+        ));
+    }
+    let faces = counts.len();
+    let corners = indices.len();
+    let uvs = uv
+        .as_ref()
+        .map(|p| p.scope(npoints, faces, corners).map(|s| (p, s)))
+        .transpose()
+        .map_err(|e| format!("uv: {e}"))?;
+    let nrm = normals
+        .as_ref()
+        .map(|p| p.scope(npoints, faces, corners).map(|s| (p, s)))
+        .transpose()
+        .map_err(|e| format!("N: {e}"))?;
+    let split = [uvs.map(|u| u.1), nrm.map(|n| n.1)]
+        .iter()
+        .flatten()
+        .any(|&s| s == Scope::Corner || s == Scope::Face);
+
+    // corner → (point, attribute bits)
+    let key = |f: usize, p: usize, c: usize| -> (u32, [u32; 5]) {
+        let mut k = [0u32; 5];
+        if let Some((u, s)) = uvs {
+            let v = u.value(s, f, p, c);
+            (k[0], k[1]) = (v[0].to_bits(), v[1].to_bits());
+        }
+        if let Some((n, s)) = nrm {
+            let v = n.value(s, f, p, c);
+            (k[2], k[3], k[4]) = (v[0].to_bits(), v[1].to_bits(), v[2].to_bits());
+        }
+        (p as u32, k)
+    };
+    let mut corner_vertex = vec![0u32; corners];
+    let mut vertex_key: Vec<(u32, [u32; 5])> = Vec::new();
+    if split {
+        // unique keys, ordered by point then first use: codec order follows point order
+        let mut first: std::collections::HashMap<(u32, [u32; 5]), usize> =
+            std::collections::HashMap::new();
+        let mut c = 0;
+        for (f, &n) in counts.iter().enumerate() {
+            for _ in 0..n {
+                let k = key(f, indices[c] as usize, c);
+                let next = first.len();
+                first.entry(k).or_insert(next);
+                c += 1;
+            }
+        }
+        let mut order: Vec<((u32, [u32; 5]), usize)> = first.into_iter().collect();
+        order.sort_by_key(|(k, at)| (k.0, *at));
+        let index: std::collections::HashMap<(u32, [u32; 5]), u32> = order
+            .iter()
+            .enumerate()
+            .map(|(v, (k, _))| (*k, v as u32))
+            .collect();
+        let mut c = 0;
+        for (f, &n) in counts.iter().enumerate() {
+            for _ in 0..n {
+                corner_vertex[c] = index[&key(f, indices[c] as usize, c)];
+                c += 1;
+            }
+        }
+        vertex_key = order.into_iter().map(|(k, _)| k).collect();
+    } else {
+        for (c, &i) in indices.iter().enumerate() {
+            corner_vertex[c] = i as u32;
+        }
+    }
+    let mut triangles = Vec::with_capacity(corners.saturating_sub(2 * faces));
+    let mut skipped_faces = 0;
+    let mut o = 0;
+    for &n in counts {
+        let n = n as usize;
+        if n < 3 {
+            skipped_faces += 1;
+        } else {
+            for j in 1..n - 1 {
+                triangles.push([
+                    corner_vertex[o],
+                    corner_vertex[o + j + 1],
+                    corner_vertex[o + j],
+                ]);
+            }
+        }
+        o += n;
+    }
+    let points: Vec<u32> = if split {
+        vertex_key.iter().map(|k| k.0).collect()
+    } else {
+        (0..npoints as u32).collect()
+    };
+    // per glTF vertex attribute values: from the key when split, else per point
+    let attr = |pick: &dyn Fn(usize, &(u32, [u32; 5])) -> Vec<f32>| -> Vec<Vec<f32>> {
+        if split {
+            vertex_key.iter().enumerate().map(|(v, k)| pick(v, k)).collect()
+        } else {
+            (0..npoints)
+                .map(|p| pick(p, &key(0, p, 0)))
+                .collect()
+        }
+    };
+    let uvs_out = uvs.map(|_| {
+        attr(&|_, k| vec![f32::from_bits(k.1[0]), 1.0 - f32::from_bits(k.1[1])])
+            .into_iter()
+            .map(|v| [v[0], v[1]])
+            .collect::<Vec<[f32; 2]>>()
+    });
+    let normals_out = nrm.and_then(|_| {
+        let n: Vec<[f32; 3]> = attr(&|_, k| {
+            let v = [k.1[2], k.1[3], k.1[4]].map(f32::from_bits);
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            v.iter().map(|x| x / l).collect()
+        })
+        .into_iter()
+        .map(|v| [v[0], v[1], v[2]])
+        .collect();
+        n.iter()
+            .all(|v| v.iter().all(|x| x.is_finite()))
+            .then_some(n)
+    });
+    Ok(Mesh {
+        points,
+        triangles,
+        uvs: uvs_out,
+        normals: normals_out,
+        frames,
+        times,
+        topology_change: change,
+        samples,
+        skipped_faces,
+    })
+}
+
+/// Whether `path` names an Alembic file (`.abc`, any case).
+pub fn is_alembic(path: &str) -> bool {
+    path.to_ascii_lowercase().ends_with(".abc")
+}
+
+/// Reads an Alembic archive (Ogawa) under the default [`Limits`].
+pub fn read_alembic(path: &Path) -> Result<Scene, InputError> {
+    read_alembic_with(path, &Limits::default())
+}
+
+/// [`read_alembic`] under `limits`.
+pub fn read_alembic_with(path: &Path, limits: &Limits) -> Result<Scene, InputError> {
+    let (mut r, len) = open_regular(path, MAX_ABC_BYTES, "an Alembic file")?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    r.read_to_end(&mut bytes).map_err(|e| {
+        InputError::new(InputErrorKind::Io, path, format!("cannot read file: {e}"))
+    })?;
+    read::parse(path, &bytes, limits)
+}
+
+/// Parses Alembic bytes (`name` appears in errors), for fuzzing and tests.
+pub fn parse_alembic(name: &Path, bytes: &[u8], limits: &Limits) -> Result<Scene, InputError> {
+    read::parse(name, bytes, limits)
+}
