@@ -291,7 +291,9 @@ pub fn decompose(m: &[f64; 16]) -> ([f64; 3], [f64; 4], [f64; 3]) {
     let (c0, c1, c2) = (col(0), col(1), col(2));
     let det = c0[0] * (c1[1] * c2[2] - c1[2] * c2[1]) - c1[0] * (c0[1] * c2[2] - c0[2] * c2[1])
         + c2[0] * (c0[1] * c1[2] - c0[2] * c1[1]);
-    let mut s = [len(c0), len(c1), len(c2)];
+    // lengths within rounding of 1 are 1 (a rotation's columns), so unscaled nodes stay so
+    let snap = |x: f64| if (x - 1.0).abs() < 1e-12 { 1.0 } else { x };
+    let mut s = [snap(len(c0)), snap(len(c1)), snap(len(c2))];
     if det < 0.0 {
         s[0] = -s[0];
     }
@@ -446,15 +448,16 @@ fn write_animation(
             channels.push(json!({"sampler": samplers.len() - 1, "target": {"node": i, "path": path}}));
         };
         let k = trs.len();
-        if trs.iter().any(|x| x.0 != trs[0].0) {
+        let varies = |a: &[f64], b: &[f64]| a.iter().zip(b).any(|(x, y)| (x - y).abs() > 1e-9);
+        if trs.iter().any(|x| varies(&x.0, &trs[0].0)) {
             let v = trs.iter().flat_map(|x| x.0.map(|c| c as f32)).collect();
             add(b, "translation", "VEC3", v, k);
         }
-        if rot.iter().any(|r| r != &rot[0]) {
+        if rot.iter().any(|r| varies(r, &rot[0])) {
             let v = rot.iter().flat_map(|r| r.map(|c| c as f32)).collect();
             add(b, "rotation", "VEC4", v, k);
         }
-        if trs.iter().any(|x| x.2 != trs[0].2) {
+        if trs.iter().any(|x| varies(&x.2, &trs[0].2)) {
             let v = trs.iter().flat_map(|x| x.2.map(|c| c as f32)).collect();
             add(b, "scale", "VEC3", v, k);
         }
