@@ -18,7 +18,7 @@ cd "$(dirname "$0")"
 export RUSTC_BOOTSTRAP=1
 SECONDS_PER_TARGET="${FUZZ_SECONDS:-60}"
 TARGETS=("$@")
-[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(stream glb convert)
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(stream glb convert alembic)
 FLAGS=(-s none --no-trace-compares)
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
@@ -34,6 +34,7 @@ for t in "${TARGETS[@]}"; do
     stream) max_len=4096 ;;
     glb) max_len=8192 ;;
     convert) max_len=8192 ;;
+    alembic) max_len=8192 ;;
     *) echo "unknown target $t"; exit 2 ;;
   esac
   work="target/fuzz-corpus/$t"

@@ -534,3 +534,62 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         ("topology.abc", write_archive(&topology, SAMPLE_FPS, 0.0)),
     ]
 }
+
+/// Small archives (under 4 KB) for the fuzz target's seed corpus: a deforming quad with
+/// face-varying UVs under an animated Xform, a pentagon beside a degenerate face, and a mesh
+/// whose topology changes.
+pub fn fuzz_seeds() -> Vec<(&'static str, Vec<u8>)> {
+    let quad = |k: usize| {
+        let z = 0.1 * k as f32;
+        vec![[0.0, 0.0, z], [0.0, 1.0, 0.0], [1.0, 1.0, z], [1.0, 0.0, 0.0]]
+    };
+    let mesh = WriteObject {
+        name: "quadShape".into(),
+        kind: WriteKind::PolyMesh {
+            points: (0..3).map(quad).collect(),
+            counts: vec![vec![4]],
+            indices: vec![vec![0, 1, 2, 3]],
+            uv: Some((vec![[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]], vec![0, 1, 2, 3])),
+        },
+        children: Vec::new(),
+    };
+    let rig = xform(
+        "rig",
+        vec![OP_TRANSLATE, OP_ROTATE, OP_SCALE],
+        (0..3)
+            .map(|k| vec![k as f64, 0.0, 0.0, 0.0, 0.0, 1.0, 30.0 * k as f64, 1.0, 1.0, 1.0])
+            .collect(),
+        vec![mesh],
+    );
+    let poly = WriteObject {
+        name: "polyShape".into(),
+        kind: WriteKind::PolyMesh {
+            points: vec![vec![[3.0, 0.0, 0.0], [3.0, 1.0, 0.0], [4.0, 2.0, 0.0], [5.0, 1.0, 0.0], [5.0, 0.0, 0.0]]],
+            counts: vec![vec![5, 2]],
+            indices: vec![vec![0, 1, 2, 3, 4, 0, 1]],
+            uv: None,
+        },
+        children: Vec::new(),
+    };
+    let fluid = WriteObject {
+        name: "fluidShape".into(),
+        kind: WriteKind::PolyMesh {
+            points: vec![quad(0)[..3].to_vec(), quad(1)],
+            counts: vec![vec![3], vec![4]],
+            indices: vec![vec![0, 1, 2], vec![0, 1, 2, 3]],
+            uv: None,
+        },
+        children: Vec::new(),
+    };
+    let matrix = xform(
+        "m",
+        vec![OP_MATRIX],
+        vec![vec![1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 2.0, 3.0, 1.0]],
+        vec![fluid],
+    );
+    vec![
+        ("rig_quad_uv.abc", write_archive(&[rig], 24.0, 1.0 / 24.0)),
+        ("polygons.abc", write_archive(&[poly], 24.0, 0.0)),
+        ("matrix_topology.abc", write_archive(&[matrix], 30.0, 0.0)),
+    ]
+}
