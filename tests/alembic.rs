@@ -26,7 +26,9 @@ fn scene(bytes: &[u8]) -> Scene {
 }
 
 fn out_dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("alembic").join(name);
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("alembic")
+        .join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -96,9 +98,20 @@ fn writer_and_reader_agree_on_hierarchy_and_frames() {
 #[test]
 fn polygons_are_fanned_counter_clockwise() {
     // a quad clockwise seen from +z (Alembic's front) and a pentagon
-    let quad = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
+    let quad = [
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0],
+    ];
     let mut pts: Vec<[f32; 3]> = quad.to_vec();
-    pts.extend([[3.0, 0.0, 0.0], [3.0, 1.0, 0.0], [4.0, 2.0, 0.0], [5.0, 1.0, 0.0], [5.0, 0.0, 0.0]]);
+    pts.extend([
+        [3.0, 0.0, 0.0],
+        [3.0, 1.0, 0.0],
+        [4.0, 2.0, 0.0],
+        [5.0, 1.0, 0.0],
+        [5.0, 0.0, 0.0],
+    ]);
     let obj = WriteObject {
         name: "m".into(),
         kind: WriteKind::PolyMesh {
@@ -153,9 +166,26 @@ fn samples_convert_and_verify_through_the_cli() {
         let glb = dir.join(format!("{name}.glb"));
         let (a, g) = (abc.to_str().unwrap(), glb.to_str().unwrap());
         let o = cli(&[a, g]);
-        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
-        let o = cli(&["verify", a, g, "--max-kg", "2", "--max-sted", "0.05", "--json"]);
-        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let o = cli(&[
+            "verify",
+            a,
+            g,
+            "--max-kg",
+            "2",
+            "--max-sted",
+            "0.05",
+            "--json",
+        ]);
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let r: serde_json::Value =
             serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap())
                 .unwrap();
@@ -172,13 +202,22 @@ fn samples_convert_and_verify_through_the_cli() {
     // the hierarchy: the rig's transform is node animation, the arm's a static TRS
     let j = glb_json(&dir.join("hierarchy.glb"));
     let ch = j["animations"][0]["channels"].as_array().unwrap();
-    let paths: Vec<&str> = ch.iter().map(|c| c["target"]["path"].as_str().unwrap()).collect();
+    let paths: Vec<&str> = ch
+        .iter()
+        .map(|c| c["target"]["path"].as_str().unwrap())
+        .collect();
     assert_eq!(paths, ["translation", "rotation"]);
     assert!(ch.iter().all(|c| c["target"]["node"] == 0));
-    assert_eq!(j["nodes"][1]["translation"], serde_json::json!([0.0, 0.5, 0.0]));
+    assert_eq!(
+        j["nodes"][1]["translation"],
+        serde_json::json!([0.0, 0.5, 0.0])
+    );
     assert_eq!(j["nodes"][1]["scale"], serde_json::json!([0.5, 0.5, 0.5]));
     assert_eq!(j["nodes"][4]["mesh"], 1);
-    assert_eq!(j["extensions"]["EXT_spectral_animation"]["streams"][0]["node"], 2);
+    assert_eq!(
+        j["extensions"]["EXT_spectral_animation"]["streams"][0]["node"],
+        2
+    );
 }
 
 #[test]
@@ -197,7 +236,10 @@ fn topology_changes_are_named_or_refused_with_strict() {
     let o = cli(&[a, dir.join("s.glb").to_str().unwrap(), "--strict"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("/fluid/fluidShape") && err.contains("--strict"), "{err}");
+    assert!(
+        err.contains("/fluid/fluidShape") && err.contains("--strict"),
+        "{err}"
+    );
     assert!(!dir.join("s.glb").exists());
 }
 
@@ -211,7 +253,10 @@ fn rate_control_presets_work_on_alembic() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("rate control"), "{err}");
     let j = glb_json(&g);
-    assert!(j["extensions"]["EXT_spectral_animation"]["streams"][0]["extras"]["rateControl"].is_object());
+    assert!(
+        j["extensions"]["EXT_spectral_animation"]["streams"][0]["extras"]["rateControl"]
+            .is_object()
+    );
     let o = cli(&["verify", a, g.to_str().unwrap(), "--max-sted", "0.06"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
@@ -299,7 +344,12 @@ fn crash_inputs_of_the_alembic_library_are_clear_errors() {
                 eprintln!("{m}");
             }
         }
-        assert!(t.elapsed().as_secs() < 5, "{} took {:?}", f.display(), t.elapsed());
+        assert!(
+            t.elapsed().as_secs() < 5,
+            "{} took {:?}",
+            f.display(),
+            t.elapsed()
+        );
     }
     // the HDF5 archives of the data set are named as such
     let e = read_alembic(&sac_testdata::require("alembic/cube.abc")).unwrap_err();
@@ -322,7 +372,10 @@ fn benchmark_sequences_match_the_point_cache_path() {
         let seq = input::load(Some(&obj), pc2.to_str().unwrap()).unwrap();
         let abc = dir.join(format!("{name}.abc"));
         std::fs::write(&abc, write::sequence_archive(&seq, 30.0)).unwrap();
-        let (a, b) = (dir.join(format!("{name}-pc2.glb")), dir.join(format!("{name}-abc.glb")));
+        let (a, b) = (
+            dir.join(format!("{name}-pc2.glb")),
+            dir.join(format!("{name}-abc.glb")),
+        );
         let o = cli(&[
             "--mesh",
             obj.to_str().unwrap(),
@@ -332,7 +385,10 @@ fn benchmark_sequences_match_the_point_cache_path() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let o = cli(&[abc.to_str().unwrap(), b.to_str().unwrap()]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let (fa, fb) = (verify::decode_file(&a).unwrap(), verify::decode_file(&b).unwrap());
+        let (fa, fb) = (
+            verify::decode_file(&a).unwrap(),
+            verify::decode_file(&b).unwrap(),
+        );
         let (ca, cb) = (&fa.clips[0], &fb.clips[0]);
         assert_eq!(ca.frames.len(), cb.frames.len());
         let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
@@ -346,7 +402,10 @@ fn benchmark_sequences_match_the_point_cache_path() {
         let mut worst = 0f64;
         for (x, y) in ca.frames.iter().zip(&cb.frames) {
             for (p, q) in x.iter().zip(y) {
-                let d = (0..3).map(|c| (p[c] - q[c]) as f64).map(|d| d * d).sum::<f64>();
+                let d = (0..3)
+                    .map(|c| (p[c] - q[c]) as f64)
+                    .map(|d| d * d)
+                    .sum::<f64>();
                 worst = worst.max(d.sqrt() / diag);
             }
         }
@@ -360,7 +419,13 @@ fn benchmark_sequences_match_the_point_cache_path() {
         assert!(worst <= 1e-6, "{name}: {worst}");
         assert!((ratio - 1.0).abs() <= 0.01, "{name}: {ratio}");
         // verify compares the Alembic file's stream with the cache
-        let o = cli(&["verify", abc.to_str().unwrap(), b.to_str().unwrap(), "--max-kg", "5"]);
+        let o = cli(&[
+            "verify",
+            abc.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--max-kg",
+            "5",
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
 }

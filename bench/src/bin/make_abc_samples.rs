@@ -9,7 +9,9 @@ use gltf_sac::input::alembic::write;
 fn main() -> std::io::Result<()> {
     let mut args = std::env::args().skip(1);
     let samples = args.next().unwrap_or_else(|| "samples/alembic".to_string());
-    let seeds = args.next().unwrap_or_else(|| "fuzz/corpus/alembic".to_string());
+    let seeds = args
+        .next()
+        .unwrap_or_else(|| "fuzz/corpus/alembic".to_string());
     for (dir, files) in [(samples, write::samples()), (seeds, write::fuzz_seeds())] {
         std::fs::create_dir_all(&dir)?;
         for (name, bytes) in files {

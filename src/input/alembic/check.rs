@@ -20,6 +20,10 @@ use std::collections::{HashMap, HashSet};
 /// Deepest object or property nesting accepted.
 pub const MAX_DEPTH: usize = 256;
 
+/// Most samples one property may declare (samples past the last stored one repeat it, so the
+/// count is not bounded by the file's size).
+pub const MAX_SAMPLES: u32 = 1 << 20;
+
 const DATA_BIT: u64 = 1 << 63;
 
 /// A structural problem: `what` says where, for the caller's error message.
@@ -76,7 +80,9 @@ impl<'a> Tree<'a> {
         }
         let size = self.u64_at(pos)?;
         let start = pos + 8;
-        let end = start.checked_add(size).filter(|&e| e <= self.bytes.len() as u64);
+        let end = start
+            .checked_add(size)
+            .filter(|&e| e <= self.bytes.len() as u64);
         match end {
             Some(e) => Ok(&self.bytes[start as usize..e as usize]),
             None => bad(format!(
@@ -170,9 +176,9 @@ impl PropInfo {
         if i < f || (f == 0 && l == 0) {
             0
         } else if i >= l {
-            (l - f + 1) as usize
+            l.saturating_sub(f) as usize + 1
         } else {
-            (i - f + 1) as usize
+            (i - f) as usize + 1
         }
     }
 }
@@ -203,7 +209,10 @@ pub fn check_archive(bytes: &[u8]) -> R<Layout> {
     }
     let root = t.group(root_pos)?;
     if root.len() < 6 {
-        return bad(format!("root group has {} children, 6 expected", root.len()));
+        return bad(format!(
+            "root group has {} children, 6 expected",
+            root.len()
+        ));
     }
     for (i, &c) in root.iter().take(6).enumerate() {
         if is_group(c) != (i == 2) {
@@ -248,7 +257,7 @@ fn check_time_samplings(b: &[u8]) -> R<usize> {
                 c.remaining() / 8
             ));
         }
-        if !(tpc > 0.0) {
+        if tpc.is_nan() || tpc <= 0.0 {
             return bad(format!("time sampling {n} has time per cycle {tpc}"));
         }
         for _ in 0..k {
@@ -290,7 +299,9 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     fn visit(&self, pos: u64, seen: &mut HashSet<u64>) -> R<()> {
         if pos != 0 && !seen.insert(pos) {
-            return bad(format!("group at byte {pos} is linked twice (a cycle or shared group)"));
+            return bad(format!(
+                "group at byte {pos} is linked twice (a cycle or shared group)"
+            ));
         }
         Ok(())
     }
@@ -318,7 +329,9 @@ impl Ctx<'_> {
                         let k = c.u32()? as usize;
                         c.text(k, "object metadata")?;
                     } else if m >= self.indexed {
-                        return bad(format!("object {path}{name}: metadata index {m} out of range"));
+                        return bad(format!(
+                            "object {path}{name}: metadata index {m} out of range"
+                        ));
                     }
                     if !unique.insert(name.clone()) {
                         return bad(format!("object {path} has two children named {name:?}"));
@@ -350,7 +363,9 @@ impl Ctx<'_> {
 
     fn compound(&mut self, pos: u64, depth: usize, path: &str, seen: &mut HashSet<u64>) -> R<()> {
         if depth > MAX_DEPTH {
-            return bad(format!("properties nested deeper than {MAX_DEPTH} at {path}"));
+            return bad(format!(
+                "properties nested deeper than {MAX_DEPTH} at {path}"
+            ));
         }
         self.visit(pos, seen)?;
         let ch = self.t.group(pos)?;
@@ -377,6 +392,11 @@ impl Ctx<'_> {
                     return bad(format!("property {k} of {path}: unknown data type {pod}"));
                 }
                 let next = c.hinted(hint)?;
+                if next > MAX_SAMPLES {
+                    return bad(format!(
+                        "property {k} of {path} declares {next} samples, more than the limit of {MAX_SAMPLES}"
+                    ));
+                }
                 let (first, last) = if info & 0x200 != 0 {
                     let first = c.hinted(hint)?;
                     let last = c.hinted(hint)?;
@@ -424,7 +444,9 @@ impl Ctx<'_> {
                     c.text(n, "property metadata")?;
                 }
             } else if m >= self.indexed {
-                return bad(format!("property {name:?} of {path}: metadata index {m} out of range"));
+                return bad(format!(
+                    "property {name:?} of {path}: metadata index {m} out of range"
+                ));
             }
             if k + 1 >= ch.len() {
                 return bad(format!(

@@ -107,11 +107,7 @@ pub fn convert_with(
         .iter()
         .flat_map(|n| {
             let x = (n.xform.len() > 1).then(|| n.xform_times[0]);
-            let m = n
-                .mesh
-                .as_ref()
-                .filter(|m| m.deforms())
-                .map(|m| m.times[0]);
+            let m = n.mesh.as_ref().filter(|m| m.deforms()).map(|m| m.times[0]);
             x.into_iter().chain(m)
         })
         .fold(f64::INFINITY, f64::min);
@@ -297,10 +293,14 @@ pub fn decompose(m: &[f64; 16]) -> ([f64; 3], [f64; 4], [f64; 3]) {
     if det < 0.0 {
         s[0] = -s[0];
     }
-    if s.iter().any(|&x| x == 0.0) {
+    if s.contains(&0.0) {
         return (t, [0.0, 0.0, 0.0, 1.0], s);
     }
-    let r = [c0.map(|x| x / s[0]), c1.map(|x| x / s[1]), c2.map(|x| x / s[2])];
+    let r = [
+        c0.map(|x| x / s[0]),
+        c1.map(|x| x / s[1]),
+        c2.map(|x| x / s[2]),
+    ];
     // r[c][row]
     let (m00, m11, m22) = (r[0][0], r[1][1], r[2][2]);
     let tr = m00 + m11 + m22;
@@ -437,16 +437,19 @@ fn write_animation(
             }
         }
         let input = b.push_scalars(&times, true);
-        let mut add = |b: &mut GltfBuilder, path: &str, ty: &str, values: Vec<f32>, count: usize| {
-            let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
-            let view = b.push_view(&bytes, None);
-            let out = b.push(
-                "accessors",
-                json!({"bufferView": view, "componentType": FLOAT, "count": count, "type": ty}),
-            );
-            samplers.push(json!({"input": input, "output": out, "interpolation": "LINEAR"}));
-            channels.push(json!({"sampler": samplers.len() - 1, "target": {"node": i, "path": path}}));
-        };
+        let mut add =
+            |b: &mut GltfBuilder, path: &str, ty: &str, values: Vec<f32>, count: usize| {
+                let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
+                let view = b.push_view(&bytes, None);
+                let out = b.push(
+                    "accessors",
+                    json!({"bufferView": view, "componentType": FLOAT, "count": count, "type": ty}),
+                );
+                samplers.push(json!({"input": input, "output": out, "interpolation": "LINEAR"}));
+                channels.push(
+                    json!({"sampler": samplers.len() - 1, "target": {"node": i, "path": path}}),
+                );
+            };
         let k = trs.len();
         let varies = |a: &[f64], b: &[f64]| a.iter().zip(b).any(|(x, y)| (x - y).abs() > 1e-9);
         if trs.iter().any(|x| varies(&x.0, &trs[0].0)) {

@@ -203,6 +203,9 @@ impl Param {
     }
 }
 
+/// A corner's glTF vertex key: its point and the bits of its UV (2) and normal (3).
+type Key = (u32, [u32; 5]);
+
 /// Triangulates and splits one PolyMesh (see the module documentation). `frames` are the
 /// point frames read; `change` the first sample with another topology.
 #[allow(clippy::too_many_arguments)]
@@ -329,13 +332,15 @@ pub(crate) fn build_mesh(
         (0..npoints as u32).collect()
     };
     // per glTF vertex attribute values: from the key when split, else per point
-    let attr = |pick: &dyn Fn(usize, &(u32, [u32; 5])) -> Vec<f32>| -> Vec<Vec<f32>> {
+    let attr = |pick: &dyn Fn(usize, &Key) -> Vec<f32>| -> Vec<Vec<f32>> {
         if split {
-            vertex_key.iter().enumerate().map(|(v, k)| pick(v, k)).collect()
-        } else {
-            (0..npoints)
-                .map(|p| pick(p, &key(0, p, 0)))
+            vertex_key
+                .iter()
+                .enumerate()
+                .map(|(v, k)| pick(v, k))
                 .collect()
+        } else {
+            (0..npoints).map(|p| pick(p, &key(0, p, 0))).collect()
         }
     };
     let uvs_out = uvs.map(|_| {
@@ -384,9 +389,8 @@ pub fn read_alembic(path: &Path) -> Result<Scene, InputError> {
 pub fn read_alembic_with(path: &Path, limits: &Limits) -> Result<Scene, InputError> {
     let (mut r, len) = open_regular(path, MAX_ABC_BYTES, "an Alembic file")?;
     let mut bytes = Vec::with_capacity(len as usize);
-    r.read_to_end(&mut bytes).map_err(|e| {
-        InputError::new(InputErrorKind::Io, path, format!("cannot read file: {e}"))
-    })?;
+    r.read_to_end(&mut bytes)
+        .map_err(|e| InputError::new(InputErrorKind::Io, path, format!("cannot read file: {e}")))?;
     read::parse(path, &bytes, limits)
 }
 

@@ -54,9 +54,8 @@ pub fn parse(path: &Path, bytes: &[u8], limits: &Limits) -> Result<Scene, InputE
     let mut rd = SliceReader {
         cur: std::io::Cursor::new(bytes),
     };
-    let lib = |e: ogawa_rs::OgawaError| {
-        InputError::at(path, format!("malformed Alembic archive: {e}"))
-    };
+    let lib =
+        |e: ogawa_rs::OgawaError| InputError::at(path, format!("malformed Alembic archive: {e}"));
     let archive = Archive::new(&mut rd).map_err(lib)?;
     let root = archive.load_root_object(&mut rd).map_err(lib)?;
     let mut r = Reader {
@@ -103,6 +102,23 @@ struct GeomParam {
 impl<'a> Reader<'a> {
     fn err(&self, obj: &str, msg: impl std::fmt::Display) -> InputError {
         InputError::at(self.path, format!("object {obj}: {msg}"))
+    }
+
+    /// Counts `units` of work (a coordinate read, a sample visited) against the coordinate
+    /// budget, so that declared sample counts cannot make the reader run long.
+    fn spend(&mut self, units: u64, obj: &str, what: &str) -> Result<(), InputError> {
+        self.coordinates = self.coordinates.saturating_add(units);
+        if self.coordinates > self.limits.max_coordinates {
+            return Err(InputError::new(
+                InputErrorKind::Limit,
+                self.path,
+                format!(
+                    "object {obj}: {what}: the archive holds more than the limit of {} coordinates",
+                    self.limits.max_coordinates
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn lib(&self, obj: &str) -> impl Fn(ogawa_rs::OgawaError) -> InputError + '_ {
@@ -277,7 +293,11 @@ impl<'a> Reader<'a> {
             0 => Ok(&[]),
             1..=15 => Err(self.err(
                 obj,
-                format!("{}: sample {i} is {} bytes, shorter than its key", p.name, d.len()),
+                format!(
+                    "{}: sample {i} is {} bytes, shorter than its key",
+                    p.name,
+                    d.len()
+                ),
             )),
             _ => Ok(&d[16..]),
         }
@@ -326,12 +346,7 @@ impl<'a> Reader<'a> {
         Ok(t)
     }
 
-    fn xform(
-        &mut self,
-        x: &PropertyReader,
-        obj: &str,
-        node: &mut Node,
-    ) -> Result<(), InputError> {
+    fn xform(&mut self, x: &PropertyReader, obj: &str, node: &mut Node) -> Result<(), InputError> {
         let ops = match self.prop(x, ".ops", obj)? {
             None => Vec::new(),
             Some(p) => {
@@ -359,6 +374,7 @@ impl<'a> Reader<'a> {
         self.expect(&vals, &[POD_F64, POD_F32], 0, obj)?;
         let n = vals.info.samples;
         for i in 0..n {
+            self.spend(16, obj, &format!(".vals sample {i}"))?;
             let b = self.sample(&vals, i, obj)?;
             let v: Vec<f64> = if vals.info.pod == POD_F64 {
                 b.chunks_exact(8)
@@ -396,16 +412,14 @@ impl<'a> Reader<'a> {
         match self.load(g, name, obj)? {
             None => Ok(None),
             Some(c @ PropertyReader::Compound(_)) => {
-                let PropertyReader::Compound(inner) = &c else {
-                    unreachable!("matched a compound")
-                };
-                let scope = inner
-                    .header
-                    .meta_data
-                    .tokens
-                    .get("geoScope")
-                    .cloned()
-                    .unwrap_or_default();
+                let scope = match &c {
+                    PropertyReader::Compound(inner) => {
+                        inner.header.meta_data.tokens.get("geoScope")
+                    }
+                    _ => None,
+                }
+                .cloned()
+                .unwrap_or_default();
                 let values = self
                     .prop(&c, ".vals", obj)?
                     .ok_or_else(|| self.err(obj, format!("{name} has no .vals")))?;
@@ -417,7 +431,9 @@ impl<'a> Reader<'a> {
                 }))
             }
             Some(_) => {
-                let values = self.prop(g, name, obj)?.expect("found above");
+                let Some(values) = self.prop(g, name, obj)? else {
+                    return Ok(None);
+                };
                 let scope = values.meta.get("geoScope").cloned().unwrap_or_default();
                 Ok(Some(GeomParam {
                     values,
@@ -443,13 +459,17 @@ impl<'a> Reader<'a> {
         let indices = i32s(self.sample(&fi, 0, obj)?);
         let p0 = self.sample(&p, 0, obj)?;
         if p0.len() % 12 != 0 {
-            return Err(self.err(obj, format!("P sample 0 is {} bytes, not whole points", p0.len())));
+            return Err(self.err(
+                obj,
+                format!("P sample 0 is {} bytes, not whole points", p0.len()),
+            ));
         }
         let npoints = p0.len() / 12;
         // topology: point count and faces equal to sample 0's in every sample
         let samples = p.info.samples;
         let mut change = None;
         for i in 1..samples.max(fi.info.samples).max(fc.info.samples) {
+            self.spend(1, obj, &format!("sample {i}"))?;
             let differs = (i < samples && self.sample(&p, i, obj)?.len() != p0.len())
                 || (i < fi.info.samples
                     && self.sample(&fi, i, obj)? != self.sample(&fi, 0, obj)?)
@@ -469,17 +489,7 @@ impl<'a> Reader<'a> {
         let mut times = Vec::new();
         for i in 0..frame_count {
             let b = self.sample(&p, i, obj)?;
-            self.coordinates += npoints as u64 * 3;
-            if self.coordinates > self.limits.max_coordinates {
-                return Err(InputError::new(
-                    InputErrorKind::Limit,
-                    self.path,
-                    format!(
-                        "object {obj}: sample {i}: the meshes hold more than the limit of {} coordinates",
-                        self.limits.max_coordinates
-                    ),
-                ));
-            }
+            self.spend(npoints.max(1) as u64 * 3, obj, &format!("sample {i}"))?;
             let mut f = Vec::with_capacity(npoints);
             for (v, c) in b.chunks_exact(12).enumerate() {
                 let q = [0, 4, 8].map(|o| f32::from_le_bytes(c[o..o + 4].try_into().expect("4")));
@@ -520,19 +530,17 @@ impl<'a> Reader<'a> {
 
     /// A geometry parameter's values and scope, with indices resolved: (scope, per-item
     /// values) where items are what the scope names (points, faces, corners).
-    fn resolve(
-        &self,
-        gp: &GeomParam,
-        width: usize,
-        obj: &str,
-    ) -> Result<super::Param, InputError> {
+    fn resolve(&self, gp: &GeomParam, width: usize, obj: &str) -> Result<super::Param, InputError> {
         let vb = self.sample(&gp.values, 0, obj)?;
         let vals: Vec<f32> = vb
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
             .collect();
-        if vals.len() % width != 0 || vb.len() % 4 != 0 {
-            return Err(self.err(obj, format!("{}: values are not whole elements", gp.values.name)));
+        if !vals.len().is_multiple_of(width) || !vb.len().is_multiple_of(4) {
+            return Err(self.err(
+                obj,
+                format!("{}: values are not whole elements", gp.values.name),
+            ));
         }
         if let Some(x) = vals.iter().find(|x| !x.is_finite() || x.abs() > 1e15) {
             return Err(self.err(obj, format!("{} holds {x}", gp.values.name)));

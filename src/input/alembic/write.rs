@@ -62,7 +62,8 @@ impl W {
             return DATA;
         }
         let pos = self.out.len() as u64;
-        self.out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        self.out
+            .extend_from_slice(&(payload.len() as u64).to_le_bytes());
         self.out.extend_from_slice(payload);
         pos | DATA
     }
@@ -77,7 +78,8 @@ impl W {
             return 0;
         }
         let pos = self.out.len() as u64;
-        self.out.extend_from_slice(&(links.len() as u64).to_le_bytes());
+        self.out
+            .extend_from_slice(&(links.len() as u64).to_le_bytes());
         for l in links {
             self.out.extend_from_slice(&l.to_le_bytes());
         }
@@ -175,7 +177,7 @@ fn object(w: &mut W, o: &WriteObject) -> (u64, &'static str) {
                     POD_U8,
                     ops.len() as u32,
                     false,
-                    &[ops.clone()],
+                    std::slice::from_ref(ops),
                     false,
                 ));
                 props.push(value_prop(
@@ -217,7 +219,16 @@ fn object(w: &mut W, o: &WriteObject) -> (u64, &'static str) {
             };
             let topo = counts.len() > 1;
             let mut props = vec![
-                value_prop(w, ".selfBnds", "interpretation=box", POD_F64, 6, false, &[bounds], false),
+                value_prop(
+                    w,
+                    ".selfBnds",
+                    "interpretation=box",
+                    POD_F64,
+                    6,
+                    false,
+                    &[bounds],
+                    false,
+                ),
                 value_prop(
                     w,
                     "P",
@@ -231,7 +242,16 @@ fn object(w: &mut W, o: &WriteObject) -> (u64, &'static str) {
                         .collect::<Vec<_>>(),
                     animated,
                 ),
-                value_prop(w, ".faceIndices", "", POD_I32, 1, true, &ints(indices), topo),
+                value_prop(
+                    w,
+                    ".faceIndices",
+                    "",
+                    POD_I32,
+                    1,
+                    true,
+                    &ints(indices),
+                    topo,
+                ),
                 value_prop(w, ".faceCounts", "", POD_I32, 1, true, &ints(counts), topo),
             ];
             if let Some((vals, idx)) = uv {
@@ -443,7 +463,12 @@ fn xform(name: &str, ops: Vec<u8>, vals: Vec<Vec<f64>>, children: Vec<WriteObjec
 /// a deforming one.
 pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
     let f = SAMPLE_FRAMES;
-    let deform = vec![xform("tube", vec![], vec![], vec![tube("tubeShape", true, f)])];
+    let deform = vec![xform(
+        "tube",
+        vec![],
+        vec![],
+        vec![tube("tubeShape", true, f)],
+    )];
     let rig_vals = (0..f)
         .map(|i| {
             let t = i as f64 / f as f64;
@@ -474,12 +499,8 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
     if let WriteKind::PolyMesh { uv, .. } = &mut uv_tube.kind {
         let vals: Vec<[f32; 2]> = (0..RINGS)
             .flat_map(|r| {
-                (0..=SEGMENTS).map(move |s| {
-                    [
-                        s as f32 / SEGMENTS as f32,
-                        r as f32 / (RINGS - 1) as f32,
-                    ]
-                })
+                (0..=SEGMENTS)
+                    .map(move |s| [s as f32 / SEGMENTS as f32, r as f32 / (RINGS - 1) as f32])
             })
             .collect();
         let at = |r: usize, s: usize| (r * (SEGMENTS + 1) + s) as u32;
@@ -541,7 +562,12 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
 pub fn fuzz_seeds() -> Vec<(&'static str, Vec<u8>)> {
     let quad = |k: usize| {
         let z = 0.1 * k as f32;
-        vec![[0.0, 0.0, z], [0.0, 1.0, 0.0], [1.0, 1.0, z], [1.0, 0.0, 0.0]]
+        vec![
+            [0.0, 0.0, z],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, z],
+            [1.0, 0.0, 0.0],
+        ]
     };
     let mesh = WriteObject {
         name: "quadShape".into(),
@@ -549,7 +575,10 @@ pub fn fuzz_seeds() -> Vec<(&'static str, Vec<u8>)> {
             points: (0..3).map(quad).collect(),
             counts: vec![vec![4]],
             indices: vec![vec![0, 1, 2, 3]],
-            uv: Some((vec![[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]], vec![0, 1, 2, 3])),
+            uv: Some((
+                vec![[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]],
+                vec![0, 1, 2, 3],
+            )),
         },
         children: Vec::new(),
     };
@@ -557,14 +586,33 @@ pub fn fuzz_seeds() -> Vec<(&'static str, Vec<u8>)> {
         "rig",
         vec![OP_TRANSLATE, OP_ROTATE, OP_SCALE],
         (0..3)
-            .map(|k| vec![k as f64, 0.0, 0.0, 0.0, 0.0, 1.0, 30.0 * k as f64, 1.0, 1.0, 1.0])
+            .map(|k| {
+                vec![
+                    k as f64,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    1.0,
+                    30.0 * k as f64,
+                    1.0,
+                    1.0,
+                    1.0,
+                ]
+            })
             .collect(),
         vec![mesh],
     );
     let poly = WriteObject {
         name: "polyShape".into(),
         kind: WriteKind::PolyMesh {
-            points: vec![vec![[3.0, 0.0, 0.0], [3.0, 1.0, 0.0], [4.0, 2.0, 0.0], [5.0, 1.0, 0.0], [5.0, 0.0, 0.0]]],
+            points: vec![vec![
+                [3.0, 0.0, 0.0],
+                [3.0, 1.0, 0.0],
+                [4.0, 2.0, 0.0],
+                [5.0, 1.0, 0.0],
+                [5.0, 0.0, 0.0],
+            ]],
             counts: vec![vec![5, 2]],
             indices: vec![vec![0, 1, 2, 3, 4, 0, 1]],
             uv: None,
@@ -584,7 +632,9 @@ pub fn fuzz_seeds() -> Vec<(&'static str, Vec<u8>)> {
     let matrix = xform(
         "m",
         vec![OP_MATRIX],
-        vec![vec![1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 2.0, 3.0, 1.0]],
+        vec![vec![
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 2.0, 3.0, 1.0,
+        ]],
         vec![fluid],
     );
     vec![
