@@ -507,3 +507,38 @@ pub fn originals(source: &Path, file: &DecodedFile) -> Result<Vec<Vec<Vec<[f32; 
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::alembic::compose;
+
+    #[test]
+    fn decompose_recovers_translation_rotation_scale() {
+        // translate (1, 2, 3), rotate 90° about z, scale (2, 3, 4)
+        let m = compose(
+            &[0x10, 0x20, 0x00],
+            &[1.0, 2.0, 3.0, 0.0, 0.0, 1.0, 90.0, 2.0, 3.0, 4.0],
+        );
+        let (t, r, s) = decompose(&m);
+        assert_eq!(t, [1.0, 2.0, 3.0]);
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        for (a, b) in r.iter().zip([0.0, 0.0, h, h]) {
+            assert!((a - b).abs() < 1e-12, "{r:?}");
+        }
+        for (a, b) in s.iter().zip([2.0, 3.0, 4.0]) {
+            assert!((a - b).abs() < 1e-12, "{s:?}");
+        }
+        // a mirror: negative x scale
+        let (_, _, s) = decompose(&compose(&[0x00], &[-1.0, 1.0, 1.0]));
+        assert_eq!(s, [-1.0, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn sample_rate_of_uniform_and_listed_times() {
+        let (fps, uniform) = rate_of(&[1.0 / 24.0, 2.0 / 24.0, 3.0 / 24.0]);
+        assert!((fps - 24.0).abs() < 1e-9 && uniform);
+        let (fps, uniform) = rate_of(&[0.0, 0.1, 0.3]);
+        assert!((fps - 6.666_666_666).abs() < 1e-6 && !uniform);
+    }
+}

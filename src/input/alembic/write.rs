@@ -643,3 +643,42 @@ pub fn fuzz_seeds() -> Vec<(&'static str, Vec<u8>)> {
         ("matrix_topology.abc", write_archive(&[matrix], 30.0, 0.0)),
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::alembic::check::{check_archive, Tree};
+
+    #[test]
+    fn archive_layout_is_alembics() {
+        let seq = crate::input::Sequence {
+            name: "tri".into(),
+            triangles: vec![[0, 1, 2]],
+            frames: vec![vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]; 2],
+            fps: None,
+        };
+        let b = sequence_archive(&seq, 30.0);
+        assert_eq!(&b[..8], b"Ogawa\xff\x00\x01");
+        let t = Tree { bytes: &b };
+        let root = t
+            .group(u64::from_le_bytes(b[8..16].try_into().unwrap()))
+            .unwrap();
+        assert_eq!(root.len(), 6);
+        assert_eq!(t.data(root[1]).unwrap(), 10709i32.to_le_bytes());
+        // time samplings: identity, then 1/30 s per sample from 0
+        let ts = t.data(root[4]).unwrap();
+        assert_eq!(
+            f64::from_le_bytes(ts[24 + 4..24 + 12].try_into().unwrap()),
+            1.0 / 30.0
+        );
+        let layout = check_archive(&b).unwrap();
+        // .inherits; .selfBnds, P, .faceIndices, .faceCounts
+        assert_eq!(layout.props.len(), 5);
+        let p = layout.props.values().find(|p| p.extent == 3).unwrap();
+        assert_eq!(
+            (p.array, p.pod, p.samples, p.time_sampling),
+            (true, 10, 2, 1)
+        );
+        assert_eq!((p.stored(0), p.stored(1)), (0, 1));
+    }
+}
