@@ -64,7 +64,8 @@ fn sequence(node: &Node, mesh: &Mesh, weld: &Weld, fps: f64) -> Sequence {
     }
 }
 
-/// Converts the Alembic file `path` (see the module documentation of [`super`]).
+/// Converts the Alembic file `path` (see the module documentation of [`super`]). The result's
+/// `plan` is empty: nothing is baked from a glTF document.
 pub fn convert_with(
     path: &Path,
     opts: &AlembicOptions,

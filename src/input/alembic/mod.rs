@@ -398,3 +398,86 @@ pub fn read_alembic_with(path: &Path, limits: &Limits) -> Result<Scene, InputErr
 pub fn parse_alembic(name: &Path, bytes: &[u8], limits: &Limits) -> Result<Scene, InputError> {
     read::parse(name, bytes, limits)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn param(scope: &str, width: usize, values: Vec<f32>, items: Vec<u32>) -> Param {
+        Param {
+            scope: scope.into(),
+            width,
+            values,
+            items,
+        }
+    }
+
+    #[test]
+    fn per_face_normals_split_shared_points() {
+        // two triangles (Alembic clockwise) sharing the edge 0-2, each with its own normal
+        let pts = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
+        let n = param("uni", 3, vec![0.0, 0.0, 2.0, 0.0, 1.0, 1.0], vec![0, 1]);
+        let m = build_mesh(
+            4,
+            &[3, 3],
+            &[0, 2, 1, 0, 3, 2],
+            None,
+            Some(n),
+            vec![pts],
+            vec![0.0],
+            None,
+            1,
+        )
+        .unwrap();
+        // points 0 and 2 get one glTF vertex per face; ordered by point
+        assert_eq!(m.points, vec![0, 0, 1, 2, 2, 3]);
+        assert_eq!(m.triangles, vec![[0, 2, 3], [1, 4, 5]]);
+        let nr = m.normals.as_ref().unwrap();
+        assert_eq!(nr[0], [0.0, 0.0, 1.0]);
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        assert!((nr[1][1] - h).abs() < 1e-6 && (nr[1][2] - h).abs() < 1e-6);
+        let w = m.weld();
+        assert_eq!(w.codec_count(), 4);
+        assert_eq!(w.map, vec![0, 0, 1, 2, 2, 3]);
+    }
+
+    #[test]
+    fn bad_counts_and_indices_are_errors() {
+        let p = vec![vec![[0.0f32; 3]; 3]];
+        let e = build_mesh(
+            3,
+            &[3, 3],
+            &[0, 1, 2],
+            None,
+            None,
+            p.clone(),
+            vec![0.0],
+            None,
+            1,
+        );
+        assert!(e.unwrap_err().contains("add up to 6"));
+        let e = build_mesh(
+            3,
+            &[3],
+            &[0, 1, 3],
+            None,
+            None,
+            p.clone(),
+            vec![0.0],
+            None,
+            1,
+        );
+        assert!(e.unwrap_err().contains("not a point"));
+        let e = build_mesh(3, &[-1], &[], None, None, p.clone(), vec![0.0], None, 1);
+        assert!(e.unwrap_err().contains("-1 corners"));
+        // too few face-varying values for the corners
+        let uv = param("fvr", 2, vec![0.0, 0.0], vec![0, 0]);
+        let e = build_mesh(3, &[3], &[0, 1, 2], Some(uv), None, p, vec![0.0], None, 1);
+        assert!(e.unwrap_err().contains("uv"));
+    }
+}
