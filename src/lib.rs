@@ -7,6 +7,7 @@
 pub mod bake;
 pub mod container;
 pub mod convert;
+pub mod decode;
 pub mod encode;
 pub mod gltf;
 pub mod input;

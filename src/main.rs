@@ -36,19 +36,21 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Decode a compressed file into a standard glTF animation (one morph target per frame,
-    /// STEP weights) that any viewer plays.
+    /// Decode a compressed file into a standard glTF asset any viewer plays: the source's
+    /// nodes, materials and kept channels, every stream as morph targets of its primitive
+    /// and a LINEAR weights channel of its node in the animation of its clip's name.
     Decode {
         /// Compressed .glb/.gltf with EXT_spectral_animation.
         input: PathBuf,
         /// Output .glb (or .gltf).
         output: PathBuf,
-        /// Which stream to decode (index into the extension's streams).
-        #[arg(long, default_value_t = 0)]
-        stream: usize,
+        /// Decode only this stream (index into the extension's streams); default: all.
+        #[arg(long)]
+        stream: Option<usize>,
     },
-    /// Decode a compressed file and compare it with the original frames: KG error, STED,
-    /// max/RMS error, bits per vertex per frame, sizes and times.
+    /// Decode a compressed file, compare every stream with the original frames (KG error,
+    /// STED, max/RMS error, bits per vertex per frame, sizes and times) and give a verdict per
+    /// stream: exit status 1 when any stream is above a threshold or does not match the source.
     Verify(VerifyArgs),
 }
 
@@ -65,12 +67,18 @@ struct VerifyArgs {
     /// Print one JSON object (one per line and clip) instead of text.
     #[arg(long)]
     json: bool,
-    /// Exit with status 1 when the KG error (percent) is above this.
+    /// A stream fails above this KG error (percent). The default is above every stream the
+    /// converter writes at its defaults in BENCHMARKS.md (worst 3.6 %).
+    #[arg(long, default_value_t = verify::Thresholds::DEFAULT.max_kg)]
+    max_kg: f64,
+    /// A stream fails above this STED. The default is the coarsest preset's target (-q low).
+    #[arg(long, default_value_t = verify::Thresholds::DEFAULT.max_sted)]
+    max_sted: f64,
+    /// A stream fails when a vertex of a frame is farther than this fraction of the bounding
+    /// box diagonal from its source (not checked by default: the trajectory layer does not
+    /// bound single vertices).
     #[arg(long)]
-    max_kg: Option<f64>,
-    /// Exit with status 1 when STED is above this.
-    #[arg(long)]
-    max_sted: Option<f64>,
+    max_error: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -519,7 +527,6 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         basis: opts.basis,
         extras: Some(serde_json::json!({
             "encoder": "gltf-sac",
-            "encodeSeconds": enc.timings.total,
             "bases": enc.bases,
         })),
     };
@@ -725,79 +732,116 @@ fn report_rate(
 fn run_decode(
     input: &std::path::Path,
     output: &std::path::Path,
-    stream: usize,
+    stream: Option<usize>,
 ) -> Result<ExitCode, String> {
     check_output(output, &gltf_sac::gltf::asset_files(input)?)?;
-    let file = verify::decode_streams(input, Some(stream))?;
-    let clip = &file.clips[0];
+    let file = verify::decode_streams(input, stream)?;
+    let (json, bin, s) = gltf_sac::decode::decoded_document(&file, stream)
+        .map_err(|e| format!("{}: {e}", input.display()))?;
     ensure_parent(output)?;
-    // frames before firstFrame (a converted asset's rest pose) are not part of the clip
-    container::write_morph_animation(
-        output,
-        &clip.frames[0],
-        &clip.triangles,
-        &clip.frames[clip.first_frame..],
-        clip.frame_rate,
-        &clip.name,
-    )
-    .map_err(|e| e.to_string())?;
+    container::write_document(output, &json, &bin, container::OutputFormat::from_path(output))
+        .map_err(|e| e.to_string())?;
     eprintln!(
-        "{}: {} frames of {} vertices written as morph targets",
+        "{}: {} stream(s) as {} morph targets in {} animation(s)",
         output.display(),
-        clip.frames.len() - clip.first_frame,
-        clip.frames[0].len()
+        s.streams,
+        s.targets,
+        s.animations
     );
     Ok(ExitCode::SUCCESS)
 }
 
 fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
     let file = verify::decode_file(&a.compressed)?;
-    // one list of original frames per stream
-    let originals: Vec<Vec<Vec<[f32; 3]>>> = if a.mesh.is_none() && is_gltf(&a.original) {
-        verify::gltf_originals(std::path::Path::new(&a.original), &file)?
-    } else {
-        let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
-        vec![o.frames; file.clips.len()]
-    };
     if file.clips.is_empty() {
         return Err(format!(
             "{}: no EXT_spectral_animation stream",
             a.compressed.display()
         ));
     }
-    let mut ok = true;
+    // one list of original frames per stream, or why the source has none for it
+    let originals: Vec<Result<Vec<Vec<[f32; 3]>>, String>> =
+        if a.mesh.is_none() && is_gltf(&a.original) {
+            verify::gltf_originals_per_stream(std::path::Path::new(&a.original), &file)?
+        } else {
+            let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
+            vec![Ok(o.frames); file.clips.len()]
+        };
+    let limits = verify::Thresholds {
+        max_kg: a.max_kg,
+        max_sted: a.max_sted,
+        max_error: a.max_error,
+    };
+    let mut failed: Vec<String> = Vec::new();
     // a closed pipe (`| head`) is not an error worth a panic: stop printing, keep the verdict
     let mut out = std::io::stdout().lock();
-    for (clip, original) in file.clips.iter().zip(&originals) {
-        let r = verify::report(original, clip, file.file_bytes)?;
+    for (i, (clip, original)) in file.clips.iter().zip(&originals).enumerate() {
+        let name = format!("stream {i} ({:?})", clip.name);
+        let report = original
+            .as_ref()
+            .map_err(|e| e.clone())
+            .and_then(|o| verify::report(o, clip, file.file_bytes));
+        let r = match report {
+            Ok(r) => r,
+            Err(e) => {
+                // the file does not match this source: a failed stream, not bad input
+                let why = format!("does not match {}: {e}", a.original);
+                if a.json {
+                    let v = serde_json::json!({
+                        "stream": i, "clip": clip.name, "verdict": "fail", "reason": why,
+                    });
+                    let _ = writeln!(out, "{v}");
+                } else {
+                    let _ = writeln!(out, "{name}: {why}\n  verdict: FAIL (no match)");
+                }
+                failed.push(format!("{name}: no match"));
+                continue;
+            }
+        };
+        let fails = verify::failures(&r, &limits);
+        let why = fails
+            .iter()
+            .map(|f| f.to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
         if a.json {
-            let _ = writeln!(
-                out,
-                "{}",
-                serde_json::to_string(&r).map_err(|e| e.to_string())?
-            );
+            let mut v = serde_json::to_value(&r).map_err(|e| e.to_string())?;
+            v["stream"] = i.into();
+            v["verdict"] = if fails.is_empty() { "ok" } else { "fail" }.into();
+            v["failures"] = serde_json::to_value(&fails).map_err(|e| e.to_string())?;
+            let _ = writeln!(out, "{v}");
         } else {
+            let verdict = if fails.is_empty() {
+                let mut s = format!(
+                    "ok (KG <= {} %, STED <= {}",
+                    limits.max_kg, limits.max_sted
+                );
+                if let Some(m) = limits.max_error {
+                    s += &format!(", max error <= {m}");
+                }
+                s + ")"
+            } else {
+                format!("FAIL: {why}")
+            };
             let _ = writeln!(
                 out,
-                "{}: {} frames x {} vertices ({} glTF)\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  encode {} s; decode: open {:.3} s, {:.3} ms/frame",
-                r.clip, r.frames, r.vertices, r.gltf_vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
-                r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.encode_seconds.map_or("unknown".to_string(), |s| format!("{s:.3}")), r.open_seconds, r.decode_ms_per_frame
+                "{name}: {} frames x {} vertices ({} glTF)\n  bpvf {:.4}  KG {:.4} %  STED {:.5} (spatial {:.5}, temporal {:.5})\n  max error {:.5}  RMS error {:.6} (of the bbox diagonal)\n  stream {} B, base mesh {} B, file {} B\n  decode: open {:.3} s, {:.3} ms/frame\n  verdict: {verdict}",
+                r.frames, r.vertices, r.gltf_vertices, r.bpvf, r.kg, r.sted, r.sted_s, r.sted_t, r.max_error, r.rms_error,
+                r.stream_bytes, r.base_mesh_bytes, r.file_bytes, r.open_seconds, r.decode_ms_per_frame
             );
         }
-        if a.max_kg.is_some_and(|m| r.kg > m)
-            || a.max_sted.is_some_and(|m| r.sted > m)
-            || !(r.kg.is_finite() && r.sted.is_finite())
-        {
-            eprintln!(
-                "gltf-sac verify: {}: above threshold (KG {:.4} %, STED {:.5})",
-                r.clip, r.kg, r.sted
-            );
-            ok = false;
+        if !fails.is_empty() {
+            failed.push(format!("{name}: {why}"));
         }
     }
-    Ok(if ok {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    if failed.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    eprintln!(
+        "gltf-sac verify: {} of {} stream(s) fail: {}",
+        failed.len(),
+        file.clips.len(),
+        failed.join("; ")
+    );
+    Ok(ExitCode::from(1))
 }

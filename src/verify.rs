@@ -14,10 +14,19 @@ use crate::metrics::{self, Distortion};
 pub struct DecodedFile {
     pub file_bytes: u64,
     pub clips: Vec<DecodedClip>,
+    /// The file's JSON and its buffers (resolved: GLB BIN chunk, data URIs, files beside it).
+    pub json: serde_json::Value,
+    pub buffers: Vec<Vec<u8>>,
 }
 
 pub struct DecodedClip {
     pub name: String,
+    /// Index of the stream in the extension's `streams`.
+    pub stream: usize,
+    /// The animated mesh, primitive and (when the stream names it) node.
+    pub mesh: usize,
+    pub primitive: usize,
+    pub node: Option<usize>,
     pub frame_rate: f32,
     /// The stream's `firstFrame`: frames before it are reference poses (frame 0, the rest pose
     /// of a converted glTF asset), not part of the clip's playback.
@@ -36,8 +45,6 @@ pub struct DecodedClip {
     pub open_seconds: f64,
     /// Seconds to decode all frames after opening.
     pub decode_seconds: f64,
-    /// The encoder's wall-clock seconds, when it wrote them into the stream's extras.
-    pub encode_seconds: Option<f64>,
 }
 
 /// Decode every `EXT_spectral_animation` stream of `path`.
@@ -83,14 +90,14 @@ pub fn decode_streams(path: &Path, only: Option<usize>) -> Result<DecodedFile, S
         let stream_bytes = sac_decoder::gltf::buffer_view_bytes(&file.json, &buffers, d.buffer_view)
             .map_err(|e| e.to_string())?
             .len() as u64;
-        let encode_seconds = file.json["extensions"]["EXT_spectral_animation"]["streams"][i]
-            ["extras"]["encodeSeconds"]
-            .as_f64();
         let extras =
             file.json["extensions"]["EXT_spectral_animation"]["streams"][i]["extras"].clone();
         clips.push(DecodedClip {
-            encode_seconds,
             name: d.name.clone(),
+            stream: i,
+            mesh: d.mesh,
+            primitive: d.primitive,
+            node: d.node,
             frame_rate: d.frame_rate,
             first_frame: d.first_frame,
             codec_vertices: d.vertex_count,
@@ -105,16 +112,31 @@ pub fn decode_streams(path: &Path, only: Option<usize>) -> Result<DecodedFile, S
     Ok(DecodedFile {
         file_bytes: bytes.len() as u64,
         clips,
+        json: file.json,
+        buffers: file.buffers,
     })
 }
 
 /// The original frames of every stream of a file converted from the glTF asset `source`: the
 /// source is baked again with the conversion's settings (from the streams' `extras.source`)
 /// and each stream is matched to its clip and primitive instance. Frame 0 is the base mesh.
+/// Fails on the first stream that has no match; [`gltf_originals_per_stream`] reports each.
 pub fn gltf_originals(
     source: &Path,
     file: &DecodedFile,
 ) -> Result<Vec<Vec<Vec<[f32; 3]>>>, String> {
+    gltf_originals_per_stream(source, file)?
+        .into_iter()
+        .collect()
+}
+
+/// Like [`gltf_originals`], with one result per stream: the outer error is a source that
+/// cannot be read or baked, an inner one a stream the source has no clip and primitive for
+/// (a file verified against the wrong source, or not converted from a glTF asset).
+pub fn gltf_originals_per_stream(
+    source: &Path,
+    file: &DecodedFile,
+) -> Result<Vec<Result<Vec<Vec<[f32; 3]>>, String>>, String> {
     let doc = crate::bake::Document::open(source).map_err(|e| e.to_string())?;
     let mut planned: Vec<(f64, bool, Vec<crate::convert::PlannedStream>)> = Vec::new();
     let mut out = Vec::with_capacity(file.clips.len());
@@ -126,11 +148,12 @@ pub fn gltf_originals(
             src["primitive"].as_u64(),
             src["fps"].as_f64(),
         ) else {
-            return Err(format!(
+            out.push(Err(format!(
                 "stream {i} ({}): no extras.source (animation, node, primitive, fps): not \
                  converted from a glTF asset by gltf-sac",
                 clip.name
-            ));
+            )));
+            continue;
         };
         let keep = src["keepSource"].as_bool().unwrap_or(false);
         let k = match planned.iter().position(|p| p.0 == fps && p.1 == keep) {
@@ -142,24 +165,99 @@ pub fn gltf_originals(
                 planned.len() - 1
             }
         };
-        let s = planned[k]
-            .2
-            .iter()
-            .find(|s| {
-                s.animation as u64 == animation
-                    && s.instance.0 as u64 == node
-                    && s.instance.2 as u64 == primitive
-            })
-            .ok_or_else(|| {
-                format!(
-                    "stream {i} ({}): {} bakes no animation {animation} for node {node} primitive {primitive}",
-                    clip.name,
-                    source.display()
-                )
-            })?;
-        out.push(s.frames.clone());
+        let found = planned[k].2.iter().find(|s| {
+            s.animation as u64 == animation
+                && s.instance.0 as u64 == node
+                && s.instance.2 as u64 == primitive
+        });
+        out.push(match found {
+            Some(s) => Ok(s.frames.clone()),
+            None => Err(format!(
+                "stream {i} ({}): {} bakes no animation {animation} for node {node} primitive {primitive}",
+                clip.name,
+                source.display()
+            )),
+        });
     }
     Ok(out)
+}
+
+/// The limits `verify` holds every stream to. A figure above its limit, or not finite, fails
+/// the stream.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// KG error, percent.
+    pub max_kg: f64,
+    /// STED (relative edge-length deviation, dimensionless).
+    pub max_sted: f64,
+    /// Worst vertex distance over the bounding-box diagonal of the original frame 0 (a
+    /// fraction, 0.03 = 3 %); `None`: not checked.
+    pub max_error: Option<f64>,
+}
+
+impl Thresholds {
+    /// KG 5 %: above every stream the converter writes at its defaults in BENCHMARKS.md (worst
+    /// 3.6 %, MorphStressTest). STED 0.06: the coarsest preset's target (`-q low`).
+    pub const DEFAULT: Thresholds = Thresholds {
+        max_kg: 5.0,
+        max_sted: 0.06,
+        max_error: None,
+    };
+}
+
+impl Default for Thresholds {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// One figure of a stream above its limit.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Failure {
+    /// `"kg"`, `"sted"` or `"maxError"`.
+    pub figure: &'static str,
+    pub value: f64,
+    pub limit: f64,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (name, unit, digits) = match self.figure {
+            "kg" => ("KG", " %", 3),
+            "sted" => ("STED", "", 4),
+            _ => ("max error", " of the diagonal", 4),
+        };
+        if !self.value.is_finite() {
+            return write!(f, "{name} is {} (limit {}{unit})", self.value, self.limit);
+        }
+        write!(
+            f,
+            "{name} {:.digits$}{unit} > {}{unit} (+{:.0} %)",
+            self.value,
+            self.limit,
+            (self.value / self.limit - 1.0) * 100.0
+        )
+    }
+}
+
+/// The figures of `r` above `t`, KG first; empty when the stream passes.
+pub fn failures(r: &Report, t: &Thresholds) -> Vec<Failure> {
+    let mut out = Vec::new();
+    let mut check = |figure, value: f64, limit: f64| {
+        if value.is_nan() || value > limit {
+            out.push(Failure {
+                figure,
+                value,
+                limit,
+            });
+        }
+    };
+    check("kg", r.kg, t.max_kg);
+    check("sted", r.sted, t.max_sted);
+    if let Some(m) = t.max_error {
+        check("maxError", r.max_error, m);
+    }
+    out
 }
 
 /// Everything `verify` reports for one clip.
@@ -184,8 +282,6 @@ pub struct Report {
     /// POSITION, NORMAL and index data of the base mesh, as float32/uint data in the file.
     pub base_mesh_bytes: u64,
     pub file_bytes: u64,
-    /// From the file's extras (None when the writer did not record it).
-    pub encode_seconds: Option<f64>,
     pub open_seconds: f64,
     pub decode_seconds: f64,
     pub decode_ms_per_frame: f64,
@@ -232,7 +328,6 @@ pub fn report(
         stream_bytes: clip.stream_bytes,
         base_mesh_bytes: (n * 24 + clip.triangles.len() * 3 * index_bytes) as u64,
         file_bytes,
-        encode_seconds: clip.encode_seconds,
         open_seconds: clip.open_seconds,
         decode_seconds: clip.decode_seconds,
         decode_ms_per_frame: clip.decode_seconds * 1000.0 / (f as f64 - 1.0).max(1.0),

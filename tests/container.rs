@@ -486,7 +486,7 @@ fn encoder_output_matches_schema() {
         frame_rate: 24.0,
         vertex_count: seq.frames[0].len(),
         basis: BasisMode::Derived,
-        extras: Some(json!({"encodeSeconds": enc.timings.total})),
+        extras: Some(json!({"bases": enc.bases})),
     };
     let glb = to_glb_bytes(&seq.frames[0], &seq.triangles, &[rec]).unwrap();
     let (json, _) = parse_glb(&glb).unwrap();

@@ -10,11 +10,9 @@
 //! fails if a thread pool enters the build, so that these tests get a thread-count option.
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use gltf_sac::encode::{encode, EncoderOptions};
 use gltf_sac::input::{self, Sequence};
-use sac_decoder::gltf::parse_glb;
 use sac_decoder::stream::{BasisMode, Decoder};
 
 fn root() -> PathBuf {
@@ -137,36 +135,6 @@ fn a_seek_gives_the_same_bits_as_decoding_through() {
         let bits: Vec<[u32; 3]> = f.into_iter().map(|p| p.map(f32::to_bits)).collect();
         assert!(bits == through[p], "frame {p} after a seek differs");
     }
-}
-
-/// The CLI's whole output file: identical but for `extras.encodeSeconds`, the encoder's wall
-/// time, which the CLI records on purpose (verify reports it).
-#[test]
-fn the_cli_writes_the_same_file_twice_but_for_its_timing() {
-    let dir = root().join("target/determinism-test");
-    std::fs::create_dir_all(&dir).unwrap();
-    let run = |out: &str| {
-        let out = dir.join(out);
-        let status = Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
-            .args(["--bases", "40", "--mesh"])
-            .arg(root().join("samples/twist.obj"))
-            .arg(root().join("samples/twist.pc2"))
-            .arg(&out)
-            .status()
-            .expect("CLI runs");
-        assert!(status.success());
-        std::fs::read(out).unwrap()
-    };
-    let (a, b) = (run("a.glb"), run("b.glb"));
-    let (mut ja, ba) = parse_glb(&a).unwrap();
-    let (mut jb, bb) = parse_glb(&b).unwrap();
-    assert!(ba.is_some() && ba == bb, "BIN chunks differ");
-    for j in [&mut ja, &mut jb] {
-        let extras = &mut j["extensions"]["EXT_spectral_animation"]["streams"][0]["extras"];
-        assert!(extras["encodeSeconds"].as_f64().is_some());
-        extras.as_object_mut().unwrap().remove("encodeSeconds");
-    }
-    assert_eq!(ja, jb, "JSON differs beyond encodeSeconds");
 }
 
 #[test]

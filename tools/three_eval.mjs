@@ -28,6 +28,7 @@
 
 import { readFile } from "node:fs/promises";
 import path from "node:path";
+import { pathToFileURL } from "node:url";
 import * as THREE from "three";
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
 
@@ -49,7 +50,7 @@ if (typeof globalThis.ProgressEvent === "undefined") {
   };
 }
 
-function parse(buf, dir) {
+export function parse(buf, dir) {
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);
   return new Promise((resolve, reject) => new GLTFLoader().parse(ab, dir, resolve, reject));
 }
@@ -66,7 +67,7 @@ function stripImages(json) {
   }
 }
 
-async function loadFile(file) {
+export async function loadFile(file) {
   const buf = await readFile(file);
   if (buf.readUInt32LE(0) === 0x46546c67) {
     // GLB: rewrite the JSON chunk, keep the other chunks.
@@ -97,7 +98,7 @@ async function loadFile(file) {
   return Buffer.from(JSON.stringify(json));
 }
 
-function nodeOf(parser, o) {
+export function nodeOf(parser, o) {
   const a = parser.associations.get(o);
   if (a && a.nodes !== undefined) return a.nodes;
   const p = o.parent && parser.associations.get(o.parent);
@@ -223,7 +224,10 @@ async function main() {
   process.stdout.write(JSON.stringify(out));
 }
 
-main().catch((e) => {
-  origError(e && e.stack ? e.stack : String(e));
-  process.exit(1);
-});
+// Run as a program; imported (tools/decode_check.mjs), only the helpers above are used.
+if (process.argv[1] && import.meta.url === pathToFileURL(path.resolve(process.argv[1])).href) {
+  main().catch((e) => {
+    origError(e && e.stack ? e.stack : String(e));
+    process.exit(1);
+  });
+}

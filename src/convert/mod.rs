@@ -277,11 +277,20 @@ pub fn convert_with(
                 (rc.encoded, rc.options, Some(summary))
             }
         };
-        // what the stream cost to make: with rate control, the whole search
+        // what the stream cost to make (with rate control, the whole search): reported on
+        // stderr, never written into the file, whose bytes depend only on the inputs
         let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
+        // the glTF times of the clip's first and last frame (frame f ≥ 1 is at
+        // min(start + (f − 1) / frameRate, end)), so a decoder can line the frames up with
+        // the clip's other channels
+        let anim = doc.animation(s.animation).map_err(|e| in_stream(e.to_string()))?;
+        let (_, times) = crate::bake::frame_times_with(
+            &anim,
+            opts.bake.fps,
+            opts.bake.resample_sparse_keys,
+        );
         let mut extras = json!({
             "encoder": "gltf-sac",
-            "encodeSeconds": seconds,
             "bases": enc.bases,
             "source": {
                 "animation": s.animation,
@@ -290,6 +299,8 @@ pub fn convert_with(
                 "primitive": s.instance.2,
                 "fps": opts.bake.fps,
                 "keepSource": opts.keep_source,
+                "clipStart": times.first().copied().unwrap_or(0.0),
+                "clipEnd": times.last().copied().unwrap_or(0.0),
             },
         });
         if let Some(r) = &rate {
