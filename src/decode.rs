@@ -70,9 +70,17 @@ fn frame_times(file: &DecodedFile, k: usize) -> Result<Vec<f32>, String> {
     let start = src["clipStart"].as_f64().unwrap_or(0.0);
     let end = src["clipEnd"].as_f64().unwrap_or(f64::INFINITY);
     let fps = c.frame_rate as f64;
-    let times: Vec<f32> = (0..n)
+    let mut times: Vec<f32> = (0..n)
         .map(|i| (start + i as f64 / fps).min(end) as f32)
         .collect();
+    // the converter's last frame can be clamped to within an f32 step of the one before
+    // (a duration a hair over a whole number of frames): key it a microsecond later
+    for i in 1..times.len() {
+        let t = times[i - 1];
+        if times[i] <= t {
+            times[i] = t + (2.0 * t.abs() * f32::EPSILON).max(1e-6);
+        }
+    }
     if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] <= w[0]) {
         return err(format!(
             "stream {} ({:?}): frame times from {start} s at {fps} frames/s are not increasing \

@@ -67,13 +67,15 @@ struct VerifyArgs {
     /// Print one JSON object (one per line and clip) instead of text.
     #[arg(long)]
     json: bool,
-    /// A stream fails above this KG error (percent). The default is above every stream the
-    /// converter writes at its defaults in BENCHMARKS.md (worst 3.6 %).
-    #[arg(long, default_value_t = verify::Thresholds::DEFAULT.max_kg)]
-    max_kg: f64,
-    /// A stream fails above this STED. The default is the coarsest preset's target (-q low).
-    #[arg(long, default_value_t = verify::Thresholds::DEFAULT.max_sted)]
-    max_sted: f64,
+    /// A stream fails above this KG error (percent). Default: a stream made by rate control is
+    /// held to its request only (extras.rateControl: --max-kg, --max-sted or -q's STED); any
+    /// other to KG 5 % and STED 0.06 (above every default conversion in BENCHMARKS.md, worst
+    /// KG 3.6 %; 0.06 is the coarsest preset's STED, -q low).
+    #[arg(long)]
+    max_kg: Option<f64>,
+    /// A stream fails above this STED (default: see --max-kg).
+    #[arg(long)]
+    max_sted: Option<f64>,
     /// A stream fails when a vertex of a frame is farther than this fraction of the bounding
     /// box diagonal from its source (not checked by default: the trajectory layer does not
     /// bound single vertices).
@@ -491,12 +493,15 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
     let mut opts = encoder_options(a);
     let mut status = ExitCode::SUCCESS;
+    let mut rate_record = None;
     let enc = if let Some((request, best_effort)) = request {
         let (rc, ok) = rate_controlled(&seq, request, best_effort, &opts, a.verbose)?;
         opts = rc.options.clone();
         if !ok {
             status = ExitCode::from(1);
         }
+        let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+        rate_record = Some(gltf_sac::convert::rate_extras(&rc.summary(request, vf)));
         rc.encoded
     } else {
         let bar = progress_bar(
@@ -525,10 +530,17 @@ fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         frame_rate: fps,
         vertex_count: seq.frames[0].len(),
         basis: opts.basis,
-        extras: Some(serde_json::json!({
-            "encoder": "gltf-sac",
-            "bases": enc.bases,
-        })),
+        extras: Some({
+            let mut x = serde_json::json!({
+                "encoder": "gltf-sac",
+                "bases": enc.bases,
+            });
+            // what rate control chose; verify holds the stream to its request
+            if let Some(r) = rate_record {
+                x["rateControl"] = r;
+            }
+            x
+        }),
     };
     ensure_parent(output)?;
     container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])
@@ -767,9 +779,9 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
             let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
             vec![Ok(o.frames); file.clips.len()]
         };
-    let limits = verify::Thresholds {
-        max_kg: a.max_kg,
-        max_sted: a.max_sted,
+    let given = verify::Thresholds {
+        max_kg: a.max_kg.unwrap_or(f64::INFINITY),
+        max_sted: a.max_sted.unwrap_or(f64::INFINITY),
         max_error: a.max_error,
     };
     let mut failed: Vec<String> = Vec::new();
@@ -798,6 +810,14 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
                 continue;
             }
         };
+        let limits = if a.max_kg.is_some() || a.max_sted.is_some() {
+            given
+        } else {
+            verify::Thresholds {
+                max_error: a.max_error,
+                ..verify::default_thresholds(&clip.extras)
+            }
+        };
         let fails = verify::failures(&r, &limits);
         let why = fails
             .iter()
@@ -812,14 +832,17 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
             let _ = writeln!(out, "{v}");
         } else {
             let verdict = if fails.is_empty() {
-                let mut s = format!(
-                    "ok (KG <= {} %, STED <= {}",
-                    limits.max_kg, limits.max_sted
-                );
-                if let Some(m) = limits.max_error {
-                    s += &format!(", max error <= {m}");
+                let mut held = Vec::new();
+                if limits.max_kg.is_finite() {
+                    held.push(format!("KG <= {} %", limits.max_kg));
                 }
-                s + ")"
+                if limits.max_sted.is_finite() {
+                    held.push(format!("STED <= {}", limits.max_sted));
+                }
+                if let Some(m) = limits.max_error {
+                    held.push(format!("max error <= {m}"));
+                }
+                format!("ok ({})", held.join(", "))
             } else {
                 format!("FAIL: {why}")
             };

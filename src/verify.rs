@@ -205,6 +205,29 @@ impl Thresholds {
     };
 }
 
+/// The thresholds `verify` holds a stream to without flags: a stream made by rate control for
+/// a STED or KG request (`extras.rateControl.request`, presets included) to that request and
+/// nothing else, since the encoder scored exactly what `verify` measures; any other stream to
+/// [`Thresholds::DEFAULT`].
+pub fn default_thresholds(extras: &serde_json::Value) -> Thresholds {
+    let request = &extras["rateControl"]["request"];
+    let open = Thresholds {
+        max_kg: f64::INFINITY,
+        max_sted: f64::INFINITY,
+        max_error: None,
+    };
+    if let Some(m) = request["maxSted"].as_f64().filter(|m| *m > 0.0) {
+        return Thresholds {
+            max_sted: m,
+            ..open
+        };
+    }
+    if let Some(m) = request["maxKg"].as_f64().filter(|m| *m > 0.0) {
+        return Thresholds { max_kg: m, ..open };
+    }
+    Thresholds::DEFAULT
+}
+
 impl Default for Thresholds {
     fn default() -> Self {
         Self::DEFAULT
@@ -224,7 +247,7 @@ impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let (name, unit, digits) = match self.figure {
             "kg" => ("KG", " %", 3),
-            "sted" => ("STED", "", 4),
+            "sted" => ("STED", "", 5),
             _ => ("max error", " of the diagonal", 4),
         };
         if !self.value.is_finite() {
