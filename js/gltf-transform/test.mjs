@@ -117,6 +117,11 @@ for (let i = 0; i < pairs.length; i += 2) {
       break;
     }
     sameStreams(src, out, `CLI ${cmd} ${path.basename(src)}`);
+    // the texture steps did their work where there are images
+    const images = glbJson(out).json.images ?? [];
+    if (cmd === "webp" && images.some((im) => im.mimeType !== "image/webp")) {
+      fail(`gltf-transform webp ${prev}: images not WebP: ${JSON.stringify(images)}`);
+    }
     prev = out;
   }
   kept.push([prev, native]);
@@ -165,7 +170,23 @@ const run = (args) => {
   }
 };
 run(["tools/validate.mjs", ...kept.map((k) => k[0])]);
-run(["tools/three_plugin_test.mjs", ...kept.flat()]);
+// three.js cannot decode images in Node: the plugin plays a copy without textures (written
+// through the extension too), the frames do not depend on them
+const played = [];
+for (const [file, native] of kept) {
+  const d = await io.read(file);
+  const textures = d.getRoot().listTextures();
+  if (textures.length === 0) {
+    played.push(file, native);
+    continue;
+  }
+  for (const t of textures) t.dispose();
+  const bare = file.replace(/\.glb$/, "-untextured.glb");
+  await io.write(bare, d);
+  sameStreams(file, bare, `untextured copy of ${path.basename(file)}`);
+  played.push(bare, native);
+}
+run(["tools/three_plugin_test.mjs", ...played]);
 if (failures) {
   console.error(`${failures} failure(s)`);
   process.exit(1);
