@@ -147,7 +147,12 @@ fn drop_extension(root: &mut Map<String, Value>, bin: &mut Vec<u8>) {
     // a bufferView still referenced by an accessor, image or extension stays
     let used: Vec<u64> = {
         let mut u = Vec::new();
-        for a in root.get("accessors").and_then(Value::as_array).into_iter().flatten() {
+        for a in root
+            .get("accessors")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
             if let Some(v) = a.get("bufferView").and_then(Value::as_u64) {
                 u.push(v);
             }
@@ -157,7 +162,12 @@ fn drop_extension(root: &mut Map<String, Value>, bin: &mut Vec<u8>) {
                 }
             }
         }
-        for i in root.get("images").and_then(Value::as_array).into_iter().flatten() {
+        for i in root
+            .get("images")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
             u.extend(i.get("bufferView").and_then(Value::as_u64));
         }
         u
@@ -242,7 +252,10 @@ pub fn decoded_document(
         json: file.json.clone(),
         buffers: file.buffers.clone(),
     };
-    let nodes_len = root.get("nodes").and_then(Value::as_array).map_or(0, Vec::len);
+    let nodes_len = root
+        .get("nodes")
+        .and_then(Value::as_array)
+        .map_or(0, Vec::len);
     // the node of each stream: the one it names, else the first that instantiates its mesh
     let mut by_node: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (k, c) in file.clips.iter().enumerate() {
@@ -300,8 +313,7 @@ pub fn decoded_document(
             let same = slots.iter_mut().find(|s| {
                 s.key == key
                     && s.times == times
-                    && s
-                        .streams
+                    && s.streams
                         .iter()
                         .all(|&j| file.clips[j].primitive != c.primitive)
             });
@@ -341,9 +353,8 @@ pub fn decoded_document(
         for p in 0..primitives {
             let prim = b.root["meshes"][mesh]["primitives"][p].clone();
             let attr = |name: &str| prim["attributes"][name].as_u64().map(|a| a as usize);
-            let position = attr("POSITION").ok_or_else(|| {
-                format!("mesh {mesh} primitive {p}: no POSITION attribute")
-            })?;
+            let position = attr("POSITION")
+                .ok_or_else(|| format!("mesh {mesh} primitive {p}: no POSITION attribute"))?;
             let normal = attr("NORMAL");
             let count = prim_count(&b.root, position)?;
             // zero targets: one accessor without bufferView, shared
@@ -427,9 +438,14 @@ pub fn decoded_document(
             let a = match anim_of.get(&s.key) {
                 Some(&a) => a,
                 None => {
-                    let existing = b.root.get("animations").and_then(Value::as_array).and_then(
-                        |v| v.iter().position(|a| a["name"].as_str() == Some(s.name.as_str())),
-                    );
+                    let existing =
+                        b.root
+                            .get("animations")
+                            .and_then(Value::as_array)
+                            .and_then(|v| {
+                                v.iter()
+                                    .position(|a| a["name"].as_str() == Some(s.name.as_str()))
+                            });
                     let a = match existing {
                         Some(a) if !anim_of.values().any(|&x| x == a) => a,
                         _ => b.push(
@@ -442,7 +458,9 @@ pub fn decoded_document(
                 }
             };
             let anim = &mut b.root["animations"][a];
-            let samplers = anim["samplers"].as_array_mut().ok_or("animation without samplers")?;
+            let samplers = anim["samplers"]
+                .as_array_mut()
+                .ok_or("animation without samplers")?;
             samplers.push(json!({"input": input, "output": output, "interpolation": "LINEAR"}));
             let si = samplers.len() - 1;
             anim["channels"]

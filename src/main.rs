@@ -751,8 +751,13 @@ fn run_decode(
     let (json, bin, s) = gltf_sac::decode::decoded_document(&file, stream)
         .map_err(|e| format!("{}: {e}", input.display()))?;
     ensure_parent(output)?;
-    container::write_document(output, &json, &bin, container::OutputFormat::from_path(output))
-        .map_err(|e| e.to_string())?;
+    container::write_document(
+        output,
+        &json,
+        &bin,
+        container::OutputFormat::from_path(output),
+    )
+    .map_err(|e| e.to_string())?;
     eprintln!(
         "{}: {} stream(s) as {} morph targets in {} animation(s)",
         output.display(),

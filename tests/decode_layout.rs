@@ -25,7 +25,10 @@ fn run(args: &[&Path]) {
 fn convert_and_decode(src: &Path, name: &str) -> (PathBuf, PathBuf) {
     let d = root().join("target/decode-layout-test");
     std::fs::create_dir_all(&d).unwrap();
-    let (conv, dec) = (d.join(format!("{name}.glb")), d.join(format!("{name}-decoded.glb")));
+    let (conv, dec) = (
+        d.join(format!("{name}.glb")),
+        d.join(format!("{name}-decoded.glb")),
+    );
     run(&[src, &conv]);
     run(&[Path::new("decode"), &conv, &dec]);
     (conv, dec)
@@ -46,8 +49,12 @@ fn parents(json: &Value) -> Vec<Option<usize>> {
 /// Position of `vertex` in morph target `t` of `mesh`/`prim` applied with weight 1.
 fn morphed(doc: &Document, mesh: usize, prim: usize, t: usize) -> Vec<[f32; 3]> {
     let p = &doc.json["meshes"][mesh]["primitives"][prim];
-    let base = doc.accessor(p["attributes"]["POSITION"].as_u64().unwrap() as usize).unwrap();
-    let delta = doc.accessor(p["targets"][t]["POSITION"].as_u64().unwrap() as usize).unwrap();
+    let base = doc
+        .accessor(p["attributes"]["POSITION"].as_u64().unwrap() as usize)
+        .unwrap();
+    let delta = doc
+        .accessor(p["targets"][t]["POSITION"].as_u64().unwrap() as usize)
+        .unwrap();
     (0..base.count)
         .map(|i| {
             let (b, d) = (base.element(i), delta.element(i));
@@ -67,14 +74,22 @@ fn check(conv: &Path, dec: &Path) -> Vec<String> {
     let c = Document::open(conv).unwrap();
     let d = Document::open(dec).unwrap();
     assert_eq!(parents(&c.json), parents(&d.json), "node hierarchy kept");
-    for (a, b) in c.json["nodes"].as_array().unwrap().iter().zip(d.json["nodes"].as_array().unwrap()) {
+    for (a, b) in c.json["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(d.json["nodes"].as_array().unwrap())
+    {
         assert_eq!(a["name"], b["name"]);
         for k in ["translation", "rotation", "scale", "matrix"] {
             assert_eq!(a[k], b[k], "node {} {k}", a["name"]);
         }
     }
     assert!(d.json["extensions"]["EXT_spectral_animation"].is_null());
-    let used = d.json["extensionsUsed"].as_array().cloned().unwrap_or_default();
+    let used = d.json["extensionsUsed"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
     assert!(!used.iter().any(|e| e == "EXT_spectral_animation"));
     let file = verify::decode_file(conv).unwrap();
     let names: Vec<String> = d.json["animations"]
@@ -87,7 +102,10 @@ fn check(conv: &Path, dec: &Path) -> Vec<String> {
     for clip in &file.clips {
         let node = clip.node.unwrap();
         let mesh = d.json["nodes"][node]["mesh"].as_u64().unwrap() as usize;
-        let a = names.iter().position(|n| *n == clip.name).expect("clip kept by name");
+        let a = names
+            .iter()
+            .position(|n| *n == clip.name)
+            .expect("clip kept by name");
         let anim = &d.json["animations"][a];
         let ch = anim["channels"]
             .as_array()
@@ -97,9 +115,15 @@ fn check(conv: &Path, dec: &Path) -> Vec<String> {
             .expect("a weights channel on the stream's node");
         let sampler = &anim["samplers"][ch["sampler"].as_u64().unwrap() as usize];
         assert_eq!(sampler["interpolation"], "LINEAR");
-        let times = d.accessor(sampler["input"].as_u64().unwrap() as usize).unwrap();
+        let times = d
+            .accessor(sampler["input"].as_u64().unwrap() as usize)
+            .unwrap();
         let played = clip.frames.len() - clip.first_frame;
-        assert_eq!(times.count, played, "{}: one key per played frame", clip.name);
+        assert_eq!(
+            times.count, played,
+            "{}: one key per played frame",
+            clip.name
+        );
         assert!((times.values[1] - times.values[0] - 1.0 / clip.frame_rate as f64).abs() < 1e-5);
         // this clip's targets: the first range of this node not yet seen for the primitive
         let off = *offsets.entry(node * 1000 + clip.primitive).or_insert(0);
@@ -108,7 +132,11 @@ fn check(conv: &Path, dec: &Path) -> Vec<String> {
             let want = &clip.frames[clip.first_frame + f];
             for (g, w) in got.iter().zip(want) {
                 for k in 0..3 {
-                    assert!((g[k] - w[k]).abs() <= 1e-5 * (1.0 + w[k].abs()), "{}: frame {f}", clip.name);
+                    assert!(
+                        (g[k] - w[k]).abs() <= 1e-5 * (1.0 + w[k].abs()),
+                        "{}: frame {f}",
+                        clip.name
+                    );
                 }
             }
         }
@@ -134,10 +162,7 @@ fn the_morph_sample_decodes_under_its_nodes() {
 #[test]
 #[ignore = "needs SAC_DATA"]
 fn fox_keeps_its_three_clips_and_cesium_man_its_parents() {
-    let (conv, dec) = convert_and_decode(
-        &sac_testdata::require("khronos/fox/Fox.glb"),
-        "fox",
-    );
+    let (conv, dec) = convert_and_decode(&sac_testdata::require("khronos/fox/Fox.glb"), "fox");
     let mut names = check(&conv, &dec);
     names.sort();
     assert_eq!(names, ["Run", "Survey", "Walk"]);
@@ -147,11 +172,18 @@ fn fox_keeps_its_three_clips_and_cesium_man_its_parents() {
     // the mesh node's ancestors are the source's: Z_UP, then Armature
     let d = Document::open(&dec).unwrap();
     let p = parents(&d.json);
-    let mesh_node = (0..p.len()).find(|&n| d.json["nodes"][n]["mesh"].is_u64()).unwrap();
+    let mesh_node = (0..p.len())
+        .find(|&n| d.json["nodes"][n]["mesh"].is_u64())
+        .unwrap();
     let mut chain = Vec::new();
     let mut n = p[mesh_node];
     while let Some(x) = n {
-        chain.push(d.json["nodes"][x]["name"].as_str().unwrap_or("").to_string());
+        chain.push(
+            d.json["nodes"][x]["name"]
+                .as_str()
+                .unwrap_or("")
+                .to_string(),
+        );
         n = p[x];
     }
     assert!(chain.iter().any(|c| c == "Z_UP"), "{chain:?}");
@@ -175,6 +207,13 @@ fn decoded_data_set_plays_like_its_source_in_three_js() {
         .output()
         .expect("bash runs");
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.contains("14 of 14 decoded files play like their source"), "{out}");
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        out.contains("14 of 14 decoded files play like their source"),
+        "{out}"
+    );
 }

@@ -63,7 +63,12 @@ fn check(name: &str, args: &[&str]) {
     std::fs::create_dir_all(&dir).unwrap();
     let a = convert(args, &dir.join(format!("{name}-a.glb")), false);
     let b = convert(args, &dir.join(format!("{name}-b.glb")), true);
-    assert!(a == b, "{name}: two conversions differ ({} vs {} bytes)", a.len(), b.len());
+    assert!(
+        a == b,
+        "{name}: two conversions differ ({} vs {} bytes)",
+        a.len(),
+        b.len()
+    );
     let (json, bin) = parse_glb(&a).unwrap();
     assert!(bin.is_some_and(|b| !b.is_empty()));
     let streams = json["extensions"]["EXT_spectral_animation"]["streams"]
@@ -80,7 +85,10 @@ fn check(name: &str, args: &[&str]) {
 
 #[test]
 fn a_point_cache_converts_to_the_same_bytes_on_one_cpu_or_all() {
-    let (obj, pc2) = (root().join("samples/twist.obj"), root().join("samples/twist.pc2"));
+    let (obj, pc2) = (
+        root().join("samples/twist.obj"),
+        root().join("samples/twist.pc2"),
+    );
     let (obj, pc2) = (obj.to_str().unwrap(), pc2.to_str().unwrap());
     check("twist", &["--bases", "40", "--mesh", obj, pc2]);
 }

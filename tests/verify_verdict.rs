@@ -48,11 +48,7 @@ fn convert(src: &Path, out: &Path, opts: &[&str]) {
 fn help_states_the_default_thresholds() {
     let r = cli(&["verify", "--help"]);
     assert_eq!(r.code, Some(0));
-    assert!(
-        r.stdout.contains("KG 5 % and STED 0.06"),
-        "{}",
-        r.stdout
-    );
+    assert!(r.stdout.contains("KG 5 % and STED 0.06"), "{}", r.stdout);
 }
 
 #[test]
@@ -136,13 +132,23 @@ fn the_wrong_source_fails_with_the_reason() {
         "{}",
         r.stdout
     );
-    assert!(r.stdout.contains("verdict: FAIL (no match)"), "{}", r.stdout);
+    assert!(
+        r.stdout.contains("verdict: FAIL (no match)"),
+        "{}",
+        r.stdout
+    );
     // a point cache against another sequence
     let twist = dir().join("twist.glb");
-    let (obj, pc2) = (root().join("samples/twist.obj"), root().join("samples/twist.pc2"));
+    let (obj, pc2) = (
+        root().join("samples/twist.obj"),
+        root().join("samples/twist.pc2"),
+    );
     let r = cli(&["--bases", "40", "--mesh", s(&obj), s(&pc2), s(&twist)]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
-    let (wobj, mdd) = (root().join("samples/wave.obj"), root().join("samples/wave.mdd"));
+    let (wobj, mdd) = (
+        root().join("samples/wave.obj"),
+        root().join("samples/wave.mdd"),
+    );
     let r = cli(&["verify", "--mesh", s(&wobj), s(&mdd), s(&twist)]);
     assert_eq!(r.code, Some(1), "{}{}", r.stdout, r.stderr);
     assert!(r.stdout.contains("does not match"), "{}", r.stdout);
@@ -159,13 +165,24 @@ fn a_rate_controlled_stream_is_held_to_its_request() {
     convert(&src, &out, &["-q", "medium"]);
     let r = cli(&["verify", s(&src), s(&out)]);
     assert_eq!(r.code, Some(0), "{}{}", r.stdout, r.stderr);
-    assert!(r.stdout.contains("verdict: ok (STED <= 0.04)"), "{}", r.stdout);
+    assert!(
+        r.stdout.contains("verdict: ok (STED <= 0.04)"),
+        "{}",
+        r.stdout
+    );
     // the point-cache path records its request too
     let twist = dir().join("twist-sted.glb");
-    let (obj, pc2) = (root().join("samples/twist.obj"), root().join("samples/twist.pc2"));
+    let (obj, pc2) = (
+        root().join("samples/twist.obj"),
+        root().join("samples/twist.pc2"),
+    );
     let r = cli(&["--mesh", s(&obj), s(&pc2), s(&twist), "--max-sted", "0.02"]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     let r = cli(&["verify", "--mesh", s(&obj), s(&pc2), s(&twist)]);
     assert_eq!(r.code, Some(0), "{}{}", r.stdout, r.stderr);
-    assert!(r.stdout.contains("verdict: ok (STED <= 0.02)"), "{}", r.stdout);
+    assert!(
+        r.stdout.contains("verdict: ok (STED <= 0.02)"),
+        "{}",
+        r.stdout
+    );
 }

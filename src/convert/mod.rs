@@ -283,12 +283,11 @@ pub fn convert_with(
         // the glTF times of the clip's first and last frame (frame f ≥ 1 is at
         // min(start + (f − 1) / frameRate, end)), so a decoder can line the frames up with
         // the clip's other channels
-        let anim = doc.animation(s.animation).map_err(|e| in_stream(e.to_string()))?;
-        let (_, times) = crate::bake::frame_times_with(
-            &anim,
-            opts.bake.fps,
-            opts.bake.resample_sparse_keys,
-        );
+        let anim = doc
+            .animation(s.animation)
+            .map_err(|e| in_stream(e.to_string()))?;
+        let (_, times) =
+            crate::bake::frame_times_with(&anim, opts.bake.fps, opts.bake.resample_sparse_keys);
         let mut extras = json!({
             "encoder": "gltf-sac",
             "bases": enc.bases,
