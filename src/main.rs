@@ -777,13 +777,13 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
         ));
     }
     // one list of original frames per stream, or why the source has none for it
-    let originals: Vec<Result<Vec<Vec<[f32; 3]>>, String>> =
-        if a.mesh.is_none() && is_gltf(&a.original) {
-            verify::gltf_originals_per_stream(std::path::Path::new(&a.original), &file)?
-        } else {
-            let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
-            vec![Ok(o.frames); file.clips.len()]
-        };
+    let originals: Vec<Result<verify::Frames, String>> = if a.mesh.is_none() && is_gltf(&a.original)
+    {
+        verify::gltf_originals_per_stream(std::path::Path::new(&a.original), &file)?
+    } else {
+        let o = input::load(a.mesh.as_deref(), &a.original).map_err(|e| e.to_string())?;
+        vec![Ok(o.frames); file.clips.len()]
+    };
     let given = verify::Thresholds {
         max_kg: a.max_kg.unwrap_or(f64::INFINITY),
         max_sted: a.max_sted.unwrap_or(f64::INFINITY),

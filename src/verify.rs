@@ -130,13 +130,16 @@ pub fn gltf_originals(
         .collect()
 }
 
+/// A clip's frames: frame 0 the base mesh, each a list of vertex positions.
+pub type Frames = Vec<Vec<[f32; 3]>>;
+
 /// Like [`gltf_originals`], with one result per stream: the outer error is a source that
 /// cannot be read or baked, an inner one a stream the source has no clip and primitive for
 /// (a file verified against the wrong source, or not converted from a glTF asset).
 pub fn gltf_originals_per_stream(
     source: &Path,
     file: &DecodedFile,
-) -> Result<Vec<Result<Vec<Vec<[f32; 3]>>, String>>, String> {
+) -> Result<Vec<Result<Frames, String>>, String> {
     let doc = crate::bake::Document::open(source).map_err(|e| e.to_string())?;
     let mut planned: Vec<(f64, bool, Vec<crate::convert::PlannedStream>)> = Vec::new();
     let mut out = Vec::with_capacity(file.clips.len());
