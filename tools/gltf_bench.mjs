@@ -67,7 +67,11 @@ for (const src of process.argv.length > 2 ? process.argv.slice(2) : assets()) {
       packed = "failed";
     }
   }
-  const lines = execFileSync(bin, ["verify", "--json", src, dst]).toString().trim().split("\n");
+  // the figures only: no threshold (verify's defaults fail e.g. MorphStressTest's STED)
+  const lines = execFileSync(bin, ["verify", "--json", src, dst, "--max-kg", "inf", "--max-sted", "inf"])
+    .toString()
+    .trim()
+    .split("\n");
   const r = lines.map((l) => JSON.parse(l));
   const worst = (k) => Math.max(...r.map((x) => x[k]));
   const frames = r.reduce((s, x) => s + x.frames, 0);
