@@ -223,12 +223,15 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     let seq = input::load(a.mesh.as_deref(), input).map_err(|e| e.to_string())?;
     let mut opts = encoder_options(a);
     let mut status = ExitCode::SUCCESS;
+    let mut rate_record = None;
     let enc = if let Some((request, best_effort)) = request {
         let (rc, ok) = rate_controlled(&seq, request, best_effort, &opts, a.verbose)?;
         opts = rc.options.clone();
         if !ok {
             status = ExitCode::from(1);
         }
+        let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+        rate_record = Some(gltf_sac::convert::rate_extras(&rc.summary(request, vf)));
         rc.encoded
     } else {
         let bar = progress_bar(
@@ -257,11 +260,18 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         frame_rate: fps,
         vertex_count: seq.frames[0].len(),
         basis: opts.basis,
-        extras: Some(serde_json::json!({
-            "encoder": "gltf-sac",
-            "encodeSeconds": enc.timings.total,
-            "bases": enc.bases,
-        })),
+        extras: Some({
+            // no wall time: the same input and options give the same bytes
+            let mut x = serde_json::json!({
+                "encoder": "gltf-sac",
+                "bases": enc.bases,
+            });
+            // what rate control chose; verify holds the stream to its request
+            if let Some(r) = rate_record {
+                x["rateControl"] = r;
+            }
+            x
+        }),
     };
     ensure_parent(output)?;
     container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])

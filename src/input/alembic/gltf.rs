@@ -199,9 +199,9 @@ pub fn convert_with(
             }
         };
         let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
+        // no wall time in the file: the same input gives the same bytes
         let mut extras = json!({
             "encoder": "gltf-sac",
-            "encodeSeconds": seconds,
             "bases": enc.bases,
             "source": {"alembic": node.path, "samples": mesh.samples, "startSeconds": mesh.times[0]},
         });
