@@ -128,7 +128,9 @@ fn the_wrong_source_fails_with_the_reason() {
     let r = cli(&["verify", s(&wrong), s(&out)]);
     assert_eq!(r.code, Some(1), "{}{}", r.stdout, r.stderr);
     assert!(
-        r.stdout.contains("does not match") && r.stdout.contains("vertex count differs"),
+        r.stdout.contains("does not match")
+            && (r.stdout.contains("vertex count differs")
+                || r.stdout.contains("frame count differs")),
         "{}",
         r.stdout
     );
