@@ -6,6 +6,18 @@
 //
 //   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
 //   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
+//   node tools/browser_test.mjs --first-frame FILE.glb [--json OUT.json]
+//   node tools/browser_test.mjs --compare SOURCE.glb OUTPUT.glb [--verify V.json] [--screenshot OUT.png]
+//
+// --bench: open time and ms/frame of the decoder in the page's thread and in its Web Worker.
+// --first-frame: the demo page with the worker decoder plays FILE.glb; prints the time from
+// "bytes available" (the page has the file's bytes, the worker and module already loaded) to
+// the first animated frame on screen, the longest main-thread task the Long Tasks API saw from
+// then to 2 s of playback, and the plugin's own longest main-thread stretch (which must stay
+// under 50 ms: everything else on the page is three.js, WebGL and the browser).
+// --compare: the demo's comparison viewer (source and output side by side, error colours);
+// checks that both play the same frame, that its KG and max error agree with `gltf-sac verify
+// --json` (V.json) and saves a screenshot.
 //
 // The test serves the repository root (and FILE.glb wherever it is). NATIVE.f32 comes
 // from `cargo run -p sac-decoder --example play_clip -- FILE.glb --dump NATIVE.f32`.
@@ -30,6 +42,9 @@ const bench = opt('--bench');
 const jsonOut = opt('--json');
 const shot = opt('--screenshot');
 const shotFrame = opt('--frame');
+const firstFrame = opt('--first-frame');
+const compare = opt('--compare');
+const verifyJson = opt('--verify');
 
 // Inputs outside the served repository root are served under /__input/.
 const extra = new Map();
@@ -73,7 +88,67 @@ try {
   page.on('console', (m) => logs.push(`[${m.type()}] ${m.text()}`));
   page.on('pageerror', (e) => logs.push(`[pageerror] ${e.message}`));
 
-  if (bench) {
+  if (firstFrame) {
+    const url = urlPath(firstFrame);
+    await page.goto(`${base}/web/index.html?file=${encodeURIComponent(url)}`);
+    await page.waitForFunction(() => (window.demoReady && window.demo.firstFrameMs !== null) || window.demoError, null, { timeout: 120000 });
+    const err = await page.evaluate(() => window.demoError);
+    if (err) throw new Error(`demo page failed: ${err}\n${logs.join('\n')}`);
+    await page.waitForTimeout(2000); // 2 s of playback
+    const r = await page.evaluate(() => {
+      const d = window.demo;
+      const after = d.longTasks.filter((t) => t.start + t.duration >= d.tBytes);
+      return {
+        basis: d.info.basis,
+        frames: d.info.frameCount,
+        vertexCount: d.info.vertexCount,
+        loadMs: d.loadMs,
+        firstFrameMs: d.firstFrameMs,
+        longestTaskMs: Math.max(0, ...after.map((t) => t.duration)),
+        longTasks: after.map((t) => Math.round(t.duration)),
+        pluginLongestMs: d.mainThreadStats.longestMs,
+        workerDecodeMsPerFrame: d.gltf.userData.spectralAnimation.clips[0].player.stats.decodeMs /
+          Math.max(1, d.gltf.userData.spectralAnimation.clips[0].player.stats.frames),
+      };
+    });
+    const out = { file: firstFrame, runtime: 'chromium-worker', ...r };
+    console.log(JSON.stringify(out));
+    if (jsonOut) await writeFile(jsonOut, JSON.stringify(out));
+    if (!(r.pluginLongestMs < 50)) fail(`the plugin ran ${r.pluginLongestMs} ms at once on the main thread`);
+  } else if (compare) {
+    const [output] = argv;
+    if (!output) throw new Error('usage: browser_test.mjs --compare SOURCE.glb OUTPUT.glb');
+    let q = `file=${encodeURIComponent(urlPath(output))}&source=${encodeURIComponent(urlPath(compare))}&autoplay=0`;
+    if (verifyJson) q += `&verify=${encodeURIComponent(urlPath(verifyJson))}`;
+    await page.goto(`${base}/web/index.html?${q}`);
+    await page.waitForFunction(() => window.demoReady || window.demoError, null, { timeout: 120000 });
+    let err = await page.evaluate(() => window.demoError);
+    if (err) throw new Error(`demo page failed: ${err}\n${logs.join('\n')}`);
+    const fig = await page.evaluate(() => window.demo.figures);
+    const info = await page.evaluate(() => window.demo.info);
+    const k = shotFrame !== undefined ? Number(shotFrame) : Math.floor((info.frameCount - 1 + (info.firstFrame ?? 0)) / 2);
+    await page.evaluate((f) => window.demo.setFrame(f), k);
+    const frameError = await page.evaluate(() => window.demo.compare.frameError);
+    console.log(
+      `${output} against ${compare} in Chromium: ${fig.frames} frames, KG ${fig.kg.toFixed(3)} %, ` +
+        `max error ${fig.maxError.toExponential(3)} × diagonal (viewer, glTF vertices)` +
+        (fig.sted != null ? `, STED ${fig.sted.toFixed(4)} (verify)` : '') + `; frame ${k}: max error ${frameError.toExponential(3)}`,
+    );
+    if (!(fig.kg > 0 && fig.kg < 100)) fail(`KG ${fig.kg} is not a plausible error`);
+    if (!(frameError <= fig.maxError * (1 + 1e-6))) fail(`frame ${k}'s error ${frameError} exceeds the clip's ${fig.maxError}`);
+    if (verifyJson) {
+      const v = JSON.parse((await readFile(verifyJson, 'utf8')).trim().split('\n')[0]);
+      const rel = (a, b) => Math.abs(a - b) / Math.max(Math.abs(b), 1e-12);
+      console.log(`  verify: KG ${v.kg.toFixed(3)} %, max error ${v.max_error.toExponential(3)}`);
+      if (!(rel(fig.kg, v.kg) < 0.05)) fail(`viewer KG ${fig.kg} differs from verify's ${v.kg} by more than 5 %`);
+      if (!(rel(fig.maxError, v.max_error) < 0.05)) fail(`viewer max error ${fig.maxError} differs from verify's ${v.max_error} by more than 5 %`);
+    }
+    if (shot) {
+      await page.waitForTimeout(300);
+      await page.screenshot({ path: shot });
+      console.log(`  screenshot: ${shot}`);
+    }
+  } else if (bench) {
     // Decode time per frame of the wasm decoder in the page (positions only, as native).
     await page.goto(`${base}/web/blank.html`);
     const r = await page.evaluate(async (file) => {
@@ -85,6 +160,19 @@ try {
     }, urlPath(bench));
     const out = { file: bench, runtime: 'chromium', ...r };
     console.log(JSON.stringify(out));
+    // The same loop in the decoder's Web Worker.
+    const w = await page.evaluate(async (file) => {
+      const { loadWorkerDecoder } = await import('/web/sac-decoder.js');
+      const sac = await loadWorkerDecoder('/web/sac_decoder.wasm');
+      const bytes = new Uint8Array(await (await fetch(file)).arrayBuffer());
+      try {
+        return await sac.bench(bytes);
+      } finally {
+        sac.terminate();
+      }
+    }, urlPath(bench));
+    const outW = { file: bench, runtime: 'chromium-worker', ...w };
+    console.log(JSON.stringify(outW));
     if (jsonOut) await writeFile(jsonOut, JSON.stringify(out));
   } else {
     const [file, nativePath] = argv;
@@ -119,6 +207,9 @@ try {
         `max position error ${worstP.toExponential(2)} × diagonal, max normal error ${worstN.toExponential(2)}, ` +
         `largest motion ${moved.toFixed(3)} × diagonal`,
     );
+    const plugin = await page.evaluate(() => window.demo.mainThreadStats.longestMs);
+    console.log(`  the plugin's longest main-thread stretch: ${plugin.toFixed(1)} ms (worker decoder)`);
+    if (!(plugin < 50)) fail(`the plugin ran ${plugin} ms at once on the main thread`);
     if (!(worstP <= 1e-5)) fail(`positions differ by ${worstP} of the diagonal (> 1e-5)`);
     if (!(worstN <= 1e-4)) fail(`normals differ by ${worstN} (> 1e-4)`);
     if (!(moved > 1e-3)) fail('the clip does not move the mesh: nothing was animated');

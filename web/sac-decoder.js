@@ -10,6 +10,9 @@
 //   const { positions, normals } = asset.frame(0, 10, { normals: true });
 //   asset.close();
 //
+// In a browser, `loadWorkerDecoder()` (below) runs the same decoder in a Web Worker with the
+// same calls returning promises, so opening a clip never blocks the page.
+//
 // Positions are x0 y0 z0 x1 … in the glTF primitive's vertex order and local units; frame i
 // is shown at i / frameRate seconds; frame 0 is the base mesh.
 
@@ -207,6 +210,123 @@ export class SacAsset {
     }
     this.scratch.clear();
     x.sac_close(this.h);
+    this.h = 0;
+  }
+}
+
+/**
+ * The decoder in a Web Worker (web/sac-worker.js): opening a clip (the basis and the solver
+ * factorization) and decoding frames run off the calling thread, so a page stays responsive
+ * while a clip opens. Same calls as SacDecoder, each returning a promise:
+ *
+ *   const sac = await loadWorkerDecoder();            // starts the worker, compiles the module
+ *   const asset = await sac.openGLB(bytes);            // bytes are copied to the worker
+ *   await asset.openClip(0);                           // optional: pay the open cost now
+ *   const { positions, normals } = await asset.frame(0, 10, { normals: true });
+ *   asset.close(); sac.terminate();
+ *
+ * Browsers only (module workers); Node keeps the synchronous `loadDecoder()`. `source`: URL of
+ * the .wasm (default: next to this module), or its bytes.
+ */
+export async function loadWorkerDecoder(source) {
+  const worker = new Worker(new URL('./sac-worker.js', import.meta.url), { type: 'module' });
+  const dec = new SacWorkerDecoder(worker);
+  const wasm = source ?? new URL('./sac_decoder.wasm', import.meta.url).href;
+  await dec._call('init', { wasm: wasm instanceof URL ? wasm.href : wasm });
+  return dec;
+}
+
+export class SacWorkerDecoder {
+  constructor(worker) {
+    this.worker = worker;
+    this.async = true;
+    this.pending = new Map();
+    this.nextId = 1;
+    worker.onmessage = (ev) => {
+      const { id, ok, value, error } = ev.data;
+      const p = this.pending.get(id);
+      if (!p) return;
+      this.pending.delete(id);
+      if (ok) p.resolve(value);
+      else p.reject(new SacError(error));
+    };
+    worker.onerror = (ev) => {
+      const e = new SacError(`decoder worker failed: ${ev.message ?? 'error'}`);
+      for (const p of this.pending.values()) p.reject(e);
+      this.pending.clear();
+    };
+  }
+
+  _call(op, args = {}, transfer = []) {
+    const id = this.nextId++;
+    return new Promise((resolve, reject) => {
+      this.pending.set(id, { resolve, reject });
+      this.worker.postMessage({ id, op, ...args }, transfer);
+    });
+  }
+
+  /** Open a GLB (ArrayBuffer or Uint8Array, copied to the worker). */
+  async openGLB(bytes) {
+    const r = await this._call('openGLB', { bytes });
+    return new SacWorkerAsset(this, r.asset, r.clips);
+  }
+
+  /** Open a glTF document: `json` (string or object) and its buffers (copied to the worker). */
+  async openGLTF(json, buffers = []) {
+    const text = typeof json === 'string' ? json : JSON.stringify(json);
+    const r = await this._call('openGLTF', { json: text, buffers });
+    return new SacWorkerAsset(this, r.asset, r.clips);
+  }
+
+  /** web/sac-bench.js's measurement, run inside the worker. */
+  bench(bytes, passes = 3) {
+    return this._call('bench', { bytes, passes });
+  }
+
+  /** Stop the worker; pending calls fail. */
+  terminate() {
+    this.worker.terminate();
+    const e = new SacError('decoder worker terminated');
+    for (const p of this.pending.values()) p.reject(e);
+    this.pending.clear();
+  }
+}
+
+/** An asset open in the worker; every method returns a promise. */
+export class SacWorkerAsset {
+  constructor(dec, handle, clips) {
+    this.dec = dec;
+    this.h = handle;
+    this.async = true;
+    /** Clip descriptions, in file order (as SacAsset.clips). */
+    this.clips = clips;
+  }
+
+  _live() {
+    if (!this.h) throw new SacError('asset is closed');
+  }
+
+  /** Open clip `clip` (basis + factorization) in the worker; resolves to { ms }. */
+  async openClip(clip) {
+    this._live();
+    return this.dec._call('openClip', { asset: this.h, clip });
+  }
+
+  /** Frame `frame` of clip `clip`: { index, positions, normals, ms } (ms: decode time in the worker). */
+  async frame(clip, frame, opts = {}) {
+    this._live();
+    return this.dec._call('frame', { asset: this.h, clip, frame, normals: !!opts.normals });
+  }
+
+  /** The next frame of clip `clip`, or null after the last. */
+  async next(clip, opts = {}) {
+    this._live();
+    return this.dec._call('next', { asset: this.h, clip, normals: !!opts.normals });
+  }
+
+  close() {
+    if (!this.h) return;
+    this.dec._call('close', { asset: this.h }).catch(() => {});
     this.h = 0;
   }
 }

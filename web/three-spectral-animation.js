@@ -1,9 +1,9 @@
 // three.js GLTFLoader plugin for EXT_spectral_animation.
 //
 //   import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
-//   import { loadDecoder } from './sac-decoder.js';
+//   import { loadWorkerDecoder } from './sac-decoder.js';
 //   import { SpectralAnimationPlugin } from './three-spectral-animation.js';
-//   const sac = await loadDecoder();
+//   const sac = await loadWorkerDecoder();            // or loadDecoder(): same thread (Node)
 //   const loader = new GLTFLoader();
 //   loader.register((parser) => new SpectralAnimationPlugin(parser, { decoder: sac }));
 //   const gltf = await loader.loadAsync('model.glb');
@@ -18,7 +18,8 @@
 // GPU sees plain positions (no morph-target limits, memory of two frames per clip), and the
 // frames are the decoder's own: this file never reconstructs anything itself.
 //
-// Options: `decoder` (a SacDecoder or a promise of one, required), `interpolation` ('step',
+// Options: `decoder` (a SacDecoder, a SacWorkerDecoder, or a promise of one, required; the
+// worker keeps opening and decoding off the main thread), `interpolation` ('step',
 // the default, shows the decoded frames exactly; or 'linear'), `normals` (default true:
 // the decoder's normals, computed on the glTF triangles, replace the NORMAL attribute each
 // frame; meshes without NORMAL are flat-shaded by GLTFLoader and get none; a stream with
@@ -47,7 +48,8 @@ export class SpectralAnimationPlugin {
     const buffers = await Promise.all(
       (json.buffers ?? []).map((_, i) => parser.getDependency('buffer', i)),
     );
-    const asset = decoder.openGLTF(json, buffers);
+    const asset = await decoder.openGLTF(json, buffers);
+    const t0 = performance.now();
     result.userData.spectralAnimation = { asset, clips: [] };
 
     const scenes = result.scenes?.length ? result.scenes : [result.scene];
@@ -98,6 +100,7 @@ export class SpectralAnimationPlugin {
       result.animations.push(clip);
       result.userData.spectralAnimation.clips.push({ info, clip, player, objects: targets });
     });
+    noteMainThread(performance.now() - t0);
   }
 }
 
@@ -107,17 +110,43 @@ function allMeshes(scenes) {
   return out;
 }
 
-/** Feeds one clip's decoded frames into the geometries it animates. */
+/**
+ * The longest stretch of main-thread time the plugin itself took in one call (ms): setting up
+ * the clips after GLTFLoader's parse, or writing a decoded frame into the geometries. With the
+ * worker decoder that is all the plugin runs on the page's thread.
+ */
+export const mainThreadStats = { longestMs: 0, calls: 0 };
+function noteMainThread(ms) {
+  mainThreadStats.calls++;
+  if (ms > mainThreadStats.longestMs) mainThreadStats.longestMs = ms;
+}
+
+/**
+ * Feeds one clip's decoded frames into the geometries it animates. With a synchronous decoder
+ * (`loadDecoder()`) a frame is decoded when the mixer asks for it. With the worker decoder
+ * (`loadWorkerDecoder()`) the mixer's request is sent to the worker and the geometry keeps the
+ * last frame it has until the new one arrives (the base mesh while the clip opens); at most one
+ * request per clip is in flight and only the newest wanted frame is fetched.
+ */
 export class ClipPlayer {
   constructor(asset, clip, info, options) {
     this.asset = asset;
     this.clip = clip;
     this.info = info;
     this.options = options;
+    this.async = !!asset.async;
     this.property = `spectralFrame${clip}`;
     this.n = 3 * info.vertexCount;
-    this.cache = new Map(); // frame -> { positions, normals }, the last two decoded
+    this.cache = new Map(); // frame -> { positions, normals }, the last few decoded
     this.objects = [];
+    // Worker mode: the wanted (fractional) frame, the one on screen, the request in flight.
+    this.want = 0;
+    this.shown = null;
+    this.busy = false;
+    this.waiters = [];
+    this.error = null;
+    /** Timings (performance.now() ms): `firstFrameAt` when the first frame after frame 0 was written. */
+    this.stats = { firstFrameAt: null, decodeMs: 0, frames: 0 };
   }
 
   /** Decoded frame `i` (positions and normals), from the two-frame cache when possible. */
@@ -125,10 +154,14 @@ export class ClipPlayer {
     let f = this.cache.get(i);
     if (!f) {
       f = this.asset.frame(this.clip, i, { normals: true });
-      if (this.cache.size >= 2) this.cache.delete(this.cache.keys().next().value);
-      this.cache.set(i, f);
+      this._keep(i, f);
     }
     return f;
+  }
+
+  _keep(i, f) {
+    if (this.cache.size >= 3) this.cache.delete(this.cache.keys().next().value);
+    this.cache.set(i, f);
   }
 
   attach(obj) {
@@ -140,13 +173,16 @@ export class ClipPlayer {
           `${pos?.count ?? 0} vertices, the clip ${this.info.vertexCount}`,
       );
     }
-    // The decoder writes plain float positions; replace interleaved/quantized attributes.
-    geom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(this.n), 3));
-    geom.getAttribute('position').setUsage(THREE.DynamicDrawUsage);
-    if (this.options.normals && geom.getAttribute('normal')) {
-      geom.setAttribute('normal', new THREE.BufferAttribute(new Float32Array(this.n), 3));
-      geom.getAttribute('normal').setUsage(THREE.DynamicDrawUsage);
-    }
+    // The decoder writes plain float positions; replace interleaved/quantized attributes (with
+    // the worker, they start as the file's own base mesh until the first frame arrives).
+    const plain = (attr) => {
+      const a = new THREE.BufferAttribute(new Float32Array(this.n), 3);
+      for (let v = 0; v < attr.count; v++) a.setXYZ(v, attr.getX(v), attr.getY(v), attr.getZ(v));
+      a.setUsage(THREE.DynamicDrawUsage);
+      return a;
+    };
+    geom.setAttribute('position', plain(pos));
+    if (this.options.normals && geom.getAttribute('normal')) geom.setAttribute('normal', plain(geom.getAttribute('normal')));
     let value = 0;
     Object.defineProperty(obj, this.property, {
       configurable: true,
@@ -156,28 +192,87 @@ export class ClipPlayer {
         // The mixer sets the property on every update; only a new frame costs work.
         if (v === value) return;
         value = v;
-        this.show(obj, v);
+        if (this.async) this.request(v);
+        else this.show(obj, v);
       },
     });
     this.objects.push(obj);
-    this.show(obj, 0);
+    if (this.async) this.request(0);
+    else this.show(obj, 0);
+  }
+
+  /** Frames needed for (fractional) frame `t`: [i0, i1, w]. */
+  _frames(t) {
+    const last = this.info.frameCount - 1;
+    const x = Math.min(Math.max(Number.isFinite(t) ? t : 0, 0), last);
+    const i0 = Math.min(Math.floor(x + 1e-6), last);
+    const w = this.options.interpolation === 'linear' ? x - i0 : 0;
+    return w <= 1e-6 || i0 >= last ? [i0, i0, 0] : [i0, i0 + 1, w];
+  }
+
+  /** Worker mode: ask for frame `t`; the geometry follows when the worker has it. */
+  request(t) {
+    this.want = t;
+    this._pump();
+  }
+
+  /** Resolves once the geometry shows the last requested frame (worker mode; at once otherwise). */
+  settled() {
+    if (!this.async || (this.shown === this.want && !this.busy)) return Promise.resolve();
+    if (this.error) return Promise.reject(this.error);
+    return new Promise((resolve, reject) => this.waiters.push({ resolve, reject }));
+  }
+
+  _pump() {
+    if (this.busy || this.error) return;
+    const t = this.want;
+    const [i0, i1] = this._frames(t);
+    const missing = [i0, i1].find((i) => !this.cache.has(i));
+    if (missing === undefined) {
+      if (this.shown !== t) {
+        const s = performance.now();
+        for (const obj of this.objects) this.show(obj, t);
+        this.shown = t;
+        noteMainThread(performance.now() - s);
+        if (i0 > 0 && this.stats.firstFrameAt === null) this.stats.firstFrameAt = performance.now();
+      }
+      const w = this.waiters;
+      this.waiters = [];
+      for (const p of w) p.resolve();
+      return;
+    }
+    this.busy = true;
+    this.asset.frame(this.clip, missing, { normals: true }).then(
+      (f) => {
+        this.busy = false;
+        this.stats.decodeMs += f.ms ?? 0;
+        this.stats.frames++;
+        this._keep(missing, f);
+        this._pump();
+      },
+      (e) => {
+        this.busy = false;
+        this.error = e;
+        console.error(`${EXTENSION_NAME}: clip ${this.clip}: ${e.message}`);
+        const w = this.waiters;
+        this.waiters = [];
+        for (const p of w) p.reject(e);
+      },
+    );
   }
 
   /** Show (fractional) frame `t` on `obj`: exact frames under STEP, a blend under LINEAR. */
   show(obj, t) {
-    const last = this.info.frameCount - 1;
-    const x = Math.min(Math.max(Number.isFinite(t) ? t : 0, 0), last);
-    const i0 = Math.floor(x + 1e-6);
-    const w = this.options.interpolation === 'linear' ? x - i0 : 0;
+    const [i0, i1, w] = this._frames(t);
     const geom = obj.geometry;
     const pa = geom.getAttribute('position');
     const na = this.options.normals ? geom.getAttribute('normal') : null;
-    const a = this.frame(Math.min(i0, last));
-    if (w <= 1e-6 || i0 >= last) {
+    const a = this.frame(i0);
+    if (i1 === i0) {
       pa.array.set(a.positions);
       if (na) na.array.set(a.normals);
     } else {
-      const b = this.frame(i0 + 1);
+      const b = this.frame(i1);
       const p = pa.array;
       for (let k = 0; k < this.n; k++) p[k] = a.positions[k] + w * (b.positions[k] - a.positions[k]);
       if (na) {
