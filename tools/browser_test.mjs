@@ -105,7 +105,8 @@ try {
         loadMs: d.loadMs,
         firstFrameMs: d.firstFrameMs,
         longestTaskMs: Math.max(0, ...after.map((t) => t.duration)),
-        longTasks: after.map((t) => Math.round(t.duration)),
+        longTasks: after.map((t) => [Math.round(t.start - d.tBytes), Math.round(t.duration)]),
+        workerOpenMs: d.gltf.userData.spectralAnimation.clips[0].player.stats.openMs,
         pluginLongestMs: d.mainThreadStats.longestMs,
         workerDecodeMsPerFrame: d.gltf.userData.spectralAnimation.clips[0].player.stats.decodeMs /
           Math.max(1, d.gltf.userData.spectralAnimation.clips[0].player.stats.frames),
@@ -134,6 +135,7 @@ try {
         `max error ${fig.maxError.toExponential(3)} × diagonal (viewer, glTF vertices)` +
         (fig.sted != null ? `, STED ${fig.sted.toFixed(4)} (verify)` : '') + `; frame ${k}: max error ${frameError.toExponential(3)}`,
     );
+    if (process.env.SAC_DEBUG) console.log(fig.perFrame.map((e) => e.toExponential(1)).join(' '));
     if (!(fig.kg > 0 && fig.kg < 100)) fail(`KG ${fig.kg} is not a plausible error`);
     if (!(frameError <= fig.maxError * (1 + 1e-6))) fail(`frame ${k}'s error ${frameError} exceeds the clip's ${fig.maxError}`);
     if (verifyJson) {

@@ -145,8 +145,12 @@ export class ClipPlayer {
     this.busy = false;
     this.waiters = [];
     this.error = null;
-    /** Timings (performance.now() ms): `firstFrameAt` when the first frame after frame 0 was written. */
-    this.stats = { firstFrameAt: null, decodeMs: 0, frames: 0 };
+    /**
+     * Worker mode: `firstFrameAt` (performance.now()) when the first frame after frame 0 was
+     * written; `openMs` the worker's time for the first request (it opens the clip); `decodeMs`
+     * / `frames` the worker's decode time of the later requests.
+     */
+    this.stats = { firstFrameAt: null, openMs: null, decodeMs: 0, frames: 0 };
   }
 
   /** Decoded frame `i` (positions and normals), from the two-frame cache when possible. */
@@ -245,8 +249,11 @@ export class ClipPlayer {
     this.asset.frame(this.clip, missing, { normals: true }).then(
       (f) => {
         this.busy = false;
-        this.stats.decodeMs += f.ms ?? 0;
-        this.stats.frames++;
+        if (this.stats.openMs === null) this.stats.openMs = f.ms ?? 0;
+        else {
+          this.stats.decodeMs += f.ms ?? 0;
+          this.stats.frames++;
+        }
         this._keep(missing, f);
         this._pump();
       },
