@@ -108,6 +108,8 @@ try {
         longTasks: after.map((t) => [Math.round(t.start - d.tBytes), Math.round(t.duration)]),
         workerOpenMs: d.gltf.userData.spectralAnimation.clips[0].player.stats.openMs,
         pluginLongestMs: d.mainThreadStats.longestMs,
+        pluginSetupMs: d.mainThreadStats.setupMs,
+        pluginFrameMs: d.mainThreadStats.frameMs,
         workerDecodeMsPerFrame: d.gltf.userData.spectralAnimation.clips[0].player.stats.decodeMs /
           Math.max(1, d.gltf.userData.spectralAnimation.clips[0].player.stats.frames),
       };

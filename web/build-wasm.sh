@@ -4,6 +4,7 @@
 # size-tuned profile are given here, not in Cargo.toml. serde_json only parses the glTF JSON once
 # per file, so it is built for size ("z": 6 KB smaller); the per-frame code stays at opt-level 3.
 #   web/build-wasm.sh            # release build, copies to web/sac_decoder.wasm
+#   SAC_WASM_FEATURES=wasm-gemm-simd web/build-wasm.sh   # gemm's SIMD128 kernels (faster open, +12 KB)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown \
@@ -12,6 +13,7 @@ rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown \
 # every current browser and Node ≥ 16 runs it.
 RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" \
 cargo rustc -p sac-decoder --lib --crate-type cdylib --target wasm32-unknown-unknown \
+  ${SAC_WASM_FEATURES:+--features "$SAC_WASM_FEATURES"} \
   --profile wasm \
   --config 'profile.wasm.inherits="release"' \
   --config "profile.wasm.opt-level=${SAC_WASM_OPT:-3}" \

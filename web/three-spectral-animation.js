@@ -100,7 +100,7 @@ export class SpectralAnimationPlugin {
       result.animations.push(clip);
       result.userData.spectralAnimation.clips.push({ info, clip, player, objects: targets });
     });
-    noteMainThread(performance.now() - t0);
+    noteMainThread(performance.now() - t0, 'setupMs');
   }
 }
 
@@ -115,10 +115,11 @@ function allMeshes(scenes) {
  * the clips after GLTFLoader's parse, or writing a decoded frame into the geometries. With the
  * worker decoder that is all the plugin runs on the page's thread.
  */
-export const mainThreadStats = { longestMs: 0, calls: 0 };
-function noteMainThread(ms) {
+export const mainThreadStats = { longestMs: 0, setupMs: 0, frameMs: 0, calls: 0 };
+function noteMainThread(ms, kind = 'frameMs') {
   mainThreadStats.calls++;
-  if (ms > mainThreadStats.longestMs) mainThreadStats.longestMs = ms;
+  mainThreadStats.longestMs = Math.max(mainThreadStats.longestMs, ms);
+  mainThreadStats[kind] = Math.max(mainThreadStats[kind], ms);
 }
 
 /**

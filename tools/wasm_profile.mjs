@@ -1,0 +1,57 @@
+// Where the wasm decoder spends opening a clip and decoding its frames, in Node: V8's sampling
+// profiler around `openClip` and around one pass over the frames, self time per function.
+// Function names need a module with its name section (the release module is stripped):
+//
+//   web/build-wasm.sh --names OUT.wasm        # hypothetical: see BENCHMARKS.md for the command
+//   node tools/wasm_profile.mjs FILE.glb [MODULE.wasm] [--top N]
+import { readFile } from 'node:fs/promises';
+import { Session } from 'node:inspector/promises';
+import { loadDecoder } from '../web/sac-decoder.js';
+
+const args = process.argv.slice(2);
+const topIdx = args.indexOf('--top');
+const top = topIdx >= 0 ? Number(args.splice(topIdx, 2)[1]) : 25;
+const [file, wasm] = args;
+if (!file) {
+  console.error('usage: wasm_profile.mjs FILE.glb [MODULE.wasm] [--top N]');
+  process.exit(2);
+}
+const sac = await loadDecoder(wasm ? await readFile(wasm) : undefined);
+const asset = sac.openGLB(new Uint8Array(await readFile(file)));
+const session = new Session();
+session.connect();
+await session.post('Profiler.enable');
+await session.post('Profiler.setSamplingInterval', { interval: 200 });
+
+async function profile(label, fn) {
+  await session.post('Profiler.start');
+  const t = performance.now();
+  fn();
+  const ms = performance.now() - t;
+  const { profile: p } = await session.post('Profiler.stop');
+  const self = new Map();
+  const dt = new Map();
+  for (let i = 0; i < p.samples.length; i++) {
+    dt.set(p.samples[i], (dt.get(p.samples[i]) ?? 0) + (p.timeDeltas[i] ?? 0));
+  }
+  let total = 0;
+  for (const node of p.nodes) {
+    const us = dt.get(node.id) ?? 0;
+    const name = node.callFrame.functionName || `(${node.callFrame.url || 'anonymous'})`;
+    self.set(name, (self.get(name) ?? 0) + us);
+    total += us;
+  }
+  console.log(`${label}: ${ms.toFixed(0)} ms wall; self time by function:`);
+  for (const [name, us] of [...self].sort((a, b) => b[1] - a[1]).slice(0, top)) {
+    console.log(`  ${(us / 1e3).toFixed(1).padStart(8)} ms ${((100 * us) / total).toFixed(1).padStart(5)} %  ${name.slice(0, 110)}`);
+  }
+}
+
+await profile('open clip 0', () => asset.openClip(0));
+const positions = new Float32Array(3 * asset.clips[0].vertexCount);
+await profile('decode clip 0', () => {
+  asset.frame(0, 0, { positions });
+  while (asset.next(0, { positions }));
+});
+asset.close();
+session.disconnect();
