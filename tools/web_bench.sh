@@ -1,59 +1,78 @@
 #!/usr/bin/env bash
-# Web runtime benchmark: decode time per frame of the wasm decoder in Node and in Chromium
-# against the native decoder, and the basis cost at load (derived and embedded), on dance.
+# Web runtime benchmark: the wasm decoder in Node and in Chromium (on the page's thread and in
+# its Web Worker) against the native decoder, on dance and the bundled samples: open time (basis
+# and factorization), decode time per frame, and through the demo page with the worker decoder
+# the time from "bytes available" to the first animated frame on screen and the longest
+# main-thread task (Long Tasks API) from then to 2 s of playback.
 #
 #   tools/web_bench.sh [ROUNDS]      # default 3 rounds, runtimes interleaved in each round
 #
-# Converts dance with the CLI at its defaults (l = 200) into target/web-bench/ when missing;
-# skips with a message when ../shared/data is absent. Prints one JSON line per measurement and
-# a summary (median over rounds; wasm per-frame = its warm passes, see web/sac-bench.js).
+# Converts into target/web-bench/ when missing: dance at the defaults (l = 200) with the derived
+# and the embedded basis, dance with few bases under a trajectory layer (rate control's choice
+# for --max-sted 0.02, displacement fit: l = 13, 14 components), and the samples. Dance is
+# skipped with a message when ../shared/data is absent. Prints one JSON line per measurement
+# and a summary (median over rounds; wasm per-frame = its warm passes, see web/sac-bench.js).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROUNDS=${1:-3}
 SEQ=../shared/data/sequences/dance
-if [ ! -f "$SEQ/dance.pc2" ]; then
-  echo "skipped: $SEQ not found (third-party data, not in the repository)"
-  exit 0
-fi
 D=target/web-bench
 mkdir -p "$D"
 cargo build --release --bin gltf-sac -p gltf-sac
 cargo build --release -p sac-decoder --example play_clip
 [ -f web/sac_decoder.wasm ] || web/build-wasm.sh
-for mode in derived embedded; do
-  [ -f "$D/dance-$mode.glb" ] || target/release/gltf-sac --mesh "$SEQ/dance.ref.obj" \
-    "$SEQ/dance.pc2" "$D/dance-$mode.glb" --basis "$mode"
-done
+C=target/release/gltf-sac
+FILES=()
+if [ -f "$SEQ/dance.pc2" ]; then
+  for mode in derived embedded; do
+    [ -f "$D/dance-$mode.glb" ] || $C --mesh "$SEQ/dance.ref.obj" "$SEQ/dance.pc2" "$D/dance-$mode.glb" --basis "$mode"
+    FILES+=("$D/dance-$mode.glb")
+  done
+  [ -f "$D/dance-l13.glb" ] || $C --mesh "$SEQ/dance.ref.obj" "$SEQ/dance.pc2" "$D/dance-l13.glb" \
+    --bases 13 --step 3.54e-3 --side-coarseness 1 --refresh 10 --max-error 0 \
+    --trajectory-components 14 --trajectory-step 7.04e-4
+  FILES+=("$D/dance-l13.glb")
+else
+  echo "SKIPPED dance: $SEQ not found (third-party data, not in the repository)"
+fi
+[ -f "$D/twist.glb" ] || $C --mesh samples/twist.obj samples/twist.pc2 "$D/twist.glb"
+for s in skinned_tube morph_wave; do [ -f "$D/$s.glb" ] || $C "samples/$s.glb" "$D/$s.glb"; done
+FILES+=("$D/twist.glb" "$D/skinned_tube.glb" "$D/morph_wave.glb")
 : > "$D/results.jsonl"
 for r in $(seq "$ROUNDS"); do
-  for mode in derived embedded; do
-    f="$D/dance-$mode.glb"
+  for f in "${FILES[@]}"; do
     target/release/examples/play_clip "$f" --json "$D/native.json" > /dev/null
     node -e 'const r=JSON.parse(require("fs").readFileSync(process.argv[1]));r.runtime="native";console.log(JSON.stringify(r))' "$D/native.json" | tee -a "$D/results.jsonl"
     node tools/wasm_bench.mjs "$f" | tee -a "$D/results.jsonl"
-    node tools/browser_test.mjs --bench "$f" | tee -a "$D/results.jsonl"
+    node tools/browser_test.mjs --bench "$f" 2>/dev/null | grep '^{' | tee -a "$D/results.jsonl"
+    node tools/browser_test.mjs --first-frame "$f" 2>/dev/null | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-page"/' | tee -a "$D/results.jsonl"
   done
 done
 node - "$D/results.jsonl" <<'JS'
 const rows = require('fs').readFileSync(process.argv[2], 'utf8').trim().split('\n').map(JSON.parse);
-const med = (a) => { const s = [...a].sort((x, y) => x - y); return s[Math.floor((s.length - 1) / 2)]; };
-const kind = (r) => (r.runtime === 'native' ? 'native' : r.runtime === 'chromium' ? 'chromium' : 'node');
+const med = (a) => { const s = a.filter((x) => x != null).sort((x, y) => x - y); return s.length ? s[Math.floor((s.length - 1) / 2)] : null; };
+const kind = (r) => (r.runtime.startsWith('node') ? 'node' : r.runtime);
+const name = (r) => r.file.replace(/^.*\//, '').replace(/\.glb$/, '');
 const groups = {};
+const order = [];
 for (const r of rows) {
-  const k = `${r.basis} ${kind(r)}`;
+  const k = `${name(r)} ${kind(r)}`;
+  if (!groups[k]) order.push(k);
   (groups[k] ??= []).push(r);
 }
 const ms = (r) => (Array.isArray(r.msPerFrame) ? Math.min(...r.msPerFrame.slice(1)) : r.msPerFrame);
-const first = (r) => (Array.isArray(r.msPerFrame) ? r.msPerFrame[0] : r.msPerFrame);
-console.log('| basis | runtime | open s | ms/frame | ms/frame, first pass | × native |');
-console.log('|---|---|---|---|---|---|');
-for (const basis of ['derived', 'embedded']) {
-  const nat = med((groups[`${basis} native`] ?? []).map(ms));
-  for (const rt of ['native', 'node', 'chromium']) {
-    const g = groups[`${basis} ${rt}`] ?? [];
+const f = (x, d) => (x == null ? '—' : x.toFixed(d));
+console.log('| file | runtime | open s | first frame ms | longest task ms (plugin) | ms/frame | × native |');
+console.log('|---|---|---|---|---|---|---|');
+for (const file of [...new Set(rows.map(name))]) {
+  const nat = med((groups[`${file} native`] ?? []).map(ms));
+  for (const rt of ['native', 'node', 'chromium', 'chromium-worker']) {
+    const g = groups[`${file} ${rt}`] ?? [];
     if (!g.length) continue;
+    const p = rt === 'chromium-worker' ? groups[`${file} chromium-page`] ?? [] : [];
     const m = med(g.map(ms));
-    console.log(`| ${basis} | ${rt} | ${med(g.map((r) => r.openSeconds)).toFixed(3)} | ${m.toFixed(2)} | ${med(g.map(first)).toFixed(2)} | ${(m / nat).toFixed(2)} |`);
+    const task = p.length ? `${f(med(p.map((r) => r.longestTaskMs)), 0)} (${f(med(p.map((r) => r.pluginLongestMs)), 1)})` : '—';
+    console.log(`| ${file} | ${rt} | ${f(med(g.map((r) => r.openSeconds)), 3)} | ${p.length ? f(med(p.map((r) => r.firstFrameMs)), 0) : '—'} | ${task} | ${f(m, 2)} | ${f(m / nat, 2)} |`);
   }
 }
 JS
