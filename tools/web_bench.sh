@@ -5,7 +5,8 @@
 # the time from "bytes available" to the first animated frame on screen and the longest
 # main-thread task (Long Tasks API) from then to 2 s of playback.
 #
-#   tools/web_bench.sh [ROUNDS]      # default 3 rounds, runtimes interleaved in each round
+#   tools/web_bench.sh [ROUNDS] [MATCH]   # default 3 rounds, runtimes interleaved in each round;
+#                                         # MATCH: only the files whose name contains it
 #
 # Converts into target/web-bench/ when missing: dance at the defaults (l = 200) with the derived
 # and the embedded basis, dance with few bases under a trajectory layer (rate control's choice
@@ -15,6 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROUNDS=${1:-3}
+MATCH=${2:-}
 SEQ=../shared/data/sequences/dance
 D=target/web-bench
 mkdir -p "$D"
@@ -41,11 +43,12 @@ FILES+=("$D/twist.glb" "$D/skinned_tube.glb" "$D/morph_wave.glb")
 : > "$D/results.jsonl"
 for r in $(seq "$ROUNDS"); do
   for f in "${FILES[@]}"; do
+    [[ "$f" == *"$MATCH"* ]] || continue
     target/release/examples/play_clip "$f" --json "$D/native.json" > /dev/null
     node -e 'const r=JSON.parse(require("fs").readFileSync(process.argv[1]));r.runtime="native";console.log(JSON.stringify(r))' "$D/native.json" | tee -a "$D/results.jsonl"
     node tools/wasm_bench.mjs "$f" | tee -a "$D/results.jsonl"
-    node tools/browser_test.mjs --bench "$f" 2>/dev/null | grep '^{' | tee -a "$D/results.jsonl"
-    node tools/browser_test.mjs --first-frame "$f" 2>/dev/null | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-page"/' | tee -a "$D/results.jsonl"
+    { node tools/browser_test.mjs --bench "$f" 2>/dev/null || true; } | grep '^{' | tee -a "$D/results.jsonl"
+    { node tools/browser_test.mjs --first-frame "$f" 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-page"/' | tee -a "$D/results.jsonl"
   done
 done
 node - "$D/results.jsonl" <<'JS'

@@ -40,15 +40,34 @@ export class SpectralAnimationPlugin {
     }
   }
 
+  /**
+   * Starts opening the asset before GLTFLoader builds the scene: with the worker decoder the
+   * clips' bases and factorizations are computed while three.js parses meshes and textures.
+   */
+  beforeRoot() {
+    const parser = this.parser;
+    const json = parser.json;
+    if (!json.extensions?.[EXTENSION_NAME]) return null;
+    this.opening = (async () => {
+      const decoder = await this.options.decoder;
+      const buffers = await Promise.all(
+        (json.buffers ?? []).map((_, i) => parser.getDependency('buffer', i)),
+      );
+      const asset = await decoder.openGLTF(json, buffers);
+      // Queued in the worker ahead of any frame request; errors surface on the first frame.
+      // `opened[i]` resolves to { ms } (the worker's time to open clip i) or null.
+      if (asset.async) asset.opened = asset.clips.map((_, i) => asset.openClip(i).catch(() => null));
+      return asset;
+    })();
+    this.opening.catch(() => {}); // awaited (and reported) in afterRoot
+    return null;
+  }
+
   async afterRoot(result) {
     const parser = this.parser;
     const json = parser.json;
     if (!json.extensions?.[EXTENSION_NAME]) return;
-    const decoder = await this.options.decoder;
-    const buffers = await Promise.all(
-      (json.buffers ?? []).map((_, i) => parser.getDependency('buffer', i)),
-    );
-    const asset = await decoder.openGLTF(json, buffers);
+    const asset = await this.opening;
     const t0 = performance.now();
     result.userData.spectralAnimation = { asset, clips: [] };
 
@@ -148,10 +167,9 @@ export class ClipPlayer {
     this.error = null;
     /**
      * Worker mode: `firstFrameAt` (performance.now()) when the first frame after frame 0 was
-     * written; `openMs` the worker's time for the first request (it opens the clip); `decodeMs`
-     * / `frames` the worker's decode time of the later requests.
+     * written; `decodeMs` / `frames` the worker's decode time of the frame requests.
      */
-    this.stats = { firstFrameAt: null, openMs: null, decodeMs: 0, frames: 0 };
+    this.stats = { firstFrameAt: null, decodeMs: 0, frames: 0 };
   }
 
   /** Decoded frame `i` (positions and normals), from the two-frame cache when possible. */
@@ -250,11 +268,8 @@ export class ClipPlayer {
     this.asset.frame(this.clip, missing, { normals: true }).then(
       (f) => {
         this.busy = false;
-        if (this.stats.openMs === null) this.stats.openMs = f.ms ?? 0;
-        else {
-          this.stats.decodeMs += f.ms ?? 0;
-          this.stats.frames++;
-        }
+        this.stats.decodeMs += f.ms ?? 0;
+        this.stats.frames++;
         this._keep(missing, f);
         this._pump();
       },
