@@ -6,7 +6,7 @@
 //
 //   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
 //   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
-//   node tools/browser_test.mjs --first-frame FILE.glb [--json OUT.json]
+//   node tools/browser_test.mjs --first-frame FILE.glb [--warm SMALL.glb] [--json OUT.json]
 //   node tools/browser_test.mjs --compare SOURCE.glb OUTPUT.glb [--verify V.json] [--screenshot OUT.png]
 //
 // --bench: open time and ms/frame of the decoder in the page's thread and in its Web Worker.
@@ -93,7 +93,8 @@ try {
 
   if (firstFrame) {
     const url = urlPath(firstFrame);
-    await page.goto(`${base}/web/index.html?file=${encodeURIComponent(url)}`);
+    const warm = opt('--warm');
+    await page.goto(`${base}/web/index.html?file=${encodeURIComponent(url)}` + (warm ? `&warm=${encodeURIComponent(urlPath(warm))}` : ''));
     await page.waitForFunction(() => (window.demoReady && window.demo.firstFrameMs !== null) || window.demoError, null, { timeout: 120000 });
     const err = await page.evaluate(() => window.demoError);
     if (err) throw new Error(`demo page failed: ${err}\n${logs.join('\n')}`);
@@ -107,6 +108,7 @@ try {
         frames: d.info.frameCount,
         vertexCount: d.info.vertexCount,
         loadMs: d.loadMs,
+        warmUpMs: d.warmUpMs ?? null,
         firstFrameMs: d.firstFrameMs,
         longestTaskMs: Math.max(0, ...after.map((t) => t.duration)),
         longTasks: after.map((t) => [Math.round(t.start - d.tBytes), Math.round(t.duration)]),

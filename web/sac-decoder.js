@@ -226,13 +226,20 @@ export class SacAsset {
  *   asset.close(); sac.terminate();
  *
  * Browsers only (module workers); Node keeps the synchronous `loadDecoder()`. `source`: URL of
- * the .wasm (default: next to this module), or its bytes.
+ * the .wasm (default: next to this module), or its bytes. `options.warmUp`: URL of a small GLB
+ * with the extension, opened and decoded once before the promise resolves (failures ignored).
  */
-export async function loadWorkerDecoder(source) {
+export async function loadWorkerDecoder(source, options = {}) {
   const worker = new Worker(new URL('./sac-worker.js', import.meta.url), { type: 'module' });
   const dec = new SacWorkerDecoder(worker);
   const wasm = source ?? new URL('./sac_decoder.wasm', import.meta.url).href;
   await dec._call('init', { wasm: wasm instanceof URL ? wasm.href : wasm });
+  if (options.warmUp) {
+    // A fresh module runs in the engine's baseline tier until its hot functions are recompiled:
+    // opening a small asset first (while the real file downloads) makes the real open ~2 × faster.
+    const url = new URL(options.warmUp, globalThis.location?.href).href;
+    dec.warmUpMs = (await dec._call('warmUp', { url }).catch(() => null))?.ms ?? null;
+  }
   return dec;
 }
 
