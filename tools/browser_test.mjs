@@ -7,6 +7,7 @@
 //   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
 //   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
 //   node tools/browser_test.mjs --first-frame FILE.glb [--warm SMALL.glb] [--json OUT.json]
+//   node tools/browser_test.mjs --plain FILE.glb       # a glTF without the extension plays as is
 //   node tools/browser_test.mjs --compare SOURCE.glb OUTPUT.glb [--verify V.json] [--screenshot OUT.png]
 //
 // --bench: open time and ms/frame of the decoder in the page's thread and in its Web Worker.
@@ -44,6 +45,7 @@ const shot = opt('--screenshot');
 const shotFrame = opt('--frame');
 const firstFrame = opt('--first-frame');
 const compare = opt('--compare');
+const plain = opt('--plain');
 const verifyJson = opt('--verify');
 // Fail when the plugin holds the main thread longer than this (ms). Off by default: on a loaded
 // shared machine wall-clock stretches include preemption, so CI only prints the figures.
@@ -126,6 +128,15 @@ try {
     if (maxTask !== undefined && !(r.pluginLongestMs < Number(maxTask))) {
       fail(`the plugin ran ${r.pluginLongestMs} ms at once on the main thread (> ${maxTask})`);
     }
+  } else if (plain) {
+    await page.goto(`${base}/web/index.html?file=${encodeURIComponent(urlPath(plain))}`);
+    await page.waitForFunction(() => window.demoReady || window.demoError, null, { timeout: 120000 });
+    const err = await page.evaluate(() => window.demoError);
+    if (err) throw new Error(`demo page failed: ${err}\n${logs.join('\n')}`);
+    await page.waitForTimeout(500);
+    const r = await page.evaluate(() => ({ hud: document.getElementById('hud').textContent, t: window.demo.action?.time ?? null }));
+    console.log(`${plain} in Chromium without the extension: "${r.hud}", clip time ${r.t}`);
+    if (!(r.t > 0)) fail('the file\'s own animation does not play');
   } else if (compare) {
     const [output] = argv;
     if (!output) throw new Error('usage: browser_test.mjs --compare SOURCE.glb OUTPUT.glb');

@@ -49,6 +49,7 @@ for r in $(seq "$ROUNDS"); do
     node tools/wasm_bench.mjs "$f" | tee -a "$D/results.jsonl"
     { node tools/browser_test.mjs --bench "$f" 2>/dev/null || true; } | grep '^{' | tee -a "$D/results.jsonl"
     { node tools/browser_test.mjs --first-frame "$f" 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-page"/' | tee -a "$D/results.jsonl"
+    { node tools/browser_test.mjs --first-frame "$f" --warm "$D/twist.glb" 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-warm"/' | tee -a "$D/results.jsonl"
   done
 done
 node - "$D/results.jsonl" <<'JS'
@@ -65,7 +66,7 @@ for (const r of rows) {
 }
 const ms = (r) => (Array.isArray(r.msPerFrame) ? Math.min(...r.msPerFrame.slice(1)) : r.msPerFrame);
 const f = (x, d) => (x == null ? '—' : x.toFixed(d));
-console.log('| file | runtime | open s | first frame ms | longest task ms (plugin) | ms/frame | × native |');
+console.log('| file | runtime | open s | first frame ms, cold / warmed | longest task ms (plugin) | ms/frame | × native |');
 console.log('|---|---|---|---|---|---|---|');
 for (const file of [...new Set(rows.map(name))]) {
   const nat = med((groups[`${file} native`] ?? []).map(ms));
@@ -73,9 +74,11 @@ for (const file of [...new Set(rows.map(name))]) {
     const g = groups[`${file} ${rt}`] ?? [];
     if (!g.length) continue;
     const p = rt === 'chromium-worker' ? groups[`${file} chromium-page`] ?? [] : [];
+    const pw = rt === 'chromium-worker' ? groups[`${file} chromium-warm`] ?? [] : [];
     const m = med(g.map(ms));
     const task = p.length ? `${f(med(p.map((r) => r.longestTaskMs)), 0)} (${f(med(p.map((r) => r.pluginLongestMs)), 1)})` : '—';
-    console.log(`| ${file} | ${rt} | ${f(med(g.map((r) => r.openSeconds)), 3)} | ${p.length ? f(med(p.map((r) => r.firstFrameMs)), 0) : '—'} | ${task} | ${f(m, 2)} | ${f(m / nat, 2)} |`);
+    const first = p.length ? `${f(med(p.map((r) => r.firstFrameMs)), 0)} / ${f(med(pw.map((r) => r.firstFrameMs)), 0)}` : '—';
+    console.log(`| ${file} | ${rt} | ${f(med(g.map((r) => r.openSeconds)), 3)} | ${first} | ${task} | ${f(m, 2)} | ${f(m / nat, 2)} |`);
   }
 }
 JS
