@@ -2,8 +2,13 @@
 // profiler around `openClip` and around one pass over the frames, self time per function.
 // Function names need a module with its name section (the release module is stripped):
 //
-//   web/build-wasm.sh --names OUT.wasm        # hypothetical: see BENCHMARKS.md for the command
-//   node tools/wasm_profile.mjs FILE.glb [MODULE.wasm] [--top N]
+//   RUSTFLAGS="-C target-feature=+simd128" cargo rustc -p sac-decoder --lib --crate-type cdylib \
+//     --target wasm32-unknown-unknown --profile wasmprof --config 'profile.wasmprof.inherits="release"' \
+//     --config 'profile.wasmprof.lto=true' --config 'profile.wasmprof.codegen-units=1' \
+//     --config 'profile.wasmprof.strip=false' --config 'profile.wasmprof.panic="abort"'
+//   node tools/wasm_profile.mjs FILE.glb target/wasm32-unknown-unknown/wasmprof/sac_decoder.wasm [--top N]
+//
+// Without MODULE.wasm it profiles web/sac_decoder.wasm (functions then show as indices).
 import { readFile } from 'node:fs/promises';
 import { Session } from 'node:inspector/promises';
 import { loadDecoder } from '../web/sac-decoder.js';
@@ -18,17 +23,17 @@ if (!file) {
 }
 const sac = await loadDecoder(wasm ? await readFile(wasm) : undefined);
 const asset = sac.openGLB(new Uint8Array(await readFile(file)));
-const session = new Session();
-session.connect();
-await session.post('Profiler.enable');
-await session.post('Profiler.setSamplingInterval', { interval: 200 });
+const inspector = new Session();
+inspector.connect();
+await inspector.post('Profiler.enable');
+await inspector.post('Profiler.setSamplingInterval', { interval: 200 });
 
 async function profile(label, fn) {
-  await session.post('Profiler.start');
+  await inspector.post('Profiler.start');
   const t = performance.now();
   fn();
   const ms = performance.now() - t;
-  const { profile: p } = await session.post('Profiler.stop');
+  const { profile: p } = await inspector.post('Profiler.stop');
   const self = new Map();
   const dt = new Map();
   for (let i = 0; i < p.samples.length; i++) {
@@ -54,4 +59,4 @@ await profile('decode clip 0', () => {
   while (asset.next(0, { positions }));
 });
 asset.close();
-session.disconnect();
+inspector.disconnect();
