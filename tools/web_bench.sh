@@ -57,28 +57,19 @@ const rows = require('fs').readFileSync(process.argv[2], 'utf8').trim().split('\
 const med = (a) => { const s = a.filter((x) => x != null).sort((x, y) => x - y); return s.length ? s[Math.floor((s.length - 1) / 2)] : null; };
 const kind = (r) => (r.runtime.startsWith('node') ? 'node' : r.runtime);
 const name = (r) => r.file.replace(/^.*\//, '').replace(/\.glb$/, '');
-const groups = {};
-const order = [];
-for (const r of rows) {
-  const k = `${name(r)} ${kind(r)}`;
-  if (!groups[k]) order.push(k);
-  (groups[k] ??= []).push(r);
-}
+const g = {};
+for (const r of rows) (g[`${name(r)} ${kind(r)}`] ??= []).push(r);
 const ms = (r) => (Array.isArray(r.msPerFrame) ? Math.min(...r.msPerFrame.slice(1)) : r.msPerFrame);
 const f = (x, d) => (x == null ? '—' : x.toFixed(d));
-console.log('| file | runtime | open s | first frame ms, cold / warmed | longest task ms (plugin) | ms/frame | × native |');
-console.log('|---|---|---|---|---|---|---|');
+const get = (file, rt, fn) => med((g[`${file} ${rt}`] ?? []).map(fn));
+console.log('| file | open s: native / Node / Chromium page / worker | first frame ms, cold / warmed | longest task ms (plugin) | ms/frame: native / Node / worker (× native) |');
+console.log('|---|---|---|---|---|');
 for (const file of [...new Set(rows.map(name))]) {
-  const nat = med((groups[`${file} native`] ?? []).map(ms));
-  for (const rt of ['native', 'node', 'chromium', 'chromium-worker']) {
-    const g = groups[`${file} ${rt}`] ?? [];
-    if (!g.length) continue;
-    const p = rt === 'chromium-worker' ? groups[`${file} chromium-page`] ?? [] : [];
-    const pw = rt === 'chromium-worker' ? groups[`${file} chromium-warm`] ?? [] : [];
-    const m = med(g.map(ms));
-    const task = p.length ? `${f(med(p.map((r) => r.longestTaskMs)), 0)} (${f(med(p.map((r) => r.pluginLongestMs)), 1)})` : '—';
-    const first = p.length ? `${f(med(p.map((r) => r.firstFrameMs)), 0)} / ${f(med(pw.map((r) => r.firstFrameMs)), 0)}` : '—';
-    console.log(`| ${file} | ${rt} | ${f(med(g.map((r) => r.openSeconds)), 3)} | ${first} | ${task} | ${f(m, 2)} | ${f(m / nat, 2)} |`);
-  }
+  const o = (rt) => get(file, rt, (r) => r.openSeconds);
+  const nat = get(file, 'native', ms), nd = get(file, 'node', ms), wk = get(file, 'chromium-worker', ms);
+  const ff = (rt) => get(file, rt, (r) => r.firstFrameMs);
+  console.log(`| ${file} | ${f(o('native'), 3)} / ${f(o('node'), 3)} / ${f(o('chromium'), 3)} / ${f(o('chromium-worker'), 3)} | ` +
+    `${f(ff('chromium-page'), 0)} / ${f(ff('chromium-warm'), 0)} | ${f(get(file, 'chromium-page', (r) => r.longestTaskMs), 0)} (${f(get(file, 'chromium-page', (r) => r.pluginLongestMs), 0)}) | ` +
+    `${f(nat, 2)} / ${f(nd, 2)} / ${f(wk, 2)} (${f(nd / nat, 1)}, ${f(wk / nat, 1)}) |`);
 }
 JS
