@@ -199,8 +199,9 @@ export class ClipPlayer {
     // The decoder writes plain float positions; replace interleaved/quantized attributes (with
     // the worker, they start as the file's own base mesh until the first frame arrives).
     const plain = (attr) => {
-      const a = new THREE.BufferAttribute(new Float32Array(this.n), 3);
-      for (let v = 0; v < attr.count; v++) a.setXYZ(v, attr.getX(v), attr.getY(v), attr.getZ(v));
+      const flat = !attr.isInterleavedBufferAttribute && !attr.normalized && attr.array instanceof Float32Array;
+      const a = new THREE.BufferAttribute(flat ? attr.array.slice(0, this.n) : new Float32Array(this.n), 3);
+      if (!flat) for (let v = 0; v < attr.count; v++) a.setXYZ(v, attr.getX(v), attr.getY(v), attr.getZ(v));
       a.setUsage(THREE.DynamicDrawUsage);
       return a;
     };
