@@ -6,13 +6,14 @@
 //
 //   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
 //   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
-//   node tools/browser_test.mjs --first-frame FILE.glb [--warm SMALL.glb] [--json OUT.json]
+//   node tools/browser_test.mjs --first-frame FILE.glb [--warm 0|SMALL.glb] [--json OUT.json]
 //   node tools/browser_test.mjs --plain FILE.glb       # a glTF without the extension plays as is
 //   node tools/browser_test.mjs --compare SOURCE.glb OUTPUT.glb [--verify V.json] [--screenshot OUT.png]
 //
 // --bench: open time and ms/frame of the decoder in the page's thread and in its Web Worker.
 // --first-frame: the demo page with the worker decoder plays FILE.glb; prints the time from
-// "bytes available" (the page has the file's bytes, the worker and module already loaded) to
+// "bytes available" (the page has the file's bytes, the worker and module already loaded and
+// warmed up unless --warm 0) to
 // the first animated frame on screen, the longest main-thread task the Long Tasks API saw from
 // then to 2 s of playback, and the plugin's own longest main-thread stretch (everything else on
 // the page is three.js, WebGL and the browser); --max-task MS makes that stretch a failure.
@@ -96,7 +97,9 @@ try {
   if (firstFrame) {
     const url = urlPath(firstFrame);
     const warm = opt('--warm');
-    await page.goto(`${base}/web/index.html?file=${encodeURIComponent(url)}` + (warm ? `&warm=${encodeURIComponent(urlPath(warm))}` : ''));
+    // --warm 0: a cold module; --warm FILE: warmed by that asset; default the module's warm-up.
+    const w = warm === undefined ? '' : warm === '0' ? '&warm=0' : `&warm=${encodeURIComponent(urlPath(warm))}`;
+    await page.goto(`${base}/web/index.html?file=${encodeURIComponent(url)}${w}`);
     await page.waitForFunction(() => (window.demoReady && window.demo.firstFrameMs !== null) || window.demoError, null, { timeout: 120000 });
     const err = await page.evaluate(() => window.demoError);
     if (err) throw new Error(`demo page failed: ${err}\n${logs.join('\n')}`);

@@ -48,8 +48,8 @@ for r in $(seq "$ROUNDS"); do
     node -e 'const r=JSON.parse(require("fs").readFileSync(process.argv[1]));r.runtime="native";console.log(JSON.stringify(r))' "$D/native.json" | tee -a "$D/results.jsonl"
     node tools/wasm_bench.mjs "$f" | tee -a "$D/results.jsonl"
     { node tools/browser_test.mjs --bench "$f" 2>/dev/null || true; } | grep '^{' | tee -a "$D/results.jsonl"
-    { node tools/browser_test.mjs --first-frame "$f" 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-page"/' | tee -a "$D/results.jsonl"
-    { node tools/browser_test.mjs --first-frame "$f" --warm "$D/twist.glb" 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-warm"/' | tee -a "$D/results.jsonl"
+    { node tools/browser_test.mjs --first-frame "$f" --warm 0 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-page"/' | tee -a "$D/results.jsonl"
+    { node tools/browser_test.mjs --first-frame "$f" 2>/dev/null || true; } | grep '^{' | sed 's/"runtime":"chromium-worker"/"runtime":"chromium-warm"/' | tee -a "$D/results.jsonl"
   done
 done
 node - "$D/results.jsonl" <<'JS'

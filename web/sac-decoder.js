@@ -57,6 +57,17 @@ export class SacDecoder {
     this.x = exports;
   }
 
+  /**
+   * Run the opening work once on a small generated mesh (sac_warm_up), so that a fresh module's
+   * eigen-solver and factorization are optimized by the engine before a real clip opens
+   * (about 2 × faster opening after it). Returns the milliseconds it took.
+   */
+  warmUp() {
+    const t = performance.now();
+    if (this.x.sac_warm_up() < 0) throw this._lastError();
+    return performance.now() - t;
+  }
+
   /** Copy `bytes` into module memory; returns [ptr, len]. */
   _copyIn(bytes) {
     const u8 = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes.buffer ?? bytes, bytes.byteOffset ?? 0, bytes.byteLength);
@@ -226,19 +237,21 @@ export class SacAsset {
  *   asset.close(); sac.terminate();
  *
  * Browsers only (module workers); Node keeps the synchronous `loadDecoder()`. `source`: URL of
- * the .wasm (default: next to this module), or its bytes. `options.warmUp`: URL of a small GLB
- * with the extension, opened and decoded once before the promise resolves (failures ignored).
+ * the .wasm (default: next to this module), or its bytes. `options.warmUp` (default true): the
+ * worker runs SacDecoder.warmUp() before the promise resolves; a URL instead opens and decodes
+ * that (small) GLB; false skips it. Warm-up failures are ignored.
  */
 export async function loadWorkerDecoder(source, options = {}) {
   const worker = new Worker(new URL('./sac-worker.js', import.meta.url), { type: 'module' });
   const dec = new SacWorkerDecoder(worker);
   const wasm = source ?? new URL('./sac_decoder.wasm', import.meta.url).href;
   await dec._call('init', { wasm: wasm instanceof URL ? wasm.href : wasm });
-  if (options.warmUp) {
-    // A fresh module runs in the engine's baseline tier until its hot functions are recompiled:
-    // opening a small asset first (while the real file downloads) makes the real open ~2 × faster.
-    const url = new URL(options.warmUp, globalThis.location?.href).href;
-    dec.warmUpMs = (await dec._call('warmUp', { url }).catch(() => null))?.ms ?? null;
+  // A fresh module runs in the engine's baseline tier until its hot functions are recompiled:
+  // warming up in the worker (while the real file downloads) makes the real open ~2 × faster.
+  const warm = options.warmUp ?? true;
+  if (warm) {
+    const args = warm === true ? {} : { url: new URL(warm, globalThis.location?.href).href };
+    dec.warmUpMs = (await dec._call('warmUp', args).catch(() => null))?.ms ?? null;
   }
   return dec;
 }

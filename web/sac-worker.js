@@ -6,7 +6,7 @@
 // Request:  { id, op, ...args }     Reply: { id, ok: true, value } or { id, ok: false, error }
 // ops: init { wasm }, openGLB { bytes }, openGLTF { json, buffers }, openClip { asset, clip },
 //      frame { asset, clip, frame, normals }, next { asset, clip, normals }, close { asset },
-//      warmUp { url }, bench { bytes, passes }.
+//      warmUp { url? }, bench { bytes, passes }.
 // Frame replies transfer their Float32Arrays (no copy) and carry the worker-side decode time.
 import { loadDecoder } from './sac-decoder.js';
 import { benchDecode } from './sac-bench.js';
@@ -59,8 +59,9 @@ const ops = {
     return true;
   },
   async warmUp({ url }) {
-    // Open a small asset and decode its frames, so the engine's optimizing tier has compiled
-    // the solver and the reconstruction before the real file arrives.
+    // The module's own warm-up, or: open a small asset and decode its frames, so the engine's
+    // optimizing tier has compiled the solver and the reconstruction before the real file.
+    if (!url) return { ms: decoder.warmUp() };
     const t = performance.now();
     const res = await fetch(url);
     if (!res.ok) throw new Error(`cannot fetch ${url}: HTTP ${res.status}`);

@@ -302,6 +302,39 @@ pub unsafe extern "C" fn sac_clip_open(asset: *mut SacAsset, clip: usize) -> i32
     status(handle(asset).and_then(|a| a.player(clip)).map(|_| 0))
 }
 
+/// Derive the basis (sparse eigen-solve) and the Poisson factorization of a generated
+/// 32 × 32 grid and discard them: the work opening a clip does, on a mesh small enough to take
+/// milliseconds natively. A WebAssembly engine runs a fresh module in its baseline tier and
+/// recompiles a function only after it has run for a while (no on-stack replacement for
+/// wasm), so the eigen-solver's one long call on a real mesh would stay in baseline code;
+/// after this call it runs optimized. 0 or [`SAC_ERROR`].
+#[no_mangle]
+pub extern "C" fn sac_warm_up() -> i32 {
+    const SIDE: u32 = 32;
+    let mut positions = Vec::with_capacity((SIDE * SIDE) as usize);
+    for y in 0..SIDE {
+        for x in 0..SIDE {
+            let (u, v) = (f64::from(x) / 31.0, f64::from(y) / 31.0);
+            positions.push([u, v, 0.1 * (6.0 * u).sin() * (5.0 * v).cos()]);
+        }
+    }
+    let mut triangles = Vec::with_capacity((2 * (SIDE - 1) * (SIDE - 1)) as usize);
+    for y in 0..SIDE - 1 {
+        for x in 0..SIDE - 1 {
+            let i = y * SIDE + x;
+            triangles.push([i, i + 1, i + SIDE]);
+            triangles.push([i + 1, i + SIDE + 1, i + SIDE]);
+        }
+    }
+    let work = || -> Result<i32, DecodeError> {
+        crate::basis::Basis::derive(&positions, &triangles, 24)?;
+        let topology = crate::mesh::Topology::new(positions.len(), &triangles)?;
+        crate::poisson::PoissonSolver::new(&topology, &positions)?;
+        Ok(0)
+    };
+    status(work())
+}
+
 /// The asset behind a handle; a null handle is an error rather than a crash.
 ///
 /// # Safety
