@@ -113,6 +113,9 @@ struct Arrays<'a> {
 }
 
 /// Prefix a JSON error with the stream it is about.
+// This and the descriptor's field readers below have one caller each: inlined into it, the
+// wasm module is 3.7 KB smaller than with calls (web/build-wasm.sh).
+#[inline(always)]
 fn in_stream(i: usize) -> impl Fn(DecodeError) -> DecodeError {
     move |e| match e {
         DecodeError::Json(m) => DecodeError::Json(format!("stream {i}: {m}")),
@@ -121,6 +124,7 @@ fn in_stream(i: usize) -> impl Fn(DecodeError) -> DecodeError {
 }
 
 /// Descriptor `i`, validated against the document.
+#[inline(always)]
 fn stream_descriptor(
     json: &Value,
     doc: &Arrays,
@@ -227,6 +231,7 @@ fn stream_descriptor(
 }
 
 /// `frameCount` (≥ 1) and `frameRate` (finite, > 0 as an f32).
+#[inline(always)]
 fn frame_fields(s: &Value, i: usize) -> Result<(usize, f32), DecodeError> {
     let frame_count = get_u64(s, "frameCount")
         .map_err(in_stream(i))?
@@ -254,6 +259,7 @@ fn frame_fields(s: &Value, i: usize) -> Result<(usize, f32), DecodeError> {
 }
 
 /// `basis`: `"derived"` or `"embedded"`.
+#[inline(always)]
 fn basis_field(s: &Value, i: usize) -> Result<String, DecodeError> {
     match s.get("basis").and_then(Value::as_str) {
         Some(b @ ("derived" | "embedded")) => Ok(b.to_string()),
@@ -268,6 +274,7 @@ fn basis_field(s: &Value, i: usize) -> Result<String, DecodeError> {
 }
 
 /// The `count` of the primitive's POSITION accessor (`None` when the accessor has none).
+#[inline(always)]
 fn position_count(
     json: &Value,
     doc: &Arrays,
@@ -295,6 +302,7 @@ fn position_count(
 
 /// Without a `vertexMap`, `vertexCount` is the POSITION count; with one, the map is a SCALAR
 /// UNSIGNED_SHORT / UNSIGNED_INT accessor of POSITION's count naming 1..=count codec vertices.
+#[inline(always)]
 fn check_vertex_map(
     json: &Value,
     i: usize,
@@ -350,6 +358,7 @@ fn check_vertex_map(
 
 /// `normals`: `"computed"` (default) or `"morphTargets"`, which needs a primitive with a NORMAL
 /// attribute, NORMAL morph targets and no POSITION target.
+#[inline(always)]
 fn normals_field(s: &Value, prim: &Value, i: usize) -> Result<NormalSource, DecodeError> {
     let normals = match s.get("normals") {
         None => NormalSource::Computed,
