@@ -236,6 +236,7 @@ pub fn convert_with(
                 vertex_map,
                 first_frame: 0,
                 normals: sac_decoder::gltf::NormalSource::Computed,
+                interpolation: sac_decoder::gltf::FrameInterpolation::Step,
             },
         ));
     }
