@@ -6,7 +6,7 @@ use crate::bake::weld::Weld;
 use crate::container::document::{GltfBuilder, ARRAY_BUFFER, FLOAT, UNSIGNED_INT, UNSIGNED_SHORT};
 use crate::container::{add_streams, StreamRecord, StreamTarget};
 use crate::convert::{rate_extras, Converted, EncodedSummary, Plan, Progress, RateOptions};
-use crate::encode::{self, EncoderOptions};
+use crate::encode::{self, Encoded, EncoderOptions};
 use crate::input::Sequence;
 use crate::rate::{self, Expansion, SearchOptions};
 use crate::verify::DecodedFile;
@@ -73,10 +73,66 @@ pub fn convert_with(
 ) -> Result<Converted, String> {
     let scene = read_alembic(path).map_err(|e| e.to_string())?;
     let mut notices = scene.notices.clone();
+    check_meshes(&scene, path, opts.strict, &mut notices)?;
+    let streams = stream_nodes(&scene);
+    let start = animation_start(&scene);
+    let mut b = GltfBuilder::new();
+    let mut mesh_of = vec![None; scene.nodes.len()];
+    write_nodes(&scene, &mut b, &mut mesh_of);
+    write_animation(&scene, &mut b, start, path)?;
+
+    let mut placed = Vec::new();
+    let mut summary = Vec::new();
+    for (k, &i) in streams.iter().enumerate() {
+        let node = &scene.nodes[i];
+        let mesh = node.mesh.as_ref().expect("a deforming mesh");
+        let fps = stream_fps(path, node, mesh, start, opts.fps, &mut notices)?;
+        let spec = StreamSpec {
+            stream: k,
+            streams: streams.len(),
+            index: i,
+            node,
+            mesh,
+            gltf_mesh: mesh_of[i].expect("a deforming mesh has a glTF mesh"),
+            fps,
+        };
+        let (record, target, s) = convert_stream(path, &spec, opts, &mut b, &mut progress)?;
+        placed.push((record, target));
+        summary.push(s);
+    }
+    if streams.is_empty() {
+        notices.push(format!(
+            "{}: no mesh deforms (constant topology, animated P): written as plain glTF without a stream",
+            path.display()
+        ));
+    }
+    let (mut json, mut bin) = b.finish();
+    add_streams(&mut json, &mut bin, &placed).map_err(|e| e.to_string())?;
+    Ok(Converted {
+        json,
+        bin,
+        plan: Plan {
+            streams: Vec::new(),
+            instances: Vec::new(),
+            welds: Vec::new(),
+            world_nodes: BTreeSet::new(),
+        },
+        encoded: summary,
+        notices,
+    })
+}
+
+/// Refuses a topology change under `strict`; notices skipped faces and meshes without faces.
+fn check_meshes(
+    scene: &Scene,
+    path: &Path,
+    strict: bool,
+    notices: &mut Vec<String>,
+) -> Result<(), String> {
     for n in &scene.nodes {
         let Some(m) = &n.mesh else { continue };
         if let Some(i) = m.topology_change {
-            if opts.strict {
+            if strict {
                 return Err(format!(
                     "{}: mesh {} changes topology at sample {i} of {} (--strict)",
                     path.display(),
@@ -101,9 +157,13 @@ pub fn convert_with(
             ));
         }
     }
-    // animation starts at the earliest sample of anything animated
-    let streams = stream_nodes(&scene);
-    let start = scene
+    Ok(())
+}
+
+/// Time of the earliest sample of anything animated (animated Xforms, deforming meshes), in
+/// seconds: time 0 of the animation and of every stream (infinite when nothing is animated).
+fn animation_start(scene: &Scene) -> f64 {
+    scene
         .nodes
         .iter()
         .flat_map(|n| {
@@ -111,155 +171,183 @@ pub fn convert_with(
             let m = n.mesh.as_ref().filter(|m| m.deforms()).map(|m| m.times[0]);
             x.into_iter().chain(m)
         })
-        .fold(f64::INFINITY, f64::min);
-    let mut b = GltfBuilder::new();
-    let mut mesh_of = vec![None; scene.nodes.len()];
-    write_nodes(&scene, &mut b, &mut mesh_of);
-    write_animation(&scene, &mut b, start, path)?;
+        .fold(f64::INFINITY, f64::min)
+}
 
-    let mut placed = Vec::new();
-    let mut summary = Vec::new();
-    let total = streams.len();
-    for (k, &i) in streams.iter().enumerate() {
-        let node = &scene.nodes[i];
-        let mesh = node.mesh.as_ref().expect("a deforming mesh");
-        let (cache_fps, uniform) = rate_of(&mesh.times);
-        if !uniform && opts.fps.is_none() {
-            notices.push(format!(
-                "{}: mesh {}: sample times are not uniform; the stream plays them at their mean rate, {cache_fps:.4} fps",
-                path.display(),
-                node.path
-            ));
-        }
-        let fps = opts.fps.unwrap_or(cache_fps);
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(format!(
-                "{}: mesh {}: sample times give a rate of {fps} frames per second",
-                path.display(),
-                node.path
-            ));
-        }
-        if (mesh.times[0] - start).abs() > 0.5 / fps {
-            notices.push(format!(
-                "{}: mesh {} starts {:.4} s after the animation; its stream starts with it",
-                path.display(),
-                node.path,
-                mesh.times[0] - start
-            ));
-        }
-        let weld = mesh.weld();
-        let seq = sequence(node, mesh, &weld, fps);
-        let in_stream = |e: String| format!("{}: mesh {}: {e}", path.display(), node.path);
-        let (enc, options, rate) = match &opts.rate {
-            None => {
-                let enc = encode::encode(&seq, &opts.encoder, |f, n| {
-                    progress(Progress::Frame {
-                        stream: k,
-                        streams: total,
-                        frame: f,
-                        frames: n,
-                    })
-                })
-                .map_err(|e| in_stream(e.to_string()))?;
-                (enc, opts.encoder.clone(), None)
-            }
-            Some(r) => {
-                let vf = seq.frames[0].len() * (seq.frames.len() - 1);
-                progress(Progress::Search {
-                    stream: k,
-                    streams: total,
-                    clip: &node.name,
-                    node: i,
-                    vertex_frames: vf,
-                });
-                let search = SearchOptions {
-                    scoring: (!weld.is_identity()).then(|| Expansion {
-                        vertex_map: weld.map.clone(),
-                        triangles: mesh.triangles.clone(),
-                    }),
-                    ..r.search.clone()
-                };
-                let rc = rate::search(&seq, r.request, &opts.encoder, &search, |t| {
-                    progress(Progress::Trial {
-                        stream: k,
-                        streams: total,
-                        trial: t,
-                    })
-                })
-                .map_err(|e| in_stream(e.to_string()))?;
-                let s = rc.summary(r.request, vf);
-                progress(Progress::Chosen {
-                    stream: k,
-                    streams: total,
-                    clip: &node.name,
-                    node: i,
-                    rate: &s,
-                });
-                (rc.encoded, rc.options, Some(s))
-            }
-        };
-        let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
-        let mut extras = json!({
-            "encoder": "gltf-sac",
-            "encodeSeconds": seconds,
-            "bases": enc.bases,
-            "source": {"alembic": node.path, "samples": mesh.samples, "startSeconds": mesh.times[0]},
-        });
-        if let Some(r) = &rate {
-            extras["rateControl"] = rate_extras(r);
-        }
-        let vertex_map = (!weld.is_identity()).then(|| push_map(&mut b, &weld));
-        summary.push(EncodedSummary {
-            clip: node.name.clone(),
-            node: i,
-            frames: seq.frames.len(),
-            gltf_vertices: mesh.points.len(),
-            codec_vertices: weld.codec_count(),
-            bytes: enc.bytes.len(),
-            seconds,
-            rate,
-        });
-        placed.push((
-            StreamRecord {
-                name: node.name.clone(),
-                bytes: enc.bytes,
-                frame_count: seq.frames.len(),
-                frame_rate: fps as f32,
-                vertex_count: weld.codec_count(),
-                basis: options.basis,
-                extras: Some(extras),
-            },
-            StreamTarget {
-                mesh: mesh_of[i].expect("a deforming mesh has a glTF mesh"),
-                primitive: 0,
-                node: Some(i),
-                vertex_map,
-                first_frame: 0,
-                normals: sac_decoder::gltf::NormalSource::Computed,
-                interpolation: sac_decoder::gltf::FrameInterpolation::Step,
-            },
-        ));
-    }
-    if streams.is_empty() {
+/// Frames per second of the stream of `mesh`: `fixed` (`--fps`) or the mean rate of its
+/// sample times; notices times that are not uniform and a start after the animation's.
+fn stream_fps(
+    path: &Path,
+    node: &Node,
+    mesh: &Mesh,
+    start: f64,
+    fixed: Option<f64>,
+    notices: &mut Vec<String>,
+) -> Result<f64, String> {
+    let (cache_fps, uniform) = rate_of(&mesh.times);
+    if !uniform && fixed.is_none() {
         notices.push(format!(
-            "{}: no mesh deforms (constant topology, animated P): written as plain glTF without a stream",
-            path.display()
+            "{}: mesh {}: sample times are not uniform; the stream plays them at their mean rate, {cache_fps:.4} fps",
+            path.display(),
+            node.path
         ));
     }
-    let (mut json, mut bin) = b.finish();
-    add_streams(&mut json, &mut bin, &placed).map_err(|e| e.to_string())?;
-    Ok(Converted {
-        json,
-        bin,
-        plan: Plan {
-            streams: Vec::new(),
-            instances: Vec::new(),
-            welds: Vec::new(),
-            world_nodes: BTreeSet::new(),
-        },
-        encoded: summary,
-        notices,
+    let fps = fixed.unwrap_or(cache_fps);
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(format!(
+            "{}: mesh {}: sample times give a rate of {fps} frames per second",
+            path.display(),
+            node.path
+        ));
+    }
+    if (mesh.times[0] - start).abs() > 0.5 / fps {
+        notices.push(format!(
+            "{}: mesh {} starts {:.4} s after the animation; its stream starts with it",
+            path.display(),
+            node.path,
+            mesh.times[0] - start
+        ));
+    }
+    Ok(fps)
+}
+
+/// One stream to encode: its place among the streams, its node and meshes, its rate.
+struct StreamSpec<'a> {
+    /// Index among the streams, and their count (for [`Progress`]).
+    stream: usize,
+    streams: usize,
+    /// Index of `node` in the scene (= its glTF node).
+    index: usize,
+    node: &'a Node,
+    mesh: &'a Mesh,
+    /// The glTF mesh written for `mesh`.
+    gltf_mesh: usize,
+    /// Frames per second.
+    fps: f64,
+}
+
+/// Encodes one deforming mesh and writes its vertex map (when points split); returns its
+/// stream record and target and its line of the report.
+fn convert_stream(
+    path: &Path,
+    spec: &StreamSpec,
+    opts: &AlembicOptions,
+    b: &mut GltfBuilder,
+    progress: &mut impl FnMut(Progress),
+) -> Result<(StreamRecord, StreamTarget, EncodedSummary), String> {
+    let (node, mesh) = (spec.node, spec.mesh);
+    let weld = mesh.weld();
+    let seq = sequence(node, mesh, &weld, spec.fps);
+    let (enc, options, rate) = encode_stream(&seq, &weld, spec, opts, progress)
+        .map_err(|e| format!("{}: mesh {}: {e}", path.display(), node.path))?;
+    let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
+    let extras = stream_extras(node, mesh, &enc, seconds, rate.as_ref());
+    let vertex_map = (!weld.is_identity()).then(|| push_map(b, &weld));
+    let summary = EncodedSummary {
+        clip: node.name.clone(),
+        node: spec.index,
+        frames: seq.frames.len(),
+        gltf_vertices: mesh.points.len(),
+        codec_vertices: weld.codec_count(),
+        bytes: enc.bytes.len(),
+        seconds,
+        rate,
+    };
+    let record = StreamRecord {
+        name: node.name.clone(),
+        bytes: enc.bytes,
+        frame_count: seq.frames.len(),
+        frame_rate: spec.fps as f32,
+        vertex_count: weld.codec_count(),
+        basis: options.basis,
+        extras: Some(extras),
+    };
+    let target = StreamTarget {
+        mesh: spec.gltf_mesh,
+        primitive: 0,
+        node: Some(spec.index),
+        vertex_map,
+        first_frame: 0,
+        normals: sac_decoder::gltf::NormalSource::Computed,
+        interpolation: sac_decoder::gltf::FrameInterpolation::Step,
+    };
+    Ok((record, target, summary))
+}
+
+/// Encodes `seq` with the encoder options, or under rate control with the search scored on
+/// the glTF vertices; returns the stream, the options used and the search's summary.
+fn encode_stream(
+    seq: &Sequence,
+    weld: &Weld,
+    spec: &StreamSpec,
+    opts: &AlembicOptions,
+    progress: &mut impl FnMut(Progress),
+) -> Result<(Encoded, EncoderOptions, Option<rate::Summary>), String> {
+    let Some(r) = &opts.rate else {
+        let enc = encode::encode(seq, &opts.encoder, |f, n| {
+            progress(Progress::Frame {
+                stream: spec.stream,
+                streams: spec.streams,
+                frame: f,
+                frames: n,
+            })
+        })
+        .map_err(|e| e.to_string())?;
+        return Ok((enc, opts.encoder.clone(), None));
+    };
+    let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+    progress(Progress::Search {
+        stream: spec.stream,
+        streams: spec.streams,
+        clip: &spec.node.name,
+        node: spec.index,
+        vertex_frames: vf,
+    });
+    let search = SearchOptions {
+        scoring: (!weld.is_identity()).then(|| Expansion {
+            vertex_map: weld.map.clone(),
+            triangles: spec.mesh.triangles.clone(),
+        }),
+        ..r.search.clone()
+    };
+    let rc = rate::search(seq, r.request, &opts.encoder, &search, |t| {
+        progress(Progress::Trial {
+            stream: spec.stream,
+            streams: spec.streams,
+            trial: t,
+        })
     })
+    .map_err(|e| e.to_string())?;
+    let s = rc.summary(r.request, vf);
+    progress(Progress::Chosen {
+        stream: spec.stream,
+        streams: spec.streams,
+        clip: &spec.node.name,
+        node: spec.index,
+        rate: &s,
+    });
+    Ok((rc.encoded, rc.options, Some(s)))
+}
+
+/// The stream's `extras`: encoder, encode time (seconds; with rate control the whole search),
+/// bases, the Alembic source (path, sample count, first sample time) and the rate control.
+fn stream_extras(
+    node: &Node,
+    mesh: &Mesh,
+    enc: &Encoded,
+    seconds: f64,
+    rate: Option<&rate::Summary>,
+) -> serde_json::Value {
+    let mut extras = json!({
+        "encoder": "gltf-sac",
+        "encodeSeconds": seconds,
+        "bases": enc.bases,
+        "source": {"alembic": node.path, "samples": mesh.samples, "startSeconds": mesh.times[0]},
+    });
+    if let Some(r) = rate {
+        extras["rateControl"] = rate_extras(r);
+    }
+    extras
 }
 
 fn push_map(b: &mut GltfBuilder, w: &Weld) -> usize {

@@ -220,6 +220,47 @@ pub(crate) fn build_mesh(
     change: Option<u32>,
     samples: u32,
 ) -> Result<Mesh, String> {
+    check_faces(npoints, counts, indices)?;
+    let faces = counts.len();
+    let corners = indices.len();
+    let attrs = Attributes::resolve(uv.as_ref(), normals.as_ref(), npoints, faces, corners)?;
+    let split = attrs.splits();
+    let (corner_vertex, vertex_key) = if split {
+        split_corners(counts, indices, &attrs)
+    } else {
+        (indices.iter().map(|&i| i as u32).collect(), Vec::new())
+    };
+    let capacity = corners.saturating_sub(2 * faces);
+    let (triangles, skipped_faces) = fan_triangles(counts, &corner_vertex, capacity);
+    let points: Vec<u32> = if split {
+        vertex_key.iter().map(|k| k.0).collect()
+    } else {
+        (0..npoints as u32).collect()
+    };
+    // per glTF vertex keys: the split ones, else each point's own (its values are per point)
+    let keys = if split {
+        vertex_key
+    } else if attrs.uv.is_some() || attrs.normal.is_some() {
+        (0..npoints).map(|p| attrs.key(0, p, 0)).collect()
+    } else {
+        Vec::new()
+    };
+    Ok(Mesh {
+        points,
+        triangles,
+        uvs: attrs.uv.map(|_| gltf_uvs(&keys)),
+        normals: attrs.normal.and_then(|_| gltf_normals(&keys)),
+        frames,
+        times,
+        topology_change: change,
+        samples,
+        skipped_faces,
+    })
+}
+
+/// Checks the faces before anything is indexed by them: no negative corner count, the counts
+/// add up to the index count, every index names a point.
+fn check_faces(npoints: usize, counts: &[i32], indices: &[i32]) -> Result<(), String> {
     let mut total: u64 = 0;
     for (f, &c) in counts.iter().enumerate() {
         if c < 0 {
@@ -243,72 +284,95 @@ pub(crate) fn build_mesh(
             npoints as i64 - 1
         ));
     }
-    let faces = counts.len();
-    let corners = indices.len();
-    let uvs = uv
-        .as_ref()
-        .map(|p| p.scope(npoints, faces, corners).map(|s| (p, s)))
-        .transpose()
-        .map_err(|e| format!("uv: {e}"))?;
-    let nrm = normals
-        .as_ref()
-        .map(|p| p.scope(npoints, faces, corners).map(|s| (p, s)))
-        .transpose()
-        .map_err(|e| format!("N: {e}"))?;
-    let split = [uvs.map(|u| u.1), nrm.map(|n| n.1)]
-        .iter()
-        .flatten()
-        .any(|&s| s == Scope::Corner || s == Scope::Face);
+    Ok(())
+}
 
-    // corner → (point, attribute bits)
-    let key = |f: usize, p: usize, c: usize| -> (u32, [u32; 5]) {
+/// A mesh's UV and normal parameters with their scopes resolved.
+#[derive(Clone, Copy)]
+struct Attributes<'a> {
+    uv: Option<(&'a Param, Scope)>,
+    normal: Option<(&'a Param, Scope)>,
+}
+
+impl<'a> Attributes<'a> {
+    /// Resolves the scopes of `uv` and `normals` against the mesh's counts (errors name the
+    /// parameter: `uv`, `N`).
+    fn resolve(
+        uv: Option<&'a Param>,
+        normals: Option<&'a Param>,
+        npoints: usize,
+        faces: usize,
+        corners: usize,
+    ) -> Result<Self, String> {
+        let uv = uv
+            .map(|p| p.scope(npoints, faces, corners).map(|s| (p, s)))
+            .transpose()
+            .map_err(|e| format!("uv: {e}"))?;
+        let normal = normals
+            .map(|p| p.scope(npoints, faces, corners).map(|s| (p, s)))
+            .transpose()
+            .map_err(|e| format!("N: {e}"))?;
+        Ok(Attributes { uv, normal })
+    }
+
+    /// Whether a value is per face or per corner, so a point may need several glTF vertices.
+    fn splits(&self) -> bool {
+        [self.uv.map(|u| u.1), self.normal.map(|n| n.1)]
+            .iter()
+            .flatten()
+            .any(|&s| s == Scope::Corner || s == Scope::Face)
+    }
+
+    /// The key of corner `c` (of face `f`, on point `p`): the point and its attribute bits.
+    fn key(&self, f: usize, p: usize, c: usize) -> Key {
         let mut k = [0u32; 5];
-        if let Some((u, s)) = uvs {
+        if let Some((u, s)) = self.uv {
             let v = u.value(s, f, p, c);
             (k[0], k[1]) = (v[0].to_bits(), v[1].to_bits());
         }
-        if let Some((n, s)) = nrm {
+        if let Some((n, s)) = self.normal {
             let v = n.value(s, f, p, c);
             (k[2], k[3], k[4]) = (v[0].to_bits(), v[1].to_bits(), v[2].to_bits());
         }
         (p as u32, k)
-    };
-    let mut corner_vertex = vec![0u32; corners];
-    let mut vertex_key: Vec<(u32, [u32; 5])> = Vec::new();
-    if split {
-        // unique keys, ordered by point then first use: codec order follows point order
-        let mut first: std::collections::HashMap<(u32, [u32; 5]), usize> =
-            std::collections::HashMap::new();
-        let mut c = 0;
-        for (f, &n) in counts.iter().enumerate() {
-            for _ in 0..n {
-                let k = key(f, indices[c] as usize, c);
-                let next = first.len();
-                first.entry(k).or_insert(next);
-                c += 1;
-            }
-        }
-        let mut order: Vec<((u32, [u32; 5]), usize)> = first.into_iter().collect();
-        order.sort_by_key(|(k, at)| (k.0, *at));
-        let index: std::collections::HashMap<(u32, [u32; 5]), u32> = order
-            .iter()
-            .enumerate()
-            .map(|(v, (k, _))| (*k, v as u32))
-            .collect();
-        let mut c = 0;
-        for (f, &n) in counts.iter().enumerate() {
-            for _ in 0..n {
-                corner_vertex[c] = index[&key(f, indices[c] as usize, c)];
-                c += 1;
-            }
-        }
-        vertex_key = order.into_iter().map(|(k, _)| k).collect();
-    } else {
-        for (c, &i) in indices.iter().enumerate() {
-            corner_vertex[c] = i as u32;
+    }
+}
+
+/// One glTF vertex per distinct corner key: each corner's vertex, and each vertex's key.
+/// Vertices are ordered by point, then by first use, so codec order follows point order.
+fn split_corners(counts: &[i32], indices: &[i32], attrs: &Attributes) -> (Vec<u32>, Vec<Key>) {
+    let mut first: std::collections::HashMap<Key, usize> = std::collections::HashMap::new();
+    let mut c = 0;
+    for (f, &n) in counts.iter().enumerate() {
+        for _ in 0..n {
+            let k = attrs.key(f, indices[c] as usize, c);
+            let next = first.len();
+            first.entry(k).or_insert(next);
+            c += 1;
         }
     }
-    let mut triangles = Vec::with_capacity(corners.saturating_sub(2 * faces));
+    let mut order: Vec<(Key, usize)> = first.into_iter().collect();
+    order.sort_by_key(|(k, at)| (k.0, *at));
+    let index: std::collections::HashMap<Key, u32> = order
+        .iter()
+        .enumerate()
+        .map(|(v, (k, _))| (*k, v as u32))
+        .collect();
+    let mut corner_vertex = vec![0u32; indices.len()];
+    let mut c = 0;
+    for (f, &n) in counts.iter().enumerate() {
+        for _ in 0..n {
+            corner_vertex[c] = index[&attrs.key(f, indices[c] as usize, c)];
+            c += 1;
+        }
+    }
+    (corner_vertex, order.into_iter().map(|(k, _)| k).collect())
+}
+
+/// Fans each clockwise polygon counter-clockwise, `(i₀, i_{j+1}, i_j)`; returns the triangles
+/// and the number of faces skipped for having fewer than three corners.
+fn fan_triangles(counts: &[i32], corner_vertex: &[u32], capacity: usize) -> (Vec<[u32; 3]>, usize) {
+    let mut triangles = Vec::with_capacity(capacity);
     let mut skipped_faces = 0;
     let mut o = 0;
     for &n in counts {
@@ -326,53 +390,30 @@ pub(crate) fn build_mesh(
         }
         o += n;
     }
-    let points: Vec<u32> = if split {
-        vertex_key.iter().map(|k| k.0).collect()
-    } else {
-        (0..npoints as u32).collect()
-    };
-    // per glTF vertex attribute values: from the key when split, else per point
-    let attr = |pick: &dyn Fn(usize, &Key) -> Vec<f32>| -> Vec<Vec<f32>> {
-        if split {
-            vertex_key
-                .iter()
-                .enumerate()
-                .map(|(v, k)| pick(v, k))
-                .collect()
-        } else {
-            (0..npoints).map(|p| pick(p, &key(0, p, 0))).collect()
-        }
-    };
-    let uvs_out = uvs.map(|_| {
-        attr(&|_, k| vec![f32::from_bits(k.1[0]), 1.0 - f32::from_bits(k.1[1])])
-            .into_iter()
-            .map(|v| [v[0], v[1]])
-            .collect::<Vec<[f32; 2]>>()
-    });
-    let normals_out = nrm.and_then(|_| {
-        let n: Vec<[f32; 3]> = attr(&|_, k| {
+    (triangles, skipped_faces)
+}
+
+/// Per glTF vertex UVs from their keys, V flipped (1 − v) to glTF's top-left origin.
+fn gltf_uvs(keys: &[Key]) -> Vec<[f32; 2]> {
+    keys.iter()
+        .map(|k| [f32::from_bits(k.1[0]), 1.0 - f32::from_bits(k.1[1])])
+        .collect()
+}
+
+/// Per glTF vertex normals from their keys, scaled to unit length; None when any is not
+/// finite (a zero normal in the source).
+fn gltf_normals(keys: &[Key]) -> Option<Vec<[f32; 3]>> {
+    let n: Vec<[f32; 3]> = keys
+        .iter()
+        .map(|k| {
             let v = [k.1[2], k.1[3], k.1[4]].map(f32::from_bits);
             let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            v.iter().map(|x| x / l).collect()
+            v.map(|x| x / l)
         })
-        .into_iter()
-        .map(|v| [v[0], v[1], v[2]])
         .collect();
-        n.iter()
-            .all(|v| v.iter().all(|x| x.is_finite()))
-            .then_some(n)
-    });
-    Ok(Mesh {
-        points,
-        triangles,
-        uvs: uvs_out,
-        normals: normals_out,
-        frames,
-        times,
-        topology_change: change,
-        samples,
-        skipped_faces,
-    })
+    n.iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
+        .then_some(n)
 }
 
 /// Whether `path` names an Alembic file (`.abc`, any case).

@@ -157,133 +157,16 @@ fn object(w: &mut W, o: &WriteObject) -> (u64, &'static str) {
             ops,
             vals,
             inherits,
-        } => {
-            let animated = vals.len() > 1;
-            let mut props = vec![value_prop(
-                w,
-                ".inherits",
-                "",
-                POD_BOOL,
-                1,
-                false,
-                &[vec![*inherits as u8]],
-                false,
-            )];
-            if !vals.is_empty() {
-                props.push(value_prop(
-                    w,
-                    ".ops",
-                    "",
-                    POD_U8,
-                    ops.len() as u32,
-                    false,
-                    std::slice::from_ref(ops),
-                    false,
-                ));
-                props.push(value_prop(
-                    w,
-                    ".vals",
-                    "",
-                    POD_F64,
-                    vals.first().map_or(0, Vec::len) as u32,
-                    false,
-                    &vals
-                        .iter()
-                        .map(|v| v.iter().flat_map(|x| x.to_le_bytes()).collect())
-                        .collect::<Vec<_>>(),
-                    animated,
-                ));
-            }
-            (compound(w, ".xform", XFORM_META, props), XFORM_META)
-        }
+        } => (xform_schema(w, ops, vals, *inherits), XFORM_META),
         WriteKind::PolyMesh {
             points,
             counts,
             indices,
             uv,
-        } => {
-            let animated = points.len() > 1;
-            let mut lo = [f64::INFINITY; 3];
-            let mut hi = [f64::NEG_INFINITY; 3];
-            for p in points.iter().flatten() {
-                for c in 0..3 {
-                    lo[c] = lo[c].min(p[c] as f64);
-                    hi[c] = hi[c].max(p[c] as f64);
-                }
-            }
-            let bounds: Vec<u8> = lo.iter().chain(&hi).flat_map(|x| x.to_le_bytes()).collect();
-            let ints = |v: &Vec<Vec<i32>>| -> Vec<Vec<u8>> {
-                v.iter()
-                    .map(|s| s.iter().flat_map(|x| x.to_le_bytes()).collect())
-                    .collect()
-            };
-            let topo = counts.len() > 1;
-            let mut props = vec![
-                value_prop(
-                    w,
-                    ".selfBnds",
-                    "interpretation=box",
-                    POD_F64,
-                    6,
-                    false,
-                    &[bounds],
-                    false,
-                ),
-                value_prop(
-                    w,
-                    "P",
-                    "interpretation=point;geoScope=vtx",
-                    POD_F32,
-                    3,
-                    true,
-                    &points
-                        .iter()
-                        .map(|f| bytes_f32(f.iter().flatten().copied()))
-                        .collect::<Vec<_>>(),
-                    animated,
-                ),
-                value_prop(
-                    w,
-                    ".faceIndices",
-                    "",
-                    POD_I32,
-                    1,
-                    true,
-                    &ints(indices),
-                    topo,
-                ),
-                value_prop(w, ".faceCounts", "", POD_I32, 1, true, &ints(counts), topo),
-            ];
-            if let Some((vals, idx)) = uv {
-                let v = value_prop(
-                    w,
-                    ".vals",
-                    "interpretation=vector",
-                    POD_F32,
-                    2,
-                    true,
-                    &[bytes_f32(vals.iter().flatten().copied())],
-                    false,
-                );
-                let i = value_prop(
-                    w,
-                    ".indices",
-                    "",
-                    POD_U32,
-                    1,
-                    true,
-                    &[idx.iter().flat_map(|x| x.to_le_bytes()).collect()],
-                    false,
-                );
-                props.push(compound(
-                    w,
-                    "uv",
-                    "podName=float32_t;podExtent=2;interpretation=vector;isGeomParam=true;geoScope=fvr",
-                    vec![v, i],
-                ));
-            }
-            (compound(w, ".geom", MESH_META, props), MESH_META)
-        }
+        } => (
+            mesh_schema(w, points, counts, indices, uv.as_ref()),
+            MESH_META,
+        ),
     };
     let top = compound(w, "", "", vec![schema]);
     let (children, headers) = children(w, &o.children);
@@ -291,6 +174,150 @@ fn object(w: &mut W, o: &WriteObject) -> (u64, &'static str) {
     links.extend(children);
     links.push(w.data(&headers));
     (w.group(&links), meta)
+}
+
+/// The `.xform` compound: `.inherits`, and `.ops` / `.vals` (f64 per op value, one sample per
+/// entry of `vals`) unless `vals` is empty (the identity).
+fn xform_schema(w: &mut W, ops: &[u8], vals: &[Vec<f64>], inherits: bool) -> Prop {
+    let animated = vals.len() > 1;
+    let mut props = vec![value_prop(
+        w,
+        ".inherits",
+        "",
+        POD_BOOL,
+        1,
+        false,
+        &[vec![inherits as u8]],
+        false,
+    )];
+    if !vals.is_empty() {
+        props.push(value_prop(
+            w,
+            ".ops",
+            "",
+            POD_U8,
+            ops.len() as u32,
+            false,
+            &[ops.to_vec()],
+            false,
+        ));
+        props.push(value_prop(
+            w,
+            ".vals",
+            "",
+            POD_F64,
+            vals.first().map_or(0, Vec::len) as u32,
+            false,
+            &vals
+                .iter()
+                .map(|v| v.iter().flat_map(|x| x.to_le_bytes()).collect())
+                .collect::<Vec<_>>(),
+            animated,
+        ));
+    }
+    compound(w, ".xform", XFORM_META, props)
+}
+
+/// The `.geom` compound: `.selfBnds`, `P` (animated when there is more than one sample), the
+/// faces (animated when given per sample) and the optional face-varying `uv`.
+fn mesh_schema(
+    w: &mut W,
+    points: &[Vec<[f32; 3]>],
+    counts: &[Vec<i32>],
+    indices: &[Vec<i32>],
+    uv: Option<&(Vec<[f32; 2]>, Vec<u32>)>,
+) -> Prop {
+    let animated = points.len() > 1;
+    let ints = |v: &[Vec<i32>]| -> Vec<Vec<u8>> {
+        v.iter()
+            .map(|s| s.iter().flat_map(|x| x.to_le_bytes()).collect())
+            .collect()
+    };
+    let topo = counts.len() > 1;
+    let mut props = vec![
+        value_prop(
+            w,
+            ".selfBnds",
+            "interpretation=box",
+            POD_F64,
+            6,
+            false,
+            &[self_bounds(points)],
+            false,
+        ),
+        value_prop(
+            w,
+            "P",
+            "interpretation=point;geoScope=vtx",
+            POD_F32,
+            3,
+            true,
+            &points
+                .iter()
+                .map(|f| bytes_f32(f.iter().flatten().copied()))
+                .collect::<Vec<_>>(),
+            animated,
+        ),
+        value_prop(
+            w,
+            ".faceIndices",
+            "",
+            POD_I32,
+            1,
+            true,
+            &ints(indices),
+            topo,
+        ),
+        value_prop(w, ".faceCounts", "", POD_I32, 1, true, &ints(counts), topo),
+    ];
+    if let Some((vals, idx)) = uv {
+        props.push(uv_param(w, vals, idx));
+    }
+    compound(w, ".geom", MESH_META, props)
+}
+
+/// `.selfBnds` of every sample's points together: min x y z then max x y z, as f64.
+fn self_bounds(points: &[Vec<[f32; 3]>]) -> Vec<u8> {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points.iter().flatten() {
+        for c in 0..3 {
+            lo[c] = lo[c].min(p[c] as f64);
+            hi[c] = hi[c].max(p[c] as f64);
+        }
+    }
+    lo.iter().chain(&hi).flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// The `uv` geometry parameter: indexed face-varying values (`.vals`, then one `.indices`
+/// entry per corner), constant over time.
+fn uv_param(w: &mut W, vals: &[[f32; 2]], idx: &[u32]) -> Prop {
+    let v = value_prop(
+        w,
+        ".vals",
+        "interpretation=vector",
+        POD_F32,
+        2,
+        true,
+        &[bytes_f32(vals.iter().flatten().copied())],
+        false,
+    );
+    let i = value_prop(
+        w,
+        ".indices",
+        "",
+        POD_U32,
+        1,
+        true,
+        &[idx.iter().flat_map(|x| x.to_le_bytes()).collect()],
+        false,
+    );
+    compound(
+        w,
+        "uv",
+        "podName=float32_t;podExtent=2;interpretation=vector;isGeomParam=true;geoScope=fvr",
+        vec![v, i],
+    )
 }
 
 /// Child object groups and their header chunk (names, inline metadata, 32-byte hashes).
