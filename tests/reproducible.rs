@@ -106,3 +106,9 @@ fn rate_control_writes_the_same_bytes_on_one_cpu_or_all() {
     let src = root().join("samples/skinned_tube.glb");
     check("skinned_tube-q", &[src.to_str().unwrap(), "-q", "medium"]);
 }
+
+#[test]
+fn an_alembic_cache_converts_to_the_same_bytes_on_one_cpu_or_all() {
+    let src = root().join("samples/alembic/hierarchy.abc");
+    check("hierarchy", &[src.to_str().unwrap()]);
+}

@@ -340,7 +340,7 @@ fn stream_extras(
     let mut extras = json!({
         "encoder": "gltf-sac",
         "bases": enc.bases,
-        "source": {"alembic": node.path, "samples": mesh.samples, "startSeconds": mesh.times[0]},
+        "source": {"alembic": node.path, "samples": mesh.samples, "clipStart": mesh.times[0]},
     });
     if let Some(r) = rate {
         extras["rateControl"] = rate_extras(r);
