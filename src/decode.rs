@@ -248,15 +248,48 @@ pub fn decoded_document(
     }
     let mut bin = file.buffers.first().cloned().unwrap_or_default();
     drop_extension(&mut root, &mut bin);
-    let doc = crate::bake::Document {
-        json: file.json.clone(),
-        buffers: file.buffers.clone(),
+    let by_node = streams_by_node(file, &root, only)?;
+    let mut d = Decoder {
+        b: GltfBuilder { root, bin },
+        doc: crate::bake::Document {
+            json: file.json.clone(),
+            buffers: file.buffers.clone(),
+        },
+        file,
+        anim_of: BTreeMap::new(),
+        meshes_taken: Vec::new(),
+        summary: DecodeSummary {
+            streams: 0,
+            animations: 0,
+            targets: 0,
+        },
     };
+    for (&node, streams) in &by_node {
+        d.node(node, streams)?;
+    }
+    let mut b = d.b;
+    let mut summary = d.summary;
+    if let Some(n) = drop_empty_animations(&mut b.root) {
+        summary.animations = n;
+    }
+    if summary.streams == 0 {
+        return err("no stream to decode");
+    }
+    let (json, bin) = b.finish();
+    Ok((json, bin, summary))
+}
+
+/// The streams (indices into `file.clips`; `only`: that stream alone) of each node that plays
+/// them: the node a stream names, else the first that instantiates its mesh.
+fn streams_by_node(
+    file: &DecodedFile,
+    root: &Map<String, Value>,
+    only: Option<usize>,
+) -> Result<BTreeMap<usize, Vec<usize>>, String> {
     let nodes_len = root
         .get("nodes")
         .and_then(Value::as_array)
         .map_or(0, Vec::len);
-    // the node of each stream: the one it names, else the first that instantiates its mesh
     let mut by_node: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (k, c) in file.clips.iter().enumerate() {
         if only.is_some_and(|s| s != c.stream) {
@@ -281,60 +314,83 @@ pub fn decoded_document(
         }
         by_node.entry(node).or_default().push(k);
     }
-    let mut b = GltfBuilder { root, bin };
-    let mut anim_of: BTreeMap<String, usize> = BTreeMap::new();
-    let mut meshes_taken: Vec<usize> = Vec::new();
-    let mut summary = DecodeSummary {
-        streams: 0,
-        animations: 0,
-        targets: 0,
-    };
-    for (&node, streams) in &by_node {
-        let mesh0 = file.clips[streams[0]].mesh;
-        // a mesh another animated node already took is copied for this one
-        let mesh = if meshes_taken.contains(&mesh0) {
-            let copy = b.root["meshes"][mesh0].clone();
-            let m = b.push("meshes", copy);
-            b.root["nodes"][node]["mesh"] = json!(m);
-            m
-        } else {
-            meshes_taken.push(mesh0);
-            mesh0
+    Ok(by_node)
+}
+
+/// One slot per clip (source animation) of a node's `streams`, in order, each `offset` targets
+/// after the previous one; the streams of one clip with the same frame times and different
+/// primitives share a slot.
+fn clip_slots(file: &DecodedFile, streams: &[usize]) -> Result<Vec<Slot>, String> {
+    let mut slots: Vec<Slot> = Vec::new();
+    for &k in streams {
+        let c = &file.clips[k];
+        let key = match c.extras["source"]["animation"].as_u64() {
+            Some(a) => format!("animation {a}"),
+            None => format!("clip {:?}", c.name),
         };
-        // one slot per clip (source animation) of this node
-        let mut slots: Vec<Slot> = Vec::new();
-        for &k in streams {
-            let c = &file.clips[k];
-            let key = match c.extras["source"]["animation"].as_u64() {
-                Some(a) => format!("animation {a}"),
-                None => format!("clip {:?}", c.name),
-            };
-            let times = frame_times(file, k)?;
-            let same = slots.iter_mut().find(|s| {
-                s.key == key
-                    && s.times == times
-                    && s.streams
-                        .iter()
-                        .all(|&j| file.clips[j].primitive != c.primitive)
-            });
-            match same {
-                Some(s) => s.streams.push(k),
-                None => {
-                    let offset = slots.last().map_or(0, |s| s.offset + s.frames);
-                    slots.push(Slot {
-                        key,
-                        name: c.name.clone(),
-                        streams: vec![k],
-                        frames: times.len(),
-                        times,
-                        offset,
-                    })
-                }
+        let times = frame_times(file, k)?;
+        let same = slots.iter_mut().find(|s| {
+            s.key == key
+                && s.times == times
+                && s.streams
+                    .iter()
+                    .all(|&j| file.clips[j].primitive != c.primitive)
+        });
+        match same {
+            Some(s) => s.streams.push(k),
+            None => {
+                let offset = slots.last().map_or(0, |s| s.offset + s.frames);
+                slots.push(Slot {
+                    key,
+                    name: c.name.clone(),
+                    streams: vec![k],
+                    frames: times.len(),
+                    times,
+                    offset,
+                })
             }
         }
+    }
+    Ok(slots)
+}
+
+/// Remove the animations left without a channel (they only drove replaced weights, and are
+/// invalid); `Some(animations left)` when the document has an `animations` array.
+fn drop_empty_animations(root: &mut Map<String, Value>) -> Option<usize> {
+    let a = root.get_mut("animations").and_then(Value::as_array_mut)?;
+    a.retain(|x| x["channels"].as_array().is_some_and(|c| !c.is_empty()));
+    let n = a.len();
+    if a.is_empty() {
+        root.remove("animations");
+    }
+    Some(n)
+}
+
+/// The document being decoded, node by node.
+struct Decoder<'a> {
+    /// The output: the compressed file's document without the extension, growing.
+    b: GltfBuilder,
+    /// The compressed file's document as read, for the primitives' base POSITION / NORMAL.
+    doc: crate::bake::Document,
+    file: &'a DecodedFile,
+    /// The animation (index in `animations`) of each slot key written so far.
+    anim_of: BTreeMap<String, usize>,
+    /// Meshes an animated node already plays; other nodes get a copy.
+    meshes_taken: Vec<usize>,
+    summary: DecodeSummary,
+}
+
+impl Decoder<'_> {
+    /// Write `node`'s streams as morph targets of its mesh and `weights` channels: drop its
+    /// skin, weights and earlier weights channels, one target range per clip slot.
+    fn node(&mut self, node: usize, streams: &[usize]) -> Result<(), String> {
+        let file = self.file;
+        let mesh0 = file.clips[streams[0]].mesh;
+        let mesh = self.own_mesh(node, mesh0);
+        let slots = clip_slots(file, streams)?;
         let total: usize = slots.iter().map(|s| s.frames).sum();
         if total == 0 {
-            continue;
+            return Ok(());
         }
         // the weights output of all clips: Σ frames × total floats
         if total.checked_mul(total).is_none_or(|t| t > 1 << 28) {
@@ -342,122 +398,158 @@ pub fn decoded_document(
                 "node {node}: {total} frames in all are too many morph targets"
             ));
         }
-        if let Some(obj) = b.root["nodes"][node].as_object_mut() {
+        if let Some(obj) = self.b.root["nodes"][node].as_object_mut() {
             obj.remove("skin");
             obj.remove("weights");
         }
-        drop_weight_channels(&mut b.root, node);
-        let primitives = b.root["meshes"][mesh]["primitives"]
+        drop_weight_channels(&mut self.b.root, node);
+        let primitives = self.b.root["meshes"][mesh]["primitives"]
             .as_array()
             .map_or(0, Vec::len);
         for p in 0..primitives {
-            let prim = b.root["meshes"][mesh]["primitives"][p].clone();
-            let attr = |name: &str| prim["attributes"][name].as_u64().map(|a| a as usize);
-            let position = attr("POSITION")
-                .ok_or_else(|| format!("mesh {mesh} primitive {p}: no POSITION attribute"))?;
-            let normal = attr("NORMAL");
-            let count = prim_count(&b.root, position)?;
-            // zero targets: one accessor without bufferView, shared
-            let mut zero: Option<usize> = None;
-            let mut targets = Vec::with_capacity(total);
-            for s in &slots {
-                let driven = s
-                    .streams
-                    .iter()
-                    .copied()
-                    .find(|&k| file.clips[k].mesh == mesh0 && file.clips[k].primitive == p);
-                let Some(k) = driven else {
-                    let z = *zero.get_or_insert_with(|| {
-                        b.push(
-                            "accessors",
-                            json!({"componentType": 5126, "count": count, "type": "VEC3",
-                                   "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}),
-                        )
-                    });
-                    let mut t = json!({"POSITION": z});
-                    if normal.is_some() {
-                        t["NORMAL"] = json!(z);
-                    }
-                    targets.extend(std::iter::repeat_n(t, s.frames));
-                    continue;
-                };
-                let c = &file.clips[k];
-                let what = |e: String| format!("stream {} ({:?}): {e}", c.stream, c.name);
-                let base = vec3s(&doc, position).map_err(what)?;
-                if base.len() != c.frames[0].len() {
-                    return Err(what(format!(
-                        "POSITION has {} vertices, the stream {}",
-                        base.len(),
-                        c.frames[0].len()
-                    )));
-                }
-                let base_normals = normal.map(|a| vec3s(&doc, a)).transpose().map_err(what)?;
-                for (f, frame) in c.frames[c.first_frame..].iter().enumerate() {
-                    if let Some(v) = frame.iter().position(|q| !q.iter().all(|x| x.is_finite())) {
-                        return Err(what(format!(
-                            "frame {} vertex {v} is not finite",
-                            f + c.first_frame
-                        )));
-                    }
-                    let delta = sub(frame, &base);
-                    let mut t = json!({"POSITION": b.push_vec3(&delta, Some(ARRAY_BUFFER), true)});
-                    if let Some(bn) = &base_normals {
-                        let n = crate::container::vertex_normals(frame, &c.triangles);
-                        t["NORMAL"] = json!(b.push_vec3(&sub(&n, bn), Some(ARRAY_BUFFER), false));
-                    }
-                    targets.push(t);
-                }
-                summary.streams += 1;
-            }
-            summary.targets += targets.len();
-            let pm = &mut b.root["meshes"][mesh]["primitives"][p];
-            pm["targets"] = Value::Array(targets);
-            if let Some(a) = pm["attributes"].as_object_mut() {
-                a.retain(|k, _| !(k.starts_with("JOINTS_") || k.starts_with("WEIGHTS_")));
-            }
+            self.primitive_targets(mesh, mesh0, p, &slots, total)?;
         }
+        self.name_targets(mesh, &slots, total);
+        self.weight_channels(node, &slots, total)
+    }
+
+    /// The mesh `node` plays: `mesh0`, or a copy of it (appended to `meshes` and set on the
+    /// node) when another animated node already took it.
+    fn own_mesh(&mut self, node: usize, mesh0: usize) -> usize {
+        if self.meshes_taken.contains(&mesh0) {
+            let copy = self.b.root["meshes"][mesh0].clone();
+            let m = self.b.push("meshes", copy);
+            self.b.root["nodes"][node]["mesh"] = json!(m);
+            m
+        } else {
+            self.meshes_taken.push(mesh0);
+            mesh0
+        }
+    }
+
+    /// Set the `total` targets of primitive `p` of `mesh` (the copy of `mesh0`, whose streams
+    /// drive it): each slot's frames, zero targets where no stream of the slot drives it; its
+    /// JOINTS / WEIGHTS go (the targets hold the skinned result).
+    fn primitive_targets(
+        &mut self,
+        mesh: usize,
+        mesh0: usize,
+        p: usize,
+        slots: &[Slot],
+        total: usize,
+    ) -> Result<(), String> {
+        let file = self.file;
+        let prim = self.b.root["meshes"][mesh]["primitives"][p].clone();
+        let attr = |name: &str| prim["attributes"][name].as_u64().map(|a| a as usize);
+        let position = attr("POSITION")
+            .ok_or_else(|| format!("mesh {mesh} primitive {p}: no POSITION attribute"))?;
+        let normal = attr("NORMAL");
+        let count = prim_count(&self.b.root, position)?;
+        // zero targets: one accessor without bufferView, shared
+        let mut zero: Option<usize> = None;
+        let mut targets = Vec::with_capacity(total);
+        for s in slots {
+            let driven = s
+                .streams
+                .iter()
+                .copied()
+                .find(|&k| file.clips[k].mesh == mesh0 && file.clips[k].primitive == p);
+            let Some(k) = driven else {
+                let z = *zero.get_or_insert_with(|| {
+                    self.b.push(
+                        "accessors",
+                        json!({"componentType": 5126, "count": count, "type": "VEC3",
+                               "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}),
+                    )
+                });
+                let mut t = json!({"POSITION": z});
+                if normal.is_some() {
+                    t["NORMAL"] = json!(z);
+                }
+                targets.extend(std::iter::repeat_n(t, s.frames));
+                continue;
+            };
+            targets.extend(self.stream_targets(k, position, normal)?);
+            self.summary.streams += 1;
+        }
+        self.summary.targets += targets.len();
+        let pm = &mut self.b.root["meshes"][mesh]["primitives"][p];
+        pm["targets"] = Value::Array(targets);
+        if let Some(a) = pm["attributes"].as_object_mut() {
+            a.retain(|k, _| !(k.starts_with("JOINTS_") || k.starts_with("WEIGHTS_")));
+        }
+        Ok(())
+    }
+
+    /// The targets of stream `k`'s played frames: POSITION deltas against accessor `position`
+    /// (with min / max) and, with a `normal` accessor, NORMAL deltas to each frame's
+    /// area-weighted normals. Every frame must match the base's vertex count and be finite.
+    fn stream_targets(
+        &mut self,
+        k: usize,
+        position: usize,
+        normal: Option<usize>,
+    ) -> Result<Vec<Value>, String> {
+        let c = &self.file.clips[k];
+        let what = |e: String| format!("stream {} ({:?}): {e}", c.stream, c.name);
+        let base = vec3s(&self.doc, position).map_err(what)?;
+        if base.len() != c.frames[0].len() {
+            return Err(what(format!(
+                "POSITION has {} vertices, the stream {}",
+                base.len(),
+                c.frames[0].len()
+            )));
+        }
+        let base_normals = normal
+            .map(|a| vec3s(&self.doc, a))
+            .transpose()
+            .map_err(what)?;
+        let mut targets = Vec::new();
+        for (f, frame) in c.frames[c.first_frame..].iter().enumerate() {
+            if let Some(v) = frame.iter().position(|q| !q.iter().all(|x| x.is_finite())) {
+                return Err(what(format!(
+                    "frame {} vertex {v} is not finite",
+                    f + c.first_frame
+                )));
+            }
+            let delta = sub(frame, &base);
+            let mut t = json!({"POSITION": self.b.push_vec3(&delta, Some(ARRAY_BUFFER), true)});
+            if let Some(bn) = &base_normals {
+                let n = crate::container::vertex_normals(frame, &c.triangles);
+                t["NORMAL"] = json!(self.b.push_vec3(&sub(&n, bn), Some(ARRAY_BUFFER), false));
+            }
+            targets.push(t);
+        }
+        Ok(targets)
+    }
+
+    /// Set `mesh`'s default weights (`total` zeros) and `extras.targetNames`: `<clip>_<frame>`
+    /// of every slot's frames.
+    fn name_targets(&mut self, mesh: usize, slots: &[Slot], total: usize) {
         let names: Vec<String> = slots
             .iter()
             .flat_map(|s| (0..s.frames).map(move |f| format!("{}_{f:04}", s.name)))
             .collect();
-        {
-            let m = &mut b.root["meshes"][mesh];
-            m["weights"] = Value::Array(vec![json!(0.0); total]);
-            if !m["extras"].is_object() {
-                m["extras"] = json!({});
-            }
-            m["extras"]["targetNames"] = json!(names);
+        let m = &mut self.b.root["meshes"][mesh];
+        m["weights"] = Value::Array(vec![json!(0.0); total]);
+        if !m["extras"].is_object() {
+            m["extras"] = json!({});
         }
-        for s in &slots {
+        m["extras"]["targetNames"] = json!(names);
+    }
+
+    /// Add one LINEAR `weights` channel on `node` per slot, to the slot's clip's animation:
+    /// keyed at the slot's frame times (seconds), frame f one-hot on target offset + f.
+    fn weight_channels(&mut self, node: usize, slots: &[Slot], total: usize) -> Result<(), String> {
+        for s in slots {
             let mut weights = vec![0f32; s.frames * total];
             for f in 0..s.frames {
                 weights[f * total + s.offset + f] = 1.0;
             }
-            let input = b.push_scalars(&s.times, true);
-            let output = b.push_scalars(&weights, false);
-            let a = match anim_of.get(&s.key) {
-                Some(&a) => a,
-                None => {
-                    let existing =
-                        b.root
-                            .get("animations")
-                            .and_then(Value::as_array)
-                            .and_then(|v| {
-                                v.iter()
-                                    .position(|a| a["name"].as_str() == Some(s.name.as_str()))
-                            });
-                    let a = match existing {
-                        Some(a) if !anim_of.values().any(|&x| x == a) => a,
-                        _ => b.push(
-                            "animations",
-                            json!({"name": s.name, "channels": [], "samplers": []}),
-                        ),
-                    };
-                    anim_of.insert(s.key.clone(), a);
-                    a
-                }
-            };
-            let anim = &mut b.root["animations"][a];
+            let input = self.b.push_scalars(&s.times, true);
+            let output = self.b.push_scalars(&weights, false);
+            let a = self.slot_animation(s);
+            let anim = &mut self.b.root["animations"][a];
             let samplers = anim["samplers"]
                 .as_array_mut()
                 .ok_or("animation without samplers")?;
@@ -468,20 +560,34 @@ pub fn decoded_document(
                 .ok_or("animation without channels")?
                 .push(json!({"sampler": si, "target": {"node": node, "path": "weights"}}));
         }
+        Ok(())
     }
-    // animations left without a channel (they only drove replaced weights) are invalid
-    if let Some(a) = b.root.get_mut("animations").and_then(Value::as_array_mut) {
-        a.retain(|x| x["channels"].as_array().is_some_and(|c| !c.is_empty()));
-        summary.animations = a.len();
-        if a.is_empty() {
-            b.root.remove("animations");
+
+    /// The animation of slot `s`'s clip: the one already chosen for its key, else the source
+    /// animation of its name that no other key took, else a new empty one of that name.
+    fn slot_animation(&mut self, s: &Slot) -> usize {
+        if let Some(&a) = self.anim_of.get(&s.key) {
+            return a;
         }
+        let existing = self
+            .b
+            .root
+            .get("animations")
+            .and_then(Value::as_array)
+            .and_then(|v| {
+                v.iter()
+                    .position(|a| a["name"].as_str() == Some(s.name.as_str()))
+            });
+        let a = match existing {
+            Some(a) if !self.anim_of.values().any(|&x| x == a) => a,
+            _ => self.b.push(
+                "animations",
+                json!({"name": s.name, "channels": [], "samplers": []}),
+            ),
+        };
+        self.anim_of.insert(s.key.clone(), a);
+        a
     }
-    if summary.streams == 0 {
-        return err("no stream to decode");
-    }
-    let (json, bin) = b.finish();
-    Ok((json, bin, summary))
 }
 
 fn prim_count(root: &Map<String, Value>, accessor: usize) -> Result<u64, String> {

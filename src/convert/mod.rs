@@ -56,7 +56,8 @@ pub use plan::{plan, source_frames, stream_sequence, Plan, PlannedStream, Primit
 use crate::bake::read::Document;
 use crate::bake::BakeOptions;
 use crate::container::StreamRecord;
-use crate::encode::{self, EncoderOptions};
+use crate::encode::{self, Encoded, EncoderOptions};
+use crate::input::Sequence;
 use crate::rate::{self, Expansion, Request, SearchOptions, Trial};
 use serde_json::{json, Value};
 use std::path::Path;
@@ -223,107 +224,10 @@ pub fn convert_with(
     }
     let mut records = Vec::with_capacity(plan.streams.len());
     let mut summary = Vec::new();
-    let total = plan.streams.len();
-    for (k, s) in plan.streams.iter().enumerate() {
-        let (_, w, tris) = &plan.welds[s.weld];
-        let seq = stream_sequence(&plan, k);
-        let in_stream = |e: String| format!("clip {:?} node {}: {e}", s.clip, s.instance.0);
-        let (enc, options, rate) = match &opts.rate {
-            None => {
-                let enc = encode::encode(&seq, &opts.encoder, |i, n| {
-                    progress(Progress::Frame {
-                        stream: k,
-                        streams: total,
-                        frame: i,
-                        frames: n,
-                    })
-                })
-                .map_err(|e| in_stream(e.to_string()))?;
-                (enc, opts.encoder.clone(), None)
-            }
-            Some(r) => {
-                let vf = seq.frames[0].len() * (seq.frames.len() - 1);
-                progress(Progress::Search {
-                    stream: k,
-                    streams: total,
-                    clip: &s.clip,
-                    node: s.instance.0,
-                    vertex_frames: vf,
-                });
-                // scored on the glTF vertices, as `verify` measures the file
-                let search = SearchOptions {
-                    scoring: (!w.is_identity()).then(|| Expansion {
-                        vertex_map: w.map.clone(),
-                        triangles: tris.clone(),
-                    }),
-                    ..r.search.clone()
-                };
-                let rc = rate::search(&seq, r.request, &opts.encoder, &search, |t| {
-                    progress(Progress::Trial {
-                        stream: k,
-                        streams: total,
-                        trial: t,
-                    })
-                })
-                .map_err(|e| in_stream(e.to_string()))?;
-                let summary = rc.summary(r.request, vf);
-                progress(Progress::Chosen {
-                    stream: k,
-                    streams: total,
-                    clip: &s.clip,
-                    node: s.instance.0,
-                    rate: &summary,
-                });
-                (rc.encoded, rc.options, Some(summary))
-            }
-        };
-        // what the stream cost to make (with rate control, the whole search): reported on
-        // stderr, never written into the file, whose bytes depend only on the inputs
-        let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
-        // the glTF times of the clip's first and last frame (frame f ≥ 1 is at
-        // min(start + (f − 1) / frameRate, end)), so a decoder can line the frames up with
-        // the clip's other channels
-        let anim = doc
-            .animation(s.animation)
-            .map_err(|e| in_stream(e.to_string()))?;
-        let (_, times) =
-            crate::bake::frame_times_with(&anim, opts.bake.fps, opts.bake.resample_sparse_keys);
-        let mut extras = json!({
-            "encoder": "gltf-sac",
-            "bases": enc.bases,
-            "source": {
-                "animation": s.animation,
-                "node": s.instance.0,
-                "mesh": s.instance.1,
-                "primitive": s.instance.2,
-                "fps": opts.bake.fps,
-                "keepSource": opts.keep_source,
-                "clipStart": times.first().copied().unwrap_or(0.0),
-                "clipEnd": times.last().copied().unwrap_or(0.0),
-            },
-        });
-        if let Some(r) = &rate {
-            extras["rateControl"] = rate_extras(r);
-        }
-        summary.push(EncodedSummary {
-            clip: s.clip.clone(),
-            node: s.instance.0,
-            frames: seq.frames.len(),
-            gltf_vertices: s.frames[0].len(),
-            codec_vertices: w.codec_count(),
-            bytes: enc.bytes.len(),
-            seconds,
-            rate,
-        });
-        records.push(StreamRecord {
-            name: s.clip.clone(),
-            bytes: enc.bytes,
-            frame_count: seq.frames.len(),
-            frame_rate: s.fps as f32,
-            vertex_count: w.codec_count(),
-            basis: options.basis,
-            extras: Some(extras),
-        });
+    for k in 0..plan.streams.len() {
+        let (s, r) = convert_stream(doc, &plan, k, opts, &mut progress)?;
+        summary.push(s);
+        records.push(r);
     }
     let (json, bin, notices) = write_output(doc, source_dir, &plan, records, opts)?;
     Ok(Converted {
@@ -333,4 +237,144 @@ pub fn convert_with(
         encoded: summary,
         notices,
     })
+}
+
+/// Encode planned stream `k` (rate-controlled when `opts.rate` is set): its summary for the
+/// CLI and its record for the file; errors name the stream's clip and node.
+fn convert_stream(
+    doc: &Document,
+    plan: &Plan,
+    k: usize,
+    opts: &ConvertOptions,
+    progress: &mut impl FnMut(Progress),
+) -> Result<(EncodedSummary, StreamRecord), String> {
+    let s = &plan.streams[k];
+    let (_, w, _) = &plan.welds[s.weld];
+    let seq = stream_sequence(plan, k);
+    let in_stream = |e: String| format!("clip {:?} node {}: {e}", s.clip, s.instance.0);
+    let (enc, options, rate) = match &opts.rate {
+        None => {
+            let total = plan.streams.len();
+            let enc = encode::encode(&seq, &opts.encoder, |i, n| {
+                progress(Progress::Frame {
+                    stream: k,
+                    streams: total,
+                    frame: i,
+                    frames: n,
+                })
+            })
+            .map_err(|e| in_stream(e.to_string()))?;
+            (enc, opts.encoder.clone(), None)
+        }
+        Some(r) => {
+            let (enc, options, summary) =
+                search_stream(&seq, plan, k, r, &opts.encoder, progress).map_err(in_stream)?;
+            (enc, options, Some(summary))
+        }
+    };
+    // what the stream cost to make (with rate control, the whole search): reported on
+    // stderr, never written into the file, whose bytes depend only on the inputs
+    let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
+    let extras = stream_extras(doc, s, enc.bases, opts, rate.as_ref()).map_err(in_stream)?;
+    let summary = EncodedSummary {
+        clip: s.clip.clone(),
+        node: s.instance.0,
+        frames: seq.frames.len(),
+        gltf_vertices: s.frames[0].len(),
+        codec_vertices: w.codec_count(),
+        bytes: enc.bytes.len(),
+        seconds,
+        rate,
+    };
+    let record = StreamRecord {
+        name: s.clip.clone(),
+        bytes: enc.bytes,
+        frame_count: seq.frames.len(),
+        frame_rate: s.fps as f32,
+        vertex_count: w.codec_count(),
+        basis: options.basis,
+        extras: Some(extras),
+    };
+    Ok((summary, record))
+}
+
+/// Rate control of planned stream `k`: search its settings on top of `encoder`, scored on the
+/// glTF vertices (as `verify` measures the file); the chosen encode, its options and summary.
+fn search_stream(
+    seq: &Sequence,
+    plan: &Plan,
+    k: usize,
+    r: &RateOptions,
+    encoder: &EncoderOptions,
+    progress: &mut impl FnMut(Progress),
+) -> Result<(Encoded, EncoderOptions, rate::Summary), String> {
+    let s = &plan.streams[k];
+    let (_, w, tris) = &plan.welds[s.weld];
+    let total = plan.streams.len();
+    let vf = seq.frames[0].len() * (seq.frames.len() - 1);
+    progress(Progress::Search {
+        stream: k,
+        streams: total,
+        clip: &s.clip,
+        node: s.instance.0,
+        vertex_frames: vf,
+    });
+    let search = SearchOptions {
+        scoring: (!w.is_identity()).then(|| Expansion {
+            vertex_map: w.map.clone(),
+            triangles: tris.clone(),
+        }),
+        ..r.search.clone()
+    };
+    let rc = rate::search(seq, r.request, encoder, &search, |t| {
+        progress(Progress::Trial {
+            stream: k,
+            streams: total,
+            trial: t,
+        })
+    })
+    .map_err(|e| e.to_string())?;
+    let summary = rc.summary(r.request, vf);
+    progress(Progress::Chosen {
+        stream: k,
+        streams: total,
+        clip: &s.clip,
+        node: s.instance.0,
+        rate: &summary,
+    });
+    Ok((rc.encoded, rc.options, summary))
+}
+
+/// The `extras` of stream `s`'s record: the encoder, its basis count, what it was baked from,
+/// and the glTF times (seconds) of the clip's first and last frame — frame f ≥ 1 is at
+/// min(start + (f − 1) / frameRate, end) — so a decoder can line the frames up with the clip's
+/// other channels.
+fn stream_extras(
+    doc: &Document,
+    s: &PlannedStream,
+    bases: usize,
+    opts: &ConvertOptions,
+    rate: Option<&rate::Summary>,
+) -> Result<Value, String> {
+    let anim = doc.animation(s.animation).map_err(|e| e.to_string())?;
+    let (_, times) =
+        crate::bake::frame_times_with(&anim, opts.bake.fps, opts.bake.resample_sparse_keys);
+    let mut extras = json!({
+        "encoder": "gltf-sac",
+        "bases": bases,
+        "source": {
+            "animation": s.animation,
+            "node": s.instance.0,
+            "mesh": s.instance.1,
+            "primitive": s.instance.2,
+            "fps": opts.bake.fps,
+            "keepSource": opts.keep_source,
+            "clipStart": times.first().copied().unwrap_or(0.0),
+            "clipEnd": times.last().copied().unwrap_or(0.0),
+        },
+    });
+    if let Some(r) = rate {
+        extras["rateControl"] = rate_extras(r);
+    }
+    Ok(extras)
 }
