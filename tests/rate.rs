@@ -152,16 +152,16 @@ fn bad_requests_are_errors() {
     }
 }
 
-/// Minutes on the shared machine (each search is 10–25 trial encodes of a full sequence), so
+/// Minutes on the shared machine (each search is 100–160 trial encodes of a full sequence), so
 /// not part of the default run: `cargo test --release --test rate -- --ignored`. The whole
 /// corpus table is `cargo run --release -p sac-bench --bin rate_bench` (BENCHMARKS.md).
 #[test]
 #[ignore = "needs SAC_DATA"]
 fn classic_sequences_meet_a_request_of_each_kind() {
-    // horse-collapse (53 frames) and cow (204 frames, 2904 vertices) are the cheapest to encode
+    // horse-collapse (53 frames) is the cheapest classic sequence to encode; each search still
+    // takes minutes in the test profile (CI), so the other sequences are rate_bench's
     for (name, req) in [
         ("horse-collapse", Request::Bpvf(0.5)),
-        ("cow", Request::MaxKg(2.0)),
         ("horse-collapse", Request::MaxKg(4.0)),
     ] {
         let d = sac_testdata::require(format!("sequences/{name}"));
