@@ -215,13 +215,7 @@ pub fn frame_times_with(
     fps: f64,
     resample_sparse: bool,
 ) -> (f64, Vec<f64>) {
-    let mut keys: Vec<f64> = anim
-        .channels
-        .iter()
-        .flat_map(|c| c.sampler.times.iter().copied())
-        .collect();
-    keys.sort_by(f64::total_cmp);
-    keys.dedup_by(|a, b| (*a - *b).abs() <= 1e-6);
+    let keys = clip_keys(anim);
     if keys.len() <= 1 {
         return (
             fps,
@@ -281,9 +275,8 @@ pub fn key_playback(anim: &read::Animation) -> Option<FrameInterpolation> {
     }
 }
 
-/// Whether `times` (from [`frame_times_with`]) are the clip's keys, after the frames that
-/// hold the first pose before a positive first key.
-fn frames_are_keys(anim: &read::Animation, times: &[f64]) -> bool {
+/// The clip's key times: the union over its channels, sorted, keys within 1 µs merged.
+fn clip_keys(anim: &read::Animation) -> Vec<f64> {
     let mut keys: Vec<f64> = anim
         .channels
         .iter()
@@ -291,6 +284,13 @@ fn frames_are_keys(anim: &read::Animation, times: &[f64]) -> bool {
         .collect();
     keys.sort_by(f64::total_cmp);
     keys.dedup_by(|a, b| (*a - *b).abs() <= 1e-6);
+    keys
+}
+
+/// Whether `times` (from [`frame_times_with`]) are the clip's keys, after the frames that
+/// hold the first pose before a positive first key.
+fn frames_are_keys(anim: &read::Animation, times: &[f64]) -> bool {
+    let keys = clip_keys(anim);
     let Some(&t0) = keys.first() else {
         return false;
     };
