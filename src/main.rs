@@ -139,9 +139,12 @@ struct EncodeArgs {
     #[arg(long)]
     keep_rotation: bool,
     /// Residual layer: correct every vertex that strays farther than this fraction of the
-    /// bounding-box diagonal from its true position (0: off).
-    #[arg(long, default_value_t = 0.03)]
-    max_error: f64,
+    /// bounding-box diagonal from its true position (0: off) [default: 0.03]. With rate
+    /// control: the worst-error bound every stream is held to (verify's max error), whatever
+    /// the settings chosen; the presets' own bounds are 0.04 (low), 0.02 (medium), 0.01 (high),
+    /// the other requests' 0.03.
+    #[arg(long)]
+    max_error: Option<f64>,
     /// Trajectory residual layer: code what the closed loop leaves as this many principal
     /// error trajectories (0: off). Lowers KG and the largest errors for little rate on
     /// drifting sequences; the decoder adds it to every frame.
@@ -207,6 +210,17 @@ struct EncodeArgs {
     /// 163 KB). README.md, "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
+    /// Rate control: `fast` solves the step of two families of settings (a trajectory layer
+    /// over l = 1, and the spectral code at l with the residual layer at the bound): a few
+    /// encodes' time; `exhaustive` searches every setting by coordinate descent (tens to
+    /// hundreds of encodes; it does not hold trials to the --max-error bound).
+    #[arg(
+        long,
+        value_enum,
+        default_value = "fast",
+        help_heading = "Rate control"
+    )]
+    search: SearchArg,
     /// Print timings and bit accounting (with rate control: every trial).
     #[arg(short, long)]
     verbose: bool,
@@ -217,21 +231,31 @@ struct EncodeArgs {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum SearchArg {
+    Fast,
+    Exhaustive,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum Preset {
     Low,
     Medium,
     High,
 }
 
-impl Preset {
-    fn sted(self) -> f64 {
-        match self {
-            Preset::Low => 0.06,
-            Preset::Medium => 0.04,
-            Preset::High => 0.025,
+impl From<Preset> for rate::Preset {
+    fn from(p: Preset) -> Self {
+        match p {
+            Preset::Low => rate::Preset::Low,
+            Preset::Medium => rate::Preset::Medium,
+            Preset::High => rate::Preset::High,
         }
     }
 }
+
+/// The residual layer's threshold and the worst-error bound when neither a preset nor
+/// `--max-error` gives one.
+const DEFAULT_MAX_ERROR: f64 = 0.03;
 
 impl EncodeArgs {
     /// The rate-control request, if any, and whether it is a best-effort preset.
@@ -244,7 +268,27 @@ impl EncodeArgs {
         } else if let Some(x) = self.bpvf {
             Some((Request::Bpvf(x), false))
         } else {
-            self.quality.map(|p| (Request::MaxSted(p.sted()), true))
+            self.quality
+                .map(|p| (rate::Preset::from(p).request(), true))
+        }
+    }
+
+    /// The search options of `request` (from [`Self::request`]): the method, and the
+    /// worst-error bound of `--max-error`, else of the preset, else the default.
+    fn search_options(&self, request: &rate::Request) -> rate::SearchOptions {
+        let bound = self
+            .max_error
+            .or(self
+                .quality
+                .map(|p| rate::Preset::from(p).max_error_bound()))
+            .unwrap_or(DEFAULT_MAX_ERROR);
+        rate::SearchOptions {
+            method: match self.search {
+                SearchArg::Fast => rate::SearchMethod::Fast,
+                SearchArg::Exhaustive => rate::SearchMethod::Exhaustive,
+            },
+            max_error_bound: (bound > 0.0).then_some(bound),
+            ..rate::SearchOptions::for_request(request)
         }
     }
 }
@@ -298,11 +342,7 @@ fn encoder_options(a: &EncodeArgs) -> EncoderOptions {
         },
         refresh_interval: a.refresh,
         remove_rotation: !a.keep_rotation,
-        max_error: if a.max_error > 0.0 {
-            Some(a.max_error)
-        } else {
-            None
-        },
+        max_error: Some(a.max_error.unwrap_or(DEFAULT_MAX_ERROR)).filter(|&e| e > 0.0),
         trajectory_components: a.trajectory_components,
         trajectory_step: a.trajectory_step,
         trajectory_fit: match a.trajectory_fit {

@@ -8,7 +8,9 @@ use std::path::PathBuf;
 use gltf_sac::encode::EncoderOptions;
 use gltf_sac::input::{self, Sequence};
 use gltf_sac::metrics;
-use gltf_sac::rate::{search, Outcome, RateControlled, Request, SearchOptions, Trial};
+use gltf_sac::rate::{
+    search, Outcome, RateControlled, Request, SearchMethod, SearchOptions, Trial,
+};
 use sac_decoder::stream::Decoder;
 
 fn sample(obj: &str, cache: &str) -> Sequence {
@@ -16,12 +18,22 @@ fn sample(obj: &str, cache: &str) -> Sequence {
     input::load(Some(&root.join(obj)), root.join(cache).to_str().unwrap()).unwrap()
 }
 
+/// The exhaustive search's options for `req`, without a worst-error bound: what most tests
+/// here examine (its stages and moves).
+fn exhaustive(req: &Request) -> SearchOptions {
+    SearchOptions {
+        method: SearchMethod::Exhaustive,
+        max_error_bound: None,
+        ..SearchOptions::for_request(req)
+    }
+}
+
 fn run(seq: &Sequence, req: Request) -> RateControlled {
     search(
         seq,
         req,
         &EncoderOptions::default(),
-        &SearchOptions::for_request(&req),
+        &exhaustive(&req),
         |_| {},
     )
     .unwrap()
@@ -189,7 +201,7 @@ fn the_choice_does_not_depend_on_the_thread_count() {
     let go = |threads| {
         let o = SearchOptions {
             threads,
-            ..SearchOptions::for_request(&req)
+            ..exhaustive(&req)
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
     };
@@ -204,7 +216,7 @@ fn the_choice_does_not_depend_on_the_thread_count() {
 /// Trajectory component counts a search for `req` tries without the layer stage: its
 /// candidates', none, and the encoder default.
 fn listed_component_counts(req: &Request) -> Vec<usize> {
-    SearchOptions::for_request(req)
+    exhaustive(req)
         .trajectory
         .iter()
         .map(|t| t.0)
@@ -222,13 +234,13 @@ fn the_layer_stage_refines_a_layered_incumbent() {
     let go = |req: Request, per_candidate: usize| {
         let o = SearchOptions {
             layer_trials_per_candidate: per_candidate,
-            ..SearchOptions::for_request(&req)
+            ..exhaustive(&req)
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
     };
     // the layer steps the search tries without the stage
     let listed = |req: &Request| -> Vec<f64> {
-        let o = SearchOptions::for_request(req);
+        let o = exhaustive(req);
         o.trajectory
             .iter()
             .chain(&o.trajectory_escalation)
@@ -314,7 +326,7 @@ fn the_layer_stage_tries_base_step_and_component_count_together() {
             layer_step_factors: vec![],
             layer_component_factors: vec![],
             layer_diagonal_factors: diagonal,
-            ..SearchOptions::for_request(&req)
+            ..exhaustive(&req)
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
     };
@@ -355,7 +367,7 @@ fn the_layer_stage_tries_the_listed_l() {
     let go = |bases: Vec<usize>| {
         let o = SearchOptions {
             layer_bases: bases,
-            ..SearchOptions::for_request(&req)
+            ..exhaustive(&req)
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
     };
@@ -398,7 +410,7 @@ fn a_size_request_solves_the_layer_step_close_to_the_size() {
     };
     let o = SearchOptions {
         trajectory: vec![],
-        ..SearchOptions::for_request(&req)
+        ..exhaustive(&req)
     };
     let rc = search(&twist, req, &base, &o, |_| {}).unwrap();
     assert_eq!(rc.outcome, Outcome::Met);
@@ -433,7 +445,7 @@ fn a_size_the_listed_layers_overshoot_gets_their_steps_solved_to_it() {
         let o = SearchOptions {
             trajectory: vec![listed],
             layer_trials_per_candidate: per,
-            ..SearchOptions::for_request(&req)
+            ..exhaustive(&req)
         };
         search(&twist, req, &EncoderOptions::default(), &o, |_| {}).unwrap()
     };

@@ -34,7 +34,10 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
         encoder: encoder_options(a),
         keep_source: a.keep_source,
         normal_targets: !a.computed_normals,
-        rate: request.map(|(r, _)| RateOptions::new(r)),
+        rate: request.map(|(r, _)| RateOptions {
+            request: r,
+            search: a.search_options(&r),
+        }),
     };
     let best_effort = request.is_some_and(|r| r.1);
     let t0 = std::time::Instant::now();
@@ -225,7 +228,14 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     let mut status = ExitCode::SUCCESS;
     let mut rate_record = None;
     let enc = if let Some((request, best_effort)) = request {
-        let (rc, ok) = rate_controlled(&seq, request, best_effort, &opts, a.verbose)?;
+        let (rc, ok) = rate_controlled(
+            &seq,
+            request,
+            &a.search_options(&request),
+            best_effort,
+            &opts,
+            a.verbose,
+        )?;
         opts = rc.options.clone();
         if !ok {
             status = ExitCode::from(1);

@@ -55,25 +55,20 @@ pub(crate) fn request_met(o: rate::Outcome) -> bool {
 pub(crate) fn rate_controlled(
     seq: &input::Sequence,
     request: rate::Request,
+    search_options: &rate::SearchOptions,
     best_effort: bool,
     base: &EncoderOptions,
     verbose: bool,
 ) -> Result<(rate::RateControlled, bool), String> {
-    use rate::{search, SearchOptions};
+    use rate::search;
     let mut k = 0;
     let vf = seq.frames[0].len() * (seq.frames.len() - 1);
-    let rc = search(
-        seq,
-        request,
-        base,
-        &SearchOptions::for_request(&request),
-        |t| {
-            k += 1;
-            if verbose {
-                eprintln!("  trial {k}: {}", trial_line(t, vf));
-            }
-        },
-    )?;
+    let rc = search(seq, request, base, search_options, |t| {
+        k += 1;
+        if verbose {
+            eprintln!("  trial {k}: {}", trial_line(t, vf));
+        }
+    })?;
     let ok = report_rate(
         None,
         &seq.name,
@@ -167,6 +162,15 @@ pub(crate) fn report_rate(
         Outcome::QualitySaturated => {
             eprintln!(
                 "gltf-sac: more than {got:.3} bpvf buys no better STED on {on} (finer steps and more bases stop paying: a floor of the representation); the file holds that setting, below the requested {want} bpvf",
+            );
+            best_effort
+        }
+        Outcome::BoundMissed => {
+            eprintln!(
+                "gltf-sac: no setting searched keeps every vertex of {on} within the max-error bound ({}) at {} {want}: the nearest moves a vertex {:.4} of the diagonal off; the file holds that setting (--max-error sets the bound, 0: none)",
+                r.bound.map_or("none".to_string(), |b| format!("{b}")),
+                request.name(),
+                t.distortion.max_error,
             );
             best_effort
         }

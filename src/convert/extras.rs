@@ -23,6 +23,7 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
             rate::Outcome::Unreachable => "unreachable",
             rate::Outcome::RateTooLow => "rateTooLow",
             rate::Outcome::QualitySaturated => "qualitySaturated",
+            rate::Outcome::BoundMissed => "boundMissed",
         },
         "achieved": {
             "bpvf": t.bpvf,

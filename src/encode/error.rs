@@ -42,6 +42,9 @@ pub enum EncodeError {
     Projection(String),
     /// The trajectory residual layer's PCA failed; `context` names the sequence.
     Layer { context: String, source: PcaError },
+    /// [`super::finish`] was asked for a trajectory layer without a layer model fitted for
+    /// the options' [`super::TrajectoryFit`].
+    LayerModelMismatch,
 }
 
 impl EncodeError {
@@ -94,6 +97,10 @@ impl fmt::Display for EncodeError {
             EncodeError::Decoder { context, source } => write!(f, "{context}: {source}"),
             EncodeError::Projection(m) => write!(f, "{m}"),
             EncodeError::Layer { context, source } => write!(f, "{context}: {source}"),
+            EncodeError::LayerModelMismatch => write!(
+                f,
+                "trajectory layer requested without a layer model fitted for its fit"
+            ),
         }
     }
 }

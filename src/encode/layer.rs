@@ -19,8 +19,44 @@ pub(super) struct Layer {
     pub neighbours: LowerNeighbours,
 }
 
-/// The trajectory residual layer's bytes: trajectory PCA of `seq` − `restored` over frames 1..
-/// (rows c·(F−1) + f − 1, one column per vertex; [`sac_decoder::trajectory`]), coded the
+/// The principal trajectories of `seq` − `restored` over frames 1.. (rows c·(F−1) + f − 1,
+/// one column per vertex; [`sac_decoder::trajectory`]) for one [`TrajectoryFit`], with the
+/// mesh's inverse-square edge weights the fit and the shaped rounding use.
+pub(super) struct Model {
+    pub fit: TrajectoryFit,
+    pca: pca::PcaModel,
+    edges: Vec<pca::WeightedEdge>,
+}
+
+impl Model {
+    pub fn fit(
+        seq: &Sequence,
+        restored: &[Vec<[f32; 3]>],
+        fit: TrajectoryFit,
+    ) -> Result<Model, EncodeError> {
+        let n = seq.frames[0].len();
+        let cf = seq.frames.len() - 1;
+        let data = Mat::from_fn(3 * cf, n, |r, v| {
+            let (f, c) = (r % cf + 1, r / cf);
+            seq.frames[f][v][c] as f64 - restored[f][v][c] as f64
+        });
+        let edges = pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles);
+        let pca = match fit {
+            TrajectoryFit::Displacement => pca::PcaModel::fit(data),
+            TrajectoryFit::EdgeLength => {
+                pca::PcaModel::fit_edge_weighted(data, &edges, EDGE_FIT_DISPLACEMENT_SHARE)
+            }
+        }
+        .map_err(|source| EncodeError::Layer {
+            context: seq.name.clone(),
+            source,
+        })?;
+        Ok(Model { fit, pca, edges })
+    }
+}
+
+/// The trajectory residual layer's bytes from `model`: `opts.trajectory_components` of its
+/// principal trajectories at `opts.trajectory_step` × `diag`, coded the
 /// smallest of three lossless ways: plainly; with the coefficients against their mesh
 /// neighbours' (bit 4: the residual drifts smoothly over the surface, so neighbours'
 /// coefficients are alike); and on top of that
@@ -28,36 +64,23 @@ pub(super) struct Layer {
 /// activity (bit 5).
 pub(super) fn trajectory_residual(
     seq: &Sequence,
-    restored: &[Vec<[f32; 3]>],
+    model: &Model,
     opts: &EncoderOptions,
     diag: f64,
 ) -> Result<Layer, EncodeError> {
     let n = seq.frames[0].len();
     let cf = seq.frames.len() - 1;
-    let data = Mat::from_fn(3 * cf, n, |r, v| {
-        let (f, c) = (r % cf + 1, r / cf);
-        seq.frames[f][v][c] as f64 - restored[f][v][c] as f64
-    });
-    let edges = pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles);
-    let model = match opts.trajectory_fit {
-        TrajectoryFit::Displacement => pca::PcaModel::fit(data),
-        TrajectoryFit::EdgeLength => {
-            pca::PcaModel::fit_edge_weighted(data, &edges, EDGE_FIT_DISPLACEMENT_SHARE)
-        }
-    }
-    .map_err(|source| EncodeError::Layer {
-        context: seq.name.clone(),
-        source,
-    })?;
     let k = opts
         .trajectory_components
-        .min(model.max_components())
+        .min(model.pca.max_components())
         .min(sac_decoder::trajectory::MAX_COMPONENTS);
     let coded = model
+        .pca
         .encode_with(
             k,
             opts.trajectory_step * diag,
-            opts.trajectory_shaping.then_some((&edges[..], SHAPING_MU)),
+            opts.trajectory_shaping
+                .then_some((&model.edges[..], SHAPING_MU)),
         )
         .map_err(|source| EncodeError::Layer {
             context: format!("{}: trajectory residual layer", seq.name),

@@ -218,6 +218,44 @@ pub fn encode_with_basis(
     progress: impl FnMut(usize, usize),
 ) -> Result<Encoded, EncodeError> {
     let t0 = Instant::now();
+    let pass = spectral_pass(seq, opts, prepared, progress)?;
+    let model = if opts.trajectory_components > 0 {
+        Some(LayerModel::fit(seq, &pass, opts.trajectory_fit)?)
+    } else {
+        None
+    };
+    let mut enc = finish(seq, opts, &pass, model.as_ref())?;
+    enc.timings.total = t0.elapsed().as_secs_f64();
+    Ok(enc)
+}
+
+/// The spectral part of an encode: the closed loop over the frames, before any trajectory
+/// layer. Encodes whose options differ only in the layer ([`EncoderOptions::trajectory_components`],
+/// [`EncoderOptions::trajectory_step`]) share it: rate control runs the loop once for them.
+pub struct SpectralPass {
+    header: sac_decoder::stream::StreamHeader,
+    coded: frame_loop::Coded,
+    bases: usize,
+    /// Bounding-box diagonal of frame 0 (the layer's step is a fraction of it).
+    diag: f64,
+    timings: Timings,
+}
+
+impl SpectralPass {
+    /// Restored frames as the decoder outputs them before any trajectory layer (frame 0 = base).
+    pub fn restored(&self) -> &[Vec<[f32; 3]>] {
+        &self.coded.restored
+    }
+}
+
+/// Run the spectral part of [`encode_with_basis`] (everything but the trajectory layer's
+/// options is used from `opts`).
+pub fn spectral_pass(
+    seq: &Sequence,
+    opts: &EncoderOptions,
+    prepared: Option<&PreparedBasis>,
+    progress: impl FnMut(usize, usize),
+) -> Result<SpectralPass, EncodeError> {
     setup::validate(seq, opts)?;
     let mesh = setup::base_mesh(seq)?;
     let tb = Instant::now();
@@ -228,7 +266,7 @@ pub fn encode_with_basis(
     let ts = Instant::now();
     let diag = crate::metrics::bbox_diagonal(&seq.frames[0]);
     let quant = setup::quantization(opts, diag);
-    let mut header = setup::header(seq, opts, &basis, embedded, &quant);
+    let header = setup::header(seq, opts, &basis, embedded, &quant);
     let projector = projection::Projector::new(
         opts.vertex_conversion,
         &mesh.ref_pos,
@@ -252,37 +290,82 @@ pub fn encode_with_basis(
         recon,
         diag,
     };
-    let mut coded = looped.run(&mut timings, progress)?;
+    let coded = looped.run(&mut timings, progress)?;
+    Ok(SpectralPass {
+        header,
+        coded,
+        bases: l,
+        diag,
+        timings,
+    })
+}
 
+/// The principal trajectories of what a [`SpectralPass`] leaves, fitted once and shared by
+/// every trajectory layer (component count, step) coded on top of that pass.
+pub struct LayerModel(layer::Model);
+
+impl LayerModel {
+    /// Fit the principal trajectories of `seq` − `pass`'s restored frames for `fit`.
+    pub fn fit(
+        seq: &Sequence,
+        pass: &SpectralPass,
+        fit: TrajectoryFit,
+    ) -> Result<LayerModel, EncodeError> {
+        layer::Model::fit(seq, &pass.coded.restored, fit).map(LayerModel)
+    }
+
+    /// What the fit is for.
+    pub fn fit_kind(&self) -> TrajectoryFit {
+        self.0.fit
+    }
+}
+
+/// Complete an encode from its spectral pass: the trajectory layer when
+/// `opts.trajectory_components` > 0 (from `model`, which must be [`LayerModel::fit`] on `pass`
+/// for `opts.trajectory_fit`), then the entropy coding of the clip. The options other than
+/// the layer's must be those `pass` ran with. The bytes equal [`encode_with_basis`]'s.
+pub fn finish(
+    seq: &Sequence,
+    opts: &EncoderOptions,
+    pass: &SpectralPass,
+    model: Option<&LayerModel>,
+) -> Result<Encoded, EncodeError> {
     let tc = Instant::now();
+    let mut header = pass.header.clone();
+    header.trajectory_residual = opts.trajectory_components > 0;
     // the layer before the header is written: the header says how its coefficients are coded
-    let layer = if opts.trajectory_components > 0 {
-        Some(layer::trajectory_residual(
-            seq,
-            &coded.restored,
-            opts,
-            diag,
-        )?)
-    } else {
-        None
+    let layer = match (opts.trajectory_components, model) {
+        (0, _) => None,
+        (_, Some(m)) if m.0.fit == opts.trajectory_fit => {
+            Some(layer::trajectory_residual(seq, &m.0, opts, pass.diag)?)
+        }
+        _ => return Err(EncodeError::LayerModelMismatch),
     };
     let choice = layer.as_ref().map(|l| l.choice);
     header.trajectory_predicted = choice.is_some_and(|c| c != pca::LayerCodingChoice::Plain);
     header.trajectory_contexts = choice == Some(pca::LayerCodingChoice::Contexts);
-    let (mut bytes, mut stats) = code::write_clip(header, &coded.frames, opts.rigid_references);
+    let (mut bytes, mut stats) =
+        code::write_clip(header, &pass.coded.frames, opts.rigid_references);
+    let mut restored = pass.coded.restored.clone();
     if let Some(layer) = layer {
-        layer::append(seq, layer, &mut bytes, &mut stats, &mut coded.restored)?;
+        layer::append(seq, layer, &mut bytes, &mut stats, &mut restored)?;
     }
+    let mut timings = pass.timings;
     timings.coding = tc.elapsed().as_secs_f64();
-    timings.total = t0.elapsed().as_secs_f64();
+    timings.total = timings.basis
+        + timings.setup
+        + timings.gradients
+        + timings.projection
+        + timings.reconstruction
+        + timings.coding;
     Ok(Encoded {
         bytes,
-        restored: coded.restored,
-        bases: l,
+        restored,
+        bases: pass.bases,
         stats,
         timings,
-        replaced_triangles: coded.replaced,
-        corrected_vertices: coded.corrected,
-        frames: coded.frames,
+        replaced_triangles: pass.coded.replaced,
+        corrected_vertices: pass.coded.corrected,
+        frames: pass.coded.frames.clone(),
     })
 }

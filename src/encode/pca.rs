@@ -165,7 +165,9 @@ impl PcaModel {
     ) -> Result<PcaModel, PcaError> {
         let (dim, samples) = (data.nrows(), data.ncols());
         let (mean, centred) = centre(&data)?;
-        // X W with W the weighted graph Laplacian, then G = X W Xᵀ (dim × dim)
+        // X W with W the weighted graph Laplacian; the form is X (W + s·I) Xᵀ (dim × dim), s
+        // scaling the plain form to `displacement_share` of the edge form's trace (the pure
+        // edge form leaves drift that KG sees): one product, traces from X W and X
         let mut xw = Mat::<f64>::zeros(dim, samples);
         for &(s, t, w) in edges {
             let (s, t) = (s as usize, t as usize);
@@ -175,17 +177,25 @@ impl PcaModel {
                 xw[(r, t)] -= d;
             }
         }
-        let g = &xw * centred.transpose();
-        // blend in a share of the plain form, scaled to the same trace: the pure edge form
-        // leaves drift that KG sees (EDGE_FIT_DISPLACEMENT_SHARE is how much of the plain form)
-        let xx = &centred * centred.transpose();
-        let trace = |m: &Mat<f64>| (0..dim).map(|i| m[(i, i)]).sum::<f64>();
-        let (tg, tx) = (trace(&g), trace(&xx));
-        let g = if tx > 0.0 {
-            g + faer::Scale(displacement_share * tg / tx) * xx
+        let (mut tg, mut tx) = (0.0, 0.0);
+        for s in 0..samples {
+            for r in 0..dim {
+                let x = centred[(r, s)];
+                tg += xw[(r, s)] * x;
+                tx += x * x;
+            }
+        }
+        let share = if tx > 0.0 {
+            displacement_share * tg / tx
         } else {
-            g
+            0.0
         };
+        for s in 0..samples {
+            for r in 0..dim {
+                xw[(r, s)] += share * centred[(r, s)];
+            }
+        }
+        let g = &xw * centred.transpose();
         let evd = g
             .self_adjoint_eigen(faer::Side::Lower)
             .map_err(|e| PcaError::Numerical(format!("eigen decomposition failed ({e:?})")))?;

@@ -117,12 +117,14 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         (rs, qs)
     }
 
-    /// Does trial `i` satisfy the request's hard side: figure ≤ request for a quality, rate ≤
-    /// (1 + tolerance) × request for a size?
+    /// Does trial `i` satisfy the request's hard side: within the worst-error bound, and
+    /// figure ≤ request for a quality, rate ≤ (1 + tolerance) × request for a size?
     pub(super) fn feasible(&self, i: usize) -> bool {
         let t = &self.trials[i];
         let r = self.request.value();
-        if self.request.is_quality() {
+        if !self.within_bound(i) {
+            false
+        } else if self.request.is_quality() {
             self.request.figure(t) <= r
         } else {
             t.bpvf <= (1.0 + self.tol()) * r
@@ -158,9 +160,18 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
         }
     }
 
+    /// Whether trial `i` keeps every vertex within [`super::SearchOptions::max_error_bound`].
+    pub(super) fn within_bound(&self, i: usize) -> bool {
+        self.opts
+            .max_error_bound
+            .is_none_or(|b| self.trials[i].distortion.max_error <= b)
+    }
+
     /// How trial `best`, as the answer, relates to the request.
     pub(super) fn outcome(&self, best: usize) -> Outcome {
-        if self.in_band(best) {
+        if !self.within_bound(best) {
+            Outcome::BoundMissed
+        } else if self.in_band(best) {
             Outcome::Met
         } else if self.request.is_quality() {
             if self.feasible(best) {

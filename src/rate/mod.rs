@@ -50,6 +50,7 @@
 //! says why ([`Outcome`]) and holds the closest trial.
 
 mod error;
+mod fast;
 mod judge;
 mod layer;
 mod options;
@@ -59,8 +60,8 @@ mod solve;
 mod trial;
 
 pub use error::RateError;
-pub use options::{Expansion, SearchOptions};
-pub use request::{Outcome, RateControlled, Request, Summary};
+pub use options::{Expansion, SearchMethod, SearchOptions};
+pub use request::{Outcome, Preset, RateControlled, Request, Summary};
 pub use trial::{layer_step_text, Config, Trial};
 
 use crate::encode::EncoderOptions;
@@ -76,6 +77,9 @@ pub fn search(
     opts: &SearchOptions,
     mut on_trial: impl FnMut(&Trial),
 ) -> Result<RateControlled, RateError> {
+    if opts.method == SearchMethod::Fast {
+        return fast::search(seq, request, base, opts, on_trial);
+    }
     let first = search::search_once(seq, request, base, opts, &mut on_trial)?;
     // The descent is local: once the trajectory layer is in the incumbent the later stages
     // keep it, and its own bits can put a request out of its band; and the layer stage can

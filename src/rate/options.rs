@@ -12,10 +12,28 @@ pub(super) const MAX_LAYER_STEP: f64 = 3.2e-2;
 /// stands for "off" on the solve's axis.
 pub(super) const MAX_RESIDUAL: f64 = 0.05;
 
+/// Which search [`super::search`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SearchMethod {
+    /// Solves in two families of settings, each trial as cheap as the family allows
+    /// (`fast`'s module doc): a few encodes' time.
+    #[default]
+    Fast,
+    /// The coordinate descent over every setting (the module doc of [`super`]): tens to
+    /// hundreds of encodes.
+    Exhaustive,
+}
+
 /// Limits and candidate settings of the search. [`SearchOptions::default`] is what the CLI
 /// uses; each default's reason is on its field.
 #[derive(Debug, Clone)]
 pub struct SearchOptions {
+    /// Which search runs ([`SearchMethod::Fast`]).
+    pub method: SearchMethod,
+    /// Worst-error bound, fraction of the bounding-box diagonal (verify's max error): a trial
+    /// above it does not meet the request (None: no bound). 0.03 unless a preset
+    /// ([`super::Preset::max_error_bound`]) or the caller says otherwise.
+    pub max_error_bound: Option<f64>,
     /// Relative tolerance (0.1: ±10 % for a size, [0.9, 1] × the request for a quality):
     /// 10 % is within the spread of the figures between neighbouring settings.
     pub tolerance: f64,
@@ -125,6 +143,8 @@ impl Expansion {
 impl Default for SearchOptions {
     fn default() -> Self {
         SearchOptions {
+            method: SearchMethod::Fast,
+            max_error_bound: Some(0.03),
             tolerance: 0.1,
             min_step: 1.25e-4,
             max_step: 0.128,

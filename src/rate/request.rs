@@ -59,6 +59,46 @@ impl Request {
     }
 }
 
+/// The quality presets (`-q low|medium|high`): a STED request with a worst-error bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    Low,
+    Medium,
+    High,
+}
+
+impl Preset {
+    /// The STED request.
+    pub fn request(self) -> Request {
+        Request::MaxSted(match self {
+            Preset::Low => 0.06,
+            Preset::Medium => 0.04,
+            Preset::High => 0.025,
+        })
+    }
+
+    /// The worst-error bound (fraction of the bounding-box diagonal): 4 %, 2 %, 1 %, about
+    /// where a single vertex off reads as a visible spike at each STED (at STED 0.04 the
+    /// fast search's choices keep their worst vertex near 1–3 %; BENCHMARKS.md, "Rate
+    /// control").
+    pub fn max_error_bound(self) -> f64 {
+        match self {
+            Preset::Low => 0.04,
+            Preset::Medium => 0.02,
+            Preset::High => 0.01,
+        }
+    }
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Low => "low",
+            Preset::Medium => "medium",
+            Preset::High => "high",
+        }
+    }
+}
+
 /// How the result relates to the request.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Outcome {
@@ -77,6 +117,9 @@ pub enum Outcome {
     /// Size request: the lowest STED found costs less than the band's lower edge (finer steps
     /// and more bases stop paying); the result is that trial.
     QualitySaturated,
+    /// No trial searched keeps every vertex within the worst-error bound
+    /// ([`super::SearchOptions::max_error_bound`]) at the request; the result is the nearest.
+    BoundMissed,
 }
 
 /// The chosen encode and how it was found.
@@ -89,6 +132,8 @@ pub struct RateControlled {
     pub chosen: usize,
     pub trials: Vec<Trial>,
     pub outcome: Outcome,
+    /// The worst-error bound the trials were held to (fraction of the diagonal).
+    pub bound: Option<f64>,
     /// Seconds spent deriving bases.
     pub basis_seconds: f64,
     /// Seconds in all.
@@ -114,6 +159,7 @@ impl RateControlled {
             side_bits: self.encoded.stats.side_bits,
             coefficient_bits: self.encoded.stats.coefficient_bits,
             vertex_frames,
+            bound: self.bound,
             basis_seconds: self.basis_seconds,
             seconds: self.seconds,
         }
@@ -135,6 +181,8 @@ pub struct Summary {
     pub coefficient_bits: u64,
     /// Vertices × (frames − 1) of the sequence (what bpvf and shares are per).
     pub vertex_frames: usize,
+    /// The worst-error bound the trials were held to (fraction of the diagonal).
+    pub bound: Option<f64>,
     pub basis_seconds: f64,
     pub seconds: f64,
 }

@@ -176,7 +176,7 @@ pub(super) struct Searcher<'a, F: FnMut(&Trial)> {
 
 /// The topology trials are scored on and, with [`SearchOptions::scoring`], the sequence's
 /// frames expanded through it (checked against the sequence).
-fn scoring_topology(
+pub(super) fn scoring_topology(
     seq: &Sequence,
     opts: &SearchOptions,
 ) -> Result<(StedTopology, Option<Frames>), RateError> {
@@ -386,6 +386,7 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
             chosen: best,
             trials: self.trials,
             outcome,
+            bound: self.opts.max_error_bound,
             basis_seconds: self.basis_seconds,
             seconds: t0.elapsed().as_secs_f64(),
         })

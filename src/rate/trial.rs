@@ -86,64 +86,80 @@ impl Trial {
 
     /// The encoder options of this trial on top of `base`.
     pub fn options(&self, base: &EncoderOptions) -> EncoderOptions {
+        self.config.options(self.step, base)
+    }
+}
+
+impl Config {
+    /// The encoder options of this configuration at stretch step `step` on top of `base`.
+    pub fn options(&self, step: f64, base: &EncoderOptions) -> EncoderOptions {
         EncoderOptions {
-            bases: self.config.bases,
-            rotation_step: (self.step * self.config.ratio) as f32,
-            stretch_step: self.step as f32,
-            refresh_interval: self.config.refresh,
-            max_error: self.config.max_error,
-            trajectory_components: self.config.trajectory,
-            trajectory_step: self.config.trajectory_step,
-            frequency_slope: self.config.slope,
-            side_coarseness: self.config.side,
+            bases: self.bases,
+            rotation_step: (step * self.ratio) as f32,
+            stretch_step: step as f32,
+            refresh_interval: self.refresh,
+            max_error: self.max_error,
+            trajectory_components: self.trajectory,
+            trajectory_step: self.trajectory_step,
+            frequency_slope: self.slope,
+            side_coarseness: self.side,
             ..base.clone()
         }
     }
 }
 
+/// Where trials are scored: the sequence's own topology, and with
+/// [`super::SearchOptions::scoring`] the expansion and the sequence's frames expanded through it.
+pub(super) struct Scoring<'a> {
+    pub topo: &'a StedTopology,
+    pub expansion: Option<(&'a Expansion, &'a [Vec<[f32; 3]>])>,
+}
+
+/// The trial of `c` at stretch step `step` measured on `enc`, the encode of `seq` with those
+/// settings (the decoder's output, see the module doc); `since`: when the encode started.
+/// The encode's restored and per-frame data are dropped (only the bytes and the accounting
+/// are kept).
+pub(super) fn score(
+    seq: &Sequence,
+    scoring: &Scoring,
+    c: Config,
+    step: f64,
+    enc: &mut Encoded,
+    since: Instant,
+) -> Trial {
+    let n = seq.frames[0].len() as f64;
+    let f = (seq.frames.len() - 1) as f64;
+    let distortion = match scoring.expansion {
+        None => distortion_with(scoring.topo, &seq.frames, &enc.restored),
+        Some((x, originals)) => distortion_with(scoring.topo, originals, &x.frames(&enc.restored)),
+    };
+    enc.restored = Vec::new();
+    enc.frames = Vec::new();
+    Trial {
+        config: c,
+        step,
+        bases_used: enc.bases,
+        bpvf: enc.bytes.len() as f64 * 8.0 / (n * f),
+        distortion,
+        corrected: enc.corrected_vertices,
+        seconds: since.elapsed().as_secs_f64(),
+    }
+}
+
 /// One trial: encode `seq` with `c` at stretch step `step` on top of `base`, and score the
-/// encoder's restored frames (the decoder's output, see the module doc).
+/// encoder's restored frames.
 fn run_trial(
     seq: &Sequence,
     base: &EncoderOptions,
-    topo: &StedTopology,
-    scoring: Option<(&Expansion, &[Vec<[f32; 3]>])>,
+    scoring: &Scoring,
     basis: &PreparedBasis,
     c: Config,
     step: f64,
 ) -> Result<(Trial, Encoded), RateError> {
     let t = Instant::now();
-    let mut trial = Trial {
-        config: c,
-        step,
-        bases_used: 0,
-        bpvf: 0.0,
-        distortion: Distortion {
-            kg: 0.0,
-            sted: 0.0,
-            sted_s: 0.0,
-            sted_t: 0.0,
-            max_error: 0.0,
-            rms_error: 0.0,
-        },
-        corrected: 0,
-        seconds: 0.0,
-    };
-    let o = trial.options(base);
+    let o = c.options(step, base);
     let mut enc = encode_with_basis(seq, &o, Some(basis), |_, _| {})?;
-    let n = seq.frames[0].len() as f64;
-    let f = (seq.frames.len() - 1) as f64;
-    trial.distortion = match scoring {
-        None => distortion_with(topo, &seq.frames, &enc.restored),
-        Some((x, originals)) => distortion_with(topo, originals, &x.frames(&enc.restored)),
-    };
-    trial.bases_used = enc.bases;
-    trial.bpvf = enc.bytes.len() as f64 * 8.0 / (n * f);
-    trial.corrected = enc.corrected_vertices;
-    trial.seconds = t.elapsed().as_secs_f64();
-    // only the bytes and the accounting are kept
-    enc.restored = Vec::new();
-    enc.frames = Vec::new();
+    let trial = score(seq, scoring, c, step, &mut enc, t);
     Ok((trial, enc))
 }
 
@@ -220,15 +236,16 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
     /// [`super::SearchOptions::threads`] at once, recording them in order.
     fn run_trials(&mut self, todo: &[(Config, f64)]) -> Result<(), RateError> {
         for chunk in todo.chunks(self.opts.threads.max(1)) {
-            let (seq, base, topo, bases) = (self.seq, self.base, &self.topo, &self.bases);
-            let scoring = self.opts.scoring.as_ref().zip(self.expanded.as_deref());
+            let (seq, base, bases) = (self.seq, self.base, &self.bases);
+            let scoring = &Scoring {
+                topo: &self.topo,
+                expansion: self.opts.scoring.as_ref().zip(self.expanded.as_deref()),
+            };
             let got: Vec<Result<(Trial, Encoded), RateError>> = std::thread::scope(|sc| {
                 let hs: Vec<_> = chunk
                     .iter()
                     .map(|&(c, st)| {
-                        sc.spawn(move || {
-                            run_trial(seq, base, topo, scoring, &bases[&c.bases], c, st)
-                        })
+                        sc.spawn(move || run_trial(seq, base, scoring, &bases[&c.bases], c, st))
                     })
                     .collect();
                 hs.into_iter()

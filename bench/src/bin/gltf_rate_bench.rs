@@ -126,6 +126,7 @@ fn main() {
                     Outcome::Unreachable => "**unreachable**",
                     Outcome::RateTooLow => "**rate too low**",
                     Outcome::QualitySaturated => "**quality saturated**",
+                    Outcome::BoundMissed => "**bound missed**",
                 };
                 println!(
                     "| {name} | {} | {} | {} / {} | {} | {} {}{} | {outcome} | {:.4} | {:.2} | {:.3} | {} | {} | {:.2} |",
