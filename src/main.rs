@@ -181,6 +181,12 @@ struct EncodeArgs {
     /// the frames, `normals: "morphTargets"`).
     #[arg(long)]
     computed_normals: bool,
+    /// glTF and Alembic input: write the static data (indices, UVs, colours, normals, meshes
+    /// not streamed, kept animation) as plain f32 / u32 views instead of EXT_meshopt_compression
+    /// (a required extension) with 16-bit UVs, colours and indices. For viewers without meshopt
+    /// support; the streams and what the SAC decoder reads are raw either way.
+    #[arg(long)]
+    no_compress: bool,
     /// Rate control: pick l, the steps, the refresh interval and the residual threshold so
     /// that STED (as `verify` prints it) lands in [0.9, 1] × this. If SAC cannot reach it on
     /// this sequence, the best file reached is still written and the exit status is 1. glTF

@@ -140,25 +140,32 @@ fn broken_files_name_the_object() {
         e.contains("accessor 0") && e.contains("bufferView 0"),
         "{e}"
     );
-    // compression extensions
-    for ext in ["EXT_meshopt_compression", "KHR_draco_mesh_compression"] {
-        let mut j = base.clone();
-        j["extensionsRequired"] = json!([ext]);
-        j["extensionsUsed"] = json!([ext]);
-        let e = doc(j, &bin).unwrap_err().to_string();
-        assert!(e.contains(ext) && e.contains("uncompressed"), "{e}");
-    }
-    // meshopt only "used", with a fallback buffer that has no data
+    // Draco is refused, naming the way out
+    let mut j = base.clone();
+    j["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    j["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    let e = doc(j, &bin).unwrap_err().to_string();
+    assert!(
+        e.contains("KHR_draco_mesh_compression") && e.contains("uncompressed"),
+        "{e}"
+    );
+    // EXT_meshopt_compression is decoded; a plain view in its data-less fallback buffer is an
+    // error naming the view
+    let mut j = base.clone();
+    j["extensionsRequired"] = json!(["EXT_meshopt_compression"]);
+    j["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
+    assert!(doc(j, &bin).is_ok());
     let mut j = base.clone();
     j["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
-    j["buffers"] = json!([{"byteLength": 36}, {"byteLength": 36,
+    j["buffers"] = json!([{"byteLength": bin.len(), "uri": data_uri(&bin)}, {"byteLength": 36,
         "extensions": {"EXT_meshopt_compression": {"fallback": true}}}]);
+    j["bufferViews"][0]["buffer"] = json!(1);
     j["asset"] = json!({"version": "2.0"});
     let e = Document::from_bytes(&serde_json::to_vec(&j).unwrap(), None)
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("buffer 1") && e.contains("EXT_meshopt_compression"),
+        e.contains("bufferView 0") && e.contains("fallback buffer 1"),
         "{e}"
     );
     // KHR_mesh_quantization is accepted; an unknown required extension is refused (glTF: a

@@ -11,6 +11,29 @@ use gltf_sac::input;
 use super::report::{progress_bar, rate_controlled, report_rate, request_met, trial_line};
 use crate::{check_output, encoder_options, ensure_parent, is_gltf, EncodeArgs};
 
+/// The `-v` lines of EXT_meshopt_compression packing: coded and raw bytes, quantized accessors.
+fn report_packing(r: &gltf_sac::gltf::meshopt::PackReport) {
+    if let Some(why) = &r.skipped {
+        eprintln!("  EXT_meshopt_compression: not applied ({why})");
+        return;
+    }
+    eprintln!(
+        "  EXT_meshopt_compression: {} views {} -> {} bytes; raw: {} bytes in {} views the SAC decoder reads, {} other",
+        r.coded_views,
+        r.coded_source_bytes,
+        r.coded_bytes,
+        r.decoder_bytes,
+        r.decoder_views,
+        r.other_raw_bytes
+    );
+    for q in &r.quantized {
+        eprintln!(
+            "  accessor {} ({}): {} -> {} bytes, 16-bit, max error {:.2e}",
+            q.accessor, q.what, q.bytes_before, q.bytes_after, q.max_error
+        );
+    }
+}
+
 /// Convert a glTF asset: bake, encode every stream (with rate control on a request), write
 /// OUT, print one summary line (and per-stream lines with `-v`). Exit status 1 when a request
 /// (not a preset) is missed by any stream.
@@ -58,7 +81,18 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
     }
     ensure_parent(output)?;
     let format = container::OutputFormat::from_path(output);
-    container::write_document(output, &out.json, &out.bin, format).map_err(|e| e.to_string())?;
+    let (json, bin) = match a.no_compress {
+        true => (out.json.clone(), out.bin.clone()),
+        false => {
+            let (json, bin, r) = gltf_sac::gltf::meshopt::compress(&out.json, &out.bin)
+                .map_err(|e| format!("{}: EXT_meshopt_compression: {e}", output.display()))?;
+            if a.verbose {
+                report_packing(&r);
+            }
+            (json, bin)
+        }
+    };
+    container::write_document(output, &json, &bin, format).map_err(|e| e.to_string())?;
     print_summary(input, output, &out, t0.elapsed().as_secs_f64(), a.verbose);
     // unmet requests (not presets): the file holds each stream's closest setting; exit 1
     let unmet: Vec<String> = out

@@ -340,10 +340,14 @@ impl SacFile {
             (v, None)
         };
         let folder = dir.map(dgltf::AssetFolder::new).transpose()?;
-        let buffers = dgltf::resolve_buffers_in(&json, bin, folder.as_ref())?
+        let mut buffers = dgltf::resolve_buffers_in(&json, bin, folder.as_ref())?
             .into_iter()
             .map(|b| b.as_slice().to_vec())
             .collect();
+        // EXT_meshopt_compression views (the converter's static data) decoded into buffer 0
+        let mut json = json;
+        crate::gltf::meshopt::decompress(&mut json, &mut buffers)
+            .map_err(ContainerError::InvalidInput)?;
         let streams = dgltf::stream_descriptors(&json)?;
         Ok(SacFile {
             json,

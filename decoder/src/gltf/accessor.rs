@@ -22,6 +22,15 @@ pub fn buffer_view_bytes<'a>(
             value: index as u64,
             limit: array_len(json, "bufferViews") as u64,
         })?;
+    if view.pointer("/extensions/EXT_meshopt_compression").is_some() {
+        return Err(DecodeError::BadValue {
+            what: "bufferView",
+            detail: format!(
+                "bufferView {index} is EXT_meshopt_compression data, which this decoder does not \
+                 decode (streams, their base POSITION, indices and vertexMap must be raw views)"
+            ),
+        });
+    }
     let buffer = get_index(view, "buffer", true, buffers.len())?.unwrap_or(0);
     let data = buffers[buffer];
     let offset = to_usize(

@@ -146,6 +146,13 @@ where
                 what: "GLB BIN chunk",
                 offset: 0,
             })?),
+            // EXT_meshopt_compression's fallback buffer has no bytes anywhere: the views in it
+            // are decoded from another buffer. Views the decoder reads are never compressed
+            // (the converter leaves them raw), so an empty slice stands in for it.
+            None if is_meshopt_fallback(b) => {
+                out.push(BufferData::Borrowed(&[]));
+                continue;
+            }
             None => {
                 return Err(DecodeError::Json(format!("buffer {i} has no uri")));
             }
@@ -169,6 +176,14 @@ where
         out.push(data);
     }
     Ok(out)
+}
+
+/// True for a buffer marked `extensions.EXT_meshopt_compression.fallback: true`.
+pub fn is_meshopt_fallback(buffer: &Value) -> bool {
+    buffer
+        .pointer("/extensions/EXT_meshopt_compression/fallback")
+        .and_then(Value::as_bool)
+        .unwrap_or(false)
 }
 
 /// Upper bound on the sum of a document's declared buffer lengths (512 MiB): a small file

@@ -38,8 +38,9 @@ pub(crate) fn err<T>(msg: impl Into<String>) -> Result<T, BakeError> {
     Err(BakeError(msg.into()))
 }
 
-/// Compression extensions whose data this reader cannot decode.
-const COMPRESSION_EXTENSIONS: [&str; 2] = ["EXT_meshopt_compression", "KHR_draco_mesh_compression"];
+/// Compression extensions whose data this reader cannot decode (EXT_meshopt_compression is
+/// decoded on reading, [`crate::gltf::meshopt::decompress`]).
+const COMPRESSION_EXTENSIONS: [&str; 1] = ["KHR_draco_mesh_compression"];
 
 /// Upper bound on elements of one accessor, so a hostile count cannot exhaust memory before
 /// the byte-length checks (which bound it anyway for non-sparse accessors).
@@ -233,7 +234,10 @@ impl Document {
         let folder = base_dir.map(AssetFolder::new).transpose()?;
         let buffers = sac_decoder::gltf::resolve_buffers_in(&json, bin, folder.as_ref())
             .map_err(|e| BakeError(format!("buffers: {e}")))?;
-        let buffers: Vec<Vec<u8>> = buffers.into_iter().map(|b| b.as_slice().to_vec()).collect();
+        let mut buffers: Vec<Vec<u8>> =
+            buffers.into_iter().map(|b| b.as_slice().to_vec()).collect();
+        let mut json = json;
+        crate::gltf::meshopt::decompress(&mut json, &mut buffers).map_err(BakeError)?;
         let bytes = buffers.iter().map(|b| b.len() as u64).sum();
         crate::gltf::validate::check(&json, bytes).map_err(|e| BakeError(e.0))?;
         Ok(Document { json, buffers })
@@ -485,29 +489,8 @@ fn check_extensions(json: &Value) -> Result<(), BakeError> {
             if COMPRESSION_EXTENSIONS.contains(&name) {
                 return err(format!(
                     "the file requires {name}, which gltf-sac cannot decode: produce an uncompressed \
-                     file first (re-export without mesh compression, e.g. `gltfpack -i in.glb -o out.glb -noq` \
-                     without -c/-cc, or glTF-Transform without the meshopt/draco step)"
-                ));
-            }
-        }
-    }
-    // Used but not required: readable only if the uncompressed fallback data is present.
-    let used = |name: &str| {
-        array(json, "extensionsUsed")
-            .iter()
-            .any(|e| e.as_str() == Some(name))
-    };
-    if used("EXT_meshopt_compression") {
-        for (i, b) in array(json, "buffers").iter().enumerate() {
-            let fallback = b
-                .pointer("/extensions/EXT_meshopt_compression/fallback")
-                .and_then(Value::as_bool)
-                .unwrap_or(false);
-            if fallback && b.get("uri").is_none() {
-                return err(format!(
-                    "buffer {i} is an EXT_meshopt_compression fallback without data: gltf-sac \
-                     cannot decode EXT_meshopt_compression; produce an uncompressed file first \
-                     (e.g. `gltfpack -i in.glb -o out.glb -noq` without -c/-cc)"
+                     file first (re-export without Draco, e.g. with glTF-Transform's meshopt step \
+                     instead, which gltf-sac reads)"
                 ));
             }
         }

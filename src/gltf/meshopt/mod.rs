@@ -1,0 +1,435 @@
+//! `EXT_meshopt_compression` of a finished document: one pass over its bufferViews codes the
+//! static data (vertex attributes and morph targets with mode `ATTRIBUTES`, triangle lists with
+//! `TRIANGLES`, other index lists with `INDICES`, animation key times and values and inverse
+//! bind matrices with `ATTRIBUTES`), after a lossless-to-the-eye quantization of the accessors
+//! core glTF allows in integer form ([`quantize`]).
+//!
+//! Layout (as `gltfpack -cc` writes it): buffer 0 (the GLB BIN chunk) holds the coded bytes and
+//! the raw views; buffer 1 is the fallback buffer, `extensions.EXT_meshopt_compression.fallback:
+//! true` with a `byteLength` and no data, and every coded view lives in it at its decoded size.
+//! The extension is in `extensionsUsed` and `extensionsRequired`: a real fallback would carry
+//! the static data twice, and every loader the output targets (three.js, Babylon.js,
+//! glTF-Transform, the Khronos validator) decodes it. `gltf-sac --no-compress` writes the
+//! uncompressed document for the others.
+//!
+//! Views stay raw when the SAC decoder reads them (it has no meshopt codec, so the wasm module
+//! stays small): every stream's bytes, its primitive's POSITION and indices, its `vertexMap`.
+//! Views also stay raw when something other than an accessor names them (images, sparse
+//! accessors), when their accessors' uses are not all known, and when coding would not make
+//! them smaller. Documents with an extension this pass does not know (one that could name
+//! accessors or views) are left as they are.
+//!
+//! [`decompress`] is the inverse for the readers (`verify`, `decode`, glTF input such as
+//! `gltfpack -cc` output): it decodes every coded view into buffer 0.
+
+mod codec;
+mod quantize;
+mod unpack;
+
+pub use codec::{decode_indices, decode_vertices, encode_triangles, encode_vertices, Filter};
+pub use quantize::Quantized;
+pub use unpack::decompress;
+
+use serde_json::{json, Value};
+
+/// The extension's name.
+pub const EXTENSION: &str = "EXT_meshopt_compression";
+
+/// What [`compress`] did, for the CLI's report and the tests. Byte counts are of buffer data.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PackReport {
+    /// Views coded by the extension.
+    pub coded_views: usize,
+    /// Their bytes as the input document held them (before quantization and coding).
+    pub coded_source_bytes: usize,
+    /// Their coded bytes in buffer 0.
+    pub coded_bytes: usize,
+    /// Views left raw because the SAC decoder reads them, and their bytes.
+    pub decoder_views: usize,
+    pub decoder_bytes: usize,
+    /// Other views left raw (images, sparse data, data coding would not shrink), bytes.
+    pub other_raw_bytes: usize,
+    /// Accessors stored in a smaller integer form, with their largest error.
+    pub quantized: Vec<Quantized>,
+    /// Why the document was left as it is, when it was.
+    pub skipped: Option<String>,
+}
+
+/// How an accessor is used, as far as packing cares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Use {
+    /// A primitive's `COLOR_n` attribute.
+    Color,
+    /// A primitive's `TEXCOORD_n` attribute.
+    TexCoord,
+    /// Any other vertex attribute, or a morph target's.
+    Attribute,
+    /// A primitive's indices; `triangles` for mode TRIANGLES.
+    Indices { triangles: bool },
+    /// Animation sampler input / output, inverse bind matrices: tightly packed data.
+    Data,
+    /// Read by the SAC decoder (or named by an extension): its view stays raw.
+    Raw,
+}
+
+/// Extensions whose documents [`compress`] handles: those known not to name accessors or
+/// bufferViews, plus the two whose references are known here.
+fn known_extension(name: &str) -> bool {
+    name.starts_with("KHR_materials_")
+        || matches!(
+            name,
+            "KHR_texture_transform"
+                | "KHR_lights_punctual"
+                | "KHR_mesh_quantization"
+                | "KHR_texture_basisu"
+                | "EXT_texture_webp"
+                | "EXT_texture_avif"
+                | "KHR_xmp_json_ld"
+                | "KHR_animation_pointer"
+                | "KHR_node_visibility"
+                | "EXT_mesh_gpu_instancing"
+                | "EXT_spectral_animation"
+        )
+}
+
+fn arr<'a>(v: &'a Value, key: &str) -> &'a [Value] {
+    v.get(key)
+        .and_then(Value::as_array)
+        .map_or(&[], Vec::as_slice)
+}
+
+fn index(v: Option<&Value>) -> Option<usize> {
+    v.and_then(Value::as_u64).map(|i| i as usize)
+}
+
+/// Every use of every accessor (indexed by accessor).
+fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
+    let mut uses = vec![Vec::new(); arr(json, "accessors").len()];
+    let mut mark = |a: Option<usize>, u: Use| {
+        if let Some(list) = a.and_then(|a| uses.get_mut(a)) {
+            list.push(u);
+        }
+    };
+    for m in arr(json, "meshes") {
+        for p in arr(m, "primitives") {
+            if let Some(attrs) = p.get("attributes").and_then(Value::as_object) {
+                for (name, a) in attrs {
+                    let u = if name.starts_with("COLOR_") {
+                        Use::Color
+                    } else if name.starts_with("TEXCOORD_") {
+                        Use::TexCoord
+                    } else {
+                        Use::Attribute
+                    };
+                    mark(index(Some(a)), u);
+                }
+            }
+            for t in arr(p, "targets") {
+                for a in t.as_object().into_iter().flat_map(|o| o.values()) {
+                    mark(index(Some(a)), Use::Attribute);
+                }
+            }
+            let triangles = p.get("mode").and_then(Value::as_u64).unwrap_or(4) == 4;
+            mark(index(p.get("indices")), Use::Indices { triangles });
+        }
+    }
+    for anim in arr(json, "animations") {
+        for s in arr(anim, "samplers") {
+            mark(index(s.get("input")), Use::Data);
+            mark(index(s.get("output")), Use::Data);
+        }
+    }
+    for s in arr(json, "skins") {
+        mark(index(s.get("inverseBindMatrices")), Use::Data);
+    }
+    for n in arr(json, "nodes") {
+        let inst = n.pointer("/extensions/EXT_mesh_gpu_instancing/attributes");
+        for a in inst.and_then(Value::as_object).into_iter().flat_map(|o| o.values()) {
+            mark(index(Some(a)), Use::Raw);
+        }
+    }
+    // What the SAC decoder reads: the stream's primitive's POSITION and indices, its vertexMap.
+    let streams = json.pointer("/extensions/EXT_spectral_animation/streams");
+    for s in streams.and_then(Value::as_array).into_iter().flatten() {
+        mark(index(s.get("vertexMap")), Use::Raw);
+        let prim = index(s.get("mesh")).and_then(|m| {
+            let p = index(s.get("primitive"))?;
+            arr(json, "meshes").get(m).map(|m| arr(m, "primitives"))?.get(p)
+        });
+        if let Some(p) = prim {
+            mark(index(p.pointer("/attributes/POSITION")), Use::Raw);
+            mark(index(p.get("indices")), Use::Raw);
+        }
+    }
+    uses
+}
+
+/// Why each view must stay raw, if it must: `Some(true)` when the SAC decoder reads it.
+fn forced_raw(json: &Value, uses: &[Vec<Use>]) -> Vec<Option<bool>> {
+    let views = arr(json, "bufferViews");
+    let mut raw = vec![None; views.len()];
+    let mut set = |v: Option<usize>, decoder: bool| {
+        if let Some(r) = v.and_then(|v| raw.get_mut(v)) {
+            *r = Some(decoder || r.unwrap_or(false));
+        }
+    };
+    for img in arr(json, "images") {
+        set(index(img.get("bufferView")), false);
+    }
+    let streams = json.pointer("/extensions/EXT_spectral_animation/streams");
+    for s in streams.and_then(Value::as_array).into_iter().flatten() {
+        set(index(s.get("bufferView")), true);
+    }
+    for (a, acc) in arr(json, "accessors").iter().enumerate() {
+        let sparse = acc.get("sparse");
+        set(index(sparse.and_then(|s| s.pointer("/indices/bufferView"))), false);
+        set(index(sparse.and_then(|s| s.pointer("/values/bufferView"))), false);
+        let u = &uses[a];
+        if sparse.is_some() || u.is_empty() || u.contains(&Use::Raw) {
+            set(index(acc.get("bufferView")), u.contains(&Use::Raw));
+        }
+    }
+    raw
+}
+
+/// Compress `json` + `bin` (the document's buffer 0 and only buffer). Returns the new document
+/// and buffer 0, or the input unchanged (with [`PackReport::skipped`] saying why) when it has
+/// other buffers, already uses the extension, or uses an extension this pass does not know.
+pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport), String> {
+    let mut report = PackReport::default();
+    let unchanged = |mut r: PackReport, why: String| {
+        r.skipped = Some(why);
+        Ok((json.clone(), bin.to_vec(), r))
+    };
+    if let Some(e) = arr(json, "extensionsUsed")
+        .iter()
+        .filter_map(Value::as_str)
+        .find(|e| !known_extension(e))
+    {
+        return unchanged(report, format!("the document uses {e}"));
+    }
+    if arr(json, "buffers").len() != 1 || arr(json, "bufferViews").is_empty() {
+        return unchanged(report, "the document has not exactly one buffer and a view".into());
+    }
+    let mut out = json.clone();
+    let uses = accessor_uses(json);
+    let raw = forced_raw(json, &uses);
+    let mut views = view_bytes(json, bin)?;
+    report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw)?;
+    let mut new_bin = Vec::with_capacity(bin.len());
+    let mut fallback_len = 0usize;
+    let accessors_of = accessors_by_view(json);
+    for (v, bytes) in views.iter().enumerate() {
+        let source_len = view_len(json, v);
+        let coded = match raw[v] {
+            Some(_) => None,
+            None => code_view(&out, v, bytes, &accessors_of[v], &uses)
+                .map_err(|e| format!("bufferView {v}: {e}"))?
+                .filter(|(enc, _)| enc.len() < bytes.len()),
+        };
+        pad4(&mut new_bin);
+        let offset = new_bin.len();
+        let view = &mut out["bufferViews"][v];
+        match coded {
+            None => {
+                new_bin.extend_from_slice(bytes);
+                view["buffer"] = json!(0);
+                view["byteOffset"] = json!(offset);
+                view["byteLength"] = json!(bytes.len());
+                match raw[v] {
+                    Some(true) => {
+                        report.decoder_views += 1;
+                        report.decoder_bytes += bytes.len();
+                    }
+                    _ => report.other_raw_bytes += bytes.len(),
+                }
+            }
+            Some((enc, mut ext)) => {
+                new_bin.extend_from_slice(&enc);
+                ext["buffer"] = json!(0);
+                ext["byteOffset"] = json!(offset);
+                ext["byteLength"] = json!(enc.len());
+                fallback_len = fallback_len.next_multiple_of(4);
+                view["buffer"] = json!(1);
+                view["byteOffset"] = json!(fallback_len);
+                view["byteLength"] = json!(bytes.len());
+                view["extensions"][EXTENSION] = ext;
+                fallback_len += bytes.len();
+                report.coded_views += 1;
+                report.coded_source_bytes += source_len;
+                report.coded_bytes += enc.len();
+            }
+        }
+    }
+    if report.coded_views == 0 && report.quantized.is_empty() {
+        return unchanged(report, "no view is smaller coded".into());
+    }
+    pad4(&mut new_bin);
+    out["buffers"][0]["byteLength"] = json!(new_bin.len());
+    if report.coded_views > 0 {
+        let fallback = json!({"byteLength": fallback_len,
+            "extensions": {EXTENSION: {"fallback": true}}});
+        out["buffers"].as_array_mut().ok_or("buffers")?.push(fallback);
+        for key in ["extensionsUsed", "extensionsRequired"] {
+            add_name(&mut out, key, EXTENSION);
+        }
+    }
+    Ok((out, new_bin, report))
+}
+
+fn pad4(bin: &mut Vec<u8>) {
+    bin.resize(bin.len().next_multiple_of(4), 0);
+}
+
+fn add_name(json: &mut Value, key: &str, name: &str) {
+    let list = json[key].as_array().cloned().unwrap_or_default();
+    if !list.iter().any(|e| e.as_str() == Some(name)) {
+        let mut list = list;
+        list.push(json!(name));
+        json[key] = Value::Array(list);
+    }
+}
+
+fn view_len(json: &Value, v: usize) -> usize {
+    json["bufferViews"][v]["byteLength"].as_u64().unwrap_or(0) as usize
+}
+
+/// Each view's bytes, checked against buffer 0.
+fn view_bytes(json: &Value, bin: &[u8]) -> Result<Vec<Vec<u8>>, String> {
+    arr(json, "bufferViews")
+        .iter()
+        .enumerate()
+        .map(|(v, view)| {
+            let buffer = view.get("buffer").and_then(Value::as_u64);
+            let off = view.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
+            let len = view.get("byteLength").and_then(Value::as_u64);
+            match (buffer, len) {
+                (Some(0), Some(len)) => bin
+                    .get(off..off.saturating_add(len as usize))
+                    .map(<[u8]>::to_vec)
+                    .ok_or_else(|| format!("bufferView {v}: past the end of buffer 0")),
+                _ => Err(format!("bufferView {v}: not a view of buffer 0 with a byteLength")),
+            }
+        })
+        .collect()
+}
+
+/// The accessors of each view (not counting sparse parts).
+fn accessors_by_view(json: &Value) -> Vec<Vec<usize>> {
+    let mut by = vec![Vec::new(); arr(json, "bufferViews").len()];
+    for (a, acc) in arr(json, "accessors").iter().enumerate() {
+        if let Some(list) = index(acc.get("bufferView")).and_then(|v| by.get_mut(v)) {
+            list.push(a);
+        }
+    }
+    by
+}
+
+/// Bytes of one element of `acc` (tightly packed: no column padding for the matrix types
+/// this pass codes, which are 4-byte components).
+pub(super) fn element_size(acc: &Value) -> Option<usize> {
+    let c = match acc.get("componentType")?.as_u64()? {
+        5120 | 5121 => 1,
+        5122 | 5123 => 2,
+        5125 | 5126 => 4,
+        _ => return None,
+    };
+    let n = match acc.get("type")?.as_str()? {
+        "SCALAR" => 1,
+        "VEC2" => 2,
+        "VEC3" => 3,
+        "VEC4" | "MAT2" => 4,
+        "MAT3" => 9,
+        "MAT4" => 16,
+        _ => return None,
+    };
+    // MAT2 / MAT3 of 1- or 2-byte components have padded columns: not handled here.
+    if c < 4 && acc["type"].as_str().is_some_and(|t| t.starts_with("MAT")) {
+        return None;
+    }
+    Some(c * n)
+}
+
+/// The coded bytes of view `v` and its extension object (without `buffer`, `byteOffset`,
+/// `byteLength`), or `None` when the view is not one the codecs take.
+fn code_view(
+    json: &Value,
+    v: usize,
+    bytes: &[u8],
+    accessors: &[usize],
+    uses: &[Vec<Use>],
+) -> Result<Option<(Vec<u8>, Value)>, String> {
+    if accessors.is_empty() || bytes.is_empty() {
+        return Ok(None);
+    }
+    let all_indices = accessors.iter().all(|&a| {
+        uses[a]
+            .iter()
+            .all(|u| matches!(u, Use::Indices { .. }))
+    });
+    let accs = arr(json, "accessors");
+    if all_indices {
+        let [a] = accessors else { return Ok(None) };
+        let acc = &accs[*a];
+        let stride = match acc["componentType"].as_u64() {
+            Some(5123) => 2,
+            Some(5125) => 4,
+            _ => return Ok(None),
+        };
+        let count = acc["count"].as_u64().unwrap_or(0) as usize;
+        if acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0
+            || count * stride != bytes.len()
+        {
+            return Ok(None);
+        }
+        let indices: Vec<u32> = match stride {
+            2 => bytes
+                .chunks_exact(2)
+                .map(|c| u16::from_le_bytes([c[0], c[1]]) as u32)
+                .collect(),
+            _ => bytes
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect(),
+        };
+        let vertices = indices.iter().max().map_or(0, |&m| m as usize + 1);
+        let triangles = count % 3 == 0
+            && uses[*a]
+                .iter()
+                .all(|u| *u == Use::Indices { triangles: true });
+        let (enc, mode) = match triangles {
+            true => (encode_triangles(&indices, vertices)?, "TRIANGLES"),
+            false => (codec::encode_sequence(&indices, vertices)?, "INDICES"),
+        };
+        let ext = json!({"byteStride": stride, "count": count, "mode": mode});
+        return Ok(Some((enc, ext)));
+    }
+    if accessors
+        .iter()
+        .any(|&a| uses[a].iter().any(|u| matches!(u, Use::Indices { .. })))
+    {
+        return Ok(None);
+    }
+    let view = &json["bufferViews"][v];
+    let stride = match view.get("byteStride").and_then(Value::as_u64) {
+        Some(s) => s as usize,
+        None => {
+            let sizes: Vec<Option<usize>> =
+                accessors.iter().map(|&a| element_size(&accs[a])).collect();
+            match sizes.first() {
+                Some(Some(s)) if sizes.iter().all(|x| *x == Some(*s)) => *s,
+                _ => return Ok(None),
+            }
+        }
+    };
+    if stride == 0 || stride % 4 != 0 || stride > codec::MAX_STRIDE || bytes.len() % stride != 0 {
+        return Ok(None);
+    }
+    let enc = encode_vertices(bytes, stride)?;
+    let count = bytes.len() / stride;
+    let ext = json!({"byteStride": stride, "count": count, "mode": "ATTRIBUTES"});
+    Ok(Some((enc, ext)))
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,180 @@
+//! Smaller integer forms core glTF 2.0 allows, applied before coding (no extension needed):
+//!
+//! - `TEXCOORD_n` (f32 VEC2, every value in [0, 1]) → normalized UNSIGNED_SHORT: error at most
+//!   0.5 / 65535 = 7.6e-6 of the texture (0.008 texels of a 1024² texture).
+//! - `COLOR_n` (f32 VEC3 / VEC4 in [0, 1]) → normalized UNSIGNED_SHORT, the same error (below
+//!   one 8-bit display step by a factor of 500); VEC3 gets a byteStride of 8, as vertex
+//!   attributes must start on 4-byte boundaries.
+//! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
+//!
+//! Positions and normals stay f32 (smaller forms need `KHR_mesh_quantization`, and the base
+//! POSITION of a baked primitive is the SAC decoder's input). An accessor is changed only when
+//! it is the one accessor of its view, not sparse, at byteOffset 0, tightly packed, and every
+//! use of it is the one the form is for.
+
+use super::{arr, Use};
+use serde_json::{json, Value};
+
+/// One accessor stored in a smaller form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quantized {
+    pub accessor: usize,
+    /// `"TEXCOORD"`, `"COLOR"` or `"indices"`.
+    pub what: &'static str,
+    /// Bytes of its data before and after.
+    pub bytes_before: usize,
+    pub bytes_after: usize,
+    /// Largest absolute error of a component, in the attribute's units (0 for indices).
+    pub max_error: f64,
+}
+
+const FLOAT: u64 = 5126;
+const UNSIGNED_BYTE: u64 = 5121;
+const UNSIGNED_SHORT: u64 = 5123;
+const UNSIGNED_INT: u64 = 5125;
+
+/// Quantize the accessors that qualify: `views[v]` and the accessor / view JSON in `json` are
+/// rewritten together. `raw[v]` is `Some(false)` for views something other than an accessor
+/// names (left alone), `Some(true)` for views the SAC decoder reads (only their indices change,
+/// to a form the decoder reads).
+pub(super) fn quantize(
+    json: &mut Value,
+    views: &mut [Vec<u8>],
+    uses: &[Vec<Use>],
+    raw: &[Option<bool>],
+) -> Result<Vec<Quantized>, String> {
+    let mut per_view = vec![0usize; views.len()];
+    for acc in arr(json, "accessors") {
+        if let Some(v) = acc.get("bufferView").and_then(Value::as_u64) {
+            if let Some(n) = per_view.get_mut(v as usize) {
+                *n += 1;
+            }
+        }
+    }
+    let mut done = Vec::new();
+    for a in 0..uses.len() {
+        let acc = &json["accessors"][a];
+        let Some(v) = acc.get("bufferView").and_then(Value::as_u64).map(|v| v as usize) else {
+            continue;
+        };
+        if v >= views.len()
+            || per_view[v] != 1
+            || raw[v] == Some(false)
+            || acc.get("sparse").is_some()
+            || acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0
+            || json["bufferViews"][v].get("byteStride").is_some()
+        {
+            continue;
+        }
+        let u = &uses[a];
+        let only = |want: Use| !u.is_empty() && u.iter().all(|x| *x == want);
+        let indices = !u.is_empty()
+            && u.iter()
+                .all(|x| matches!(x, Use::Indices { .. } | Use::Raw))
+            && u.iter().any(|x| matches!(x, Use::Indices { .. }));
+        let q = if indices {
+            narrow_indices(json, a, &mut views[v])
+        } else if raw[v].is_some() {
+            None
+        } else if only(Use::TexCoord) {
+            unorm16(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"])
+        } else if only(Use::Color) {
+            unorm16(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"])
+        } else {
+            None
+        };
+        done.extend(q);
+    }
+    Ok(done)
+}
+
+/// UNSIGNED_INT indices below 65536, or UNSIGNED_BYTE ones, as UNSIGNED_SHORT.
+fn narrow_indices(json: &mut Value, a: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
+    let acc = &json["accessors"][a];
+    let count = acc["count"].as_u64()? as usize;
+    let values: Vec<u32> = match acc["componentType"].as_u64()? {
+        UNSIGNED_INT if bytes.len() >= count * 4 => bytes[..count * 4]
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect(),
+        UNSIGNED_BYTE if bytes.len() >= count => bytes[..count].iter().map(|&b| b as u32).collect(),
+        _ => return None,
+    };
+    if values.iter().any(|&i| i > u16::MAX as u32) {
+        return None;
+    }
+    let before = bytes.len();
+    *bytes = values.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect();
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(UNSIGNED_SHORT);
+    Some(Quantized {
+        accessor: a,
+        what: "indices",
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error: 0.0,
+    })
+}
+
+/// An f32 accessor of one of `types` with every value in [0, 1] as normalized UNSIGNED_SHORT;
+/// three components get a fourth (zero) for the 4-byte element alignment.
+fn unorm16(
+    json: &mut Value,
+    a: usize,
+    v: usize,
+    bytes: &mut Vec<u8>,
+    what: &'static str,
+    types: &[&str],
+) -> Option<Quantized> {
+    let acc = &json["accessors"][a];
+    let ty = acc["type"].as_str()?;
+    if acc["componentType"].as_u64()? != FLOAT || !types.contains(&ty) {
+        return None;
+    }
+    let comps = if ty == "VEC2" { 2 } else if ty == "VEC3" { 3 } else { 4 };
+    let count = acc["count"].as_u64()? as usize;
+    if bytes.len() < count * comps * 4 {
+        return None;
+    }
+    let values: Vec<f32> = bytes[..count * comps * 4]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if !values.iter().all(|x| (0.0..=1.0).contains(x)) {
+        return None;
+    }
+    let padded = comps.next_multiple_of(2);
+    let mut out = Vec::with_capacity(count * padded * 2);
+    let mut max_error = 0f64;
+    for e in values.chunks_exact(comps) {
+        for k in 0..padded {
+            let q = e.get(k).map_or(0, |&x| (x as f64 * 65535.0).round() as u16);
+            if let Some(&x) = e.get(k) {
+                max_error = max_error.max((q as f64 / 65535.0 - x as f64).abs());
+            }
+            out.extend_from_slice(&q.to_le_bytes());
+        }
+    }
+    let before = bytes.len();
+    *bytes = out;
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(UNSIGNED_SHORT);
+    acc["normalized"] = json!(true);
+    // min / max are optional here and would have to be restated in the new form.
+    if let Some(o) = acc.as_object_mut() {
+        o.remove("min");
+        o.remove("max");
+    }
+    let view = &mut json["bufferViews"][v];
+    view["byteLength"] = json!(bytes.len());
+    if padded != comps {
+        view["byteStride"] = json!(padded * 2);
+    }
+    Some(Quantized {
+        accessor: a,
+        what,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error,
+    })
+}

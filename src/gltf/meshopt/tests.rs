@@ -1,0 +1,156 @@
+use super::*;
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// A mesh of `n` × `n` vertices with POSITION, TEXCOORD_0, COLOR_0 (VEC3), u32 indices and one
+/// animation sampler, plus (when `stream`) an EXT_spectral_animation stream on a second
+/// primitive whose POSITION / indices / stream bytes the SAC decoder reads.
+fn document(n: usize, stream: bool) -> (Value, Vec<u8>) {
+    let mut bin = Vec::new();
+    let mut views = Vec::new();
+    let mut accessors = Vec::new();
+    let mut push = |bytes: Vec<u8>, acc: Option<Value>| {
+        let offset = bin.len();
+        bin.extend_from_slice(&bytes);
+        bin.resize(bin.len().next_multiple_of(4), 0);
+        views.push(json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len()}));
+        if let Some(mut a) = acc {
+            a["bufferView"] = json!(views.len() - 1);
+            accessors.push(a);
+        }
+    };
+    let count = n * n;
+    let pos: Vec<f32> = (0..count)
+        .flat_map(|i| [(i % n) as f32 * 0.1, (i / n) as f32 * 0.1, ((i * 7) % 5) as f32 * 0.01])
+        .collect();
+    let uv: Vec<f32> = (0..count)
+        .flat_map(|i| [(i % n) as f32 / (n - 1) as f32, (i / n) as f32 / (n - 1) as f32])
+        .collect();
+    let col: Vec<f32> = (0..count * 3).map(|i| (i % 11) as f32 / 10.0).collect();
+    let mut idx = Vec::new();
+    for y in 0..n as u32 - 1 {
+        for x in 0..n as u32 - 1 {
+            let v = y * n as u32 + x;
+            idx.extend([v, v + 1, v + n as u32, v + 1, v + n as u32 + 1, v + n as u32]);
+        }
+    }
+    let vec3 = |c: usize| json!({"componentType": 5126, "type": "VEC3", "count": c});
+    push(f32_bytes(&pos), Some(vec3(count))); // 0 POSITION
+    push(f32_bytes(&uv), Some(json!({"componentType": 5126, "type": "VEC2", "count": count})));
+    push(f32_bytes(&col), Some(vec3(count))); // 2 COLOR_0
+    let idx_bytes: Vec<u8> = idx.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let idx_acc = json!({"componentType": 5125, "type": "SCALAR", "count": idx.len()});
+    push(idx_bytes.clone(), Some(idx_acc.clone())); // 3 indices
+    let times: Vec<f32> = (0..300).map(|i| i as f32 / 30.0).collect();
+    let scalar = |c: usize| json!({"componentType": 5126, "type": "SCALAR", "count": c});
+    push(f32_bytes(&times), Some(scalar(300))); // 4
+    let trans: Vec<f32> = (0..900).map(|i| (i as f32 * 0.037).sin()).collect();
+    push(f32_bytes(&trans), Some(vec3(300))); // 5
+    let mut meshes = vec![json!({"primitives": [{"attributes":
+        {"POSITION": 0, "TEXCOORD_0": 1, "COLOR_0": 2}, "indices": 3}]})];
+    let mut json = json!({"asset": {"version": "2.0"}, "nodes": [{"mesh": 0}],
+        "animations": [{"samplers": [{"input": 4, "output": 5}],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]}]});
+    if stream {
+        push(f32_bytes(&pos), Some(vec3(count))); // 6 stream POSITION
+        push(idx_bytes, Some(idx_acc)); // 7 stream indices
+        push((0..=255u8).cycle().take(1000).collect(), None); // view 8: stream bytes
+        meshes.push(json!({"primitives": [{"attributes": {"POSITION": 6}, "indices": 7}]}));
+        json["extensionsUsed"] = json!(["EXT_spectral_animation"]);
+        json["extensions"] = json!({"EXT_spectral_animation": {"streams":
+            [{"mesh": 1, "primitive": 0, "bufferView": 8}]}});
+    }
+    json["meshes"] = json!(meshes);
+    json["bufferViews"] = json!(views);
+    json["accessors"] = json!(accessors);
+    json["buffers"] = json!([{"byteLength": bin.len()}]);
+    (json, bin)
+}
+
+fn view_of(json: &Value, bufs: &[Vec<u8>], v: usize) -> Vec<u8> {
+    let view = &json["bufferViews"][v];
+    let b = view["buffer"].as_u64().unwrap() as usize;
+    let o = view["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let l = view["byteLength"].as_u64().unwrap() as usize;
+    bufs[b][o..o + l].to_vec()
+}
+
+#[test]
+fn compress_then_decompress_gives_the_data_back() {
+    let (json, bin) = document(12, true);
+    let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
+    assert_eq!(report.skipped, None);
+    assert!(packed_bin.len() < bin.len(), "{} vs {}", packed_bin.len(), bin.len());
+    assert_eq!(packed["extensionsRequired"], json!(["EXT_meshopt_compression"]));
+    let fallback = &packed["buffers"][1];
+    assert_eq!(fallback["extensions"][EXTENSION]["fallback"], json!(true));
+    assert!(fallback.get("uri").is_none());
+    // the SAC decoder's views stay raw in buffer 0, byte for byte
+    for v in [6, 8] {
+        assert!(packed["bufferViews"][v].get("extensions").is_none());
+        assert_eq!(view_of(&packed, &[packed_bin.clone()], v), view_of(&json, &[bin.clone()], v));
+    }
+    // ... the stream's indices too, as UNSIGNED_SHORT (which it reads)
+    assert_eq!(packed["accessors"][7]["componentType"], json!(5123));
+    assert!(packed["bufferViews"][7].get("extensions").is_none());
+    assert_eq!(report.decoder_views, 3);
+    for (v, mode) in [(0, "ATTRIBUTES"), (3, "TRIANGLES"), (4, "ATTRIBUTES"), (5, "ATTRIBUTES")] {
+        let got = &packed["bufferViews"][v]["extensions"][EXTENSION]["mode"];
+        assert_eq!(got, &json!(mode), "view {v}");
+    }
+    let mut json2 = packed.clone();
+    let mut bufs = vec![packed_bin, Vec::new()];
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    assert_eq!(bufs.len(), 1);
+    assert!(json2.get("extensionsRequired").is_none());
+    // lossless views: equal bytes
+    for v in [0, 4, 5, 6, 8] {
+        assert_eq!(view_of(&json2, &bufs, v), view_of(&json, &[bin.clone()], v), "view {v}");
+    }
+    // indices: the same values (narrowed to 16 bits), triangles possibly rotated
+    let idx: Vec<u16> = view_of(&json2, &bufs, 3)
+        .chunks_exact(2)
+        .map(|c| u16::from_le_bytes([c[0], c[1]]))
+        .collect();
+    let orig: Vec<u16> = view_of(&json, &[bin.clone()], 3)
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as u16)
+        .collect();
+    for (a, b) in orig.chunks_exact(3).zip(idx.chunks_exact(3)) {
+        let rot = [[a[0], a[1], a[2]], [a[1], a[2], a[0]], [a[2], a[0], a[1]]];
+        assert!(rot.contains(&[b[0], b[1], b[2]]));
+    }
+    // TEXCOORD_0 and COLOR_0 (padded to 4 components) within half a 16-bit step
+    let uv = view_of(&json2, &bufs, 1);
+    let uv0 = view_of(&json, &[bin.clone()], 1);
+    for (q, x) in uv.chunks_exact(2).zip(uv0.chunks_exact(4)) {
+        let q = u16::from_le_bytes([q[0], q[1]]) as f32 / 65535.0;
+        let x = f32::from_le_bytes([x[0], x[1], x[2], x[3]]);
+        assert!((q - x).abs() <= 0.5 / 65535.0 + 1e-7);
+    }
+    assert_eq!(json2["bufferViews"][2]["byteStride"], json!(8));
+    assert!(report.quantized.iter().all(|q| q.max_error <= 0.5 / 65535.0 + 1e-9));
+}
+
+#[test]
+fn unknown_extensions_and_several_buffers_are_left_alone() {
+    let (mut json, bin) = document(4, false);
+    json["extensionsUsed"] = json!(["VENDOR_names_views"]);
+    let (out, out_bin, r) = compress(&json, &bin).unwrap();
+    assert!(r.skipped.is_some());
+    assert_eq!((out, out_bin), (json, bin));
+}
+
+#[test]
+fn malformed_coded_views_are_errors_naming_the_view() {
+    let (json, bin) = document(6, false);
+    let (mut packed, packed_bin, _) = compress(&json, &bin).unwrap();
+    packed["bufferViews"][0]["extensions"][EXTENSION]["byteLength"] = json!(1 << 30);
+    let e = decompress(&mut packed.clone(), &mut vec![packed_bin.clone(), Vec::new()]);
+    assert!(e.unwrap_err().starts_with("bufferView 0:"));
+    packed["bufferViews"][0]["extensions"][EXTENSION]["byteLength"] = json!(8);
+    let e = decompress(&mut packed, &mut vec![packed_bin, Vec::new()]);
+    assert!(e.unwrap_err().starts_with("bufferView 0:"));
+}

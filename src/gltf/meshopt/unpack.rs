@@ -1,0 +1,149 @@
+//! Reading `EXT_meshopt_compression`: every coded view is decoded into buffer 0 and becomes a
+//! plain view, the fallback buffers (no view names them any more) are removed, and the
+//! extension leaves `extensionsUsed` / `extensionsRequired`. The readers downstream (baking,
+//! `verify`, `decode`) then see an ordinary one-buffer document.
+
+use super::codec::{decode_indices, decode_vertices, Filter};
+use super::{arr, EXTENSION};
+use sac_decoder::gltf::{is_meshopt_fallback, MAX_TOTAL_BUFFER_BYTES};
+use serde_json::{json, Value};
+
+/// Decode the coded views of `json` in place (`buffers[k]` are the bytes of `buffers[k]`; a
+/// fallback buffer without data is an empty vector). Returns whether anything was decoded.
+/// Errors name the bufferView; the decoded total is capped at
+/// [`MAX_TOTAL_BUFFER_BYTES`] before anything is allocated beyond it.
+pub fn decompress(json: &mut Value, buffers: &mut Vec<Vec<u8>>) -> Result<bool, String> {
+    let coded: Vec<usize> = arr(json, "bufferViews")
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.pointer(&format!("/extensions/{EXTENSION}")).is_some())
+        .map(|(i, _)| i)
+        .collect();
+    let fallback: Vec<bool> = arr(json, "buffers").iter().map(is_meshopt_fallback).collect();
+    let listed = ["extensionsUsed", "extensionsRequired"]
+        .iter()
+        .any(|k| arr(json, k).iter().any(|e| e.as_str() == Some(EXTENSION)));
+    if coded.is_empty() && !fallback.contains(&true) && !listed {
+        return Ok(false);
+    }
+    if buffers.is_empty() || fallback.first() == Some(&true) || buffers.len() != fallback.len() {
+        return Err(format!("{EXTENSION}: buffer 0 must hold data"));
+    }
+    let mut total = 0u64;
+    for &v in &coded {
+        let decoded = decode_view(json, buffers, v).map_err(|e| format!("bufferView {v}: {e}"))?;
+        total += decoded.len() as u64;
+        if total > MAX_TOTAL_BUFFER_BYTES {
+            return Err(format!(
+                "{EXTENSION}: more than {MAX_TOTAL_BUFFER_BYTES} bytes decoded"
+            ));
+        }
+        let b0 = &mut buffers[0];
+        b0.resize(b0.len().next_multiple_of(4), 0);
+        let offset = b0.len();
+        b0.extend_from_slice(&decoded);
+        let view = &mut json["bufferViews"][v];
+        view["buffer"] = json!(0);
+        view["byteOffset"] = json!(offset);
+        view["byteLength"] = json!(decoded.len());
+        if let Some(ext) = view.get_mut("extensions").and_then(Value::as_object_mut) {
+            ext.remove(EXTENSION);
+            if ext.is_empty() {
+                view.as_object_mut().map(|o| o.remove("extensions"));
+            }
+        }
+    }
+    json["buffers"][0]["byteLength"] = json!(buffers[0].len());
+    drop_fallback_buffers(json, buffers, &fallback)?;
+    for key in ["extensionsUsed", "extensionsRequired"] {
+        if let Some(list) = json.get_mut(key).and_then(Value::as_array_mut) {
+            list.retain(|e| e.as_str() != Some(EXTENSION));
+            if list.is_empty() {
+                json.as_object_mut().map(|o| o.remove(key));
+            }
+        }
+    }
+    Ok(!coded.is_empty())
+}
+
+/// The decoded bytes of coded view `v`: `count × byteStride` bytes, filtered, zero-padded to
+/// the view's `byteLength` when that is larger.
+fn decode_view(json: &Value, buffers: &[Vec<u8>], v: usize) -> Result<Vec<u8>, String> {
+    let view = &json["bufferViews"][v];
+    let ext = &view["extensions"][EXTENSION];
+    let field = |k: &str| ext.get(k).and_then(Value::as_u64);
+    let b = field("buffer").ok_or("extension has no buffer")? as usize;
+    let data = buffers
+        .get(b)
+        .ok_or_else(|| format!("extension buffer {b} does not exist"))?;
+    let off = field("byteOffset").unwrap_or(0) as usize;
+    let len = field("byteLength").ok_or("extension has no byteLength")? as usize;
+    let src = data
+        .get(off..off.saturating_add(len))
+        .ok_or_else(|| format!("extension bytes {off}+{len} are past the end of buffer {b}"))?;
+    let stride = field("byteStride").ok_or("extension has no byteStride")? as usize;
+    let count = field("count").ok_or("extension has no count")? as usize;
+    let view_len = view.get("byteLength").and_then(Value::as_u64).unwrap_or(0);
+    let need = (count as u64).saturating_mul(stride as u64);
+    if need > view_len || view_len > MAX_TOTAL_BUFFER_BYTES {
+        return Err(format!(
+            "count {count} × byteStride {stride} does not fit the view's byteLength {view_len}"
+        ));
+    }
+    let mode = ext.get("mode").and_then(Value::as_str).unwrap_or("");
+    let filter = ext.get("filter").and_then(Value::as_str).unwrap_or("NONE");
+    let filter = Filter::parse(filter).ok_or_else(|| format!("unknown filter {filter:?}"))?;
+    let mut out = match mode {
+        "ATTRIBUTES" => {
+            let mut d = decode_vertices(src, count, stride)?;
+            filter.apply(&mut d, stride)?;
+            d
+        }
+        "TRIANGLES" | "INDICES" if filter == Filter::None => {
+            decode_indices(src, count, stride, mode == "TRIANGLES")?
+        }
+        _ => return Err(format!("mode {mode:?} with filter {filter:?} is not allowed")),
+    };
+    out.resize(view_len as usize, 0);
+    Ok(out)
+}
+
+/// Remove the fallback buffers once no view names them, renumbering the views' `buffer`.
+fn drop_fallback_buffers(
+    json: &mut Value,
+    buffers: &mut Vec<Vec<u8>>,
+    fallback: &[bool],
+) -> Result<(), String> {
+    let mut new_index = Vec::with_capacity(fallback.len());
+    let mut n = 0u64;
+    for &f in fallback {
+        new_index.push((!f).then_some(n));
+        n += u64::from(!f);
+    }
+    if let Some(views) = json.get_mut("bufferViews").and_then(Value::as_array_mut) {
+        for (i, view) in views.iter_mut().enumerate() {
+            let b = view.get("buffer").and_then(Value::as_u64).unwrap_or(0) as usize;
+            match new_index.get(b) {
+                Some(Some(k)) => view["buffer"] = json!(k),
+                _ => {
+                    return Err(format!(
+                        "bufferView {i}: names fallback buffer {b} but is not {EXTENSION} data"
+                    ))
+                }
+            }
+        }
+    }
+    let mut k = 0;
+    buffers.retain(|_| {
+        k += 1;
+        !fallback[k - 1]
+    });
+    if let Some(list) = json.get_mut("buffers").and_then(Value::as_array_mut) {
+        let mut k = 0;
+        list.retain(|_| {
+            k += 1;
+            !fallback[k - 1]
+        });
+    }
+    Ok(())
+}
