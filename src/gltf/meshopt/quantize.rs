@@ -62,7 +62,7 @@ pub(super) fn quantize(
             || raw[v] == Some(false)
             || acc.get("sparse").is_some()
             || acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0
-            || json["bufferViews"][v].get("byteStride").is_some()
+            || !tight(json, acc, v)
         {
             continue;
         }
@@ -86,6 +86,14 @@ pub(super) fn quantize(
         done.extend(q);
     }
     Ok(done)
+}
+
+/// True when view `v` has no byteStride or the element size of `acc` as its stride.
+fn tight(json: &Value, acc: &Value, v: usize) -> bool {
+    match json["bufferViews"][v].get("byteStride").and_then(Value::as_u64) {
+        None => true,
+        Some(s) => super::element_size(acc) == Some(s as usize),
+    }
 }
 
 /// UNSIGNED_INT indices below 65536, or UNSIGNED_BYTE ones, as UNSIGNED_SHORT.
@@ -167,8 +175,9 @@ fn unorm16(
     }
     let view = &mut json["bufferViews"][v];
     view["byteLength"] = json!(bytes.len());
-    if padded != comps {
-        view["byteStride"] = json!(padded * 2);
+    match (padded != comps, view.get("byteStride").is_some()) {
+        (true, _) | (false, true) => view["byteStride"] = json!(padded * 2),
+        (false, false) => {}
     }
     Some(Quantized {
         accessor: a,
