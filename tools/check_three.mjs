@@ -13,6 +13,7 @@ import { readFile } from "node:fs/promises";
 import path from "node:path";
 import * as THREE from "three";
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
+import { MeshoptDecoder } from "three/examples/jsm/libs/meshopt_decoder.module.js";
 
 // Silence texture-loading noise: images cannot be decoded without a DOM.
 const origError = console.error;
@@ -77,7 +78,9 @@ async function loadFile(file) {
 
 function parse(buf) {
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);
-  return new Promise((resolve, reject) => new GLTFLoader().parse(ab, "", resolve, reject));
+  // EXT_meshopt_compression: gltf-sac's default output and gltfpack -cc
+  const loader = new GLTFLoader().setMeshoptDecoder(MeshoptDecoder);
+  return new Promise((resolve, reject) => loader.parse(ab, "", resolve, reject));
 }
 
 async function check(file) {

@@ -31,6 +31,7 @@ import path from "node:path";
 import { pathToFileURL } from "node:url";
 import * as THREE from "three";
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
+import { MeshoptDecoder } from "three/examples/jsm/libs/meshopt_decoder.module.js";
 
 // Silence texture-loading noise: images cannot be decoded without a DOM.
 const origError = console.error;
@@ -52,7 +53,9 @@ if (typeof globalThis.ProgressEvent === "undefined") {
 
 export function parse(buf, dir) {
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);
-  return new Promise((resolve, reject) => new GLTFLoader().parse(ab, dir, resolve, reject));
+  // EXT_meshopt_compression: gltf-sac's default output and gltfpack -cc
+  const loader = new GLTFLoader().setMeshoptDecoder(MeshoptDecoder);
+  return new Promise((resolve, reject) => loader.parse(ab, dir, resolve, reject));
 }
 
 // Images are not needed for geometry and cannot be decoded without a DOM: drop textures and

@@ -8,6 +8,7 @@
 import { readFile } from 'node:fs/promises';
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
+import { MeshoptDecoder } from 'three/examples/jsm/libs/meshopt_decoder.module.js';
 import { loadDecoder } from '../web/sac-decoder.js';
 import { SpectralAnimationPlugin } from '../web/three-spectral-animation.js';
 import { diagonal, maxAbsDiff } from './frame_compare.mjs';
@@ -26,6 +27,7 @@ const fail = (m) => {
 
 function parse(buf, interpolation) {
   const loader = new GLTFLoader();
+  loader.setMeshoptDecoder(MeshoptDecoder); // EXT_meshopt_compression (gltf-sac's default output)
   loader.register((parser) => new SpectralAnimationPlugin(parser, { decoder: sac, interpolation }));
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength);
   return new Promise((resolve, reject) => loader.parse(ab, '', resolve, reject));

@@ -5,6 +5,7 @@
 //   import { SpectralAnimationPlugin } from './three-spectral-animation.js';
 //   const sac = await loadWorkerDecoder();            // or loadDecoder(): same thread (Node)
 //   const loader = new GLTFLoader();
+//   loader.setMeshoptDecoder(MeshoptDecoder); // gltf-sac compresses static data by default
 //   loader.register((parser) => new SpectralAnimationPlugin(parser, { decoder: sac }));
 //   const gltf = await loader.loadAsync('model.glb');
 //   const mixer = new THREE.AnimationMixer(gltf.scene);
@@ -51,8 +52,13 @@ export class SpectralAnimationPlugin {
     if (!json.extensions?.[EXTENSION_NAME]) return null;
     this.opening = (async () => {
       const decoder = await this.options.decoder;
+      // EXT_meshopt_compression's fallback buffer has no data to load (GLTFLoader would fail
+      // on it); the views the decoder reads are never in it, so an empty buffer stands in.
       const buffers = await Promise.all(
-        (json.buffers ?? []).map((_, i) => parser.getDependency('buffer', i)),
+        (json.buffers ?? []).map((b, i) =>
+          b.extensions?.EXT_meshopt_compression?.fallback
+            ? new ArrayBuffer(0)
+            : parser.getDependency('buffer', i)),
       );
       const asset = await decoder.openGLTF(json, buffers);
       // Queued in the worker ahead of any frame request; errors surface on the first frame.

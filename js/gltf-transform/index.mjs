@@ -105,6 +105,16 @@ export class EXTSpectralAnimation extends Extension {
     const ext = context.jsonDoc.json.extensions?.[NAME];
     if (!ext) return this;
     const json = context.jsonDoc.json;
+    // gltf-sac writes the static data with EXT_meshopt_compression but leaves raw what the SAC
+    // decoder reads (each stream's POSITION, indices and vertexMap). glTF-Transform's writer
+    // would code every accessor, those included, so its extension (its data decoded on read,
+    // "meshopt.decoder" registered) is dropped here: documents with streams are written
+    // uncompressed.
+    const meshopt = this.document
+      .getRoot()
+      .listExtensionsUsed()
+      .find((e) => e.extensionName === "EXT_meshopt_compression");
+    if (meshopt && (ext.streams || []).length) meshopt.dispose();
     (ext.streams || []).forEach((def, i) => {
       const what = `${NAME} stream ${i} (${JSON.stringify(def.name ?? "")})`;
       const mesh = context.meshes[def.mesh];

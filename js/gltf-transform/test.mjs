@@ -17,7 +17,7 @@ import { fileURLToPath } from "node:url";
 import { NodeIO } from "@gltf-transform/core";
 import { ALL_EXTENSIONS } from "@gltf-transform/extensions";
 import { dedup, prune, quantize, reorder, textureCompress, weld } from "@gltf-transform/functions";
-import { MeshoptEncoder } from "meshoptimizer";
+import { MeshoptDecoder, MeshoptEncoder } from "meshoptimizer";
 import sharp from "sharp";
 import { EXTSpectralAnimation, checkSpectralStreams } from "./index.mjs";
 
@@ -86,9 +86,11 @@ function sameStreams(a, b, what) {
 }
 
 await MeshoptEncoder.ready;
+await MeshoptDecoder.ready;
+// gltf-sac's output uses EXT_meshopt_compression (ALL_EXTENSIONS has glTF-Transform's)
 const io = new NodeIO()
   .registerExtensions([...ALL_EXTENSIONS, EXTSpectralAnimation])
-  .registerDependencies({ "meshopt.encoder": MeshoptEncoder });
+  .registerDependencies({ "meshopt.decoder": MeshoptDecoder, "meshopt.encoder": MeshoptEncoder });
 
 const kept = []; // [file, native frames]
 for (let i = 0; i < pairs.length; i += 2) {

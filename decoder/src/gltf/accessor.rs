@@ -22,13 +22,14 @@ pub fn buffer_view_bytes<'a>(
             value: index as u64,
             limit: array_len(json, "bufferViews") as u64,
         })?;
-    if view.pointer("/extensions/EXT_meshopt_compression").is_some() {
-        return Err(DecodeError::BadValue {
-            what: "bufferView",
-            detail: format!(
-                "bufferView {index} is EXT_meshopt_compression data, which this decoder does not \
-                 decode (streams, their base POSITION, indices and vertexMap must be raw views)"
-            ),
+    // Streams, their base POSITION, indices and vertexMap are raw views in gltf-sac's output;
+    // a coded view lives in the data-less fallback buffer, so say what it is (no codec here).
+    let coded = view.get("extensions").and_then(|e| e.get("EXT_meshopt_compression"));
+    if coded.is_some() {
+        return Err(DecodeError::BadCount {
+            what: "bufferView coded with EXT_meshopt_compression (not decoded by the SAC decoder)",
+            value: index as u64,
+            limit: 0,
         });
     }
     let buffer = get_index(view, "buffer", true, buffers.len())?.unwrap_or(0);

@@ -180,8 +180,11 @@ where
 
 /// True for a buffer marked `extensions.EXT_meshopt_compression.fallback: true`.
 pub fn is_meshopt_fallback(buffer: &Value) -> bool {
+    // get() chains, not Value::pointer: the JSON pointer parser costs the wasm module 3 KB
     buffer
-        .pointer("/extensions/EXT_meshopt_compression/fallback")
+        .get("extensions")
+        .and_then(|e| e.get("EXT_meshopt_compression"))
+        .and_then(|e| e.get("fallback"))
         .and_then(Value::as_bool)
         .unwrap_or(false)
 }
