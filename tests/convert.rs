@@ -1138,10 +1138,16 @@ fn compressed_output_keeps_the_decoder_views_raw_and_verifies() {
     use gltf_sac::gltf::meshopt::{compress, EXTENSION};
     let c = run(&sample("skinned_tube.glb"), false);
     let (json, bin, report) = compress(&c.json, &c.bin).unwrap();
-    assert!(report.skipped.is_none() && report.coded_views > 0, "{report:?}");
+    assert!(
+        report.skipped.is_none() && report.coded_views > 0,
+        "{report:?}"
+    );
     assert!(bin.len() < c.bin.len(), "{} vs {}", bin.len(), c.bin.len());
     for key in ["extensionsUsed", "extensionsRequired"] {
-        assert!(json[key].as_array().unwrap().contains(&json!(EXTENSION)), "{key}");
+        assert!(
+            json[key].as_array().unwrap().contains(&json!(EXTENSION)),
+            "{key}"
+        );
     }
     let buffers = json["buffers"].as_array().unwrap();
     assert_eq!(buffers.len(), 2);
@@ -1156,31 +1162,48 @@ fn compressed_output_keeps_the_decoder_views_raw_and_verifies() {
             assert_eq!(v["buffer"], json!(0), "bufferView {i}");
             continue;
         };
-        let (stride, count) = (ext["byteStride"].as_u64().unwrap(), ext["count"].as_u64().unwrap());
+        let (stride, count) = (
+            ext["byteStride"].as_u64().unwrap(),
+            ext["count"].as_u64().unwrap(),
+        );
         assert_eq!(v["buffer"], json!(1), "bufferView {i}");
         assert!(off + v["byteLength"].as_u64().unwrap() <= fallback_len);
-        assert_eq!(stride * count, v["byteLength"].as_u64().unwrap(), "bufferView {i}");
+        assert_eq!(
+            stride * count,
+            v["byteLength"].as_u64().unwrap(),
+            "bufferView {i}"
+        );
         match ext["mode"].as_str().unwrap() {
             "ATTRIBUTES" => assert!(stride % 4 == 0 && stride <= 256, "bufferView {i}"),
             "TRIANGLES" => assert!((stride == 2 || stride == 4) && count % 3 == 0),
             m => panic!("bufferView {i}: mode {m}"),
         }
-        let (eo, el) = (ext["byteOffset"].as_u64().unwrap(), ext["byteLength"].as_u64().unwrap());
+        let (eo, el) = (
+            ext["byteOffset"].as_u64().unwrap(),
+            ext["byteLength"].as_u64().unwrap(),
+        );
         assert!(ext["buffer"] == json!(0) && eo % 4 == 0 && eo + el <= bin.len() as u64);
     }
     // the stream bytes, base POSITION and vertexMap: raw views, byte for byte the same
     let d = &stream_descriptors(&json).unwrap()[0];
     let before = &stream_descriptors(&c.json).unwrap()[0];
     let raw = |j: &Value, b: &[u8], v: usize| buffer_view_bytes(j, &[b, &[]], v).unwrap().to_vec();
-    assert_eq!(raw(&json, &bin, d.buffer_view), raw(&c.json, &c.bin, before.buffer_view));
+    assert_eq!(
+        raw(&json, &bin, d.buffer_view),
+        raw(&c.json, &c.bin, before.buffer_view)
+    );
     let mesh = read_stream_mesh(&json, &[&bin, &[]], d).unwrap();
     let mesh0 = read_stream_mesh(&c.json, &[&c.bin], before).unwrap();
-    assert_eq!((mesh.positions, mesh.gltf_triangles), (mesh0.positions, mesh0.gltf_triangles));
+    assert_eq!(
+        (mesh.positions, mesh.gltf_triangles),
+        (mesh0.positions, mesh0.gltf_triangles)
+    );
     assert_eq!(mesh.vertex_map, mesh0.vertex_map);
     let p = write(&Converted { json, bin, ..c }, "skinned_tube-meshopt.glb");
     validates_file(&p);
     let file = verify::decode_file(&p).unwrap();
-    let originals = verify::gltf_originals(&repo().join("samples/skinned_tube.glb"), &file).unwrap();
+    let originals =
+        verify::gltf_originals(&repo().join("samples/skinned_tube.glb"), &file).unwrap();
     let r = verify::report(&originals[0], &file.clips[0], file.file_bytes).unwrap();
     assert!(r.max_error < 0.03 && r.kg < 1.0, "{r:?}");
 }

@@ -24,7 +24,9 @@ pub fn buffer_view_bytes<'a>(
         })?;
     // Streams, their base POSITION, indices and vertexMap are raw views in gltf-sac's output;
     // a coded view lives in the data-less fallback buffer, so say what it is (no codec here).
-    let coded = view.get("extensions").and_then(|e| e.get("EXT_meshopt_compression"));
+    let coded = view
+        .get("extensions")
+        .and_then(|e| e.get("EXT_meshopt_compression"));
     if coded.is_some() {
         return Err(DecodeError::BadCount {
             what: "bufferView coded with EXT_meshopt_compression (not decoded by the SAC decoder)",

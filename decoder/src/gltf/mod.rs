@@ -35,8 +35,9 @@ pub use extension::{
 };
 pub use glb::parse_glb;
 pub use uri::{
-    decode_data_uri, is_meshopt_fallback, percent_decode, resolve_buffers, resolve_buffers_in, AssetFolder, BufferData,
-    MAX_DATA_URI_BYTES, MAX_IMAGE_BYTES, MAX_TOTAL_BUFFER_BYTES, URI_SHOWN,
+    decode_data_uri, is_meshopt_fallback, percent_decode, resolve_buffers, resolve_buffers_in,
+    AssetFolder, BufferData, MAX_DATA_URI_BYTES, MAX_IMAGE_BYTES, MAX_TOTAL_BUFFER_BYTES,
+    URI_SHOWN,
 };
 pub use vertex_map::{expand_positions, read_stream_mesh, read_vertex_map, StreamMesh, VertexMap};
 

@@ -39,7 +39,9 @@ pub fn encode_vertices(data: &[u8], stride: usize) -> Result<Vec<u8>, String> {
         )
     };
     if size == 0 {
-        return Err(format!("vertex codec: {count} elements of {stride} bytes did not fit"));
+        return Err(format!(
+            "vertex codec: {count} elements of {stride} bytes did not fit"
+        ));
     }
     out.truncate(size);
     Ok(out)
@@ -77,7 +79,10 @@ pub fn decode_vertices(encoded: &[u8], count: usize, stride: usize) -> Result<Ve
 /// indices. The decoded list may rotate a triangle's corners (same winding, same triangle).
 pub fn encode_triangles(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>, String> {
     if indices.len() % 3 != 0 {
-        return Err(format!("index codec: {} indices are not triangles", indices.len()));
+        return Err(format!(
+            "index codec: {} indices are not triangles",
+            indices.len()
+        ));
     }
     meshopt::encode_index_buffer(indices, vertex_count).map_err(|e| format!("index codec: {e}"))
 }
@@ -96,7 +101,9 @@ pub fn decode_indices(
 ) -> Result<Vec<u8>, String> {
     let fail = |e: meshopt::Error| format!("index codec: {e}");
     if triangles && count % 3 != 0 {
-        return Err(format!("index codec: TRIANGLES count {count} is not a multiple of 3"));
+        return Err(format!(
+            "index codec: TRIANGLES count {count} is not a multiple of 3"
+        ));
     }
     match (stride, triangles) {
         (2, true) => meshopt::decode_index_buffer::<u16>(encoded, count)
@@ -146,7 +153,9 @@ impl Filter {
             Filter::Exponential => stride % 4 == 0 && stride > 0,
         };
         if !ok || data.len() % stride != 0 {
-            return Err(format!("filter {self:?}: byteStride {stride} is not allowed"));
+            return Err(format!(
+                "filter {self:?}: byteStride {stride} is not allowed"
+            ));
         }
         let count = data.len() / stride;
         let p = data.as_mut_ptr().cast();

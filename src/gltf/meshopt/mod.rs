@@ -144,7 +144,11 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
     }
     for n in arr(json, "nodes") {
         let inst = n.pointer("/extensions/EXT_mesh_gpu_instancing/attributes");
-        for a in inst.and_then(Value::as_object).into_iter().flat_map(|o| o.values()) {
+        for a in inst
+            .and_then(Value::as_object)
+            .into_iter()
+            .flat_map(|o| o.values())
+        {
             mark(index(Some(a)), Use::Raw);
         }
     }
@@ -154,7 +158,10 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
         mark(index(s.get("vertexMap")), Use::Raw);
         let prim = index(s.get("mesh")).and_then(|m| {
             let p = index(s.get("primitive"))?;
-            arr(json, "meshes").get(m).map(|m| arr(m, "primitives"))?.get(p)
+            arr(json, "meshes")
+                .get(m)
+                .map(|m| arr(m, "primitives"))?
+                .get(p)
         });
         if let Some(p) = prim {
             mark(index(p.pointer("/attributes/POSITION")), Use::Raw);
@@ -182,8 +189,14 @@ fn forced_raw(json: &Value, uses: &[Vec<Use>]) -> Vec<Option<bool>> {
     }
     for (a, acc) in arr(json, "accessors").iter().enumerate() {
         let sparse = acc.get("sparse");
-        set(index(sparse.and_then(|s| s.pointer("/indices/bufferView"))), false);
-        set(index(sparse.and_then(|s| s.pointer("/values/bufferView"))), false);
+        set(
+            index(sparse.and_then(|s| s.pointer("/indices/bufferView"))),
+            false,
+        );
+        set(
+            index(sparse.and_then(|s| s.pointer("/values/bufferView"))),
+            false,
+        );
         let u = &uses[a];
         if sparse.is_some() || u.is_empty() || u.contains(&Use::Raw) {
             set(index(acc.get("bufferView")), u.contains(&Use::Raw));
@@ -209,7 +222,10 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
         return unchanged(report, format!("the document uses {e}"));
     }
     if arr(json, "buffers").len() != 1 || arr(json, "bufferViews").is_empty() {
-        return unchanged(report, "the document has not exactly one buffer and a view".into());
+        return unchanged(
+            report,
+            "the document has not exactly one buffer and a view".into(),
+        );
     }
     let mut out = json.clone();
     let uses = accessor_uses(json);
@@ -269,7 +285,10 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     if report.coded_views > 0 {
         let fallback = json!({"byteLength": fallback_len,
             "extensions": {EXTENSION: {"fallback": true}}});
-        out["buffers"].as_array_mut().ok_or("buffers")?.push(fallback);
+        out["buffers"]
+            .as_array_mut()
+            .ok_or("buffers")?
+            .push(fallback);
         for key in ["extensionsUsed", "extensionsRequired"] {
             add_name(&mut out, key, EXTENSION);
         }
@@ -308,7 +327,9 @@ fn view_bytes(json: &Value, bin: &[u8]) -> Result<Vec<Vec<u8>>, String> {
                     .get(off..off.saturating_add(len as usize))
                     .map(<[u8]>::to_vec)
                     .ok_or_else(|| format!("bufferView {v}: past the end of buffer 0")),
-                _ => Err(format!("bufferView {v}: not a view of buffer 0 with a byteLength")),
+                _ => Err(format!(
+                    "bufferView {v}: not a view of buffer 0 with a byteLength"
+                )),
             }
         })
         .collect()
@@ -362,11 +383,9 @@ fn code_view(
     if accessors.is_empty() || bytes.is_empty() {
         return Ok(None);
     }
-    let all_indices = accessors.iter().all(|&a| {
-        uses[a]
-            .iter()
-            .all(|u| matches!(u, Use::Indices { .. }))
-    });
+    let all_indices = accessors
+        .iter()
+        .all(|&a| uses[a].iter().all(|u| matches!(u, Use::Indices { .. })));
     let accs = arr(json, "accessors");
     if all_indices {
         let [a] = accessors else { return Ok(None) };

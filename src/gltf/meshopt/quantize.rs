@@ -54,7 +54,11 @@ pub(super) fn quantize(
     let mut done = Vec::new();
     for a in 0..uses.len() {
         let acc = &json["accessors"][a];
-        let Some(v) = acc.get("bufferView").and_then(Value::as_u64).map(|v| v as usize) else {
+        let Some(v) = acc
+            .get("bufferView")
+            .and_then(Value::as_u64)
+            .map(|v| v as usize)
+        else {
             continue;
         };
         if v >= views.len()
@@ -90,7 +94,10 @@ pub(super) fn quantize(
 
 /// True when view `v` has no byteStride or the element size of `acc` as its stride.
 fn tight(json: &Value, acc: &Value, v: usize) -> bool {
-    match json["bufferViews"][v].get("byteStride").and_then(Value::as_u64) {
+    match json["bufferViews"][v]
+        .get("byteStride")
+        .and_then(Value::as_u64)
+    {
         None => true,
         Some(s) => super::element_size(acc) == Some(s as usize),
     }
@@ -112,7 +119,10 @@ fn narrow_indices(json: &mut Value, a: usize, bytes: &mut Vec<u8>) -> Option<Qua
         return None;
     }
     let before = bytes.len();
-    *bytes = values.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect();
+    *bytes = values
+        .iter()
+        .flat_map(|&i| (i as u16).to_le_bytes())
+        .collect();
     let acc = &mut json["accessors"][a];
     acc["componentType"] = json!(UNSIGNED_SHORT);
     Some(Quantized {
@@ -139,7 +149,13 @@ fn unorm16(
     if acc["componentType"].as_u64()? != FLOAT || !types.contains(&ty) {
         return None;
     }
-    let comps = if ty == "VEC2" { 2 } else if ty == "VEC3" { 3 } else { 4 };
+    let comps = if ty == "VEC2" {
+        2
+    } else if ty == "VEC3" {
+        3
+    } else {
+        4
+    };
     let count = acc["count"].as_u64()? as usize;
     if bytes.len() < count * comps * 4 {
         return None;

@@ -23,22 +23,43 @@ fn document(n: usize, stream: bool) -> (Value, Vec<u8>) {
     };
     let count = n * n;
     let pos: Vec<f32> = (0..count)
-        .flat_map(|i| [(i % n) as f32 * 0.1, (i / n) as f32 * 0.1, ((i * 7) % 5) as f32 * 0.01])
+        .flat_map(|i| {
+            [
+                (i % n) as f32 * 0.1,
+                (i / n) as f32 * 0.1,
+                ((i * 7) % 5) as f32 * 0.01,
+            ]
+        })
         .collect();
     let uv: Vec<f32> = (0..count)
-        .flat_map(|i| [(i % n) as f32 / (n - 1) as f32, (i / n) as f32 / (n - 1) as f32])
+        .flat_map(|i| {
+            [
+                (i % n) as f32 / (n - 1) as f32,
+                (i / n) as f32 / (n - 1) as f32,
+            ]
+        })
         .collect();
     let col: Vec<f32> = (0..count * 3).map(|i| (i % 11) as f32 / 10.0).collect();
     let mut idx = Vec::new();
     for y in 0..n as u32 - 1 {
         for x in 0..n as u32 - 1 {
             let v = y * n as u32 + x;
-            idx.extend([v, v + 1, v + n as u32, v + 1, v + n as u32 + 1, v + n as u32]);
+            idx.extend([
+                v,
+                v + 1,
+                v + n as u32,
+                v + 1,
+                v + n as u32 + 1,
+                v + n as u32,
+            ]);
         }
     }
     let vec3 = |c: usize| json!({"componentType": 5126, "type": "VEC3", "count": c});
     push(f32_bytes(&pos), Some(vec3(count))); // 0 POSITION
-    push(f32_bytes(&uv), Some(json!({"componentType": 5126, "type": "VEC2", "count": count})));
+    push(
+        f32_bytes(&uv),
+        Some(json!({"componentType": 5126, "type": "VEC2", "count": count})),
+    );
     push(f32_bytes(&col), Some(vec3(count))); // 2 COLOR_0
     let idx_bytes: Vec<u8> = idx.iter().flat_map(|i| i.to_le_bytes()).collect();
     let idx_acc = json!({"componentType": 5125, "type": "SCALAR", "count": idx.len()});
@@ -82,21 +103,37 @@ fn compress_then_decompress_gives_the_data_back() {
     let (json, bin) = document(12, true);
     let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
     assert_eq!(report.skipped, None);
-    assert!(packed_bin.len() < bin.len(), "{} vs {}", packed_bin.len(), bin.len());
-    assert_eq!(packed["extensionsRequired"], json!(["EXT_meshopt_compression"]));
+    assert!(
+        packed_bin.len() < bin.len(),
+        "{} vs {}",
+        packed_bin.len(),
+        bin.len()
+    );
+    assert_eq!(
+        packed["extensionsRequired"],
+        json!(["EXT_meshopt_compression"])
+    );
     let fallback = &packed["buffers"][1];
     assert_eq!(fallback["extensions"][EXTENSION]["fallback"], json!(true));
     assert!(fallback.get("uri").is_none());
     // the SAC decoder's views stay raw in buffer 0, byte for byte
     for v in [6, 8] {
         assert!(packed["bufferViews"][v].get("extensions").is_none());
-        assert_eq!(view_of(&packed, &[packed_bin.clone()], v), view_of(&json, &[bin.clone()], v));
+        assert_eq!(
+            view_of(&packed, &[packed_bin.clone()], v),
+            view_of(&json, &[bin.clone()], v)
+        );
     }
     // ... the stream's indices too, as UNSIGNED_SHORT (which it reads)
     assert_eq!(packed["accessors"][7]["componentType"], json!(5123));
     assert!(packed["bufferViews"][7].get("extensions").is_none());
     assert_eq!(report.decoder_views, 3);
-    for (v, mode) in [(0, "ATTRIBUTES"), (3, "TRIANGLES"), (4, "ATTRIBUTES"), (5, "ATTRIBUTES")] {
+    for (v, mode) in [
+        (0, "ATTRIBUTES"),
+        (3, "TRIANGLES"),
+        (4, "ATTRIBUTES"),
+        (5, "ATTRIBUTES"),
+    ] {
         let got = &packed["bufferViews"][v]["extensions"][EXTENSION]["mode"];
         assert_eq!(got, &json!(mode), "view {v}");
     }
@@ -107,7 +144,11 @@ fn compress_then_decompress_gives_the_data_back() {
     assert!(json2.get("extensionsRequired").is_none());
     // lossless views: equal bytes
     for v in [0, 4, 5, 6, 8] {
-        assert_eq!(view_of(&json2, &bufs, v), view_of(&json, &[bin.clone()], v), "view {v}");
+        assert_eq!(
+            view_of(&json2, &bufs, v),
+            view_of(&json, &[bin.clone()], v),
+            "view {v}"
+        );
     }
     // indices: the same values (narrowed to 16 bits), triangles possibly rotated
     let idx: Vec<u16> = view_of(&json2, &bufs, 3)
@@ -131,7 +172,10 @@ fn compress_then_decompress_gives_the_data_back() {
         assert!((q - x).abs() <= 0.5 / 65535.0 + 1e-7);
     }
     assert_eq!(json2["bufferViews"][2]["byteStride"], json!(8));
-    assert!(report.quantized.iter().all(|q| q.max_error <= 0.5 / 65535.0 + 1e-9));
+    assert!(report
+        .quantized
+        .iter()
+        .all(|q| q.max_error <= 0.5 / 65535.0 + 1e-9));
 }
 
 #[test]
@@ -148,7 +192,10 @@ fn malformed_coded_views_are_errors_naming_the_view() {
     let (json, bin) = document(6, false);
     let (mut packed, packed_bin, _) = compress(&json, &bin).unwrap();
     packed["bufferViews"][0]["extensions"][EXTENSION]["byteLength"] = json!(1 << 30);
-    let e = decompress(&mut packed.clone(), &mut vec![packed_bin.clone(), Vec::new()]);
+    let e = decompress(
+        &mut packed.clone(),
+        &mut vec![packed_bin.clone(), Vec::new()],
+    );
     assert!(e.unwrap_err().starts_with("bufferView 0:"));
     packed["bufferViews"][0]["extensions"][EXTENSION]["byteLength"] = json!(8);
     let e = decompress(&mut packed, &mut vec![packed_bin, Vec::new()]);

@@ -19,7 +19,10 @@ pub fn decompress(json: &mut Value, buffers: &mut Vec<Vec<u8>>) -> Result<bool, 
         .filter(|(_, v)| v.pointer(&format!("/extensions/{EXTENSION}")).is_some())
         .map(|(i, _)| i)
         .collect();
-    let fallback: Vec<bool> = arr(json, "buffers").iter().map(is_meshopt_fallback).collect();
+    let fallback: Vec<bool> = arr(json, "buffers")
+        .iter()
+        .map(is_meshopt_fallback)
+        .collect();
     let listed = ["extensionsUsed", "extensionsRequired"]
         .iter()
         .any(|k| arr(json, k).iter().any(|e| e.as_str() == Some(EXTENSION)));
@@ -102,7 +105,11 @@ fn decode_view(json: &Value, buffers: &[Vec<u8>], v: usize) -> Result<Vec<u8>, S
         "TRIANGLES" | "INDICES" if filter == Filter::None => {
             decode_indices(src, count, stride, mode == "TRIANGLES")?
         }
-        _ => return Err(format!("mode {mode:?} with filter {filter:?} is not allowed")),
+        _ => {
+            return Err(format!(
+                "mode {mode:?} with filter {filter:?} is not allowed"
+            ))
+        }
     };
     out.resize(view_len as usize, 0);
     Ok(out)
