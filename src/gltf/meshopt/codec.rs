@@ -14,7 +14,11 @@ pub const MAX_STRIDE: usize = 256;
 /// `count` elements of `stride` bytes (a multiple of 4, at most [`MAX_STRIDE`]) coded with the
 /// vertex codec at version 0. `data` holds exactly `count × stride` bytes.
 pub fn encode_vertices(data: &[u8], stride: usize) -> Result<Vec<u8>, String> {
-    if stride == 0 || stride % 4 != 0 || stride > MAX_STRIDE || data.len() % stride != 0 {
+    if stride == 0
+        || !stride.is_multiple_of(4)
+        || stride > MAX_STRIDE
+        || !data.len().is_multiple_of(stride)
+    {
         return Err(format!(
             "vertex codec: {} bytes are not elements of a stride of {stride} (a multiple of 4, at most {MAX_STRIDE})",
             data.len()
@@ -49,7 +53,7 @@ pub fn encode_vertices(data: &[u8], stride: usize) -> Result<Vec<u8>, String> {
 
 /// Decode `count` elements of `stride` bytes coded with the vertex codec (version 0 or 1).
 pub fn decode_vertices(encoded: &[u8], count: usize, stride: usize) -> Result<Vec<u8>, String> {
-    if stride == 0 || stride % 4 != 0 || stride > MAX_STRIDE {
+    if stride == 0 || !stride.is_multiple_of(4) || stride > MAX_STRIDE {
         return Err(format!(
             "vertex codec: byteStride {stride} is not a multiple of 4 in [4, {MAX_STRIDE}]"
         ));
@@ -78,7 +82,7 @@ pub fn decode_vertices(encoded: &[u8], count: usize, stride: usize) -> Result<Ve
 /// A triangle list coded with the index codec (`TRIANGLES`). `vertex_count` bounds the
 /// indices. The decoded list may rotate a triangle's corners (same winding, same triangle).
 pub fn encode_triangles(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>, String> {
-    if indices.len() % 3 != 0 {
+    if !indices.len().is_multiple_of(3) {
         return Err(format!(
             "index codec: {} indices are not triangles",
             indices.len()
@@ -100,7 +104,7 @@ pub fn decode_indices(
     triangles: bool,
 ) -> Result<Vec<u8>, String> {
     let fail = |e: meshopt::Error| format!("index codec: {e}");
-    if triangles && count % 3 != 0 {
+    if triangles && !count.is_multiple_of(3) {
         return Err(format!(
             "index codec: TRIANGLES count {count} is not a multiple of 3"
         ));
@@ -150,9 +154,9 @@ impl Filter {
             Filter::None => return Ok(()),
             Filter::Octahedral => stride == 4 || stride == 8,
             Filter::Quaternion => stride == 8,
-            Filter::Exponential => stride % 4 == 0 && stride > 0,
+            Filter::Exponential => stride.is_multiple_of(4) && stride > 0,
         };
-        if !ok || data.len() % stride != 0 {
+        if !ok || !data.len().is_multiple_of(stride) {
             return Err(format!(
                 "filter {self:?}: byteStride {stride} is not allowed"
             ));

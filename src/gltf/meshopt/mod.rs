@@ -412,7 +412,7 @@ fn code_view(
                 .collect(),
         };
         let vertices = indices.iter().max().map_or(0, |&m| m as usize + 1);
-        let triangles = count % 3 == 0
+        let triangles = count.is_multiple_of(3)
             && uses[*a]
                 .iter()
                 .all(|u| *u == Use::Indices { triangles: true });
@@ -441,7 +441,11 @@ fn code_view(
             }
         }
     };
-    if stride == 0 || stride % 4 != 0 || stride > codec::MAX_STRIDE || bytes.len() % stride != 0 {
+    if stride == 0
+        || stride % 4 != 0
+        || stride > codec::MAX_STRIDE
+        || !bytes.len().is_multiple_of(stride)
+    {
         return Ok(None);
     }
     let enc = encode_vertices(bytes, stride)?;

@@ -120,8 +120,8 @@ fn compress_then_decompress_gives_the_data_back() {
     for v in [6, 8] {
         assert!(packed["bufferViews"][v].get("extensions").is_none());
         assert_eq!(
-            view_of(&packed, &[packed_bin.clone()], v),
-            view_of(&json, &[bin.clone()], v)
+            view_of(&packed, std::slice::from_ref(&packed_bin), v),
+            view_of(&json, std::slice::from_ref(&bin), v)
         );
     }
     // ... the stream's indices too, as UNSIGNED_SHORT (which it reads)
@@ -146,7 +146,7 @@ fn compress_then_decompress_gives_the_data_back() {
     for v in [0, 4, 5, 6, 8] {
         assert_eq!(
             view_of(&json2, &bufs, v),
-            view_of(&json, &[bin.clone()], v),
+            view_of(&json, std::slice::from_ref(&bin), v),
             "view {v}"
         );
     }
@@ -155,7 +155,7 @@ fn compress_then_decompress_gives_the_data_back() {
         .chunks_exact(2)
         .map(|c| u16::from_le_bytes([c[0], c[1]]))
         .collect();
-    let orig: Vec<u16> = view_of(&json, &[bin.clone()], 3)
+    let orig: Vec<u16> = view_of(&json, std::slice::from_ref(&bin), 3)
         .chunks_exact(4)
         .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as u16)
         .collect();
@@ -165,7 +165,7 @@ fn compress_then_decompress_gives_the_data_back() {
     }
     // TEXCOORD_0 and COLOR_0 (padded to 4 components) within half a 16-bit step
     let uv = view_of(&json2, &bufs, 1);
-    let uv0 = view_of(&json, &[bin.clone()], 1);
+    let uv0 = view_of(&json, std::slice::from_ref(&bin), 1);
     for (q, x) in uv.chunks_exact(2).zip(uv0.chunks_exact(4)) {
         let q = u16::from_le_bytes([q[0], q[1]]) as f32 / 65535.0;
         let x = f32::from_le_bytes([x[0], x[1], x[2], x[3]]);
