@@ -79,8 +79,8 @@ struct VerifyArgs {
     #[arg(long)]
     max_sted: Option<f64>,
     /// A stream fails when a vertex of a frame is farther than this fraction of the bounding
-    /// box diagonal from its source (not checked by default: the trajectory layer does not
-    /// bound single vertices).
+    /// box diagonal from its source (default: a rate-controlled stream's bound,
+    /// extras.rateControl.request.maxError; not checked on other streams).
     #[arg(long)]
     max_error: Option<f64>,
 }
@@ -459,9 +459,10 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
         let limits = if a.max_kg.is_some() || a.max_sted.is_some() {
             given
         } else {
+            let d = verify::default_thresholds(&clip.extras);
             verify::Thresholds {
-                max_error: a.max_error,
-                ..verify::default_thresholds(&clip.extras)
+                max_error: a.max_error.or(d.max_error),
+                ..d
             }
         };
         let fails = verify::failures(&r, &limits);

@@ -210,14 +210,16 @@ impl Thresholds {
 
 /// The thresholds `verify` holds a stream to without flags: a stream made by rate control for
 /// a STED or KG request (`extras.rateControl.request`, presets included) to that request and
-/// nothing else, since the encoder scored exactly what `verify` measures; any other stream to
-/// [`Thresholds::DEFAULT`].
+/// its worst-error bound (`maxError`), since the encoder scored exactly what `verify`
+/// measures; any other stream to [`Thresholds::DEFAULT`] (and a size request's bound).
 pub fn default_thresholds(extras: &serde_json::Value) -> Thresholds {
     let request = &extras["rateControl"]["request"];
+    // the worst-error bound the search held the stream to, if any
+    let bound = request["maxError"].as_f64().filter(|m| *m > 0.0);
     let open = Thresholds {
         max_kg: f64::INFINITY,
         max_sted: f64::INFINITY,
-        max_error: None,
+        max_error: bound,
     };
     if let Some(m) = request["maxSted"].as_f64().filter(|m| *m > 0.0) {
         return Thresholds {
@@ -228,7 +230,10 @@ pub fn default_thresholds(extras: &serde_json::Value) -> Thresholds {
     if let Some(m) = request["maxKg"].as_f64().filter(|m| *m > 0.0) {
         return Thresholds { max_kg: m, ..open };
     }
-    Thresholds::DEFAULT
+    Thresholds {
+        max_error: bound,
+        ..Thresholds::DEFAULT
+    }
 }
 
 impl Default for Thresholds {

@@ -105,12 +105,13 @@ fn a_size_request_lands_within_ten_percent() {
 #[test]
 fn a_bound_nothing_keeps_is_reported_as_missed() {
     let twist = sample("twist.obj", "twist.pc2");
-    let rc = fast(&twist, Request::Bpvf(0.5), Some(1e-7));
+    let rc = fast(&twist, Request::Bpvf(2.0), Some(1e-7));
     assert_eq!(rc.outcome, Outcome::BoundMissed);
-    // the nearest: far from the bound every trial, so the lowest max error of them all
+    // the nearest: the lowest max error of the trials within the size's upper edge
     let best = rc
         .trials
         .iter()
+        .filter(|t| t.bpvf <= 2.2)
         .map(|t| t.distortion.max_error)
         .fold(f64::INFINITY, f64::min);
     assert!(rc.trial().distortion.max_error <= best * 1.0001);

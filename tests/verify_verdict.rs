@@ -168,7 +168,8 @@ fn a_rate_controlled_stream_is_held_to_its_request() {
     let r = cli(&["verify", s(&src), s(&out)]);
     assert_eq!(r.code, Some(0), "{}{}", r.stdout, r.stderr);
     assert!(
-        r.stdout.contains("verdict: ok (STED <= 0.04)"),
+        r.stdout
+            .contains("verdict: ok (STED <= 0.04, max error <= 0.02)"),
         "{}",
         r.stdout
     );
@@ -183,7 +184,8 @@ fn a_rate_controlled_stream_is_held_to_its_request() {
     let r = cli(&["verify", "--mesh", s(&obj), s(&pc2), s(&twist)]);
     assert_eq!(r.code, Some(0), "{}{}", r.stdout, r.stderr);
     assert!(
-        r.stdout.contains("verdict: ok (STED <= 0.02)"),
+        r.stdout
+            .contains("verdict: ok (STED <= 0.02, max error <= 0.03)"),
         "{}",
         r.stdout
     );

@@ -16,7 +16,10 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
         Request::Bpvf(_) => "bpvf",
     };
     json!({
-        "request": { key: r.request.value() },
+        "request": match r.bound {
+            Some(b) => json!({ key: r.request.value(), "maxError": b }),
+            None => json!({ key: r.request.value() }),
+        },
         "outcome": match r.outcome {
             rate::Outcome::Met => "met",
             rate::Outcome::BetterThanRequested => "betterThanRequested",

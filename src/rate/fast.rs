@@ -339,14 +339,18 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
     /// Within the worst-error bound, and for a quality at most the request, for a size at
     /// most the band's upper edge.
     fn feasible(&self, i: usize) -> bool {
+        self.within_bound(i) && self.meets_request(i)
+    }
+
+    /// The request's side of [`Self::feasible`], without the bound.
+    fn meets_request(&self, i: usize) -> bool {
         let t = &self.trials[i];
         let r = self.request.value();
-        self.within_bound(i)
-            && if self.request.is_quality() {
-                self.request.figure(t) <= r
-            } else {
-                t.bpvf <= (1.0 + self.opts.tolerance) * r
-            }
+        if self.request.is_quality() {
+            self.request.figure(t) <= r
+        } else {
+            t.bpvf <= (1.0 + self.opts.tolerance) * r
+        }
     }
 
     /// How far trial `i` is from feasible, for ranking infeasible trials (0 when feasible).
@@ -380,12 +384,24 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
                 // both below the band: the larger rate buys the lower STED
                 (false, false) => ta.bpvf > tb.bpvf,
             },
-            (false, false) => self.violation(a) < self.violation(b),
+            // the request's side before the bound's, then the nearer
+            (false, false) => match (self.meets_request(a), self.meets_request(b)) {
+                (true, false) => true,
+                (false, true) => false,
+                _ => self.violation(a) < self.violation(b),
+            },
         }
     }
 
+    /// How trial `i` relates to the request: a request out of reach is named before the bound.
     fn outcome(&self, i: usize) -> Outcome {
-        if !self.within_bound(i) {
+        if !self.meets_request(i) {
+            if self.request.is_quality() {
+                Outcome::Unreachable
+            } else {
+                Outcome::RateTooLow
+            }
+        } else if !self.within_bound(i) {
             Outcome::BoundMissed
         } else if self.in_band(i) {
             Outcome::Met

@@ -169,7 +169,14 @@ impl<F: FnMut(&Trial)> Searcher<'_, F> {
 
     /// How trial `best`, as the answer, relates to the request.
     pub(super) fn outcome(&self, best: usize) -> Outcome {
-        if !self.within_bound(best) {
+        let t = &self.trials[best];
+        let r = self.request.value();
+        let reachable = if self.request.is_quality() {
+            self.request.figure(t) <= r
+        } else {
+            t.bpvf <= (1.0 + self.tol()) * r
+        };
+        if reachable && !self.within_bound(best) {
             Outcome::BoundMissed
         } else if self.in_band(best) {
             Outcome::Met
