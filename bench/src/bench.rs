@@ -87,8 +87,9 @@ pub struct Grid {
     /// Each point of `sac` with a trajectory layer is encoded once per fit listed here
     /// (settings of [`TrajectoryFit::EdgeLength`] points end in ` edge`).
     pub sac_fits: Vec<TrajectoryFit>,
-    /// SAC again, as a user gets it: what rate control ([`rate::search`], CLI defaults)
-    /// chooses for each of these requests, decoded and measured like every other point.
+    /// SAC again, rate-controlled: what the exhaustive search ([`rate::search`], no
+    /// worst-error bound) chooses for each of these requests, decoded and measured like every
+    /// other point.
     pub sac_requests: Vec<Request>,
     /// PCA component counts (cut to what each layout allows).
     pub shape_k: Vec<usize>,
@@ -269,7 +270,13 @@ fn sac_points(seq: &Sequence, grid: &Grid, push: &mut Push) -> Result<(), BenchE
             seq,
             req,
             &EncoderOptions::default(),
-            &SearchOptions::for_request(&req),
+            // the rate–distortion curves show the lowest rate SAC reaches at a figure: the
+            // exhaustive search, without a worst-error bound
+            &SearchOptions {
+                method: rate::SearchMethod::Exhaustive,
+                max_error_bound: None,
+                ..SearchOptions::for_request(&req)
+            },
             |_| {},
         )
         .map_err(|e| fail("rate control", &e))?;

@@ -320,6 +320,13 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
     ensure_parent(output)?;
     container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])
         .map_err(|e| e.to_string())?;
+    print_encode(&seq, &enc, a.verbose);
+    Ok(status)
+}
+
+/// The summary line of a point-cache encode and, with `verbose`, its bits, timings and
+/// corrections.
+fn print_encode(seq: &input::Sequence, enc: &encode::Encoded, verbose: bool) {
     let n = seq.frames[0].len() as f64;
     let f = seq.frames.len() as f64 - 1.0;
     let s = &enc.stats;
@@ -333,7 +340,7 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         s.stream_bits as f64 / (n * f),
         enc.timings.total * 1000.0 / f
     );
-    if a.verbose {
+    if verbose {
         let t = &enc.timings;
         eprintln!(
             "  bits: coefficients {} (entropy {:.0}, ratio {:.4}), tables {}, side {}, trajectory layer {}, whole stream {}",
@@ -359,5 +366,4 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             enc.corrected_vertices
         );
     }
-    Ok(status)
 }

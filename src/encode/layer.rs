@@ -43,9 +43,12 @@ impl Model {
         let edges = pca::inverse_square_edge_weights(&seq.frames[0], &seq.triangles);
         let pca = match fit {
             TrajectoryFit::Displacement => pca::PcaModel::fit(data),
-            TrajectoryFit::EdgeLength => {
-                pca::PcaModel::fit_edge_weighted(data, &edges, EDGE_FIT_DISPLACEMENT_SHARE)
-            }
+            TrajectoryFit::EdgeLength => pca::PcaModel::fit_edge_weighted(
+                data,
+                &edges,
+                EDGE_FIT_DISPLACEMENT_SHARE,
+                sac_decoder::trajectory::MAX_COMPONENTS,
+            ),
         }
         .map_err(|source| EncodeError::Layer {
             context: seq.name.clone(),

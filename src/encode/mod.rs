@@ -219,12 +219,16 @@ pub fn encode_with_basis(
 ) -> Result<Encoded, EncodeError> {
     let t0 = Instant::now();
     let pass = spectral_pass(seq, opts, prepared, progress)?;
+    let tf = Instant::now();
     let model = if opts.trajectory_components > 0 {
         Some(LayerModel::fit(seq, &pass, opts.trajectory_fit)?)
     } else {
         None
     };
+    let fit = tf.elapsed().as_secs_f64();
     let mut enc = finish(seq, opts, &pass, model.as_ref())?;
+    // the layer's fit is part of its coding
+    enc.timings.coding += fit;
     enc.timings.total = t0.elapsed().as_secs_f64();
     Ok(enc)
 }

@@ -158,10 +158,15 @@ impl PcaModel {
     /// displacement (a rigid or smooth drift weighs nothing in the edge form). The coefficients
     /// stay the per-sample least-squares fit, so the stream format is the same; σ_j is the L2
     /// norm of direction j's coefficients.
+    ///
+    /// Only the first `max_components` directions are kept (the layer uses at most
+    /// [`sac_decoder::trajectory::MAX_COMPONENTS`]): their coefficients are the costly part
+    /// of the fit on long clips.
     pub fn fit_edge_weighted(
         data: Mat<f64>,
         edges: &[(u32, u32, f64)],
         displacement_share: f64,
+        max_components: usize,
     ) -> Result<PcaModel, PcaError> {
         let (dim, samples) = (data.nrows(), data.ncols());
         let (mean, centred) = centre(&data)?;
@@ -199,7 +204,7 @@ impl PcaModel {
         let evd = g
             .self_adjoint_eigen(faer::Side::Lower)
             .map_err(|e| PcaError::Numerical(format!("eigen decomposition failed ({e:?})")))?;
-        let kmax = dim.min(samples);
+        let kmax = dim.min(samples).min(max_components.max(1));
         // ascending eigenvalues: take them from the top
         let u = Mat::from_fn(dim, kmax, |r, j| evd.U()[(r, dim - 1 - j)]);
         let proj = u.transpose() * &centred;
@@ -686,10 +691,10 @@ mod tests {
                 .fold(0.0, f64::max)
         };
         let plain = PcaModel::fit(data.clone()).unwrap();
-        let edge = PcaModel::fit_edge_weighted(data.clone(), &edges, 0.0).unwrap();
+        let edge = PcaModel::fit_edge_weighted(data.clone(), &edges, 0.0, usize::MAX).unwrap();
         // a plain share that outweighs the edge form's preference turns it back (edge form
         // diag(20, 40), plain diag(20, 16) × 5 · 60/36: ramp 187 against zigzag 173)
-        let blend = PcaModel::fit_edge_weighted(data.clone(), &edges, 5.0).unwrap();
+        let blend = PcaModel::fit_edge_weighted(data.clone(), &edges, 5.0, usize::MAX).unwrap();
         assert!(row_error(&blend, 0) < 1e-4 && row_error(&blend, 1) > 1.0);
         assert!(row_error(&plain, 0) < 1e-4 && row_error(&plain, 1) > 1.0);
         assert!(row_error(&edge, 1) < 1e-4 && row_error(&edge, 0) > 1.0);

@@ -35,12 +35,18 @@ use crate::metrics::StedTopology;
 
 /// Aim of the solves inside a quality band: 5 % below the request (the band is 10 %).
 const QUALITY_AIM: f64 = 0.95;
-/// Aim of the solves at the worst-error bound.
-const BOUND_AIM: f64 = 0.95;
+/// Aim of the solves at the worst-error bound (the max error moves little with the steps).
+const BOUND_AIM: f64 = 0.98;
+/// Largest component count whose neighbours (0.75 ×, 1.5 ×) the trajectory family also
+/// solves: beyond it a layer trial costs about an encode.
+const REFINE_UP_TO: usize = 64;
 /// Trials per solve at most.
 const SOLVE_TRIALS: usize = 4;
 /// Components of the trajectory family's ladder (doubling; cut to what the clip allows).
 const LADDER: [usize; 8] = [2, 4, 8, 16, 32, 64, 128, 255];
+/// How much worse than the best feasible trial a spectral-family solve is predicted to end
+/// before it stops after its first trial.
+const HOPELESS: f64 = 1.25;
 /// Log offset above which a trajectory-family solve moves on to more components after its
 /// first trial (25 % above the aim).
 const FLOOR_OFFSET: f64 = 0.223;
@@ -176,6 +182,7 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
                 q,
                 (1e-5, 3.2e-2),
                 FLOOR_OFFSET,
+                |_, _| false,
             )?;
             // a feasible step carries over to the next k (more components share the error,
             // so its step is about as coarse or coarser); a floor's does not
@@ -192,11 +199,42 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
                 best_k = Some(solved.best);
                 worse = 0;
             } else {
-                worse += 1;
-                if worse == 2 {
-                    break;
+                // misses count once a count is feasible (below it more components still buy
+                // a lower worst error); past 64 components a layer trial costs about an
+                // encode: one miss ends it
+                if best_k.is_some_and(|b| self.feasible(b)) {
+                    worse += 1;
+                    if worse == 2 || k >= 64 {
+                        break;
+                    }
                 }
             }
+        }
+        // the counts between the ladder's around the best, while a layer trial is cheap
+        let Some(b) = best_k else { return Ok(()) };
+        let (k, q) = (
+            self.trials[b].config.trajectory,
+            self.trials[b].config.trajectory_step,
+        );
+        if k == 0 || k > REFINE_UP_TO || !self.feasible(b) {
+            return Ok(());
+        }
+        for f in [0.75, 1.5] {
+            let kf = ((k as f64 * f).round() as usize).clamp(1, kmax);
+            if kf == k || LADDER.contains(&kf) {
+                continue;
+            }
+            let ck = Config {
+                trajectory: kf,
+                ..c
+            };
+            self.solve(
+                |s, q| s.layer_trial(&pass, &model, ck, q),
+                q,
+                (1e-5, 3.2e-2),
+                FLOOR_OFFSET,
+                |_, _| false,
+            )?;
         }
         Ok(())
     }
@@ -245,8 +283,30 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
             self.opts.start_step,
             (lo, hi),
             f64::INFINITY,
+            Self::hopeless,
         )?;
         Ok(())
+    }
+
+    /// Whether trial `i`'s configuration, solved to the request, is predicted to lose to the
+    /// best feasible trial by more than [`HOPELESS`], from typical local slopes of the spectral
+    /// code (d log bpvf / d log step ≈ −0.6, d log figure / d log step ≈ 0.4): its solve is
+    /// then not worth its full encodes.
+    fn hopeless(&self, i: usize) -> bool {
+        let Some((b, _)) = &self.best else {
+            return false;
+        };
+        let (t, best) = (&self.trials[i], &self.trials[*b]);
+        if *b == i || !self.feasible(*b) {
+            return false;
+        }
+        let h = self.offset(i);
+        if self.request.is_quality() {
+            (t.bpvf.ln() + 1.5 * h) > (HOPELESS * best.bpvf).ln()
+        } else {
+            let sted = t.distortion.sted.max(1e-300).ln() - h * 0.4 / 0.6;
+            sted > (HOPELESS * best.distortion.sted.max(1e-300)).ln()
+        }
     }
 
     /// Solve a knob whose growth lowers the rate and raises the errors (a step) on log(knob)
@@ -254,13 +314,14 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
     /// quality request aims at [`QUALITY_AIM`] × the request, a size request at the size, and
     /// both at no more than [`BOUND_AIM`] × the worst-error bound. Stops in the band, at the
     /// range's ends, when the offset stops moving (a floor), or after the first trial when its
-    /// log offset is above `far_above`.
+    /// log offset is above `far_above` or `give_up` says so.
     fn solve(
         &mut self,
         mut trial: impl FnMut(&mut Self, f64) -> Result<usize, RateError>,
         start: f64,
         (lo, hi): (f64, f64),
         far_above: f64,
+        give_up: impl Fn(&Self, usize) -> bool,
     ) -> Result<Solved, RateError> {
         let mut x = start.clamp(lo, hi);
         let mut prev: Option<(f64, f64)> = None;
@@ -277,7 +338,7 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
             // far above the aim at the first step: a floor of the configuration (the
             // trajectory family's first steps are fine enough that the components, not the
             // step, set the error), not worth a finer step
-            if prev.is_none() && h > far_above {
+            if prev.is_none() && (h > far_above || give_up(self, i)) {
                 break;
             }
             // d offset / d log x: from the last two trials, else a typical slope
