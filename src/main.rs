@@ -207,13 +207,11 @@ struct EncodeArgs {
     /// (exit status 1, best file written, when no setting lands there).
     #[arg(long, help_heading = "Rate control", conflicts_with = "quality")]
     bpvf: Option<f64>,
-    /// Rate control preset: low = STED 0.06, medium = STED 0.04, high = STED 0.025. A preset is
-    /// best effort: where SAC cannot reach its STED the best file reached is written, exit
-    /// status 0. On dance (201 frames, 7061 vertices) they give 0.009 / 0.091 / 0.222 bpvf at
-    /// STED 0.045 / 0.039 / 0.025 (KG 17.4 / 1.95 / 1.64 %); on the sample twist 0.38 / 0.45 /
-    /// 0.50 bpvf at STED 0.049 / 0.023 / 0.023 (a 354-vertex mesh: side information sets the
-    /// rate); on the Khronos Fox (3 clips, 290 codec vertices) -q medium writes 90 KB (source
-    /// 163 KB). README.md, "Rate control".
+    /// Rate control preset: low = STED 0.06 and max error 4 %, medium = STED 0.04 and 2 %,
+    /// high = STED 0.025 and 1 %. A preset is best effort: where SAC cannot reach it the best
+    /// file reached is written, exit status 0. On dance (201 frames, 7061 vertices) they give
+    /// 0.044 / 0.313 / 0.682 bpvf at STED 0.045 / 0.029 / 0.024; on the Khronos Fox (3 clips)
+    /// -q medium writes 72 KB (source 163 KB). README.md, "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
     /// Rate control: `fast` solves the step of two families of settings (a trajectory layer

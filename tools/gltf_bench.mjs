@@ -17,6 +17,8 @@ import path from "node:path";
 const root = path.resolve(path.dirname(new URL(import.meta.url).pathname), "..");
 // GLTF_SAC: another build of the converter (the bytes are the same in every profile)
 const bin = process.env.GLTF_SAC ?? path.join(root, "target/release/gltf-sac");
+// GLTF_SAC_ARGS: conversion options, e.g. "-q medium" (split on spaces)
+const extra = (process.env.GLTF_SAC_ARGS ?? "").split(" ").filter((a) => a !== "");
 const pack = path.join(root, "node_modules/.bin/gltfpack");
 const out = path.join(root, "target/gltf-bench/sac");
 const packed_dir = path.join(root, "target/gltf-bench/gltfpack");
@@ -51,7 +53,7 @@ for (const src of process.argv.length > 2 ? process.argv.slice(2) : assets()) {
   const dst = path.join(out, `${name}.glb`);
   const t0 = Date.now();
   try {
-    execFileSync(bin, [src, dst], { stdio: ["ignore", "ignore", "pipe"] });
+    execFileSync(bin, [src, dst, ...extra], { stdio: ["ignore", "ignore", "pipe"] });
   } catch (e) {
     const msg = String(e.stderr).trim().split("\n").pop();
     rows.push(`| ${name} | ${statSync(src).size} | — | — | not converted: ${msg.replace("gltf-sac: error: ", "")} |`);

@@ -18,13 +18,14 @@ use gltf_sac::convert::{self, ConvertOptions, RateOptions};
 use gltf_sac::rate::{Outcome, Request};
 use gltf_sac::verify;
 
-/// The preset a request is, if any (src/main.rs `Preset::sted`).
+/// The preset whose STED a request is, if any: the search here holds every request to the
+/// library's default bound (3 %), not the preset's own.
 fn preset(r: Request) -> &'static str {
     let Request::MaxSted(x) = r else { return "" };
     [
-        (0.06, " (-q low)"),
-        (0.04, " (-q medium)"),
-        (0.025, " (-q high)"),
+        (0.06, " (-q low's STED)"),
+        (0.04, " (-q medium's STED)"),
+        (0.025, " (-q high's STED)"),
     ]
     .iter()
     .find(|p| p.0 == x)
