@@ -377,6 +377,9 @@ impl<F: FnMut(&Trial)> Fast<'_, F> {
             _ => (self.request.figure(t).max(1e-300) / (QUALITY_AIM * r)).ln(),
         };
         match self.bound {
+            // the residual layer at or inside the bound holds every vertex there whatever the
+            // step: the bound does not steer the solve
+            Some(b) if t.config.max_error.is_some_and(|e| e <= b) => figure,
             Some(b) => figure.max((t.distortion.max_error.max(1e-300) / (BOUND_AIM * b)).ln()),
             None => figure,
         }
