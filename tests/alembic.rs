@@ -359,8 +359,24 @@ fn crash_inputs_of_the_alembic_library_are_clear_errors() {
     assert_eq!((m.points.len(), m.triangles.len()), (8, 12));
 }
 
+/// Bytes of the `EXT_spectral_animation` streams of a converted file.
+fn stream_bytes(json: &serde_json::Value) -> u64 {
+    let streams = json["extensions"]["EXT_spectral_animation"]["streams"]
+        .as_array()
+        .expect("the file has streams");
+    streams
+        .iter()
+        .map(|s| {
+            let view = s["bufferView"].as_u64().expect("a stream names its view") as usize;
+            json["bufferViews"][view]["byteLength"]
+                .as_u64()
+                .expect("the view has a length")
+        })
+        .sum()
+}
+
 /// The benchmark sequences written to Alembic convert to the same frames as the point-cache
-/// path (to 1e-6 of the diagonal) in a file within 1 % of its size.
+/// path (to 1e-6 of the diagonal) with streams of the same size.
 #[test]
 #[ignore = "needs SAC_DATA"]
 fn benchmark_sequences_match_the_point_cache_path() {
@@ -409,15 +425,18 @@ fn benchmark_sequences_match_the_point_cache_path() {
                 worst = worst.max(d.sqrt() / diag);
             }
         }
-        let ratio = fb.file_bytes as f64 / fa.file_bytes as f64;
+        // the streams, not the files: the static data around them is meshopt-coded, whose
+        // size depends on the index order each container gives the triangles
+        let (sa, sb) = (stream_bytes(&fa.json), stream_bytes(&fb.json));
+        let ratio = sb as f64 / sa as f64;
         eprintln!(
-            "{name}: PC2 path {} bytes, Alembic path {} bytes ({:+.3} %), frames differ by at most {worst:.2e} of the diagonal",
+            "{name}: PC2 path {} bytes (stream {sa}), Alembic path {} bytes (stream {sb}, {:+.3} %), frames differ by at most {worst:.2e} of the diagonal",
             fa.file_bytes,
             fb.file_bytes,
             (ratio - 1.0) * 100.0
         );
         assert!(worst <= 1e-6, "{name}: {worst}");
-        assert!((ratio - 1.0).abs() <= 0.01, "{name}: {ratio}");
+        assert_eq!(sa, sb, "{name}: stream bytes");
         // verify compares the Alembic file's stream with the cache
         let o = cli(&[
             "verify",

@@ -37,7 +37,7 @@ impl ShapePca {
             .model
             .encode(k, q)
             .map_err(|e| BenchError::Codec(format!("PCA k = {k}: {e}")))?;
-        let x = &c.decoded;
+        let x = &c.decoded();
         let frames = frames_from(&self.base, self.coded_frames, |f, v, k| x[(3 * v + k, f)]);
         Ok((
             Coded {

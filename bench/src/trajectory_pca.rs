@@ -43,7 +43,7 @@ impl TrajectoryPca {
             .model
             .encode(k, q)
             .map_err(|e| BenchError::Codec(format!("PCA k = {k}: {e}")))?;
-        let x = &c.decoded;
+        let x = &c.decoded();
         let cf = self.coded_frames;
         let frames = frames_from(&self.base, cf, |f, v, k| x[(k * cf + f, v)]);
         Ok((
@@ -70,7 +70,7 @@ impl TrajectoryPca {
             .encode(k, q)
             .map_err(|e| BenchError::Codec(format!("PCA k = {k}: {e}")))?;
         let (bytes, _) = code_layer(&c, neighbours, self.coded_frames);
-        let x = &c.decoded;
+        let x = &c.decoded();
         let cf = self.coded_frames;
         Ok(Coded {
             bits: bytes.len() as u64 * 8,

@@ -73,7 +73,7 @@ fn bits_are_the_stream_and_it_decodes_to_the_encoders_frames() {
         assert_eq!(c.bits.total(), c.bytes.len() as u64 * 8);
         assert!(c.bits.basis > 0 && c.bits.coefficients > 0 && c.bits.mean > 0);
         let d = pca::decode(&c.bytes).unwrap();
-        assert_eq!(d, c.decoded, "k {k} q {q}");
+        assert_eq!(d, c.decoded(), "k {k} q {q}");
     }
     // coarser steps cost fewer bits
     let fine = model.encode(6, 1e-4).unwrap().bits.total();

@@ -216,6 +216,10 @@ impl PcaParts {
 }
 
 /// A decoded matrix code, ready to synthesise rows.
+///
+/// Every element is `(Σ_j b_j[r] · a_{j,s}) + m[r]`, summed in increasing j from 0.0, in f64:
+/// the encoder's closed loop and every decoder get the same bits whatever the row order or
+/// blocking they ask for.
 #[derive(Debug, Clone)]
 pub struct PcaSynthesis {
     dim: usize,
@@ -223,15 +227,22 @@ pub struct PcaSynthesis {
     k: usize,
     /// Row-major `dim × k`: b_j[r] at r·k + j.
     basis: Vec<f64>,
-    /// Row-major `samples × k`: a_{j,s} · q/‖b_j‖ at s·k + j (0 for a zero column).
+    /// Column j of the coefficients contiguous (`k × samples`): a_{j,s} · q/‖b_j‖ at
+    /// j·samples + s (0 for a zero column), so that a row is k vectorisable scaled additions.
     coefficients: Vec<f64>,
     /// m[r] · q/√samples.
     mean: Vec<f64>,
 }
 
+/// Samples per block of [`PcaSynthesis::rows_into`]: a block of up to [`MAX_ROWS`] output rows
+/// stays in L1 while the coefficients stream past it.
+const BLOCK: usize = 256;
+/// Rows [`PcaSynthesis::rows_into`] synthesises in one sweep of the coefficients.
+const MAX_ROWS: usize = 12;
+
 impl PcaSynthesis {
     pub fn new(p: &PcaParts) -> PcaSynthesis {
-        let (dim, k) = (p.dim, p.k);
+        let (dim, k, samples) = (p.dim, p.k, p.samples);
         let q = p.q as f64;
         let norms: Vec<f64> = (0..k)
             .map(|j| {
@@ -248,20 +259,19 @@ impl PcaSynthesis {
                 basis[r * k + j] = p.basis[j * dim + r] as f64;
             }
         }
-        let coefficients = (0..p.samples * k)
-            .map(|i| {
-                let j = i % k;
-                if norms[j] == 0.0 {
-                    0.0
-                } else {
-                    p.coefficients[i] as f64 * q / norms[j]
-                }
-            })
-            .collect();
+        let mut coefficients = vec![0.0; samples * k];
+        for (j, &norm) in norms.iter().enumerate() {
+            if norm == 0.0 {
+                continue;
+            }
+            for s in 0..samples {
+                coefficients[j * samples + s] = p.coefficients[s * k + j] as f64 * q / norm;
+            }
+        }
         let ms = mean_step(q, p.samples);
         PcaSynthesis {
             dim,
-            samples: p.samples,
+            samples,
             k,
             basis,
             coefficients,
@@ -279,15 +289,45 @@ impl PcaSynthesis {
 
     /// Row `r` of the decoded matrix into `out` (length samples).
     pub fn row_into(&self, r: usize, out: &mut [f64]) {
-        let b = &self.basis[r * self.k..(r + 1) * self.k];
-        let m = self.mean[r];
-        for (s, o) in out.iter_mut().enumerate() {
-            let a = &self.coefficients[s * self.k..(s + 1) * self.k];
-            let mut acc = 0.0;
-            for j in 0..self.k {
-                acc += b[j] * a[j];
+        self.rows_into(&[r], out);
+    }
+
+    /// Rows `rows` (each < dim) of the decoded matrix into `out`, row after row (length
+    /// rows.len() · samples): one sweep of the coefficients per [`MAX_ROWS`] rows.
+    pub fn rows_into(&self, rows: &[usize], out: &mut [f64]) {
+        assert_eq!(
+            out.len(),
+            rows.len() * self.samples,
+            "rows_into: output length"
+        );
+        // compiled for the widest vector unit the CPU has (AVX2: 4 lanes where the baseline
+        // has 2); the same multiplications and additions in the same order (Rust never fuses
+        // them), so the same bits on every machine
+        pulp::Arch::new().dispatch(|| self.sweep(rows, out));
+    }
+
+    #[inline(always)]
+    fn sweep(&self, rows: &[usize], out: &mut [f64]) {
+        let n = self.samples;
+        for (group, out) in rows.chunks(MAX_ROWS).zip(out.chunks_mut(MAX_ROWS * n)) {
+            out.fill(0.0);
+            for start in (0..n).step_by(BLOCK) {
+                let end = (start + BLOCK).min(n);
+                for j in 0..self.k {
+                    let a = &self.coefficients[j * n + start..j * n + end];
+                    for (i, &r) in group.iter().enumerate() {
+                        let b = self.basis[r * self.k + j];
+                        let o = &mut out[i * n + start..i * n + end];
+                        for (o, &a) in o.iter_mut().zip(a) {
+                            *o += b * a;
+                        }
+                    }
+                }
             }
-            *o = acc + m;
+            for (i, &r) in group.iter().enumerate() {
+                let m = self.mean[r];
+                out[i * n..(i + 1) * n].iter_mut().for_each(|o| *o += m);
+            }
         }
     }
 }
@@ -520,12 +560,50 @@ impl TrajectoryResidual {
                 detail: format!("frame {frame} of {} positions", positions.len()),
             });
         }
-        scratch.resize(positions.len(), 0.0);
+        let n = positions.len();
+        scratch.resize(3 * n, 0.0);
+        let rows: [usize; 3] = std::array::from_fn(|c| c * self.coded_frames + frame - 1);
+        self.synthesis.rows_into(&rows, scratch);
         for c in 0..3 {
-            self.synthesis
-                .row_into(c * self.coded_frames + frame - 1, scratch);
-            for (p, &d) in positions.iter_mut().zip(scratch.iter()) {
+            for (p, &d) in positions.iter_mut().zip(&scratch[c * n..(c + 1) * n]) {
                 p[c] = (p[c] as f64 + d) as f32;
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Self::apply`] to frames 1.. of `frames` (frame 0 untouched), four frames per sweep
+    /// of the coefficients: the same bits as frame by frame.
+    pub fn apply_frames(&self, frames: &mut [Vec<[f32; 3]>]) -> Result<(), DecodeError> {
+        const FRAMES: usize = MAX_ROWS / 3;
+        let n = self.synthesis.samples;
+        let mut scratch = vec![0.0; FRAMES * 3 * n];
+        // checked before any frame changes: an error leaves the frames as they were
+        if frames.len() > self.coded_frames + 1 || frames.iter().any(|p| p.len() != n) {
+            return Err(DecodeError::BadValue {
+                what: "trajectory residual frames",
+                detail: format!(
+                    "{} frames for a layer of {} coded frames of {n} vertices",
+                    frames.len(),
+                    self.coded_frames
+                ),
+            });
+        }
+        let coded = frames.get_mut(1..).unwrap_or_default();
+        for (ci, chunk) in coded.chunks_mut(FRAMES).enumerate() {
+            let first = 1 + ci * FRAMES;
+            let rows: Vec<usize> = (0..chunk.len())
+                .flat_map(|f| (0..3).map(move |c| c * self.coded_frames + first + f - 1))
+                .collect();
+            let out = &mut scratch[..rows.len() * n];
+            self.synthesis.rows_into(&rows, out);
+            for (f, positions) in chunk.iter_mut().enumerate() {
+                for c in 0..3 {
+                    let d = &out[(3 * f + c) * n..(3 * f + c + 1) * n];
+                    for (p, &d) in positions.iter_mut().zip(d) {
+                        p[c] = (p[c] as f64 + d) as f32;
+                    }
+                }
             }
         }
         Ok(())
@@ -619,6 +697,89 @@ mod tests {
         assert_eq!(row, vec![1.5 + 2.0 * ms, -3.0 + 2.0 * ms, 2.0 * ms]);
         s.row_into(1, &mut row);
         assert_eq!(row, vec![2.0 - 2.0 * ms, -4.0 - 2.0 * ms, -2.0 * ms]);
+    }
+
+    /// Parts of a `dim × samples` code with k components and pseudo-random levels.
+    fn parts(dim: usize, samples: usize, k: usize) -> PcaParts {
+        let mut x = 12345u32;
+        let mut next = |m: i32| {
+            x = x.wrapping_mul(1103515245).wrapping_add(12345);
+            ((x >> 8) % (2 * m as u32 + 1)) as i32 - m
+        };
+        PcaParts {
+            dim,
+            samples,
+            k,
+            q: 0.01,
+            mean: (0..dim).map(|_| next(50)).collect(),
+            basis: (0..dim * k).map(|_| next(1000)).collect(),
+            coefficients: (0..samples * k).map(|_| next(300)).collect(),
+        }
+    }
+
+    #[test]
+    fn blocked_synthesis_has_the_bits_of_the_plain_sum() {
+        // more samples than a block, more rows than a sweep, a zero column
+        let (dim, samples, k) = (3 * 7, 600, 5);
+        let mut p = parts(dim, samples, k);
+        for r in 0..dim {
+            p.basis[3 * dim + r] = 0;
+        }
+        let s = PcaSynthesis::new(&p);
+        let rows: Vec<usize> = (0..dim).rev().collect();
+        let mut out = vec![0.0; dim * samples];
+        s.rows_into(&rows, &mut out);
+        let q = p.q as f64;
+        let norm = |j: usize| {
+            (0..dim)
+                .map(|r| (p.basis[j * dim + r] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        for (i, &r) in rows.iter().enumerate() {
+            for v in 0..samples {
+                let mut acc = 0.0;
+                for j in 0..k {
+                    let a = if norm(j) == 0.0 {
+                        0.0
+                    } else {
+                        p.coefficients[v * k + j] as f64 * q / norm(j)
+                    };
+                    acc += p.basis[j * dim + r] as f64 * a;
+                }
+                let want = acc + p.mean[r] as f64 * mean_step(q, samples);
+                assert_eq!(
+                    out[i * samples + v].to_bits(),
+                    want.to_bits(),
+                    "row {r} sample {v}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn frames_at_once_equal_frame_by_frame() {
+        let (cf, n, k) = (9, 300, 4);
+        let t = TrajectoryResidual {
+            synthesis: PcaSynthesis::new(&parts(3 * cf, n, k)),
+            coded_frames: cf,
+        };
+        let base: Vec<Vec<[f32; 3]>> = (0..=cf)
+            .map(|f| (0..n).map(|v| [v as f32, f as f32, 0.5]).collect())
+            .collect();
+        let mut one = base.clone();
+        let mut scratch = Vec::new();
+        for (f, p) in one.iter_mut().enumerate().skip(1) {
+            t.apply(f, p, &mut scratch).unwrap();
+        }
+        let mut all = base.clone();
+        t.apply_frames(&mut all).unwrap();
+        assert_eq!(all, one);
+        assert_eq!(all[0], base[0], "frame 0 untouched");
+        assert_ne!(all[1], base[1]);
+        let mut long = vec![vec![[0.0; 3]; n]; cf + 2];
+        assert!(t.apply_frames(&mut long).is_err(), "a frame past the layer");
+        assert!(long.iter().all(|f| f.iter().all(|p| *p == [0.0; 3])));
     }
 
     #[test]

@@ -126,9 +126,5 @@ pub(super) fn append(
             source,
         },
     )?;
-    let mut scratch = Vec::new();
-    for (i, f) in restored.iter_mut().enumerate().skip(1) {
-        t.apply(i, f, &mut scratch).map_err(EncodeError::decoder)?;
-    }
-    Ok(())
+    t.apply_frames(restored).map_err(EncodeError::decoder)
 }

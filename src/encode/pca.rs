@@ -124,10 +124,16 @@ impl PcaBits {
 pub struct PcaCoded {
     pub bytes: Vec<u8>,
     pub bits: PcaBits,
-    /// The decoded matrix, `dim × samples` (identical to [`decode`] of `bytes`).
-    pub decoded: Mat<f64>,
     /// The quantized values `bytes` codes.
     pub parts: PcaParts,
+}
+
+impl PcaCoded {
+    /// The decoded matrix, `dim × samples` (identical to [`decode`] of `bytes`), synthesised
+    /// on each call: the trajectory layer decodes its own bytes and never needs it.
+    pub fn decoded(&self) -> Mat<f64> {
+        reconstruct(&self.parts)
+    }
 }
 
 impl PcaModel {
@@ -341,13 +347,7 @@ impl PcaModel {
             coefficients: coeff_q,
         };
         let (bytes, bits) = write_parts(&parts);
-        let decoded = reconstruct(&parts);
-        Ok(PcaCoded {
-            bytes,
-            bits,
-            decoded,
-            parts,
-        })
+        Ok(PcaCoded { bytes, bits, parts })
     }
 }
 
@@ -569,9 +569,10 @@ pub fn write_parts_coded(p: &PcaParts, activity: Option<&LowerNeighbours>) -> (V
 pub fn reconstruct(p: &PcaParts) -> Mat<f64> {
     let synth = PcaSynthesis::new(p);
     let mut x = Mat::zeros(p.dim, p.samples);
-    let mut row = vec![0.0; p.samples];
-    for r in 0..p.dim {
-        synth.row_into(r, &mut row);
+    let rows: Vec<usize> = (0..p.dim).collect();
+    let mut out = vec![0.0; p.samples * p.dim];
+    synth.rows_into(&rows, &mut out);
+    for (r, row) in out.chunks(p.samples.max(1)).enumerate() {
         for (s, &v) in row.iter().enumerate() {
             x[(r, s)] = v;
         }
@@ -685,7 +686,7 @@ mod tests {
             ]
         );
         let row_error = |m: &PcaModel, r: usize| {
-            let d = m.encode(1, 1e-6).unwrap().decoded;
+            let d = m.encode(1, 1e-6).unwrap().decoded();
             (0..4)
                 .map(|s| (d[(r, s)] - data[(r, s)]).abs())
                 .fold(0.0, f64::max)
@@ -706,7 +707,7 @@ mod tests {
         );
         // the edge-weighted code decodes through the same reader
         let c = edge.encode(2, 1e-4).unwrap();
-        assert_eq!(decode(&c.bytes).unwrap(), c.decoded);
+        assert_eq!(decode(&c.bytes).unwrap(), c.decoded());
     }
 
     /// Flags bit 5's coding is lossless: a layer's parts through the neighbour prediction,
