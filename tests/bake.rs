@@ -351,6 +351,13 @@ fn non_uniform_keys_sample_at_fps() {
     let mut moved = a.clone();
     moved.channels[0].path = bake::read::Path::Translation;
     assert_eq!(bake::key_playback(&moved), None);
+    // a sampled clip blends its frames unless every channel steps
+    assert_eq!(bake::sampled_playback(&moved), Linear);
+    let mut cubic = a.clone();
+    cubic.channels[0].sampler.interpolation = bake::read::Interpolation::CubicSpline;
+    assert_eq!(bake::sampled_playback(&cubic), Linear);
+    moved.channels[0].sampler.interpolation = bake::read::Interpolation::Step;
+    assert_eq!(bake::sampled_playback(&moved), Step);
     let (fps, times) = bake::frame_times(&a, 30.0);
     assert_eq!(fps, 30.0);
     assert_eq!(times.len(), 31);

@@ -120,13 +120,13 @@ fn weld_keeps_seams_closed_and_maps_back_exactly() {
 }
 
 /// A LINEAR morph-weights clip keeps its keys (morph_wave: 48 keys at 24 fps) and says
-/// LINEAR; a skinned clip is sampled and stays STEP. Both cover the source's whole timeline.
+/// LINEAR; a skinned clip is sampled and plays LINEAR too (its samplers do not step). Both cover the source's whole timeline.
 #[test]
 fn morph_clips_play_at_their_keys_and_timelines_match_the_source() {
     use sac_decoder::gltf::FrameInterpolation;
-    for (name, interpolation) in [
-        ("morph_wave.glb", FrameInterpolation::Linear),
-        ("skinned_tube.glb", FrameInterpolation::Step),
+    for (name, interpolation, at_keys) in [
+        ("morph_wave.glb", FrameInterpolation::Linear, true),
+        ("skinned_tube.glb", FrameInterpolation::Linear, false),
     ] {
         let doc = sample(name);
         let anim = doc.animation(0).unwrap();
@@ -145,7 +145,7 @@ fn morph_clips_play_at_their_keys_and_timelines_match_the_source() {
             (duration - last).abs() < 1e-4,
             "{name}: {duration} s, source {last} s"
         );
-        if interpolation == FrameInterpolation::Linear {
+        if at_keys {
             let mut k = keys.clone();
             k.sort_by(f64::total_cmp);
             k.dedup();

@@ -186,8 +186,9 @@ pub struct BakedClip {
     pub fps: f64,
     /// Time of each frame in seconds (glTF time: frame 0 at 0, or at a negative first key).
     pub times: Vec<f64>,
-    /// How a player shows the time between frames: `Linear` only where that reproduces the
-    /// source exactly (a LINEAR morph-weights clip at its keys), else `Step`.
+    /// How a player shows the time between frames: the samplers' own where the frames are the
+    /// keys of a morph-weights clip (exact), `Step` for a sampled clip whose channels all step,
+    /// else `Linear` (see [`sampled_playback`]).
     pub interpolation: FrameInterpolation,
     pub streams: Vec<BakedStream>,
 }
@@ -272,6 +273,23 @@ pub fn key_playback(anim: &read::Animation) -> Option<FrameInterpolation> {
         read::Interpolation::Linear => Some(FrameInterpolation::Linear),
         read::Interpolation::Step => Some(FrameInterpolation::Step),
         read::Interpolation::CubicSpline => None,
+    }
+}
+
+/// How a player shows a sampled clip's frames between their times: `Step` when every channel
+/// steps (the source holds its poses), else `Linear`. The frames sample a continuous motion
+/// at `fps` or denser, so blending neighbours stays within the motion's curvature over one
+/// frame interval, where holding a frame lags the source by up to a whole interval (a
+/// 30 fps clip shown at 60 Hz stutters).
+pub fn sampled_playback(anim: &read::Animation) -> FrameInterpolation {
+    if anim
+        .channels
+        .iter()
+        .all(|c| c.sampler.interpolation == read::Interpolation::Step)
+    {
+        FrameInterpolation::Step
+    } else {
+        FrameInterpolation::Linear
     }
 }
 
@@ -381,7 +399,7 @@ fn bake_impl(
         let (fps, times) = frame_times_with(anim, opts.fps, resample);
         let interpolation = match keyed {
             Some(i) if frames_are_keys(anim, &times) => i,
-            _ => FrameInterpolation::Step,
+            _ => sampled_playback(anim),
         };
         if times.len() >= MAX_FRAMES {
             return err(format!(
