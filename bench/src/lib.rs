@@ -15,6 +15,7 @@
 //! codes frames 1..F−1, so bpvf = payload bits / (n·(F−1)) for all codecs.
 
 pub mod bench;
+pub mod gltf_compare;
 pub mod gltfpack;
 pub use gltf_sac::encode::pca;
 pub mod process;
