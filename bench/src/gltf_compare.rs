@@ -97,7 +97,11 @@ pub fn match_trajectories(reference: &Trajectories, candidates: &Trajectories) -
     let axis = widest_axis(candidates);
     let key = |t: &Trajectories, v: usize| t.get(v, 0)[axis] as f64;
     let mut order: Vec<usize> = (0..candidates.vertices).collect();
-    order.sort_by(|&a, &b| key(candidates, a).total_cmp(&key(candidates, b)).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        key(candidates, a)
+            .total_cmp(&key(candidates, b))
+            .then(a.cmp(&b))
+    });
     let keys: Vec<f64> = order.iter().map(|&j| key(candidates, j)).collect();
     let nearest = |v: usize| -> usize {
         let (x, r) = (key(reference, v), reference.of(v));
@@ -238,13 +242,17 @@ pub fn read_poses(
     header: &serde_json::Value,
     bin: &[u8],
     times: &[usize],
-) -> Result<Vec<(Vec<Object>, Vec<Vec<[f32; 3]>>)>, BenchError> {
+) -> Result<Vec<PlayedClip>, BenchError> {
     let bad = |m: String| BenchError::Codec(format!("poses: {m}"));
     let clips = header["clips"]
         .as_array()
         .ok_or_else(|| bad("no clips in the header".into()))?;
     if clips.len() != times.len() {
-        return Err(bad(format!("{} clips, asked for {}", clips.len(), times.len())));
+        return Err(bad(format!(
+            "{} clips, asked for {}",
+            clips.len(),
+            times.len()
+        )));
     }
     let mut at = 0usize;
     let mut out = Vec::new();
@@ -276,6 +284,9 @@ pub fn read_poses(
 fn f32_at(b: &[u8], i: usize) -> f32 {
     f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]])
 }
+
+/// One played clip: the objects (in the order their vertices follow) and frame-major positions.
+pub type PlayedClip = (Vec<Object>, Vec<Vec<[f32; 3]>>);
 
 /// One mesh instance the player wrote: (node, mesh, primitive) and its vertex count.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]

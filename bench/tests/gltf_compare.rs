@@ -68,13 +68,20 @@ fn a_reordered_duplicated_copy_matches_back_exactly() {
 fn trajectories_tell_apart_points_that_start_together() {
     // two output vertices at the same place in frame 0 that part later; the reference follows
     // the second, and a third output vertex is nearer in frame 0 only by a hair
-    let r = vec![vec![[0.0, 0.0, 0.0]], vec![[0.0, 1.0, 0.0]], vec![[0.0, 2.0, 0.0]]];
+    let r = vec![
+        vec![[0.0, 0.0, 0.0]],
+        vec![[0.0, 1.0, 0.0]],
+        vec![[0.0, 2.0, 0.0]],
+    ];
     let o = vec![
         vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1e-6]],
         vec![[0.0, -1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1e-6]],
         vec![[0.0, -2.0, 0.0], [0.0, 2.1, 0.0], [0.0, 0.0, 1e-6]],
     ];
-    let map = match_trajectories(&Trajectories::from_frames(&r), &Trajectories::from_frames(&o));
+    let map = match_trajectories(
+        &Trajectories::from_frames(&r),
+        &Trajectories::from_frames(&o),
+    );
     assert_eq!(map, vec![1]);
 }
 
@@ -103,7 +110,11 @@ fn a_moved_vertex_gives_its_distance_over_the_diagonal() {
     )
     .unwrap();
     let first = figures[0].distortion;
-    assert!((first.max_error - 0.25 / diag).abs() < 1e-6, "{}", first.max_error);
+    assert!(
+        (first.max_error - 0.25 / diag).abs() < 1e-6,
+        "{}",
+        first.max_error
+    );
     assert!(first.sted > 0.0 && first.kg > 0.0);
     // the second clip (frames 4..8) is untouched, and the asset's figure is the worst clip's
     assert_eq!(figures[1].distortion.max_error, 0.0);

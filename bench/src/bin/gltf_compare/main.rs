@@ -11,9 +11,15 @@
 //! 0.05). The source and every output are played in three.js (`tools/gltf_compare_play.mjs`;
 //! gltf-sac's through the SpectralAnimationPlugin) at each clip's key times, and measured
 //! against the source's poses on its welded mesh ([`sac_bench::gltf_compare`]): STED, KG and
-//! max error per clip, the asset's figure the worst clip of each. `--quick`: -vp 10 and 11,
-//! STED 0.02 and 0.04 only. `--docs DIR` writes DIR/gltf-compare.md and the charts (default:
-//! only stdout and `--out`, default target/gltf-compare).
+//! max error per clip, the asset's figure the worst clip of each. `-cc -af 0 -vp 10 / 11`
+//! (gltfpack keeping the source's keys instead of resampling at 30 Hz) are measured too.
+//!
+//! Options: `--only NAME,...` (file stems), `--quick` (gltfpack -vp 10 and 11, gltf-sac STED
+//! 0.02 and 0.04 only), `--docs DIR` (write DIR/gltf-compare.md and the charts; otherwise
+//! stdout only), `--out DIR` (the converted files, default target/gltf-compare),
+//! `--frame-times` (play at the times gltf-sac samples instead of the source's), `--interpolation
+//! auto|step|linear` (the plugin's option, default auto), `--gltfpack-args "..."`. The
+//! converter is `$GLTF_SAC`, else `$CARGO_TARGET_DIR` or target/ + release/gltf-sac.
 
 use gltf_sac::bake::{self, weld, Document};
 use gltf_sac::metrics::Distortion;
@@ -104,7 +110,9 @@ impl Setting {
 
     fn file(&self) -> String {
         match self {
-            Setting::Gltfpack(vp, keys) => format!("gltfpack-vp{vp}{}.glb", if *keys { "-af0" } else { "" }),
+            Setting::Gltfpack(vp, keys) => {
+                format!("gltfpack-vp{vp}{}.glb", if *keys { "-af0" } else { "" })
+            }
             Setting::Sac(l, _) => format!(
                 "sac{}.glb",
                 l.replace(|c: char| !c.is_ascii_alphanumeric() && c != '.', "_")
@@ -114,7 +122,11 @@ impl Setting {
 }
 
 fn settings(quick: bool) -> Vec<Setting> {
-    let vps: &[u32] = if quick { &[10, 11] } else { &[8, 10, 11, 12, 14] };
+    let vps: &[u32] = if quick {
+        &[10, 11]
+    } else {
+        &[8, 10, 11, 12, 14]
+    };
     let steds: &[&str] = if quick {
         &["0.02", "0.04"]
     } else {
@@ -130,7 +142,9 @@ fn settings(quick: bool) -> Vec<Setting> {
     for x in steds {
         s.push(Setting::Sac(
             format!("--max-sted {x} --max-error 0.01"),
-            ["--max-sted", x, "--max-error", "0.01"].map(String::from).to_vec(),
+            ["--max-sted", x, "--max-error", "0.01"]
+                .map(String::from)
+                .to_vec(),
         ));
     }
     s
@@ -176,17 +190,11 @@ pub struct Source {
     pub frames: Vec<usize>,
 }
 
-/// A clip's key times (the union over its channels, keys within 1 µs merged).
+/// The source's key or frame times of a clip: its key times when they are uniform, else about
+/// 30 per second from 0 to the last key ([`bake::frame_times`]: no resampling of sparse keys).
 fn key_times(doc: &Document, index: usize) -> Result<Vec<f64>, String> {
     let anim = doc.animation(index).map_err(|e| e.to_string())?;
-    let mut keys: Vec<f64> = anim
-        .channels
-        .iter()
-        .flat_map(|c| c.sampler.times.iter().copied())
-        .collect();
-    keys.sort_by(f64::total_cmp);
-    keys.dedup_by(|a, b| (*a - *b).abs() <= 1e-6);
-    Ok(keys)
+    Ok(bake::frame_times(&anim, 30.0).1)
 }
 
 /// Bake the source to find the clips and instances gltf-sac codes, play it, and weld.
@@ -216,10 +224,7 @@ fn prepare(a: &Args, path: &Path, work: &Path) -> Result<Option<Source>, String>
         } else {
             key_times(&doc, c.animation.unwrap())?
         };
-        let times: Vec<f64> = times
-            .into_iter()
-            .map(|t| t + TIME_NUDGE)
-            .collect();
+        let times: Vec<f64> = times.into_iter().map(|t| t + TIME_NUDGE).collect();
         clips_req.push(json!({"index": c.animation, "name": c.name, "times": times}));
     }
     let frames: Vec<usize> = clips_req
@@ -245,7 +250,7 @@ fn prepare(a: &Args, path: &Path, work: &Path) -> Result<Option<Source>, String>
     }))
 }
 
-type Played = Vec<(Vec<gc::Object>, Vec<Vec<[f32; 3]>>)>;
+type Played = Vec<gc::PlayedClip>;
 
 /// The source's welded trajectories over all clips, and each clip's vertices and triangles.
 fn weld_reference(
@@ -271,7 +276,9 @@ fn weld_reference(
     for (objects, frames) in played {
         let counts: usize = objects.iter().map(|o| o.count).sum();
         if counts != at {
-            return Err(format!("source played {counts} vertices, its primitives have {at}"));
+            return Err(format!(
+                "source played {counts} vertices, its primitives have {at}"
+            ));
         }
         for (f, fr) in frames.iter().enumerate() {
             let mut v = 0;
@@ -291,7 +298,10 @@ fn weld_reference(
         let mut triangles = Vec::new();
         let mut base = 0usize;
         for (k, inst) in instances.iter().enumerate() {
-            let deformed = c.streams.iter().any(|s| (s.node, s.mesh, s.primitive) == *inst);
+            let deformed = c
+                .streams
+                .iter()
+                .any(|s| (s.node, s.mesh, s.primitive) == *inst);
             if deformed {
                 let local = vertices.len() as u32;
                 vertices.extend(base..base + reps[k].1.len());
@@ -351,6 +361,14 @@ pub struct Point {
     pub note: String,
 }
 
+/// Play `file` as an output of `src` and measure every clip (the player's files at `stem`.*).
+fn measure_file(src: &Source, file: &Path, stem: &Path) -> Result<Vec<ClipFigures>, String> {
+    let played = play(file, &src.request, &src.frames, stem)?;
+    let traj = gc::concat_clips(&played.into_iter().map(|p| p.1).collect::<Vec<_>>())
+        .ok_or("the output's clips show different vertex counts")?;
+    gc::measure(&src.reference, &src.clips, &traj).map_err(|e| e.to_string())
+}
+
 /// Convert the source with one setting, play the output and measure it.
 fn run(a: &Args, src: &Source, s: &Setting, work: &Path) -> Result<Point, String> {
     let out = work.join(s.file());
@@ -373,8 +391,15 @@ fn run(a: &Args, src: &Source, s: &Setting, work: &Path) -> Result<Point, String
     let _ = std::fs::remove_file(&out);
     let o = cmd.output().map_err(|e| format!("{}: {e}", s.tool()))?;
     let stderr = String::from_utf8_lossy(&o.stderr).to_string();
-    if !o.status.success() && !(matches!(s, Setting::Sac(..)) && out.is_file()) {
-        return Err(format!("{} {} failed: {}", s.tool(), s.label(), stderr.trim()));
+    // gltf-sac writes the closest file and exits 1 when a request is out of reach
+    let kept = matches!(s, Setting::Sac(..)) && out.is_file();
+    if !(o.status.success() || kept) {
+        return Err(format!(
+            "{} {} failed: {}",
+            s.tool(),
+            s.label(),
+            stderr.trim()
+        ));
     }
     let note = if o.status.success() {
         String::new()
@@ -382,10 +407,7 @@ fn run(a: &Args, src: &Source, s: &Setting, work: &Path) -> Result<Point, String
         let line = stderr.lines().rfind(|l| !l.trim().is_empty()).unwrap_or("");
         format!("exit {}: {}", o.status.code().unwrap_or(-1), line.trim())
     };
-    let played = play(&out, &src.request, &src.frames, &out.with_extension(""))?;
-    let traj = gc::concat_clips(&played.into_iter().map(|p| p.1).collect::<Vec<_>>())
-        .ok_or("the output's clips show different vertex counts")?;
-    let clips = gc::measure(&src.reference, &src.clips, &traj).map_err(|e| e.to_string())?;
+    let clips = measure_file(src, &out, &out.with_extension(""))?;
     Ok(Point {
         setting: s.clone(),
         bytes: std::fs::metadata(&out).map_err(|e| e.to_string())?.len(),
@@ -405,6 +427,9 @@ pub struct AssetResult {
     pub points: Vec<Point>,
     pub failures: Vec<String>,
     pub seconds: f64,
+    /// The source played as an output of itself (all figures 0 when the matching finds every
+    /// vertex): the pipeline's own check.
+    pub self_check: Result<Distortion, String>,
 }
 
 fn main() {
@@ -437,6 +462,7 @@ fn main() {
             points: Vec::new(),
             failures: Vec::new(),
             seconds: 0.0,
+            self_check: measure_file(&src, &src.path, &work.join("self")).map(|c| gc::worst(&c)),
         };
         for s in settings(a.quick) {
             match run(&a, &src, &s, &work) {
@@ -449,7 +475,11 @@ fn main() {
                         p.worst.sted,
                         p.worst.kg,
                         p.worst.max_error,
-                        if p.note.is_empty() { String::new() } else { format!(" ({})", p.note) }
+                        if p.note.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" ({})", p.note)
+                        }
                     );
                     r.points.push(p);
                 }

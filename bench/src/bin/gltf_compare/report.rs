@@ -13,7 +13,9 @@ fn short(s: &Setting) -> String {
     match s {
         Setting::Gltfpack(vp, false) => format!("-vp {vp}"),
         Setting::Gltfpack(vp, true) => format!("-af 0 -vp {vp}"),
-        Setting::Sac(l, _) => l.replace(" --max-error 0.01", "").replace("--max-sted", "STED"),
+        Setting::Sac(l, _) => l
+            .replace(" --max-error 0.01", "")
+            .replace("--max-sted", "STED"),
     }
 }
 
@@ -24,6 +26,20 @@ fn best_at(r: &AssetResult, sted: f64) -> Option<&Point> {
         .filter(|p| matches!(p.setting, Setting::Sac(..)))
         .filter(|p| p.worst.sted <= sted && p.worst.max_error <= MAX_ERROR)
         .min_by_key(|p| p.bytes)
+}
+
+/// The gltf-sac file nearest to qualifying: the lowest STED within the max error, else the
+/// lowest max error.
+fn closest(r: &AssetResult) -> Option<&Point> {
+    let sac = || {
+        r.points
+            .iter()
+            .filter(|p| matches!(p.setting, Setting::Sac(..)))
+    };
+    sac()
+        .filter(|p| p.worst.max_error <= MAX_ERROR)
+        .min_by(|a, b| a.worst.sted.total_cmp(&b.worst.sted))
+        .or_else(|| sac().min_by(|a, b| a.worst.max_error.total_cmp(&b.worst.max_error)))
 }
 
 fn pack(r: &AssetResult, vp: u32, keys: bool) -> Option<&Point> {
@@ -73,7 +89,16 @@ pub fn summary(results: &[AssetResult], keys: bool) -> String {
                     Some(ratio)
                 }
                 None => {
-                    s += " none | | | | — |";
+                    s += &match closest(r) {
+                        Some(c) => format!(
+                            " none (closest: {}) | {} | {:.4} | {:.2} % | — |",
+                            short(&c.setting),
+                            c.bytes,
+                            c.worst.sted,
+                            100.0 * c.worst.max_error
+                        ),
+                        None => " none | | | | — |".into(),
+                    };
                     None
                 }
             };
@@ -95,8 +120,13 @@ pub fn summary(results: &[AssetResult], keys: bool) -> String {
 pub fn full(results: &[AssetResult], skipped: &[String]) -> String {
     let mut s = String::new();
     for r in results {
+        let check = match &r.self_check {
+            Ok(d) => format!("STED {:.1e}, max err {:.1e}", d.sted, d.max_error),
+            Err(e) => format!("failed: {e}"),
+        };
         s += &format!(
-            "### {}\n\n{} source bytes; {} welded vertices; {} clip(s), {} played times; {:.0} s\n\n",
+            "### {}\n\n{} source bytes; {} welded vertices; {} clip(s), {} played times; {:.0} s; \
+             the source measured as its own output: {check}\n\n",
             r.name, r.source_bytes, r.vertices, r.clips, r.frames, r.seconds
         );
         s += "| tool | setting | bytes | STED | STED_s | STED_t | KG % | max err % | worst clip (STED) | note |\n";
@@ -128,7 +158,10 @@ pub fn full(results: &[AssetResult], skipped: &[String]) -> String {
         s += "\n";
     }
     if !skipped.is_empty() {
-        s += &format!("No animation deforms a mesh (not compared): {}.\n", skipped.join(", "));
+        s += &format!(
+            "No animation deforms a mesh (not compared): {}.\n",
+            skipped.join(", ")
+        );
     }
     s
 }
@@ -138,10 +171,21 @@ pub fn document(summary: &str, keys: &str, full: &str) -> String {
     format!(
         "# glTF assets: gltf-sac against gltfpack -cc at equal STED\n\n\
          Written by `cargo run --release -p sac-bench --bin gltf_compare -- --docs docs` \
-         (bench/src/bin/gltf_compare/; BENCHMARKS.md, \"glTF assets against gltfpack at equal \
-         STED\", says how it measures). Figures of an asset are its worst clip's (each figure \
-         its own worst); max err in percent of the rest-pose bounding-box diagonal. Charts: \
-         `gltf-compare-<asset>.svg`.\n\n## Against gltfpack -cc\n\n{summary}\n\
+         (bench/src/bin/gltf_compare/; summary in BENCHMARKS.md, \"glTF assets against gltfpack \
+         at equal STED\"). Each source and each output are played in three.js \
+         (tools/gltf_compare_play.mjs: GLTFLoader + AnimationMixer in Node; MeshoptDecoder; \
+         gltf-sac's files through the SpectralAnimationPlugin with its default options) at each \
+         clip's key times (`bake::frame_times`: the keys when uniform, else about 30 per second; \
+         each 20 µs late so that a STEP track's float32 key cannot round to the previous frame). \
+         The reference is the source's own poses on its welded mesh (`gltf_sac::bake::weld`: the \
+         instances gltf-sac bakes, one vertex per class of glTF vertices the source moves as one \
+         point); each welded vertex is matched to the output vertex (any mesh) whose trajectory \
+         over all clips' played times is nearest, and STED, KG and max error are \
+         `gltf_sac::metrics` per clip. An asset's figure is its worst clip's, each figure its own \
+         worst; max err in percent of the clip's first-pose bounding-box diagonal. \
+         \"Closest\": where no gltf-sac file qualifies, the one of lowest STED within 1 %, else \
+         of lowest max error. Charts: `gltf-compare-<asset>.svg`.\n\n\
+         ## Against gltfpack -cc\n\n{summary}\n\
          ## Against gltfpack -cc -af 0 (the source's keys kept)\n\n{keys}\n## Every point\n\n{full}"
     )
 }
@@ -160,15 +204,17 @@ pub fn chart(r: &AssetResult, path: &std::path::Path) -> Result<(), String> {
         return Err(e(&"no point with STED > 0"));
     }
     let x = |p: &Point| p.worst.sted.max(floor);
-    let (x0, x1) = r
-        .points
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(x(p)), b.max(x(p))));
+    let (x0, x1) = r.points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(x(p)), b.max(x(p)))
+    });
     let y1 = r.points.iter().map(|p| p.bytes).max().unwrap_or(1) as f64 * 1.15;
     let root = SVGBackend::new(path, (760, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{}: file bytes vs STED", r.name), ("sans-serif", 20))
+        .caption(
+            format!("{}: file bytes vs STED", r.name),
+            ("sans-serif", 20),
+        )
         .margin(14)
         .x_label_area_size(40)
         .y_label_area_size(70)
@@ -178,10 +224,17 @@ pub fn chart(r: &AssetResult, path: &std::path::Path) -> Result<(), String> {
         .configure_mesh()
         .x_desc("STED (worst clip, welded source mesh)")
         .y_desc("file bytes")
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .x_label_formatter(&|x| format!("{x}"))
+        .light_line_style(WHITE)
         .draw()
         .map_err(|x| e(&x))?;
     for (tool, colour) in [("gltfpack", RED), ("gltf-sac", BLUE)] {
-        let mut pts: Vec<&Point> = r.points.iter().filter(|p| p.setting.tool() == tool).collect();
+        let mut pts: Vec<&Point> = r
+            .points
+            .iter()
+            .filter(|p| p.setting.tool() == tool)
+            .collect();
         pts.sort_by(|a, b| x(a).total_cmp(&x(b)));
         let label = |p: &Point| {
             let bad = p.worst.max_error > MAX_ERROR && tool == "gltf-sac";
@@ -194,7 +247,10 @@ pub fn chart(r: &AssetResult, path: &std::path::Path) -> Result<(), String> {
                     + Text::new(label(p), (6, -12), ("sans-serif", 11).into_font())
             }))
             .map_err(|x| e(&x))?
-            .label(format!("{tool}{}", if tool == "gltfpack" { " -cc" } else { "" }))
+            .label(format!(
+                "{tool}{}",
+                if tool == "gltfpack" { " -cc" } else { "" }
+            ))
             .legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.filled()));
     }
     chart
