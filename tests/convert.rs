@@ -1131,10 +1131,11 @@ fn rate_control_cli_on_gltf_input() {
 }
 
 /// EXT_meshopt_compression of a converted sample (what the CLI does by default): the layout the
-/// extension and the validator check, the SAC decoder's views raw and unchanged, and `verify`
-/// reading the compressed file (its reader decodes the coded views) at the same errors.
+/// extension and the validator check, the stream raw, the views the SAC decoder reads coded
+/// and decoding to exactly what the encoder saw, the engine API playing the same frames, and
+/// `verify` reading the compressed file at the same errors.
 #[test]
-fn compressed_output_keeps_the_decoder_views_raw_and_verifies() {
+fn compressed_output_codes_the_decoder_views_exactly_and_verifies() {
     use gltf_sac::gltf::meshopt::{compress, EXTENSION};
     let c = run(&sample("skinned_tube.glb"), false);
     let (json, bin, report) = compress(&c.json, &c.bin).unwrap();
@@ -1176,6 +1177,7 @@ fn compressed_output_keeps_the_decoder_views_raw_and_verifies() {
         match ext["mode"].as_str().unwrap() {
             "ATTRIBUTES" => assert!(stride % 4 == 0 && stride <= 256, "bufferView {i}"),
             "TRIANGLES" => assert!((stride == 2 || stride == 4) && count % 3 == 0),
+            "INDICES" => assert!(stride == 2 || stride == 4, "bufferView {i}"),
             m => panic!("bufferView {i}: mode {m}"),
         }
         let (eo, el) = (
@@ -1184,7 +1186,8 @@ fn compressed_output_keeps_the_decoder_views_raw_and_verifies() {
         );
         assert!(ext["buffer"] == json!(0) && eo % 4 == 0 && eo + el <= bin.len() as u64);
     }
-    // the stream bytes, base POSITION and vertexMap: raw views, byte for byte the same
+    // the stream bytes: a raw view, byte for byte the same; base POSITION, indices and
+    // vertexMap: coded, and decoded to exactly the uncompressed document's
     let d = &stream_descriptors(&json).unwrap()[0];
     let before = &stream_descriptors(&c.json).unwrap()[0];
     let raw = |j: &Value, b: &[u8], v: usize| buffer_view_bytes(j, &[b, &[]], v).unwrap().to_vec();
@@ -1192,14 +1195,40 @@ fn compressed_output_keeps_the_decoder_views_raw_and_verifies() {
         raw(&json, &bin, d.buffer_view),
         raw(&c.json, &c.bin, before.buffer_view)
     );
-    let mesh = read_stream_mesh(&json, &[&bin, &[]], d).unwrap();
+    let coded = |a: &Value| {
+        let v = a.as_u64().unwrap() as usize;
+        let v = json["accessors"][v]["bufferView"].as_u64().unwrap() as usize;
+        json["bufferViews"][v]
+            .pointer(&format!("/extensions/{EXTENSION}"))
+            .is_some()
+    };
+    let prim = &json["meshes"][d.mesh]["primitives"][d.primitive];
+    assert!(coded(&prim["attributes"]["POSITION"]) && coded(&prim["indices"]));
+    let ext = &json["extensions"]["EXT_spectral_animation"]["streams"][0];
+    assert!(coded(&ext["vertexMap"]));
+    let e = read_stream_mesh(&json, &[&bin, &[]], d)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(EXTENSION), "{e}");
+    let (mut plain, mut buffers) = (json.clone(), vec![bin.clone(), Vec::new()]);
+    assert!(sac_decoder::gltf::meshopt::decompress(&mut plain, &mut buffers).unwrap());
+    let mesh = read_stream_mesh(&plain, &[&buffers[0]], d).unwrap();
     let mesh0 = read_stream_mesh(&c.json, &[&c.bin], before).unwrap();
     assert_eq!(
         (mesh.positions, mesh.gltf_triangles),
         (mesh0.positions, mesh0.gltf_triangles)
     );
     assert_eq!(mesh.vertex_map, mesh0.vertex_map);
+    // the engine API opens the compressed GLB itself and plays the uncompressed file's frames
+    let p0 = write(&c, "skinned_tube-plain.glb");
     let p = write(&Converted { json, bin, ..c }, "skinned_tube-meshopt.glb");
+    let frames = |p: &std::path::Path| {
+        let bytes = std::fs::read(p).unwrap();
+        let asset = sac_decoder::engine::Asset::from_glb(&bytes).unwrap();
+        let frames = asset.player(0).unwrap().decode_all().unwrap();
+        frames
+    };
+    assert_eq!(frames(&p), frames(&p0));
     validates_file(&p);
     let file = verify::decode_file(&p).unwrap();
     let originals =

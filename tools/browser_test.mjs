@@ -180,7 +180,8 @@ try {
     const r = await page.evaluate(async (file) => {
       const { loadDecoder } = await import('/web/sac-decoder.js');
       const { benchDecode } = await import('/web/sac-bench.js');
-      const sac = await loadDecoder('/web/sac_decoder.wasm');
+      const { MeshoptDecoder } = await import('/node_modules/three/examples/jsm/libs/meshopt_decoder.module.js');
+      const sac = await loadDecoder('/web/sac_decoder.wasm', { meshopt: MeshoptDecoder });
       const bytes = new Uint8Array(await (await fetch(file)).arrayBuffer());
       return benchDecode(sac, bytes);
     }, urlPath(bench));
@@ -189,7 +190,8 @@ try {
     // The same loop in the decoder's Web Worker.
     const w = await page.evaluate(async (file) => {
       const { loadWorkerDecoder } = await import('/web/sac-decoder.js');
-      const sac = await loadWorkerDecoder('/web/sac_decoder.wasm');
+      const meshopt = new URL('/node_modules/three/examples/jsm/libs/meshopt_decoder.module.js', location.href);
+      const sac = await loadWorkerDecoder('/web/sac_decoder.wasm', { meshopt });
       const bytes = new Uint8Array(await (await fetch(file)).arrayBuffer());
       try {
         return await sac.bench(bytes);

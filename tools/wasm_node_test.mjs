@@ -7,6 +7,7 @@
 // within 1e-5 of the bounding-box diagonal of frame 0, normals within 1e-4 (unit vectors);
 // random access, the .gltf-style open and hostile input are checked too.
 import { readFile } from 'node:fs/promises';
+import { MeshoptDecoder } from 'three/examples/jsm/libs/meshopt_decoder.module.js';
 import { loadDecoder, SacError } from '../web/sac-decoder.js';
 import { diagonal, maxAbsDiff } from './frame_compare.mjs';
 
@@ -15,7 +16,7 @@ if (args.length < 2 || args.length % 2) {
   console.error('usage: wasm_node_test.mjs FILE.glb NATIVE.f32 ...');
   process.exit(2);
 }
-const sac = await loadDecoder();
+const sac = await loadDecoder(undefined, { meshopt: MeshoptDecoder });
 let failures = 0;
 const fail = (msg) => {
   console.error(`FAIL ${msg}`);

@@ -11,6 +11,7 @@
 // Without MODULE.wasm it profiles web/sac_decoder.wasm (functions then show as indices).
 import { readFile } from 'node:fs/promises';
 import { Session } from 'node:inspector/promises';
+import { MeshoptDecoder } from 'three/examples/jsm/libs/meshopt_decoder.module.js';
 import { loadDecoder } from '../web/sac-decoder.js';
 
 const args = process.argv.slice(2);
@@ -21,7 +22,7 @@ if (!file) {
   console.error('usage: wasm_profile.mjs FILE.glb [MODULE.wasm] [--top N]');
   process.exit(2);
 }
-const sac = await loadDecoder(wasm ? await readFile(wasm) : undefined);
+const sac = await loadDecoder(wasm ? await readFile(wasm) : undefined, { meshopt: MeshoptDecoder });
 const asset = sac.openGLB(new Uint8Array(await readFile(file)));
 const inspector = new Session();
 inspector.connect();

@@ -15,8 +15,116 @@
 //
 // Positions are x0 y0 z0 x1 … in the glTF primitive's vertex order and local units; frame i
 // is shown at i / frameRate seconds; frame 0 is the base mesh.
+//
+// EXT_meshopt_compression (gltf-sac's default output codes the base POSITION, indices and
+// vertexMap the decoder reads): the module has no meshopt codec of its own, the host has one.
+// `loadDecoder(source, { meshopt: MeshoptDecoder })` (three.js's or npm meshoptimizer's) makes
+// openGLB / openGLTF decode those views first; the three.js plugin hands over views GLTFLoader
+// has decoded already ({@link withDecodedViews}).
 
 const SAC_END = -1;
+const MESHOPT = 'EXT_meshopt_compression';
+
+/**
+ * The bufferViews the SAC decoder reads that are coded with EXT_meshopt_compression: each
+ * stream's vertexMap and its primitive's POSITION and indices.
+ */
+export function codedDecoderViews(json) {
+  const streams = json.extensions?.EXT_spectral_animation?.streams ?? [];
+  const views = new Set();
+  const add = (accessor) => {
+    const v = json.accessors?.[accessor]?.bufferView;
+    if (v != null && json.bufferViews?.[v]?.extensions?.[MESHOPT]) views.add(v);
+  };
+  for (const s of streams) {
+    if (s.vertexMap != null) add(s.vertexMap);
+    const prim = json.meshes?.[s.mesh]?.primitives?.[s.primitive];
+    if (prim) {
+      add(prim.attributes?.POSITION);
+      if (prim.indices != null) add(prim.indices);
+    }
+  }
+  return [...views];
+}
+
+/**
+ * `json` (an object, not changed) and `buffers` with the views `decoded` holds (a Map from
+ * bufferView index to its decoded bytes) as plain views of one more buffer: what the decoder
+ * reads without a meshopt codec. Returns { json, buffers }.
+ */
+export function withDecodedViews(json, buffers, decoded) {
+  if (!decoded.size) return { json, buffers };
+  const out = { ...json, buffers: [...(json.buffers ?? [])], bufferViews: [...json.bufferViews] };
+  // The decoded views go in a buffer after the declared ones: fallback buffers, which hold
+  // no data, may be missing from `buffers`.
+  const given = [...buffers];
+  for (let i = given.length; i < out.buffers.length; i++) {
+    if (!out.buffers[i]?.extensions?.[MESHOPT]?.fallback) {
+      throw new SacError(`buffers given: ${buffers.length}, the document declares ${out.buffers.length}`);
+    }
+    given.push(new Uint8Array(0));
+  }
+  const parts = [];
+  let length = 0;
+  for (const [v, bytes] of decoded) {
+    const u8 = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
+    const { extensions, ...view } = json.bufferViews[v];
+    const rest = { ...extensions };
+    delete rest[MESHOPT];
+    length = Math.ceil(length / 4) * 4;
+    out.bufferViews[v] = { ...view, buffer: out.buffers.length, byteOffset: length, byteLength: u8.byteLength };
+    if (Object.keys(rest).length) out.bufferViews[v].extensions = rest;
+    parts.push([length, u8]);
+    length += u8.byteLength;
+  }
+  const joined = new Uint8Array(length);
+  for (const [offset, u8] of parts) joined.set(u8, offset);
+  out.buffers.push({ byteLength: length });
+  return { json: out, buffers: [...given, joined] };
+}
+
+/** The bytes of coded view `v` through `meshopt` (a MeshoptDecoder whose `ready` resolved). */
+function decodeMeshoptView(json, buffers, v, meshopt) {
+  const view = json.bufferViews[v];
+  const ext = view.extensions[MESHOPT];
+  const src = buffers[ext.buffer ?? 0];
+  const u8 = src instanceof Uint8Array ? src : new Uint8Array(src);
+  const offset = ext.byteOffset ?? 0;
+  if (!(offset + ext.byteLength <= u8.byteLength) || !(ext.count * ext.byteStride <= view.byteLength)) {
+    throw new SacError(`bufferView ${v}: ${MESHOPT} data past its buffer or its byteLength`);
+  }
+  const out = new Uint8Array(view.byteLength);
+  try {
+    meshopt.decodeGltfBuffer(out, ext.count, ext.byteStride, u8.subarray(offset, offset + ext.byteLength),
+      ext.mode, ext.filter ?? 'NONE');
+  } catch (e) {
+    throw new SacError(`bufferView ${v}: ${MESHOPT}: ${e.message ?? e}`);
+  }
+  return out;
+}
+
+/** Parse a GLB container: { json (object), bin (Uint8Array or undefined) }. */
+function parseGLB(bytes) {
+  const u8 = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
+  const dv = new DataView(u8.buffer, u8.byteOffset, u8.byteLength);
+  if (u8.byteLength < 20 || dv.getUint32(0, true) !== 0x46546c67) throw new SacError('not a GLB file');
+  const jsonLen = dv.getUint32(12, true);
+  if (20 + jsonLen > u8.byteLength) throw new SacError('GLB JSON chunk past the end of the file');
+  let json;
+  try {
+    json = JSON.parse(new TextDecoder().decode(u8.subarray(20, 20 + jsonLen)));
+  } catch (e) {
+    throw new SacError(`GLB JSON chunk: ${e.message}`);
+  }
+  let bin;
+  const at = 20 + jsonLen;
+  if (at + 8 <= u8.byteLength && dv.getUint32(at + 4, true) === 0x004e4942) {
+    const len = dv.getUint32(at, true);
+    if (at + 8 + len > u8.byteLength) throw new SacError('GLB BIN chunk past the end of the file');
+    bin = u8.subarray(at + 8, at + 8 + len);
+  }
+  return { json, bin };
+}
 
 /** Error thrown by the decoder; `message` is the decoder's own description. */
 export class SacError extends Error {
@@ -43,18 +151,29 @@ async function wasmBytes(source) {
 
 /**
  * Instantiate the decoder. `source`: URL / path of the .wasm (default: next to this module),
- * its bytes, or a compiled WebAssembly.Module.
+ * its bytes, or a compiled WebAssembly.Module. `options.meshopt`: a MeshoptDecoder (three.js's
+ * `meshopt_decoder.module.js` or npm `meshoptimizer`), which opens files whose base mesh is
+ * coded with EXT_meshopt_compression (gltf-sac's default); without it they fail to open.
  */
-export async function loadDecoder(source) {
+export async function loadDecoder(source, options = {}) {
   const bytes = await wasmBytes(source);
   const module = bytes instanceof WebAssembly.Module ? bytes : await WebAssembly.compile(bytes);
   const instance = await WebAssembly.instantiate(module, {});
-  return new SacDecoder(instance.exports);
+  if (options.meshopt) await options.meshopt.ready;
+  return new SacDecoder(instance.exports, options.meshopt);
 }
 
 export class SacDecoder {
-  constructor(exports) {
+  constructor(exports, meshopt = null) {
     this.x = exports;
+    this.meshopt = meshopt;
+  }
+
+  /** `json` / `buffers` with the coded views the decoder reads decoded (when it has a meshopt). */
+  _plainViews(json, buffers) {
+    const coded = this.meshopt ? codedDecoderViews(json) : [];
+    const decoded = new Map(coded.map((v) => [v, decodeMeshoptView(json, buffers, v, this.meshopt)]));
+    return withDecodedViews(json, buffers, decoded);
   }
 
   /**
@@ -93,6 +212,14 @@ export class SacDecoder {
 
   /** Open a GLB file (ArrayBuffer or Uint8Array). The bytes are copied. */
   openGLB(bytes) {
+    if (this.meshopt) {
+      const { json, bin } = parseGLB(bytes);
+      if (codedDecoderViews(json).length) {
+        const buffers = (json.buffers ?? []).map((b, i) =>
+          i === 0 && b.uri == null ? bin ?? new Uint8Array(0) : new Uint8Array(0));
+        return this.openGLTF(json, buffers);
+      }
+    }
     const [ptr, len] = this._copyIn(bytes);
     try {
       const h = this.x.sac_open_glb(ptr, len);
@@ -108,6 +235,17 @@ export class SacDecoder {
    * of its `buffers` (for a GLB, buffer 0 is the BIN chunk). Everything is copied.
    */
   openGLTF(json, buffers = []) {
+    if (this.meshopt) {
+      let parsed = json;
+      if (typeof json === 'string') {
+        try {
+          parsed = JSON.parse(json);
+        } catch (e) {
+          throw new SacError(`glTF JSON: ${e.message}`);
+        }
+      }
+      ({ json, buffers } = this._plainViews(parsed, buffers));
+    }
     const text = new TextEncoder().encode(typeof json === 'string' ? json : JSON.stringify(json));
     const allocs = [];
     try {
@@ -239,13 +377,17 @@ export class SacAsset {
  * Browsers only (module workers); Node keeps the synchronous `loadDecoder()`. `source`: URL of
  * the .wasm (default: next to this module), or its bytes. `options.warmUp` (default true): the
  * worker runs SacDecoder.warmUp() before the promise resolves; a URL instead opens and decodes
- * that (small) GLB; false skips it. Warm-up failures are ignored.
+ * that (small) GLB; false skips it. Warm-up failures are ignored. `options.meshopt`: URL of an
+ * ES module exporting `MeshoptDecoder` (three.js's `libs/meshopt_decoder.module.js`), which the
+ * worker loads to open files whose base mesh is meshopt-coded (see loadDecoder); the three.js
+ * plugin needs none (GLTFLoader decodes those views).
  */
 export async function loadWorkerDecoder(source, options = {}) {
   const worker = new Worker(new URL('./sac-worker.js', import.meta.url), { type: 'module' });
   const dec = new SacWorkerDecoder(worker);
   const wasm = source ?? new URL('./sac_decoder.wasm', import.meta.url).href;
-  await dec._call('init', { wasm: wasm instanceof URL ? wasm.href : wasm });
+  const meshopt = options.meshopt instanceof URL ? options.meshopt.href : options.meshopt;
+  await dec._call('init', { wasm: wasm instanceof URL ? wasm.href : wasm, meshopt });
   // A fresh module runs in the engine's baseline tier until its hot functions are recompiled:
   // warming up in the worker (while the real file downloads) makes the real open ~2 × faster.
   const warm = options.warmUp ?? true;

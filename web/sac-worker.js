@@ -4,7 +4,7 @@
 // messages to the synchronous API of the same module.
 //
 // Request:  { id, op, ...args }     Reply: { id, ok: true, value } or { id, ok: false, error }
-// ops: init { wasm }, openGLB { bytes }, openGLTF { json, buffers }, openClip { asset, clip },
+// ops: init { wasm, meshopt? (URL of a module exporting MeshoptDecoder) }, openGLB { bytes }, openGLTF { json, buffers }, openClip { asset, clip },
 //      frame { asset, clip, frame, normals }, next { asset, clip, normals }, close { asset },
 //      warmUp { url? }, bench { bytes, passes }.
 // Frame replies transfer their Float32Arrays (no copy) and carry the worker-side decode time.
@@ -28,8 +28,9 @@ function register(a) {
 }
 
 const ops = {
-  async init({ wasm }) {
-    decoder ??= await loadDecoder(wasm);
+  async init({ wasm, meshopt }) {
+    const options = meshopt ? { meshopt: (await import(meshopt)).MeshoptDecoder } : {};
+    decoder ??= await loadDecoder(wasm, options);
     return true;
   },
   openGLB({ bytes }) {

@@ -28,6 +28,7 @@
 // `normals: "morphTargets"` keeps the primitive's own morphed normals, and the clip also
 // carries the weights tracks of the asset's animation of the same name that drive them).
 import * as THREE from 'three';
+import { codedDecoderViews, withDecodedViews } from './sac-decoder.js';
 
 export const EXTENSION_NAME = 'EXT_spectral_animation';
 
@@ -60,7 +61,13 @@ export class SpectralAnimationPlugin {
             ? new ArrayBuffer(0)
             : parser.getDependency('buffer', i)),
       );
-      const asset = await decoder.openGLTF(json, buffers);
+      // The base mesh and vertex map coded with EXT_meshopt_compression: GLTFLoader's own
+      // meshopt decoder decodes those views (cached: the meshes reuse them), the decoder gets
+      // them plain.
+      const coded = codedDecoderViews(json);
+      const views = await Promise.all(coded.map((v) => parser.getDependency('bufferView', v)));
+      const plain = withDecodedViews(json, buffers, new Map(coded.map((v, k) => [v, views[k]])));
+      const asset = await decoder.openGLTF(plain.json, plain.buffers);
       // Queued in the worker ahead of any frame request; errors surface on the first frame.
       // `opened[i]` resolves to { ms } (the worker's time to open clip i) or null.
       if (asset.async) asset.opened = asset.clips.map((_, i) => asset.openClip(i).catch(() => null));

@@ -45,6 +45,17 @@ function glbJson(file) {
   return { json: JSON.parse(b.subarray(20, 20 + n).toString("utf8")), bin: b.subarray(28 + n) };
 }
 
+// The bytes of bufferView `v`, decoded when it is EXT_meshopt_compression data.
+function viewBytes(json, bin, v) {
+  const view = json.bufferViews[v];
+  const ext = view.extensions?.EXT_meshopt_compression;
+  if (!ext) return Buffer.from(bin.subarray(view.byteOffset ?? 0, (view.byteOffset ?? 0) + view.byteLength));
+  const out = new Uint8Array(view.byteLength);
+  const src = bin.subarray(ext.byteOffset ?? 0, (ext.byteOffset ?? 0) + ext.byteLength);
+  MeshoptDecoder.decodeGltfBuffer(out, ext.count, ext.byteStride, src, ext.mode, ext.filter ?? "NONE");
+  return Buffer.from(out);
+}
+
 // Each stream's identity: its bytes, vertexMap values and descriptor fields (indices may move).
 function streams(file) {
   const { json, bin } = glbJson(file);
@@ -54,11 +65,11 @@ function streams(file) {
     let map = null;
     if (s.vertexMap !== undefined) {
       const a = json.accessors[s.vertexMap];
-      const av = json.bufferViews[a.bufferView];
       const size = a.componentType === 5125 ? 4 : 2;
-      const off = (av.byteOffset ?? 0) + (a.byteOffset ?? 0);
+      const view = viewBytes(json, bin, a.bufferView);
+      const off = a.byteOffset ?? 0;
       map = [];
-      for (let i = 0; i < a.count; i++) map.push(size === 4 ? bin.readUInt32LE(off + 4 * i) : bin.readUInt16LE(off + 2 * i));
+      for (let i = 0; i < a.count; i++) map.push(size === 4 ? view.readUInt32LE(off + 4 * i) : view.readUInt16LE(off + 2 * i));
     }
     const mesh = json.meshes[s.mesh];
     const node = s.node === undefined ? null : json.nodes[s.node];

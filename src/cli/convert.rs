@@ -18,7 +18,7 @@ fn report_packing(r: &gltf_sac::gltf::meshopt::PackReport) {
         return;
     }
     eprintln!(
-        "  EXT_meshopt_compression: {} views {} -> {} bytes; raw: {} bytes in {} views the SAC decoder reads, {} other",
+        "  EXT_meshopt_compression: {} views {} -> {} bytes; raw: {} bytes in {} stream views, {} other",
         r.coded_views,
         r.coded_source_bytes,
         r.coded_bytes,

@@ -255,8 +255,8 @@ fn agrees_with_three_js() {
     let mut failures = Vec::new();
     let mut inputs = assets.clone();
     // The same assets through gltfpack (KHR_mesh_quantization: integer positions, normalized
-    // rotations and weights, resampled animation); its meshopt
-    // output (-c) must be rejected with a clear message.
+    // rotations and weights, resampled animation), also meshopt-compressed (-c: decoded on
+    // reading, filters included).
     let gp = gltfpack().expect("gltfpack not found (set GLTFPACK, or `npm ci` installs it)");
     for a in &assets {
         let stem = a.file_stem().unwrap().to_string_lossy().into_owned();
@@ -278,11 +278,9 @@ fn agrees_with_three_js() {
             failures.push(format!("gltfpack failed on {}", a.display()));
         }
         if run(&c, &["-c"]) {
-            let e = Document::open(&c).map(|_| ()).unwrap_err().to_string();
-            assert!(
-                e.contains("EXT_meshopt_compression") && e.contains("uncompressed"),
-                "{e}"
-            );
+            inputs.push(c);
+        } else {
+            failures.push(format!("gltfpack -c failed on {}", a.display()));
         }
     }
     for path in inputs {

@@ -22,14 +22,15 @@ pub fn buffer_view_bytes<'a>(
             value: index as u64,
             limit: array_len(json, "bufferViews") as u64,
         })?;
-    // Streams, their base POSITION, indices and vertexMap are raw views in gltf-sac's output;
-    // a coded view lives in the data-less fallback buffer, so say what it is (no codec here).
+    // A coded view lives in the data-less fallback buffer: say what it is. Its bytes are
+    // decoded first (`gltf::meshopt::decompress`, which `engine::Asset` runs on native
+    // targets; in wasm the host decodes the views the streams read).
     let coded = view
         .get("extensions")
         .and_then(|e| e.get("EXT_meshopt_compression"));
     if coded.is_some() {
         return Err(DecodeError::BadCount {
-            what: "bufferView coded with EXT_meshopt_compression (not decoded by the SAC decoder)",
+            what: "bufferView coded with EXT_meshopt_compression (decode it before reading)",
             value: index as u64,
             limit: 0,
         });

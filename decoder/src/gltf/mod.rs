@@ -24,6 +24,8 @@ use serde_json::Value;
 mod accessor;
 mod extension;
 mod glb;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod meshopt;
 #[cfg(test)]
 mod tests;
 mod uri;

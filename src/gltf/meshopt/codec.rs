@@ -1,15 +1,14 @@
-//! meshoptimizer's codecs as `EXT_meshopt_compression` uses them: the vertex codec at format
-//! version 0 (the only one the extension allows; the library's default is 1), the index codecs
-//! at version 1 (`TRIANGLES` and `INDICES`), and the decode-side filters.
+//! meshoptimizer's encoders as `EXT_meshopt_compression` uses them: the vertex codec at format
+//! version 0 (the only one the extension allows; the library's default is 1) and the index
+//! codecs at version 1 (`TRIANGLES` and `INDICES`). The decode side, which the SAC decoder also
+//! needs, is [`sac_decoder::gltf::meshopt`].
 //!
 //! The vertex codec works on elements of any multiple of 4 bytes up to 256 (the bufferView's
 //! stride), known only at run time, so it is called through the library's C interface; every
 //! call checks the sizes it passes first.
 
 use meshopt::ffi;
-
-/// Largest element (byteStride) the vertex codec and the extension accept, bytes.
-pub const MAX_STRIDE: usize = 256;
+pub use sac_decoder::gltf::meshopt::{decode_indices, decode_vertices, Filter, MAX_STRIDE};
 
 /// `count` elements of `stride` bytes (a multiple of 4, at most [`MAX_STRIDE`]) coded with the
 /// vertex codec at version 0. `data` holds exactly `count × stride` bytes.
@@ -51,34 +50,6 @@ pub fn encode_vertices(data: &[u8], stride: usize) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
-/// Decode `count` elements of `stride` bytes coded with the vertex codec (version 0 or 1).
-pub fn decode_vertices(encoded: &[u8], count: usize, stride: usize) -> Result<Vec<u8>, String> {
-    if stride == 0 || !stride.is_multiple_of(4) || stride > MAX_STRIDE {
-        return Err(format!(
-            "vertex codec: byteStride {stride} is not a multiple of 4 in [4, {MAX_STRIDE}]"
-        ));
-    }
-    let len = count
-        .checked_mul(stride)
-        .ok_or_else(|| format!("vertex codec: {count} × {stride} bytes overflow"))?;
-    let mut out = vec![0u8; len];
-    // SAFETY: `out` holds `count × stride` bytes, the destination size the library writes;
-    // `encoded` is read within its length (the decoder is safe on untrusted input).
-    let rc = unsafe {
-        ffi::meshopt_decodeVertexBuffer(
-            out.as_mut_ptr().cast(),
-            count,
-            stride,
-            encoded.as_ptr(),
-            encoded.len(),
-        )
-    };
-    if rc != 0 {
-        return Err(format!("vertex codec: malformed data (error {rc})"));
-    }
-    Ok(out)
-}
-
 /// A triangle list coded with the index codec (`TRIANGLES`). `vertex_count` bounds the
 /// indices. The decoded list may rotate a triangle's corners (same winding, same triangle).
 pub fn encode_triangles(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>, String> {
@@ -94,86 +65,6 @@ pub fn encode_triangles(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>,
 /// An index sequence coded with the index sequence codec (`INDICES`), exactly as given.
 pub fn encode_sequence(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>, String> {
     meshopt::encode_index_sequence(indices, vertex_count).map_err(|e| format!("index codec: {e}"))
-}
-
-/// Decode `count` indices of `stride` bytes (2 or 4), little-endian bytes as glTF stores them.
-pub fn decode_indices(
-    encoded: &[u8],
-    count: usize,
-    stride: usize,
-    triangles: bool,
-) -> Result<Vec<u8>, String> {
-    let fail = |e: meshopt::Error| format!("index codec: {e}");
-    if triangles && !count.is_multiple_of(3) {
-        return Err(format!(
-            "index codec: TRIANGLES count {count} is not a multiple of 3"
-        ));
-    }
-    match (stride, triangles) {
-        (2, true) => meshopt::decode_index_buffer::<u16>(encoded, count)
-            .map(|v| v.iter().flat_map(|i| i.to_le_bytes()).collect())
-            .map_err(fail),
-        (4, true) => meshopt::decode_index_buffer::<u32>(encoded, count)
-            .map(|v| v.iter().flat_map(|i| i.to_le_bytes()).collect())
-            .map_err(fail),
-        (2, false) => meshopt::decode_index_sequence::<u16>(encoded, count)
-            .map(|v| v.iter().flat_map(|i| i.to_le_bytes()).collect())
-            .map_err(fail),
-        (4, false) => meshopt::decode_index_sequence::<u32>(encoded, count)
-            .map(|v| v.iter().flat_map(|i| i.to_le_bytes()).collect())
-            .map_err(fail),
-        _ => Err(format!("index codec: byteStride {stride} is not 2 or 4")),
-    }
-}
-
-/// The extension's decode filters, applied in place after the vertex codec.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Filter {
-    None,
-    Octahedral,
-    Quaternion,
-    Exponential,
-}
-
-impl Filter {
-    pub fn parse(name: &str) -> Option<Filter> {
-        Some(match name {
-            "NONE" => Filter::None,
-            "OCTAHEDRAL" => Filter::Octahedral,
-            "QUATERNION" => Filter::Quaternion,
-            "EXPONENTIAL" => Filter::Exponential,
-            _ => return None,
-        })
-    }
-
-    /// Undo the filter on `data` (`count` elements of `stride` bytes, decoded by
-    /// [`decode_vertices`]). The strides are the extension's: OCTAHEDRAL 4 or 8, QUATERNION 8,
-    /// EXPONENTIAL a multiple of 4.
-    pub fn apply(self, data: &mut [u8], stride: usize) -> Result<(), String> {
-        let ok = match self {
-            Filter::None => return Ok(()),
-            Filter::Octahedral => stride == 4 || stride == 8,
-            Filter::Quaternion => stride == 8,
-            Filter::Exponential => stride.is_multiple_of(4) && stride > 0,
-        };
-        if !ok || !data.len().is_multiple_of(stride) {
-            return Err(format!(
-                "filter {self:?}: byteStride {stride} is not allowed"
-            ));
-        }
-        let count = data.len() / stride;
-        let p = data.as_mut_ptr().cast();
-        // SAFETY: `data` holds `count × stride` bytes and the stride is one the filter takes.
-        unsafe {
-            match self {
-                Filter::None => {}
-                Filter::Octahedral => ffi::meshopt_decodeFilterOct(p, count, stride),
-                Filter::Quaternion => ffi::meshopt_decodeFilterQuat(p, count, stride),
-                Filter::Exponential => ffi::meshopt_decodeFilterExp(p, count, stride),
-            }
-        }
-        Ok(())
-    }
 }
 
 #[cfg(test)]

@@ -12,11 +12,13 @@
 //! glTF-Transform, the Khronos validator) decodes it. `gltf-sac --no-compress` writes the
 //! uncompressed document for the others.
 //!
-//! Views stay raw when the SAC decoder reads them (it has no meshopt codec, so the wasm module
-//! stays small): every stream's bytes, its primitive's POSITION and indices, its `vertexMap`.
-//! Views also stay raw when something other than an accessor names them (images, sparse
-//! accessors), when their accessors' uses are not all known, and when coding would not make
-//! them smaller. Documents with an extension this pass does not know (one that could name
+//! The views the SAC decoder reads are coded too: its primitive's POSITION (f32, unchanged
+//! values), its indices (exactly as the encoder saw them: `INDICES` where the triangle codec
+//! would rotate a corner) and its `vertexMap` (`INDICES`). The decoder crate decodes them on
+//! native targets (`sac_decoder::gltf::meshopt`); on the web the host's meshopt decoder does
+//! (`web/sac-decoder.js`). Views stay raw when they are a stream's bytes (entropy-coded
+//! already), when something other than an accessor names them (images, sparse accessors),
+//! when their accessors' uses are not all known, and when coding would not make them smaller. Documents with an extension this pass does not know (one that could name
 //! accessors or views) are left as they are.
 //!
 //! [`decompress`] is the inverse for the readers (`verify`, `decode`, glTF input such as
@@ -24,16 +26,12 @@
 
 mod codec;
 mod quantize;
-mod unpack;
 
 pub use codec::{decode_indices, decode_vertices, encode_triangles, encode_vertices, Filter};
 pub use quantize::Quantized;
-pub use unpack::decompress;
+pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
 
 use serde_json::{json, Value};
-
-/// The extension's name.
-pub const EXTENSION: &str = "EXT_meshopt_compression";
 
 /// What [`compress`] did, for the CLI's report and the tests. Byte counts are of buffer data.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -44,7 +42,7 @@ pub struct PackReport {
     pub coded_source_bytes: usize,
     /// Their coded bytes in buffer 0.
     pub coded_bytes: usize,
-    /// Views left raw because the SAC decoder reads them, and their bytes.
+    /// The streams' views (entropy-coded already, left raw), and their bytes.
     pub decoder_views: usize,
     pub decoder_bytes: usize,
     /// Other views left raw (images, sparse data, data coding would not shrink), bytes.
@@ -68,7 +66,7 @@ enum Use {
     Indices { triangles: bool },
     /// Animation sampler input / output, inverse bind matrices: tightly packed data.
     Data,
-    /// Read by the SAC decoder (or named by an extension): its view stays raw.
+    /// Named by an extension (`EXT_mesh_gpu_instancing`): its view stays raw.
     Raw,
 }
 
@@ -152,26 +150,38 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
             mark(index(Some(a)), Use::Raw);
         }
     }
-    // What the SAC decoder reads: the stream's primitive's POSITION and indices, its vertexMap.
-    let streams = json.pointer("/extensions/EXT_spectral_animation/streams");
-    for s in streams.and_then(Value::as_array).into_iter().flatten() {
-        mark(index(s.get("vertexMap")), Use::Raw);
-        let prim = index(s.get("mesh")).and_then(|m| {
-            let p = index(s.get("primitive"))?;
-            arr(json, "meshes")
-                .get(m)
-                .map(|m| arr(m, "primitives"))?
-                .get(p)
-        });
-        if let Some(p) = prim {
-            mark(index(p.pointer("/attributes/POSITION")), Use::Raw);
-            mark(index(p.get("indices")), Use::Raw);
-        }
+    // A stream's vertexMap is an index list into its primitive's vertices.
+    for s in streams(json) {
+        mark(index(s.get("vertexMap")), Use::Indices { triangles: false });
     }
     uses
 }
 
-/// Why each view must stay raw, if it must: `Some(true)` when the SAC decoder reads it.
+fn streams(json: &Value) -> impl Iterator<Item = &Value> {
+    json.pointer("/extensions/EXT_spectral_animation/streams")
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+}
+
+/// The accessors whose triangles the SAC decoder reads (each stream's primitive's indices):
+/// the index codec may rotate a triangle's corners, which these must not see (the codec mesh
+/// is the one the encoder used), so they are coded exactly.
+fn decoder_triangles(json: &Value) -> Vec<usize> {
+    streams(json)
+        .filter_map(|s| {
+            let m = index(s.get("mesh"))?;
+            let p = index(s.get("primitive"))?;
+            let prim = arr(json, "meshes")
+                .get(m)
+                .map(|m| arr(m, "primitives"))?
+                .get(p)?;
+            index(prim.get("indices"))
+        })
+        .collect()
+}
+
+/// Why each view must stay raw, if it must: `Some(true)` for a stream's bytes.
 fn forced_raw(json: &Value, uses: &[Vec<Use>]) -> Vec<Option<bool>> {
     let views = arr(json, "bufferViews");
     let mut raw = vec![None; views.len()];
@@ -183,8 +193,7 @@ fn forced_raw(json: &Value, uses: &[Vec<Use>]) -> Vec<Option<bool>> {
     for img in arr(json, "images") {
         set(index(img.get("bufferView")), false);
     }
-    let streams = json.pointer("/extensions/EXT_spectral_animation/streams");
-    for s in streams.and_then(Value::as_array).into_iter().flatten() {
+    for s in streams(json) {
         set(index(s.get("bufferView")), true);
     }
     for (a, acc) in arr(json, "accessors").iter().enumerate() {
@@ -199,7 +208,7 @@ fn forced_raw(json: &Value, uses: &[Vec<Use>]) -> Vec<Option<bool>> {
         );
         let u = &uses[a];
         if sparse.is_some() || u.is_empty() || u.contains(&Use::Raw) {
-            set(index(acc.get("bufferView")), u.contains(&Use::Raw));
+            set(index(acc.get("bufferView")), false);
         }
     }
     raw
@@ -235,11 +244,12 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     let mut new_bin = Vec::with_capacity(bin.len());
     let mut fallback_len = 0usize;
     let accessors_of = accessors_by_view(json);
+    let exact = decoder_triangles(json);
     for (v, bytes) in views.iter().enumerate() {
         let source_len = view_len(json, v);
         let coded = match raw[v] {
             Some(_) => None,
-            None => code_view(&out, v, bytes, &accessors_of[v], &uses)
+            None => code_view(&out, v, bytes, &accessors_of[v], &uses, &exact)
                 .map_err(|e| format!("bufferView {v}: {e}"))?
                 .filter(|(enc, _)| enc.len() < bytes.len()),
         };
@@ -379,6 +389,7 @@ fn code_view(
     bytes: &[u8],
     accessors: &[usize],
     uses: &[Vec<Use>],
+    exact: &[usize],
 ) -> Result<Option<(Vec<u8>, Value)>, String> {
     if accessors.is_empty() || bytes.is_empty() {
         return Ok(None);
@@ -416,9 +427,17 @@ fn code_view(
             && uses[*a]
                 .iter()
                 .all(|u| *u == Use::Indices { triangles: true });
-        let (enc, mode) = match triangles {
-            true => (encode_triangles(&indices, vertices)?, "TRIANGLES"),
-            false => (codec::encode_sequence(&indices, vertices)?, "INDICES"),
+        let mut coded = None;
+        if triangles {
+            let enc = encode_triangles(&indices, vertices)?;
+            let same = || decode_indices(&enc, count, stride, true).is_ok_and(|d| d == bytes);
+            if !exact.contains(a) || same() {
+                coded = Some((enc, "TRIANGLES"));
+            }
+        }
+        let (enc, mode) = match coded {
+            Some(c) => c,
+            None => (codec::encode_sequence(&indices, vertices)?, "INDICES"),
         };
         let ext = json!({"byteStride": stride, "count": count, "mode": mode});
         return Ok(Some((enc, ext)));

@@ -8,7 +8,7 @@
 //! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
 //!
 //! Positions and normals stay f32 (smaller forms need `KHR_mesh_quantization`, and the base
-//! POSITION of a baked primitive is the SAC decoder's input). An accessor is changed only when
+//! POSITION of a baked primitive is the SAC decoder's input, which it reads as f32). An accessor is changed only when
 //! it is the one accessor of its view, not sparse, at byteOffset 0, tightly packed, and every
 //! use of it is the one the form is for.
 
@@ -35,8 +35,7 @@ const UNSIGNED_INT: u64 = 5125;
 
 /// Quantize the accessors that qualify: `views[v]` and the accessor / view JSON in `json` are
 /// rewritten together. `raw[v]` is `Some(false)` for views something other than an accessor
-/// names (left alone), `Some(true)` for views the SAC decoder reads (only their indices change,
-/// to a form the decoder reads).
+/// names (left alone), `Some(true)` for a stream's bytes (no accessor names them).
 pub(super) fn quantize(
     json: &mut Value,
     views: &mut [Vec<u8>],

@@ -116,18 +116,20 @@ fn compress_then_decompress_gives_the_data_back() {
     let fallback = &packed["buffers"][1];
     assert_eq!(fallback["extensions"][EXTENSION]["fallback"], json!(true));
     assert!(fallback.get("uri").is_none());
-    // the SAC decoder's views stay raw in buffer 0, byte for byte
-    for v in [6, 8] {
-        assert!(packed["bufferViews"][v].get("extensions").is_none());
-        assert_eq!(
-            view_of(&packed, std::slice::from_ref(&packed_bin), v),
-            view_of(&json, std::slice::from_ref(&bin), v)
-        );
-    }
-    // ... the stream's indices too, as UNSIGNED_SHORT (which it reads)
+    // the stream's bytes stay raw in buffer 0, byte for byte
+    assert!(packed["bufferViews"][8].get("extensions").is_none());
+    assert_eq!(
+        view_of(&packed, std::slice::from_ref(&packed_bin), 8),
+        view_of(&json, std::slice::from_ref(&bin), 8)
+    );
+    assert_eq!(report.decoder_views, 1);
+    // the stream's POSITION and indices (as UNSIGNED_SHORT) are coded too
     assert_eq!(packed["accessors"][7]["componentType"], json!(5123));
-    assert!(packed["bufferViews"][7].get("extensions").is_none());
-    assert_eq!(report.decoder_views, 3);
+    for v in [6, 7] {
+        assert!(packed["bufferViews"][v]
+            .pointer("/extensions/EXT_meshopt_compression")
+            .is_some());
+    }
     for (v, mode) in [
         (0, "ATTRIBUTES"),
         (3, "TRIANGLES"),
@@ -150,7 +152,17 @@ fn compress_then_decompress_gives_the_data_back() {
             "view {v}"
         );
     }
-    // indices: the same values (narrowed to 16 bits), triangles possibly rotated
+    // the stream's indices: exactly the same values in the same corners (narrowed to 16 bits)
+    let stream_idx: Vec<u32> = view_of(&json2, &bufs, 7)
+        .chunks_exact(2)
+        .map(|c| u16::from_le_bytes([c[0], c[1]]) as u32)
+        .collect();
+    let stream_orig: Vec<u32> = view_of(&json, std::slice::from_ref(&bin), 7)
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    assert_eq!(stream_idx, stream_orig);
+    // other indices: the same values (narrowed to 16 bits), triangles possibly rotated
     let idx: Vec<u16> = view_of(&json2, &bufs, 3)
         .chunks_exact(2)
         .map(|c| u16::from_le_bytes([c[0], c[1]]))

@@ -1,12 +1,38 @@
-//! Reading `EXT_meshopt_compression`: every coded view is decoded into buffer 0 and becomes a
-//! plain view, the fallback buffers (no view names them any more) are removed, and the
-//! extension leaves `extensionsUsed` / `extensionsRequired`. The readers downstream (baking,
-//! `verify`, `decode`) then see an ordinary one-buffer document.
+//! Reading `EXT_meshopt_compression` (native targets; the wasm module leaves it to its host,
+//! which has a meshopt decoder already: three.js's `MeshoptDecoder`): every coded view is
+//! decoded into buffer 0 and becomes a plain view, the fallback buffers (no view names them any
+//! more) are removed, and the extension leaves `extensionsUsed` / `extensionsRequired`. The
+//! readers downstream (the engine API, baking, `verify`, `decode`) then see an ordinary
+//! document.
 
-use super::codec::{decode_indices, decode_vertices, Filter};
-use super::{arr, EXTENSION};
-use sac_decoder::gltf::{is_meshopt_fallback, MAX_TOTAL_BUFFER_BYTES};
+mod codec;
+
+pub use codec::{decode_indices, decode_vertices, Filter, MAX_STRIDE};
+
+use super::{is_meshopt_fallback, MAX_TOTAL_BUFFER_BYTES};
 use serde_json::{json, Value};
+
+/// The extension's name.
+pub const EXTENSION: &str = "EXT_meshopt_compression";
+
+/// The most bytes one coded byte may decode to. The vertex codec's densest form spends 2 bits
+/// per 16 bytes of a byte channel (64 : 1) and the index codecs at least one byte per
+/// triangle; twice the densest bounds every valid view, so a few hostile bytes cannot ask for
+/// a large allocation.
+const MAX_EXPANSION: u64 = 128;
+
+fn arr<'a>(v: &'a Value, key: &str) -> &'a [Value] {
+    v.get(key)
+        .and_then(Value::as_array)
+        .map_or(&[], Vec::as_slice)
+}
+
+/// True when some bufferView of `json` is coded with the extension.
+pub fn has_coded_views(json: &Value) -> bool {
+    arr(json, "bufferViews")
+        .iter()
+        .any(|v| v.pointer(&format!("/extensions/{EXTENSION}")).is_some())
+}
 
 /// Decode the coded views of `json` in place (`buffers[k]` are the bytes of `buffers[k]`; a
 /// fallback buffer without data is an empty vector). Returns whether anything was decoded.
@@ -91,6 +117,11 @@ fn decode_view(json: &Value, buffers: &[Vec<u8>], v: usize) -> Result<Vec<u8>, S
     if need > view_len || view_len > MAX_TOTAL_BUFFER_BYTES {
         return Err(format!(
             "count {count} × byteStride {stride} does not fit the view's byteLength {view_len}"
+        ));
+    }
+    if need > (len as u64 + 256).saturating_mul(MAX_EXPANSION) {
+        return Err(format!(
+            "count {count} × byteStride {stride} cannot come from {len} coded bytes"
         ));
     }
     let mode = ext.get("mode").and_then(Value::as_str).unwrap_or("");
