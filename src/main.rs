@@ -185,11 +185,17 @@ struct EncodeArgs {
     #[arg(long)]
     computed_normals: bool,
     /// glTF and Alembic input: write the static data (indices, UVs, colours, normals, meshes
-    /// not streamed, kept animation) as plain f32 / u32 views instead of EXT_meshopt_compression
-    /// (a required extension) with 16-bit UVs, colours and indices. For viewers without meshopt
-    /// support; the streams and what the SAC decoder reads are raw either way.
+    /// not streamed, kept animation) and the base mesh the SAC decoder reads as plain f32 / u32
+    /// views instead of EXT_meshopt_compression (a required extension) with 16-bit UVs,
+    /// colours and indices. For viewers without meshopt support; the streams are raw either way.
     #[arg(long)]
     no_compress: bool,
+    /// glTF input: precision of the baked base POSITION (the rest pose): snapped before
+    /// encoding to the grid of EXT_meshopt_compression's exponential filter (one exponent per
+    /// axis) with a step of at most 2^-N of its bounding-box diagonal, so it compresses in
+    /// integer form; 0 or `--no-compress`: the rest pose's f32 as computed.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=24))]
+    position_bits: u32,
     /// Rate control: pick l, the steps, the refresh interval and the residual threshold so
     /// that STED (as `verify` prints it) lands in [0.9, 1] × this. If SAC cannot reach it on
     /// this sequence, the best file reached is still written and the exit status is 1. glTF

@@ -1130,6 +1130,75 @@ fn rate_control_cli_on_gltf_input() {
     assert!(err.contains("drop --step"), "{err}");
 }
 
+/// A base POSITION snapped to the exponential filter's grid (`position_bits`, as the CLI does)
+/// is coded with that filter, its decoded floats are the ones the streams were encoded on, and
+/// the conversion stays within its bounds.
+#[test]
+fn snapped_base_positions_code_with_the_exponential_filter() {
+    use gltf_sac::gltf::meshopt::{compress, EXTENSION};
+    let opts = ConvertOptions {
+        position_bits: Some(16),
+        ..Default::default()
+    };
+    let doc = sample("skinned_tube.glb");
+    let c = convert(&doc, None, &opts, |_, _, _, _| {}).unwrap();
+    let plain = run(&doc, false);
+    let (json, bin, _) = compress(&c.json, &c.bin).unwrap();
+    let d = &stream_descriptors(&json).unwrap()[0];
+    let pos = json["meshes"][d.mesh]["primitives"][d.primitive]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap() as usize;
+    let view = json["accessors"][pos]["bufferView"].as_u64().unwrap() as usize;
+    let ext = &json["bufferViews"][view]["extensions"][EXTENSION];
+    assert_eq!(ext["filter"], json!("EXPONENTIAL"), "{ext}");
+    // within 2^-16 of the diagonal of the unsnapped rest pose, and not all equal to it
+    let (mut unpacked, mut buffers) = (json.clone(), vec![bin.clone(), Vec::new()]);
+    sac_decoder::gltf::meshopt::decompress(&mut unpacked, &mut buffers).unwrap();
+    let snapped = read_stream_mesh(&unpacked, &[&buffers[0]], d)
+        .unwrap()
+        .positions;
+    let exact = read_stream_mesh(
+        &plain.json,
+        &[&plain.bin],
+        &stream_descriptors(&plain.json).unwrap()[0],
+    )
+    .unwrap()
+    .positions;
+    let diag = {
+        let (lo, hi) = exact
+            .iter()
+            .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+                (
+                    std::array::from_fn(|k| lo[k].min(p[k])),
+                    std::array::from_fn(|k| hi[k].max(p[k])),
+                )
+            });
+        (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt()
+    };
+    let worst = snapped
+        .iter()
+        .zip(&exact)
+        .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
+        .fold(0f32, f32::max);
+    assert!(worst > 0.0 && worst <= diag / 65536.0, "{worst} of {diag}");
+    // the engine API plays the compressed file exactly as the uncompressed one
+    let p0 = write(&c, "skinned_tube-snapped-plain.glb");
+    let p = write(&Converted { json, bin, ..c }, "skinned_tube-snapped.glb");
+    let frames = |p: &std::path::Path| {
+        let bytes = std::fs::read(p).unwrap();
+        let asset = sac_decoder::engine::Asset::from_glb(&bytes).unwrap();
+        let frames = asset.player(0).unwrap().decode_all().unwrap();
+        frames
+    };
+    assert_eq!(frames(&p), frames(&p0));
+    validates_file(&p);
+    let file = verify::decode_file(&p).unwrap();
+    let originals =
+        verify::gltf_originals(&repo().join("samples/skinned_tube.glb"), &file).unwrap();
+    let r = verify::report(&originals[0], &file.clips[0], file.file_bytes).unwrap();
+    assert!(r.max_error < 0.03 && r.kg < 1.0, "{r:?}");
+}
+
 /// EXT_meshopt_compression of a converted sample (what the CLI does by default): the layout the
 /// extension and the validator check, the stream raw, the views the SAC decoder reads coded
 /// and decoding to exactly what the encoder saw, the engine API playing the same frames, and

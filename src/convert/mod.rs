@@ -78,6 +78,14 @@ pub struct ConvertOptions {
     /// Rate control: each stream's settings are searched for ([`crate::rate::search`]) on
     /// top of `encoder`, instead of `encoder` as it is.
     pub rate: Option<RateOptions>,
+    /// Snap each baked base POSITION (the rest pose) to the grid of EXT_meshopt_compression's
+    /// exponential filter (one exponent per axis) whose step is at most 2^-this of the base's
+    /// bounding-box diagonal, before encoding
+    /// ([`crate::gltf::meshopt::snap_to_exponential_grid`]): the streams are coded on the
+    /// snapped base the decoder reads, and compression codes it in integer form with no
+    /// further loss. `None` (the default): the rest pose as computed. Not with `keep_source`
+    /// (its POSITION is the source's bind pose).
+    pub position_bits: Option<u32>,
 }
 
 /// Rate control of a conversion: one search per stream, each scored where `verify` measures
@@ -142,6 +150,7 @@ impl Default for ConvertOptions {
             keep_source: false,
             normal_targets: true,
             rate: None,
+            position_bits: None,
         }
     }
 }
@@ -214,7 +223,10 @@ pub fn convert_with(
     opts: &ConvertOptions,
     mut progress: impl FnMut(Progress),
 ) -> Result<Converted, String> {
-    let plan = plan(doc, &opts.bake, opts.keep_source).map_err(|e| e.to_string())?;
+    let mut plan = plan(doc, &opts.bake, opts.keep_source).map_err(|e| e.to_string())?;
+    if let Some(bits) = opts.position_bits.filter(|_| !opts.keep_source) {
+        plan.snap_bases(bits);
+    }
     if plan.streams.is_empty() {
         return Err(
             "nothing to bake: no animation deforms a mesh (skins with moving joints, animated \

@@ -41,6 +41,44 @@ pub struct Plan {
     pub world_nodes: BTreeSet<usize>,
 }
 
+impl Plan {
+    /// Snap every baked instance's base POSITION, and frame 0 of its streams, to the
+    /// exponential-filter grid whose step is at most 2^-`bits` of the base's bounding-box
+    /// diagonal ([`ConvertOptions::position_bits`]).
+    ///
+    /// [`ConvertOptions::position_bits`]: super::ConvertOptions::position_bits
+    pub fn snap_bases(&mut self, bits: u32) {
+        for (inst, base) in &mut self.instances {
+            let mantissa = mantissa_bits(base, bits);
+            *base = crate::gltf::meshopt::snap_to_exponential_grid(base, mantissa);
+            for s in self.streams.iter_mut().filter(|s| s.instance == *inst) {
+                s.frames[0] = base.clone();
+            }
+        }
+    }
+}
+
+/// Mantissa bits of the exponential filter (one exponent per axis, set by the axis's largest
+/// |x|) that make its step at most 2^-`bits` of the bounding-box diagonal of `positions`: a
+/// mesh far from its origin needs more than one around it. At most 24 (f32's own precision).
+fn mantissa_bits(positions: &[[f32; 3]], bits: u32) -> u32 {
+    let (mut lo, mut hi, mut big) = ([f32::MAX; 3], [f32::MIN; 3], 0f32);
+    for p in positions {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+            big = big.max(p[k].abs());
+        }
+    }
+    let diag = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt();
+    if !(diag > 0.0 && big > 0.0) {
+        return 24;
+    }
+    // step = 2^(ceil(log2 big) - (m - 1)) ≤ diag · 2^-bits
+    let need = (big / diag).log2().ceil() + bits as f32 + 1.0;
+    need.clamp(1.0, 24.0) as u32
+}
+
 /// Bake and weld what a conversion writes (deterministic: `verify` re-plans the source to
 /// compare).
 pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Plan, BakeError> {
@@ -189,4 +227,22 @@ pub fn source_frames(
     keep_source: bool,
 ) -> Result<Vec<PlannedStream>, BakeError> {
     Ok(plan(doc, &conversion_bake_options(fps), keep_source)?.streams)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mantissa_bits;
+
+    #[test]
+    fn mantissa_bits_follow_the_offset_from_the_origin() {
+        // a unit cube at the origin: max |x| = 1, diagonal √3: ceil(log2(1/√3)) + 16 + 1 = 17
+        let cube = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]];
+        assert_eq!(mantissa_bits(&cube, 16), 17);
+        // the same cube 1000 units away needs 10 more bits for the same step, up to f32's 24
+        let far = [[1000.0, 0.0, 0.0], [1001.0, 1.0, 1.0]];
+        assert_eq!(mantissa_bits(&far, 12), 23);
+        assert_eq!(mantissa_bits(&far, 16), 24);
+        // a point (no extent) keeps every bit
+        assert_eq!(mantissa_bits(&[[2.0, 2.0, 2.0]], 16), 24);
+    }
 }

@@ -50,6 +50,59 @@ pub fn encode_vertices(data: &[u8], stride: usize) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// `positions` on the grid of the extension's `EXPONENTIAL` filter at `bits` mantissa bits
+/// (1..=24) with one exponent per axis (the library's shared-component mode): exactly the
+/// floats that filter decodes, so a POSITION snapped here is coded with the filter without
+/// further loss. The step on axis c is a power of two of about max |x_c| / 2^(bits − 1).
+pub fn snap_to_exponential_grid(positions: &[[f32; 3]], bits: u32) -> Vec<[f32; 3]> {
+    let bits = bits.clamp(1, 24) as i32;
+    let mut coded =
+        meshopt::encode_filter_exp(positions, bits, meshopt::EncodeExpMode::SharedComponent);
+    meshopt::decode_filter_exp(&mut coded);
+    coded.iter().map(|v| v.map(f32::from_bits)).collect()
+}
+
+/// The `EXPONENTIAL` filter's input (12-byte f32 VEC3 elements) for `data` at the fewest
+/// mantissa bits that decode to exactly `data`, or `None` when no bit count does (data that
+/// was not snapped with [`snap_to_exponential_grid`]). A grid is a refinement of every coarser
+/// one, so exactness only grows with the bits and one downward scan finds the fewest.
+pub fn exponential_filter_exact(data: &[u8]) -> Option<Vec<u8>> {
+    if data.is_empty() || !data.len().is_multiple_of(12) {
+        return None;
+    }
+    let v: Vec<[f32; 3]> = data
+        .chunks_exact(12)
+        .map(|c| {
+            std::array::from_fn(|k| {
+                f32::from_le_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]])
+            })
+        })
+        .collect();
+    let exact = |bits: i32| {
+        let coded = meshopt::encode_filter_exp(&v, bits, meshopt::EncodeExpMode::SharedComponent);
+        let mut back = coded.clone();
+        meshopt::decode_filter_exp(&mut back);
+        let same = back
+            .iter()
+            .zip(&v)
+            .all(|(b, x)| (0..3).all(|k| b[k] == x[k].to_bits()));
+        same.then_some(coded)
+    };
+    let mut best = exact(24)?;
+    for bits in (1..24).rev() {
+        match exact(bits) {
+            Some(c) => best = c,
+            None => break,
+        }
+    }
+    Some(
+        best.iter()
+            .flatten()
+            .flat_map(|w| w.to_le_bytes())
+            .collect(),
+    )
+}
+
 /// A triangle list coded with the index codec (`TRIANGLES`). `vertex_count` bounds the
 /// indices. The decoded list may rotate a triangle's corners (same winding, same triangle).
 pub fn encode_triangles(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>, String> {
@@ -84,6 +137,46 @@ mod tests {
         }
         assert!(encode_vertices(&[0; 6], 6).is_err());
         assert!(decode_vertices(&[0xa0, 1, 2], 3, 12).is_err());
+    }
+
+    #[test]
+    fn exponential_grid_is_exact_under_the_filter() {
+        let pos: Vec<[f32; 3]> = (0..200)
+            .map(|i| {
+                let t = i as f32 * 0.1;
+                [t.sin() * 3.0, t.cos() * 0.5 + 10.0, -t * 0.01]
+            })
+            .collect();
+        for bits in [8u32, 14, 16, 24] {
+            let snapped = snap_to_exponential_grid(&pos, bits);
+            // the step on each axis: 2^(ceil(log2 max|x|) - (bits - 1))
+            for k in 0..3 {
+                let big = pos.iter().map(|p| p[k].abs()).fold(0f32, f32::max);
+                let step = 2f32.powi(big.log2().ceil() as i32 - (bits as i32 - 1));
+                for (a, b) in pos.iter().zip(&snapped) {
+                    assert!(
+                        (a[k] - b[k]).abs() <= step,
+                        "bits {bits} axis {k}: {a:?} {b:?}"
+                    );
+                }
+            }
+            let bytes: Vec<u8> = snapped
+                .iter()
+                .flatten()
+                .flat_map(|x| x.to_le_bytes())
+                .collect();
+            let mut filtered = exponential_filter_exact(&bytes).expect("snapped data is exact");
+            Filter::Exponential.apply(&mut filtered, 12).unwrap();
+            assert_eq!(filtered, bytes, "bits {bits}");
+        }
+        // full-precision values far apart in magnitude on one axis fit no shared exponent
+        let wide: Vec<u8> = [[1000.0f32, 1.0, 1.0], [1.2345678e-3, 1.0, 1.0]]
+            .iter()
+            .flatten()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        assert!(exponential_filter_exact(&wide).is_none());
+        assert!(exponential_filter_exact(&[0; 8]).is_none());
     }
 
     #[test]

@@ -27,7 +27,10 @@
 mod codec;
 mod quantize;
 
-pub use codec::{decode_indices, decode_vertices, encode_triangles, encode_vertices, Filter};
+pub use codec::{
+    decode_indices, decode_vertices, encode_triangles, encode_vertices, snap_to_exponential_grid,
+    Filter,
+};
 pub use quantize::Quantized;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
 
@@ -467,8 +470,25 @@ fn code_view(
     {
         return Ok(None);
     }
-    let enc = encode_vertices(bytes, stride)?;
     let count = bytes.len() / stride;
+    // f32 VEC3 on an exponential grid (a baked base POSITION the converter snapped): the
+    // filter's integer form codes far smaller than the floats and decodes to the same bits.
+    let f32_vec3 = stride == 12
+        && accessors.iter().all(|&a| {
+            accs[a]["componentType"].as_u64() == Some(5126)
+                && accs[a]["type"].as_str() == Some("VEC3")
+                && uses[a].iter().all(|u| *u == Use::Attribute)
+        });
+    if let Some(filtered) = f32_vec3
+        .then(|| codec::exponential_filter_exact(bytes))
+        .flatten()
+    {
+        let enc = encode_vertices(&filtered, stride)?;
+        let ext = json!({"byteStride": stride, "count": count, "mode": "ATTRIBUTES",
+            "filter": "EXPONENTIAL"});
+        return Ok(Some((enc, ext)));
+    }
+    let enc = encode_vertices(bytes, stride)?;
     let ext = json!({"byteStride": stride, "count": count, "mode": "ATTRIBUTES"});
     Ok(Some((enc, ext)))
 }
