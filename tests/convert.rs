@@ -1130,14 +1130,16 @@ fn rate_control_cli_on_gltf_input() {
     assert!(err.contains("drop --step"), "{err}");
 }
 
-/// A base POSITION snapped to the exponential filter's grid (`position_bits`, as the CLI does)
-/// is coded with that filter, its decoded floats are the ones the streams were encoded on, and
-/// the conversion stays within its bounds.
+/// What the CLI does before compressing: a base POSITION snapped to the exponential filter's
+/// grid (`position_bits`) is coded with that filter, the triangles in the order the triangle
+/// codec keeps (`meshopt_triangles`) are coded with it, both decode to what the streams were
+/// encoded on, and the conversion stays within its bounds.
 #[test]
-fn snapped_base_positions_code_with_the_exponential_filter() {
+fn bases_prepared_for_meshopt_code_with_its_filter_and_triangle_codec() {
     use gltf_sac::gltf::meshopt::{compress, EXTENSION};
     let opts = ConvertOptions {
         position_bits: Some(16),
+        meshopt_triangles: true,
         ..Default::default()
     };
     let doc = sample("skinned_tube.glb");
@@ -1151,6 +1153,12 @@ fn snapped_base_positions_code_with_the_exponential_filter() {
     let view = json["accessors"][pos]["bufferView"].as_u64().unwrap() as usize;
     let ext = &json["bufferViews"][view]["extensions"][EXTENSION];
     assert_eq!(ext["filter"], json!("EXPONENTIAL"), "{ext}");
+    let idx = json["meshes"][d.mesh]["primitives"][d.primitive]["indices"]
+        .as_u64()
+        .unwrap() as usize;
+    let view = json["accessors"][idx]["bufferView"].as_u64().unwrap() as usize;
+    let ext = &json["bufferViews"][view]["extensions"][EXTENSION];
+    assert_eq!(ext["mode"], json!("TRIANGLES"), "{ext}");
     // within 2^-16 of the diagonal of the unsnapped rest pose, and not all equal to it
     let (mut unpacked, mut buffers) = (json.clone(), vec![bin.clone(), Vec::new()]);
     sac_decoder::gltf::meshopt::decompress(&mut unpacked, &mut buffers).unwrap();

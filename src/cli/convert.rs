@@ -58,6 +58,7 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
         keep_source: a.keep_source,
         normal_targets: !a.computed_normals,
         position_bits: (a.position_bits > 0 && !a.no_compress).then_some(a.position_bits),
+        meshopt_triangles: !a.no_compress,
         rate: request.map(|(r, _)| RateOptions {
             request: r,
             search: a.search_options(&r),

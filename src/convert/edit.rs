@@ -1,7 +1,9 @@
 //! Edits of a glTF document's JSON: every place an accessor or bufferView index lives, removing
 //! entries with renumbering, and appending views and accessors.
 
-use crate::container::document::{vec3_bytes, ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT};
+use crate::container::document::{
+    vec3_bytes, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT,
+};
 use serde_json::{json, Value};
 use std::collections::BTreeSet;
 
@@ -262,6 +264,38 @@ pub(super) fn push_map(json: &mut Value, bin: &mut Vec<u8>, map: &[u32], codec: 
     push_accessor(
         json,
         json!({"bufferView": v, "componentType": ct, "count": map.len(), "type": "SCALAR"}),
+    )
+}
+
+/// A triangle list as a new indices accessor (16 bits when `vertices` ≤ 65536).
+pub(super) fn push_indices(
+    json: &mut Value,
+    bin: &mut Vec<u8>,
+    triangles: &[[u32; 3]],
+    vertices: usize,
+) -> usize {
+    let small = vertices <= 65536;
+    let mut bytes = Vec::with_capacity(triangles.len() * 12);
+    for &i in triangles.iter().flatten() {
+        match small {
+            true => bytes.extend_from_slice(&(i as u16).to_le_bytes()),
+            false => bytes.extend_from_slice(&i.to_le_bytes()),
+        }
+    }
+    let views = json["bufferViews"]
+        .as_array_mut()
+        .expect("bufferViews array");
+    let v = push_view(bin, views, &bytes, 0);
+    views[v]["target"] = json!(ELEMENT_ARRAY_BUFFER);
+    let ct = if small { UNSIGNED_SHORT } else { UNSIGNED_INT };
+    let (lo, hi) = triangles
+        .iter()
+        .flatten()
+        .fold((u32::MAX, 0), |(lo, hi), &i| (lo.min(i), hi.max(i)));
+    push_accessor(
+        json,
+        json!({"bufferView": v, "componentType": ct, "count": triangles.len() * 3,
+            "type": "SCALAR", "min": [lo], "max": [hi]}),
     )
 }
 

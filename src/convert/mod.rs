@@ -86,6 +86,10 @@ pub struct ConvertOptions {
     /// further loss. `None` (the default): the rest pose as computed. Not with `keep_source`
     /// (its POSITION is the source's bind pose).
     pub position_bits: Option<u32>,
+    /// Rotate the corners of the baked triangles to the order EXT_meshopt_compression's
+    /// triangle codec keeps ([`Plan::order_triangles_for_meshopt`]; new indices are written),
+    /// so compression codes them with it. Off (the default): the source's indices.
+    pub meshopt_triangles: bool,
 }
 
 /// Rate control of a conversion: one search per stream, each scored where `verify` measures
@@ -151,6 +155,7 @@ impl Default for ConvertOptions {
             normal_targets: true,
             rate: None,
             position_bits: None,
+            meshopt_triangles: false,
         }
     }
 }
@@ -226,6 +231,9 @@ pub fn convert_with(
     let mut plan = plan(doc, &opts.bake, opts.keep_source).map_err(|e| e.to_string())?;
     if let Some(bits) = opts.position_bits.filter(|_| !opts.keep_source) {
         plan.snap_bases(bits);
+    }
+    if opts.meshopt_triangles {
+        plan.order_triangles_for_meshopt(doc);
     }
     if plan.streams.is_empty() {
         return Err(

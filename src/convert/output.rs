@@ -11,9 +11,16 @@ use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
-/// (mesh, primitive) of the output → its base POSITION and, when NORMAL is recomputed, the
-/// index of its weld in [`Plan::welds`].
-type Fill = BTreeMap<(usize, usize), (Vec<[f32; 3]>, Option<usize>)>;
+/// (mesh, primitive) of the output → its base POSITION, the index of its weld in
+/// [`Plan::welds`], whether NORMAL is recomputed and whether new indices are written.
+type Fill = BTreeMap<(usize, usize), Filled>;
+
+struct Filled {
+    base: Vec<[f32; 3]>,
+    weld: Option<usize>,
+    normals: bool,
+    indices: bool,
+}
 
 /// What editing the baked primitives decided, for the later phases.
 struct Baked {
@@ -189,7 +196,17 @@ fn edit_baked_primitives(
             stripped_nodes.insert(*node);
         }
         let w = plan.welds.iter().position(|w| w.0 == (*mesh, *p));
-        fill.insert((tm, *p), (base.clone(), w.filter(|_| normals)));
+        let indices = w.is_some_and(|w| plan.reordered.contains(&w));
+        if indices {
+            json["meshes"][tm]["primitives"][*p]["indices"] = Value::Null;
+        }
+        let filled = Filled {
+            base: base.clone(),
+            weld: w,
+            normals: normals && w.is_some(),
+            indices,
+        };
+        fill.insert((tm, *p), filled);
     }
     Ok(Baked {
         node_mesh,
@@ -489,12 +506,17 @@ fn add_baked_data(
     baked: &Baked,
     new_weights: &[repair::NewWeights],
 ) {
-    for (&(tm, p), (base, normals)) in &baked.fill {
-        let pos = push_vec3(json, bin, base, true);
+    for (&(tm, p), f) in &baked.fill {
+        let pos = push_vec3(json, bin, &f.base, true);
         json["meshes"][tm]["primitives"][p]["attributes"]["POSITION"] = json!(pos);
-        if let Some(w) = normals {
-            let n = push_vec3(json, bin, &vertex_normals(base, &plan.welds[*w].2), false);
+        let Some(w) = f.weld else { continue };
+        if f.normals {
+            let n = push_vec3(json, bin, &vertex_normals(&f.base, &plan.welds[w].2), false);
             json["meshes"][tm]["primitives"][p]["attributes"]["NORMAL"] = json!(n);
+        }
+        if f.indices {
+            let i = push_indices(json, bin, &plan.welds[w].2, f.base.len());
+            json["meshes"][tm]["primitives"][p]["indices"] = json!(i);
         }
     }
     repair::add_weights(json, new_weights, |json, bytes| {

@@ -39,9 +39,33 @@ pub struct Plan {
     /// Nodes whose streams are in world space: with `keep_source`, skinned nodes the output
     /// moves to the scene root without a transform ([`repair::movable_skinned_nodes`]).
     pub world_nodes: BTreeSet<usize>,
+    /// Indices into [`Plan::welds`] whose triangles' corners were rotated to the order the
+    /// meshopt index codec keeps ([`Plan::order_triangles_for_meshopt`]): the output writes
+    /// their primitives new indices.
+    pub reordered: BTreeSet<usize>,
 }
 
 impl Plan {
+    /// Rotate the corners of each baked triangle list (mode TRIANGLES in `doc`) to an order
+    /// the meshopt index codec gives back unchanged, so that compression codes the decoder's
+    /// triangles with `TRIANGLES` (smaller than `INDICES`); the streams are encoded on them.
+    pub fn order_triangles_for_meshopt(&mut self, doc: &Document) {
+        for (w, ((m, p), weld, tris)) in self.welds.iter_mut().enumerate() {
+            let prim = &doc.json["meshes"][*m]["primitives"][*p];
+            if prim.get("mode").and_then(|v| v.as_u64()).unwrap_or(4) != 4 {
+                continue;
+            }
+            let vertices = weld.map.len();
+            match crate::gltf::meshopt::triangles_kept_by_codec(tris, vertices) {
+                Some(t) if t != *tris => {
+                    *tris = t;
+                    self.reordered.insert(w);
+                }
+                _ => {}
+            }
+        }
+    }
+
     /// Snap every baked instance's base POSITION, and frame 0 of its streams, to the
     /// exponential-filter grid whose step is at most 2^-`bits` of the base's bounding-box
     /// diagonal ([`ConvertOptions::position_bits`]).
@@ -95,6 +119,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
             instances: Vec::new(),
             welds: Vec::new(),
             world_nodes: BTreeSet::new(),
+            reordered: BTreeSet::new(),
         });
     }
     // A skinned node loses its skin only whole: bake all its skinned primitives.
@@ -194,6 +219,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
         instances,
         welds,
         world_nodes,
+        reordered: BTreeSet::new(),
     })
 }
 

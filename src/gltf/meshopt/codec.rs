@@ -115,6 +115,35 @@ pub fn encode_triangles(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>,
     meshopt::encode_index_buffer(indices, vertex_count).map_err(|e| format!("index codec: {e}"))
 }
 
+/// `triangles` with each triangle's corners rotated (same winding, same order of triangles)
+/// to an order the index codec (`TRIANGLES`) gives back as it is, so a triangle list whose
+/// corners must not move (the SAC decoder's) can be coded with it. `None` when no such order
+/// was found in a few rounds (then code the list with `INDICES`).
+pub fn triangles_kept_by_codec(
+    triangles: &[[u32; 3]],
+    vertex_count: usize,
+) -> Option<Vec<[u32; 3]>> {
+    let mut tris = triangles.to_vec();
+    for _ in 0..4 {
+        let flat: Vec<u32> = tris.iter().flatten().copied().collect();
+        let enc = encode_triangles(&flat, vertex_count).ok()?;
+        let dec = decode_indices(&enc, flat.len(), 4, true).ok()?;
+        let back: Vec<[u32; 3]> = dec
+            .chunks_exact(12)
+            .map(|c| {
+                std::array::from_fn(|k| {
+                    u32::from_le_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]])
+                })
+            })
+            .collect();
+        if back == tris {
+            return Some(tris);
+        }
+        tris = back;
+    }
+    None
+}
+
 /// An index sequence coded with the index sequence codec (`INDICES`), exactly as given.
 pub fn encode_sequence(indices: &[u32], vertex_count: usize) -> Result<Vec<u8>, String> {
     meshopt::encode_index_sequence(indices, vertex_count).map_err(|e| format!("index codec: {e}"))
@@ -177,6 +206,29 @@ mod tests {
             .collect();
         assert!(exponential_filter_exact(&wide).is_none());
         assert!(exponential_filter_exact(&[0; 8]).is_none());
+    }
+
+    #[test]
+    fn triangles_kept_by_codec_are_rotations_the_codec_gives_back() {
+        // a 6 × 6 grid of quads, two triangles each
+        let mut tris = Vec::new();
+        for y in 0..6u32 {
+            for x in 0..6u32 {
+                let v = y * 7 + x;
+                tris.push([v, v + 1, v + 7]);
+                tris.push([v + 1, v + 8, v + 7]);
+            }
+        }
+        let kept = triangles_kept_by_codec(&tris, 49).unwrap();
+        for (a, b) in tris.iter().zip(&kept) {
+            let rotations = [[a[0], a[1], a[2]], [a[1], a[2], a[0]], [a[2], a[0], a[1]]];
+            assert!(rotations.contains(b), "{a:?} vs {b:?}");
+        }
+        let flat: Vec<u32> = kept.iter().flatten().copied().collect();
+        let dec =
+            decode_indices(&encode_triangles(&flat, 49).unwrap(), flat.len(), 4, true).unwrap();
+        let want: Vec<u8> = flat.iter().flat_map(|i| i.to_le_bytes()).collect();
+        assert_eq!(dec, want);
     }
 
     #[test]

@@ -29,7 +29,7 @@ mod quantize;
 
 pub use codec::{
     decode_indices, decode_vertices, encode_triangles, encode_vertices, snap_to_exponential_grid,
-    Filter,
+    triangles_kept_by_codec, Filter,
 };
 pub use quantize::Quantized;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};

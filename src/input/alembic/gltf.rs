@@ -116,6 +116,7 @@ pub fn convert_with(
             instances: Vec::new(),
             welds: Vec::new(),
             world_nodes: BTreeSet::new(),
+            reordered: BTreeSet::new(),
         },
         encoded: summary,
         notices,
