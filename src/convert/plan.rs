@@ -66,17 +66,25 @@ impl Plan {
         }
     }
 
-    /// Snap every baked instance's base POSITION, and frame 0 of its streams, to the
-    /// exponential-filter grid whose step is at most 2^-`bits` of the base's bounding-box
-    /// diagonal ([`ConvertOptions::position_bits`]).
+    /// Snap every baked instance's base POSITION to the exponential-filter grid whose step is
+    /// at most 2^-`bits` of the base's bounding-box diagonal
+    /// ([`ConvertOptions::position_bits`]), and its streams' frames to the same grid, so a
+    /// vertex that stands still in the source stands still on the grid too (snapping the base
+    /// alone would give every frame a constant offset to code).
     ///
     /// [`ConvertOptions::position_bits`]: super::ConvertOptions::position_bits
     pub fn snap_bases(&mut self, bits: u32) {
+        use crate::gltf::meshopt::{exponential_grid, snap_to_grid};
         for (inst, base) in &mut self.instances {
-            let mantissa = mantissa_bits(base, bits);
-            *base = crate::gltf::meshopt::snap_to_exponential_grid(base, mantissa);
+            let grid = exponential_grid(base, mantissa_bits(base, bits));
+            *base = base.iter().map(|&p| snap_to_grid(p, grid)).collect();
             for s in self.streams.iter_mut().filter(|s| s.instance == *inst) {
                 s.frames[0] = base.clone();
+                for f in s.frames.iter_mut().skip(1) {
+                    for p in f.iter_mut() {
+                        *p = snap_to_grid(*p, grid);
+                    }
+                }
             }
         }
     }

@@ -50,16 +50,40 @@ pub fn encode_vertices(data: &[u8], stride: usize) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
-/// `positions` on the grid of the extension's `EXPONENTIAL` filter at `bits` mantissa bits
-/// (1..=24) with one exponent per axis (the library's shared-component mode): exactly the
-/// floats that filter decodes, so a POSITION snapped here is coded with the filter without
-/// further loss. The step on axis c is a power of two of about max |x_c| / 2^(bits − 1).
-pub fn snap_to_exponential_grid(positions: &[[f32; 3]], bits: u32) -> Vec<[f32; 3]> {
+/// The step exponents (per axis: the grid is multiples of 2^e) of the extension's
+/// `EXPONENTIAL` filter at `bits` mantissa bits (1..=24) with one exponent per axis (the
+/// library's shared-component mode) for `positions`: 2^e is about max |x_c| / 2^(bits − 1).
+pub fn exponential_grid(positions: &[[f32; 3]], bits: u32) -> [i32; 3] {
     let bits = bits.clamp(1, 24) as i32;
-    let mut coded =
+    let coded =
         meshopt::encode_filter_exp(positions, bits, meshopt::EncodeExpMode::SharedComponent);
-    meshopt::decode_filter_exp(&mut coded);
-    coded.iter().map(|v| v.map(f32::from_bits)).collect()
+    // the stored word is mantissa (low 24 bits) | step exponent (high 8 bits, signed)
+    coded
+        .first()
+        .map_or([0; 3], |v| v.map(|w| (w >> 24) as u8 as i8 as i32))
+}
+
+/// `p` rounded (half away from zero, as the filter's encoder rounds) to the grid of step
+/// exponents `e` ([`exponential_grid`]): values on it are coded by the filter exactly.
+pub fn snap_to_grid(p: [f32; 3], e: [i32; 3]) -> [f32; 3] {
+    std::array::from_fn(|c| {
+        let step = 2f64.powi(e[c]);
+        let m = (p[c] as f64 / step).round();
+        // beyond 2^24 steps the f32 is coarser than the grid already
+        if m.abs() < 16_777_216.0 {
+            // + 0.0: a value rounded to zero is +0, as the filter decodes it (not -0)
+            (m * step) as f32 + 0.0
+        } else {
+            p[c]
+        }
+    })
+}
+
+/// `positions` on their own exponential-filter grid at `bits` mantissa bits
+/// ([`exponential_grid`], [`snap_to_grid`]).
+pub fn snap_to_exponential_grid(positions: &[[f32; 3]], bits: u32) -> Vec<[f32; 3]> {
+    let e = exponential_grid(positions, bits);
+    positions.iter().map(|&p| snap_to_grid(p, e)).collect()
 }
 
 /// The `EXPONENTIAL` filter's input (12-byte f32 VEC3 elements) for `data` at the fewest

@@ -28,8 +28,8 @@ mod codec;
 mod quantize;
 
 pub use codec::{
-    decode_indices, decode_vertices, encode_triangles, encode_vertices, snap_to_exponential_grid,
-    triangles_kept_by_codec, Filter,
+    decode_indices, decode_vertices, encode_triangles, encode_vertices, exponential_grid,
+    snap_to_exponential_grid, snap_to_grid, triangles_kept_by_codec, Filter,
 };
 pub use quantize::Quantized;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
