@@ -506,6 +506,9 @@ fn add_baked_data(
     baked: &Baked,
     new_weights: &[repair::NewWeights],
 ) {
+    // one indices accessor per weld: the instances' mesh copies share it, as they share the
+    // source's
+    let mut indices_of: HashMap<usize, usize> = HashMap::new();
     for (&(tm, p), f) in &baked.fill {
         let pos = push_vec3(json, bin, &f.base, true);
         json["meshes"][tm]["primitives"][p]["attributes"]["POSITION"] = json!(pos);
@@ -515,7 +518,9 @@ fn add_baked_data(
             json["meshes"][tm]["primitives"][p]["attributes"]["NORMAL"] = json!(n);
         }
         if f.indices {
-            let i = push_indices(json, bin, &plan.welds[w].2, f.base.len());
+            let i = *indices_of
+                .entry(w)
+                .or_insert_with(|| push_indices(json, bin, &plan.welds[w].2, f.base.len()));
             json["meshes"][tm]["primitives"][p]["indices"] = json!(i);
         }
     }
