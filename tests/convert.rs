@@ -1190,21 +1190,7 @@ fn bases_prepared_for_meshopt_code_with_its_filter_and_triangle_codec() {
         .fold(0f32, f32::max);
     assert!(worst > 0.0 && worst <= diag / 65536.0, "{worst} of {diag}");
     // the engine API plays the compressed file exactly as the uncompressed one
-    let p0 = write(&c, "skinned_tube-snapped-plain.glb");
-    let p = write(&Converted { json, bin, ..c }, "skinned_tube-snapped.glb");
-    let frames = |p: &std::path::Path| {
-        let bytes = std::fs::read(p).unwrap();
-        let asset = sac_decoder::engine::Asset::from_glb(&bytes).unwrap();
-        let frames = asset.player(0).unwrap().decode_all().unwrap();
-        frames
-    };
-    assert_eq!(frames(&p), frames(&p0));
-    validates_file(&p);
-    let file = verify::decode_file(&p).unwrap();
-    let originals =
-        verify::gltf_originals(&repo().join("samples/skinned_tube.glb"), &file).unwrap();
-    let r = verify::report(&originals[0], &file.clips[0], file.file_bytes).unwrap();
-    assert!(r.max_error < 0.03 && r.kg < 1.0, "{r:?}");
+    plays_as_uncompressed_and_verifies(c, json, bin, "skinned_tube-snapped");
 }
 
 /// EXT_meshopt_compression of a converted sample (what the CLI does by default): the layout the
@@ -1297,8 +1283,15 @@ fn compressed_output_codes_the_decoder_views_exactly_and_verifies() {
     );
     assert_eq!(mesh.vertex_map, mesh0.vertex_map);
     // the engine API opens the compressed GLB itself and plays the uncompressed file's frames
-    let p0 = write(&c, "skinned_tube-plain.glb");
-    let p = write(&Converted { json, bin, ..c }, "skinned_tube-meshopt.glb");
+    plays_as_uncompressed_and_verifies(c, json, bin, "skinned_tube-meshopt");
+}
+
+/// `json` + `bin`, the compressed form of the skinned_tube conversion `c`, written as a GLB:
+/// the engine API opens it and plays `c`'s frames bit for bit, it validates, and `verify`
+/// holds it to the sample within the defaults' errors.
+fn plays_as_uncompressed_and_verifies(c: Converted, json: Value, bin: Vec<u8>, name: &str) {
+    let p0 = write(&c, &format!("{name}-plain.glb"));
+    let p = write(&Converted { json, bin, ..c }, &format!("{name}.glb"));
     let frames = |p: &std::path::Path| {
         let bytes = std::fs::read(p).unwrap();
         let asset = sac_decoder::engine::Asset::from_glb(&bytes).unwrap();

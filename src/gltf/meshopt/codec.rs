@@ -94,13 +94,9 @@ pub fn exponential_filter_exact(data: &[u8]) -> Option<Vec<u8>> {
     if data.is_empty() || !data.len().is_multiple_of(12) {
         return None;
     }
-    let v: Vec<[f32; 3]> = data
-        .chunks_exact(12)
-        .map(|c| {
-            std::array::from_fn(|k| {
-                f32::from_le_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]])
-            })
-        })
+    let v: Vec<[f32; 3]> = words3(data)
+        .into_iter()
+        .map(|w| w.map(f32::from_bits))
         .collect();
     let exact = |bits: i32| {
         let coded = meshopt::encode_filter_exp(&v, bits, meshopt::EncodeExpMode::SharedComponent);
@@ -125,6 +121,15 @@ pub fn exponential_filter_exact(data: &[u8]) -> Option<Vec<u8>> {
             .flat_map(|w| w.to_le_bytes())
             .collect(),
     )
+}
+
+/// Little-endian 32-bit words of `bytes`, three at a time (a trailing partial triple is
+/// dropped).
+fn words3(bytes: &[u8]) -> Vec<[u32; 3]> {
+    bytes
+        .chunks_exact(12)
+        .map(|c| std::array::from_fn(|k| u32::from_le_bytes(std::array::from_fn(|b| c[4 * k + b]))))
+        .collect()
 }
 
 /// A triangle list coded with the index codec (`TRIANGLES`). `vertex_count` bounds the
@@ -152,14 +157,7 @@ pub fn triangles_kept_by_codec(
         let flat: Vec<u32> = tris.iter().flatten().copied().collect();
         let enc = encode_triangles(&flat, vertex_count).ok()?;
         let dec = decode_indices(&enc, flat.len(), 4, true).ok()?;
-        let back: Vec<[u32; 3]> = dec
-            .chunks_exact(12)
-            .map(|c| {
-                std::array::from_fn(|k| {
-                    u32::from_le_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]])
-                })
-            })
-            .collect();
+        let back = words3(&dec);
         if back == tris {
             return Some(tris);
         }
