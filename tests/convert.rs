@@ -1299,6 +1299,21 @@ fn plays_as_uncompressed_and_verifies(c: Converted, json: Value, bin: Vec<u8>, n
         frames
     };
     assert_eq!(frames(&p), frames(&p0));
+    // the engine decodes only the views the stream reads; the others stay coded
+    let coded = |j: &Value| {
+        j["bufferViews"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|v| v.pointer("/extensions/EXT_meshopt_compression").is_some())
+            .count()
+    };
+    let bytes = std::fs::read(&p).unwrap();
+    let asset = sac_decoder::engine::Asset::from_glb(&bytes).unwrap();
+    let (source, _) = sac_decoder::gltf::parse_glb(&bytes).unwrap();
+    let read = sac_decoder::gltf::meshopt::stream_views(&source).len();
+    assert!(read >= 2, "{read} coded views the stream reads");
+    assert_eq!(coded(asset.json()), coded(&source) - read);
     validates_file(&p);
     let file = verify::decode_file(&p).unwrap();
     let originals =

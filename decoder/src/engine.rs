@@ -133,19 +133,25 @@ impl<'a> Asset<'a> {
 
     fn with_buffers(json: Value, buffers: Vec<BufferData<'a>>) -> Result<Asset<'a>, DecodeError> {
         // EXT_meshopt_compression (gltf-sac's default output codes the base mesh and the vertex
-        // map): decoded once here on native targets; in wasm the host hands over plain views.
+        // map): the views the streams read are decoded once here, into one more buffer, on
+        // native targets; in wasm the host hands over plain views.
         #[cfg(not(target_arch = "wasm32"))]
-        let (json, buffers) = if gltf::meshopt::has_coded_views(&json) {
-            let mut json = json;
-            let mut owned: Vec<Vec<u8>> = buffers.iter().map(|b| b.as_slice().to_vec()).collect();
-            gltf::meshopt::decompress(&mut json, &mut owned).map_err(|detail| {
-                DecodeError::BadValue {
-                    what: gltf::meshopt::EXTENSION,
-                    detail,
-                }
-            })?;
-            (json, owned.into_iter().map(BufferData::Owned).collect())
-        } else {
+        let (json, buffers) = {
+            let (mut json, mut buffers) = (json, buffers);
+            let declared = json
+                .get("buffers")
+                .and_then(Value::as_array)
+                .map_or(0, Vec::len);
+            buffers.truncate(declared);
+            let slices: Vec<&[u8]> = buffers.iter().map(BufferData::as_slice).collect();
+            let extra =
+                gltf::meshopt::decode_stream_views(&mut json, &slices).map_err(|detail| {
+                    DecodeError::BadValue {
+                        what: gltf::meshopt::EXTENSION,
+                        detail,
+                    }
+                })?;
+            buffers.extend(extra.map(BufferData::Owned));
             (json, buffers)
         };
         let descs = gltf::stream_descriptors(&json)?;

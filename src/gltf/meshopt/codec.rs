@@ -89,7 +89,7 @@ pub fn snap_to_exponential_grid(positions: &[[f32; 3]], bits: u32) -> Vec<[f32; 
 /// The `EXPONENTIAL` filter's input (12-byte f32 VEC3 elements) for `data` at the fewest
 /// mantissa bits that decode to exactly `data`, or `None` when no bit count does (data that
 /// was not snapped with [`snap_to_exponential_grid`]). A grid is a refinement of every coarser
-/// one, so exactness only grows with the bits and one downward scan finds the fewest.
+/// one, so exactness only grows with the bits and a bisection finds the fewest.
 pub fn exponential_filter_exact(data: &[u8]) -> Option<Vec<u8>> {
     if data.is_empty() || !data.len().is_multiple_of(12) {
         return None;
@@ -108,11 +108,13 @@ pub fn exponential_filter_exact(data: &[u8]) -> Option<Vec<u8>> {
             .all(|(b, x)| (0..3).all(|k| b[k] == x[k].to_bits()));
         same.then_some(coded)
     };
-    let mut best = exact(24)?;
-    for bits in (1..24).rev() {
-        match exact(bits) {
-            Some(c) => best = c,
-            None => break,
+    // invariant: `best` is exact at `hi` bits, nothing at or below `lo` is
+    let (mut lo, mut hi, mut best) = (0, 24, exact(24)?);
+    while hi - lo > 1 {
+        let mid = (lo + hi) / 2;
+        match exact(mid) {
+            Some(c) => (hi, best) = (mid, c),
+            None => lo = mid,
         }
     }
     Some(

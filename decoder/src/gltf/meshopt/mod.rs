@@ -1,9 +1,10 @@
 //! Reading `EXT_meshopt_compression` (native targets; the wasm module leaves it to its host,
-//! which has a meshopt decoder already: three.js's `MeshoptDecoder`): every coded view is
-//! decoded into buffer 0 and becomes a plain view, the fallback buffers (no view names them any
-//! more) are removed, and the extension leaves `extensionsUsed` / `extensionsRequired`. The
-//! readers downstream (the engine API, baking, `verify`, `decode`) then see an ordinary
-//! document.
+//! which has a meshopt decoder already: three.js's `MeshoptDecoder`). [`decompress`] decodes
+//! every coded view into buffer 0, removes the fallback buffers (no view names them any more)
+//! and takes the extension out of `extensionsUsed` / `extensionsRequired`, so the readers that
+//! need the whole document (baking, `verify`, `decode`) see an ordinary one. The engine API
+//! needs only what the streams read: [`decode_stream_views`] decodes those views into one new
+//! buffer and leaves the rest as it is.
 
 mod codec;
 
@@ -27,11 +28,59 @@ fn arr<'a>(v: &'a Value, key: &str) -> &'a [Value] {
         .map_or(&[], Vec::as_slice)
 }
 
-/// True when some bufferView of `json` is coded with the extension.
-pub fn has_coded_views(json: &Value) -> bool {
-    arr(json, "bufferViews")
-        .iter()
-        .any(|v| v.pointer(&format!("/extensions/{EXTENSION}")).is_some())
+/// The coded bufferViews the SAC decoder reads: each stream's `vertexMap` and its primitive's
+/// POSITION and indices (indices that do not resolve are left to the stream checks).
+pub fn stream_views(json: &Value) -> Vec<usize> {
+    let index = |v: Option<&Value>| v.and_then(Value::as_u64).map(|i| i as usize);
+    let streams = json.pointer("/extensions/EXT_spectral_animation/streams");
+    let mut accessors = Vec::new();
+    for s in streams.and_then(Value::as_array).into_iter().flatten() {
+        accessors.push(index(s.get("vertexMap")));
+        let prim = index(s.get("mesh"))
+            .zip(index(s.get("primitive")))
+            .and_then(|(m, p)| {
+                arr(json, "meshes")
+                    .get(m)
+                    .and_then(|m| arr(m, "primitives").get(p))
+            });
+        if let Some(p) = prim {
+            accessors.push(index(p.pointer("/attributes/POSITION")));
+            accessors.push(index(p.get("indices")));
+        }
+    }
+    let mut views: Vec<usize> = accessors
+        .into_iter()
+        .flatten()
+        .filter_map(|a| index(arr(json, "accessors").get(a)?.get("bufferView")))
+        .filter(|&v| {
+            arr(json, "bufferViews")
+                .get(v)
+                .is_some_and(|v| v.pointer(&format!("/extensions/{EXTENSION}")).is_some())
+        })
+        .collect();
+    views.sort_unstable();
+    views.dedup();
+    views
+}
+
+/// Decode the coded views the streams read ([`stream_views`]) into one new buffer, appended
+/// to `json`'s `buffers` (so `buffers` must hold exactly one entry per declared buffer; a
+/// fallback buffer's is empty) and returned; those views become plain views of it. `None`
+/// when no such view is coded. Errors name the bufferView.
+pub fn decode_stream_views(json: &mut Value, buffers: &[&[u8]]) -> Result<Option<Vec<u8>>, String> {
+    let views = stream_views(json);
+    if views.is_empty() {
+        return Ok(None);
+    }
+    let decoded = decode_views(json, buffers, &views)?;
+    let target = arr(json, "buffers").len();
+    let mut out = Vec::new();
+    place(json, &views, decoded, target, &mut out);
+    match json.get_mut("buffers").and_then(Value::as_array_mut) {
+        Some(list) => list.push(json!({"byteLength": out.len()})),
+        None => json["buffers"] = json!([{"byteLength": out.len()}]),
+    }
+    Ok(Some(out))
 }
 
 /// Decode the coded views of `json` in place (`buffers[k]` are the bytes of `buffers[k]`; a
@@ -58,30 +107,9 @@ pub fn decompress(json: &mut Value, buffers: &mut Vec<Vec<u8>>) -> Result<bool, 
     if buffers.is_empty() || fallback.first() == Some(&true) || buffers.len() != fallback.len() {
         return Err(format!("{EXTENSION}: buffer 0 must hold data"));
     }
-    let mut total = 0u64;
-    for &v in &coded {
-        let decoded = decode_view(json, buffers, v).map_err(|e| format!("bufferView {v}: {e}"))?;
-        total += decoded.len() as u64;
-        if total > MAX_TOTAL_BUFFER_BYTES {
-            return Err(format!(
-                "{EXTENSION}: more than {MAX_TOTAL_BUFFER_BYTES} bytes decoded"
-            ));
-        }
-        let b0 = &mut buffers[0];
-        b0.resize(b0.len().next_multiple_of(4), 0);
-        let offset = b0.len();
-        b0.extend_from_slice(&decoded);
-        let view = &mut json["bufferViews"][v];
-        view["buffer"] = json!(0);
-        view["byteOffset"] = json!(offset);
-        view["byteLength"] = json!(decoded.len());
-        if let Some(ext) = view.get_mut("extensions").and_then(Value::as_object_mut) {
-            ext.remove(EXTENSION);
-            if ext.is_empty() {
-                view.as_object_mut().map(|o| o.remove("extensions"));
-            }
-        }
-    }
+    let slices: Vec<&[u8]> = buffers.iter().map(Vec::as_slice).collect();
+    let decoded = decode_views(json, &slices, &coded)?;
+    place(json, &coded, decoded, 0, &mut buffers[0]);
     json["buffers"][0]["byteLength"] = json!(buffers[0].len());
     drop_fallback_buffers(json, buffers, &fallback)?;
     for key in ["extensionsUsed", "extensionsRequired"] {
@@ -95,9 +123,53 @@ pub fn decompress(json: &mut Value, buffers: &mut Vec<Vec<u8>>) -> Result<bool, 
     Ok(!coded.is_empty())
 }
 
+/// The decoded bytes of each of `views`, their total capped at [`MAX_TOTAL_BUFFER_BYTES`].
+fn decode_views(json: &Value, buffers: &[&[u8]], views: &[usize]) -> Result<Vec<Vec<u8>>, String> {
+    let mut total = 0u64;
+    views
+        .iter()
+        .map(|&v| {
+            let decoded =
+                decode_view(json, buffers, v).map_err(|e| format!("bufferView {v}: {e}"))?;
+            total += decoded.len() as u64;
+            if total > MAX_TOTAL_BUFFER_BYTES {
+                return Err(format!(
+                    "{EXTENSION}: more than {MAX_TOTAL_BUFFER_BYTES} bytes decoded"
+                ));
+            }
+            Ok(decoded)
+        })
+        .collect()
+}
+
+/// Append each of `decoded` (the bytes of `views`, in order) to `out`, the bytes of buffer
+/// `target`, 4-byte aligned, and make each view a plain view of it.
+fn place(
+    json: &mut Value,
+    views: &[usize],
+    decoded: Vec<Vec<u8>>,
+    target: usize,
+    out: &mut Vec<u8>,
+) {
+    for (&v, bytes) in views.iter().zip(decoded) {
+        out.resize(out.len().next_multiple_of(4), 0);
+        let view = &mut json["bufferViews"][v];
+        view["buffer"] = json!(target);
+        view["byteOffset"] = json!(out.len());
+        view["byteLength"] = json!(bytes.len());
+        out.extend_from_slice(&bytes);
+        if let Some(ext) = view.get_mut("extensions").and_then(Value::as_object_mut) {
+            ext.remove(EXTENSION);
+            if ext.is_empty() {
+                view.as_object_mut().map(|o| o.remove("extensions"));
+            }
+        }
+    }
+}
+
 /// The decoded bytes of coded view `v`: `count × byteStride` bytes, filtered, zero-padded to
 /// the view's `byteLength` when that is larger.
-fn decode_view(json: &Value, buffers: &[Vec<u8>], v: usize) -> Result<Vec<u8>, String> {
+fn decode_view(json: &Value, buffers: &[&[u8]], v: usize) -> Result<Vec<u8>, String> {
     let view = &json["bufferViews"][v];
     let ext = &view["extensions"][EXTENSION];
     let field = |k: &str| ext.get(k).and_then(Value::as_u64);
