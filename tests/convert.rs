@@ -31,6 +31,15 @@ fn run(doc: &Document, keep_source: bool) -> Converted {
     convert(doc, None, &opts, |_, _, _, _| {}).unwrap()
 }
 
+/// The source glTF vertex of each output vertex of the first baked primitive
+/// ([`gltf_sac::convert::Plan::vertex_orders`]; the identity where its order was kept).
+fn vertex_order(c: &Converted, n: usize) -> Vec<u32> {
+    let order = c.plan.vertex_orders.get(&0).cloned();
+    let order = order.unwrap_or_else(|| (0..n as u32).collect());
+    assert_eq!(order.len(), n);
+    order
+}
+
 /// Write a conversion to a temporary GLB and return its path.
 fn write(c: &Converted, name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("gltf-sac-convert-{}", std::process::id()));
@@ -88,12 +97,14 @@ fn weld_keeps_seams_closed_and_maps_back_exactly() {
             "{name}: nothing welded ({} of {n})",
             d.vertex_count
         );
-        // the source's split vertices: equal bind positions
+        // the source's split vertices: equal bind positions (output vertex i is source
+        // vertex order[i])
         let src = doc.primitive(0, 0).unwrap();
+        let order = vertex_order(&c, n);
         let mut pairs = Vec::new();
         for a in 0..n {
             for b in a + 1..n {
-                if src.positions[a] == src.positions[b] {
+                if src.positions[order[a] as usize] == src.positions[order[b] as usize] {
                     pairs.push((a, b));
                 }
             }
@@ -171,7 +182,10 @@ fn frames_are_in_node_space_and_agree_with_the_bake() {
     let c = run(&doc, false);
     let rest = gltf_sac::bake::bake_rest(&doc, &BakeOptions::default()).unwrap();
     let base = &c.plan.streams[0].frames[0];
-    for (a, b) in base.iter().zip(&rest.streams[0].world_frames()[0]) {
+    let rest = &rest.streams[0].world_frames()[0];
+    let order = vertex_order(&c, base.len());
+    for (a, &o) in base.iter().zip(&order) {
+        let b = rest[o as usize];
         for k in 0..3 {
             assert!((a[k] - b[k]).abs() < 1e-5, "{a:?} vs {b:?}");
         }
@@ -251,15 +265,25 @@ fn pass_through_keeps_untouched_objects() {
             "{key}"
         );
     }
-    // TEXCOORD_0 of the baked primitive is untouched too
+    // TEXCOORD_0 of the baked primitive holds the source's values, in the output's vertex
+    // order (output vertex i is source vertex order[i]; the identity here)
     let a = prim["attributes"]["TEXCOORD_0"].as_u64().unwrap() as usize;
     let sa = json["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
         .as_u64()
         .unwrap() as usize;
-    assert_eq!(
+    assert_eq!(sac.json["accessors"][a]["componentType"], json!(5126));
+    let (out_uv, src_uv) = (
         accessor_bytes(&sac.json, &obufs, a),
-        accessor_bytes(&json, &sbufs, sa)
+        accessor_bytes(&json, &sbufs, sa),
     );
+    for (i, &o) in vertex_order(&c, out_uv.len() / 8).iter().enumerate() {
+        let o = o as usize;
+        assert_eq!(
+            out_uv[8 * i..8 * i + 8],
+            src_uv[8 * o..8 * o + 8],
+            "vertex {i}"
+        );
+    }
 
     // without the unknown extension, accessors only the skin used are pruned and the rest
     // renumbered consistently
@@ -277,6 +301,8 @@ fn pass_through_keeps_untouched_objects() {
     let n_src = json2["accessors"].as_array().unwrap().len();
     let n_out = c2.json["accessors"].as_array().unwrap().len();
     // removed: JOINTS, WEIGHTS, IBM, 2 rotation outputs, times; added: POSITION, vertexMap
+    // (the tube's rows code smaller in their own order: reorder.rs keeps it)
+    assert!(c2.plan.vertex_orders.is_empty());
     assert_eq!(n_out, n_src - 6 + 2, "accessors {n_src} -> {n_out}");
     let glb2 = encode_glb(&c2.json, &c2.bin).unwrap();
     let sac2 = SacFile::from_bytes(&glb2, None).unwrap();
@@ -1320,4 +1346,134 @@ fn plays_as_uncompressed_and_verifies(c: Converted, json: Value, bin: Vec<u8>, n
         verify::gltf_originals(&repo().join("samples/skinned_tube.glb"), &file).unwrap();
     let r = verify::report(&originals[0], &file.clips[0], file.file_bytes).unwrap();
     assert!(r.max_error < 0.03 && r.kg < 1.0, "{r:?}");
+}
+
+/// The skinned tube with its vertices shuffled (every attribute and the indices alike):
+/// the same mesh, laid out as badly as a mesh can be.
+fn shuffled_tube() -> (Value, Vec<u8>) {
+    let src = std::fs::read(repo().join("samples/skinned_tube.glb")).unwrap();
+    let (json, bin) = sac_decoder::gltf::parse_glb(&src).unwrap();
+    let bin = bin.unwrap().to_vec();
+    let prim = json["meshes"][0]["primitives"][0].clone();
+    let n = json["accessors"][prim["attributes"]["POSITION"].as_u64().unwrap() as usize]["count"]
+        .as_u64()
+        .unwrap() as usize;
+    // new vertex i is old vertex shuffle[i] (a stride coprime to n)
+    let step = (n / 2 + 1..n).find(|k| gcd(*k, n) == 1).unwrap();
+    let shuffle: Vec<u32> = (0..n).map(|i| (i * step % n) as u32).collect();
+    let mut out = bin.clone();
+    let view_of = |a: usize| {
+        let acc = &json["accessors"][a];
+        let v = &json["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+        let off = v["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0);
+        let comps = match acc["type"].as_str().unwrap() {
+            "SCALAR" => 1,
+            "VEC2" => 2,
+            "VEC3" => 3,
+            _ => 4,
+        };
+        let csize = match acc["componentType"].as_u64().unwrap() {
+            5120 | 5121 => 1,
+            5122 | 5123 => 2,
+            _ => 4,
+        };
+        let size = v["byteStride"]
+            .as_u64()
+            .map_or(comps * csize, |s| s as usize);
+        (off as usize, size, acc["count"].as_u64().unwrap() as usize)
+    };
+    for (_, a) in prim["attributes"].as_object().unwrap() {
+        let (off, size, count) = view_of(a.as_u64().unwrap() as usize);
+        assert_eq!(count, n);
+        for (i, &o) in shuffle.iter().enumerate() {
+            let (d, s) = (off + i * size, off + o as usize * size);
+            out[d..d + size].copy_from_slice(&bin[s..s + size]);
+        }
+    }
+    let (off, _, count) = view_of(prim["indices"].as_u64().unwrap() as usize);
+    let mut inverse = vec![0u16; n];
+    for (i, &o) in shuffle.iter().enumerate() {
+        inverse[o as usize] = i as u16;
+    }
+    for k in 0..count {
+        let at = off + 2 * k;
+        let old = u16::from_le_bytes([bin[at], bin[at + 1]]);
+        out[at..at + 2].copy_from_slice(&inverse[old as usize].to_le_bytes());
+    }
+    (json, out)
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// A primitive whose vertices are out of order is written in the order meshopt codes best
+/// (triangles for the vertex cache, vertices by first use): every attribute and the stream
+/// follow the one order, the frames play like the source, and the file codes smaller.
+#[test]
+fn a_shuffled_primitive_is_reordered_and_plays_like_its_source() {
+    use gltf_sac::gltf::meshopt::compress;
+    let (json, bin) = shuffled_tube();
+    let doc = Document {
+        json: json.clone(),
+        buffers: vec![bin.clone()],
+    };
+    let c = run(&doc, false);
+    let order = c
+        .plan
+        .vertex_orders
+        .get(&0)
+        .expect("the shuffled tube is reordered");
+    // the output's UVs are the source's, in that order
+    let out = Document {
+        json: c.json.clone(),
+        buffers: vec![c.bin.clone()],
+    };
+    let uv = |d: &Document| {
+        let a = d.json["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"].as_u64();
+        d.accessor(a.unwrap() as usize).unwrap()
+    };
+    let (out_uv, src_uv) = (uv(&out), uv(&doc));
+    for (i, &o) in order.iter().enumerate() {
+        assert_eq!(out_uv.element(i), src_uv.element(o as usize), "vertex {i}");
+    }
+    // each output triangle is a source triangle (its corners rotated at most)
+    let mut source: Vec<[u32; 3]> = doc.primitive(0, 0).unwrap().triangles;
+    let mut output: Vec<[u32; 3]> = out.primitive(0, 0).unwrap().triangles;
+    source.iter_mut().for_each(|t| *t = canonical(*t));
+    output
+        .iter_mut()
+        .for_each(|t| *t = canonical(t.map(|v| order[v as usize])));
+    source.sort();
+    output.sort();
+    assert_eq!(source, output);
+    // the stream plays like the source: verify re-plans it in the same order
+    let p = write(&c, "shuffled_tube.glb");
+    let sp = std::env::temp_dir().join(format!("gltf-sac-shuffled-{}.glb", std::process::id()));
+    std::fs::write(&sp, encode_glb(&json, &bin).unwrap()).unwrap();
+    let file = verify::decode_file(&p).unwrap();
+    let originals = verify::gltf_originals(&sp, &file).unwrap();
+    let r = verify::report(&originals[0], &file.clips[0], file.file_bytes).unwrap();
+    assert!(r.max_error < 0.03 && r.kg < 1.0, "{r:?}");
+    std::fs::remove_file(&sp).unwrap();
+    // compressed, it is about as small as the sample in its own row order (which reorder.rs
+    // keeps): the shuffle is undone
+    let plain = run(&sample("skinned_tube.glb"), false);
+    assert!(plain.plan.vertex_orders.is_empty());
+    let (a, b) = (
+        compress(&c.json, &c.bin).unwrap().1.len(),
+        compress(&plain.json, &plain.bin).unwrap().1.len(),
+    );
+    println!("compressed buffer: reordered {a} bytes, in row order {b}");
+    assert!(a < b + b / 10, "reordered: {a} bytes, in row order: {b}");
+}
+
+/// A triangle with its smallest corner first (the same triangle under rotation).
+fn canonical(t: [u32; 3]) -> [u32; 3] {
+    let k = (0..3).min_by_key(|&k| t[k]).unwrap();
+    [t[k], t[(k + 1) % 3], t[(k + 2) % 3]]
 }

@@ -4,7 +4,8 @@
 // same name beside it, at the decoded clip's frame times (the input of its morph-weight
 // samplers: the times the converter sampled). At each time the world-space vertex positions
 // of every mesh instance (node, primitive: CPU morphing and skinning as three.js renders them,
-// tools/three_eval.mjs) are compared.
+// tools/three_eval.mjs) are compared, each decoded vertex with the source vertex at its rest
+// position (the converter may reorder vertices).
 //
 //   node tools/decode_check.mjs [--max 0.035] [--json] SOURCE DECODED [SOURCE DECODED ...]
 //
@@ -79,6 +80,48 @@ function clipTimes(gltf, name) {
   return [...ts].sort((a, b) => a - b);
 }
 
+// For each instance, each decoded vertex's candidates among the source's vertices: those at
+// its rest position (within 1e-4 of the diagonal; the nearest when none is). The converter
+// reorders a baked primitive's vertices for compression, and split vertices (seams) share a
+// rest position, so each clip's error takes the candidate nearest along the clip.
+function candidates(sRest, dRest) {
+  const out = new Map();
+  for (const [k, [s]] of sRest.frames) {
+    const dr = dRest.frames.get(k);
+    if (!dr) continue;
+    const d = dr[0];
+    const tol = 1e-4 * (diagonal(s) || 1);
+    const key = (x, y, z) => `${Math.floor(x / tol)},${Math.floor(y / tol)},${Math.floor(z / tol)}`;
+    const grid = new Map();
+    for (let j = 0; j < s.length / 3; j++) {
+      const c = key(s[3 * j], s[3 * j + 1], s[3 * j + 2]);
+      if (!grid.has(c)) grid.set(c, []);
+      grid.get(c).push(j);
+    }
+    const lists = [];
+    for (let i = 0; i < d.length / 3; i++) {
+      const [x, y, z] = [d[3 * i], d[3 * i + 1], d[3 * i + 2]];
+      const near = [];
+      for (const dx of [-tol, 0, tol])
+        for (const dy of [-tol, 0, tol])
+          for (const dz of [-tol, 0, tol]) near.push(...(grid.get(key(x + dx, y + dy, z + dz)) ?? []));
+      let list = near.filter((j) => Math.hypot(s[3 * j] - x, s[3 * j + 1] - y, s[3 * j + 2] - z) <= tol);
+      if (list.length === 0) {
+        let best = 0;
+        let bestD = Infinity;
+        for (let j = 0; j < s.length / 3; j++) {
+          const e = Math.hypot(s[3 * j] - x, s[3 * j + 1] - y, s[3 * j + 2] - z);
+          if (e < bestD) [best, bestD] = [j, e];
+        }
+        list = [best];
+      }
+      lists.push(list);
+    }
+    out.set(k, lists);
+  }
+  return out;
+}
+
 async function checkPair(src, dec, max) {
   const sbuf = await loadFile(src);
   const dbuf = await loadFile(dec);
@@ -87,6 +130,7 @@ async function checkPair(src, dec, max) {
   const rows = [];
   const problems = [];
   const names = sg.animations.map((a) => a.name);
+  const match = candidates(await play(sbuf, src, null, [0]), await play(dbuf, dec, null, [0]));
   for (const name of names) {
     const times = clipTimes(dg, name);
     if (!times) {
@@ -104,21 +148,29 @@ async function checkPair(src, dec, max) {
         continue;
       }
       const diag = diagonal(sf[0]) || 1;
-      for (let f = 0; f < sf.length; f++) {
-        const a = sf[f];
-        const b = df[f];
-        if (a.length !== b.length) {
-          problems.push(`clip "${name}": instance ${k} has ${b.length / 3} vertices, the source ${a.length / 3}`);
-          break;
+      if (sf[0].length !== df[0].length) {
+        problems.push(`clip "${name}": instance ${k} has ${df[0].length / 3} vertices, the source ${sf[0].length / 3}`);
+        continue;
+      }
+      const dist = (f, i, j) =>
+        Math.hypot(sf[f][3 * j] - df[f][3 * i], sf[f][3 * j + 1] - df[f][3 * i + 1], sf[f][3 * j + 2] - df[f][3 * i + 2]);
+      match.get(k).forEach((list, i) => {
+        // the candidate nearest along the clip (its worst frame), then that vertex's error
+        let j = list[0];
+        let jWorst = Infinity;
+        for (const c of list) {
+          let w = 0;
+          for (let f = 0; f < sf.length; f++) w = Math.max(w, dist(f, i, c));
+          if (w < jWorst) [j, jWorst] = [c, w];
         }
-        for (let i = 0; i < a.length; i += 3) {
-          const e = Math.hypot(a[i] - b[i], a[i + 1] - b[i + 1], a[i + 2] - b[i + 2]) / diag;
+        for (let f = 0; f < sf.length; f++) {
+          const e = dist(f, i, j) / diag;
           if (!(e <= worst)) {
             worst = Number.isFinite(e) ? e : Infinity;
-            where = `instance ${k} frame ${f} (t = ${times[f].toFixed(3)} s) vertex ${i / 3}`;
+            where = `instance ${k} frame ${f} (t = ${times[f].toFixed(3)} s) vertex ${i} (source ${j})`;
           }
         }
-      }
+      });
     }
     rows.push({ source: src, clip: name, frames: times.length, instances: s.frames.size, error: worst, where });
     if (!(worst <= max)) {

@@ -246,6 +246,27 @@ pub(super) fn push_vec3(
     push_accessor(json, acc)
 }
 
+/// A vertex attribute's bytes as a new accessor (`acc` without its bufferView), `stride` when
+/// its elements are padded.
+pub(super) fn push_attribute(
+    json: &mut Value,
+    bin: &mut Vec<u8>,
+    mut acc: Value,
+    bytes: &[u8],
+    stride: Option<usize>,
+) -> usize {
+    let views = json["bufferViews"]
+        .as_array_mut()
+        .expect("bufferViews array");
+    let v = push_view(bin, views, bytes, 0);
+    views[v]["target"] = json!(ARRAY_BUFFER);
+    if let Some(s) = stride {
+        views[v]["byteStride"] = json!(s);
+    }
+    acc["bufferView"] = json!(v);
+    push_accessor(json, acc)
+}
+
 pub(super) fn push_map(json: &mut Value, bin: &mut Vec<u8>, map: &[u32], codec: usize) -> usize {
     let small = codec <= 65536;
     let mut bytes = Vec::with_capacity(map.len() * 4);

@@ -37,6 +37,9 @@
 //! * Several nodes instancing one mesh: each baked instance shows its own rest pose, so every
 //!   baked instance but the first gets its own copy of the mesh (appended to `meshes`; the
 //!   copy shares every accessor except POSITION).
+//! * Vertex order: a baked primitive (not with `keep_source`) whose triangles and vertices code
+//!   smaller in meshoptimizer's order is written in it ([`reorder`]): its triangles, every
+//!   attribute it keeps and its streams, all in the one order; the values are the source's.
 //!
 //! # Streams
 //! One per clip and deformed primitive instance, named after the clip: frame 0 is the base
@@ -48,6 +51,7 @@ mod edit;
 mod extras;
 mod output;
 mod plan;
+mod reorder;
 
 pub use extras::{rate_extras, rate_options_from_extras};
 use output::write_output;

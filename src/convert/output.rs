@@ -20,7 +20,14 @@ struct Filled {
     weld: Option<usize>,
     normals: bool,
     indices: bool,
+    /// Attributes (`None`) and morph-target attributes (`Some(target)`) written in the weld's
+    /// vertex order ([`Plan::vertex_orders`]): name and index into [`Baked::permuted`].
+    permuted: Vec<(Option<usize>, String, usize)>,
 }
+
+/// A source accessor with its elements in a weld's vertex order
+/// ([`super::reorder::permuted_accessor`]).
+type Permuted = (Value, Vec<u8>, Option<usize>);
 
 /// What editing the baked primitives decided, for the later phases.
 struct Baked {
@@ -32,6 +39,8 @@ struct Baked {
     stripped_nodes: BTreeSet<usize>,
     /// (mesh, primitive) of the output whose streams take normals from NORMAL targets.
     morph_normals: BTreeSet<(usize, usize)>,
+    /// The reordered attributes, one per (weld, source accessor).
+    permuted: Vec<Permuted>,
 }
 
 pub(super) fn write_output(
@@ -141,6 +150,8 @@ fn edit_baked_primitives(
     let mut fill: Fill = BTreeMap::new();
     let mut stripped_nodes: BTreeSet<usize> = BTreeSet::new();
     let mut morph_normals: BTreeSet<(usize, usize)> = BTreeSet::new();
+    let mut permuted_of: HashMap<(usize, usize), usize> = HashMap::new();
+    let mut permuted_data: Vec<Permuted> = Vec::new();
     for ((node, mesh, p), base) in &plan.instances {
         let tm = node_mesh[node];
         let data = doc.primitive(*mesh, *p).map_err(|e| e.to_string())?;
@@ -196,15 +207,34 @@ fn edit_baked_primitives(
             stripped_nodes.insert(*node);
         }
         let w = plan.welds.iter().position(|w| w.0 == (*mesh, *p));
-        let indices = w.is_some_and(|w| plan.reordered.contains(&w));
+        let order = w.and_then(|w| plan.vertex_orders.get(&w));
+        let indices = w.is_some_and(|w| plan.reordered.contains(&w)) || order.is_some();
+        let prim = &mut json["meshes"][tm]["primitives"][*p];
         if indices {
-            json["meshes"][tm]["primitives"][*p]["indices"] = Value::Null;
+            prim["indices"] = Value::Null;
+        }
+        let mut permuted = Vec::new();
+        if let (Some(w), Some(order)) = (w, order) {
+            for (target, name, src) in take_accessors(prim) {
+                let k = match permuted_of.get(&(w, src)) {
+                    Some(&k) => k,
+                    None => {
+                        let acc = super::reorder::permuted_accessor(doc, src, order)
+                            .map_err(|e| e.to_string())?;
+                        permuted_data.push(acc);
+                        permuted_of.insert((w, src), permuted_data.len() - 1);
+                        permuted_data.len() - 1
+                    }
+                };
+                permuted.push((target, name, k));
+            }
         }
         let filled = Filled {
             base: base.clone(),
             weld: w,
             normals: normals && w.is_some(),
             indices,
+            permuted,
         };
         fill.insert((tm, *p), filled);
     }
@@ -213,7 +243,28 @@ fn edit_baked_primitives(
         fill,
         stripped_nodes,
         morph_normals,
+        permuted: permuted_data,
     })
+}
+
+/// The accessors a primitive's attributes and morph targets name, each slot set to null (to be
+/// filled in): (target, attribute name, source accessor).
+fn take_accessors(prim: &mut Value) -> Vec<(Option<usize>, String, usize)> {
+    let mut out = Vec::new();
+    let mut take = |slots: &mut Value, target: Option<usize>| {
+        for (name, a) in slots.as_object_mut().into_iter().flatten() {
+            if let Some(src) = a.as_u64() {
+                out.push((target, name.clone(), src as usize));
+                *a = Value::Null;
+            }
+        }
+    };
+    take(&mut prim["attributes"], None);
+    let targets = prim.get_mut("targets").and_then(Value::as_array_mut);
+    for (t, target) in targets.into_iter().flatten().enumerate() {
+        take(target, Some(t));
+    }
+    out
 }
 
 /// Meshes (and their nodes) left without morph targets lose their weights; stripped nodes lose
@@ -509,7 +560,19 @@ fn add_baked_data(
     // one indices accessor per weld: the instances' mesh copies share it, as they share the
     // source's
     let mut indices_of: HashMap<usize, usize> = HashMap::new();
+    let mut permuted_at: HashMap<usize, usize> = HashMap::new();
     for (&(tm, p), f) in &baked.fill {
+        for (target, name, k) in &f.permuted {
+            let a = *permuted_at.entry(*k).or_insert_with(|| {
+                let (acc, bytes, stride) = &baked.permuted[*k];
+                push_attribute(json, bin, acc.clone(), bytes, *stride)
+            });
+            let prim = &mut json["meshes"][tm]["primitives"][p];
+            match target {
+                None => prim["attributes"][name] = json!(a),
+                Some(t) => prim["targets"][*t][name] = json!(a),
+            }
+        }
         let pos = push_vec3(json, bin, &f.base, true);
         json["meshes"][tm]["primitives"][p]["attributes"]["POSITION"] = json!(pos);
         let Some(w) = f.weld else { continue };

@@ -1,6 +1,7 @@
 //! What a conversion bakes and welds, before anything is encoded.
 
 use super::conversion_bake_options;
+use super::reorder::{order_for_compression, VertexOrders};
 use crate::bake::read::{BakeError, Document, PrimitiveData};
 use crate::bake::repair;
 use crate::bake::weld::{weld, Weld};
@@ -29,7 +30,7 @@ pub struct PlannedStream {
 pub type PrimitiveWeld = ((usize, usize), Weld, Vec<[u32; 3]>);
 
 /// Everything baked for a conversion, before encoding.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Plan {
     pub streams: Vec<PlannedStream>,
     /// Baked instances, with their base POSITION (node space).
@@ -43,6 +44,10 @@ pub struct Plan {
     /// meshopt index codec keeps ([`Plan::order_triangles_for_meshopt`]): the output writes
     /// their primitives new indices.
     pub reordered: BTreeSet<usize>,
+    /// The welds whose triangles and vertices were put in the order meshopt codes best
+    /// ([`super::reorder`]), with each one's `order[new] = old` (source glTF vertex of each
+    /// output vertex): the output writes their primitives' attributes in that order.
+    pub vertex_orders: VertexOrders,
 }
 
 impl Plan {
@@ -122,13 +127,7 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
         }
     }
     if set.is_empty() {
-        return Ok(Plan {
-            streams: Vec::new(),
-            instances: Vec::new(),
-            welds: Vec::new(),
-            world_nodes: BTreeSet::new(),
-            reordered: BTreeSet::new(),
-        });
+        return Ok(Plan::default());
     }
     // A skinned node loses its skin only whole: bake all its skinned primitives.
     let nodes: BTreeSet<usize> = set.iter().map(|i| i.0).collect();
@@ -222,12 +221,17 @@ pub fn plan(doc: &Document, bake: &BakeOptions, keep_source: bool) -> Result<Pla
             });
         }
     }
+    let vertex_orders = match keep_source {
+        true => VertexOrders::new(),
+        false => order_for_compression(doc, &mut welds, &mut instances, &mut streams),
+    };
     Ok(Plan {
         streams,
         instances,
         welds,
         world_nodes,
         reordered: BTreeSet::new(),
+        vertex_orders,
     })
 }
 

@@ -12,7 +12,6 @@ use crate::rate::{self, Expansion, SearchOptions};
 use crate::verify::DecodedFile;
 use sac_decoder::normals::vertex_normals;
 use serde_json::json;
-use std::collections::BTreeSet;
 use std::path::Path;
 
 /// Options of an Alembic conversion.
@@ -111,13 +110,7 @@ pub fn convert_with(
     Ok(Converted {
         json,
         bin,
-        plan: Plan {
-            streams: Vec::new(),
-            instances: Vec::new(),
-            welds: Vec::new(),
-            world_nodes: BTreeSet::new(),
-            reordered: BTreeSet::new(),
-        },
+        plan: Plan::default(),
         encoded: summary,
         notices,
     })
