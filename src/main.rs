@@ -190,12 +190,14 @@ struct EncodeArgs {
     /// colours and indices. For viewers without meshopt support; the streams are raw either way.
     #[arg(long)]
     no_compress: bool,
-    /// glTF input: precision of the baked base POSITION (the rest pose): snapped before
-    /// encoding to the grid of EXT_meshopt_compression's exponential filter (one exponent per
-    /// axis) with a step of at most 2^-N of its bounding-box diagonal, so it compresses in
-    /// integer form; 0 or `--no-compress`: the rest pose's f32 as computed.
-    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=24))]
-    position_bits: u32,
+    /// glTF input: precision of the baked base POSITION (the rest pose) and frames: snapped
+    /// before encoding to the grid of EXT_meshopt_compression's exponential filter (one
+    /// exponent per axis) with a step of at most 2^-N of its bounding-box diagonal, so it
+    /// compresses in integer form; 0 or `--no-compress`: the rest pose's f32 as computed.
+    /// Default: 16; with a request or preset, the step is at most 1/64 of its worst-error
+    /// bound instead (-q medium, 2 %: 12 bits), at least 10 bits and at most 16.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=24))]
+    position_bits: Option<u32>,
     /// Rate control: pick l, the steps, the refresh interval and the residual threshold so
     /// that STED (as `verify` prints it) lands in [0.9, 1] × this. If SAC cannot reach it on
     /// this sequence, the best file reached is still written and the exit status is 1. glTF
@@ -281,6 +283,20 @@ impl EncodeArgs {
             self.quality
                 .map(|p| (rate::Preset::from(p).request(), true))
         }
+    }
+
+    /// Bits of the base POSITION grid (`--position-bits`; see there), 0 for none.
+    fn position_bits(&self) -> u32 {
+        if self.no_compress {
+            return 0;
+        }
+        let from_bound = |(r, _): (rate::Request, bool)| {
+            let bound = self.search_options(&r).max_error_bound?;
+            Some(((64.0 / bound).log2().ceil() as u32).clamp(10, 16))
+        };
+        self.position_bits
+            .or_else(|| self.request().and_then(from_bound))
+            .unwrap_or(16)
     }
 
     /// The search options of `request` (from [`Self::request`]): the method, and the

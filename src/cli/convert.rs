@@ -57,7 +57,7 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
         encoder: encoder_options(a),
         keep_source: a.keep_source,
         normal_targets: !a.computed_normals,
-        position_bits: (a.position_bits > 0 && !a.no_compress).then_some(a.position_bits),
+        position_bits: Some(a.position_bits()).filter(|&b| b > 0),
         meshopt_triangles: !a.no_compress,
         rate: request.map(|(r, _)| RateOptions {
             request: r,

@@ -29,16 +29,16 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
             rate::Outcome::BoundMissed => "boundMissed",
         },
         "achieved": {
-            "bpvf": t.bpvf,
-            "kg": t.distortion.kg,
-            "sted": t.distortion.sted,
-            "maxError": t.distortion.max_error,
+            "bpvf": significant(t.bpvf),
+            "kg": significant(t.distortion.kg),
+            "sted": significant(t.distortion.sted),
+            "maxError": significant(t.distortion.max_error),
         },
         "settings": {
             "bases": o.bases,
             "basesUsed": t.bases_used,
-            "rotationStep": o.rotation_step,
-            "stretchStep": o.stretch_step,
+            "rotationStep": shortest(o.rotation_step),
+            "stretchStep": shortest(o.stretch_step),
             "refresh": o.refresh_interval,
             "maxError": o.max_error,
             "trajectoryComponents": o.trajectory_components,
@@ -52,6 +52,18 @@ pub fn rate_extras(r: &rate::Summary) -> Value {
         },
         "trials": r.trials.len(),
     })
+}
+
+/// A figure to 4 significant digits: what the record is read for (the stream's own bytes are
+/// what `verify` measures).
+fn significant(x: f64) -> f64 {
+    format!("{x:.3e}").parse().unwrap_or(x)
+}
+
+/// An f32 setting as the shortest decimal that reads back as the same f32 (`0.02`, not the
+/// f64 expansion `0.019999999552965164`).
+fn shortest(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(x as f64)
 }
 
 /// The encoder options recorded in a stream's `extras.rateControl.settings` on top of `base`
@@ -88,4 +100,19 @@ pub fn rate_options_from_extras(extras: &Value, base: &EncoderOptions) -> Option
         },
         ..base.clone()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{shortest, significant};
+
+    #[test]
+    fn settings_read_back_exactly_and_figures_are_short() {
+        for x in [0.02f32, 2e-3, 0.123_456_79, 1e-7, 3.5e4] {
+            assert_eq!(shortest(x) as f32, x);
+        }
+        assert_eq!(shortest(0.02).to_string(), "0.02");
+        assert_eq!(significant(0.036_662_647_147_482_61), 0.03666);
+        assert_eq!(significant(2.918_016_194_331_984), 2.918);
+    }
 }
