@@ -1065,7 +1065,11 @@ fn rate_control_lands_each_stream_in_its_band() {
             assert_eq!(x["request"]["maxSted"], json!(sted), "{x}");
             assert_eq!(x["outcome"], json!("met"));
             let achieved = x["achieved"]["sted"].as_f64().unwrap();
-            assert!((achieved - d.sted).abs() <= 5e-4 * d.sted, "{achieved} vs {}", d.sted);
+            assert!(
+                (achieved - d.sted).abs() <= 5e-4 * d.sted,
+                "{achieved} vs {}",
+                d.sted
+            );
             assert_eq!(
                 x["settings"]["sideCoarseness"],
                 json!(rate.trial().config.side),

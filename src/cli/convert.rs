@@ -28,8 +28,8 @@ fn report_packing(r: &gltf_sac::gltf::meshopt::PackReport) {
     );
     for q in &r.quantized {
         eprintln!(
-            "  accessor {} ({}): {} -> {} bytes, 16-bit, max error {:.2e}",
-            q.accessor, q.what, q.bytes_before, q.bytes_after, q.max_error
+            "  accessor {} ({}): {} -> {} bytes, {}-bit, max error {:.2e}",
+            q.accessor, q.what, q.bytes_before, q.bytes_after, q.bits, q.max_error
         );
     }
 }

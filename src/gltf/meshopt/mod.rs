@@ -1,8 +1,9 @@
 //! `EXT_meshopt_compression` of a finished document: one pass over its bufferViews codes the
 //! static data (vertex attributes and morph targets with mode `ATTRIBUTES`, triangle lists with
 //! `TRIANGLES`, other index lists with `INDICES`, animation key times and values and inverse
-//! bind matrices with `ATTRIBUTES`), after a lossless-to-the-eye quantization of the accessors
-//! core glTF allows in integer form ([`quantize`]).
+//! bind matrices with `ATTRIBUTES`), after a lossless-to-the-eye quantization of UVs, colours
+//! and indices (integer forms core glTF allows) and of normals (8 bits, as gltfpack writes
+//! them, with `KHR_mesh_quantization`) ([`quantize`]).
 //!
 //! Layout (as `gltfpack -cc` writes it): buffer 0 (the GLB BIN chunk) holds the coded bytes and
 //! the raw views; buffer 1 is the fallback buffer, `extensions.EXT_meshopt_compression.fallback:
@@ -63,6 +64,8 @@ enum Use {
     Color,
     /// A primitive's `TEXCOORD_n` attribute.
     TexCoord,
+    /// A primitive's `NORMAL` attribute, or a morph target's (`target`).
+    Normal { target: bool },
     /// Any other vertex attribute, or a morph target's.
     Attribute,
     /// A primitive's indices; `triangles` for mode TRIANGLES.
@@ -93,6 +96,9 @@ fn known_extension(name: &str) -> bool {
         )
 }
 
+/// Needed by normals in 8-bit form ([`quantize`]); core glTF allows only f32 there.
+const QUANTIZATION: &str = "KHR_mesh_quantization";
+
 fn arr<'a>(v: &'a Value, key: &str) -> &'a [Value] {
     v.get(key)
         .and_then(Value::as_array)
@@ -119,6 +125,8 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
                         Use::Color
                     } else if name.starts_with("TEXCOORD_") {
                         Use::TexCoord
+                    } else if name == "NORMAL" {
+                        Use::Normal { target: false }
                     } else {
                         Use::Attribute
                     };
@@ -126,8 +134,12 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
                 }
             }
             for t in arr(p, "targets") {
-                for a in t.as_object().into_iter().flat_map(|o| o.values()) {
-                    mark(index(Some(a)), Use::Attribute);
+                for (name, a) in t.as_object().into_iter().flatten() {
+                    let u = match name.as_str() {
+                        "NORMAL" => Use::Normal { target: true },
+                        _ => Use::Attribute,
+                    };
+                    mark(index(Some(a)), u);
                 }
             }
             let triangles = p.get("mode").and_then(Value::as_u64).unwrap_or(4) == 4;
@@ -244,6 +256,11 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     let raw = forced_raw(json, &uses);
     let mut views = view_bytes(json, bin)?;
     report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw)?;
+    if report.quantized.iter().any(|q| q.what == "NORMAL") {
+        for key in ["extensionsUsed", "extensionsRequired"] {
+            add_name(&mut out, key, QUANTIZATION);
+        }
+    }
     let mut new_bin = Vec::with_capacity(bin.len());
     let mut fallback_len = 0usize;
     let accessors_of = accessors_by_view(json);

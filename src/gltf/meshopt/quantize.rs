@@ -7,8 +7,14 @@
 //!   attributes must start on 4-byte boundaries.
 //! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
 //!
-//! Positions and normals stay f32 (smaller forms need `KHR_mesh_quantization`, and the base
-//! POSITION of a baked primitive is the SAC decoder's input, which it reads as f32). An accessor is changed only when
+//! - `NORMAL` and morph targets' `NORMAL` (f32 VEC3 in [-1, 1]) → normalized BYTE with a
+//!   fourth (zero) byte, as gltfpack writes normals (its default `-vn 8`): at most 0.5 / 127
+//!   per component, under half a degree; needs `KHR_mesh_quantization`, which
+//!   [`super::compress`] adds. A stream computes its own normals from the decoded frames, or
+//!   (`normals: "morphTargets"`) deforms these with the targets kept for it.
+//!
+//! Positions stay f32 (the base POSITION of a baked primitive is the SAC decoder's input,
+//! which it reads as f32; the exponential filter codes it). An accessor is changed only when
 //! it is the one accessor of its view, not sparse, at byteOffset 0, tightly packed, and every
 //! use of it is the one the form is for.
 
@@ -19,8 +25,10 @@ use serde_json::{json, Value};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantized {
     pub accessor: usize,
-    /// `"TEXCOORD"`, `"COLOR"` or `"indices"`.
+    /// `"TEXCOORD"`, `"COLOR"`, `"NORMAL"` or `"indices"`.
     pub what: &'static str,
+    /// Bits per component in the new form.
+    pub bits: u32,
     /// Bytes of its data before and after.
     pub bytes_before: usize,
     pub bytes_after: usize,
@@ -29,6 +37,7 @@ pub struct Quantized {
 }
 
 const FLOAT: u64 = 5126;
+const BYTE: u64 = 5120;
 const UNSIGNED_BYTE: u64 = 5121;
 const UNSIGNED_SHORT: u64 = 5123;
 const UNSIGNED_INT: u64 = 5125;
@@ -83,6 +92,8 @@ pub(super) fn quantize(
             unorm16(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"])
         } else if only(Use::Color) {
             unorm16(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"])
+        } else if !u.is_empty() && u.iter().all(|x| matches!(x, Use::Normal { .. })) {
+            snorm8_normal(json, a, v, &mut views[v])
         } else {
             None
         };
@@ -127,6 +138,7 @@ fn narrow_indices(json: &mut Value, a: usize, bytes: &mut Vec<u8>) -> Option<Qua
     Some(Quantized {
         accessor: a,
         what: "indices",
+        bits: 16,
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error: 0.0,
@@ -197,6 +209,57 @@ fn unorm16(
     Some(Quantized {
         accessor: a,
         what,
+        bits: 16,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error,
+    })
+}
+
+/// An f32 VEC3 NORMAL (or NORMAL displacement) with every value in [-1, 1] as normalized
+/// BYTE, padded to 4 bytes.
+fn snorm8_normal(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "VEC3" {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    if bytes.len() < count * 12 {
+        return None;
+    }
+    let values: Vec<f32> = bytes[..count * 12]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if !values.iter().all(|x| (-1.0..=1.0).contains(x)) {
+        return None;
+    }
+    let mut out = Vec::with_capacity(count * 4);
+    let mut max_error = 0f64;
+    for e in values.chunks_exact(3) {
+        for &x in e {
+            let q = (x as f64 * 127.0).round() as i8;
+            max_error = max_error.max((q as f64 / 127.0 - x as f64).abs());
+            out.push(q as u8);
+        }
+        out.push(0);
+    }
+    let before = bytes.len();
+    *bytes = out;
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(BYTE);
+    acc["normalized"] = json!(true);
+    if let Some(o) = acc.as_object_mut() {
+        o.remove("min");
+        o.remove("max");
+    }
+    let view = &mut json["bufferViews"][v];
+    view["byteLength"] = json!(bytes.len());
+    view["byteStride"] = json!(4);
+    Some(Quantized {
+        accessor: a,
+        what: "NORMAL",
+        bits: 8,
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error,

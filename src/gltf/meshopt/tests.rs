@@ -213,3 +213,69 @@ fn malformed_coded_views_are_errors_naming_the_view() {
     let e = decompress(&mut packed, &mut vec![packed_bin, Vec::new()]);
     assert!(e.unwrap_err().starts_with("bufferView 0:"));
 }
+
+#[test]
+fn normals_and_normal_targets_take_8_bits_with_mesh_quantization() {
+    let (mut json, mut bin) = document(6, false);
+    let count = 36;
+    let normals: Vec<f32> = (0..count)
+        .flat_map(|i| {
+            let a = i as f32 * 0.3;
+            [a.cos() * 0.6, a.sin() * 0.6, 0.8]
+        })
+        .collect();
+    let deltas: Vec<f32> = (0..count * 3)
+        .map(|i| ((i % 7) as f32 - 3.0) * 0.1)
+        .collect();
+    for (data, slot) in [(&normals, "attribute"), (&deltas, "target")] {
+        bin.resize(bin.len().next_multiple_of(4), 0);
+        let views = json["bufferViews"].as_array_mut().unwrap();
+        views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": count * 12}));
+        let v = views.len() - 1;
+        bin.extend_from_slice(&f32_bytes(data));
+        let accessors = json["accessors"].as_array_mut().unwrap();
+        accessors.push(
+            json!({"bufferView": v, "componentType": 5126, "type": "VEC3",
+            "count": count}),
+        );
+        let a = accessors.len() - 1;
+        let prim = &mut json["meshes"][0]["primitives"][0];
+        match slot {
+            "attribute" => prim["attributes"]["NORMAL"] = json!(a),
+            _ => prim["targets"] = json!([{"NORMAL": a}]),
+        }
+    }
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
+    for key in ["extensionsUsed", "extensionsRequired"] {
+        assert!(packed[key]
+            .as_array()
+            .unwrap()
+            .contains(&json!(QUANTIZATION)));
+    }
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    let prim = &json2["meshes"][0]["primitives"][0];
+    for (a, original) in [
+        (prim["attributes"]["NORMAL"].as_u64().unwrap(), &normals),
+        (prim["targets"][0]["NORMAL"].as_u64().unwrap(), &deltas),
+    ] {
+        let acc = &json2["accessors"][a as usize];
+        assert_eq!(acc["componentType"], json!(5120));
+        assert_eq!(acc["normalized"], json!(true));
+        let v = acc["bufferView"].as_u64().unwrap() as usize;
+        assert_eq!(json2["bufferViews"][v]["byteStride"], json!(4));
+        let bytes = view_of(&json2, &bufs, v);
+        for (q, x) in bytes.chunks_exact(4).zip(original.chunks_exact(3)) {
+            for k in 0..3 {
+                let q = q[k] as i8 as f32 / 127.0;
+                assert!((q - x[k]).abs() <= 0.5 / 127.0 + 1e-6, "{q} vs {}", x[k]);
+            }
+        }
+    }
+    let normal = report.quantized.iter().filter(|q| q.what == "NORMAL");
+    assert_eq!(normal.clone().count(), 2);
+    assert!(normal
+        .clone()
+        .all(|q| q.bits == 8 && q.max_error <= 0.5 / 127.0 + 1e-6));
+}
