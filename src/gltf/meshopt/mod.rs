@@ -26,6 +26,7 @@
 //! `gltfpack -cc` output): it decodes every coded view into buffer 0.
 
 mod codec;
+mod merge;
 mod quantize;
 
 pub use codec::{
@@ -42,7 +43,7 @@ use serde_json::{json, Value};
 pub struct PackReport {
     /// Views coded by the extension.
     pub coded_views: usize,
-    /// Their bytes as the input document held them (before quantization and coding).
+    /// Their bytes before coding (after quantization).
     pub coded_source_bytes: usize,
     /// Their coded bytes in buffer 0.
     pub coded_bytes: usize,
@@ -256,6 +257,7 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     let raw = forced_raw(json, &uses);
     let mut views = view_bytes(json, bin)?;
     report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw)?;
+    let (views, raw) = merge::merge_views(&mut out, views, raw, &uses);
     if report.quantized.iter().any(|q| q.what == "NORMAL") {
         for key in ["extensionsUsed", "extensionsRequired"] {
             add_name(&mut out, key, QUANTIZATION);
@@ -263,10 +265,10 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     }
     let mut new_bin = Vec::with_capacity(bin.len());
     let mut fallback_len = 0usize;
-    let accessors_of = accessors_by_view(json);
-    let exact = decoder_triangles(json);
+    let accessors_of = accessors_by_view(&out);
+    let exact = decoder_triangles(&out);
     for (v, bytes) in views.iter().enumerate() {
-        let source_len = view_len(json, v);
+        let source_len = view_len(&out, v);
         let coded = match raw[v] {
             Some(_) => None,
             None => code_view(&out, v, bytes, &accessors_of[v], &uses, &exact)

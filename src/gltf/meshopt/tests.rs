@@ -265,7 +265,8 @@ fn normals_and_normal_targets_take_8_bits_with_mesh_quantization() {
         assert_eq!(acc["normalized"], json!(true));
         let v = acc["bufferView"].as_u64().unwrap() as usize;
         assert_eq!(json2["bufferViews"][v]["byteStride"], json!(4));
-        let bytes = view_of(&json2, &bufs, v);
+        let off = acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+        let bytes = view_of(&json2, &bufs, v)[off..off + 4 * count].to_vec();
         for (q, x) in bytes.chunks_exact(4).zip(original.chunks_exact(3)) {
             for k in 0..3 {
                 let q = q[k] as i8 as f32 / 127.0;
@@ -273,9 +274,63 @@ fn normals_and_normal_targets_take_8_bits_with_mesh_quantization() {
             }
         }
     }
+    // both in one view (the same stride and kind), one view object in the JSON
+    let view = |a: &Value| json2["accessors"][a.as_u64().unwrap() as usize]["bufferView"].clone();
+    assert_eq!(
+        view(&prim["attributes"]["NORMAL"]),
+        view(&prim["targets"][0]["NORMAL"])
+    );
     let normal = report.quantized.iter().filter(|q| q.what == "NORMAL");
     assert_eq!(normal.clone().count(), 2);
     assert!(normal
         .clone()
         .all(|q| q.bits == 8 && q.max_error <= 0.5 / 127.0 + 1e-6));
+}
+
+#[test]
+fn views_coded_alike_share_one_view_and_keep_their_data() {
+    let (mut json, mut bin) = document(5, false);
+    // a second animation sampler: its input and output views are coded like the first's
+    let times: Vec<f32> = (0..40).map(|i| i as f32 / 24.0).collect();
+    let values: Vec<f32> = (0..160).map(|i| (i as f32 * 0.1).cos()).collect();
+    for (data, ty) in [(&times, "SCALAR"), (&values, "VEC4")] {
+        bin.resize(bin.len().next_multiple_of(4), 0);
+        let views = json["bufferViews"].as_array_mut().unwrap();
+        views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len() * 4}));
+        let v = views.len() - 1;
+        bin.extend_from_slice(&f32_bytes(data));
+        json["accessors"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({"bufferView": v, "componentType": 5126, "type": ty, "count": 40}));
+    }
+    json["animations"][0]["samplers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"input": 6, "output": 7}));
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let (packed, packed_bin, _) = compress(&json, &bin).unwrap();
+    let views = |j: &Value| j["bufferViews"].as_array().unwrap().len();
+    // the two key-time views (4-byte elements) are one; the outputs differ in stride
+    assert_eq!(views(&packed), views(&json) - 1);
+    let view_of_acc = |j: &Value, a: usize| j["accessors"][a]["bufferView"].clone();
+    assert_eq!(view_of_acc(&packed, 4), view_of_acc(&packed, 6));
+    assert_eq!(packed["accessors"][6]["byteOffset"], json!(300 * 4));
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    let (src, bin) = (json.clone(), vec![bin]);
+    for a in 0..8 {
+        let bytes = |j: &Value, b: &[Vec<u8>]| {
+            let acc = &j["accessors"][a];
+            let v = acc["bufferView"].as_u64().unwrap() as usize;
+            let off = acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+            let len = element_size(acc).unwrap() * acc["count"].as_u64().unwrap() as usize;
+            view_of(j, b, v)[off..off + len].to_vec()
+        };
+        if ![1, 2, 3].contains(&a) {
+            // (TEXCOORD_0, COLOR_0 and the indices take other forms; the rest comes back
+            // exactly)
+            assert_eq!(bytes(&json2, &bufs), bytes(&src, &bin), "accessor {a}");
+        }
+    }
 }

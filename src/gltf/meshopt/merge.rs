@@ -1,0 +1,174 @@
+//! Views that will be coded alike are merged into one, as gltfpack does: every view object of
+//! a coded view costs about 190 bytes of JSON, and an asset with many small accessors (one
+//! view each: RobotExpressive's 70 streams, 19 baked parts and their kept animation) had more
+//! JSON than gltfpack's whole file. A merged view is one `ATTRIBUTES` stream of its members'
+//! bytes in order; each accessor keeps its data and gains the byteOffset of its member.
+//!
+//! Merged: views that only accessors name (no image, no sparse part, no stream's bytes), coded
+//! as vertex data without a filter, with the same element stride and the same kind of use
+//! (vertex attributes or animation / skin data). Left alone: index lists (their codecs code
+//! one list each, and the decoder reads its triangles exactly) and f32 VEC3 vertex data (a
+//! baked base POSITION, which the SAC decoder reads and the exponential filter codes).
+
+use super::{arr, element_size, index, Use};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+/// Merge the views of `json` that qualify (see the module docs). `views` are the views' bytes
+/// and `raw` why each must stay raw ([`super::forced_raw`]); returns both for the new views.
+pub(super) fn merge_views(
+    json: &mut Value,
+    views: Vec<Vec<u8>>,
+    raw: Vec<Option<bool>>,
+    uses: &[Vec<Use>],
+) -> (Vec<Vec<u8>>, Vec<Option<bool>>) {
+    let mut by_view: Vec<Vec<usize>> = vec![Vec::new(); views.len()];
+    for (a, acc) in arr(json, "accessors").iter().enumerate() {
+        if let Some(list) = index(acc.get("bufferView")).and_then(|v| by_view.get_mut(v)) {
+            list.push(a);
+        }
+    }
+    // group key: (vertex data?, stride) → member views, in order
+    let mut groups: BTreeMap<(bool, usize), Vec<usize>> = BTreeMap::new();
+    for v in 0..views.len() {
+        if let Some(key) = mergeable(json, v, &views[v], &by_view[v], &raw, uses) {
+            groups.entry(key).or_default().push(v);
+        }
+    }
+    groups.retain(|_, members| members.len() > 1);
+    if groups.is_empty() {
+        return (views, raw);
+    }
+    // new index of each old view: merged ones take their group's first member's place
+    let mut target: Vec<Option<usize>> = vec![None; views.len()];
+    let mut first_of: BTreeMap<usize, (bool, usize)> = BTreeMap::new();
+    for (key, members) in &groups {
+        first_of.insert(members[0], *key);
+        for &m in &members[1..] {
+            target[m] = Some(members[0]);
+        }
+    }
+    let mut new_index = vec![0usize; views.len()];
+    let mut kept = 0;
+    for v in 0..views.len() {
+        if target[v].is_none() {
+            new_index[v] = kept;
+            kept += 1;
+        }
+    }
+    let mut new_views = Vec::with_capacity(kept);
+    let mut new_raw = Vec::with_capacity(kept);
+    let mut new_json = Vec::with_capacity(kept);
+    let old_json = arr(json, "bufferViews").to_vec();
+    let mut offset_in = vec![0usize; views.len()];
+    let mut views = views;
+    for v in 0..views.len() {
+        if target[v].is_some() {
+            continue;
+        }
+        let mut view = old_json[v].clone();
+        let mut bytes = std::mem::take(&mut views[v]);
+        if let Some(&(vertex, stride)) = first_of.get(&v) {
+            for &m in &groups[&(vertex, stride)][1..] {
+                offset_in[m] = bytes.len();
+                bytes.extend_from_slice(&views[m]);
+            }
+            view["byteLength"] = json!(bytes.len());
+            // several accessors in a vertex view: glTF requires its byteStride
+            if vertex {
+                view["byteStride"] = json!(stride);
+            }
+        }
+        new_views.push(bytes);
+        new_raw.push(raw[v]);
+        new_json.push(view);
+    }
+    json["bufferViews"] = Value::Array(new_json);
+    let renumber = |r: &mut Value| {
+        if let Some(v) = r.as_u64().map(|v| v as usize) {
+            *r = json!(new_index[target[v].unwrap_or(v)]);
+        }
+    };
+    for acc in json["accessors"].as_array_mut().into_iter().flatten() {
+        if let Some(v) = index(acc.get("bufferView")) {
+            if target[v].is_some() {
+                let off = acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
+                acc["byteOffset"] = json!(off as usize + offset_in[v]);
+            }
+            renumber(&mut acc["bufferView"]);
+        }
+        for part in ["indices", "values"] {
+            if let Some(r) = acc.pointer_mut(&format!("/sparse/{part}/bufferView")) {
+                renumber(r);
+            }
+        }
+    }
+    for img in json
+        .get_mut("images")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        if let Some(r) = img.get_mut("bufferView") {
+            renumber(r);
+        }
+    }
+    let streams = json.pointer_mut("/extensions/EXT_spectral_animation/streams");
+    for s in streams.and_then(Value::as_array_mut).into_iter().flatten() {
+        if let Some(r) = s.get_mut("bufferView") {
+            renumber(r);
+        }
+    }
+    (new_views, new_raw)
+}
+
+/// The group key of view `v`, if it may be merged: (vertex data, element stride).
+fn mergeable(
+    json: &Value,
+    v: usize,
+    bytes: &[u8],
+    accessors: &[usize],
+    raw: &[Option<bool>],
+    uses: &[Vec<Use>],
+) -> Option<(bool, usize)> {
+    if raw[v].is_some() || accessors.is_empty() || bytes.is_empty() {
+        return None;
+    }
+    let accs = arr(json, "accessors");
+    let view = &json["bufferViews"][v];
+    let stride = match view.get("byteStride").and_then(Value::as_u64) {
+        Some(s) => s as usize,
+        None => {
+            let sizes: Vec<Option<usize>> =
+                accessors.iter().map(|&a| element_size(&accs[a])).collect();
+            (*sizes.first()?).filter(|s| sizes.iter().all(|x| *x == Some(*s)))?
+        }
+    };
+    if stride == 0
+        || stride % 4 != 0
+        || stride > super::codec::MAX_STRIDE
+        || !bytes.len().is_multiple_of(stride)
+    {
+        return None;
+    }
+    let kinds: Vec<bool> = accessors
+        .iter()
+        .flat_map(|&a| uses[a].iter())
+        .map(|u| match u {
+            Use::Data => Some(false),
+            Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color => Some(true),
+            Use::Indices { .. } | Use::Raw => None,
+        })
+        .collect::<Option<Vec<bool>>>()?;
+    let vertex = *kinds.first()?;
+    if kinds.iter().any(|&k| k != vertex) {
+        return None;
+    }
+    let f32_vec3 = accessors.iter().any(|&a| {
+        accs[a]["componentType"].as_u64() == Some(5126) && accs[a]["type"].as_str() == Some("VEC3")
+    });
+    if vertex && f32_vec3 {
+        return None;
+    }
+    Some((vertex, stride))
+}
