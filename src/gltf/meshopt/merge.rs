@@ -14,6 +14,12 @@ use super::{arr, element_size, index, Use};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
+/// Filter inputs of the views quantized through a filter ([`super::quantize`]), by view.
+pub(super) type Filtered = BTreeMap<usize, (Vec<u8>, &'static str)>;
+
+/// (vertex data, element stride, filter)
+type Key = (bool, usize, Option<&'static str>);
+
 /// Merge the views of `json` that qualify (see the module docs). `views` are the views' bytes
 /// and `raw` why each must stay raw ([`super::forced_raw`]); returns both for the new views.
 pub(super) fn merge_views(
@@ -21,6 +27,7 @@ pub(super) fn merge_views(
     views: Vec<Vec<u8>>,
     raw: Vec<Option<bool>>,
     uses: &[Vec<Use>],
+    filtered: &mut Filtered,
 ) -> (Vec<Vec<u8>>, Vec<Option<bool>>) {
     let mut by_view: Vec<Vec<usize>> = vec![Vec::new(); views.len()];
     for (a, acc) in arr(json, "accessors").iter().enumerate() {
@@ -28,11 +35,12 @@ pub(super) fn merge_views(
             list.push(a);
         }
     }
-    // group key: (vertex data?, stride) → member views, in order
-    let mut groups: BTreeMap<(bool, usize), Vec<usize>> = BTreeMap::new();
+    // group key: (vertex data?, stride, filter) → member views, in order
+    let mut groups: BTreeMap<Key, Vec<usize>> = BTreeMap::new();
     for v in 0..views.len() {
-        if let Some(key) = mergeable(json, v, &views[v], &by_view[v], &raw, uses) {
-            groups.entry(key).or_default().push(v);
+        if let Some((vertex, stride)) = mergeable(json, v, &views[v], &by_view[v], &raw, uses) {
+            let filter = filtered.get(&v).map(|f| f.1);
+            groups.entry((vertex, stride, filter)).or_default().push(v);
         }
     }
     groups.retain(|_, members| members.len() > 1);
@@ -41,7 +49,7 @@ pub(super) fn merge_views(
     }
     // new index of each old view: merged ones take their group's first member's place
     let mut target: Vec<Option<usize>> = vec![None; views.len()];
-    let mut first_of: BTreeMap<usize, (bool, usize)> = BTreeMap::new();
+    let mut first_of: BTreeMap<usize, Key> = BTreeMap::new();
     for (key, members) in &groups {
         first_of.insert(members[0], *key);
         for &m in &members[1..] {
@@ -68,10 +76,16 @@ pub(super) fn merge_views(
         }
         let mut view = old_json[v].clone();
         let mut bytes = std::mem::take(&mut views[v]);
-        if let Some(&(vertex, stride)) = first_of.get(&v) {
-            for &m in &groups[&(vertex, stride)][1..] {
+        if let Some(&key @ (vertex, stride, filter)) = first_of.get(&v) {
+            for &m in &groups[&key][1..] {
                 offset_in[m] = bytes.len();
                 bytes.extend_from_slice(&views[m]);
+                if filter.is_some() {
+                    let input = filtered.remove(&m).map(|f| f.0).unwrap_or_default();
+                    if let Some(first) = filtered.get_mut(&v) {
+                        first.0.extend_from_slice(&input);
+                    }
+                }
             }
             view["byteLength"] = json!(bytes.len());
             // several accessors in a vertex view: glTF requires its byteStride
@@ -84,6 +98,10 @@ pub(super) fn merge_views(
         new_json.push(view);
     }
     json["bufferViews"] = Value::Array(new_json);
+    *filtered = std::mem::take(filtered)
+        .into_iter()
+        .map(|(v, f)| (new_index[v], f))
+        .collect();
     let renumber = |r: &mut Value| {
         if let Some(v) = r.as_u64().map(|v| v as usize) {
             *r = json!(new_index[target[v].unwrap_or(v)]);
@@ -155,7 +173,7 @@ fn mergeable(
         .iter()
         .flat_map(|&a| uses[a].iter())
         .map(|u| match u {
-            Use::Data => Some(false),
+            Use::Data | Use::Rotation => Some(false),
             Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color => Some(true),
             Use::Indices { .. } | Use::Raw => None,
         })

@@ -37,6 +37,7 @@ pub use quantize::Quantized;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
 
 use serde_json::{json, Value};
+use std::collections::BTreeMap;
 
 /// What [`compress`] did, for the CLI's report and the tests. Byte counts are of buffer data.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -73,6 +74,9 @@ enum Use {
     Indices { triangles: bool },
     /// Animation sampler input / output, inverse bind matrices: tightly packed data.
     Data,
+    /// The output of a LINEAR or STEP sampler that only `rotation` channels use: unit
+    /// quaternions.
+    Rotation,
     /// Named by an extension (`EXT_mesh_gpu_instancing`): its view stays raw.
     Raw,
 }
@@ -148,9 +152,18 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
         }
     }
     for anim in arr(json, "animations") {
-        for s in arr(anim, "samplers") {
+        let channels = arr(anim, "channels");
+        for (k, s) in arr(anim, "samplers").iter().enumerate() {
+            let mut users = channels
+                .iter()
+                .filter(|c| index(c.get("sampler")) == Some(k))
+                .peekable();
+            let rotation = users.peek().is_some()
+                && users.all(|c| c.pointer("/target/path") == Some(&json!("rotation")))
+                && s.get("interpolation").and_then(Value::as_str) != Some("CUBICSPLINE");
             mark(index(s.get("input")), Use::Data);
-            mark(index(s.get("output")), Use::Data);
+            let output = if rotation { Use::Rotation } else { Use::Data };
+            mark(index(s.get("output")), output);
         }
     }
     for s in arr(json, "skins") {
@@ -256,8 +269,9 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     let uses = accessor_uses(json);
     let raw = forced_raw(json, &uses);
     let mut views = view_bytes(json, bin)?;
-    report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw)?;
-    let (views, raw) = merge::merge_views(&mut out, views, raw, &uses);
+    let mut filtered = BTreeMap::new();
+    report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
+    let (views, raw) = merge::merge_views(&mut out, views, raw, &uses, &mut filtered);
     if report.quantized.iter().any(|q| q.what == "NORMAL") {
         for key in ["extensionsUsed", "extensionsRequired"] {
             add_name(&mut out, key, QUANTIZATION);
@@ -271,7 +285,7 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
         let source_len = view_len(&out, v);
         let coded = match raw[v] {
             Some(_) => None,
-            None => code_view(&out, v, bytes, &accessors_of[v], &uses, &exact)
+            None => code_view(&out, v, bytes, &accessors_of[v], &uses, &exact, &filtered)
                 .map_err(|e| format!("bufferView {v}: {e}"))?
                 .filter(|(enc, _)| enc.len() < bytes.len()),
         };
@@ -412,9 +426,18 @@ fn code_view(
     accessors: &[usize],
     uses: &[Vec<Use>],
     exact: &[usize],
+    filtered: &BTreeMap<usize, (Vec<u8>, &'static str)>,
 ) -> Result<Option<(Vec<u8>, Value)>, String> {
     if accessors.is_empty() || bytes.is_empty() {
         return Ok(None);
+    }
+    // quantized through a filter ([`quantize`]): its encoded form is what the codec codes
+    if let Some((input, filter)) = filtered.get(&v) {
+        let stride = 8;
+        let enc = encode_vertices(input, stride)?;
+        let ext = json!({"byteStride": stride, "count": input.len() / stride,
+            "mode": "ATTRIBUTES", "filter": filter});
+        return Ok(Some((enc, ext)));
     }
     let all_indices = accessors
         .iter()

@@ -13,6 +13,12 @@
 //!   [`super::compress`] adds. A stream computes its own normals from the decoded frames, or
 //!   (`normals: "morphTargets"`) deforms these with the targets kept for it.
 //!
+//! - rotation keys (the f32 VEC4 output of a LINEAR or STEP sampler only `rotation` channels
+//!   use) → normalized SHORT through the extension's `QUATERNION` filter at 16 bits, a form
+//!   core glTF allows for rotations: three components of the unit quaternion, the largest
+//!   implied; the view holds the decoded keys, the codec codes the filter's input. A key may
+//!   come back as -q, the same rotation, which glTF's slerp takes by the shorter arc.
+//!
 //! Positions stay f32 (the base POSITION of a baked primitive is the SAC decoder's input,
 //! which it reads as f32; the exponential filter codes it). An accessor is changed only when
 //! it is the one accessor of its view, not sparse, at byteOffset 0, tightly packed, and every
@@ -20,12 +26,13 @@
 
 use super::{arr, Use};
 use serde_json::{json, Value};
+use std::collections::BTreeMap;
 
 /// One accessor stored in a smaller form.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantized {
     pub accessor: usize,
-    /// `"TEXCOORD"`, `"COLOR"`, `"NORMAL"` or `"indices"`.
+    /// `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"rotation"` or `"indices"`.
     pub what: &'static str,
     /// Bits per component in the new form.
     pub bits: u32,
@@ -38,6 +45,7 @@ pub struct Quantized {
 
 const FLOAT: u64 = 5126;
 const BYTE: u64 = 5120;
+const SHORT: u64 = 5122;
 const UNSIGNED_BYTE: u64 = 5121;
 const UNSIGNED_SHORT: u64 = 5123;
 const UNSIGNED_INT: u64 = 5125;
@@ -50,6 +58,7 @@ pub(super) fn quantize(
     views: &mut [Vec<u8>],
     uses: &[Vec<Use>],
     raw: &[Option<bool>],
+    filtered: &mut BTreeMap<usize, (Vec<u8>, &'static str)>,
 ) -> Result<Vec<Quantized>, String> {
     let mut per_view = vec![0usize; views.len()];
     for acc in arr(json, "accessors") {
@@ -94,6 +103,11 @@ pub(super) fn quantize(
             unorm16(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"])
         } else if !u.is_empty() && u.iter().all(|x| matches!(x, Use::Normal { .. })) {
             snorm8_normal(json, a, v, &mut views[v])
+        } else if only(Use::Rotation) {
+            quaternion16(json, a, v, &mut views[v]).map(|(q, input)| {
+                filtered.insert(v, (input, "QUATERNION"));
+                q
+            })
         } else {
             None
         };
@@ -264,4 +278,79 @@ fn snorm8_normal(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> O
         bytes_after: bytes.len(),
         max_error,
     })
+}
+
+/// Unit-quaternion keys (f32 VEC4) as normalized SHORT through the `QUATERNION` filter at 16
+/// bits. Returns the record and the filter's input (what the vertex codec codes); `bytes`
+/// becomes what the filter decodes to.
+fn quaternion16(
+    json: &mut Value,
+    a: usize,
+    v: usize,
+    bytes: &mut Vec<u8>,
+) -> Option<(Quantized, Vec<u8>)> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "VEC4" {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    if bytes.len() != count * 16 {
+        return None;
+    }
+    let keys: Vec<[f32; 4]> = bytes
+        .chunks_exact(16)
+        .map(|c| {
+            std::array::from_fn(|k| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().unwrap()))
+        })
+        .collect();
+    // unit quaternions only: the filter renormalizes, which would change anything else
+    let unit = |q: &[f32; 4]| (q.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-3;
+    if !keys
+        .iter()
+        .all(|q| q.iter().all(|x| x.is_finite()) && unit(q))
+    {
+        return None;
+    }
+    let input = meshopt::encode_filter_quat(&keys, 16);
+    let mut decoded = input.clone();
+    meshopt::decode_filter_quat(&mut decoded);
+    let mut max_error = 0f64;
+    for (d, q) in decoded.iter().zip(&keys) {
+        let d: Vec<f64> = d.iter().map(|&c| (c as f64 / 32767.0).max(-1.0)).collect();
+        let dot: f64 = d.iter().zip(q).map(|(x, &y)| x * y as f64).sum();
+        let sign = if dot < 0.0 { -1.0 } else { 1.0 };
+        for (x, &y) in d.iter().zip(q) {
+            max_error = max_error.max((sign * x - y as f64).abs());
+        }
+    }
+    let before = bytes.len();
+    *bytes = decoded
+        .iter()
+        .flatten()
+        .flat_map(|c| c.to_le_bytes())
+        .collect();
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(SHORT);
+    acc["normalized"] = json!(true);
+    if let Some(o) = acc.as_object_mut() {
+        o.remove("min");
+        o.remove("max");
+    }
+    json["bufferViews"][v]["byteLength"] = json!(bytes.len());
+    let record = Quantized {
+        accessor: a,
+        what: "rotation",
+        bits: 16,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error,
+    };
+    Some((
+        record,
+        input
+            .iter()
+            .flatten()
+            .flat_map(|c| c.to_le_bytes())
+            .collect(),
+    ))
 }

@@ -334,3 +334,71 @@ fn views_coded_alike_share_one_view_and_keep_their_data() {
         }
     }
 }
+
+#[test]
+fn rotation_keys_take_the_quaternion_filter_and_come_back_within_its_step() {
+    let (mut json, mut bin) = document(4, false);
+    let keys: Vec<f32> = (0..300)
+        .flat_map(|i| {
+            let (h, axis) = (i as f32 * 0.02, [0.6f32, 0.0, 0.8]);
+            [
+                axis[0] * h.sin(),
+                axis[1] * h.sin(),
+                axis[2] * h.sin(),
+                h.cos(),
+            ]
+        })
+        .collect();
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": keys.len() * 4}));
+    let v = views.len() - 1;
+    bin.extend_from_slice(&f32_bytes(&keys));
+    json["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"bufferView": v, "componentType": 5126, "type": "VEC4", "count": 300}));
+    let anim = &mut json["animations"][0];
+    anim["samplers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"input": 4, "output": 6}));
+    anim["channels"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"sampler": 1, "target": {"node": 0, "path": "rotation"}}));
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
+    let acc = &packed["accessors"][6];
+    assert_eq!(
+        (acc["componentType"].clone(), acc["normalized"].clone()),
+        (json!(5122), json!(true))
+    );
+    let view = &packed["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+    assert_eq!(view["extensions"][EXTENSION]["filter"], json!("QUATERNION"));
+    // the translation keys (f32 VEC3) are not rotations: left as they were
+    assert_eq!(packed["accessors"][5]["componentType"], json!(5126));
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    let acc = &json2["accessors"][6];
+    let v = acc["bufferView"].as_u64().unwrap() as usize;
+    let off = acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let bytes = view_of(&json2, &bufs, v)[off..off + 300 * 8].to_vec();
+    for (d, q) in bytes.chunks_exact(8).zip(keys.chunks_exact(4)) {
+        let d: Vec<f32> = d
+            .chunks_exact(2)
+            .map(|c| (i16::from_le_bytes([c[0], c[1]]) as f32 / 32767.0).max(-1.0))
+            .collect();
+        // the same rotation, perhaps as -q, within the filter's 16-bit step
+        let dot: f32 = d.iter().zip(q).map(|(a, b)| a * b).sum();
+        for (a, b) in d.iter().zip(q) {
+            assert!((a * dot.signum() - b).abs() < 1e-4, "{d:?} vs {q:?}");
+        }
+    }
+    let r = report
+        .quantized
+        .iter()
+        .find(|q| q.what == "rotation")
+        .unwrap();
+    assert!(r.max_error < 1e-4 && r.bits == 16, "{r:?}");
+}
