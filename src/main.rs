@@ -187,7 +187,8 @@ struct EncodeArgs {
     /// glTF and Alembic input: write the static data (indices, UVs, colours, normals, meshes
     /// not streamed, kept animation) and the base mesh the SAC decoder reads as plain f32 / u32
     /// views instead of EXT_meshopt_compression (a required extension) with 16-bit UVs,
-    /// colours and indices. For viewers without meshopt support; the streams are raw either way.
+    /// colours and indices, 8-bit normals (KHR_mesh_quantization) and 16-bit rotation keys.
+    /// For viewers without meshopt support; the streams are raw either way.
     #[arg(long)]
     no_compress: bool,
     /// glTF input: precision of the baked base POSITION (the rest pose) and frames: snapped
