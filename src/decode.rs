@@ -17,8 +17,9 @@
 //!   same name, which holds the channels the conversion kept; a new animation of that name
 //!   otherwise), so each source clip is one animation again. Frame f is keyed at the glTF time
 //!   the converter sampled it (`extras.source.clipStart` / `clipEnd`; without them
-//!   (f − firstFrame) / frameRate), with a one-hot weight vector on its target and LINEAR
-//!   interpolation, which blends neighbouring frames' positions linearly.
+//!   (f − firstFrame) / frameRate), with a one-hot weight vector on its target and the
+//!   stream's interpolation: LINEAR blends neighbouring frames' positions linearly (sampled
+//!   skins, LINEAR morphs), STEP holds each frame until the next (STEP morphs, point caches).
 //! - **Skins.** A node whose skin the conversion kept (`--keep-source`) loses it and its
 //!   primitives JOINTS / WEIGHTS: the targets already hold the skinned result.
 //!
@@ -31,6 +32,7 @@ use serde_json::{json, Map, Value};
 
 use crate::container::{GltfBuilder, EXTENSION_NAME};
 use crate::verify::DecodedFile;
+use sac_decoder::gltf::FrameInterpolation;
 
 const ARRAY_BUFFER: u32 = 34962;
 
@@ -55,6 +57,8 @@ struct Slot {
     /// glTF time of each played frame, seconds.
     times: Vec<f32>,
     offset: usize,
+    /// The streams' interpolation, which the weights channel keeps.
+    interpolation: FrameInterpolation,
 }
 
 fn err<T>(m: impl Into<String>) -> Result<T, String> {
@@ -332,6 +336,7 @@ fn clip_slots(file: &DecodedFile, streams: &[usize]) -> Result<Vec<Slot>, String
         let same = slots.iter_mut().find(|s| {
             s.key == key
                 && s.times == times
+                && s.interpolation == c.interpolation
                 && s.streams
                     .iter()
                     .all(|&j| file.clips[j].primitive != c.primitive)
@@ -347,6 +352,7 @@ fn clip_slots(file: &DecodedFile, streams: &[usize]) -> Result<Vec<Slot>, String
                     frames: times.len(),
                     times,
                     offset,
+                    interpolation: c.interpolation,
                 })
             }
         }
@@ -538,8 +544,9 @@ impl Decoder<'_> {
         m["extras"]["targetNames"] = json!(names);
     }
 
-    /// Add one LINEAR `weights` channel on `node` per slot, to the slot's clip's animation:
-    /// keyed at the slot's frame times (seconds), frame f one-hot on target offset + f.
+    /// Add one `weights` channel on `node` per slot, to the slot's clip's animation: keyed at
+    /// the slot's frame times (seconds), frame f one-hot on target offset + f, LINEAR or STEP
+    /// as the streams play.
     fn weight_channels(&mut self, node: usize, slots: &[Slot], total: usize) -> Result<(), String> {
         for s in slots {
             let mut weights = vec![0f32; s.frames * total];
@@ -553,7 +560,12 @@ impl Decoder<'_> {
             let samplers = anim["samplers"]
                 .as_array_mut()
                 .ok_or("animation without samplers")?;
-            samplers.push(json!({"input": input, "output": output, "interpolation": "LINEAR"}));
+            let interpolation = match s.interpolation {
+                FrameInterpolation::Linear => "LINEAR",
+                FrameInterpolation::Step => "STEP",
+            };
+            samplers
+                .push(json!({"input": input, "output": output, "interpolation": interpolation}));
             let si = samplers.len() - 1;
             anim["channels"]
                 .as_array_mut()

@@ -28,6 +28,8 @@ pub struct DecodedClip {
     pub primitive: usize,
     pub node: Option<usize>,
     pub frame_rate: f32,
+    /// How players show the time between frames (the stream's `interpolation`).
+    pub interpolation: sac_decoder::gltf::FrameInterpolation,
     /// The stream's `firstFrame`: frames before it are reference poses (frame 0, the rest pose
     /// of a converted glTF asset), not part of the clip's playback.
     pub first_frame: usize,
@@ -99,6 +101,7 @@ pub fn decode_streams(path: &Path, only: Option<usize>) -> Result<DecodedFile, S
             primitive: d.primitive,
             node: d.node,
             frame_rate: d.frame_rate,
+            interpolation: d.interpolation,
             first_frame: d.first_frame,
             codec_vertices: d.vertex_count,
             extras,

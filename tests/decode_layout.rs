@@ -1,6 +1,7 @@
 //! `gltf-sac decode` writes every stream into the source's own document: the node hierarchy
-//! and the clips' names kept, each stream as morph targets of its primitive and a LINEAR
-//! weights channel of its node, whose frames are the decoder's frames exactly.
+//! and the clips' names kept, each stream as morph targets of its primitive and a weights
+//! channel of its node (LINEAR or STEP as the stream plays), whose frames are the decoder's
+//! frames exactly.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -68,7 +69,8 @@ fn morphed(doc: &Document, mesh: usize, prim: usize, t: usize) -> Vec<[f32; 3]> 
 }
 
 /// Check the decoded file against the converted one: same nodes and parents, no extension,
-/// one animation per clip name with a LINEAR weights channel per stream node, and every
+/// one animation per clip name with a weights channel per stream node (the stream's
+/// interpolation), and every
 /// target equal (to f32 rounding of base + delta) to the decoder's frame.
 fn check(conv: &Path, dec: &Path) -> Vec<String> {
     let c = Document::open(conv).unwrap();
@@ -114,7 +116,11 @@ fn check(conv: &Path, dec: &Path) -> Vec<String> {
             .find(|ch| ch["target"]["node"] == node && ch["target"]["path"] == "weights")
             .expect("a weights channel on the stream's node");
         let sampler = &anim["samplers"][ch["sampler"].as_u64().unwrap() as usize];
-        assert_eq!(sampler["interpolation"], "LINEAR");
+        let expected = match clip.interpolation {
+            sac_decoder::gltf::FrameInterpolation::Linear => "LINEAR",
+            sac_decoder::gltf::FrameInterpolation::Step => "STEP",
+        };
+        assert_eq!(sampler["interpolation"], expected, "{}", clip.name);
         let times = d
             .accessor(sampler["input"].as_u64().unwrap() as usize)
             .unwrap();
@@ -157,6 +163,35 @@ fn the_skinned_sample_decodes_under_its_nodes() {
 fn the_morph_sample_decodes_under_its_nodes() {
     let (conv, dec) = convert_and_decode(&root().join("samples/morph_wave.glb"), "wave");
     check(&conv, &dec);
+}
+
+/// A point cache's stream plays STEP (each sample held until the next): its decoded weights
+/// channel steps too, where a LINEAR one would blend neighbouring samples.
+#[test]
+fn a_step_stream_decodes_to_a_step_channel() {
+    let d = root().join("target/decode-layout-test");
+    std::fs::create_dir_all(&d).unwrap();
+    let (conv, dec) = (d.join("twist.glb"), d.join("twist-decoded.glb"));
+    let samples = root().join("samples");
+    run(&[
+        Path::new("--mesh"),
+        &samples.join("twist.obj"),
+        &samples.join("twist.pc2"),
+        &conv,
+    ]);
+    run(&[Path::new("decode"), &conv, &dec]);
+    let file = verify::decode_file(&conv).unwrap();
+    assert_eq!(
+        file.clips[0].interpolation,
+        sac_decoder::gltf::FrameInterpolation::Step
+    );
+    let d = Document::open(&dec).unwrap();
+    let samplers = d.json["animations"][0]["samplers"].as_array().unwrap();
+    assert!(!samplers.is_empty());
+    assert!(
+        samplers.iter().all(|s| s["interpolation"] == "STEP"),
+        "{samplers:?}"
+    );
 }
 
 #[test]

@@ -5,8 +5,10 @@
 //
 // Images are dropped before loading (no DOM in Node to decode them; geometry and animation do
 // not need them), as in tools/three_eval.mjs. Every file must load and contain at least one mesh with a non-empty position attribute.
-// A decoded morph-target export (targets named frame_0000, ...) must also play: for each weights track,
-// an AnimationMixer set to key time f must give morph influences one-hot on target f.
+// A decoded morph-target export (`gltf-sac decode`: targets named <clip>_0000, ...) must also
+// play: for each weights track (on its own node's mesh), an AnimationMixer set to key time f
+// gives influences one-hot on the clip's first target + f, and halfway to the next key holds
+// that target (STEP) or blends the two evenly (LINEAR).
 // Exit status 1 on any failure.
 
 import { readFile } from "node:fs/promises";
@@ -102,18 +104,48 @@ async function check(file) {
       if (!track.name.endsWith(".morphTargetInfluences")) continue;
       const times = track.times;
       const n = track.values.length / times.length;
-      const mesh = meshes.find((m) => m.morphTargetInfluences?.length === n);
+      // the track's node: a mesh, or a group of one mesh per primitive
+      const node = gltf.scene.getObjectByName(track.name.slice(0, -".morphTargetInfluences".length));
+      const own = [];
+      node?.traverse((o) => {
+        if (o.isMesh && o.morphTargetInfluences?.length === n && (o === node || o.parent === node)) own.push(o);
+      });
+      const mesh = own[0];
       if (!mesh) throw new Error(`no mesh with ${n} morph targets for track ${track.name}`);
-      // one-hot playback is what the decoded morph export does (targets frame_0000, ...); a
-      // source asset's own morph animation only has to load
-      if (!("frame_0000" in (mesh.morphTargetDictionary ?? {}))) continue;
+      // one-hot playback is what `gltf-sac decode` writes (targets <clip>_0000, <clip>_0001,
+      // ...: key f of a clip shows its target offset + f); a source asset's own morph
+      // animation only has to load
+      const names = Object.keys(mesh.morphTargetDictionary ?? {});
+      if (names.length === 0 || !names.every((t) => /_\d{4}$/.test(t))) continue;
+      let first = -1;
       for (let f = 0; f < times.length; f++) {
+        // a finished LoopOnce action stays paused at its end: restart it for every key
+        action.reset();
+        action.play();
         mixer.setTime(times[f]);
         const w = mesh.morphTargetInfluences;
+        const hot = w.findIndex((x) => Math.abs(x - 1) <= 1e-6);
+        if (f === 0) first = hot;
+        if (hot < 0 || hot !== first + f) {
+          throw new Error(`${track.name} key ${f}: target ${hot} at 1, expected ${first + f}`);
+        }
         for (let k = 0; k < n; k++) {
-          if (Math.abs(w[k] - (k === f ? 1 : 0)) > 1e-6) {
-            throw new Error(`key ${f}: influence[${k}] = ${w[k]}`);
+          if (k !== hot && Math.abs(w[k]) > 1e-6) {
+            throw new Error(`${track.name} key ${f}: influence[${k}] = ${w[k]}`);
           }
+        }
+      }
+      // halfway between two keys: STEP holds the earlier frame, LINEAR blends the two evenly
+      const step = track.getInterpolation() === THREE.InterpolateDiscrete;
+      for (let f = 0; f + 1 < times.length; f++) {
+        action.reset();
+        action.play();
+        mixer.setTime((times[f] + times[f + 1]) / 2);
+        const w = mesh.morphTargetInfluences;
+        const [a, b] = [w[first + f], w[first + f + 1]];
+        const want = step ? [1, 0] : [0.5, 0.5];
+        if (Math.abs(a - want[0]) > 1e-4 || Math.abs(b - want[1]) > 1e-4) {
+          throw new Error(`${track.name} between keys ${f} and ${f + 1}: ${a}, ${b} (${step ? "STEP" : "LINEAR"})`);
         }
       }
       played++;

@@ -102,6 +102,18 @@ pub(super) fn merge_views(
         .into_iter()
         .map(|(v, f)| (new_index[v], f))
         .collect();
+    renumber_views(json, &new_index, &target, &offset_in);
+    (new_views, new_raw)
+}
+
+/// Point every reference to a view at its new index (`new_index`, a merged view's member
+/// through `target`); accessors of a member also move by the member's offset in its view.
+fn renumber_views(
+    json: &mut Value,
+    new_index: &[usize],
+    target: &[Option<usize>],
+    offset_in: &[usize],
+) {
     let renumber = |r: &mut Value| {
         if let Some(v) = r.as_u64().map(|v| v as usize) {
             *r = json!(new_index[target[v].unwrap_or(v)]);
@@ -137,7 +149,6 @@ pub(super) fn merge_views(
             renumber(r);
         }
     }
-    (new_views, new_raw)
 }
 
 /// The group key of view `v`, if it may be merged: (vertex data, element stride).
