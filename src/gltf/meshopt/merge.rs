@@ -10,7 +10,7 @@
 //! one list each, and the decoder reads its triangles exactly) and f32 VEC3 vertex data (a
 //! baked base POSITION, which the SAC decoder reads and the exponential filter codes).
 
-use super::{arr, element_size, index, Use};
+use super::{arr, index, Use};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
@@ -164,15 +164,7 @@ fn mergeable(
         return None;
     }
     let accs = arr(json, "accessors");
-    let view = &json["bufferViews"][v];
-    let stride = match view.get("byteStride").and_then(Value::as_u64) {
-        Some(s) => s as usize,
-        None => {
-            let sizes: Vec<Option<usize>> =
-                accessors.iter().map(|&a| element_size(&accs[a])).collect();
-            (*sizes.first()?).filter(|s| sizes.iter().all(|x| *x == Some(*s)))?
-        }
-    };
+    let stride = super::view_stride(json, v, accessors)?;
     if stride == 0
         || stride % 4 != 0
         || stride > super::codec::MAX_STRIDE

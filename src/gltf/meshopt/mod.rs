@@ -417,6 +417,20 @@ pub(super) fn element_size(acc: &Value) -> Option<usize> {
     Some(c * n)
 }
 
+/// The element stride of view `v`: its byteStride, or the element size all its `accessors`
+/// share (None when they differ).
+pub(super) fn view_stride(json: &Value, v: usize, accessors: &[usize]) -> Option<usize> {
+    if let Some(s) = json["bufferViews"][v]
+        .get("byteStride")
+        .and_then(Value::as_u64)
+    {
+        return Some(s as usize);
+    }
+    let accs = arr(json, "accessors");
+    let sizes: Vec<Option<usize>> = accessors.iter().map(|&a| element_size(&accs[a])).collect();
+    (*sizes.first()?).filter(|s| sizes.iter().all(|x| *x == Some(*s)))
+}
+
 /// The coded bytes of view `v` and its extension object (without `buffer`, `byteOffset`,
 /// `byteLength`), or `None` when the view is not one the codecs take.
 fn code_view(
@@ -493,17 +507,8 @@ fn code_view(
     {
         return Ok(None);
     }
-    let view = &json["bufferViews"][v];
-    let stride = match view.get("byteStride").and_then(Value::as_u64) {
-        Some(s) => s as usize,
-        None => {
-            let sizes: Vec<Option<usize>> =
-                accessors.iter().map(|&a| element_size(&accs[a])).collect();
-            match sizes.first() {
-                Some(Some(s)) if sizes.iter().all(|x| *x == Some(*s)) => *s,
-                _ => return Ok(None),
-            }
-        }
+    let Some(stride) = view_stride(json, v, accessors) else {
+        return Ok(None);
     };
     if stride == 0
         || stride % 4 != 0

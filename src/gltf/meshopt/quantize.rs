@@ -127,6 +127,19 @@ fn tight(json: &Value, acc: &Value, v: usize) -> bool {
     }
 }
 
+/// Accessor `a` as normalized `ctype` in view `v` of `len` bytes. min / max are optional for
+/// these attributes and would have to be restated in the new form: they go.
+fn retype(json: &mut Value, a: usize, v: usize, ctype: u64, len: usize) {
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(ctype);
+    acc["normalized"] = json!(true);
+    if let Some(o) = acc.as_object_mut() {
+        o.remove("min");
+        o.remove("max");
+    }
+    json["bufferViews"][v]["byteLength"] = json!(len);
+}
+
 /// UNSIGNED_INT indices below 65536, or UNSIGNED_BYTE ones, as UNSIGNED_SHORT.
 fn narrow_indices(json: &mut Value, a: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
     let acc = &json["accessors"][a];
@@ -206,16 +219,8 @@ fn unorm16(
     }
     let before = bytes.len();
     *bytes = out;
-    let acc = &mut json["accessors"][a];
-    acc["componentType"] = json!(UNSIGNED_SHORT);
-    acc["normalized"] = json!(true);
-    // min / max are optional here and would have to be restated in the new form.
-    if let Some(o) = acc.as_object_mut() {
-        o.remove("min");
-        o.remove("max");
-    }
+    retype(json, a, v, UNSIGNED_SHORT, bytes.len());
     let view = &mut json["bufferViews"][v];
-    view["byteLength"] = json!(bytes.len());
     match (padded != comps, view.get("byteStride").is_some()) {
         (true, _) | (false, true) => view["byteStride"] = json!(padded * 2),
         (false, false) => {}
@@ -260,16 +265,8 @@ fn snorm8_normal(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> O
     }
     let before = bytes.len();
     *bytes = out;
-    let acc = &mut json["accessors"][a];
-    acc["componentType"] = json!(BYTE);
-    acc["normalized"] = json!(true);
-    if let Some(o) = acc.as_object_mut() {
-        o.remove("min");
-        o.remove("max");
-    }
-    let view = &mut json["bufferViews"][v];
-    view["byteLength"] = json!(bytes.len());
-    view["byteStride"] = json!(4);
+    retype(json, a, v, BYTE, bytes.len());
+    json["bufferViews"][v]["byteStride"] = json!(4);
     Some(Quantized {
         accessor: a,
         what: "NORMAL",
@@ -329,14 +326,7 @@ fn quaternion16(
         .flatten()
         .flat_map(|c| c.to_le_bytes())
         .collect();
-    let acc = &mut json["accessors"][a];
-    acc["componentType"] = json!(SHORT);
-    acc["normalized"] = json!(true);
-    if let Some(o) = acc.as_object_mut() {
-        o.remove("min");
-        o.remove("max");
-    }
-    json["bufferViews"][v]["byteLength"] = json!(bytes.len());
+    retype(json, a, v, SHORT, bytes.len());
     let record = Quantized {
         accessor: a,
         what: "rotation",
