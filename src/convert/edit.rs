@@ -1,14 +1,10 @@
-//! Edits of a glTF document's JSON: every place an accessor or bufferView index lives, removing
-//! entries with renumbering, and appending views and accessors.
+//! Edits of a glTF document's JSON: which extensions allow pruning, and appending views and
+//! accessors (the places an index lives, and removing entries: [`crate::gltf::refs`]).
 
 use crate::container::document::{
     vec3_bytes, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, UNSIGNED_INT, UNSIGNED_SHORT,
 };
 use serde_json::{json, Value};
-use std::collections::BTreeSet;
-
-/// Calls `f` on every JSON value of a document that holds an index of one kind.
-pub(super) type RefVisitor = fn(&mut Value, &mut dyn FnMut(&mut Value));
 
 /// Extensions known not to name accessors or bufferViews (or, EXT_mesh_gpu_instancing, whose
 /// references are renumbered here): with only these, unused accessors / bufferViews are pruned.
@@ -28,158 +24,6 @@ pub(super) fn prune_safe(ext: &str) -> bool {
                 | "EXT_mesh_gpu_instancing"
                 | "EXT_spectral_animation"
         )
-}
-
-/// Call `f` on every JSON value that holds an accessor index.
-pub(super) fn accessor_refs(json: &mut Value, f: &mut dyn FnMut(&mut Value)) {
-    if let Some(meshes) = json.get_mut("meshes").and_then(Value::as_array_mut) {
-        for m in meshes {
-            for p in m
-                .get_mut("primitives")
-                .and_then(Value::as_array_mut)
-                .into_iter()
-                .flatten()
-            {
-                if let Some(a) = p.get_mut("attributes").and_then(Value::as_object_mut) {
-                    a.values_mut().for_each(&mut *f);
-                }
-                if let Some(i) = p.get_mut("indices") {
-                    f(i);
-                }
-                for t in p
-                    .get_mut("targets")
-                    .and_then(Value::as_array_mut)
-                    .into_iter()
-                    .flatten()
-                {
-                    if let Some(t) = t.as_object_mut() {
-                        t.values_mut().for_each(&mut *f);
-                    }
-                }
-            }
-        }
-    }
-    for s in json
-        .get_mut("skins")
-        .and_then(Value::as_array_mut)
-        .into_iter()
-        .flatten()
-    {
-        if let Some(i) = s.get_mut("inverseBindMatrices") {
-            f(i);
-        }
-    }
-    for a in json
-        .get_mut("animations")
-        .and_then(Value::as_array_mut)
-        .into_iter()
-        .flatten()
-    {
-        for s in a
-            .get_mut("samplers")
-            .and_then(Value::as_array_mut)
-            .into_iter()
-            .flatten()
-        {
-            for k in ["input", "output"] {
-                if let Some(i) = s.get_mut(k) {
-                    f(i);
-                }
-            }
-        }
-    }
-    for n in json
-        .get_mut("nodes")
-        .and_then(Value::as_array_mut)
-        .into_iter()
-        .flatten()
-    {
-        if let Some(a) = n
-            .pointer_mut("/extensions/EXT_mesh_gpu_instancing/attributes")
-            .and_then(Value::as_object_mut)
-        {
-            a.values_mut().for_each(&mut *f);
-        }
-    }
-}
-
-/// Call `f` on every JSON value that holds a bufferView index.
-pub(super) fn view_refs(json: &mut Value, f: &mut dyn FnMut(&mut Value)) {
-    for a in json
-        .get_mut("accessors")
-        .and_then(Value::as_array_mut)
-        .into_iter()
-        .flatten()
-    {
-        if let Some(v) = a.get_mut("bufferView") {
-            f(v);
-        }
-        for k in ["/sparse/indices/bufferView", "/sparse/values/bufferView"] {
-            if let Some(v) = a.pointer_mut(k) {
-                f(v);
-            }
-        }
-    }
-    for i in json
-        .get_mut("images")
-        .and_then(Value::as_array_mut)
-        .into_iter()
-        .flatten()
-    {
-        if let Some(v) = i.get_mut("bufferView") {
-            f(v);
-        }
-    }
-}
-
-pub(super) fn collect(json: &mut Value, refs: RefVisitor) -> BTreeSet<u64> {
-    let mut set = BTreeSet::new();
-    refs(json, &mut |v| {
-        if let Some(i) = v.as_u64() {
-            set.insert(i);
-        }
-    });
-    set
-}
-
-/// Remove entries `remove` of the top-level array `key` and renumber the references.
-pub(super) fn remove_entries(
-    json: &mut Value,
-    key: &str,
-    remove: &BTreeSet<u64>,
-    refs: RefVisitor,
-) {
-    if remove.is_empty() {
-        return;
-    }
-    let Some(arr) = json.get_mut(key).and_then(Value::as_array_mut) else {
-        return;
-    };
-    let n = arr.len();
-    let mut new_index = vec![u64::MAX; n];
-    let mut next = 0u64;
-    for (i, ni) in new_index.iter_mut().enumerate() {
-        if !remove.contains(&(i as u64)) {
-            *ni = next;
-            next += 1;
-        }
-    }
-    let old = std::mem::take(arr);
-    *arr = old
-        .into_iter()
-        .enumerate()
-        .filter(|(i, _)| !remove.contains(&(*i as u64)))
-        .map(|(_, v)| v)
-        .collect();
-    refs(json, &mut |v| {
-        if let Some(i) = v.as_u64() {
-            if let Some(&ni) = new_index.get(i as usize) {
-                if ni != u64::MAX {
-                    *v = json!(ni);
-                }
-            }
-        }
-    });
 }
 
 pub(super) fn mime_of(uri: &str, bytes: &[u8]) -> Option<&'static str> {

@@ -6,6 +6,7 @@ use super::{ConvertOptions, Plan};
 use crate::bake::read::Document;
 use crate::bake::repair;
 use crate::container::{add_streams, StreamRecord, StreamTarget};
+use crate::gltf::refs::{accessor_refs, collect, remove_entries, view_refs};
 use sac_decoder::normals::vertex_normals;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet, HashMap};

@@ -10,7 +10,7 @@
 //! [`Plan`]: super::Plan
 
 use super::plan::{PlannedStream, PrimitiveWeld};
-use crate::bake::read::Document;
+use crate::bake::read::{AccessorData, Document};
 use crate::bake::{BakeError, Instance};
 use std::collections::BTreeMap;
 
@@ -48,10 +48,11 @@ pub fn order_for_compression(
             .collect();
         // a mesh laid out in rows (a generated grid) can code smaller as it is
         let identity: Vec<u32> = (0..n as u32).collect();
-        if reordered == *tris
-            || coded_size(doc, (*m, *p), &reordered, &order)
-                >= coded_size(doc, (*m, *p), tris, &identity)
-        {
+        if reordered == *tris {
+            continue;
+        }
+        let [new, kept] = coded_sizes(doc, (*m, *p), [(&reordered, &order), (tris, &identity)]);
+        if new >= kept {
             continue;
         }
         *tris = reordered;
@@ -90,28 +91,43 @@ pub fn order_for_compression(
 }
 
 /// Bytes the meshopt codecs give primitive `(mesh, primitive)`'s triangles and the attributes
-/// the output keeps (not skin nor tangents), with its vertices in `order`: the source's
-/// values, not yet quantized, which is close enough to choose an order by. Unreadable data
-/// counts as nothing (the conversion reports it where it reads it).
-fn coded_size(doc: &Document, (m, p): (usize, usize), tris: &[[u32; 3]], order: &[u32]) -> usize {
+/// the output keeps (not skin nor tangents) in each of two layouts (triangles, `order[new] =
+/// old`): the source's values, not yet quantized, which is close enough to choose a layout by.
+/// Unreadable data counts as nothing (the conversion reports it where it reads it).
+fn coded_sizes(
+    doc: &Document,
+    (m, p): (usize, usize),
+    layouts: [(&[[u32; 3]], &[u32]); 2],
+) -> [usize; 2] {
     use crate::gltf::meshopt::{encode_triangles, encode_vertices};
-    let flat: Vec<u32> = tris.iter().flatten().copied().collect();
-    let mut size = encode_triangles(&flat, order.len()).map_or(0, |b| b.len());
+    let mut sizes = layouts.map(|(tris, order)| {
+        let flat: Vec<u32> = tris.iter().flatten().copied().collect();
+        encode_triangles(&flat, order.len()).map_or(0, |b| b.len())
+    });
     let attributes = doc.json["meshes"][m]["primitives"][p]["attributes"].as_object();
     for (name, a) in attributes.into_iter().flatten() {
-        if ["JOINTS_", "WEIGHTS_", "TANGENT"]
-            .iter()
-            .any(|k| name.starts_with(k))
-        {
+        let skin_or_tangent = ["JOINTS_", "WEIGHTS_", "TANGENT"];
+        let Some(a) = a
+            .as_u64()
+            .filter(|_| !skin_or_tangent.iter().any(|k| name.starts_with(k)))
+        else {
+            continue;
+        };
+        let Ok(data) = doc.accessor(a as usize) else {
+            continue;
+        };
+        if data.count != layouts[0].1.len() {
             continue;
         }
-        let Some(a) = a.as_u64() else { continue };
-        if let Ok((_, bytes, stride)) = permuted_accessor(doc, a as usize, order) {
-            let stride = stride.unwrap_or(bytes.len() / order.len().max(1));
-            size += encode_vertices(&bytes, stride).map_or(0, |b| b.len());
+        let src = &doc.json["accessors"][a as usize];
+        for (size, (_, order)) in sizes.iter_mut().zip(layouts) {
+            if let Some((_, bytes, stride)) = permute(src, &data, order) {
+                let stride = stride.unwrap_or(bytes.len() / order.len().max(1));
+                *size += encode_vertices(&bytes, stride).map_or(0, |b| b.len());
+            }
         }
     }
-    size
+    sizes
 }
 
 /// Vertices in the order of their first use by `indices`, unused ones after them in their own
@@ -139,7 +155,6 @@ pub fn permuted_accessor(
     index: usize,
     order: &[u32],
 ) -> Result<(serde_json::Value, Vec<u8>, Option<usize>), BakeError> {
-    let src = &doc.json["accessors"][index];
     let data = doc.accessor(index)?;
     if data.count != order.len() {
         return Err(BakeError(format!(
@@ -148,14 +163,20 @@ pub fn permuted_accessor(
             order.len()
         )));
     }
+    permute(&doc.json["accessors"][index], &data, order)
+        .ok_or_else(|| BakeError(format!("accessor {index}: not a vertex attribute's type")))
+}
+
+/// [`permuted_accessor`] of read data: `src` its JSON, `data` its elements (as many as
+/// `order`). None for a type vertex attributes do not have.
+fn permute(
+    src: &serde_json::Value,
+    data: &AccessorData,
+    order: &[u32],
+) -> Option<(serde_json::Value, Vec<u8>, Option<usize>)> {
     let ctype = src["componentType"].as_u64().unwrap_or(5126);
     let normalized = src["normalized"].as_bool().unwrap_or(false);
-    let size = match ctype {
-        5120 | 5121 => 1,
-        5122 | 5123 => 2,
-        _ => 4,
-    };
-    let element = size * data.components;
+    let element = crate::gltf::meshopt::element_size(src)?;
     let stride = element.next_multiple_of(4);
     let mut bytes = Vec::with_capacity(stride * order.len());
     for &o in order {
@@ -174,7 +195,7 @@ pub fn permuted_accessor(
             acc[key] = v.clone();
         }
     }
-    Ok((acc, bytes, (stride != element).then_some(stride)))
+    Some((acc, bytes, (stride != element).then_some(stride)))
 }
 
 /// One component in its glTF form: the inverse of the reader's mapping (integers and

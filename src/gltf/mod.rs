@@ -4,6 +4,7 @@
 //! copy ([`validate`]).
 
 pub mod meshopt;
+pub mod refs;
 pub mod validate;
 
 pub use validate::InvalidDocument;

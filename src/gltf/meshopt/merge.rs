@@ -11,10 +11,12 @@
 //! baked base POSITION, which the SAC decoder reads and the exponential filter codes).
 
 use super::{arr, index, Use};
+use crate::gltf::refs::view_refs;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
-/// Filter inputs of the views quantized through a filter ([`super::quantize`]), by view.
+/// The filter's input and name for each view quantized through a filter
+/// ([`super::quantize`]): what the vertex codec codes in place of the view's bytes.
 pub(super) type Filtered = BTreeMap<usize, (Vec<u8>, &'static str)>;
 
 /// (vertex data, element stride, filter)
@@ -114,41 +116,23 @@ fn renumber_views(
     target: &[Option<usize>],
     offset_in: &[usize],
 ) {
-    let renumber = |r: &mut Value| {
-        if let Some(v) = r.as_u64().map(|v| v as usize) {
+    for acc in json["accessors"].as_array_mut().into_iter().flatten() {
+        if let Some(v) =
+            index(acc.get("bufferView")).filter(|&v| target.get(v).is_some_and(Option::is_some))
+        {
+            let off = acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
+            acc["byteOffset"] = json!(off as usize + offset_in[v]);
+        }
+    }
+    view_refs(json, &mut |r| {
+        if let Some(v) = r
+            .as_u64()
+            .map(|v| v as usize)
+            .filter(|&v| v < new_index.len())
+        {
             *r = json!(new_index[target[v].unwrap_or(v)]);
         }
-    };
-    for acc in json["accessors"].as_array_mut().into_iter().flatten() {
-        if let Some(v) = index(acc.get("bufferView")) {
-            if target[v].is_some() {
-                let off = acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
-                acc["byteOffset"] = json!(off as usize + offset_in[v]);
-            }
-            renumber(&mut acc["bufferView"]);
-        }
-        for part in ["indices", "values"] {
-            if let Some(r) = acc.pointer_mut(&format!("/sparse/{part}/bufferView")) {
-                renumber(r);
-            }
-        }
-    }
-    for img in json
-        .get_mut("images")
-        .and_then(Value::as_array_mut)
-        .into_iter()
-        .flatten()
-    {
-        if let Some(r) = img.get_mut("bufferView") {
-            renumber(r);
-        }
-    }
-    let streams = json.pointer_mut("/extensions/EXT_spectral_animation/streams");
-    for s in streams.and_then(Value::as_array_mut).into_iter().flatten() {
-        if let Some(r) = s.get_mut("bufferView") {
-            renumber(r);
-        }
-    }
+    });
 }
 
 /// The group key of view `v`, if it may be merged: (vertex data, element stride).
@@ -166,7 +150,7 @@ fn mergeable(
     let accs = arr(json, "accessors");
     let stride = super::view_stride(json, v, accessors)?;
     if stride == 0
-        || stride % 4 != 0
+        || !stride.is_multiple_of(4)
         || stride > super::codec::MAX_STRIDE
         || !bytes.len().is_multiple_of(stride)
     {

@@ -37,7 +37,6 @@ pub use quantize::Quantized;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
 
 use serde_json::{json, Value};
-use std::collections::BTreeMap;
 
 /// What [`compress`] did, for the CLI's report and the tests. Byte counts are of buffer data.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -269,7 +268,7 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     let uses = accessor_uses(json);
     let raw = forced_raw(json, &uses);
     let mut views = view_bytes(json, bin)?;
-    let mut filtered = BTreeMap::new();
+    let mut filtered = merge::Filtered::new();
     report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
     let (views, raw) = merge::merge_views(&mut out, views, raw, &uses, &mut filtered);
     if report.quantized.iter().any(|q| q.what == "NORMAL") {
@@ -394,7 +393,7 @@ fn accessors_by_view(json: &Value) -> Vec<Vec<usize>> {
 
 /// Bytes of one element of `acc` (tightly packed: no column padding for the matrix types
 /// this pass codes, which are 4-byte components).
-pub(super) fn element_size(acc: &Value) -> Option<usize> {
+pub(crate) fn element_size(acc: &Value) -> Option<usize> {
     let c = match acc.get("componentType")?.as_u64()? {
         5120 | 5121 => 1,
         5122 | 5123 => 2,
@@ -440,7 +439,7 @@ fn code_view(
     accessors: &[usize],
     uses: &[Vec<Use>],
     exact: &[usize],
-    filtered: &BTreeMap<usize, (Vec<u8>, &'static str)>,
+    filtered: &merge::Filtered,
 ) -> Result<Option<(Vec<u8>, Value)>, String> {
     if accessors.is_empty() || bytes.is_empty() {
         return Ok(None);

@@ -26,7 +26,6 @@
 
 use super::{arr, Use};
 use serde_json::{json, Value};
-use std::collections::BTreeMap;
 
 /// One accessor stored in a smaller form.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,7 +57,7 @@ pub(super) fn quantize(
     views: &mut [Vec<u8>],
     uses: &[Vec<Use>],
     raw: &[Option<bool>],
-    filtered: &mut BTreeMap<usize, (Vec<u8>, &'static str)>,
+    filtered: &mut super::merge::Filtered,
 ) -> Result<Vec<Quantized>, String> {
     let mut per_view = vec![0usize; views.len()];
     for acc in arr(json, "accessors") {
