@@ -186,8 +186,8 @@ struct EncodeArgs {
     computed_normals: bool,
     /// glTF and Alembic input: write the static data (indices, UVs, colours, normals, meshes
     /// not streamed, kept animation) and the base mesh the SAC decoder reads as plain f32 / u32
-    /// views instead of EXT_meshopt_compression (a required extension) with 16-bit UVs,
-    /// colours and indices, 8-bit normals (KHR_mesh_quantization) and 16-bit rotation keys.
+    /// views instead of EXT_meshopt_compression (a required extension) with 16-bit UVs and
+    /// indices, 8-bit colours and normals (KHR_mesh_quantization) and 16-bit rotation keys.
     /// For viewers without meshopt support; the streams are raw either way.
     #[arg(long)]
     no_compress: bool,
@@ -204,8 +204,8 @@ struct EncodeArgs {
     /// this sequence, the best file reached is still written and the exit status is 1. glTF
     /// input: every stream (clip × deformed primitive instance) is searched on its own, one
     /// line each; exit status 1 when any stream misses (named by clip and node), the file
-    /// holding each stream's closest setting; the choice is in the stream's
-    /// `extras.rateControl`.
+    /// holding each stream's closest setting; the request is in the stream's
+    /// `extras.rateControl` (the choice too with --record-settings).
     #[arg(long, help_heading = "Rate control", conflicts_with_all = ["max_kg", "bpvf", "quality"])]
     max_sted: Option<f64>,
     /// Rate control: KG error in percent (as `verify` prints it) in [0.9, 1] × this (same
@@ -234,6 +234,12 @@ struct EncodeArgs {
         help_heading = "Rate control"
     )]
     search: SearchArg,
+    /// Rate control: write each stream's chosen settings and achieved figures (l, steps,
+    /// layers; bpvf, KG, STED, max error; ≈ 450 bytes a stream) into its
+    /// `extras.rateControl`, beside the request that is always there. With them the stream
+    /// can be re-encoded exactly.
+    #[arg(long, help_heading = "Rate control")]
+    record_settings: bool,
     /// Print timings and bit accounting (with rate control: every trial).
     #[arg(short, long)]
     verbose: bool,

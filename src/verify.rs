@@ -148,15 +148,16 @@ pub fn gltf_originals_per_stream(
     let mut out = Vec::with_capacity(file.clips.len());
     for (i, clip) in file.clips.iter().enumerate() {
         let src = &clip.extras["source"];
+        // the instance is the stream's own node and primitive (older files also name them here)
         let (Some(animation), Some(node), Some(primitive), Some(fps)) = (
             src["animation"].as_u64(),
-            src["node"].as_u64(),
-            src["primitive"].as_u64(),
+            src["node"].as_u64().or(clip.node.map(|n| n as u64)),
+            src["primitive"].as_u64().or(Some(clip.primitive as u64)),
             src["fps"].as_f64(),
         ) else {
             out.push(Err(format!(
-                "stream {i} ({}): no extras.source (animation, node, primitive, fps): not \
-                 converted from a glTF asset by gltf-sac",
+                "stream {i} ({}): no extras.source (animation, fps) or node: not converted \
+                 from a glTF asset by gltf-sac",
                 clip.name
             )));
             continue;

@@ -1036,7 +1036,10 @@ fn rate_control_lands_each_stream_in_its_band() {
         let doc = sample(name);
         let req = Request::MaxSted(sted);
         let opts = ConvertOptions {
-            rate: Some(RateOptions::new(req)),
+            rate: Some(RateOptions {
+                record: true,
+                ..RateOptions::new(req)
+            }),
             ..Default::default()
         };
         let c = convert(&doc, None, &opts, |_, _, _, _| {}).unwrap();
@@ -1128,9 +1131,16 @@ fn rate_control_cli_on_gltf_input() {
         "{err}"
     );
     assert!(verify_sted(&out, "0.04"));
+    // by default the record is the request alone (verify's threshold), not the settings
+    let r = &verify::decode_file(&out).unwrap().clips[0].extras["rateControl"];
+    assert_eq!(
+        r,
+        &json!({"request": {"maxSted": 0.04, "maxError": 0.02}}),
+        "{r}"
+    );
     // far below what SAC reaches: the best file, exit 1, the stream named
     let out = dir.join("unreachable.glb");
-    let (code, err) = cli(&["--max-sted", "1e-5"], &out);
+    let (code, err) = cli(&["--max-sted", "1e-5", "--record-settings"], &out);
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains(r#"below what SAC reaches on clip "bend" node 0"#),

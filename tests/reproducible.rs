@@ -76,7 +76,11 @@ fn check(name: &str, args: &[&str]) {
         .expect("streams");
     assert!(!streams.is_empty());
     for s in streams {
-        assert_eq!(s["extras"]["encoder"], "gltf-sac", "{name}: extras written");
+        // the full rate-control record (settings, achieved figures) is reproducible too
+        if args.contains(&"--record-settings") {
+            let r = &s["extras"]["rateControl"];
+            assert!(r["settings"].is_object(), "{name}: settings written: {r}");
+        }
     }
     let mut keys = Vec::new();
     time_keys(&json, "", &mut keys);
@@ -104,7 +108,10 @@ fn a_gltf_asset_converts_to_the_same_bytes_on_one_cpu_or_all() {
 #[test]
 fn rate_control_writes_the_same_bytes_on_one_cpu_or_all() {
     let src = root().join("samples/skinned_tube.glb");
-    check("skinned_tube-q", &[src.to_str().unwrap(), "-q", "medium"]);
+    check(
+        "skinned_tube-q",
+        &[src.to_str().unwrap(), "-q", "medium", "--record-settings"],
+    );
 }
 
 #[test]

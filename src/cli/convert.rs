@@ -62,6 +62,7 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
         rate: request.map(|(r, _)| RateOptions {
             request: r,
             search: a.search_options(&r),
+            record: a.record_settings,
         }),
     };
     let best_effort = request.is_some_and(|r| r.1);
@@ -277,7 +278,10 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
             status = ExitCode::from(1);
         }
         let vf = seq.frames[0].len() * (seq.frames.len() - 1);
-        rate_record = Some(gltf_sac::convert::rate_extras(&rc.summary(request, vf)));
+        rate_record = Some(gltf_sac::convert::rate_extras(
+            &rc.summary(request, vf),
+            a.record_settings,
+        ));
         rc.encoded
     } else {
         let bar = progress_bar(
@@ -306,18 +310,9 @@ pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {
         frame_rate: fps,
         vertex_count: seq.frames[0].len(),
         basis: opts.basis,
-        extras: Some({
-            // no wall time: the same input and options give the same bytes
-            let mut x = serde_json::json!({
-                "encoder": "gltf-sac",
-                "bases": enc.bases,
-            });
-            // what rate control chose; verify holds the stream to its request
-            if let Some(r) = rate_record {
-                x["rateControl"] = r;
-            }
-            x
-        }),
+        // no wall time: the same input and options give the same bytes; what rate control
+        // chose (verify holds the stream to its request)
+        extras: rate_record.map(|r| serde_json::json!({ "rateControl": r })),
     };
     ensure_parent(output)?;
     container::write_sac(output, &seq.frames[0], &seq.triangles, &[record])

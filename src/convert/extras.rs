@@ -4,22 +4,28 @@ use crate::encode::{EncoderOptions, TrajectoryFit};
 use crate::rate::{self, Request};
 use serde_json::{json, Value};
 
-/// A stream's `extras.rateControl`: the request, what the chosen setting achieved, and the
-/// settings it chose, which [`rate_options_from_extras`] turns back into the encoder options
-/// that reproduce the stream's bytes (with the conversion's other options).
-pub fn rate_extras(r: &rate::Summary) -> Value {
-    let t = r.trial();
-    let o = &r.options;
+/// A stream's `extras.rateControl`: the request (what `verify` holds the stream to) and, with
+/// `record`, what the chosen setting achieved and the settings it chose, which
+/// [`rate_options_from_extras`] turns back into the encoder options that reproduce the
+/// stream's bytes (with the conversion's other options). Without `record` the record is
+/// ≈ 40 bytes a stream instead of ≈ 450: on an asset of 70 streams, 30 KB of JSON.
+pub fn rate_extras(r: &rate::Summary, record: bool) -> Value {
     let key = match r.request {
         Request::MaxSted(_) => "maxSted",
         Request::MaxKg(_) => "maxKg",
         Request::Bpvf(_) => "bpvf",
     };
+    let request = match r.bound {
+        Some(b) => json!({ key: r.request.value(), "maxError": b }),
+        None => json!({ key: r.request.value() }),
+    };
+    if !record {
+        return json!({ "request": request });
+    }
+    let t = r.trial();
+    let o = &r.options;
     json!({
-        "request": match r.bound {
-            Some(b) => json!({ key: r.request.value(), "maxError": b }),
-            None => json!({ key: r.request.value() }),
-        },
+        "request": request,
         "outcome": match r.outcome {
             rate::Outcome::Met => "met",
             rate::Outcome::BetterThanRequested => "betterThanRequested",

@@ -103,6 +103,9 @@ pub struct RateOptions {
     pub request: Request,
     /// Limits and candidates of each stream's search (its `scoring` is set per stream).
     pub search: SearchOptions,
+    /// Write each stream's chosen settings and achieved figures beside its request
+    /// ([`rate_extras`]).
+    pub record: bool,
 }
 
 impl RateOptions {
@@ -111,6 +114,7 @@ impl RateOptions {
         RateOptions {
             request,
             search: SearchOptions::for_request(&request),
+            record: false,
         }
     }
 }
@@ -299,7 +303,7 @@ fn convert_stream(
     // what the stream cost to make (with rate control, the whole search): reported on
     // stderr, never written into the file, whose bytes depend only on the inputs
     let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
-    let extras = stream_extras(doc, s, enc.bases, opts, rate.as_ref()).map_err(in_stream)?;
+    let extras = stream_extras(doc, s, opts, rate.as_ref()).map_err(in_stream)?;
     let summary = EncodedSummary {
         clip: s.clip.clone(),
         node: s.instance.0,
@@ -369,36 +373,41 @@ fn search_stream(
     Ok((rc.encoded, rc.options, summary))
 }
 
-/// The `extras` of stream `s`'s record: the encoder, its basis count, what it was baked from,
-/// and the glTF times (seconds) of the clip's first and last frame — frame f ≥ 1 is at
-/// min(start + (f − 1) / frameRate, end) — so a decoder can line the frames up with the clip's
-/// other channels.
+/// The `extras` of stream `s`'s record: what it was baked from (`source`: the animation, the
+/// sampling rate, `keepSource` when set, and the glTF times, seconds, of the clip's first
+/// frame — omitted when 0 — and last: frame f ≥ 1 is at min(clipStart + (f − 1) / frameRate,
+/// clipEnd), so a decoder can line the frames up with the clip's other channels) and the rate
+/// control's record. The instance is the stream's own `node` and `primitive`.
 fn stream_extras(
     doc: &Document,
     s: &PlannedStream,
-    bases: usize,
     opts: &ConvertOptions,
     rate: Option<&rate::Summary>,
 ) -> Result<Value, String> {
     let anim = doc.animation(s.animation).map_err(|e| e.to_string())?;
     let (_, times) =
         crate::bake::frame_times_with(&anim, opts.bake.fps, opts.bake.resample_sparse_keys);
-    let mut extras = json!({
-        "encoder": "gltf-sac",
-        "bases": bases,
-        "source": {
-            "animation": s.animation,
-            "node": s.instance.0,
-            "mesh": s.instance.1,
-            "primitive": s.instance.2,
-            "fps": opts.bake.fps,
-            "keepSource": opts.keep_source,
-            "clipStart": times.first().copied().unwrap_or(0.0),
-            "clipEnd": times.last().copied().unwrap_or(0.0),
-        },
+    // key times are f32 in glTF: their shortest decimal reads back exactly
+    let time = |t: Option<&f64>| Value::from(t.map_or(0.0, |&t| short_f32(t)));
+    let mut source = json!({
+        "animation": s.animation,
+        "fps": opts.bake.fps,
+        "clipEnd": time(times.last()),
     });
+    if times.first().is_some_and(|&t| t != 0.0) {
+        source["clipStart"] = time(times.first());
+    }
+    if opts.keep_source {
+        source["keepSource"] = true.into();
+    }
+    let mut extras = json!({ "source": source });
     if let Some(r) = rate {
-        extras["rateControl"] = rate_extras(r);
+        extras["rateControl"] = rate_extras(r, opts.rate.as_ref().is_some_and(|o| o.record));
     }
     Ok(extras)
+}
+
+/// `t` rounded to f32 and written as the shortest decimal that reads back as that f32.
+fn short_f32(t: f64) -> f64 {
+    (t as f32).to_string().parse().unwrap_or(t)
 }

@@ -2,9 +2,9 @@
 //!
 //! - `TEXCOORD_n` (f32 VEC2, every value in [0, 1]) → normalized UNSIGNED_SHORT: error at most
 //!   0.5 / 65535 = 7.6e-6 of the texture (0.008 texels of a 1024² texture).
-//! - `COLOR_n` (f32 VEC3 / VEC4 in [0, 1]) → normalized UNSIGNED_SHORT, the same error (below
-//!   one 8-bit display step by a factor of 500); VEC3 gets a byteStride of 8, as vertex
-//!   attributes must start on 4-byte boundaries.
+//! - `COLOR_n` (f32 VEC3 / VEC4 in [0, 1]) → normalized UNSIGNED_BYTE, as gltfpack writes
+//!   colours (its default `-vc 8`): at most 0.5 / 255, half a step of an 8-bit display; VEC3
+//!   gets a byteStride of 4, as vertex attributes must start on 4-byte boundaries.
 //! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
 //!
 //! - `NORMAL` and morph targets' `NORMAL` (f32 VEC3 in [-1, 1]) → normalized BYTE with a
@@ -97,9 +97,9 @@ pub(super) fn quantize(
         } else if raw[v].is_some() {
             None
         } else if only(Use::TexCoord) {
-            unorm16(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"])
+            unorm(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"], 16)
         } else if only(Use::Color) {
-            unorm16(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"])
+            unorm(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"], 8)
         } else if !u.is_empty() && u.iter().all(|x| matches!(x, Use::Normal { .. })) {
             snorm8_normal(json, a, v, &mut views[v])
         } else if only(Use::Rotation) {
@@ -171,15 +171,17 @@ fn narrow_indices(json: &mut Value, a: usize, bytes: &mut Vec<u8>) -> Option<Qua
     })
 }
 
-/// An f32 accessor of one of `types` with every value in [0, 1] as normalized UNSIGNED_SHORT;
-/// three components get a fourth (zero) for the 4-byte element alignment.
-fn unorm16(
+/// An f32 accessor of one of `types` with every value in [0, 1] as normalized UNSIGNED_SHORT
+/// (`bits` 16) or UNSIGNED_BYTE (8), padded with zero components to the 4-byte element
+/// alignment vertex attributes need.
+fn unorm(
     json: &mut Value,
     a: usize,
     v: usize,
     bytes: &mut Vec<u8>,
     what: &'static str,
     types: &[&str],
+    bits: u32,
 ) -> Option<Quantized> {
     let acc = &json["accessors"][a];
     let ty = acc["type"].as_str()?;
@@ -204,30 +206,35 @@ fn unorm16(
     if !values.iter().all(|x| (0.0..=1.0).contains(x)) {
         return None;
     }
-    let padded = comps.next_multiple_of(2);
-    let mut out = Vec::with_capacity(count * padded * 2);
+    let (size, ctype) = match bits {
+        8 => (1, UNSIGNED_BYTE),
+        _ => (2, UNSIGNED_SHORT),
+    };
+    let top = ((1u32 << (8 * size)) - 1) as f64;
+    let padded = (comps * size).next_multiple_of(4) / size;
+    let mut out = Vec::with_capacity(count * padded * size);
     let mut max_error = 0f64;
     for e in values.chunks_exact(comps) {
         for k in 0..padded {
-            let q = e.get(k).map_or(0, |&x| (x as f64 * 65535.0).round() as u16);
+            let q = e.get(k).map_or(0, |&x| (x as f64 * top).round() as u16);
             if let Some(&x) = e.get(k) {
-                max_error = max_error.max((q as f64 / 65535.0 - x as f64).abs());
+                max_error = max_error.max((q as f64 / top - x as f64).abs());
             }
-            out.extend_from_slice(&q.to_le_bytes());
+            out.extend_from_slice(&q.to_le_bytes()[..size]);
         }
     }
     let before = bytes.len();
     *bytes = out;
-    retype(json, a, v, UNSIGNED_SHORT, bytes.len());
+    retype(json, a, v, ctype, bytes.len());
     let view = &mut json["bufferViews"][v];
     match (padded != comps, view.get("byteStride").is_some()) {
-        (true, _) | (false, true) => view["byteStride"] = json!(padded * 2),
+        (true, _) | (false, true) => view["byteStride"] = json!(padded * size),
         (false, false) => {}
     }
     Some(Quantized {
         accessor: a,
         what,
-        bits: 16,
+        bits,
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error,

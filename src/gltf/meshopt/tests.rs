@@ -90,6 +90,17 @@ fn document(n: usize, stream: bool) -> (Value, Vec<u8>) {
     (json, bin)
 }
 
+/// The bytes of accessor `a`'s elements, each padded to its view's byteStride if it has one.
+fn accessor_data(json: &Value, bufs: &[Vec<u8>], a: usize) -> Vec<u8> {
+    let acc = &json["accessors"][a];
+    let v = acc["bufferView"].as_u64().unwrap() as usize;
+    let off = acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let stride = json["bufferViews"][v]["byteStride"].as_u64();
+    let stride = stride.map_or_else(|| element_size(acc).unwrap(), |s| s as usize);
+    let len = stride * acc["count"].as_u64().unwrap() as usize;
+    view_of(json, bufs, v)[off..off + len].to_vec()
+}
+
 fn view_of(json: &Value, bufs: &[Vec<u8>], v: usize) -> Vec<u8> {
     let view = &json["bufferViews"][v];
     let b = view["buffer"].as_u64().unwrap() as usize;
@@ -116,58 +127,70 @@ fn compress_then_decompress_gives_the_data_back() {
     let fallback = &packed["buffers"][1];
     assert_eq!(fallback["extensions"][EXTENSION]["fallback"], json!(true));
     assert!(fallback.get("uri").is_none());
+    // views are numbered anew (views coded alike merge): find them through their users
+    let view = |j: &Value, a: usize| j["accessors"][a]["bufferView"].as_u64().unwrap() as usize;
+    let stream_view = |j: &Value| {
+        j["extensions"]["EXT_spectral_animation"]["streams"][0]["bufferView"]
+            .as_u64()
+            .unwrap() as usize
+    };
     // the stream's bytes stay raw in buffer 0, byte for byte
-    assert!(packed["bufferViews"][8].get("extensions").is_none());
+    let sv = stream_view(&packed);
+    assert!(packed["bufferViews"][sv].get("extensions").is_none());
     assert_eq!(
-        view_of(&packed, std::slice::from_ref(&packed_bin), 8),
+        view_of(&packed, std::slice::from_ref(&packed_bin), sv),
         view_of(&json, std::slice::from_ref(&bin), 8)
     );
     assert_eq!(report.decoder_views, 1);
     // the stream's POSITION and indices (as UNSIGNED_SHORT) are coded too
     assert_eq!(packed["accessors"][7]["componentType"], json!(5123));
-    for v in [6, 7] {
-        assert!(packed["bufferViews"][v]
+    for a in [6, 7] {
+        assert!(packed["bufferViews"][view(&packed, a)]
             .pointer("/extensions/EXT_meshopt_compression")
             .is_some());
     }
-    for (v, mode) in [
+    for (a, mode) in [
         (0, "ATTRIBUTES"),
         (3, "TRIANGLES"),
         (4, "ATTRIBUTES"),
         (5, "ATTRIBUTES"),
     ] {
-        let got = &packed["bufferViews"][v]["extensions"][EXTENSION]["mode"];
-        assert_eq!(got, &json!(mode), "view {v}");
+        let got = &packed["bufferViews"][view(&packed, a)]["extensions"][EXTENSION]["mode"];
+        assert_eq!(got, &json!(mode), "accessor {a}");
     }
     let mut json2 = packed.clone();
     let mut bufs = vec![packed_bin, Vec::new()];
     assert!(decompress(&mut json2, &mut bufs).unwrap());
     assert_eq!(bufs.len(), 1);
     assert!(json2.get("extensionsRequired").is_none());
-    // lossless views: equal bytes
-    for v in [0, 4, 5, 6, 8] {
+    // lossless data: equal bytes
+    for a in [0, 4, 5, 6] {
         assert_eq!(
-            view_of(&json2, &bufs, v),
-            view_of(&json, std::slice::from_ref(&bin), v),
-            "view {v}"
+            accessor_data(&json2, &bufs, a),
+            accessor_data(&json, std::slice::from_ref(&bin), a),
+            "accessor {a}"
         );
     }
+    assert_eq!(
+        view_of(&json2, &bufs, stream_view(&json2)),
+        view_of(&json, std::slice::from_ref(&bin), 8)
+    );
     // the stream's indices: exactly the same values in the same corners (narrowed to 16 bits)
-    let stream_idx: Vec<u32> = view_of(&json2, &bufs, 7)
+    let stream_idx: Vec<u32> = accessor_data(&json2, &bufs, 7)
         .chunks_exact(2)
         .map(|c| u16::from_le_bytes([c[0], c[1]]) as u32)
         .collect();
-    let stream_orig: Vec<u32> = view_of(&json, std::slice::from_ref(&bin), 7)
+    let stream_orig: Vec<u32> = accessor_data(&json, std::slice::from_ref(&bin), 7)
         .chunks_exact(4)
         .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
     assert_eq!(stream_idx, stream_orig);
     // other indices: the same values (narrowed to 16 bits), triangles possibly rotated
-    let idx: Vec<u16> = view_of(&json2, &bufs, 3)
+    let idx: Vec<u16> = accessor_data(&json2, &bufs, 3)
         .chunks_exact(2)
         .map(|c| u16::from_le_bytes([c[0], c[1]]))
         .collect();
-    let orig: Vec<u16> = view_of(&json, std::slice::from_ref(&bin), 3)
+    let orig: Vec<u16> = accessor_data(&json, std::slice::from_ref(&bin), 3)
         .chunks_exact(4)
         .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as u16)
         .collect();
@@ -175,19 +198,34 @@ fn compress_then_decompress_gives_the_data_back() {
         let rot = [[a[0], a[1], a[2]], [a[1], a[2], a[0]], [a[2], a[0], a[1]]];
         assert!(rot.contains(&[b[0], b[1], b[2]]));
     }
-    // TEXCOORD_0 and COLOR_0 (padded to 4 components) within half a 16-bit step
-    let uv = view_of(&json2, &bufs, 1);
-    let uv0 = view_of(&json, std::slice::from_ref(&bin), 1);
+    // TEXCOORD_0 within half a 16-bit step
+    let uv = accessor_data(&json2, &bufs, 1);
+    let uv0 = accessor_data(&json, std::slice::from_ref(&bin), 1);
     for (q, x) in uv.chunks_exact(2).zip(uv0.chunks_exact(4)) {
         let q = u16::from_le_bytes([q[0], q[1]]) as f32 / 65535.0;
         let x = f32::from_le_bytes([x[0], x[1], x[2], x[3]]);
         assert!((q - x).abs() <= 0.5 / 65535.0 + 1e-7);
     }
-    assert_eq!(json2["bufferViews"][2]["byteStride"], json!(8));
-    assert!(report
-        .quantized
-        .iter()
-        .all(|q| q.max_error <= 0.5 / 65535.0 + 1e-9));
+    // COLOR_0 as normalized bytes, padded to 4, within half an 8-bit step
+    let col = accessor_data(&json2, &bufs, 2);
+    let col0 = accessor_data(&json, std::slice::from_ref(&bin), 2);
+    assert_eq!(col.len(), col0.len() / 3);
+    for (q, x) in col.chunks_exact(4).zip(col0.chunks_exact(12)) {
+        for k in 0..3 {
+            let x = f32::from_le_bytes([x[4 * k], x[4 * k + 1], x[4 * k + 2], x[4 * k + 3]]);
+            assert!((q[k] as f32 / 255.0 - x).abs() <= 0.5 / 255.0 + 1e-7);
+        }
+        assert_eq!(q[3], 0);
+    }
+    assert_eq!(json2["accessors"][2]["componentType"], json!(5121));
+    assert_eq!(
+        json2["bufferViews"][view(&json2, 2)]["byteStride"],
+        json!(4)
+    );
+    for q in &report.quantized {
+        let step = if q.what == "COLOR" { 255.0 } else { 65535.0 };
+        assert!(q.max_error <= 0.5 / step + 1e-9, "{q:?}");
+    }
 }
 
 #[test]
@@ -311,22 +349,18 @@ fn views_coded_alike_share_one_view_and_keep_their_data() {
     json["buffers"][0]["byteLength"] = json!(bin.len());
     let (packed, packed_bin, _) = compress(&json, &bin).unwrap();
     let views = |j: &Value| j["bufferViews"].as_array().unwrap().len();
-    // the two key-time views (4-byte elements) are one; the outputs differ in stride
-    assert_eq!(views(&packed), views(&json) - 1);
+    // the two key-time views (4-byte elements) are one, so are the UVs and the colours
+    // (16-bit pairs, 8-bit quadruples); the outputs differ in stride
+    assert_eq!(views(&packed), views(&json) - 2);
     let view_of_acc = |j: &Value, a: usize| j["accessors"][a]["bufferView"].clone();
     assert_eq!(view_of_acc(&packed, 4), view_of_acc(&packed, 6));
+    assert_eq!(view_of_acc(&packed, 1), view_of_acc(&packed, 2));
     assert_eq!(packed["accessors"][6]["byteOffset"], json!(300 * 4));
     let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
     assert!(decompress(&mut json2, &mut bufs).unwrap());
     let (src, bin) = (json.clone(), vec![bin]);
     for a in 0..8 {
-        let bytes = |j: &Value, b: &[Vec<u8>]| {
-            let acc = &j["accessors"][a];
-            let v = acc["bufferView"].as_u64().unwrap() as usize;
-            let off = acc["byteOffset"].as_u64().unwrap_or(0) as usize;
-            let len = element_size(acc).unwrap() * acc["count"].as_u64().unwrap() as usize;
-            view_of(j, b, v)[off..off + len].to_vec()
-        };
+        let bytes = |j: &Value, b: &[Vec<u8>]| accessor_data(j, b, a);
         if ![1, 2, 3].contains(&a) {
             // (TEXCOORD_0, COLOR_0 and the indices take other forms; the rest comes back
             // exactly)

@@ -235,7 +235,8 @@ fn convert_stream(
     let (enc, options, rate) = encode_stream(&seq, &weld, spec, opts, progress)
         .map_err(|e| format!("{}: mesh {}: {e}", path.display(), node.path))?;
     let seconds = rate.as_ref().map_or(enc.timings.total, |r| r.seconds);
-    let extras = stream_extras(node, mesh, &enc, rate.as_ref());
+    let record = opts.rate.as_ref().is_some_and(|r| r.record);
+    let extras = stream_extras(node, mesh, rate.as_ref(), record);
     let vertex_map = (!weld.is_identity()).then(|| push_map(b, &weld));
     let summary = EncodedSummary {
         clip: node.name.clone(),
@@ -323,21 +324,19 @@ fn encode_stream(
     Ok((rc.encoded, rc.options, Some(s)))
 }
 
-/// The stream's `extras`: encoder, bases, the Alembic source (path, sample count, first sample
-/// time) and the rate control; no wall time, so the same input gives the same bytes.
+/// The stream's `extras`: the Alembic source (path, sample count, first sample time) and the
+/// rate control's record; no wall time, so the same input gives the same bytes.
 fn stream_extras(
     node: &Node,
     mesh: &Mesh,
-    enc: &Encoded,
     rate: Option<&rate::Summary>,
+    record: bool,
 ) -> serde_json::Value {
     let mut extras = json!({
-        "encoder": "gltf-sac",
-        "bases": enc.bases,
         "source": {"alembic": node.path, "samples": mesh.samples, "clipStart": mesh.times[0]},
     });
     if let Some(r) = rate {
-        extras["rateControl"] = rate_extras(r);
+        extras["rateControl"] = rate_extras(r, record);
     }
     extras
 }
