@@ -175,6 +175,12 @@ struct EncodeArgs {
     /// (default 30).
     #[arg(long)]
     fps: Option<f32>,
+    /// glTF input: `all` bakes every deforming clip (the format's purpose); `auto` writes the
+    /// asset in its source form instead (skins, morph targets and channels as they are,
+    /// compressed alike, nothing baked) when that file is smaller than the baked one. Either
+    /// way a notice says when the baked file is the larger. The choice is per asset.
+    #[arg(long, value_enum, default_value = "all")]
+    bake: BakeArg,
     /// glTF input: keep the baked primitives' skins, morph targets and animation channels (the
     /// extension is then additive; viewers without it still play the source animation).
     #[arg(long)]
@@ -247,6 +253,12 @@ struct EncodeArgs {
     /// named in a notice and written as their first sample).
     #[arg(long)]
     strict: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BakeArg {
+    All,
+    Auto,
 }
 
 #[derive(Clone, Copy, ValueEnum)]

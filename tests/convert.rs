@@ -1492,3 +1492,100 @@ fn canonical(t: [u32; 3]) -> [u32; 3] {
     let k = (0..3).min_by_key(|&k| t[k]).unwrap();
     [t[k], t[(k + 1) % 3], t[(k + 2) % 3]]
 }
+
+/// `--bake auto` writes the asset in its source form (skin and channels as they are, no
+/// extension) where that is smaller than the baked file, and says so; `--bake all` (the
+/// default) bakes and says the baked file is the larger. skinned_tube at the default settings:
+/// its 61-frame stream costs more than its two joints' channels.
+#[test]
+fn bake_auto_keeps_the_source_form_where_it_is_smaller() {
+    let dir = std::env::temp_dir().join(format!("gltf-sac-bake-auto-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = repo().join("samples/skinned_tube.glb");
+    let cli = |args: &[&str], out: &Path| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
+            .arg(&src)
+            .arg(out)
+            .args(args)
+            .output()
+            .expect("CLI runs");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let (auto, all) = (dir.join("auto.glb"), dir.join("all.glb"));
+    let err = cli(&["--bake", "auto"], &auto);
+    assert!(
+        err.contains("every clip is kept in its source form"),
+        "{err}"
+    );
+    assert!(err.contains("source form, nothing baked"), "{err}");
+    let err_all = cli(&[], &all);
+    assert!(
+        err_all.contains("--bake auto keeps every clip in its source form"),
+        "{err_all}"
+    );
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+    assert!(
+        size(&auto) < size(&all),
+        "{} vs {}",
+        size(&auto),
+        size(&all)
+    );
+    let (json, _) = sac_decoder::gltf::parse_glb(&std::fs::read(&auto).unwrap()).unwrap();
+    let (source, _) = sac_decoder::gltf::parse_glb(&std::fs::read(&src).unwrap()).unwrap();
+    assert!(json.pointer("/extensions/EXT_spectral_animation").is_none());
+    assert_eq!(json["skins"][0]["joints"], source["skins"][0]["joints"]);
+    assert_eq!(json["animations"].as_array().map(Vec::len), Some(1));
+    let required = json["extensionsRequired"].as_array().unwrap();
+    assert!(required.contains(&json!("EXT_meshopt_compression")));
+    validates_file(&auto);
+    // its decompressed positions are the source's within half a 16-bit grid step
+    let mut j = json.clone();
+    let glb = std::fs::read(&auto).unwrap();
+    let bin = sac_decoder::gltf::parse_glb(&glb)
+        .unwrap()
+        .1
+        .unwrap()
+        .to_vec();
+    let mut bufs = vec![bin, Vec::new()];
+    assert!(gltf_sac::gltf::meshopt::decompress(&mut j, &mut bufs).unwrap());
+    let a = j["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap();
+    let read = |j: &Value, b: &[u8], a: u64| -> Vec<f32> {
+        let acc = &j["accessors"][a as usize];
+        let v = &j["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+        let o = v["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0);
+        let n = acc["count"].as_u64().unwrap() * 3;
+        (0..n as usize)
+            .map(|i| {
+                let k = o as usize + 4 * i;
+                f32::from_le_bytes(b[k..k + 4].try_into().unwrap())
+            })
+            .collect()
+    };
+    let src_glb = std::fs::read(&src).unwrap();
+    let (sj, sb) = sac_decoder::gltf::parse_glb(&src_glb).unwrap();
+    let sa = sj["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap();
+    let (p, q) = (read(&j, &bufs[0], a), read(&sj, sb.unwrap(), sa));
+    assert_eq!(p.len(), q.len());
+    let diag = (0..3)
+        .map(|c| {
+            let it = q.iter().skip(c).step_by(3);
+            let (lo, hi) = it.fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+            (hi - lo).powi(2)
+        })
+        .sum::<f32>()
+        .sqrt();
+    let err = p
+        .iter()
+        .zip(&q)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max);
+    assert!(
+        err > 0.0 && err <= 0.5 * diag / 65536.0,
+        "{err} (diagonal {diag})"
+    );
+}

@@ -9,7 +9,7 @@ use gltf_sac::encode;
 use gltf_sac::input;
 
 use super::report::{progress_bar, rate_controlled, report_rate, request_met, trial_line};
-use crate::{check_output, encoder_options, ensure_parent, is_gltf, EncodeArgs};
+use crate::{check_output, encoder_options, ensure_parent, is_gltf, BakeArg, EncodeArgs};
 
 /// The `-v` lines of EXT_meshopt_compression packing: coded and raw bytes, quantized accessors.
 fn report_packing(r: &gltf_sac::gltf::meshopt::PackReport) {
@@ -87,18 +87,53 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
     }
     ensure_parent(output)?;
     let format = container::OutputFormat::from_path(output);
-    let (json, bin) = match a.no_compress {
-        true => (out.json.clone(), out.bin.clone()),
-        false => {
-            let (json, bin, r) = gltf_sac::gltf::meshopt::compress(&out.json, &out.bin)
-                .map_err(|e| format!("{}: EXT_meshopt_compression: {e}", output.display()))?;
-            if a.verbose {
-                report_packing(&r);
-            }
-            (json, bin)
-        }
+    let pack = gltf_sac::gltf::meshopt::PackOptions {
+        position_bits: Some(a.position_bits()).filter(|&b| b > 0),
     };
+    let compress = |json: &serde_json::Value, bin: &[u8]| {
+        let (mut json, bin, report) = match a.no_compress {
+            true => (json.clone(), bin.to_vec(), None),
+            false => gltf_sac::gltf::meshopt::compress_with(json, bin, &pack)
+                .map(|(j, b, r)| (j, b, Some(r)))
+                .map_err(|e| format!("{}: EXT_meshopt_compression: {e}", output.display()))?,
+        };
+        gltf_sac::gltf::defaults::strip_defaults(&mut json);
+        Ok::<_, String>((json, bin, report))
+    };
+    let (mut json, mut bin, mut report) = compress(&out.json, &out.bin)?;
+    // the asset with nothing baked, compressed alike: what baking is weighed against (with
+    // --keep-source the baked file holds the source form too)
+    let mut kept = false;
+    if let Some(doc) = doc.as_ref().filter(|_| !a.keep_source) {
+        let (sj, sb) = convert::source_form(doc, input.parent(), &opts)?;
+        let (sj, sb, sr) = compress(&sj, &sb)?;
+        let size = |j: &serde_json::Value, b: &[u8]| {
+            container::encode_glb(j, b).map_or(usize::MAX, |g| g.len())
+        };
+        let (baked, source) = (size(&json, &bin), size(&sj, &sb));
+        if source < baked {
+            kept = a.bake == BakeArg::Auto;
+            let what = match kept {
+                true => "every clip is kept in its source form",
+                false => "--bake auto keeps every clip in its source form",
+            };
+            eprintln!(
+                "gltf-sac: notice: the baked file ({baked} bytes) is larger than the asset in its \
+                 source form ({source} bytes, compressed alike, nothing baked): {what}"
+            );
+            if kept {
+                (json, bin, report) = (sj, sb, sr);
+            }
+        }
+    }
+    if let Some(r) = report.as_ref().filter(|_| a.verbose) {
+        report_packing(r);
+    }
     container::write_document(output, &json, &bin, format).map_err(|e| e.to_string())?;
+    if kept {
+        print_kept(input, output, t0.elapsed().as_secs_f64());
+        return Ok(ExitCode::SUCCESS);
+    }
     print_summary(input, output, &out, t0.elapsed().as_secs_f64(), a.verbose);
     // unmet requests (not presets): the file holds each stream's closest setting; exit 1
     let unmet: Vec<String> = out
@@ -238,6 +273,21 @@ fn print_summary(
             );
         }
     }
+}
+
+/// The summary line of a conversion that kept the asset in its source form.
+fn print_kept(input: &Path, output: &Path, seconds: f64) {
+    let size = |p: &Path| std::fs::metadata(p).map_or(0, |m| m.len());
+    let bin_size = match container::OutputFormat::from_path(output) {
+        container::OutputFormat::Glb => 0,
+        _ => size(&output.with_extension("bin")),
+    };
+    eprintln!(
+        "{}: source form, nothing baked, {} -> {} bytes, {seconds:.2} s",
+        output.display(),
+        size(input),
+        size(output) + bin_size
+    );
 }
 
 pub(crate) fn run_encode(a: &EncodeArgs) -> Result<ExitCode, String> {

@@ -267,6 +267,19 @@ pub fn convert_with(
     })
 }
 
+/// The document in its source form: nothing baked, every skin, morph target and channel as
+/// the source has them, in one buffer (with the repairs [`convert_with`] makes to data it
+/// passes through), so that the static-data pass can compress it like a converted file.
+/// `--bake auto` writes it when it is smaller than the baked file.
+pub fn source_form(
+    doc: &Document,
+    source_dir: Option<&Path>,
+    opts: &ConvertOptions,
+) -> Result<(Value, Vec<u8>), String> {
+    let (json, bin, _) = write_output(doc, source_dir, &Plan::default(), Vec::new(), opts)?;
+    Ok((json, bin))
+}
+
 /// Encode planned stream `k` (rate-controlled when `opts.rate` is set): its summary for the
 /// CLI and its record for the file; errors name the stream's clip and node.
 fn convert_stream(

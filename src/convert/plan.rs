@@ -79,9 +79,9 @@ impl Plan {
     ///
     /// [`ConvertOptions::position_bits`]: super::ConvertOptions::position_bits
     pub fn snap_bases(&mut self, bits: u32) {
-        use crate::gltf::meshopt::{exponential_grid, snap_to_grid};
+        use crate::gltf::meshopt::snap_to_grid;
         for (inst, base) in &mut self.instances {
-            let grid = exponential_grid(base, mantissa_bits(base, bits));
+            let grid = grid_for(base, bits);
             *base = base.iter().map(|&p| snap_to_grid(p, grid)).collect();
             for s in self.streams.iter_mut().filter(|s| s.instance == *inst) {
                 s.frames[0] = base.clone();
@@ -95,25 +95,18 @@ impl Plan {
     }
 }
 
-/// Mantissa bits of the exponential filter (one exponent per axis, set by the axis's largest
-/// |x|) that make its step at most 2^-`bits` of the bounding-box diagonal of `positions`: a
-/// mesh far from its origin needs more than one around it. At most 24 (f32's own precision).
-fn mantissa_bits(positions: &[[f32; 3]], bits: u32) -> u32 {
-    let (mut lo, mut hi, mut big) = ([f32::MAX; 3], [f32::MIN; 3], 0f32);
+/// The exponential-filter grid of `positions` whose step is at most 2^-`bits` of their
+/// bounding-box diagonal on every axis.
+fn grid_for(positions: &[[f32; 3]], bits: u32) -> [i32; 3] {
+    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
     for p in positions {
         for k in 0..3 {
             lo[k] = lo[k].min(p[k]);
             hi[k] = hi[k].max(p[k]);
-            big = big.max(p[k].abs());
         }
     }
     let diag = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt();
-    if !(diag > 0.0 && big > 0.0) {
-        return 24;
-    }
-    // step = 2^(ceil(log2 big) - (m - 1)) ≤ diag · 2^-bits
-    let need = (big / diag).log2().ceil() + bits as f32 + 1.0;
-    need.clamp(1.0, 24.0) as u32
+    crate::gltf::meshopt::exponential_grid_within(positions, diag, bits)
 }
 
 /// Bake and weld what a conversion writes (deterministic: `verify` re-plans the source to
@@ -269,18 +262,32 @@ pub fn source_frames(
 
 #[cfg(test)]
 mod tests {
-    use super::mantissa_bits;
+    use super::grid_for;
+
+    /// The largest step of `grid` (a power of two per axis).
+    fn step(grid: [i32; 3]) -> f64 {
+        grid.iter().map(|&e| 2f64.powi(e)).fold(0.0, f64::max)
+    }
 
     #[test]
-    fn mantissa_bits_follow_the_offset_from_the_origin() {
-        // a unit cube at the origin: max |x| = 1, diagonal √3: ceil(log2(1/√3)) + 16 + 1 = 17
+    fn the_grid_step_follows_the_diagonal_and_the_offset_from_the_origin() {
+        // a unit cube at the origin: the coarsest power of two at most √3 / 2^16 (2^-16)
         let cube = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]];
-        assert_eq!(mantissa_bits(&cube, 16), 17);
-        // the same cube 1000 units away needs 10 more bits for the same step, up to f32's 24
+        let s = step(grid_for(&cube, 16));
+        assert!(
+            s <= 3f64.sqrt() / 65536.0 && s * 2.0 > 3f64.sqrt() / 65536.0,
+            "{s}"
+        );
+        // a cube of side 1.2: 2^-15 would be a step above √3 · 1.2 / 2^16
+        let big = [[0.0, 0.0, 0.0], [1.2, 1.2, 1.2]];
+        let s = step(grid_for(&big, 16));
+        assert!(s <= 3f64.sqrt() * 1.2 / 65536.0, "{s}");
+        // the same cube 1000 units away: the same step bound at 12 bits, while at 16 bits
+        // f32's 24 bits of mantissa are the finest the filter has
         let far = [[1000.0, 0.0, 0.0], [1001.0, 1.0, 1.0]];
-        assert_eq!(mantissa_bits(&far, 12), 23);
-        assert_eq!(mantissa_bits(&far, 16), 24);
+        assert!(step(grid_for(&far, 12)) <= 3f64.sqrt() / 4096.0);
+        assert_eq!(step(grid_for(&far, 16)), 2f64.powi(10 - 23));
         // a point (no extent) keeps every bit
-        assert_eq!(mantissa_bits(&[[2.0, 2.0, 2.0]], 16), 24);
+        assert_eq!(step(grid_for(&[[2.0, 2.0, 2.0]], 16)), 2f64.powi(2 - 23));
     }
 }

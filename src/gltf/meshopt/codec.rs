@@ -63,6 +63,27 @@ pub fn exponential_grid(positions: &[[f32; 3]], bits: u32) -> [i32; 3] {
         .map_or([0; 3], |v| v.map(|w| (w >> 24) as u8 as i8 as i32))
 }
 
+/// The grid ([`exponential_grid`]) with the fewest mantissa bits whose step is at most
+/// 2^-`bits` of `diag` on every axis (values far from the origin need more bits than values
+/// around it), or the finest (24 bits, f32's own precision) when none is.
+pub fn exponential_grid_within(positions: &[[f32; 3]], diag: f32, bits: u32) -> [i32; 3] {
+    let step = diag as f64 * 2f64.powi(-(bits as i32));
+    let big = positions.iter().flatten().fold(0f32, |m, x| m.max(x.abs()));
+    if !(step > 0.0 && big > 0.0 && step.is_finite() && big.is_finite()) {
+        return exponential_grid(positions, 24);
+    }
+    // the filter's step is about 2^(ceil(log2 big) − (m − 1)): start a bit below, step up
+    let guess = (big as f64 / step).log2().floor() as i32;
+    let within = |e: &[i32; 3]| e.iter().all(|&x| 2f64.powi(x) <= step);
+    for m in guess.clamp(1, 24)..=24 {
+        let e = exponential_grid(positions, m as u32);
+        if within(&e) {
+            return e;
+        }
+    }
+    exponential_grid(positions, 24)
+}
+
 /// `p` rounded (half away from zero, as the filter's encoder rounds) to the grid of step
 /// exponents `e` ([`exponential_grid`]): values on it are coded by the filter exactly.
 pub fn snap_to_grid(p: [f32; 3], e: [i32; 3]) -> [f32; 3] {

@@ -161,7 +161,9 @@ fn mergeable(
         .flat_map(|&a| uses[a].iter())
         .map(|u| match u {
             Use::Data | Use::Rotation => Some(false),
-            Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color => Some(true),
+            Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color | Use::Weights => {
+                Some(true)
+            }
             Use::Indices { .. } | Use::Raw => None,
         })
         .collect::<Option<Vec<bool>>>()?;

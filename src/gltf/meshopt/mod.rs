@@ -27,11 +27,13 @@
 
 mod codec;
 mod merge;
+mod positions;
 mod quantize;
 
 pub use codec::{
     decode_indices, decode_vertices, encode_triangles, encode_vertices, exponential_grid,
-    snap_to_exponential_grid, snap_to_grid, triangles_kept_by_codec, Filter,
+    exponential_grid_within, snap_to_exponential_grid, snap_to_grid, triangles_kept_by_codec,
+    Filter,
 };
 pub use quantize::Quantized;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
@@ -67,6 +69,8 @@ enum Use {
     TexCoord,
     /// A primitive's `NORMAL` attribute, or a morph target's (`target`).
     Normal { target: bool },
+    /// A primitive's `WEIGHTS_n` attribute (skin weights).
+    Weights,
     /// Any other vertex attribute, or a morph target's.
     Attribute,
     /// A primitive's indices; `triangles` for mode TRIANGLES.
@@ -131,6 +135,8 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
                         Use::TexCoord
                     } else if name == "NORMAL" {
                         Use::Normal { target: false }
+                    } else if name.starts_with("WEIGHTS_") {
+                        Use::Weights
                     } else {
                         Use::Attribute
                     };
@@ -246,6 +252,24 @@ fn forced_raw(json: &Value, uses: &[Vec<Use>]) -> Vec<Option<bool>> {
 /// and buffer 0, or the input unchanged (with [`PackReport::skipped`] saying why) when it has
 /// other buffers, already uses the extension, or uses an extension this pass does not know.
 pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport), String> {
+    compress_with(json, bin, &PackOptions::default())
+}
+
+/// Options of [`compress_with`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PackOptions {
+    /// Snap the positions no stream animates (meshes and morph targets kept as they are) to
+    /// the exponential filter's grid with a step of at most 2^-this of their primitive's
+    /// bounding-box diagonal ([`positions`]); `None`: their f32 as they are.
+    pub position_bits: Option<u32>,
+}
+
+/// [`compress`] with `opts`.
+pub fn compress_with(
+    json: &Value,
+    bin: &[u8],
+    opts: &PackOptions,
+) -> Result<(Value, Vec<u8>, PackReport), String> {
     let mut report = PackReport::default();
     let unchanged = |mut r: PackReport, why: String| {
         r.skipped = Some(why);
@@ -269,7 +293,12 @@ pub fn compress(json: &Value, bin: &[u8]) -> Result<(Value, Vec<u8>, PackReport)
     let raw = forced_raw(json, &uses);
     let mut views = view_bytes(json, bin)?;
     let mut filtered = merge::Filtered::new();
-    report.quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
+    if let Some(bits) = opts.position_bits {
+        let snapped = positions::snap_positions(&mut out, &mut views, &uses, &raw, bits);
+        report.quantized.extend(snapped);
+    }
+    let quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
+    report.quantized.extend(quantized);
     let (views, raw) = merge::merge_views(&mut out, views, raw, &uses, &mut filtered);
     if report.quantized.iter().any(|q| q.what == "NORMAL") {
         for key in ["extensionsUsed", "extensionsRequired"] {

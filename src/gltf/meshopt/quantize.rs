@@ -5,6 +5,10 @@
 //! - `COLOR_n` (f32 VEC3 / VEC4 in [0, 1]) → normalized UNSIGNED_BYTE, as gltfpack writes
 //!   colours (its default `-vc 8`): at most 0.5 / 255, half a step of an 8-bit display; VEC3
 //!   gets a byteStride of 4, as vertex attributes must start on 4-byte boundaries.
+//! - `WEIGHTS_n` (f32 VEC4 in [0, 1]) → normalized UNSIGNED_BYTE, as gltfpack writes skin
+//!   weights: each weight within half a step of 1 / 255, but the largest, which takes the
+//!   rounding's remainder so that the four sum to 255 (normalized, as glTF requires) where
+//!   the source's sum to 1 (within 3 steps).
 //! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
 //!
 //! - `NORMAL` and morph targets' `NORMAL` (f32 VEC3 in [-1, 1]) → normalized BYTE with a
@@ -31,7 +35,8 @@ use serde_json::{json, Value};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantized {
     pub accessor: usize,
-    /// `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"rotation"` or `"indices"`.
+    /// `"POSITION"`, `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"rotation"` or
+    /// `"indices"`.
     pub what: &'static str,
     /// Bits per component in the new form.
     pub bits: u32,
@@ -98,6 +103,8 @@ pub(super) fn quantize(
             None
         } else if only(Use::TexCoord) {
             unorm(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"], 16)
+        } else if only(Use::Weights) {
+            weights8(json, a, v, &mut views[v])
         } else if only(Use::Color) {
             unorm(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"], 8)
         } else if !u.is_empty() && u.iter().all(|x| matches!(x, Use::Normal { .. })) {
@@ -235,6 +242,53 @@ fn unorm(
         accessor: a,
         what,
         bits,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error,
+    })
+}
+
+/// f32 VEC4 skin weights in [0, 1] as normalized UNSIGNED_BYTE whose four bytes sum to 255
+/// where the source's sum to 1 within 1e-3, so the weights stay normalized as glTF requires:
+/// each rounded, the rounding's remainder (at most 2 steps) given to the largest.
+fn weights8(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "VEC4" {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    let values: Vec<f32> = bytes
+        .get(..count.checked_mul(16)?)?
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if !values.iter().all(|x| (0.0..=1.0).contains(x)) {
+        return None;
+    }
+    let mut out = Vec::with_capacity(count * 4);
+    let mut max_error = 0f64;
+    for w in values.chunks_exact(4) {
+        let mut q: [i32; 4] = std::array::from_fn(|k| (w[k] as f64 * 255.0).round() as i32);
+        let sum: f64 = w.iter().map(|&x| x as f64).sum();
+        if (sum - 1.0).abs() <= 1e-3 {
+            let big = (0..4).max_by(|&i, &j| w[i].total_cmp(&w[j])).unwrap_or(0);
+            q[big] = (q[big] + 255 - q.iter().sum::<i32>()).clamp(0, 255);
+        }
+        for k in 0..4 {
+            max_error = max_error.max((q[k] as f64 / 255.0 - w[k] as f64).abs());
+        }
+        out.extend(q.iter().map(|&x| x as u8));
+    }
+    let before = bytes.len();
+    *bytes = out;
+    retype(json, a, v, UNSIGNED_BYTE, bytes.len());
+    if json["bufferViews"][v].get("byteStride").is_some() {
+        json["bufferViews"][v]["byteStride"] = json!(4);
+    }
+    Some(Quantized {
+        accessor: a,
+        what: "WEIGHTS",
+        bits: 8,
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error,

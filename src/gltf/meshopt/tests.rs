@@ -436,3 +436,106 @@ fn rotation_keys_take_the_quaternion_filter_and_come_back_within_its_step() {
         .unwrap();
     assert!(r.max_error < 1e-4 && r.bits == 16, "{r:?}");
 }
+
+#[test]
+fn kept_positions_snap_to_the_exponential_grid_within_half_a_step() {
+    let (json, bin) = document(9, true);
+    let opts = PackOptions {
+        position_bits: Some(10),
+    };
+    let (packed, packed_bin, report) = compress_with(&json, &bin, &opts).unwrap();
+    let (mut json2, mut bufs) = (packed.clone(), vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    let floats = |b: &[u8]| -> Vec<f32> {
+        b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    };
+    // the first mesh's POSITION: on a grid of step ≤ diag / 1024, within half a step, coded
+    // through the filter, its min / max restated
+    let (src, out) = (
+        floats(&accessor_data(&json, std::slice::from_ref(&bin), 0)),
+        floats(&accessor_data(&json2, &bufs, 0)),
+    );
+    let diag = (0.8f32.powi(2) * 2.0 + 0.04f32.powi(2)).sqrt();
+    let err = src
+        .iter()
+        .zip(&out)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(err > 0.0 && err <= 0.5 * diag / 1024.0, "{err}");
+    let q = report
+        .quantized
+        .iter()
+        .find(|q| q.what == "POSITION")
+        .unwrap();
+    assert_eq!((q.accessor, q.bits), (0, 10));
+    assert!((q.max_error - err as f64).abs() < 1e-9);
+    let v = packed["accessors"][0]["bufferView"].as_u64().unwrap() as usize;
+    let ext = &packed["bufferViews"][v]["extensions"][EXTENSION];
+    assert_eq!(ext["filter"], json!("EXPONENTIAL"));
+    for (k, key) in [(0, "min"), (1, "max")] {
+        let want: Vec<f32> = (0..3)
+            .map(|c| {
+                let it = out.iter().skip(c).step_by(3).copied();
+                if k == 0 {
+                    it.fold(f32::MAX, f32::min)
+                } else {
+                    it.fold(f32::MIN, f32::max)
+                }
+            })
+            .collect();
+        assert_eq!(packed["accessors"][0][key], json!(want), "{key}");
+    }
+    // the stream's base POSITION (the SAC decoder's input) is not touched
+    assert_eq!(
+        accessor_data(&json2, &bufs, 6),
+        accessor_data(&json, std::slice::from_ref(&bin), 6)
+    );
+    assert!(report.quantized.iter().all(|q| q.accessor != 6));
+}
+
+#[test]
+fn skin_weights_take_8_bits_and_stay_normalized() {
+    let (mut json, mut bin) = document(6, false);
+    let count = 36;
+    // four weights a vertex summing to 1, in thirds and sevenths (no exact byte form)
+    let w: Vec<f32> = (0..count)
+        .flat_map(|i| match i % 3 {
+            0 => [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0],
+            1 => [4.0 / 7.0, 2.0 / 7.0, 1.0 / 7.0, 0.0],
+            _ => [1.0, 0.0, 0.0, 0.0],
+        })
+        .collect();
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": count * 16}));
+    let v = views.len() - 1;
+    bin.extend_from_slice(&f32_bytes(&w));
+    let accessors = json["accessors"].as_array_mut().unwrap();
+    accessors.push(json!({"bufferView": v, "componentType": 5126, "type": "VEC4", "count": count}));
+    let a = accessors.len() - 1;
+    json["meshes"][0]["primitives"][0]["attributes"]["WEIGHTS_0"] = json!(a);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
+    assert_eq!(packed["accessors"][a]["componentType"], json!(5121));
+    assert_eq!(packed["accessors"][a]["normalized"], json!(true));
+    let q = report
+        .quantized
+        .iter()
+        .find(|q| q.what == "WEIGHTS")
+        .unwrap();
+    assert_eq!((q.accessor, q.bits, q.bytes_after), (a, 8, count * 4));
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    let bytes = accessor_data(&json2, &bufs, a);
+    for (q, w) in bytes.chunks_exact(4).zip(w.chunks_exact(4)) {
+        assert_eq!(q.iter().map(|&b| b as u32).sum::<u32>(), 255, "{q:?}");
+        for k in 0..4 {
+            assert!(
+                (q[k] as f32 / 255.0 - w[k]).abs() <= 2.5 / 255.0,
+                "{q:?} {w:?}"
+            );
+        }
+    }
+}

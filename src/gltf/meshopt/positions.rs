@@ -1,0 +1,184 @@
+//! Positions the file keeps as they are (meshes no stream animates, morph targets kept) snapped
+//! to the `EXPONENTIAL` filter's grid with a step of at most 2^-bits of their primitive's
+//! bounding-box diagonal (one exponent per axis), as gltfpack quantizes positions (`-vp N`),
+//! but in f32: the nodes, skins and targets that place them stay as they are, and no extension
+//! beyond meshopt's is needed. A morph target's displacements get the step of its primitive's
+//! POSITION. The error is at most half a step per component; min / max are restated.
+//!
+//! Left alone: the primitives a stream animates (their POSITION is the SAC decoder's base, on
+//! the grid already when the converter snapped it), accessors shared with another use, sparse
+//! ones, and those not alone in a tightly packed view.
+
+use super::codec::{exponential_grid_within, snap_to_grid};
+use super::{arr, index, streams, Quantized, Use};
+use serde_json::{json, Value};
+use std::collections::BTreeSet;
+
+/// Snap every eligible POSITION and morph-target POSITION accessor to its grid at `bits`
+/// (1..=24); `views[v]` and the accessors' min / max are rewritten together.
+pub(super) fn snap_positions(
+    json: &mut Value,
+    views: &mut [Vec<u8>],
+    uses: &[Vec<Use>],
+    raw: &[Option<bool>],
+    bits: u32,
+) -> Vec<Quantized> {
+    let mut per_view = vec![0usize; views.len()];
+    for acc in arr(json, "accessors") {
+        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
+            *n += 1;
+        }
+    }
+    let animated: BTreeSet<(usize, usize)> = streams(json)
+        .filter_map(|s| Some((index(s.get("mesh"))?, index(s.get("primitive"))?)))
+        .collect();
+    // (base POSITION, its targets' POSITION) of each primitive no stream animates
+    let mut groups = Vec::new();
+    for (m, mesh) in arr(json, "meshes").iter().enumerate() {
+        for (p, prim) in arr(mesh, "primitives").iter().enumerate() {
+            let Some(base) = index(prim.pointer("/attributes/POSITION")) else {
+                continue;
+            };
+            if animated.contains(&(m, p)) {
+                continue;
+            }
+            let targets: Vec<usize> = arr(prim, "targets")
+                .iter()
+                .filter_map(|t| index(t.get("POSITION")))
+                .collect();
+            groups.push((base, targets));
+        }
+    }
+    let mut done = BTreeSet::new();
+    let mut out = Vec::new();
+    for (base, targets) in groups {
+        let Some(diag) = read(json, views, base).map(|v| diagonal(&v)) else {
+            continue;
+        };
+        if !(diag > 0.0 && diag.is_finite()) {
+            continue;
+        }
+        for a in std::iter::once(base).chain(targets) {
+            if !done.insert(a) || !eligible(json, uses, raw, &per_view, a) {
+                continue;
+            }
+            if let Some(q) = snap(json, views, a, diag, bits) {
+                out.push(q);
+            }
+        }
+    }
+    out
+}
+
+/// Accessor `a` alone in its view at offset 0, tightly packed f32 VEC3, not sparse, a vertex
+/// attribute or morph target only, in a view nothing else names.
+fn eligible(
+    json: &Value,
+    uses: &[Vec<Use>],
+    raw: &[Option<bool>],
+    per_view: &[usize],
+    a: usize,
+) -> bool {
+    let acc = &json["accessors"][a];
+    let Some(v) = index(acc.get("bufferView")) else {
+        return false;
+    };
+    let stride = json["bufferViews"][v]
+        .get("byteStride")
+        .and_then(Value::as_u64);
+    per_view.get(v) == Some(&1)
+        && raw.get(v) == Some(&None)
+        && acc.get("sparse").is_none()
+        && acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) == 0
+        && stride.is_none_or(|s| s == 12)
+        && acc["componentType"].as_u64() == Some(5126)
+        && acc["type"].as_str() == Some("VEC3")
+        && uses
+            .get(a)
+            .is_some_and(|u| !u.is_empty() && u.iter().all(|x| *x == Use::Attribute))
+}
+
+/// The f32 VEC3 elements of accessor `a` (alone at the start of its view), if it is one.
+fn read(json: &Value, views: &[Vec<u8>], a: usize) -> Option<Vec<[f32; 3]>> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64() != Some(5126)
+        || acc["type"].as_str() != Some("VEC3")
+        || acc.get("sparse").is_some()
+        || acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0
+    {
+        return None;
+    }
+    let v = index(acc.get("bufferView"))?;
+    let stride = json["bufferViews"][v]
+        .get("byteStride")
+        .and_then(Value::as_u64);
+    if stride.is_some_and(|s| s != 12) {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    let bytes = views.get(v)?.get(..count.checked_mul(12)?)?;
+    Some(
+        bytes
+            .chunks_exact(12)
+            .map(|c| {
+                std::array::from_fn(|k| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().unwrap()))
+            })
+            .collect(),
+    )
+}
+
+fn diagonal(p: &[[f32; 3]]) -> f32 {
+    let (lo, hi) = bounds(p);
+    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt()
+}
+
+fn bounds(p: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    p.iter()
+        .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), x| {
+            (
+                std::array::from_fn(|k| lo[k].min(x[k])),
+                std::array::from_fn(|k| hi[k].max(x[k])),
+            )
+        })
+}
+
+/// Accessor `a` snapped to the grid of step ≤ `diag` · 2^-`bits`.
+fn snap(
+    json: &mut Value,
+    views: &mut [Vec<u8>],
+    a: usize,
+    diag: f32,
+    bits: u32,
+) -> Option<Quantized> {
+    let values = read(json, views, a)?;
+    if values.is_empty() || values.iter().flatten().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let grid = exponential_grid_within(&values, diag, bits);
+    let snapped: Vec<[f32; 3]> = values.iter().map(|&p| snap_to_grid(p, grid)).collect();
+    let max_error = values
+        .iter()
+        .zip(&snapped)
+        .flat_map(|(x, y)| (0..3).map(|k| (x[k] as f64 - y[k] as f64).abs()))
+        .fold(0f64, f64::max);
+    let v = index(json["accessors"][a].get("bufferView"))?;
+    let before = views[v].len();
+    let bytes: Vec<u8> = snapped
+        .iter()
+        .flatten()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    views[v][..bytes.len()].copy_from_slice(&bytes);
+    let (lo, hi) = bounds(&snapped);
+    let acc = &mut json["accessors"][a];
+    acc["min"] = json!(lo);
+    acc["max"] = json!(hi);
+    Some(Quantized {
+        accessor: a,
+        what: "POSITION",
+        bits,
+        bytes_before: before,
+        bytes_after: before,
+        max_error,
+    })
+}
