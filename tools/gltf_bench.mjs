@@ -10,7 +10,7 @@
 // Outputs go to target/gltf-bench/sac/ (gltfpack's to target/gltf-bench/gltfpack/). Prints a
 // Markdown table on stdout.
 
-import { execFileSync } from "node:child_process";
+import { execFileSync, spawnSync } from "node:child_process";
 import { existsSync, mkdirSync, readdirSync, statSync } from "node:fs";
 import path from "node:path";
 
@@ -52,10 +52,9 @@ for (const src of process.argv.length > 2 ? process.argv.slice(2) : assets()) {
   const name = path.basename(src).replace(/\.(glb|gltf)$/i, "");
   const dst = path.join(out, `${name}.glb`);
   const t0 = Date.now();
-  try {
-    execFileSync(bin, [src, dst, ...extra], { stdio: ["ignore", "ignore", "pipe"] });
-  } catch (e) {
-    const msg = String(e.stderr).trim().split("\n").pop();
+  const run = spawnSync(bin, [src, dst, ...extra], { stdio: ["ignore", "ignore", "pipe"] });
+  if (run.status !== 0) {
+    const msg = String(run.stderr).trim().split("\n").pop();
     rows.push(`| ${name} | ${statSync(src).size} | — | — | not converted: ${msg.replace("gltf-sac: error: ", "")} |`);
     continue;
   }
@@ -69,6 +68,15 @@ for (const src of process.argv.length > 2 ? process.argv.slice(2) : assets()) {
     } catch {
       packed = "failed";
     }
+  }
+  // --bake auto may keep the asset in its source form: no stream to verify
+  if (/source form, nothing baked/.test(String(run.stderr))) {
+    rows.push(
+      `| ${name} | ${statSync(src).size} | ${statSync(dst).size} | ${packed} | source form ` +
+        `(--bake auto: smaller than baked), nothing baked; ${secs.toFixed(1)} s |`,
+    );
+    console.error(`done ${name}`);
+    continue;
   }
   // the figures only: no threshold (verify's defaults fail e.g. MorphStressTest's STED)
   const lines = execFileSync(bin, ["verify", "--json", src, dst, "--max-kg", "inf", "--max-sted", "inf"])

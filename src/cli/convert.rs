@@ -26,6 +26,12 @@ fn report_packing(r: &gltf_sac::gltf::meshopt::PackReport) {
         r.decoder_views,
         r.other_raw_bytes
     );
+    if r.reordered > 0 {
+        eprintln!(
+            "  EXT_meshopt_compression: {} kept primitive(s) in vertex-cache order",
+            r.reordered
+        );
+    }
     for q in &r.quantized {
         eprintln!(
             "  accessor {} ({}): {} -> {} bytes, {}-bit, max error {:.2e}",

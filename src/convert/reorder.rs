@@ -12,6 +12,7 @@
 use super::plan::{PlannedStream, PrimitiveWeld};
 use crate::bake::read::{AccessorData, Document};
 use crate::bake::{BakeError, Instance};
+use crate::gltf::meshopt::first_use_order;
 use std::collections::BTreeMap;
 
 /// For each weld (index into [`super::Plan::welds`]) whose vertices were reordered:
@@ -128,22 +129,6 @@ fn coded_sizes(
         }
     }
     sizes
-}
-
-/// Vertices in the order of their first use by `indices`, unused ones after them in their own
-/// order: (`remap[old] = new`, `order[new] = old`). By hand: `meshopt`'s
-/// `optimize_vertex_fetch_remap` truncates its remap at the used vertices, and the converter
-/// keeps every vertex.
-fn first_use_order(indices: &[u32], n: usize) -> (Vec<u32>, Vec<u32>) {
-    let mut remap = vec![u32::MAX; n];
-    let mut order = Vec::with_capacity(n);
-    for v in indices.iter().map(|&i| i as usize).chain(0..n) {
-        if remap[v] == u32::MAX {
-            remap[v] = order.len() as u32;
-            order.push(v as u32);
-        }
-    }
-    (remap, order)
 }
 
 /// Accessor `index` of `doc` with its elements in `order` (`order[new] = old`): the same

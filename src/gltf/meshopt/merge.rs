@@ -6,18 +6,29 @@
 //!
 //! Merged: views that only accessors name (no image, no sparse part, no stream's bytes), coded
 //! as vertex data without a filter, with the same element stride and the same kind of use
-//! (vertex attributes or animation / skin data). Left alone: index lists (their codecs code
-//! one list each, and the decoder reads its triangles exactly) and f32 VEC3 vertex data (a
-//! baked base POSITION, which the SAC decoder reads and the exponential filter codes).
+//! (vertex attributes or animation / skin data), or through the same filter (positions on an
+//! exponential grid merge through the `EXPONENTIAL` filter's input, which holds an exponent a
+//! value). Left alone: index lists (their codecs code one list each, and the decoder reads its
+//! triangles exactly) and a stream's base POSITION (which the SAC decoder reads).
 
 use super::{arr, index, Use};
 use crate::gltf::refs::view_refs;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
-/// The filter's input and name for each view quantized through a filter
-/// ([`super::quantize`]): what the vertex codec codes in place of the view's bytes.
-pub(super) type Filtered = BTreeMap<usize, (Vec<u8>, &'static str)>;
+/// How a view quantized by [`super::quantize`] is coded, where that is not its bytes at their
+/// element stride: through a filter (the filter's input), or at a wider stride.
+#[derive(Debug, Clone)]
+pub(super) struct CodedAs {
+    /// What the vertex codec codes in place of the view's bytes.
+    pub input: Vec<u8>,
+    pub filter: Option<&'static str>,
+    /// Bytes per coded element.
+    pub stride: usize,
+}
+
+/// [`CodedAs`] of each view it applies to.
+pub(super) type Filtered = BTreeMap<usize, CodedAs>;
 
 /// (vertex data, element stride, filter)
 type Key = (bool, usize, Option<&'static str>);
@@ -40,8 +51,10 @@ pub(super) fn merge_views(
     // group key: (vertex data?, stride, filter) → member views, in order
     let mut groups: BTreeMap<Key, Vec<usize>> = BTreeMap::new();
     for v in 0..views.len() {
-        if let Some((vertex, stride)) = mergeable(json, v, &views[v], &by_view[v], &raw, uses) {
-            let filter = filtered.get(&v).map(|f| f.1);
+        if let Some((vertex, stride)) =
+            mergeable(json, v, &views[v], &by_view[v], &raw, uses, filtered)
+        {
+            let filter = filtered.get(&v).and_then(|f| f.filter);
             groups.entry((vertex, stride, filter)).or_default().push(v);
         }
     }
@@ -83,9 +96,9 @@ pub(super) fn merge_views(
                 offset_in[m] = bytes.len();
                 bytes.extend_from_slice(&views[m]);
                 if filter.is_some() {
-                    let input = filtered.remove(&m).map(|f| f.0).unwrap_or_default();
+                    let input = filtered.remove(&m).map(|f| f.input).unwrap_or_default();
                     if let Some(first) = filtered.get_mut(&v) {
-                        first.0.extend_from_slice(&input);
+                        first.input.extend_from_slice(&input);
                     }
                 }
             }
@@ -143,6 +156,7 @@ fn mergeable(
     accessors: &[usize],
     raw: &[Option<bool>],
     uses: &[Vec<Use>],
+    filtered: &Filtered,
 ) -> Option<(bool, usize)> {
     if raw[v].is_some() || accessors.is_empty() || bytes.is_empty() {
         return None;
@@ -160,7 +174,7 @@ fn mergeable(
         .iter()
         .flat_map(|&a| uses[a].iter())
         .map(|u| match u {
-            Use::Data | Use::Rotation => Some(false),
+            Use::Data | Use::Rotation | Use::MorphWeights { .. } => Some(false),
             Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color | Use::Weights => {
                 Some(true)
             }
@@ -171,10 +185,12 @@ fn mergeable(
     if kinds.iter().any(|&k| k != vertex) {
         return None;
     }
+    // f32 VEC3 vertex data merges only through the exponential filter (its input holds an
+    // exponent a value): a stream's base POSITION, which the SAC decoder reads, is not given it
     let f32_vec3 = accessors.iter().any(|&a| {
         accs[a]["componentType"].as_u64() == Some(5126) && accs[a]["type"].as_str() == Some("VEC3")
     });
-    if vertex && f32_vec3 {
+    if vertex && f32_vec3 && filtered.get(&v).and_then(|f| f.filter) != Some("EXPONENTIAL") {
         return None;
     }
     Some((vertex, stride))

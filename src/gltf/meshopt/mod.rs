@@ -26,9 +26,11 @@
 //! `gltfpack -cc` output): it decodes every coded view into buffer 0.
 
 mod codec;
+mod dedup;
 mod merge;
 mod positions;
 mod quantize;
+mod reorder;
 
 pub use codec::{
     decode_indices, decode_vertices, encode_triangles, encode_vertices, exponential_grid,
@@ -36,6 +38,7 @@ pub use codec::{
     Filter,
 };
 pub use quantize::Quantized;
+pub use reorder::first_use_order;
 pub use sac_decoder::gltf::meshopt::{decompress, EXTENSION};
 
 use serde_json::{json, Value};
@@ -56,6 +59,11 @@ pub struct PackReport {
     pub other_raw_bytes: usize,
     /// Accessors stored in a smaller integer form, with their largest error.
     pub quantized: Vec<Quantized>,
+    /// Accessors that repeated another's data, now stored once ([`dedup`]).
+    pub deduplicated: usize,
+    /// Primitives kept as they are whose vertices and triangles were put in the order the
+    /// codecs code best ([`reorder`]).
+    pub reordered: usize,
     /// Why the document was left as it is, when it was.
     pub skipped: Option<String>,
 }
@@ -80,6 +88,9 @@ enum Use {
     /// The output of a LINEAR or STEP sampler that only `rotation` channels use: unit
     /// quaternions.
     Rotation,
+    /// The output of a LINEAR or STEP sampler that only `weights` channels use: `targets`
+    /// morph weights a key.
+    MorphWeights { targets: usize },
     /// Named by an extension (`EXT_mesh_gpu_instancing`): its view stays raw.
     Raw,
 }
@@ -166,8 +177,29 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
             let rotation = users.peek().is_some()
                 && users.all(|c| c.pointer("/target/path") == Some(&json!("rotation")))
                 && s.get("interpolation").and_then(Value::as_str) != Some("CUBICSPLINE");
+            let morph = channels
+                .iter()
+                .filter(|c| index(c.get("sampler")) == Some(k))
+                .all(|c| c.pointer("/target/path") == Some(&json!("weights")))
+                && s.get("interpolation").and_then(Value::as_str) != Some("CUBICSPLINE");
             mark(index(s.get("input")), Use::Data);
-            let output = if rotation { Use::Rotation } else { Use::Data };
+            let output = if rotation {
+                Use::Rotation
+            } else if morph && channels.iter().any(|c| index(c.get("sampler")) == Some(k)) {
+                // with the key count, the targets per key: the coded element is one key
+                let keys = index(s.get("input"))
+                    .and_then(|i| json["accessors"].get(i)?.get("count")?.as_u64());
+                let values = index(s.get("output"))
+                    .and_then(|o| json["accessors"].get(o)?.get("count")?.as_u64());
+                match (keys, values) {
+                    (Some(k), Some(v)) if k > 0 && v % k == 0 => Use::MorphWeights {
+                        targets: (v / k) as usize,
+                    },
+                    _ => Use::Data,
+                }
+            } else {
+                Use::Data
+            };
             mark(index(s.get("output")), output);
         }
     }
@@ -289,15 +321,20 @@ pub fn compress_with(
         );
     }
     let mut out = json.clone();
-    let uses = accessor_uses(json);
-    let raw = forced_raw(json, &uses);
     let mut views = view_bytes(json, bin)?;
+    // reordered first: a primitive whose accessors are its own, before copies are shared
+    let (uses, raw) = (accessor_uses(&out), forced_raw(&out, &accessor_uses(&out)));
+    report.reordered = reorder::reorder_kept_primitives(&mut out, &mut views, &uses, &raw);
+    report.deduplicated = dedup::dedup_accessors(&mut out, &mut views);
+    let uses = accessor_uses(&out);
+    let raw = forced_raw(&out, &uses);
     let mut filtered = merge::Filtered::new();
     if let Some(bits) = opts.position_bits {
         let snapped = positions::snap_positions(&mut out, &mut views, &uses, &raw, bits);
         report.quantized.extend(snapped);
     }
     let quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
+    positions::filter_exact_positions(&out, &views, &uses, &raw, &mut filtered);
     report.quantized.extend(quantized);
     let (views, raw) = merge::merge_views(&mut out, views, raw, &uses, &mut filtered);
     if report.quantized.iter().any(|q| q.what == "NORMAL") {
@@ -474,11 +511,13 @@ fn code_view(
         return Ok(None);
     }
     // quantized through a filter ([`quantize`]): its encoded form is what the codec codes
-    if let Some((input, filter)) = filtered.get(&v) {
-        let stride = 8;
-        let enc = encode_vertices(input, stride)?;
-        let ext = json!({"byteStride": stride, "count": input.len() / stride,
-            "mode": "ATTRIBUTES", "filter": filter});
+    if let Some(c) = filtered.get(&v) {
+        let enc = encode_vertices(&c.input, c.stride)?;
+        let mut ext = json!({"byteStride": c.stride, "count": c.input.len() / c.stride,
+            "mode": "ATTRIBUTES"});
+        if let Some(f) = c.filter {
+            ext["filter"] = json!(f);
+        }
         return Ok(Some((enc, ext)));
     }
     let all_indices = accessors

@@ -9,7 +9,8 @@
 //! the grid already when the converter snapped it), accessors shared with another use, sparse
 //! ones, and those not alone in a tightly packed view.
 
-use super::codec::{exponential_grid_within, snap_to_grid};
+use super::codec::{exponential_filter_exact, exponential_grid_within, snap_to_grid};
+use super::merge::{CodedAs, Filtered};
 use super::{arr, index, streams, Quantized, Use};
 use serde_json::{json, Value};
 use std::collections::BTreeSet;
@@ -181,4 +182,70 @@ fn snap(
         bytes_after: before,
         max_error,
     })
+}
+
+/// Every view of f32 VEC3 vertex data on an exponential grid, outside the primitives a stream
+/// animates, coded through the `EXPONENTIAL` filter: its input goes into `filtered`, so that
+/// such views merge like other filtered ones (the filter's input keeps one exponent a value,
+/// so views on different grids share a view). A stream's base POSITION is left to be coded
+/// on its own: the SAC decoder reads it.
+pub(super) fn filter_exact_positions(
+    json: &Value,
+    views: &[Vec<u8>],
+    uses: &[Vec<Use>],
+    raw: &[Option<bool>],
+    filtered: &mut Filtered,
+) {
+    let mut decoder_read = BTreeSet::new();
+    for s in streams(json) {
+        let (Some(m), Some(p)) = (index(s.get("mesh")), index(s.get("primitive"))) else {
+            continue;
+        };
+        let prim = &json["meshes"][m]["primitives"][p];
+        let attrs = prim.get("attributes").and_then(Value::as_object);
+        decoder_read.extend(
+            attrs
+                .into_iter()
+                .flatten()
+                .filter_map(|(_, a)| index(Some(a))),
+        );
+    }
+    let mut by_view: Vec<Vec<usize>> = vec![Vec::new(); views.len()];
+    for (a, acc) in arr(json, "accessors").iter().enumerate() {
+        if let Some(list) = index(acc.get("bufferView")).and_then(|v| by_view.get_mut(v)) {
+            list.push(a);
+        }
+    }
+    for (v, accs) in by_view.iter().enumerate() {
+        let stride = json["bufferViews"][v]
+            .get("byteStride")
+            .and_then(Value::as_u64);
+        let f32_vec3 = !accs.is_empty()
+            && accs.iter().all(|&a| {
+                let acc = &json["accessors"][a];
+                acc["componentType"].as_u64() == Some(5126)
+                    && acc["type"].as_str() == Some("VEC3")
+                    && acc.get("sparse").is_none()
+                    && !decoder_read.contains(&a)
+                    && uses[a].iter().all(|u| *u == Use::Attribute)
+            });
+        if !f32_vec3
+            || raw[v].is_some()
+            || stride.is_some_and(|s| s != 12)
+            || filtered.contains_key(&v)
+        {
+            continue;
+        }
+        if let Some(input) = exponential_filter_exact(&views[v]) {
+            let filter = Some("EXPONENTIAL");
+            filtered.insert(
+                v,
+                CodedAs {
+                    input,
+                    filter,
+                    stride: 12,
+                },
+            );
+        }
+    }
 }

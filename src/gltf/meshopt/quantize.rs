@@ -5,6 +5,8 @@
 //! - `COLOR_n` (f32 VEC3 / VEC4 in [0, 1]) → normalized UNSIGNED_BYTE, as gltfpack writes
 //!   colours (its default `-vc 8`): at most 0.5 / 255, half a step of an 8-bit display; VEC3
 //!   gets a byteStride of 4, as vertex attributes must start on 4-byte boundaries.
+//! - morph weight keys (the f32 output of a LINEAR or STEP sampler only `weights` channels
+//!   use, in [0, 1]) → normalized UNSIGNED_SHORT: at most 0.5 / 65535 of each target.
 //! - `WEIGHTS_n` (f32 VEC4 in [0, 1]) → normalized UNSIGNED_BYTE, as gltfpack writes skin
 //!   weights: each weight within half a step of 1 / 255, but the largest, which takes the
 //!   rounding's remainder so that the four sum to 255 (normalized, as glTF requires) where
@@ -28,6 +30,7 @@
 //! it is the one accessor of its view, not sparse, at byteOffset 0, tightly packed, and every
 //! use of it is the one the form is for.
 
+use super::merge::CodedAs;
 use super::{arr, Use};
 use serde_json::{json, Value};
 
@@ -105,13 +108,31 @@ pub(super) fn quantize(
             unorm(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"], 16)
         } else if only(Use::Weights) {
             weights8(json, a, v, &mut views[v])
+        } else if let [Use::MorphWeights { targets }] = u[..] {
+            morph_weights16(json, a, v, &mut views[v], targets).map(|(q, c)| {
+                filtered.insert(v, c);
+                q
+            })
         } else if only(Use::Color) {
             unorm(json, a, v, &mut views[v], "COLOR", &["VEC3", "VEC4"], 8)
+        } else if only(Use::Normal { target: false }) {
+            octahedral8(json, a, v, &mut views[v]).map(|(q, c)| {
+                filtered.insert(v, c);
+                q
+            })
         } else if !u.is_empty() && u.iter().all(|x| matches!(x, Use::Normal { .. })) {
             snorm8_normal(json, a, v, &mut views[v])
         } else if only(Use::Rotation) {
             quaternion16(json, a, v, &mut views[v]).map(|(q, input)| {
-                filtered.insert(v, (input, "QUATERNION"));
+                let filter = Some("QUATERNION");
+                filtered.insert(
+                    v,
+                    CodedAs {
+                        input,
+                        filter,
+                        stride: 8,
+                    },
+                );
                 q
             })
         } else {
@@ -248,6 +269,66 @@ fn unorm(
     })
 }
 
+/// Morph weight keys (f32 SCALAR, `targets` a key) with every value in [0, 1] as normalized
+/// UNSIGNED_SHORT, a form core glTF allows for `weights` outputs, tightly packed. They are
+/// coded one key an element (a stride of whole keys that is a multiple of 4 bytes, the view
+/// padded with zeros to whole elements), so the codec's deltas run along each target's curve.
+fn morph_weights16(
+    json: &mut Value,
+    a: usize,
+    v: usize,
+    bytes: &mut Vec<u8>,
+    targets: usize,
+) -> Option<(Quantized, CodedAs)> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "SCALAR" {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    let values: Vec<f32> = bytes
+        .get(..count.checked_mul(4)?)?
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if targets == 0 || !values.iter().all(|x| (0.0..=1.0).contains(x)) {
+        return None;
+    }
+    // whole keys of 2-byte weights, a multiple of 4 bytes
+    let stride = if targets.is_multiple_of(2) {
+        2 * targets
+    } else {
+        4 * targets
+    };
+    if stride > super::codec::MAX_STRIDE {
+        return None;
+    }
+    let mut out = Vec::with_capacity(count * 2);
+    let mut max_error = 0f64;
+    for &x in &values {
+        let q = (x as f64 * 65535.0).round() as u16;
+        max_error = max_error.max((q as f64 / 65535.0 - x as f64).abs());
+        out.extend_from_slice(&q.to_le_bytes());
+    }
+    out.resize(out.len().next_multiple_of(stride), 0);
+    let before = bytes.len();
+    *bytes = out.clone();
+    retype(json, a, v, UNSIGNED_SHORT, bytes.len());
+    let q = Quantized {
+        accessor: a,
+        what: "weights",
+        bits: 16,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error,
+    };
+    let coded = CodedAs {
+        input: out,
+        filter: None,
+        stride,
+    };
+    Some((q, coded))
+}
+
 /// f32 VEC4 skin weights in [0, 1] as normalized UNSIGNED_BYTE whose four bytes sum to 255
 /// where the source's sum to 1 within 1e-3, so the weights stay normalized as glTF requires:
 /// each rounded, the rounding's remainder (at most 2 steps) given to the largest.
@@ -293,6 +374,66 @@ fn weights8(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option
         bytes_after: bytes.len(),
         max_error,
     })
+}
+
+/// An f32 VEC3 NORMAL of unit vectors through the `OCTAHEDRAL` filter at 8 bits, as gltfpack
+/// writes normals: the filter codes two components a vector and decodes to normalized BYTE
+/// xyz (padded to 4 bytes), which the view holds; within 0.02 of the source's direction (about
+/// a degree). Not for vectors far from unit length (the filter renormalizes).
+fn octahedral8(
+    json: &mut Value,
+    a: usize,
+    v: usize,
+    bytes: &mut Vec<u8>,
+) -> Option<(Quantized, CodedAs)> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "VEC3" {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    let values: Vec<[f32; 4]> = bytes
+        .get(..count.checked_mul(12)?)?
+        .chunks_exact(12)
+        .map(|c| {
+            let f = |k: usize| f32::from_le_bytes([c[k], c[k + 1], c[k + 2], c[k + 3]]);
+            [f(0), f(4), f(8), 0.0]
+        })
+        .collect();
+    let unit = |n: &[f32; 4]| ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-2;
+    if count == 0 || !values.iter().all(unit) {
+        return None;
+    }
+    let encoded: Vec<[i8; 4]> = meshopt::encode_filter_oct(&values, 8);
+    let mut decoded = encoded.clone();
+    meshopt::decode_filter_oct(&mut decoded);
+    let mut max_error = 0f64;
+    for (d, x) in decoded.iter().zip(&values) {
+        for k in 0..3 {
+            max_error = max_error.max((d[k] as f64 / 127.0 - x[k] as f64).abs());
+        }
+    }
+    let flat = |q: &[[i8; 4]]| q.iter().flatten().map(|&b| b as u8).collect::<Vec<u8>>();
+    let before = bytes.len();
+    *bytes = flat(&decoded);
+    retype(json, a, v, BYTE, bytes.len());
+    json["bufferViews"][v]["byteStride"] = json!(4);
+    let q = Quantized {
+        accessor: a,
+        what: "NORMAL",
+        bits: 8,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error,
+    };
+    let filter = Some("OCTAHEDRAL");
+    Some((
+        q,
+        CodedAs {
+            input: flat(&encoded),
+            filter,
+            stride: 4,
+        },
+    ))
 }
 
 /// An f32 VEC3 NORMAL (or NORMAL displacement) with every value in [-1, 1] as normalized

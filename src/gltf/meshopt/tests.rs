@@ -285,6 +285,11 @@ fn normals_and_normal_targets_take_8_bits_with_mesh_quantization() {
     }
     json["buffers"][0]["byteLength"] = json!(bin.len());
     let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
+    let packed_json = packed.clone();
+    let packed_view = |a: &Value| {
+        let acc = &packed_json["accessors"][a.as_u64().unwrap() as usize];
+        packed_json["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize].clone()
+    };
     for key in ["extensionsUsed", "extensionsRequired"] {
         assert!(packed[key]
             .as_array()
@@ -294,9 +299,18 @@ fn normals_and_normal_targets_take_8_bits_with_mesh_quantization() {
     let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
     assert!(decompress(&mut json2, &mut bufs).unwrap());
     let prim = &json2["meshes"][0]["primitives"][0];
-    for (a, original) in [
-        (prim["attributes"]["NORMAL"].as_u64().unwrap(), &normals),
-        (prim["targets"][0]["NORMAL"].as_u64().unwrap(), &deltas),
+    // the base through the octahedral filter (within 0.02), the target within half a step
+    for (a, original, bound) in [
+        (
+            prim["attributes"]["NORMAL"].as_u64().unwrap(),
+            &normals,
+            0.02,
+        ),
+        (
+            prim["targets"][0]["NORMAL"].as_u64().unwrap(),
+            &deltas,
+            0.5 / 127.0 + 1e-6,
+        ),
     ] {
         let acc = &json2["accessors"][a as usize];
         assert_eq!(acc["componentType"], json!(5120));
@@ -308,21 +322,19 @@ fn normals_and_normal_targets_take_8_bits_with_mesh_quantization() {
         for (q, x) in bytes.chunks_exact(4).zip(original.chunks_exact(3)) {
             for k in 0..3 {
                 let q = q[k] as i8 as f32 / 127.0;
-                assert!((q - x[k]).abs() <= 0.5 / 127.0 + 1e-6, "{q} vs {}", x[k]);
+                assert!((q - x[k]).abs() <= bound, "{q} vs {}", x[k]);
             }
         }
     }
-    // both in one view (the same stride and kind), one view object in the JSON
-    let view = |a: &Value| json2["accessors"][a.as_u64().unwrap() as usize]["bufferView"].clone();
-    assert_eq!(
-        view(&prim["attributes"]["NORMAL"]),
-        view(&prim["targets"][0]["NORMAL"])
-    );
-    let normal = report.quantized.iter().filter(|q| q.what == "NORMAL");
-    assert_eq!(normal.clone().count(), 2);
-    assert!(normal
-        .clone()
-        .all(|q| q.bits == 8 && q.max_error <= 0.5 / 127.0 + 1e-6));
+    let normal: Vec<_> = report
+        .quantized
+        .iter()
+        .filter(|q| q.what == "NORMAL")
+        .collect();
+    assert_eq!(normal.len(), 2);
+    assert!(normal.iter().all(|q| q.bits == 8 && q.max_error <= 0.02));
+    let v = packed_view(&prim["attributes"]["NORMAL"]);
+    assert_eq!(v["extensions"][EXTENSION]["filter"], json!("OCTAHEDRAL"));
 }
 
 #[test]

@@ -1,0 +1,198 @@
+//! Vertex and triangle order of the primitives the file keeps as they are (meshes no stream
+//! animates, and every primitive of an asset written in its source form), chosen for
+//! compression as gltfpack does: triangles in meshoptimizer's vertex-cache order, vertices in
+//! the order of their first use. What a viewer shows is unchanged: every attribute and morph
+//! target is permuted alike and the indices renumbered. A primitive is reordered only where
+//! the codecs code it smaller, and only when its data is its own: indices and every attribute
+//! and target accessor used by it alone, dense, each alone in a tightly packed view.
+//!
+//! The baked primitives' order is the converter's ([`crate::convert`]'s reorder, in the plan,
+//! since the streams are coded on it); this module leaves them alone.
+
+use super::codec::{encode_triangles, encode_vertices};
+use super::{arr, element_size, index, streams, Use};
+use serde_json::Value;
+use std::collections::BTreeSet;
+
+/// Vertices in the order of their first use by `indices`, unused ones after them in their own
+/// order: (`remap[old] = new`, `order[new] = old`). By hand: `meshopt`'s
+/// `optimize_vertex_fetch_remap` truncates its remap at the used vertices, and every vertex is
+/// kept.
+pub fn first_use_order(indices: &[u32], n: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut remap = vec![u32::MAX; n];
+    let mut order = Vec::with_capacity(n);
+    for v in indices.iter().map(|&i| i as usize).chain(0..n) {
+        if remap[v] == u32::MAX {
+            remap[v] = order.len() as u32;
+            order.push(v as u32);
+        }
+    }
+    (remap, order)
+}
+
+/// Reorder every primitive that qualifies (see the module docs); `views[v]` are rewritten in
+/// place. Returns how many primitives were reordered.
+pub(super) fn reorder_kept_primitives(
+    json: &mut Value,
+    views: &mut [Vec<u8>],
+    uses: &[Vec<Use>],
+    raw: &[Option<bool>],
+) -> usize {
+    let mut per_view = vec![0usize; views.len()];
+    for acc in arr(json, "accessors") {
+        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
+            *n += 1;
+        }
+    }
+    let animated: BTreeSet<(usize, usize)> = streams(json)
+        .filter_map(|s| Some((index(s.get("mesh"))?, index(s.get("primitive"))?)))
+        .collect();
+    let mut candidates = Vec::new();
+    for (m, mesh) in arr(json, "meshes").iter().enumerate() {
+        for (p, prim) in arr(mesh, "primitives").iter().enumerate() {
+            if animated.contains(&(m, p)) || index(prim.get("mode")).unwrap_or(4) != 4 {
+                continue;
+            }
+            let Some(idx) = index(prim.get("indices")) else {
+                continue;
+            };
+            let mut vertex_accessors: Vec<usize> = Vec::new();
+            let attrs = prim.get("attributes").and_then(Value::as_object);
+            vertex_accessors.extend(
+                attrs
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|(_, a)| index(Some(a))),
+            );
+            for t in arr(prim, "targets") {
+                let t = t.as_object().into_iter().flatten();
+                vertex_accessors.extend(t.filter_map(|(_, a)| index(Some(a))));
+            }
+            let own = |a: usize| {
+                let acc = &json["accessors"][a];
+                let v = index(acc.get("bufferView"));
+                uses.get(a).map(Vec::len) == Some(1)
+                    && acc.get("sparse").is_none()
+                    && acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) == 0
+                    && v.is_some_and(|v| per_view.get(v) == Some(&1) && raw.get(v) == Some(&None))
+            };
+            let unique: BTreeSet<usize> = vertex_accessors.iter().copied().collect();
+            if vertex_accessors.is_empty()
+                || unique.len() != vertex_accessors.len()
+                || !own(idx)
+                || !vertex_accessors.iter().all(|&a| own(a))
+            {
+                continue;
+            }
+            candidates.push((idx, vertex_accessors));
+        }
+    }
+    let mut done = 0;
+    for (idx, vertex) in candidates {
+        if let Some(max) = reorder(json, views, idx, &vertex) {
+            // the renumbered indices' range: unused vertices went last
+            let acc = &mut json["accessors"][idx];
+            if acc.get("max").is_some() {
+                acc["max"] = serde_json::json!([max]);
+                acc["min"] = serde_json::json!([0]);
+            }
+            done += 1;
+        }
+    }
+    done
+}
+
+/// Reorder one primitive: `idx` its index accessor, `vertex` its attribute and target
+/// accessors. Returns the largest new index, or `None` when it does not qualify or would not
+/// code smaller.
+fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) -> Option<u32> {
+    let accs = arr(json, "accessors");
+    let n = accs[vertex[0]]["count"].as_u64()? as usize;
+    // (view, element size): every vertex accessor dense and tightly packed, n elements
+    let mut layout = Vec::with_capacity(vertex.len());
+    for &a in vertex {
+        let acc = &accs[a];
+        let v = index(acc.get("bufferView"))?;
+        let size = element_size(acc)?;
+        let stride = json["bufferViews"][v]
+            .get("byteStride")
+            .and_then(Value::as_u64);
+        if acc["count"].as_u64()? as usize != n
+            || stride.is_some_and(|s| s as usize != size)
+            || views.get(v)?.len() < n.checked_mul(size)?
+        {
+            return None;
+        }
+        layout.push((v, size));
+    }
+    let iv = index(accs[idx].get("bufferView"))?;
+    let count = accs[idx]["count"].as_u64()? as usize;
+    let width = match accs[idx]["componentType"].as_u64()? {
+        5121 => 1,
+        5123 => 2,
+        5125 => 4,
+        _ => return None,
+    };
+    let bytes = views.get(iv)?.get(..count.checked_mul(width)?)?;
+    let indices: Vec<u32> = bytes
+        .chunks_exact(width)
+        .map(|c| c.iter().rev().fold(0u32, |x, &b| (x << 8) | b as u32))
+        .collect();
+    if !count.is_multiple_of(3) || count == 0 || indices.iter().any(|&i| i as usize >= n) {
+        return None;
+    }
+    let cached = meshopt::optimize_vertex_cache(&indices, n);
+    let (remap, order) = first_use_order(&cached, n);
+    let new_indices: Vec<u32> = cached.iter().map(|&i| remap[i as usize]).collect();
+    if new_indices == indices {
+        return None;
+    }
+    // every attribute coded 4-byte aligned as the pass codes it: close enough to choose by
+    let permuted: Vec<Vec<u8>> = layout
+        .iter()
+        .map(|&(v, size)| {
+            let src = &views[v];
+            order
+                .iter()
+                .flat_map(|&o| &src[o as usize * size..(o as usize + 1) * size])
+                .copied()
+                .collect()
+        })
+        .collect();
+    let coded = |idx: &[u32], data: &mut dyn Iterator<Item = (&[u8], usize)>| {
+        let mut total = encode_triangles(idx, n).map_or(usize::MAX / 4, |b| b.len());
+        for (bytes, size) in data {
+            if size % 4 == 0 {
+                total += encode_vertices(bytes, size).map_or(bytes.len(), |b| b.len());
+            } else {
+                total += bytes.len();
+            }
+        }
+        total
+    };
+    let before = coded(
+        &indices,
+        &mut layout
+            .iter()
+            .map(|&(v, size)| (&views[v][..n * size], size)),
+    );
+    let after = coded(
+        &new_indices,
+        &mut permuted
+            .iter()
+            .zip(&layout)
+            .map(|(b, &(_, size))| (&b[..], size)),
+    );
+    if after >= before {
+        return None;
+    }
+    for (bytes, &(v, size)) in permuted.into_iter().zip(&layout) {
+        views[v][..n * size].copy_from_slice(&bytes);
+    }
+    let out: Vec<u8> = new_indices
+        .iter()
+        .flat_map(|&i| i.to_le_bytes().into_iter().take(width))
+        .collect();
+    views[iv][..out.len()].copy_from_slice(&out);
+    new_indices.iter().copied().max()
+}
