@@ -103,7 +103,8 @@ fn run_convert_gltf(a: &EncodeArgs, input: &Path, output: &Path) -> Result<ExitC
                 .map(|(j, b, r)| (j, b, Some(r)))
                 .map_err(|e| format!("{}: EXT_meshopt_compression: {e}", output.display()))?,
         };
-        gltf_sac::gltf::defaults::strip_defaults(&mut json);
+        gltf_sac::gltf::compact::strip_defaults(&mut json);
+        gltf_sac::gltf::compact::shorten_floats(&mut json);
         Ok::<_, String>((json, bin, report))
     };
     let (mut json, mut bin, mut report) = compress(&out.json, &out.bin)?;

@@ -3,7 +3,7 @@
 //! `decode` and the engine API; here are the checks that make a whole document safe to bake and
 //! copy ([`validate`]).
 
-pub mod defaults;
+pub mod compact;
 pub mod meshopt;
 pub mod refs;
 pub mod validate;

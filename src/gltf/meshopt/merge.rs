@@ -8,8 +8,9 @@
 //! as vertex data without a filter, with the same element stride and the same kind of use
 //! (vertex attributes or animation / skin data), or through the same filter (positions on an
 //! exponential grid merge through the `EXPONENTIAL` filter's input, which holds an exponent a
-//! value). Left alone: index lists (their codecs code one list each, and the decoder reads its
-//! triangles exactly) and a stream's base POSITION (which the SAC decoder reads).
+//! value); and triangle lists of the same index size, coded as one `TRIANGLES` stream (each
+//! list a whole number of triangles, so a list's triangles stay its own). Left alone: other
+//! index lists, the triangles and base POSITION the SAC decoder reads.
 
 use super::{arr, index, Use};
 use crate::gltf::refs::view_refs;
@@ -30,8 +31,8 @@ pub(super) struct CodedAs {
 /// [`CodedAs`] of each view it applies to.
 pub(super) type Filtered = BTreeMap<usize, CodedAs>;
 
-/// (vertex data, element stride, filter)
-type Key = (bool, usize, Option<&'static str>);
+/// (kind, element stride, filter)
+type Key = (Kind, usize, Option<&'static str>);
 
 /// Merge the views of `json` that qualify (see the module docs). `views` are the views' bytes
 /// and `raw` why each must stay raw ([`super::forced_raw`]); returns both for the new views.
@@ -48,14 +49,14 @@ pub(super) fn merge_views(
             list.push(a);
         }
     }
-    // group key: (vertex data?, stride, filter) → member views, in order
+    // group key: (kind, stride, filter) → member views, in order
     let mut groups: BTreeMap<Key, Vec<usize>> = BTreeMap::new();
     for v in 0..views.len() {
-        if let Some((vertex, stride)) =
+        if let Some((kind, stride)) =
             mergeable(json, v, &views[v], &by_view[v], &raw, uses, filtered)
         {
             let filter = filtered.get(&v).and_then(|f| f.filter);
-            groups.entry((vertex, stride, filter)).or_default().push(v);
+            groups.entry((kind, stride, filter)).or_default().push(v);
         }
     }
     groups.retain(|_, members| members.len() > 1);
@@ -91,7 +92,7 @@ pub(super) fn merge_views(
         }
         let mut view = old_json[v].clone();
         let mut bytes = std::mem::take(&mut views[v]);
-        if let Some(&key @ (vertex, stride, filter)) = first_of.get(&v) {
+        if let Some(&key @ (kind, stride, filter)) = first_of.get(&v) {
             for &m in &groups[&key][1..] {
                 offset_in[m] = bytes.len();
                 bytes.extend_from_slice(&views[m]);
@@ -104,7 +105,7 @@ pub(super) fn merge_views(
             }
             view["byteLength"] = json!(bytes.len());
             // several accessors in a vertex view: glTF requires its byteStride
-            if vertex {
+            if kind == Kind::Vertex {
                 view["byteStride"] = json!(stride);
             }
         }
@@ -148,7 +149,18 @@ fn renumber_views(
     });
 }
 
-/// The group key of view `v`, if it may be merged: (vertex data, element stride).
+/// What a merged view holds: its accessors' kind of use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    /// Animation and skin data (no byteStride).
+    Data,
+    /// Vertex attributes and morph targets (byteStride required when merged).
+    Vertex,
+    /// Triangle lists the SAC decoder does not read, coded with `TRIANGLES`.
+    Triangles,
+}
+
+/// The group key of view `v`, if it may be merged: (kind, element stride).
 fn mergeable(
     json: &Value,
     v: usize,
@@ -157,12 +169,42 @@ fn mergeable(
     raw: &[Option<bool>],
     uses: &[Vec<Use>],
     filtered: &Filtered,
-) -> Option<(bool, usize)> {
+) -> Option<(Kind, usize)> {
     if raw[v].is_some() || accessors.is_empty() || bytes.is_empty() {
         return None;
     }
     let accs = arr(json, "accessors");
     let stride = super::view_stride(json, v, accessors)?;
+    let kinds: Vec<Kind> = accessors
+        .iter()
+        .flat_map(|&a| uses[a].iter())
+        .map(|u| match u {
+            Use::Data | Use::Rotation | Use::MorphWeights { .. } => Some(Kind::Data),
+            Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color | Use::Weights => {
+                Some(Kind::Vertex)
+            }
+            Use::Indices { triangles: true } => Some(Kind::Triangles),
+            Use::Indices { triangles: false } | Use::VertexMap | Use::Raw => None,
+        })
+        .collect::<Option<Vec<Kind>>>()?;
+    let kind = *kinds.first()?;
+    if kinds.iter().any(|&k| k != kind) {
+        return None;
+    }
+    if kind == Kind::Triangles {
+        // one whole list of 16- or 32-bit indices, not one the decoder reads exactly
+        let [a] = accessors else { return None };
+        let count = accs[*a]["count"].as_u64()? as usize;
+        let whole = accs[*a]
+            .get("byteOffset")
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+            == 0
+            && count.is_multiple_of(3)
+            && count * stride == bytes.len();
+        let exact = super::decoder_triangles(json).contains(a);
+        return (whole && matches!(stride, 2 | 4) && !exact).then_some((kind, stride));
+    }
     if stride == 0
         || !stride.is_multiple_of(4)
         || stride > super::codec::MAX_STRIDE
@@ -170,28 +212,14 @@ fn mergeable(
     {
         return None;
     }
-    let kinds: Vec<bool> = accessors
-        .iter()
-        .flat_map(|&a| uses[a].iter())
-        .map(|u| match u {
-            Use::Data | Use::Rotation | Use::MorphWeights { .. } => Some(false),
-            Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color | Use::Weights => {
-                Some(true)
-            }
-            Use::Indices { .. } | Use::Raw => None,
-        })
-        .collect::<Option<Vec<bool>>>()?;
-    let vertex = *kinds.first()?;
-    if kinds.iter().any(|&k| k != vertex) {
-        return None;
-    }
     // f32 VEC3 vertex data merges only through the exponential filter (its input holds an
     // exponent a value): a stream's base POSITION, which the SAC decoder reads, is not given it
     let f32_vec3 = accessors.iter().any(|&a| {
         accs[a]["componentType"].as_u64() == Some(5126) && accs[a]["type"].as_str() == Some("VEC3")
     });
-    if vertex && f32_vec3 && filtered.get(&v).and_then(|f| f.filter) != Some("EXPONENTIAL") {
+    let exponential = filtered.get(&v).and_then(|f| f.filter) == Some("EXPONENTIAL");
+    if kind == Kind::Vertex && f32_vec3 && !exponential {
         return None;
     }
-    Some((vertex, stride))
+    Some((kind, stride))
 }

@@ -91,6 +91,8 @@ enum Use {
     /// The output of a LINEAR or STEP sampler that only `weights` channels use: `targets`
     /// morph weights a key.
     MorphWeights { targets: usize },
+    /// A stream's `vertexMap` (glTF vertex → codec vertex), which the SAC decoder reads.
+    VertexMap,
     /// Named by an extension (`EXT_mesh_gpu_instancing`): its view stays raw.
     Raw,
 }
@@ -218,7 +220,7 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
     }
     // A stream's vertexMap is an index list into its primitive's vertices.
     for s in streams(json) {
-        mark(index(s.get("vertexMap")), Use::Indices { triangles: false });
+        mark(index(s.get("vertexMap")), Use::VertexMap);
     }
     uses
 }
@@ -520,20 +522,32 @@ fn code_view(
         }
         return Ok(Some((enc, ext)));
     }
-    let all_indices = accessors
-        .iter()
-        .all(|&a| uses[a].iter().all(|u| matches!(u, Use::Indices { .. })));
     let accs = arr(json, "accessors");
+    // a vertex map is coded as indices unless it was widened for the vertex codec
+    let all_indices = accessors.iter().all(|&a| {
+        uses[a].iter().all(|u| match u {
+            Use::Indices { .. } => true,
+            Use::VertexMap => accs[a]["componentType"].as_u64() == Some(5123),
+            _ => false,
+        })
+    });
     if all_indices {
-        let [a] = accessors else { return Ok(None) };
-        let acc = &accs[*a];
-        let stride = match acc["componentType"].as_u64() {
+        // one list, or triangle lists merged into one view ([`merge`]), one after another
+        let ctype = accs[accessors[0]]["componentType"].as_u64();
+        let stride = match ctype {
             Some(5123) => 2,
             Some(5125) => 4,
             _ => return Ok(None),
         };
-        let count = acc["count"].as_u64().unwrap_or(0) as usize;
-        if acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0
+        let count: usize = accessors
+            .iter()
+            .map(|&a| accs[a]["count"].as_u64().unwrap_or(0) as usize)
+            .sum();
+        let start = accs[accessors[0]].get("byteOffset").and_then(Value::as_u64);
+        if accessors
+            .iter()
+            .any(|&a| accs[a]["componentType"].as_u64() != ctype)
+            || start.unwrap_or(0) != 0
             || count * stride != bytes.len()
         {
             return Ok(None);
@@ -549,15 +563,17 @@ fn code_view(
                 .collect(),
         };
         let vertices = indices.iter().max().map_or(0, |&m| m as usize + 1);
-        let triangles = count.is_multiple_of(3)
-            && uses[*a]
-                .iter()
-                .all(|u| *u == Use::Indices { triangles: true });
+        let triangles = accessors.iter().all(|&a| {
+            (accs[a]["count"].as_u64().unwrap_or(0) as usize).is_multiple_of(3)
+                && uses[a]
+                    .iter()
+                    .all(|u| *u == Use::Indices { triangles: true })
+        });
         let mut coded = None;
         if triangles {
             let enc = encode_triangles(&indices, vertices)?;
             let same = || decode_indices(&enc, count, stride, true).is_ok_and(|d| d == bytes);
-            if !exact.contains(a) || same() {
+            if !accessors.iter().any(|a| exact.contains(a)) || same() {
                 coded = Some((enc, "TRIANGLES"));
             }
         }

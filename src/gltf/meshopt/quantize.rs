@@ -11,6 +11,8 @@
 //!   weights: each weight within half a step of 1 / 255, but the largest, which takes the
 //!   rounding's remainder so that the four sum to 255 (normalized, as glTF requires) where
 //!   the source's sum to 1 (within 3 steps).
+//! - a stream's 16-bit `vertexMap` → UNSIGNED_INT where the vertex codec codes that smaller:
+//!   exact.
 //! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
 //!
 //! - `NORMAL` and morph targets' `NORMAL` (f32 VEC3 in [-1, 1]) → normalized BYTE with a
@@ -38,8 +40,8 @@ use serde_json::{json, Value};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantized {
     pub accessor: usize,
-    /// `"POSITION"`, `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"rotation"` or
-    /// `"indices"`.
+    /// `"POSITION"`, `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"weights"`,
+    /// `"rotation"`, `"indices"` or `"vertexMap"`.
     pub what: &'static str,
     /// Bits per component in the new form.
     pub bits: u32,
@@ -104,6 +106,8 @@ pub(super) fn quantize(
             narrow_indices(json, a, &mut views[v])
         } else if raw[v].is_some() {
             None
+        } else if only(Use::VertexMap) {
+            widen_vertex_map(json, a, v, &mut views[v])
         } else if only(Use::TexCoord) {
             unorm(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"], 16)
         } else if only(Use::Weights) {
@@ -193,6 +197,47 @@ fn narrow_indices(json: &mut Value, a: usize, bytes: &mut Vec<u8>) -> Option<Qua
         accessor: a,
         what: "indices",
         bits: 16,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error: 0.0,
+    })
+}
+
+/// A stream's UNSIGNED_SHORT vertex map as UNSIGNED_INT (a form the extension allows) where
+/// the vertex codec codes that smaller than the index codec codes the 16-bit map: a map in
+/// first-use order mostly rises by one, which byte deltas code in a few bits (Horse: 889 →
+/// 709 bytes). Exact.
+fn widen_vertex_map(
+    json: &mut Value,
+    a: usize,
+    v: usize,
+    bytes: &mut Vec<u8>,
+) -> Option<Quantized> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != UNSIGNED_SHORT || acc["type"].as_str()? != "SCALAR" {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    let values: Vec<u32> = bytes
+        .get(..count.checked_mul(2)?)?
+        .chunks_exact(2)
+        .map(|c| u16::from_le_bytes([c[0], c[1]]) as u32)
+        .collect();
+    let wide: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
+    let vertices = values.iter().max().map_or(0, |&m| m as usize + 1);
+    let narrow_size = super::codec::encode_sequence(&values, vertices).ok()?.len();
+    let wide_size = super::codec::encode_vertices(&wide, 4).ok()?.len();
+    if wide_size >= narrow_size {
+        return None;
+    }
+    let before = bytes.len();
+    *bytes = wide;
+    json["accessors"][a]["componentType"] = json!(UNSIGNED_INT);
+    json["bufferViews"][v]["byteLength"] = json!(bytes.len());
+    Some(Quantized {
+        accessor: a,
+        what: "vertexMap",
+        bits: 32,
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error: 0.0,

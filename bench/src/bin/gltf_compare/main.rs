@@ -7,8 +7,8 @@
 //!
 //! Every asset of samples/*.glb and `$SAC_DATA`/{khronos,threejs}/*/ whose animation deforms a
 //! mesh (what gltf-sac bakes) is converted with `gltfpack -cc -vp N` (N = 8, 10, 11, 12, 14)
-//! and with gltf-sac (`-q low|medium|high`, `--max-sted S --max-error 0.01` for S = 0.02 …
-//! 0.05). The source and every output are played in three.js (`tools/gltf_compare_play.mjs`;
+//! and with gltf-sac (`-q low|medium|high`, `-q low|medium --bake auto`, `--max-sted S
+//! --max-error 0.01` for S = 0.02 … 0.05). The source and every output are played in three.js (`tools/gltf_compare_play.mjs`;
 //! gltf-sac's through the SpectralAnimationPlugin) at each clip's key times, and measured
 //! against the source's poses on its welded mesh ([`sac_bench::gltf_compare`]): STED, KG and
 //! max error per clip, the asset's figure the worst clip of each. `-cc -af 0 -vp 10 / 11`
@@ -137,6 +137,11 @@ fn settings(quick: bool) -> Vec<Setting> {
     if !quick {
         for q in ["low", "medium", "high"] {
             s.push(Setting::Sac(format!("-q {q}"), vec!["-q".into(), q.into()]));
+        }
+        // the asset in its source form where that is smaller (the others: the same files)
+        for q in ["low", "medium"] {
+            let args = ["-q", q, "--bake", "auto"].map(String::from).to_vec();
+            s.push(Setting::Sac(format!("-q {q} --bake auto"), args));
         }
     }
     for x in steds {
