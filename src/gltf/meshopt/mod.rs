@@ -332,6 +332,8 @@ pub fn compress_with(
     let raw = forced_raw(&out, &uses);
     let mut filtered = merge::Filtered::new();
     if let Some(bits) = opts.position_bits {
+        let integers = positions::integer_positions(&mut out, &mut views, &uses, &raw, bits);
+        report.quantized.extend(integers);
         let snapped = positions::snap_positions(&mut out, &mut views, &uses, &raw, bits);
         report.quantized.extend(snapped);
     }
@@ -339,7 +341,11 @@ pub fn compress_with(
     positions::filter_exact_positions(&out, &views, &uses, &raw, &mut filtered);
     report.quantized.extend(quantized);
     let (views, raw) = merge::merge_views(&mut out, views, raw, &uses, &mut filtered);
-    if report.quantized.iter().any(|q| q.what == "NORMAL") {
+    if report
+        .quantized
+        .iter()
+        .any(|q| matches!(q.what, "NORMAL" | "integer POSITION"))
+    {
         for key in ["extensionsUsed", "extensionsRequired"] {
             add_name(&mut out, key, QUANTIZATION);
         }

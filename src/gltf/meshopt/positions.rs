@@ -249,3 +249,248 @@ pub(super) fn filter_exact_positions(
         }
     }
 }
+
+/// The meshes whose every node can carry a dequantization transform, with their positions and
+/// morph-target positions as integers (`KHR_mesh_quantization`), as gltfpack writes them: the
+/// mesh's bounding box on a grid of `bits` (at most 16) over its longest side, POSITION as
+/// UNSIGNED_SHORT from the box's corner and target displacements as SHORT on the same grid,
+/// and each node's translation and scale composed with the grid's offset and step. Integers
+/// code about half the size of the exponential filter's floats (whose sign bytes flip where a
+/// coordinate crosses zero). A mesh qualifies when every node showing it has a translation /
+/// rotation / scale (no matrix), no children, no skin, no extension, and no animation of those
+/// three; no stream animates it; and each of its POSITION and target POSITION accessors is its
+/// own f32 VEC3, alone in a tightly packed view. Returns what changed, per accessor.
+pub(super) fn integer_positions(
+    json: &mut Value,
+    views: &mut [Vec<u8>],
+    uses: &[Vec<Use>],
+    raw: &[Option<bool>],
+    bits: u32,
+) -> Vec<Quantized> {
+    let bits = bits.clamp(2, 16);
+    let mut per_view = vec![0usize; views.len()];
+    for acc in arr(json, "accessors") {
+        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
+            *n += 1;
+        }
+    }
+    let animated: BTreeSet<usize> = streams(json).filter_map(|s| index(s.get("mesh"))).collect();
+    let moved: BTreeSet<usize> = arr(json, "animations")
+        .iter()
+        .flat_map(|a| arr(a, "channels"))
+        .filter(|c| c.pointer("/target/path").and_then(Value::as_str) != Some("weights"))
+        .filter_map(|c| index(c.pointer("/target/node")))
+        .collect();
+    let mut out = Vec::new();
+    for m in 0..arr(json, "meshes").len() {
+        let nodes: Vec<usize> = arr(json, "nodes")
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| index(n.get("mesh")) == Some(m))
+            .map(|(i, _)| i)
+            .collect();
+        let placeable = |i: &usize| {
+            let n = &json["nodes"][*i];
+            ["matrix", "children", "skin", "extensions"]
+                .iter()
+                .all(|k| n.get(*k).is_none())
+                && !moved.contains(i)
+        };
+        if nodes.is_empty() || animated.contains(&m) || !nodes.iter().all(placeable) {
+            continue;
+        }
+        let prims = arr(&json["meshes"][m], "primitives");
+        // (a target accessor may serve several targets: copies are stored once)
+        let mut bases = BTreeSet::new();
+        let mut targets = BTreeSet::new();
+        for p in prims {
+            bases.extend(index(p.pointer("/attributes/POSITION")));
+            targets.extend(
+                arr(p, "targets")
+                    .iter()
+                    .filter_map(|t| index(t.get("POSITION"))),
+            );
+        }
+        let (bases, targets): (Vec<usize>, Vec<usize>) =
+            (bases.into_iter().collect(), targets.into_iter().collect());
+        let ok = |a: &usize| eligible(json, uses, raw, &per_view, *a) && !shared(json, m, *a);
+        if bases.is_empty()
+            || bases.iter().any(|a| targets.contains(a))
+            || !bases.iter().chain(&targets).all(ok)
+        {
+            continue;
+        }
+        let Some(base_values) = bases
+            .iter()
+            .map(|&a| read(json, views, a))
+            .collect::<Option<Vec<_>>>()
+        else {
+            continue;
+        };
+        let (lo, hi) = bounds(&base_values.concat());
+        let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0f32, f32::max) as f64;
+        if !(extent > 0.0 && extent.is_finite()) {
+            continue;
+        }
+        let step = extent / ((1u32 << bits) - 1) as f64;
+        let Some(target_values) = targets
+            .iter()
+            .map(|&a| read(json, views, a))
+            .collect::<Option<Vec<_>>>()
+        else {
+            continue;
+        };
+        let fits = target_values
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|&d| (d as f64 / step).abs() <= 32767.0);
+        if !fits {
+            continue;
+        }
+        for (&a, values) in bases.iter().zip(&base_values) {
+            let q = values
+                .iter()
+                .map(|p| std::array::from_fn(|k| ((p[k] - lo[k]) as f64 / step).round() as i32));
+            out.push(write_integers(
+                json,
+                views,
+                a,
+                q.collect(),
+                step,
+                |p, k| lo[k] as f64 + p,
+                values,
+                5123,
+            ));
+        }
+        for (&a, values) in targets.iter().zip(&target_values) {
+            let q = values
+                .iter()
+                .map(|d| std::array::from_fn(|k| (d[k] as f64 / step).round() as i32));
+            out.push(write_integers(
+                json,
+                views,
+                a,
+                q.collect(),
+                step,
+                |d, _| d,
+                values,
+                5122,
+            ));
+        }
+        // node · T(lo) · S(step): translation += R (s ∘ lo), scale ∘= step
+        for &i in &nodes {
+            let n = &mut json["nodes"][i];
+            let get = |n: &Value, k: &str, d: &[f64]| -> Vec<f64> {
+                n.get(k)
+                    .and_then(Value::as_array)
+                    .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(0.0)).collect())
+                    .filter(|v: &Vec<f64>| v.len() == d.len())
+                    .unwrap_or_else(|| d.to_vec())
+            };
+            let t = get(n, "translation", &[0.0; 3]);
+            let r = get(n, "rotation", &[0.0, 0.0, 0.0, 1.0]);
+            let s = get(n, "scale", &[1.0; 3]);
+            let o = rotate(
+                &r,
+                [
+                    s[0] * lo[0] as f64,
+                    s[1] * lo[1] as f64,
+                    s[2] * lo[2] as f64,
+                ],
+            );
+            n["translation"] = json!([t[0] + o[0], t[1] + o[1], t[2] + o[2]]);
+            n["scale"] = json!([s[0] * step, s[1] * step, s[2] * step]);
+        }
+    }
+    out
+}
+
+/// Accessor `a` is named by a primitive of another mesh than `m` too.
+fn shared(json: &Value, m: usize, a: usize) -> bool {
+    arr(json, "meshes").iter().enumerate().any(|(i, mesh)| {
+        i != m
+            && arr(mesh, "primitives").iter().any(|p| {
+                let attrs = p.get("attributes").and_then(Value::as_object);
+                attrs
+                    .into_iter()
+                    .flatten()
+                    .any(|(_, x)| index(Some(x)) == Some(a))
+                    || arr(p, "targets").iter().any(|t| {
+                        t.as_object()
+                            .into_iter()
+                            .flatten()
+                            .any(|(_, x)| index(Some(x)) == Some(a))
+                    })
+            })
+    })
+}
+
+/// Accessor `a` rewritten as `ctype` (UNSIGNED_SHORT or SHORT) VEC3 integers `q`, padded to
+/// 8 bytes an element; min / max restated. `value(q, axis)` is what an integer stands for
+/// (before the node's scale), to report the largest error against `source`.
+#[allow(clippy::too_many_arguments)]
+fn write_integers(
+    json: &mut Value,
+    views: &mut [Vec<u8>],
+    a: usize,
+    q: Vec<[i32; 3]>,
+    step: f64,
+    value: impl Fn(f64, usize) -> f64,
+    source: &[[f32; 3]],
+    ctype: u64,
+) -> Quantized {
+    let v = index(json["accessors"][a].get("bufferView")).unwrap_or(0);
+    let before = views[v].len();
+    let mut bytes = Vec::with_capacity(q.len() * 8);
+    let mut max_error = 0f64;
+    for (p, x) in q.iter().zip(source) {
+        for k in 0..3 {
+            let c = p[k].clamp(if ctype == 5122 { -32767 } else { 0 }, 65535);
+            bytes.extend_from_slice(&(c as u16).to_le_bytes());
+            max_error = max_error.max((value(c as f64 * step, k) - x[k] as f64).abs());
+        }
+        bytes.extend_from_slice(&[0, 0]);
+    }
+    let lo: Vec<i32> = (0..3)
+        .map(|k| q.iter().map(|p| p[k]).min().unwrap_or(0))
+        .collect();
+    let hi: Vec<i32> = (0..3)
+        .map(|k| q.iter().map(|p| p[k]).max().unwrap_or(0))
+        .collect();
+    views[v] = bytes;
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(ctype);
+    acc["min"] = json!(lo);
+    acc["max"] = json!(hi);
+    if let Some(o) = acc.as_object_mut() {
+        o.remove("normalized");
+    }
+    json["bufferViews"][v]["byteLength"] = json!(views[v].len());
+    json["bufferViews"][v]["byteStride"] = json!(8);
+    Quantized {
+        accessor: a,
+        what: "integer POSITION",
+        bits: 16,
+        bytes_before: before,
+        bytes_after: views[v].len(),
+        max_error,
+    }
+}
+
+/// `v` rotated by the unit quaternion `q` (x, y, z, w).
+fn rotate(q: &[f64], v: [f64; 3]) -> [f64; 3] {
+    let (x, y, z, w) = (q[0], q[1], q[2], q[3]);
+    // v + 2w (u × v) + 2 u × (u × v), u = (x, y, z)
+    let c1 = [
+        y * v[2] - z * v[1],
+        z * v[0] - x * v[2],
+        x * v[1] - y * v[0],
+    ];
+    let c2 = [
+        y * c1[2] - z * c1[1],
+        z * c1[0] - x * c1[2],
+        x * c1[1] - y * c1[0],
+    ];
+    std::array::from_fn(|k| v[k] + 2.0 * (w * c1[k] + c2[k]))
+}

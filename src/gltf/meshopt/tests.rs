@@ -551,3 +551,81 @@ fn skin_weights_take_8_bits_and_stay_normalized() {
         }
     }
 }
+
+/// `p` through a node's translation, rotation (unit quaternion) and scale.
+fn trs(n: &Value, p: [f64; 3]) -> [f64; 3] {
+    let v = |k: &str, d: &[f64]| -> Vec<f64> {
+        n.get(k).and_then(Value::as_array).map_or(d.to_vec(), |a| {
+            a.iter().map(|x| x.as_f64().unwrap()).collect()
+        })
+    };
+    let (t, r, s) = (
+        v("translation", &[0.0; 3]),
+        v("rotation", &[0.0, 0.0, 0.0, 1.0]),
+        v("scale", &[1.0; 3]),
+    );
+    let p = [p[0] * s[0], p[1] * s[1], p[2] * s[2]];
+    let (x, y, z, w) = (r[0], r[1], r[2], r[3]);
+    let c1 = [
+        y * p[2] - z * p[1],
+        z * p[0] - x * p[2],
+        x * p[1] - y * p[0],
+    ];
+    let c2 = [
+        y * c1[2] - z * c1[1],
+        z * c1[0] - x * c1[2],
+        x * c1[1] - y * c1[0],
+    ];
+    std::array::from_fn(|k| p[k] + 2.0 * (w * c1[k] + c2[k]) + t[k])
+}
+
+#[test]
+fn a_still_node_s_mesh_takes_integer_positions_and_stands_where_it_stood() {
+    let (mut json, bin) = document(8, false);
+    // node 0 still (its animation moves nothing), turned, scaled and moved
+    json.as_object_mut().unwrap().remove("animations");
+    let c = std::f64::consts::FRAC_1_SQRT_2;
+    json["nodes"][0] = json!({"mesh": 0, "translation": [1.0, 2.0, 3.0],
+        "rotation": [0.0, c, 0.0, c], "scale": [2.0, 2.0, 0.5]});
+    let opts = PackOptions {
+        position_bits: Some(12),
+    };
+    let (packed, packed_bin, report) = compress_with(&json, &bin, &opts).unwrap();
+    let required = packed["extensionsRequired"].as_array().unwrap();
+    assert!(required.contains(&json!(QUANTIZATION)));
+    let q = report
+        .quantized
+        .iter()
+        .find(|q| q.what == "integer POSITION")
+        .unwrap();
+    assert_eq!(q.accessor, 0);
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    assert_eq!(json2["accessors"][0]["componentType"], json!(5123));
+    let ints = accessor_data(&json2, &bufs, 0);
+    let src = accessor_data(&json, std::slice::from_ref(&bin), 0);
+    // the longest side is 0.7: a step of 0.7 / 4095 in the mesh's space, twice that in the world
+    let step = 0.7 / 4095.0;
+    for (i, x) in ints.chunks_exact(8).zip(src.chunks_exact(12)) {
+        let u: [f64; 3] =
+            std::array::from_fn(|k| u16::from_le_bytes([i[2 * k], i[2 * k + 1]]) as f64);
+        let p: [f64; 3] = std::array::from_fn(|k| {
+            f32::from_le_bytes(x[4 * k..4 * k + 4].try_into().unwrap()) as f64
+        });
+        let (a, b) = (trs(&json2["nodes"][0], u), trs(&json["nodes"][0], p));
+        for k in 0..3 {
+            assert!(
+                (a[k] - b[k]).abs() <= 2.0 * 0.5 * step + 1e-9,
+                "{a:?} vs {b:?}"
+            );
+        }
+    }
+    // a node that moves keeps its f32 positions (snapped to the grid instead)
+    let (json3, bin3) = document(8, false);
+    let (packed3, _, report3) = compress_with(&json3, &bin3, &opts).unwrap();
+    assert_eq!(packed3["accessors"][0]["componentType"], json!(5126));
+    assert!(report3
+        .quantized
+        .iter()
+        .all(|q| q.what != "integer POSITION"));
+}
