@@ -277,7 +277,7 @@ pub fn decoded_document(
         summary.animations = n;
     }
     if summary.streams == 0 {
-        return err("no stream to decode");
+        return err("no stream to decode (a file `--bake auto` wrote in its source form is a plain glTF already)");
     }
     let (json, bin) = b.finish();
     Ok((json, bin, summary))

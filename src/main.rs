@@ -447,7 +447,8 @@ fn run_verify(a: &VerifyArgs) -> Result<ExitCode, String> {
     let file = verify::decode_file(&a.compressed)?;
     if file.clips.is_empty() {
         return Err(format!(
-            "{}: no EXT_spectral_animation stream",
+            "{}: no EXT_spectral_animation stream (a file `--bake auto` wrote in its source \
+             form has nothing baked to verify; it plays as a plain glTF)",
             a.compressed.display()
         ));
     }
