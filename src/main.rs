@@ -192,8 +192,9 @@ struct EncodeArgs {
     computed_normals: bool,
     /// glTF and Alembic input: write the static data (indices, UVs, colours, normals, meshes
     /// not streamed, kept animation) and the base mesh the SAC decoder reads as plain f32 / u32
-    /// views instead of EXT_meshopt_compression (a required extension) with 16-bit UVs and
-    /// indices, 8-bit colours and normals (KHR_mesh_quantization) and 16-bit rotation keys.
+    /// views instead of EXT_meshopt_compression (a required extension) with 16-bit UVs,
+    /// indices and morph weights, 8-bit colours, skin weights and normals
+    /// (KHR_mesh_quantization) and 16-bit rotation keys.
     /// For viewers without meshopt support; the streams are raw either way.
     #[arg(long)]
     no_compress: bool,
@@ -202,7 +203,10 @@ struct EncodeArgs {
     /// exponent per axis) with a step of at most 2^-N of its bounding-box diagonal, so it
     /// compresses in integer form; 0 or `--no-compress`: the rest pose's f32 as computed.
     /// Default: 16; with a request or preset, the step is at most 1/64 of its worst-error
-    /// bound instead (-q medium, 2 %: 12 bits), at least 10 bits and at most 16.
+    /// bound instead (-q medium, 2 %: 12 bits), at least 10 bits and at most 16. Positions
+    /// that are not baked get the same precision: integers (KHR_mesh_quantization, the grid
+    /// in the node's translation and scale) where the mesh's nodes are still leaves, else the
+    /// exponential filter's grid; 0 keeps them and the nodes as they are.
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=24))]
     position_bits: Option<u32>,
     /// Rate control: pick l, the steps, the refresh interval and the residual threshold so

@@ -40,6 +40,20 @@ fn vertex_order(c: &Converted, n: usize) -> Vec<u32> {
     order
 }
 
+/// Run the CLI on `src` writing `out` with `args`: (exit code, stderr).
+fn convert_cli(src: &Path, out: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
+        .arg(src)
+        .arg(out)
+        .args(args)
+        .output()
+        .expect("CLI runs");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
 /// Write a conversion to a temporary GLB and return its path.
 fn write(c: &Converted, name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("gltf-sac-convert-{}", std::process::id()));
@@ -1099,18 +1113,7 @@ fn rate_control_cli_on_gltf_input() {
     let dir = std::env::temp_dir().join(format!("gltf-sac-rate-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let src = repo().join("samples/skinned_tube.glb");
-    let cli = |args: &[&str], out: &Path| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
-            .arg(&src)
-            .arg(out)
-            .args(args)
-            .output()
-            .expect("CLI runs");
-        (
-            o.status.code(),
-            String::from_utf8_lossy(&o.stderr).to_string(),
-        )
-    };
+    let cli = |args: &[&str], out: &Path| convert_cli(&src, out, args);
     let verify_sted = |out: &Path, max: &str| {
         std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
             .arg("verify")
@@ -1503,14 +1506,9 @@ fn bake_auto_keeps_the_source_form_where_it_is_smaller() {
     std::fs::create_dir_all(&dir).unwrap();
     let src = repo().join("samples/skinned_tube.glb");
     let cli = |args: &[&str], out: &Path| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gltf-sac"))
-            .arg(&src)
-            .arg(out)
-            .args(args)
-            .output()
-            .expect("CLI runs");
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        String::from_utf8_lossy(&o.stderr).to_string()
+        let (code, err) = convert_cli(&src, out, args);
+        assert_eq!(code, Some(0), "{err}");
+        err
     };
     let (auto, all) = (dir.join("auto.glb"), dir.join("all.glb"));
     let err = cli(&["--bake", "auto"], &auto);

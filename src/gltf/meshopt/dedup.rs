@@ -13,12 +13,7 @@ use std::collections::{BTreeSet, HashMap};
 /// Store the copies in `json` once; `views` (each view's bytes) loses the copies' views.
 /// Returns how many accessors went.
 pub(super) fn dedup_accessors(json: &mut Value, views: &mut Vec<Vec<u8>>) -> usize {
-    let mut per_view = vec![0usize; views.len()];
-    for acc in arr(json, "accessors") {
-        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
-            *n += 1;
-        }
-    }
+    let per_view = super::accessors_per_view(json, views.len());
     // views something other than an accessor names (images, streams, sparse parts) stay
     let mut others = json.clone();
     if let Some(o) = others.as_object_mut() {

@@ -225,6 +225,24 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
     uses
 }
 
+/// How many accessors name each of `views` views.
+fn accessors_per_view(json: &Value, views: usize) -> Vec<usize> {
+    let mut per_view = vec![0usize; views];
+    for acc in arr(json, "accessors") {
+        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
+            *n += 1;
+        }
+    }
+    per_view
+}
+
+/// The (mesh, primitive) of every stream: what the SAC decoder reads and the streams animate.
+fn streamed_primitives(json: &Value) -> std::collections::BTreeSet<(usize, usize)> {
+    streams(json)
+        .filter_map(|s| Some((index(s.get("mesh"))?, index(s.get("primitive"))?)))
+        .collect()
+}
+
 fn streams(json: &Value) -> impl Iterator<Item = &Value> {
     json.pointer("/extensions/EXT_spectral_animation/streams")
         .and_then(Value::as_array)

@@ -24,15 +24,8 @@ pub(super) fn snap_positions(
     raw: &[Option<bool>],
     bits: u32,
 ) -> Vec<Quantized> {
-    let mut per_view = vec![0usize; views.len()];
-    for acc in arr(json, "accessors") {
-        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
-            *n += 1;
-        }
-    }
-    let animated: BTreeSet<(usize, usize)> = streams(json)
-        .filter_map(|s| Some((index(s.get("mesh"))?, index(s.get("primitive"))?)))
-        .collect();
+    let per_view = super::accessors_per_view(json, views.len());
+    let animated = super::streamed_primitives(json);
     // (base POSITION, its targets' POSITION) of each primitive no stream animates
     let mut groups = Vec::new();
     for (m, mesh) in arr(json, "meshes").iter().enumerate() {
@@ -268,12 +261,7 @@ pub(super) fn integer_positions(
     bits: u32,
 ) -> Vec<Quantized> {
     let bits = bits.clamp(2, 16);
-    let mut per_view = vec![0usize; views.len()];
-    for acc in arr(json, "accessors") {
-        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
-            *n += 1;
-        }
-    }
+    let per_view = super::accessors_per_view(json, views.len());
     let animated: BTreeSet<usize> = streams(json).filter_map(|s| index(s.get("mesh"))).collect();
     let moved: BTreeSet<usize> = arr(json, "animations")
         .iter()

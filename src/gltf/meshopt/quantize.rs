@@ -33,7 +33,7 @@
 //! use of it is the one the form is for.
 
 use super::merge::CodedAs;
-use super::{arr, Use};
+use super::Use;
 use serde_json::{json, Value};
 
 /// One accessor stored in a smaller form.
@@ -69,14 +69,7 @@ pub(super) fn quantize(
     raw: &[Option<bool>],
     filtered: &mut super::merge::Filtered,
 ) -> Result<Vec<Quantized>, String> {
-    let mut per_view = vec![0usize; views.len()];
-    for acc in arr(json, "accessors") {
-        if let Some(v) = acc.get("bufferView").and_then(Value::as_u64) {
-            if let Some(n) = per_view.get_mut(v as usize) {
-                *n += 1;
-            }
-        }
-    }
+    let per_view = super::accessors_per_view(json, views.len());
     let mut done = Vec::new();
     for a in 0..uses.len() {
         let acc = &json["accessors"][a];
@@ -145,6 +138,33 @@ pub(super) fn quantize(
         done.extend(q);
     }
     Ok(done)
+}
+
+/// Accessor `a`'s element count and its values, when it is FLOAT of type `ty` (`comps`
+/// components) and `bytes` holds them all.
+fn float_values(
+    json: &Value,
+    a: usize,
+    bytes: &[u8],
+    ty: &str,
+    comps: usize,
+) -> Option<(usize, Vec<f32>)> {
+    let acc = &json["accessors"][a];
+    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != ty {
+        return None;
+    }
+    let count = acc["count"].as_u64()? as usize;
+    Some((count, f32s(bytes, count.checked_mul(comps)?)?))
+}
+
+/// The first `n` little-endian f32 values of `bytes`, if it holds that many.
+fn f32s(bytes: &[u8], n: usize) -> Option<Vec<f32>> {
+    let b = bytes.get(..n.checked_mul(4)?)?;
+    Some(
+        b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect(),
+    )
 }
 
 /// True when view `v` has no byteStride or the element size of `acc` as its stride.
@@ -269,13 +289,7 @@ fn unorm(
         4
     };
     let count = acc["count"].as_u64()? as usize;
-    if bytes.len() < count * comps * 4 {
-        return None;
-    }
-    let values: Vec<f32> = bytes[..count * comps * 4]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+    let values = f32s(bytes, count.checked_mul(comps)?)?;
     if !values.iter().all(|x| (0.0..=1.0).contains(x)) {
         return None;
     }
@@ -325,16 +339,7 @@ fn morph_weights16(
     bytes: &mut Vec<u8>,
     targets: usize,
 ) -> Option<(Quantized, CodedAs)> {
-    let acc = &json["accessors"][a];
-    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "SCALAR" {
-        return None;
-    }
-    let count = acc["count"].as_u64()? as usize;
-    let values: Vec<f32> = bytes
-        .get(..count.checked_mul(4)?)?
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+    let (count, values) = float_values(json, a, bytes, "SCALAR", 1)?;
     if targets == 0 || !values.iter().all(|x| (0.0..=1.0).contains(x)) {
         return None;
     }
@@ -378,16 +383,7 @@ fn morph_weights16(
 /// where the source's sum to 1 within 1e-3, so the weights stay normalized as glTF requires:
 /// each rounded, the rounding's remainder (at most 2 steps) given to the largest.
 fn weights8(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
-    let acc = &json["accessors"][a];
-    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "VEC4" {
-        return None;
-    }
-    let count = acc["count"].as_u64()? as usize;
-    let values: Vec<f32> = bytes
-        .get(..count.checked_mul(16)?)?
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+    let (count, values) = float_values(json, a, bytes, "VEC4", 4)?;
     if !values.iter().all(|x| (0.0..=1.0).contains(x)) {
         return None;
     }
@@ -458,18 +454,7 @@ fn octahedral8(
         }
     }
     let flat = |q: &[[i8; 4]]| q.iter().flatten().map(|&b| b as u8).collect::<Vec<u8>>();
-    let before = bytes.len();
-    *bytes = flat(&decoded);
-    retype(json, a, v, BYTE, bytes.len());
-    json["bufferViews"][v]["byteStride"] = json!(4);
-    let q = Quantized {
-        accessor: a,
-        what: "NORMAL",
-        bits: 8,
-        bytes_before: before,
-        bytes_after: bytes.len(),
-        max_error,
-    };
+    let q = store_byte_normals(json, a, v, bytes, flat(&decoded), max_error);
     let filter = Some("OCTAHEDRAL");
     Some((
         q,
@@ -484,18 +469,7 @@ fn octahedral8(
 /// An f32 VEC3 NORMAL (or NORMAL displacement) with every value in [-1, 1] as normalized
 /// BYTE, padded to 4 bytes.
 fn snorm8_normal(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
-    let acc = &json["accessors"][a];
-    if acc["componentType"].as_u64()? != FLOAT || acc["type"].as_str()? != "VEC3" {
-        return None;
-    }
-    let count = acc["count"].as_u64()? as usize;
-    if bytes.len() < count * 12 {
-        return None;
-    }
-    let values: Vec<f32> = bytes[..count * 12]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+    let (count, values) = float_values(json, a, bytes, "VEC3", 3)?;
     if !values.iter().all(|x| (-1.0..=1.0).contains(x)) {
         return None;
     }
@@ -509,18 +483,30 @@ fn snorm8_normal(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> O
         }
         out.push(0);
     }
+    Some(store_byte_normals(json, a, v, bytes, out, max_error))
+}
+
+/// Accessor `a` (view `v`, its `bytes`) as the normalized BYTE xyz + pad elements `out`.
+fn store_byte_normals(
+    json: &mut Value,
+    a: usize,
+    v: usize,
+    bytes: &mut Vec<u8>,
+    out: Vec<u8>,
+    max_error: f64,
+) -> Quantized {
     let before = bytes.len();
     *bytes = out;
     retype(json, a, v, BYTE, bytes.len());
     json["bufferViews"][v]["byteStride"] = json!(4);
-    Some(Quantized {
+    Quantized {
         accessor: a,
         what: "NORMAL",
         bits: 8,
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error,
-    })
+    }
 }
 
 /// Unit-quaternion keys (f32 VEC4) as normalized SHORT through the `QUATERNION` filter at 16

@@ -10,7 +10,7 @@
 //! since the streams are coded on it); this module leaves them alone.
 
 use super::codec::{encode_triangles, encode_vertices};
-use super::{arr, element_size, index, streams, Use};
+use super::{arr, element_size, index, Use};
 use serde_json::Value;
 use std::collections::BTreeSet;
 
@@ -38,15 +38,8 @@ pub(super) fn reorder_kept_primitives(
     uses: &[Vec<Use>],
     raw: &[Option<bool>],
 ) -> usize {
-    let mut per_view = vec![0usize; views.len()];
-    for acc in arr(json, "accessors") {
-        if let Some(n) = index(acc.get("bufferView")).and_then(|v| per_view.get_mut(v)) {
-            *n += 1;
-        }
-    }
-    let animated: BTreeSet<(usize, usize)> = streams(json)
-        .filter_map(|s| Some((index(s.get("mesh"))?, index(s.get("primitive"))?)))
-        .collect();
+    let per_view = super::accessors_per_view(json, views.len());
+    let animated = super::streamed_primitives(json);
     let mut candidates = Vec::new();
     for (m, mesh) in arr(json, "meshes").iter().enumerate() {
         for (p, prim) in arr(mesh, "primitives").iter().enumerate() {
