@@ -250,8 +250,8 @@ pub(super) fn filter_exact_positions(
 /// and each node's translation and scale composed with the grid's offset and step. Integers
 /// code about half the size of the exponential filter's floats (whose sign bytes flip where a
 /// coordinate crosses zero). A mesh qualifies when every node showing it has a translation /
-/// rotation / scale (no matrix), no children, no skin, no extension, and no animation of those
-/// three; no stream animates it; and each of its POSITION and target POSITION accessors is its
+/// rotation / scale (no matrix), no children, skin, camera or extension, is no skin's joint or
+/// skeleton, and has no animation of those three; no stream animates it; and each of its POSITION and target POSITION accessors is its
 /// own f32 VEC3, alone in a tightly packed view. Returns what changed, per accessor.
 pub(super) fn integer_positions(
     json: &mut Value,
@@ -263,12 +263,17 @@ pub(super) fn integer_positions(
     let bits = bits.clamp(2, 16);
     let per_view = super::accessors_per_view(json, views.len());
     let animated: BTreeSet<usize> = streams(json).filter_map(|s| index(s.get("mesh"))).collect();
-    let moved: BTreeSet<usize> = arr(json, "animations")
+    let mut moved: BTreeSet<usize> = arr(json, "animations")
         .iter()
         .flat_map(|a| arr(a, "channels"))
         .filter(|c| c.pointer("/target/path").and_then(Value::as_str) != Some("weights"))
         .filter_map(|c| index(c.pointer("/target/node")))
         .collect();
+    // a skin's joints and skeleton root place other meshes: their transforms stay
+    for skin in arr(json, "skins") {
+        moved.extend(arr(skin, "joints").iter().filter_map(|j| index(Some(j))));
+        moved.extend(index(skin.get("skeleton")));
+    }
     let mut out = Vec::new();
     for m in 0..arr(json, "meshes").len() {
         let nodes: Vec<usize> = arr(json, "nodes")
@@ -279,7 +284,7 @@ pub(super) fn integer_positions(
             .collect();
         let placeable = |i: &usize| {
             let n = &json["nodes"][*i];
-            ["matrix", "children", "skin", "extensions"]
+            ["matrix", "children", "skin", "camera", "extensions"]
                 .iter()
                 .all(|k| n.get(*k).is_none())
                 && !moved.contains(i)

@@ -620,6 +620,13 @@ fn a_still_node_s_mesh_takes_integer_positions_and_stands_where_it_stood() {
             );
         }
     }
+    // a node that is a skin's joint places other meshes: it keeps its transform and its mesh
+    // its f32 positions
+    let mut joint = json.clone();
+    joint["skins"] = json!([{"joints": [0]}]);
+    let (packed_joint, _, _) = compress_with(&joint, &bin, &opts).unwrap();
+    assert_eq!(packed_joint["accessors"][0]["componentType"], json!(5126));
+    assert_eq!(packed_joint["nodes"][0], joint["nodes"][0]);
     // a node that moves keeps its f32 positions (snapped to the grid instead)
     let (json3, bin3) = document(8, false);
     let (packed3, _, report3) = compress_with(&json3, &bin3, &opts).unwrap();
