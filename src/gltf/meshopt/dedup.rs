@@ -21,23 +21,7 @@ pub(super) fn dedup_accessors(json: &mut Value, views: &mut Vec<Vec<u8>>) -> usi
     }
     let named_elsewhere = collect(&mut others, view_refs);
     // the data the SAC decoder reads (a stream's primitive, its vertex map) stays its own
-    let mut streamed = json!({"meshes": []});
-    for s in super::streams(json) {
-        if let (Some(m), Some(p)) = (index(s.get("mesh")), index(s.get("primitive"))) {
-            let prim = json["meshes"][m]["primitives"][p].clone();
-            streamed["meshes"]
-                .as_array_mut()
-                .unwrap()
-                .push(json!({"primitives": [prim]}));
-        }
-        if let Some(map) = s.get("vertexMap") {
-            streamed["meshes"]
-                .as_array_mut()
-                .unwrap()
-                .push(json!({"primitives": [{"attributes": {"MAP": map}}]}));
-        }
-    }
-    let decoder_read = collect(&mut streamed, accessor_refs);
+    let decoder_read = super::decoder_accessors(json);
     let mut first: HashMap<(String, Option<u64>, &[u8]), usize> = HashMap::new();
     let mut copy_of: Vec<Option<usize>> = vec![None; arr(json, "accessors").len()];
     for (a, acc) in arr(json, "accessors").iter().enumerate() {
@@ -46,7 +30,7 @@ pub(super) fn dedup_accessors(json: &mut Value, views: &mut Vec<Vec<u8>>) -> usi
         };
         if per_view.get(v) != Some(&1)
             || named_elsewhere.contains(&(v as u64))
-            || decoder_read.contains(&(a as u64))
+            || decoder_read.contains(&a)
             || acc.get("sparse").is_some()
             || acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0
         {

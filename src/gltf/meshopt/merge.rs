@@ -50,8 +50,13 @@ pub(super) fn merge_views(
         }
     }
     // group key: (kind, stride, filter) → member views, in order
+    // the triangles the decoder reads are coded alone, exactly (see the module docs)
+    let exact = super::decoder_triangles(json);
     let mut groups: BTreeMap<Key, Vec<usize>> = BTreeMap::new();
     for v in 0..views.len() {
+        if by_view[v].iter().any(|a| exact.contains(a)) {
+            continue;
+        }
         if let Some((kind, stride)) =
             mergeable(json, v, &views[v], &by_view[v], &raw, uses, filtered)
         {
@@ -192,7 +197,7 @@ fn mergeable(
         return None;
     }
     if kind == Kind::Triangles {
-        // one whole list of 16- or 32-bit indices, not one the decoder reads exactly
+        // one whole list of 16- or 32-bit indices
         let [a] = accessors else { return None };
         let count = accs[*a]["count"].as_u64()? as usize;
         let whole = accs[*a]
@@ -202,8 +207,7 @@ fn mergeable(
             == 0
             && count.is_multiple_of(3)
             && count * stride == bytes.len();
-        let exact = super::decoder_triangles(json).contains(a);
-        return (whole && matches!(stride, 2 | 4) && !exact).then_some((kind, stride));
+        return (whole && matches!(stride, 2 | 4)).then_some((kind, stride));
     }
     if stride == 0
         || !stride.is_multiple_of(4)

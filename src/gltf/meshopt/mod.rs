@@ -170,24 +170,21 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
         }
     }
     for anim in arr(json, "animations") {
-        let channels = arr(anim, "channels");
-        for (k, s) in arr(anim, "samplers").iter().enumerate() {
-            let mut users = channels
-                .iter()
-                .filter(|c| index(c.get("sampler")) == Some(k))
-                .peekable();
-            let rotation = users.peek().is_some()
-                && users.all(|c| c.pointer("/target/path") == Some(&json!("rotation")))
-                && s.get("interpolation").and_then(Value::as_str) != Some("CUBICSPLINE");
-            let morph = channels
-                .iter()
-                .filter(|c| index(c.get("sampler")) == Some(k))
-                .all(|c| c.pointer("/target/path") == Some(&json!("weights")))
-                && s.get("interpolation").and_then(Value::as_str) != Some("CUBICSPLINE");
+        // the paths each sampler's channels target, in one pass over the channels
+        let samplers = arr(anim, "samplers");
+        let mut paths: Vec<Vec<Option<&str>>> = vec![Vec::new(); samplers.len()];
+        for c in arr(anim, "channels") {
+            if let Some(list) = index(c.get("sampler")).and_then(|k| paths.get_mut(k)) {
+                list.push(c.pointer("/target/path").and_then(Value::as_str));
+            }
+        }
+        for (s, paths) in samplers.iter().zip(&paths) {
+            let linear = s.get("interpolation").and_then(Value::as_str) != Some("CUBICSPLINE");
+            let only = |p: &str| linear && !paths.is_empty() && paths.iter().all(|x| *x == Some(p));
             mark(index(s.get("input")), Use::Data);
-            let output = if rotation {
+            let output = if only("rotation") {
                 Use::Rotation
-            } else if morph && channels.iter().any(|c| index(c.get("sampler")) == Some(k)) {
+            } else if only("weights") {
                 // with the key count, the targets per key: the coded element is one key
                 let keys = index(s.get("input"))
                     .and_then(|i| json["accessors"].get(i)?.get("count")?.as_u64());
@@ -234,6 +231,33 @@ fn accessors_per_view(json: &Value, views: usize) -> Vec<usize> {
         }
     }
     per_view
+}
+
+/// The accessors of the streams' data: each stream's primitive's attributes, targets and
+/// indices (what the SAC decoder and its host read), and its vertex map.
+fn decoder_accessors(json: &Value) -> std::collections::BTreeSet<usize> {
+    let mut out = std::collections::BTreeSet::new();
+    for s in streams(json) {
+        out.extend(index(s.get("vertexMap")));
+        let (Some(m), Some(p)) = (index(s.get("mesh")), index(s.get("primitive"))) else {
+            continue;
+        };
+        let prim = &json["meshes"][m]["primitives"][p];
+        out.extend(index(prim.get("indices")));
+        out.extend(vertex_accessors(prim));
+    }
+    out
+}
+
+/// The accessors of primitive `prim`'s attributes, then of its morph targets, in order.
+fn vertex_accessors(prim: &Value) -> impl Iterator<Item = usize> + '_ {
+    let attrs = prim.get("attributes").and_then(Value::as_object);
+    let targets = arr(prim, "targets").iter().filter_map(Value::as_object);
+    attrs
+        .into_iter()
+        .chain(targets)
+        .flatten()
+        .filter_map(|(_, a)| index(Some(a)))
 }
 
 /// The (mesh, primitive) of every stream: what the SAC decoder reads and the streams animate.
@@ -343,7 +367,8 @@ pub fn compress_with(
     let mut out = json.clone();
     let mut views = view_bytes(json, bin)?;
     // reordered first: a primitive whose accessors are its own, before copies are shared
-    let (uses, raw) = (accessor_uses(&out), forced_raw(&out, &accessor_uses(&out)));
+    let uses = accessor_uses(&out);
+    let raw = forced_raw(&out, &uses);
     report.reordered = reorder::reorder_kept_primitives(&mut out, &mut views, &uses, &raw);
     report.deduplicated = dedup::dedup_accessors(&mut out, &mut views);
     let uses = accessor_uses(&out);

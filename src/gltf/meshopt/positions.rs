@@ -13,7 +13,7 @@ use super::codec::{exponential_filter_exact, exponential_grid_within, snap_to_gr
 use super::merge::{CodedAs, Filtered};
 use super::{arr, index, streams, Quantized, Use};
 use serde_json::{json, Value};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Snap every eligible POSITION and morph-target POSITION accessor to its grid at `bits`
 /// (1..=24); `views[v]` and the accessors' min / max are rewritten together.
@@ -189,20 +189,7 @@ pub(super) fn filter_exact_positions(
     raw: &[Option<bool>],
     filtered: &mut Filtered,
 ) {
-    let mut decoder_read = BTreeSet::new();
-    for s in streams(json) {
-        let (Some(m), Some(p)) = (index(s.get("mesh")), index(s.get("primitive"))) else {
-            continue;
-        };
-        let prim = &json["meshes"][m]["primitives"][p];
-        let attrs = prim.get("attributes").and_then(Value::as_object);
-        decoder_read.extend(
-            attrs
-                .into_iter()
-                .flatten()
-                .filter_map(|(_, a)| index(Some(a))),
-        );
-    }
+    let decoder_read = super::decoder_accessors(json);
     let mut by_view: Vec<Vec<usize>> = vec![Vec::new(); views.len()];
     for (a, acc) in arr(json, "accessors").iter().enumerate() {
         if let Some(list) = index(acc.get("bufferView")).and_then(|v| by_view.get_mut(v)) {
@@ -274,14 +261,25 @@ pub(super) fn integer_positions(
         moved.extend(arr(skin, "joints").iter().filter_map(|j| index(Some(j))));
         moved.extend(index(skin.get("skeleton")));
     }
-    let mut out = Vec::new();
-    for m in 0..arr(json, "meshes").len() {
-        let nodes: Vec<usize> = arr(json, "nodes")
+    // each mesh's nodes, and the meshes each accessor serves, in one pass each
+    let mut nodes_of: Vec<Vec<usize>> = vec![Vec::new(); arr(json, "meshes").len()];
+    for (i, n) in arr(json, "nodes").iter().enumerate() {
+        if let Some(list) = index(n.get("mesh")).and_then(|m| nodes_of.get_mut(m)) {
+            list.push(i);
+        }
+    }
+    let mut meshes_of: BTreeMap<usize, BTreeSet<usize>> = BTreeMap::new();
+    for (m, mesh) in arr(json, "meshes").iter().enumerate() {
+        for a in arr(mesh, "primitives")
             .iter()
-            .enumerate()
-            .filter(|(_, n)| index(n.get("mesh")) == Some(m))
-            .map(|(i, _)| i)
-            .collect();
+            .flat_map(super::vertex_accessors)
+        {
+            meshes_of.entry(a).or_default().insert(m);
+        }
+    }
+    let shared = |a: usize| meshes_of.get(&a).is_some_and(|s| s.len() > 1);
+    let mut out = Vec::new();
+    for (m, nodes) in nodes_of.into_iter().enumerate() {
         let placeable = |i: &usize| {
             let n = &json["nodes"][*i];
             ["matrix", "children", "skin", "camera", "extensions"]
@@ -306,7 +304,7 @@ pub(super) fn integer_positions(
         }
         let (bases, targets): (Vec<usize>, Vec<usize>) =
             (bases.into_iter().collect(), targets.into_iter().collect());
-        let ok = |a: &usize| eligible(json, uses, raw, &per_view, *a) && !shared(json, m, *a);
+        let ok = |a: &usize| eligible(json, uses, raw, &per_view, *a) && !shared(*a);
         if bases.is_empty()
             || bases.iter().any(|a| targets.contains(a))
             || !bases.iter().chain(&targets).all(ok)
@@ -397,26 +395,6 @@ pub(super) fn integer_positions(
         }
     }
     out
-}
-
-/// Accessor `a` is named by a primitive of another mesh than `m` too.
-fn shared(json: &Value, m: usize, a: usize) -> bool {
-    arr(json, "meshes").iter().enumerate().any(|(i, mesh)| {
-        i != m
-            && arr(mesh, "primitives").iter().any(|p| {
-                let attrs = p.get("attributes").and_then(Value::as_object);
-                attrs
-                    .into_iter()
-                    .flatten()
-                    .any(|(_, x)| index(Some(x)) == Some(a))
-                    || arr(p, "targets").iter().any(|t| {
-                        t.as_object()
-                            .into_iter()
-                            .flatten()
-                            .any(|(_, x)| index(Some(x)) == Some(a))
-                    })
-            })
-    })
 }
 
 /// Accessor `a` rewritten as `ctype` (UNSIGNED_SHORT or SHORT) VEC3 integers `q`, padded to

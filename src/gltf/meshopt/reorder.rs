@@ -49,18 +49,7 @@ pub(super) fn reorder_kept_primitives(
             let Some(idx) = index(prim.get("indices")) else {
                 continue;
             };
-            let mut vertex_accessors: Vec<usize> = Vec::new();
-            let attrs = prim.get("attributes").and_then(Value::as_object);
-            vertex_accessors.extend(
-                attrs
-                    .into_iter()
-                    .flatten()
-                    .filter_map(|(_, a)| index(Some(a))),
-            );
-            for t in arr(prim, "targets") {
-                let t = t.as_object().into_iter().flatten();
-                vertex_accessors.extend(t.filter_map(|(_, a)| index(Some(a))));
-            }
+            let vertex_accessors: Vec<usize> = super::vertex_accessors(prim).collect();
             let own = |a: usize| {
                 let acc = &json["accessors"][a];
                 let v = index(acc.get("bufferView"));
