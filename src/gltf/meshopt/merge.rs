@@ -185,9 +185,12 @@ fn mergeable(
         .flat_map(|&a| uses[a].iter())
         .map(|u| match u {
             Use::Data | Use::Rotation | Use::MorphWeights { .. } => Some(Kind::Data),
-            Use::Attribute | Use::Normal { .. } | Use::TexCoord | Use::Color | Use::Weights => {
-                Some(Kind::Vertex)
-            }
+            Use::Attribute
+            | Use::Normal { .. }
+            | Use::TexCoord
+            | Use::Color
+            | Use::Weights
+            | Use::Joints => Some(Kind::Vertex),
             Use::Indices { triangles: true } => Some(Kind::Triangles),
             Use::Indices { triangles: false } | Use::VertexMap | Use::Raw => None,
         })

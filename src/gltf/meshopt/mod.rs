@@ -28,6 +28,7 @@
 mod codec;
 mod dedup;
 mod merge;
+mod placement;
 mod positions;
 mod quantize;
 mod reorder;
@@ -79,6 +80,8 @@ enum Use {
     Normal { target: bool },
     /// A primitive's `WEIGHTS_n` attribute (skin weights).
     Weights,
+    /// A primitive's `JOINTS_n` attribute (skin joint indices).
+    Joints,
     /// Any other vertex attribute, or a morph target's.
     Attribute,
     /// A primitive's indices; `triangles` for mode TRIANGLES.
@@ -150,6 +153,8 @@ fn accessor_uses(json: &Value) -> Vec<Vec<Use>> {
                         Use::Normal { target: false }
                     } else if name.starts_with("WEIGHTS_") {
                         Use::Weights
+                    } else if name.starts_with("JOINTS_") {
+                        Use::Joints
                     } else {
                         Use::Attribute
                     };
@@ -369,11 +374,12 @@ pub fn compress_with(
     // reordered first: a primitive whose accessors are its own, before copies are shared
     let uses = accessor_uses(&out);
     let raw = forced_raw(&out, &uses);
-    report.reordered = reorder::reorder_kept_primitives(&mut out, &mut views, &uses, &raw);
+    let mut filtered = merge::Filtered::new();
+    report.reordered =
+        reorder::reorder_kept_primitives(&mut out, &mut views, &uses, &raw, &mut filtered);
     report.deduplicated = dedup::dedup_accessors(&mut out, &mut views);
     let uses = accessor_uses(&out);
     let raw = forced_raw(&out, &uses);
-    let mut filtered = merge::Filtered::new();
     if let Some(bits) = opts.position_bits {
         let integers = positions::integer_positions(&mut out, &mut views, &uses, &raw, bits);
         report.quantized.extend(integers);
@@ -383,6 +389,8 @@ pub fn compress_with(
     let quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
     positions::filter_exact_positions(&out, &views, &uses, &raw, &mut filtered);
     report.quantized.extend(quantized);
+    let merged = reorder::reorder_kept_primitives(&mut out, &mut views, &uses, &raw, &mut filtered);
+    report.reordered = report.reordered.max(merged);
     let (views, raw) = merge::merge_views(&mut out, views, raw, &uses, &mut filtered);
     if report
         .quantized

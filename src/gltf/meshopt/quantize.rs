@@ -11,6 +11,7 @@
 //!   weights: each weight within half a step of 1 / 255, but the largest, which takes the
 //!   rounding's remainder so that the four sum to 255 (normalized, as glTF requires) where
 //!   the source's sum to 1 (within 3 steps).
+//! - `JOINTS_n` (UNSIGNED_SHORT VEC4, every index below 256) → UNSIGNED_BYTE: exact.
 //! - a stream's 16-bit `vertexMap` → UNSIGNED_INT where the vertex codec codes that smaller:
 //!   exact.
 //! - indices (UNSIGNED_INT below 65536, UNSIGNED_BYTE) → UNSIGNED_SHORT: exact.
@@ -40,7 +41,7 @@ use serde_json::{json, Value};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantized {
     pub accessor: usize,
-    /// `"POSITION"`, `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"weights"`,
+    /// `"POSITION"`, `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"JOINTS"`, `"weights"`,
     /// `"rotation"`, `"indices"` or `"vertexMap"`.
     pub what: &'static str,
     /// Bits per component in the new form.
@@ -105,6 +106,8 @@ pub(super) fn quantize(
             unorm(json, a, v, &mut views[v], "TEXCOORD", &["VEC2"], 16)
         } else if only(Use::Weights) {
             weights8(json, a, v, &mut views[v])
+        } else if only(Use::Joints) {
+            joints8(json, a, v, &mut views[v])
         } else if let [Use::MorphWeights { targets }] = u[..] {
             morph_weights16(json, a, v, &mut views[v], targets).map(|(q, c)| {
                 filtered.insert(v, c);
@@ -414,6 +417,42 @@ fn weights8(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option
         bytes_before: before,
         bytes_after: bytes.len(),
         max_error,
+    })
+}
+
+/// UNSIGNED_SHORT VEC4 joint indices all below 256 as UNSIGNED_BYTE: exact.
+fn joints8(json: &mut Value, a: usize, v: usize, bytes: &mut Vec<u8>) -> Option<Quantized> {
+    let acc = &json["accessors"][a];
+    let count = acc["count"].as_u64()? as usize;
+    if acc["componentType"].as_u64() != Some(UNSIGNED_SHORT)
+        || acc["type"].as_str() != Some("VEC4")
+        || acc.get("normalized").and_then(Value::as_bool) == Some(true)
+        || bytes.len() < count.checked_mul(8)?
+    {
+        return None;
+    }
+    let values: Vec<u16> = bytes[..count * 8]
+        .chunks_exact(2)
+        .map(|c| u16::from_le_bytes([c[0], c[1]]))
+        .collect();
+    if values.iter().any(|&j| j > 255) {
+        return None;
+    }
+    let before = bytes.len();
+    *bytes = values.iter().map(|&j| j as u8).collect();
+    let acc = &mut json["accessors"][a];
+    acc["componentType"] = json!(UNSIGNED_BYTE);
+    json["bufferViews"][v]["byteLength"] = json!(bytes.len());
+    if json["bufferViews"][v].get("byteStride").is_some() {
+        json["bufferViews"][v]["byteStride"] = json!(4);
+    }
+    Some(Quantized {
+        accessor: a,
+        what: "JOINTS",
+        bits: 8,
+        bytes_before: before,
+        bytes_after: bytes.len(),
+        max_error: 0.0,
     })
 }
 

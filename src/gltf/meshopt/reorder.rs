@@ -10,9 +10,10 @@
 //! since the streams are coded on it); this module leaves them alone.
 
 use super::codec::{encode_triangles, encode_vertices};
+use super::merge::Filtered;
 use super::{arr, element_size, index, Use};
 use serde_json::Value;
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 
 /// Vertices in the order of their first use by `indices`, unused ones after them in their own
 /// order: (`remap[old] = new`, `order[new] = old`). By hand: `meshopt`'s
@@ -31,12 +32,16 @@ pub fn first_use_order(indices: &[u32], n: usize) -> (Vec<u32>, Vec<u32>) {
 }
 
 /// Reorder every primitive that qualifies (see the module docs); `views[v]` are rewritten in
-/// place. Returns how many primitives were reordered.
+/// place, with the filter input `filtered` holds for a view. Run once on the source's values
+/// and once more after quantization, where vertices that differed only below the grids'
+/// steps (normals of one flat face, say) have become copies to merge. Returns how many
+/// primitives were reordered.
 pub(super) fn reorder_kept_primitives(
     json: &mut Value,
     views: &mut [Vec<u8>],
     uses: &[Vec<Use>],
     raw: &[Option<bool>],
+    filtered: &mut Filtered,
 ) -> usize {
     let per_view = super::accessors_per_view(json, views.len());
     let animated = super::streamed_primitives(json);
@@ -49,18 +54,25 @@ pub(super) fn reorder_kept_primitives(
             let Some(idx) = index(prim.get("indices")) else {
                 continue;
             };
-            let vertex_accessors: Vec<usize> = super::vertex_accessors(prim).collect();
+            let named: Vec<usize> = super::vertex_accessors(prim).collect();
+            // used by this primitive alone (an accessor it names twice, a copy, counts twice)
             let own = |a: usize| {
                 let acc = &json["accessors"][a];
                 let v = index(acc.get("bufferView"));
-                uses.get(a).map(Vec::len) == Some(1)
+                let here = named.iter().filter(|&&x| x == a).count().max(1);
+                uses.get(a).map(Vec::len) == Some(here)
                     && acc.get("sparse").is_none()
                     && acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) == 0
                     && v.is_some_and(|v| per_view.get(v) == Some(&1) && raw.get(v) == Some(&None))
             };
-            let unique: BTreeSet<usize> = vertex_accessors.iter().copied().collect();
+            let vertex_accessors: Vec<usize> = named
+                .iter()
+                .copied()
+                .collect::<BTreeSet<_>>()
+                .into_iter()
+                .collect();
             if vertex_accessors.is_empty()
-                || unique.len() != vertex_accessors.len()
+                || named.contains(&idx)
                 || !own(idx)
                 || !vertex_accessors.iter().all(|&a| own(a))
             {
@@ -71,12 +83,16 @@ pub(super) fn reorder_kept_primitives(
     }
     let mut done = 0;
     for (idx, vertex) in candidates {
-        if let Some(max) = reorder(json, views, idx, &vertex) {
+        if let Some((max, count)) = reorder(json, views, filtered, idx, &vertex) {
             // the renumbered indices' range: unused vertices went last
             let acc = &mut json["accessors"][idx];
             if acc.get("max").is_some() {
                 acc["max"] = serde_json::json!([max]);
                 acc["min"] = serde_json::json!([0]);
+            }
+            // copies merged: the same values (min / max hold), fewer of them
+            for &a in &vertex {
+                json["accessors"][a]["count"] = serde_json::json!(count);
             }
             done += 1;
         }
@@ -84,13 +100,37 @@ pub(super) fn reorder_kept_primitives(
     done
 }
 
+/// Vertices whose every attribute and target is byte for byte another's, merged into the first
+/// of them: (`first[old]` = the index among the distinct vertices, the distinct vertices). By
+/// hand: `meshopt`'s `generate_vertex_remap_multi` also drops unused vertices, which are kept.
+fn merge_copies(vertex_bytes: impl Fn(usize) -> Vec<u8>, n: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut seen: HashMap<Vec<u8>, u32> = HashMap::with_capacity(n);
+    let mut first = Vec::with_capacity(n);
+    let mut distinct = Vec::new();
+    for v in 0..n {
+        let id = *seen.entry(vertex_bytes(v)).or_insert_with(|| {
+            distinct.push(v as u32);
+            distinct.len() as u32 - 1
+        });
+        first.push(id);
+    }
+    (first, distinct)
+}
+
 /// Reorder one primitive: `idx` its index accessor, `vertex` its attribute and target
-/// accessors. Returns the largest new index, or `None` when it does not qualify or would not
-/// code smaller.
-fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) -> Option<u32> {
+/// accessors (with the filter inputs `filtered` holds for their views); vertices that repeat
+/// another are merged. Returns the largest new index and the new vertex count, or `None` when
+/// it does not qualify or would not code smaller.
+fn reorder(
+    json: &Value,
+    views: &mut [Vec<u8>],
+    filtered: &mut Filtered,
+    idx: usize,
+    vertex: &[usize],
+) -> Option<(u32, usize)> {
     let accs = arr(json, "accessors");
     let n = accs[vertex[0]]["count"].as_u64()? as usize;
-    // (view, element size): every vertex accessor dense and tightly packed, n elements
+    // (view, bytes a vertex): every vertex accessor dense, n elements at its view's stride
     let mut layout = Vec::with_capacity(vertex.len());
     for &a in vertex {
         let acc = &accs[a];
@@ -98,14 +138,19 @@ fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) ->
         let size = element_size(acc)?;
         let stride = json["bufferViews"][v]
             .get("byteStride")
-            .and_then(Value::as_u64);
+            .and_then(Value::as_u64)
+            .map_or(size, |s| s as usize);
+        let coded_whole = filtered
+            .get(&v)
+            .is_none_or(|c| c.input.len() == n * c.stride);
         if acc["count"].as_u64()? as usize != n
-            || stride.is_some_and(|s| s as usize != size)
-            || views.get(v)?.len() < n.checked_mul(size)?
+            || stride < size
+            || views.get(v)?.len() != n.checked_mul(stride)?
+            || !coded_whole
         {
             return None;
         }
-        layout.push((v, size));
+        layout.push((v, stride));
     }
     let iv = index(accs[idx].get("bufferView"))?;
     let count = accs[idx]["count"].as_u64()? as usize;
@@ -123,12 +168,26 @@ fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) ->
     if !count.is_multiple_of(3) || count == 0 || indices.iter().any(|&i| i as usize >= n) {
         return None;
     }
-    let cached = meshopt::optimize_vertex_cache(&indices, n);
-    let (remap, order) = first_use_order(&cached, n);
+    let (first, distinct) = merge_copies(
+        |v| {
+            layout
+                .iter()
+                .flat_map(|&(view, size)| &views[view][v * size..(v + 1) * size])
+                .copied()
+                .collect()
+        },
+        n,
+    );
+    let merged: Vec<u32> = indices.iter().map(|&i| first[i as usize]).collect();
+    let m = distinct.len();
+    let cached = meshopt::optimize_vertex_cache(&merged, m);
+    let (remap, order) = first_use_order(&cached, m);
     let new_indices: Vec<u32> = cached.iter().map(|&i| remap[i as usize]).collect();
-    if new_indices == indices {
+    if new_indices == indices && m == n {
         return None;
     }
+    // new vertex j is source vertex distinct[order[j]]
+    let order: Vec<u32> = order.iter().map(|&o| distinct[o as usize]).collect();
     // every attribute coded 4-byte aligned as the pass codes it: close enough to choose by
     let permuted: Vec<Vec<u8>> = layout
         .iter()
@@ -141,7 +200,7 @@ fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) ->
                 .collect()
         })
         .collect();
-    let coded = |idx: &[u32], data: &mut dyn Iterator<Item = (&[u8], usize)>| {
+    let coded = |n: usize, idx: &[u32], data: &mut dyn Iterator<Item = (&[u8], usize)>| {
         let mut total = encode_triangles(idx, n).map_or(usize::MAX / 4, |b| b.len());
         for (bytes, size) in data {
             if size % 4 == 0 {
@@ -153,12 +212,14 @@ fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) ->
         total
     };
     let before = coded(
+        n,
         &indices,
         &mut layout
             .iter()
             .map(|&(v, size)| (&views[v][..n * size], size)),
     );
     let after = coded(
+        m,
         &new_indices,
         &mut permuted
             .iter()
@@ -168,13 +229,21 @@ fn reorder(json: &Value, views: &mut [Vec<u8>], idx: usize, vertex: &[usize]) ->
     if after >= before {
         return None;
     }
-    for (bytes, &(v, size)) in permuted.into_iter().zip(&layout) {
-        views[v][..n * size].copy_from_slice(&bytes);
+    for (bytes, &(v, _)) in permuted.into_iter().zip(&layout) {
+        views[v] = bytes;
+        if let Some(c) = filtered.get_mut(&v) {
+            let s = c.stride;
+            c.input = order
+                .iter()
+                .flat_map(|&o| &c.input[o as usize * s..(o as usize + 1) * s])
+                .copied()
+                .collect();
+        }
     }
     let out: Vec<u8> = new_indices
         .iter()
         .flat_map(|&i| i.to_le_bytes().into_iter().take(width))
         .collect();
     views[iv][..out.len()].copy_from_slice(&out);
-    new_indices.iter().copied().max()
+    Some((new_indices.iter().copied().max()?, m))
 }

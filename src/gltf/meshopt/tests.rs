@@ -451,7 +451,10 @@ fn rotation_keys_take_the_quaternion_filter_and_come_back_within_its_step() {
 
 #[test]
 fn kept_positions_snap_to_the_exponential_grid_within_half_a_step() {
-    let (json, bin) = document(9, true);
+    let (mut json, bin) = document(9, true);
+    // skinned without inverse bind matrices: no place for an integer grid's transform
+    json["nodes"][0]["skin"] = json!(0);
+    json["skins"] = json!([{"joints": [0]}]);
     let opts = PackOptions {
         position_bits: Some(10),
     };
@@ -604,8 +607,9 @@ fn a_still_node_s_mesh_takes_integer_positions_and_stands_where_it_stood() {
     assert_eq!(json2["accessors"][0]["componentType"], json!(5123));
     let ints = accessor_data(&json2, &bufs, 0);
     let src = accessor_data(&json, std::slice::from_ref(&bin), 0);
-    // the longest side is 0.7: a step of 0.7 / 4095 in the mesh's space, twice that in the world
-    let step = 0.7 / 4095.0;
+    // a step of 2^-12 of the asset's diagonal, in the mesh's units: the world box (the mesh
+    // scaled by 2, 2, 0.5 and turned about y) is 0.02 × 1.4 × 1.4, the largest stretch 2
+    let step = (0.02f64.powi(2) + 2.0 * 1.4f64.powi(2)).sqrt() / 2.0 / 4096.0;
     for (i, x) in ints.chunks_exact(8).zip(src.chunks_exact(12)) {
         let u: [f64; 3] =
             std::array::from_fn(|k| u16::from_le_bytes([i[2 * k], i[2 * k + 1]]) as f64);
@@ -620,19 +624,148 @@ fn a_still_node_s_mesh_takes_integer_positions_and_stands_where_it_stood() {
             );
         }
     }
-    // a node that is a skin's joint places other meshes: it keeps its transform and its mesh
-    // its f32 positions
+    // a node that is a skin's joint places other meshes: it keeps its transform, and its
+    // mesh moves to a new child that the grid places
     let mut joint = json.clone();
     joint["skins"] = json!([{"joints": [0]}]);
     let (packed_joint, _, _) = compress_with(&joint, &bin, &opts).unwrap();
-    assert_eq!(packed_joint["accessors"][0]["componentType"], json!(5126));
-    assert_eq!(packed_joint["nodes"][0], joint["nodes"][0]);
-    // a node that moves keeps its f32 positions (snapped to the grid instead)
+    assert_eq!(packed_joint["accessors"][0]["componentType"], json!(5123));
+    let kept = &packed_joint["nodes"][0];
+    for key in ["translation", "rotation", "scale"] {
+        assert_eq!(kept[key], joint["nodes"][0][key], "{key}");
+    }
+    assert_eq!(kept.get("mesh"), None);
+    assert_eq!(
+        packed_joint["nodes"][kept["children"][0].as_u64().unwrap() as usize]["mesh"],
+        json!(0)
+    );
+    // a node that moves keeps its transform and its animation; its mesh moves to a new
+    // child that the grid places, and stands where it stood
     let (json3, bin3) = document(8, false);
-    let (packed3, _, report3) = compress_with(&json3, &bin3, &opts).unwrap();
-    assert_eq!(packed3["accessors"][0]["componentType"], json!(5126));
-    assert!(report3
-        .quantized
-        .iter()
-        .all(|q| q.what != "integer POSITION"));
+    let (packed3, packed_bin3, _) = compress_with(&json3, &bin3, &opts).unwrap();
+    assert_eq!(packed3["nodes"][0].get("mesh"), None);
+    assert_eq!(packed3["nodes"][0]["children"], json!([1]));
+    assert_eq!(packed3["nodes"][1]["mesh"], json!(0));
+    assert_eq!(packed3["animations"], json3["animations"]);
+    let (mut json4, mut bufs4) = (packed3, vec![packed_bin3, Vec::new()]);
+    assert!(decompress(&mut json4, &mut bufs4).unwrap());
+    let ints = accessor_data(&json4, &bufs4, 0);
+    let diag = (0.7f64 * 0.7 + 0.7 * 0.7 + 0.04 * 0.04).sqrt();
+    for (i, x) in ints.chunks_exact(8).zip(src.chunks_exact(12)) {
+        let u: [f64; 3] =
+            std::array::from_fn(|k| u16::from_le_bytes([i[2 * k], i[2 * k + 1]]) as f64);
+        let a = trs(&json4["nodes"][1], u);
+        for k in 0..3 {
+            let p = f32::from_le_bytes(x[4 * k..4 * k + 4].try_into().unwrap()) as f64;
+            assert!(
+                (a[k] - p).abs() <= 0.5 * diag / 4096.0 + 1e-7,
+                "{a:?} vs {p}"
+            );
+        }
+    }
+}
+
+/// Column-major 4×4 `m` times the point `p`.
+fn mat4_point(m: &[f64], p: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|r| (0..3).map(|k| m[4 * k + r] * p[k]).sum::<f64>() + m[12 + r])
+}
+
+#[test]
+fn a_skinned_mesh_takes_integer_positions_through_its_inverse_bind_matrices() {
+    let (mut json, mut bin) = document(8, false);
+    json.as_object_mut().unwrap().remove("animations");
+    let count = 64;
+    let push = |json: &mut Value, bin: &mut Vec<u8>, bytes: Vec<u8>, acc: Value| -> usize {
+        bin.resize(bin.len().next_multiple_of(4), 0);
+        let views = json["bufferViews"].as_array_mut().unwrap();
+        views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()}));
+        let mut acc = acc;
+        acc["bufferView"] = json!(views.len() - 1);
+        bin.extend_from_slice(&bytes);
+        json["accessors"].as_array_mut().unwrap().push(acc);
+        json["buffers"][0]["byteLength"] = json!(bin.len());
+        json["accessors"].as_array().unwrap().len() - 1
+    };
+    let joints: Vec<u8> = (0..count)
+        .flat_map(|i| [(i % 2) as u16, 1 - (i % 2) as u16, 0, 0])
+        .flat_map(|j| j.to_le_bytes())
+        .collect();
+    let j = push(
+        &mut json,
+        &mut bin,
+        joints,
+        json!({"componentType": 5123, "type": "VEC4", "count": count}),
+    );
+    let w: Vec<f32> = (0..count).flat_map(|_| [0.75, 0.25, 0.0, 0.0]).collect();
+    let wa = push(
+        &mut json,
+        &mut bin,
+        f32_bytes(&w),
+        json!({"componentType": 5126, "type": "VEC4", "count": count}),
+    );
+    // two inverse bind matrices: a turn, a scale and a shift; a shift alone
+    let ibm: [[f64; 16]; 2] = [
+        [
+            0.0, 2.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.5, -1.0, 0.25, 1.0,
+        ],
+        [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -3.0, 0.0, 1.0, 1.0,
+        ],
+    ];
+    let ibm_f32: Vec<f32> = ibm.iter().flatten().map(|&x| x as f32).collect();
+    let ib = push(
+        &mut json,
+        &mut bin,
+        f32_bytes(&ibm_f32),
+        json!({"componentType": 5126, "type": "MAT4", "count": 2}),
+    );
+    let attrs = &mut json["meshes"][0]["primitives"][0]["attributes"];
+    attrs["JOINTS_0"] = json!(j);
+    attrs["WEIGHTS_0"] = json!(wa);
+    json["nodes"] = json!([{"mesh": 0, "skin": 0},
+        {"translation": [1.0, 0.0, 0.0], "children": [2]}, {"rotation": [0.0, 0.0, 1.0, 0.0]}]);
+    json["skins"] = json!([{"joints": [1, 2], "inverseBindMatrices": ib}]);
+    let opts = PackOptions {
+        position_bits: Some(12),
+    };
+    let (packed, packed_bin, report) = compress_with(&json, &bin, &opts).unwrap();
+    assert!(report.quantized.iter().any(|q| q.what == "JOINTS"));
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    assert_eq!(json2["accessors"][0]["componentType"], json!(5123));
+    assert_eq!(json2["accessors"][j]["componentType"], json!(5121));
+    assert_eq!(json2["nodes"], json["nodes"]);
+    let folded: Vec<f64> = accessor_data(&json2, &bufs, ib)
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
+        .collect();
+    let ints = accessor_data(&json2, &bufs, 0);
+    let src = accessor_data(&json, std::slice::from_ref(&bin), 0);
+    // the world box at bind: each joint's world matrix times its inverse bind matrix (the
+    // first joint's: a turn and a scale of 2, so the box is 2 × the mesh's)
+    let diag = 2.0 * (0.7f64 * 0.7 + 0.7 * 0.7 + 0.04 * 0.04).sqrt();
+    let step = diag / 4096.0 / 2.0; // in the mesh's units: the largest stretch is 2
+    for (i, x) in ints.chunks_exact(8).zip(src.chunks_exact(12)) {
+        let u: [f64; 3] =
+            std::array::from_fn(|k| u16::from_le_bytes([i[2 * k], i[2 * k + 1]]) as f64);
+        let p: [f64; 3] = std::array::from_fn(|k| {
+            f32::from_le_bytes(x[4 * k..4 * k + 4].try_into().unwrap()) as f64
+        });
+        for (jj, m) in ibm.iter().enumerate() {
+            let (a, b) = (
+                mat4_point(&folded[16 * jj..16 * jj + 16], u),
+                mat4_point(m, p),
+            );
+            for k in 0..3 {
+                // half a step a component, stretched at most 2 × and summed over 3 axes
+                assert!((a[k] - b[k]).abs() <= 3.0 * step + 1e-5, "{a:?} vs {b:?}");
+            }
+        }
+    }
+    // a skinned node with its own transform keeps its f32 positions: three.js applies that
+    // transform before the inverse bind matrices, the spec ignores it
+    let mut moved = json.clone();
+    moved["nodes"][0]["translation"] = json!([0.0, 1.0, 0.0]);
+    let (packed_moved, _, _) = compress_with(&moved, &bin, &opts).unwrap();
+    assert_eq!(packed_moved["accessors"][0]["componentType"], json!(5126));
 }
