@@ -1537,7 +1537,9 @@ fn bake_auto_keeps_the_source_form_where_it_is_smaller() {
     let required = json["extensionsRequired"].as_array().unwrap();
     assert!(required.contains(&json!("EXT_meshopt_compression")));
     validates_file(&auto);
-    // its decompressed positions are the source's within half a 16-bit grid step
+    // its decompressed positions, integers on the asset's 16-bit grid with the grid folded
+    // into the inverse bind matrices, skin as the source's do: within half a step a component
+    // through each joint's matrix
     let mut j = json.clone();
     let glb = std::fs::read(&auto).unwrap();
     let bin = sac_decoder::gltf::parse_glb(&glb)
@@ -1547,43 +1549,70 @@ fn bake_auto_keeps_the_source_form_where_it_is_smaller() {
         .to_vec();
     let mut bufs = vec![bin, Vec::new()];
     assert!(gltf_sac::gltf::meshopt::decompress(&mut j, &mut bufs).unwrap());
-    let a = j["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
-        .as_u64()
-        .unwrap();
-    let read = |j: &Value, b: &[u8], a: u64| -> Vec<f32> {
+    assert!(required.contains(&json!("KHR_mesh_quantization")));
+    // (accessor a's elements as f64: f32, or UNSIGNED_SHORT padded to 8 bytes)
+    let read = |j: &Value, b: &[u8], a: u64, comps: usize| -> Vec<f64> {
         let acc = &j["accessors"][a as usize];
         let v = &j["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
-        let o = v["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0);
-        let n = acc["count"].as_u64().unwrap() * 3;
-        (0..n as usize)
-            .map(|i| {
-                let k = o as usize + 4 * i;
-                f32::from_le_bytes(b[k..k + 4].try_into().unwrap())
+        let o = (v["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0))
+            as usize;
+        let n = acc["count"].as_u64().unwrap() as usize;
+        let ushort = acc["componentType"] == json!(5123);
+        let stride = v["byteStride"].as_u64().map_or(4 * comps, |s| s as usize);
+        (0..n)
+            .flat_map(|i| (0..comps).map(move |c| (i, c)))
+            .map(|(i, c)| {
+                let k = o + i * stride;
+                if ushort {
+                    u16::from_le_bytes(b[k + 2 * c..k + 2 * c + 2].try_into().unwrap()) as f64
+                } else {
+                    f32::from_le_bytes(b[k + 4 * c..k + 4 * c + 4].try_into().unwrap()) as f64
+                }
             })
             .collect()
     };
     let src_glb = std::fs::read(&src).unwrap();
     let (sj, sb) = sac_decoder::gltf::parse_glb(&src_glb).unwrap();
-    let sa = sj["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
-        .as_u64()
-        .unwrap();
-    let (p, q) = (read(&j, &bufs[0], a), read(&sj, sb.unwrap(), sa));
+    let sb = sb.unwrap();
+    let position = |j: &Value| {
+        j["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+            .as_u64()
+            .unwrap()
+    };
+    let ibm = |j: &Value| j["skins"][0]["inverseBindMatrices"].as_u64().unwrap();
+    assert_eq!(
+        j["accessors"][position(&j) as usize]["componentType"],
+        json!(5123)
+    );
+    let (p, q) = (
+        read(&j, &bufs[0], position(&j), 3),
+        read(&sj, sb, position(&sj), 3),
+    );
+    let (mp, mq) = (read(&j, &bufs[0], ibm(&j), 16), read(&sj, sb, ibm(&sj), 16));
     assert_eq!(p.len(), q.len());
+    let point = |m: &[f64], x: &[f64]| -> Vec<f64> {
+        (0..3)
+            .map(|r| (0..3).map(|k| m[4 * k + r] * x[k]).sum::<f64>() + m[12 + r])
+            .collect()
+    };
     let diag = (0..3)
         .map(|c| {
             let it = q.iter().skip(c).step_by(3);
-            let (lo, hi) = it.fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+            let (lo, hi) = it.fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
             (hi - lo).powi(2)
         })
-        .sum::<f32>()
+        .sum::<f64>()
         .sqrt();
-    let err = p
-        .iter()
-        .zip(&q)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0f32, f32::max);
+    let mut err = 0f64;
+    for (x, y) in p.chunks_exact(3).zip(q.chunks_exact(3)) {
+        for (a, b) in mp.chunks_exact(16).zip(mq.chunks_exact(16)) {
+            let (u, w) = (point(a, x), point(b, y));
+            err = (0..3).map(|k| (u[k] - w[k]).abs()).fold(err, f64::max);
+        }
+    }
+    // the tube stands unscaled at bind: half a step of 2^-16 of its diagonal, on 3 axes
     assert!(
-        err > 0.0 && err <= 0.5 * diag / 65536.0,
+        err > 0.0 && err <= 3.0 * 0.5 * diag / 65536.0 + 1e-6,
         "{err} (diagonal {diag})"
     );
 }
