@@ -148,8 +148,14 @@ async function checkPair(src, dec, max) {
         continue;
       }
       const diag = diagonal(sf[0]) || 1;
-      if (sf[0].length !== df[0].length) {
-        problems.push(`clip "${name}": instance ${k} has ${df[0].length / 3} vertices, the source ${sf[0].length / 3}`);
+      // a kept primitive may merge vertices that quantize alike: fewer vertices, but every
+      // source vertex must have one at its rest position
+      const covered = new Set(match.get(k).flat()).size;
+      const merged = df[0].length < sf[0].length && covered === sf[0].length / 3;
+      if (df[0].length !== sf[0].length && !merged) {
+        problems.push(
+          `clip "${name}": instance ${k} has ${df[0].length / 3} vertices, the source ${sf[0].length / 3} (${covered} of them matched at rest)`,
+        );
         continue;
       }
       const dist = (f, i, j) =>
