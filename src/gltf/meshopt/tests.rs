@@ -769,3 +769,78 @@ fn a_skinned_mesh_takes_integer_positions_through_its_inverse_bind_matrices() {
     let (packed_moved, _, _) = compress_with(&moved, &bin, &opts).unwrap();
     assert_eq!(packed_moved["accessors"][0]["componentType"], json!(5126));
 }
+
+#[test]
+fn a_moving_node_s_morph_weights_and_their_channels_move_with_its_mesh() {
+    let (mut json, mut bin) = document(8, false);
+    // a POSITION target (a lift of every vertex) under the node's own weights, animated
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let lift: Vec<f32> = (0..64).flat_map(|_| [0.0, 0.05, 0.0]).collect();
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": 64 * 12}));
+    let v = views.len() - 1;
+    bin.extend_from_slice(&f32_bytes(&lift));
+    let keys: Vec<f32> = (0..300).map(|i| (i % 2) as f32).collect();
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    json["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": 300 * 4}));
+    bin.extend_from_slice(&f32_bytes(&keys));
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    let accessors = json["accessors"].as_array_mut().unwrap();
+    accessors.push(
+        json!({"bufferView": v, "componentType": 5126, "type": "VEC3", "count": 64,
+        "min": [0.0, 0.05, 0.0], "max": [0.0, 0.05, 0.0]}),
+    );
+    let t = accessors.len() - 1;
+    accessors.push(
+        json!({"bufferView": v + 1, "componentType": 5126, "type": "SCALAR",
+        "count": 300}),
+    );
+    let w = accessors.len() - 1;
+    json["meshes"][0]["primitives"][0]["targets"] = json!([{"POSITION": t}]);
+    json["nodes"][0]["weights"] = json!([0.5]);
+    let anim = &mut json["animations"][0];
+    anim["samplers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"input": 4, "output": w}));
+    anim["channels"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"sampler": 1, "target": {"node": 0, "path": "weights"}}));
+    let opts = PackOptions {
+        position_bits: Some(12),
+    };
+    let (packed, _, _) = compress_with(&json, &bin, &opts).unwrap();
+    let (host, child) = (&packed["nodes"][0], &packed["nodes"][1]);
+    assert_eq!(host.get("mesh"), None);
+    assert_eq!(host.get("weights"), None);
+    assert_eq!(host["children"], json!([1]));
+    assert_eq!(
+        (child["mesh"].clone(), child["weights"].clone()),
+        (json!(0), json!([0.5]))
+    );
+    let channels = packed["animations"][0]["channels"].as_array().unwrap();
+    // translation stays on the node, weights follow the mesh
+    assert_eq!(
+        channels[0]["target"],
+        json!({"node": 0, "path": "translation"})
+    );
+    assert_eq!(channels[1]["target"], json!({"node": 1, "path": "weights"}));
+    // positions on the grid; the lift is 0.05 / (0.7 / 4095) = 293 steps: SHORT, not BYTE
+    assert_eq!(packed["accessors"][0]["componentType"], json!(5123));
+    assert_eq!(packed["accessors"][t]["componentType"], json!(5122));
+    // a lift of 0.005 (29 steps) fits a byte
+    let at = json["bufferViews"][v]["byteOffset"].as_u64().unwrap() as usize;
+    let small: Vec<f32> = lift.iter().map(|x| x / 10.0).collect();
+    bin[at..at + 64 * 12].copy_from_slice(&f32_bytes(&small));
+    let (packed, packed_bin, _) = compress_with(&json, &bin, &opts).unwrap();
+    assert_eq!(packed["accessors"][t]["componentType"], json!(5120));
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    for e in accessor_data(&json2, &bufs, t).chunks_exact(4) {
+        assert_eq!([e[0], e[1], e[2], e[3]], [0, 29, 0, 0]);
+    }
+}
