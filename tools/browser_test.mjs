@@ -7,7 +7,7 @@
 //   node tools/browser_test.mjs FILE.glb NATIVE.f32 [--screenshot OUT.png] [--frame K]
 //   node tools/browser_test.mjs --bench FILE.glb [--json OUT.json]   # wasm ms/frame in Chromium
 //   node tools/browser_test.mjs --first-frame FILE.glb [--warm 0|SMALL.glb] [--json OUT.json]
-//   node tools/browser_test.mjs --plain FILE.glb       # a glTF without the extension plays as is
+//   node tools/browser_test.mjs --plain FILE.glb [--screenshot OUT.png]   # a glTF without the extension plays as is
 //   node tools/browser_test.mjs --compare SOURCE.glb OUTPUT.glb [--verify V.json] [--screenshot OUT.png]
 //
 // --bench: open time and ms/frame of the decoder in the page's thread and in its Web Worker.
@@ -140,6 +140,7 @@ try {
     const r = await page.evaluate(() => ({ hud: document.getElementById('hud').textContent, t: window.demo.action?.time ?? null }));
     console.log(`${plain} in Chromium without the extension: "${r.hud}", clip time ${r.t}`);
     if (!(r.t > 0)) fail('the file\'s own animation does not play');
+    if (shot) await page.screenshot({ path: shot });
   } else if (compare) {
     const [output] = argv;
     if (!output) throw new Error('usage: browser_test.mjs --compare SOURCE.glb OUTPUT.glb');

@@ -32,6 +32,7 @@ mod placement;
 mod positions;
 mod quantize;
 mod reorder;
+mod texcoords;
 
 pub use codec::{
     decode_indices, decode_vertices, encode_triangles, encode_vertices, exponential_grid,
@@ -386,6 +387,13 @@ pub fn compress_with(
         let snapped = positions::snap_positions(&mut out, &mut views, &uses, &raw, bits);
         report.quantized.extend(snapped);
     }
+    let uvs = texcoords::integer_texcoords(&mut out, &mut views, &uses, &raw);
+    if !uvs.is_empty() {
+        for key in ["extensionsUsed", "extensionsRequired"] {
+            add_name(&mut out, key, texcoords::TRANSFORM);
+        }
+    }
+    report.quantized.extend(uvs);
     let quantized = quantize::quantize(&mut out, &mut views, &uses, &raw, &mut filtered)?;
     positions::filter_exact_positions(&out, &views, &uses, &raw, &mut filtered);
     report.quantized.extend(quantized);

@@ -41,7 +41,7 @@ use serde_json::{json, Value};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantized {
     pub accessor: usize,
-    /// `"POSITION"`, `"TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"JOINTS"`, `"weights"`,
+    /// `"POSITION"`, `"integer POSITION"`, `"TEXCOORD"`, `"integer TEXCOORD"`, `"COLOR"`, `"NORMAL"`, `"WEIGHTS"`, `"JOINTS"`, `"weights"`,
     /// `"rotation"`, `"indices"` or `"vertexMap"`.
     pub what: &'static str,
     /// Bits per component in the new form.

@@ -844,3 +844,74 @@ fn a_moving_node_s_morph_weights_and_their_channels_move_with_its_mesh() {
         assert_eq!([e[0], e[1], e[2], e[3]], [0, 29, 0, 0]);
     }
 }
+
+/// `uv` through a texture reference's `KHR_texture_transform` (offset, rotation, scale).
+fn texture_transform(info: &Value, uv: [f64; 2]) -> [f64; 2] {
+    let t = &info["extensions"]["KHR_texture_transform"];
+    let pair = |k: &str, d: [f64; 2]| {
+        t.get(k)
+            .map_or(d, |v| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()])
+    };
+    let (o, s) = (pair("offset", [0.0, 0.0]), pair("scale", [1.0, 1.0]));
+    let r = t.get("rotation").and_then(Value::as_f64).unwrap_or(0.0);
+    let (x, y) = (s[0] * uv[0], s[1] * uv[1]);
+    [
+        o[0] + r.cos() * x + r.sin() * y,
+        o[1] - r.sin() * x + r.cos() * y,
+    ]
+}
+
+#[test]
+fn textured_uvs_take_an_integer_grid_that_the_texture_transform_places() {
+    let (mut json, mut bin) = document(8, false);
+    // a 64 × 64 PNG (its header is all the grid needs) under a turned, scaled transform
+    let mut png = b"\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR".to_vec();
+    png.extend_from_slice(&64u32.to_be_bytes());
+    png.extend_from_slice(&64u32.to_be_bytes());
+    png.extend_from_slice(&[8, 6, 0, 0, 0, 0, 0, 0, 0]);
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": png.len()}));
+    let image_view = views.len() - 1;
+    bin.extend_from_slice(&png);
+    json["buffers"][0]["byteLength"] = json!(bin.len());
+    json["images"] = json!([{"bufferView": image_view, "mimeType": "image/png"}]);
+    json["textures"] = json!([{"source": 0}]);
+    let own = json!({"offset": [0.25, -0.5], "rotation": 0.3, "scale": [2.0, 0.5]});
+    json["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0,
+        "extensions": {"KHR_texture_transform": own}}}}]);
+    json["meshes"][0]["primitives"][0]["material"] = json!(0);
+    let (packed, packed_bin, report) = compress(&json, &bin).unwrap();
+    let q = report
+        .quantized
+        .iter()
+        .find(|q| q.what == "integer TEXCOORD")
+        .unwrap();
+    assert_eq!((q.accessor, q.bits), (1, 12));
+    assert!(packed["extensionsRequired"]
+        .as_array()
+        .unwrap()
+        .contains(&json!("KHR_texture_transform")));
+    let (mut json2, mut bufs) = (packed, vec![packed_bin, Vec::new()]);
+    assert!(decompress(&mut json2, &mut bufs).unwrap());
+    assert_eq!(json2["accessors"][1]["componentType"], json!(5123));
+    let old = &json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"];
+    let new = &json2["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"];
+    let ints = accessor_data(&json2, &bufs, 1);
+    let src = accessor_data(&json, std::slice::from_ref(&bin), 1);
+    for (i, x) in ints.chunks_exact(4).zip(src.chunks_exact(8)) {
+        let q: [f64; 2] =
+            std::array::from_fn(|k| u16::from_le_bytes([i[2 * k], i[2 * k + 1]]) as f64 / 65535.0);
+        let uv: [f64; 2] = std::array::from_fn(|k| {
+            f32::from_le_bytes(x[4 * k..4 * k + 4].try_into().unwrap()) as f64
+        });
+        let (a, b) = (texture_transform(new, q), texture_transform(old, uv));
+        // half a step of 1 / 4095 on each axis, through the scale of 2 and the turn
+        for k in 0..2 {
+            assert!(
+                (a[k] - b[k]).abs() <= 2.0 * 0.5 / 4095.0 * 1.5,
+                "{a:?} vs {b:?}"
+            );
+        }
+    }
+}
