@@ -230,7 +230,7 @@ struct EncodeArgs {
     /// high = STED 0.025 and 1 %. A preset is best effort: where SAC cannot reach it the best
     /// file reached is written, exit status 0. On dance (201 frames, 7061 vertices) they give
     /// 0.036 / 0.105 / 0.682 bpvf at STED 0.047 / 0.040 / 0.024; on the Khronos Fox (3 clips)
-    /// -q medium writes 57 KB (source 163 KB). README.md, "Rate control".
+    /// -q medium writes 55 KB (source 163 KB). README.md, "Rate control".
     #[arg(short, long, value_enum, help_heading = "Rate control")]
     quality: Option<Preset>,
     /// Rate control: `fast` solves the step of two families of settings (a trajectory layer
