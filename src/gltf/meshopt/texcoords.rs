@@ -38,7 +38,7 @@ pub(super) fn integer_texcoords(
     let textured: BTreeSet<usize> = arr(json, "materials")
         .iter()
         .enumerate()
-        .filter(|(_, m)| !texture_infos(m).is_empty())
+        .filter(|(_, m)| has_texture(m))
         .map(|(i, _)| i)
         .collect();
     if textured.is_empty() {
@@ -167,23 +167,18 @@ fn largest_image(json: &Value, views: &[Vec<u8>]) -> Option<usize> {
     Some(largest)
 }
 
-/// The texture references of a material: every object under a key ending in `Texture` with
-/// an `index`, the core ones and those of its extensions.
-fn texture_infos(material: &Value) -> Vec<&Value> {
-    let mut out = Vec::new();
-    let mut stack = vec![material];
-    while let Some(v) = stack.pop() {
-        for (key, child) in v.as_object().into_iter().flatten() {
-            if key.ends_with("Texture") && child.get("index").is_some() {
-                out.push(child);
-            } else if child.is_object() {
-                stack.push(child);
-            }
-        }
-    }
-    out
+/// Whether a material (or one of its extensions) references a texture.
+fn has_texture(v: &Value) -> bool {
+    v.as_object().is_some_and(|o| {
+        o.iter().any(|(key, child)| {
+            (key.ends_with("Texture") && child.get("index").is_some())
+                || (child.is_object() && has_texture(child))
+        })
+    })
 }
 
+/// The texture references of a material: every object under a key ending in `Texture` with
+/// an `index`, the core ones and those of its extensions.
 fn texture_infos_mut(material: &mut Value) -> Vec<&mut Value> {
     let mut out = Vec::new();
     let mut stack = vec![material];
