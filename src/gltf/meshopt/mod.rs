@@ -382,9 +382,12 @@ pub fn compress_with(
     let uses = accessor_uses(&out);
     let raw = forced_raw(&out, &uses);
     if let Some(bits) = opts.position_bits {
-        let integers = positions::integer_positions(&mut out, &mut views, &uses, &raw, bits);
+        // where the meshes stand before either pass moves a mesh to a child node
+        let place = placement::placement(&out, &views);
+        let integers =
+            positions::integer_positions(&mut out, &mut views, &uses, &raw, &place, bits);
         report.quantized.extend(integers);
-        let snapped = positions::snap_positions(&mut out, &mut views, &uses, &raw, bits);
+        let snapped = positions::snap_positions(&mut out, &mut views, &uses, &raw, &place, bits);
         report.quantized.extend(snapped);
     }
     let uvs = texcoords::integer_texcoords(&mut out, &mut views, &uses, &raw);

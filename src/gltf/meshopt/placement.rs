@@ -9,7 +9,10 @@ use serde_json::Value;
 
 /// The asset's size at rest and how each mesh's local space maps into it.
 pub(super) struct Placement {
-    /// Diagonal of the world-space box of every shown mesh's positions at rest.
+    /// Rest world matrix of every node reached from a root ([`world_matrices`]).
+    pub world: Vec<Option<Matrix4<f64>>>,
+    /// Diagonal of the world-space box of every shown mesh's positions at rest (0 when no
+    /// mesh is shown).
     diagonal: f64,
     /// Per mesh, the largest factor by which a node showing it (skinned: a joint's bind
     /// transform) stretches its local space into the world; `None` where it is not shown.
@@ -27,8 +30,8 @@ impl Placement {
 }
 
 /// The placement of `json`'s meshes; `views` are the views' bytes (for inverse bind
-/// matrices). `None` when no mesh is shown or its box is empty.
-pub(super) fn placement(json: &Value, views: &[Vec<u8>]) -> Option<Placement> {
+/// matrices).
+pub(super) fn placement(json: &Value, views: &[Vec<u8>]) -> Placement {
     let world = world_matrices(json);
     let meshes = arr(json, "meshes").len();
     let mut stretch: Vec<Option<f64>> = vec![None; meshes];
@@ -61,13 +64,19 @@ pub(super) fn placement(json: &Value, views: &[Vec<u8>]) -> Option<Placement> {
             hi = hi.sup(&q.coords);
         }
     }
-    let diagonal = (hi - lo).norm();
-    (diagonal > 0.0 && diagonal.is_finite()).then_some(Placement { diagonal, stretch })
+    let diagonal = Some((hi - lo).norm())
+        .filter(|d| *d > 0.0 && d.is_finite())
+        .unwrap_or(0.0);
+    Placement {
+        world,
+        diagonal,
+        stretch,
+    }
 }
 
 /// Rest world matrix of every node reached from a root (`None` for nodes in a cycle or with
 /// a malformed transform).
-pub(super) fn world_matrices(json: &Value) -> Vec<Option<Matrix4<f64>>> {
+fn world_matrices(json: &Value) -> Vec<Option<Matrix4<f64>>> {
     let nodes = arr(json, "nodes");
     let mut has_parent = vec![false; nodes.len()];
     for n in nodes {

@@ -11,7 +11,7 @@
 
 use super::codec::{exponential_filter_exact, exponential_grid_within, snap_to_grid};
 use super::merge::{CodedAs, Filtered};
-use super::placement::{placement, world_matrices};
+use super::placement::Placement;
 use super::{arr, index, streams, Quantized, Use};
 use nalgebra::Matrix4;
 use serde_json::{json, Value};
@@ -24,11 +24,11 @@ pub(super) fn snap_positions(
     views: &mut [Vec<u8>],
     uses: &[Vec<Use>],
     raw: &[Option<bool>],
+    place: &Placement,
     bits: u32,
 ) -> Vec<Quantized> {
     let per_view = super::accessors_per_view(json, views.len());
     let animated = super::streamed_primitives(json);
-    let place = placement(json, views);
     // (mesh, base POSITION, its targets' POSITION) of each primitive no stream animates
     let mut groups = Vec::new();
     for (m, mesh) in arr(json, "meshes").iter().enumerate() {
@@ -51,12 +51,7 @@ pub(super) fn snap_positions(
     for (m, base, targets) in groups {
         // the asset's diagonal in the mesh's units, else the primitive's own
         let own = || read(json, views, base).map(|v| diagonal(&v));
-        let Some(diag) = place
-            .as_ref()
-            .and_then(|p| p.local_diagonal(m))
-            .map(|d| d as f32)
-            .or_else(own)
-        else {
+        let Some(diag) = place.local_diagonal(m).map(|d| d as f32).or_else(own) else {
             continue;
         };
         if !(diag > 0.0 && diag.is_finite()) {
@@ -263,15 +258,13 @@ pub(super) fn integer_positions(
     views: &mut [Vec<u8>],
     uses: &[Vec<Use>],
     raw: &[Option<bool>],
+    place: &Placement,
     bits: u32,
 ) -> Vec<Quantized> {
     let bits = bits.clamp(2, 16);
     let per_view = super::accessors_per_view(json, views.len());
-    let place = placement(json, views);
-    let world = world_matrices(json);
     let local_diagonal = |meshes: &[usize]| -> Option<f64> {
-        let p = place.as_ref()?;
-        let d: Option<Vec<f64>> = meshes.iter().map(|&m| p.local_diagonal(m)).collect();
+        let d: Option<Vec<f64>> = meshes.iter().map(|&m| place.local_diagonal(m)).collect();
         d?.into_iter().reduce(f64::min)
     };
     let animated: BTreeSet<usize> = streams(json).filter_map(|s| index(s.get("mesh"))).collect();
@@ -314,6 +307,8 @@ pub(super) fn integer_positions(
         })
         .collect();
     let mut out = Vec::new();
+    // node → the child its mesh moved to
+    let mut hosted: BTreeMap<usize, usize> = BTreeMap::new();
     for (m, nodes) in nodes_of.iter().enumerate() {
         let placeable = |i: usize| {
             let n = &json["nodes"][i];
@@ -337,11 +332,12 @@ pub(super) fn integer_positions(
         for (&i, direct) in nodes.iter().zip(direct) {
             if direct {
                 place_node(&mut json["nodes"][i], &grid);
-            } else {
-                host_in_child(json, i, &grid);
+            } else if let Some(child) = host_in_child(json, i, &grid) {
+                hosted.insert(i, child);
             }
         }
     }
+    retarget_weights(json, &hosted);
     for (meshes, skins) in skin_groups(json, &nodes_of) {
         let Some(group) = meshes
             .iter()
@@ -355,7 +351,8 @@ pub(super) fn integer_positions(
         // IBM · D and the spec's reading agree
         let skinned = meshes.iter().flat_map(|&m| &nodes_of[m]).all(|&i| {
             let n = &json["nodes"][i];
-            let untransformed = world[i].is_some_and(|w| (w - Matrix4::identity()).amax() < 1e-12);
+            let untransformed =
+                place.world[i].is_some_and(|w| (w - Matrix4::identity()).amax() < 1e-12);
             n.get("skin").is_some() && n.get("extensions").is_none() && untransformed
         });
         let Some(ibms) = skinned
@@ -522,41 +519,44 @@ fn place_node(n: &mut Value, grid: &Grid) {
     n["scale"] = json!([s[0] * step, s[1] * step, s[2] * step]);
 }
 
-/// Node `i`'s mesh (and its morph weights, and the channels animating them) moved to a new
-/// child placed by `grid`: the node keeps its transform, its animation and its other children.
-fn host_in_child(json: &mut Value, i: usize, grid: &Grid) {
-    let Some(nodes) = json.get_mut("nodes").and_then(Value::as_array_mut) else {
-        return;
-    };
+/// Node `i`'s mesh (and its morph weights) moved to a new child placed by `grid`; returns the
+/// child. The node keeps its transform, its animation and its other children.
+fn host_in_child(json: &mut Value, i: usize, grid: &Grid) -> Option<usize> {
+    let nodes = json.get_mut("nodes").and_then(Value::as_array_mut)?;
     let child = nodes.len();
+    let n = nodes.get_mut(i)?.as_object_mut()?;
     let mut host = json!({});
-    if let Some(n) = nodes[i].as_object_mut() {
-        for key in ["mesh", "weights"] {
-            if let Some(v) = n.remove(key) {
-                host[key] = v;
-            }
+    for key in ["mesh", "weights"] {
+        if let Some(v) = n.remove(key) {
+            host[key] = v;
         }
-        let children = n.entry("children").or_insert_with(|| json!([]));
-        if let Some(list) = children.as_array_mut() {
-            list.push(json!(child));
-        }
+    }
+    let children = n.entry("children").or_insert_with(|| json!([]));
+    if let Some(list) = children.as_array_mut() {
+        list.push(json!(child));
     }
     place_node(&mut host, grid);
     nodes.push(host);
-    for anim in json
+    Some(child)
+}
+
+/// The `weights` channels of each hosted node, in one pass over the channels, retargeted to
+/// the child that now holds its mesh.
+fn retarget_weights(json: &mut Value, hosted: &BTreeMap<usize, usize>) {
+    if hosted.is_empty() {
+        return;
+    }
+    let channels = json
         .get_mut("animations")
         .and_then(Value::as_array_mut)
         .into_iter()
         .flatten()
-    {
-        for c in anim
-            .get_mut("channels")
-            .and_then(Value::as_array_mut)
-            .into_iter()
-            .flatten()
-        {
-            let t = &mut c["target"];
-            if index(t.get("node")) == Some(i) && t["path"].as_str() == Some("weights") {
+        .filter_map(|a| a.get_mut("channels").and_then(Value::as_array_mut))
+        .flatten();
+    for c in channels {
+        let t = &mut c["target"];
+        if t["path"].as_str() == Some("weights") {
+            if let Some(&child) = index(t.get("node")).and_then(|n| hosted.get(&n)) {
                 t["node"] = json!(child);
             }
         }
